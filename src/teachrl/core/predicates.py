@@ -1,0 +1,97 @@
+"""User-defined predicates: how low-level readings become relational facts (section 3.1).
+
+A *frame* is a mapping of named low-level readings (``{"gripper": array, "object": array}``). A
+:class:`Predicate` turns a frame into the ground atoms that hold in it. Predicates may take
+variables: ``dist(Axis, Qual)`` yields one atom per axis. Defining a task's predicates takes a
+few lines:
+
+>>> @predicate("near", "Thing")
+... def near(frame):
+...     return [(name,) for name, d in frame["distances"].items() if d < 1.0]
+>>> @predicate("holding")
+... def holding(frame):
+...     return frame["holding"]
+>>> preds = PredicateSet([near, holding])
+>>> str(preds.rstate({"distances": {"cup": 0.5, "door": 3.0}, "holding": True}))
+'holding ∧ near(cup)'
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from teachrl.core.relational import Atom, RState
+
+Frame = Mapping[str, Any]
+"""Named low-level readings of one time step (sensors, actuator state, timestamp)."""
+
+Bindings = bool | Iterable[tuple[str, ...]]
+"""What a predicate's function returns: True/False for a proposition, else argument tuples."""
+
+
+@dataclass(frozen=True)
+class Predicate:
+    """A state predicate: a name, its variables, and the function that grounds it on a frame.
+
+    Attributes:
+        name: predicate name, e.g. ``dist``.
+        params: variable names, e.g. ``("Axis", "Qual")``; empty for a proposition.
+        ground: frame -> bindings. A proposition returns a bool; a predicate with variables
+            returns the tuples of constants for which it holds.
+    """
+
+    name: str
+    params: tuple[str, ...]
+    ground: Callable[[Frame], Bindings]
+
+    def atoms(self, frame: Frame) -> list[Atom]:
+        """The ground atoms of this predicate that hold in ``frame``."""
+        result = self.ground(frame)
+        if isinstance(result, bool):
+            if self.params:
+                raise TypeError(f"predicate {self.name} has variables but returned a bool")
+            return [Atom(self.name)] if result else []
+        atoms = []
+        for args in result:
+            if len(args) != len(self.params):
+                raise ValueError(
+                    f"predicate {self.name}{self.params} returned {len(args)} arguments: {args}"
+                )
+            atoms.append(Atom(self.name, tuple(str(a) for a in args)))
+        return atoms
+
+    def __str__(self) -> str:
+        return f"{self.name}({', '.join(self.params)})" if self.params else self.name
+
+
+def predicate(name: str, *params: str) -> Callable[[Callable[[Frame], Bindings]], Predicate]:
+    """Decorator that makes a :class:`Predicate` from a grounding function."""
+
+    def wrap(fn: Callable[[Frame], Bindings]) -> Predicate:
+        return Predicate(name, tuple(params), fn)
+
+    return wrap
+
+
+class PredicateSet:
+    """The state predicates of a task: turns frames into r-states (Algorithm 1's inner step)."""
+
+    def __init__(self, predicates: Sequence[Predicate]) -> None:
+        names = [p.name for p in predicates]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate predicate names: {names}")
+        self.predicates = tuple(predicates)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The predicates' signatures, e.g. ``('dist(Axis, Qual)', 'holding')``; saved in policies."""
+        return tuple(str(p) for p in self.predicates)
+
+    def rstate(self, frame: Frame) -> RState:
+        """The r-state of ``frame``: every atom of every predicate that holds."""
+        atoms: list[Atom] = []
+        for p in self.predicates:
+            atoms.extend(p.atoms(frame))
+        return RState.of(atoms)

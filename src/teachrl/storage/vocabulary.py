@@ -1,0 +1,34 @@
+"""Reading vocabulary files (TOML) from disk; the parsing and validation live in the core."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from teachrl.core.vocabulary import Vocabulary, VocabularyError, parse_vocabulary
+
+DEFAULT_VOCABULARY = "vocabulary.en.toml"
+
+
+def default_vocabulary_text() -> str:
+    """The text of the vocabulary shipped with teachrl (the paper's Table 1, in English)."""
+    return resources.files("teachrl.data").joinpath(DEFAULT_VOCABULARY).read_text("utf-8")
+
+
+def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
+    """Load and validate a vocabulary file, or the default one when ``path`` is None.
+
+    Raises:
+        VocabularyError: the file is missing or malformed; the message names the file and entry.
+    """
+    if path is None:
+        return parse_vocabulary(default_vocabulary_text())
+    p = Path(path)
+    try:
+        text = p.read_text("utf-8")
+    except OSError as exc:
+        raise VocabularyError(f"cannot read vocabulary {p}: {exc.strerror}") from None
+    try:
+        return parse_vocabulary(text)
+    except VocabularyError as exc:
+        raise VocabularyError(f"{p}: {exc}") from None
