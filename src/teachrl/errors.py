@@ -1,0 +1,26 @@
+"""Errors a user can cause. The CLI prints their message on one line and exits non-zero."""
+
+from __future__ import annotations
+
+
+class UserError(Exception):
+    """Bad input from the user (a file, a flag, a word, a device); the message says what to do."""
+
+
+class MissingExtraError(UserError):
+    """An optional dependency is not installed."""
+
+    def __init__(self, package: str, extra: str) -> None:
+        super().__init__(
+            f"{package} is not installed: install it with  pip install 'teachrl[{extra}]'"
+        )
+
+
+def require(module: str, extra: str) -> object:
+    """Import an optional dependency inside its adapter, or raise :class:`MissingExtraError`."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise MissingExtraError(module.split(".")[0], extra) from None
