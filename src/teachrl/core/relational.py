@@ -140,3 +140,20 @@ class RAction:
 
     def __str__(self) -> str:
         return str(self.atom)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One r-step: (s_R, a_R, r, s'_R), whether s' is terminal, and how many primitive steps it took.
+
+    An r-action lasts until the r-state changes (it stands for every movement of its kind under
+    its preconditions), so one r-step may span several primitive steps; ``reward`` is then their
+    discounted sum and the bootstrap is discounted by ``gamma ** steps`` (SMDP Q-learning).
+    """
+
+    rstate: RState
+    raction: RAction
+    reward: float
+    next_rstate: RState
+    terminal: bool
+    steps: int = 1

@@ -1,0 +1,23 @@
+"""The pure core: predicates, relational abstraction, Q-table, rQ-learner, blending, vocabulary,
+reward shaping and demonstrations. Standard library and numpy only; no I/O, clocks or devices."""
+
+from teachrl.core.predicates import Frame, Predicate, PredicateSet, predicate
+from teachrl.core.qtable import QTable, Rule
+from teachrl.core.relational import Atom, RAction, RState, parse_atom
+from teachrl.core.rq import RQConfig, RQLearner, Transition
+
+__all__ = [
+    "Atom",
+    "Frame",
+    "Predicate",
+    "PredicateSet",
+    "QTable",
+    "RAction",
+    "RQConfig",
+    "RQLearner",
+    "RState",
+    "Rule",
+    "Transition",
+    "parse_atom",
+    "predicate",
+]

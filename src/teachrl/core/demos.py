@@ -1,0 +1,117 @@
+"""Demonstrations: traces of frames turned into relational tried episodes (Algorithm 1).
+
+A :class:`Trace` is what a demonstration records: low-level frames, the actuator command taken
+in each, and timestamps. :func:`tried_episodes` turns each frame into its r-state and each command
+into its r-action with the task's :class:`Abstraction`, giving the r-state/r-action pairs that seed
+rQ-learning.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from teachrl.core.predicates import Frame, PredicateSet
+from teachrl.core.relational import Atom, RAction, RState, Transition
+
+
+@dataclass
+class Trace:
+    """One demonstration: ``frames[i]`` was seen at ``times[i]``; ``actions[i]`` was taken in it.
+
+    ``frames`` has one more element than ``actions``: the frame the last action led to.
+    """
+
+    frames: list[Frame]
+    actions: list[np.ndarray]
+    times: list[float]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if len(self.frames) != len(self.actions) + 1:
+            raise ValueError(
+                f"a trace needs one more frame than actions: {len(self.frames)} frames, "
+                f"{len(self.actions)} actions"
+            )
+        if len(self.times) != len(self.frames):
+            raise ValueError("a trace needs one timestamp per frame")
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first frame to the last."""
+        return float(self.times[-1] - self.times[0]) if self.times else 0.0
+
+
+class Abstraction(Protocol):
+    """What a task provides to abstract frames and commands (its user-defined predicates)."""
+
+    predicates: PredicateSet
+
+    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
+        """The action atom a primitive command stands for in ``frame``, or None for no motion."""
+        ...
+
+    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+        """R_task of the step from ``frame`` to ``next_frame`` and whether it reached the goal."""
+        ...
+
+    def preconditions(self, atom: Atom, state: RState) -> RState:
+        """The atoms of ``state`` that the action ``atom`` depends on (its r-action's "If")."""
+        ...
+
+
+def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -> list[Transition]:
+    """Algorithm 1 for one trace: the r-state/r-action pairs as a tried episode.
+
+    Frames with no motion are skipped, and consecutive frames that repeat the same r-state and
+    r-action are merged into one r-step (as the robot's own r-actions last until the r-state
+    changes), so a trace sampled at 30 Hz and one sampled at each decision give the same episode;
+    a merged r-step's reward is the discounted sum of its frames' rewards.
+    """
+    states = [abstraction.predicates.rstate(f) for f in trace.frames]
+    pairs: list[tuple[int, Atom]] = []  # (frame index, action atom) of each kept decision
+    for i, command in enumerate(trace.actions):
+        atom = abstraction.abstract_action(trace.frames[i], np.asarray(command))
+        if atom is None:
+            continue
+        if pairs and pairs[-1][1] == atom and states[pairs[-1][0]] == states[i]:
+            continue  # same decision continued
+        pairs.append((i, atom))
+    transitions: list[Transition] = []
+    for n, (i, atom) in enumerate(pairs):
+        end = pairs[n + 1][0] if n + 1 < len(pairs) else len(trace.actions)
+        reward, terminal = 0.0, False
+        for k, j in enumerate(range(i, end)):
+            r, done = abstraction.task_reward(trace.frames[j], trace.frames[j + 1])
+            reward += gamma**k * r
+            if done:  # the goal was reached inside this r-step
+                terminal, end = True, j + 1
+                break
+        s = states[i]
+        action = RAction(atom, abstraction.preconditions(atom, s))
+        transitions.append(Transition(s, action, reward, states[end], terminal, steps=end - i))
+        if terminal:
+            break
+    return transitions
+
+
+def tried_episodes(
+    traces: Iterable[Trace], abstraction: Abstraction, gamma: float = 0.98
+) -> list[list[Transition]]:
+    """Algorithm 1: every demonstration as a tried episode."""
+    return [tried_episode(t, abstraction, gamma) for t in traces]
+
+
+def shown_pairs(episodes: Sequence[Sequence[Transition]]) -> dict[RState, set[RAction]]:
+    """The r-actions that people showed in each r-state."""
+    shown: dict[RState, set[RAction]] = {}
+    for ep in episodes:
+        for t in ep:
+            shown.setdefault(t.rstate, set()).add(t.raction)
+    return shown

@@ -1,0 +1,96 @@
+"""An empirical model of the relational MDP, and planning sweeps over it (beyond the paper).
+
+Every r-transition the robot has seen, in demonstrations or in its own episodes, is counted:
+which r-state followed each (r-state, r-action), with what reward, after how many steps. A
+planning sweep then sets each Q(s, a) towards the model's expected backup
+
+    Q(s, a) <- Q(s, a) + beta * (R(s, a) + sum_s' P(s' | s, a) * gamma^n * max_a' Q(s', a') - Q(s, a)),
+
+where R includes the user's rewards credited to (s, a). This is certainty-equivalence planning
+(Dyna-Q without sampling): since relational states are few, a full sweep costs a few
+milliseconds, and it makes one demonstration or one episode count as much as it can. With
+``planning_sweeps = 0`` the learner is the paper's plain rQ-learning.
+
+>>> from teachrl.core.qtable import QTable
+>>> from teachrl.core.relational import Atom, RAction, RState, Transition
+>>> a, b = RState.of([Atom("a")]), RState.of([Atom("b")])
+>>> go = RAction.parse("go")
+>>> model = RelationalModel()
+>>> model.add(Transition(a, go, -1.0, b, False))
+>>> model.add(Transition(b, go, 100.0, b, True))
+>>> table = QTable()
+>>> _ = model.sweep(table, gamma=0.9, sweeps=5, beta=1.0)
+>>> table.q(b, go), table.q(a, go)
+(100.0, 89.0)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from teachrl.core.qtable import QTable
+from teachrl.core.relational import RAction, RState, Transition
+
+
+@dataclass
+class _Cell:
+    visits: int = 0
+    task_reward: float = 0.0
+    """Sum of sampled (discounted) task rewards."""
+    user_reward: float = 0.0
+    """Sum of user rewards credited to this cell (persistent dynamic shaping)."""
+    outcomes: dict[tuple[RState, int, bool], int] = field(default_factory=dict)
+    """(next r-state, steps, terminal) -> count."""
+
+
+class RelationalModel:
+    """Counts of r-transitions and the rewards that came with them."""
+
+    def __init__(self) -> None:
+        self._cells: dict[RState, dict[RAction, _Cell]] = {}
+
+    def __len__(self) -> int:
+        return sum(len(r) for r in self._cells.values())
+
+    def add(self, t: Transition) -> None:
+        """Count one observed transition."""
+        cell = self._cells.setdefault(t.rstate, {}).setdefault(t.raction, _Cell())
+        cell.visits += 1
+        cell.task_reward += t.reward
+        key = (t.next_rstate, t.steps, t.terminal)
+        cell.outcomes[key] = cell.outcomes.get(key, 0) + 1
+
+    def add_user_reward(self, state: RState, action: RAction, reward: float) -> None:
+        """Credit (or, negative, take back) a user reward to a cell."""
+        cell = self._cells.setdefault(state, {}).setdefault(action, _Cell())
+        cell.user_reward += reward
+
+    def expected(self, state: RState, action: RAction, table: QTable, gamma: float) -> float | None:
+        """The model's one-step backup of (s, a), or None when the cell was never tried."""
+        cell = self._cells.get(state, {}).get(action)
+        if cell is None or cell.visits == 0:
+            return None
+        future = 0.0
+        for (nxt, steps, terminal), count in cell.outcomes.items():
+            if not terminal:
+                future += count * gamma**steps * table.max_q(nxt)
+        return (cell.task_reward + future) / cell.visits + cell.user_reward
+
+    def sweep(self, table: QTable, gamma: float, sweeps: int = 1, beta: float = 1.0) -> float:
+        """Move every tried cell of ``table`` towards its backup; return the last max change."""
+        change = 0.0
+        for _ in range(sweeps):
+            change = 0.0
+            for state, row in self._cells.items():
+                for action in row:
+                    target = self.expected(state, action, table, gamma)
+                    if target is None:
+                        continue
+                    old = table.q(state, action)
+                    new = old + beta * (target - old)
+                    if new != old:
+                        table.set(state, action, new)
+                    change = max(change, abs(new - old))
+            if change < 1e-6:
+                break
+        return change

@@ -1,0 +1,202 @@
+"""The Q-table over relational states and actions, built incrementally (sections 3.1 and 3.2).
+
+States and actions are not enumerated in advance: an r-state enters the table when first met and
+carries only the r-actions that were shown, commanded or tried in it. That is what focuses the
+search on what people demonstrated.
+
+>>> from teachrl.core.relational import Atom, RAction, RState
+>>> table = QTable()
+>>> s = RState.of([Atom("holding")])
+>>> up = RAction.parse("move(up)")
+>>> table.add(s, up)
+True
+>>> table.set(s, up, 3.0)
+>>> action, q = table.best(s)
+>>> str(action), q, str(action.preconditions)
+('move(up)', 3.0, 'holding')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from teachrl.core.relational import Atom, RAction, RState, parse_atom
+
+
+@dataclass
+class Entry:
+    """One Q-table cell: the value, how often it was updated, and how often a person showed it."""
+
+    q: float
+    updates: int = 0
+    shown: int = 0
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A readable line of a policy: ``If <r-state> Then <r-action>  (Q=...)``."""
+
+    rstate: RState
+    raction: RAction
+    q: float
+    updates: int
+    shown: int
+
+    def __str__(self) -> str:
+        return f"If {self.rstate} Then {self.raction}  (Q={self.q:.2f})"
+
+
+class QTable:
+    """Q-values indexed by r-state, then by r-action; new cells start at ``initial_q``."""
+
+    def __init__(self, initial_q: float = 0.0) -> None:
+        self.initial_q = initial_q
+        self._cells: dict[RState, dict[RAction, Entry]] = {}
+
+    def __contains__(self, state: object) -> bool:
+        return state in self._cells
+
+    def __len__(self) -> int:
+        return len(self._cells)
+
+    def states(self) -> Iterator[RState]:
+        """Every r-state in the table."""
+        return iter(self._cells)
+
+    @property
+    def size(self) -> int:
+        """The number of (r-state, r-action) cells."""
+        return sum(len(v) for v in self._cells.values())
+
+    def actions(self, state: RState) -> list[RAction]:
+        """The r-actions known in ``state`` (empty for an unseen r-state)."""
+        return list(self._cells.get(state, ()))
+
+    def add_state(self, state: RState) -> bool:
+        """Enter ``state`` with no actions; True when it was new."""
+        if state in self._cells:
+            return False
+        self._cells[state] = {}
+        return True
+
+    def add(self, state: RState, action: RAction, shown: bool = False) -> bool:
+        """Make sure the cell exists; count a demonstration when ``shown``. True when new."""
+        row = self._cells.setdefault(state, {})
+        entry = row.get(action)
+        new = entry is None
+        if entry is None:
+            entry = row[action] = Entry(self.initial_q)
+        if shown:
+            entry.shown += 1
+        return new
+
+    def entry(self, state: RState, action: RAction) -> Entry | None:
+        """The cell, or None."""
+        return self._cells.get(state, {}).get(action)
+
+    def q(self, state: RState, action: RAction) -> float:
+        """Q(s, a); ``initial_q`` for a cell that does not exist."""
+        entry = self.entry(state, action)
+        return self.initial_q if entry is None else entry.q
+
+    def set(self, state: RState, action: RAction, value: float) -> None:
+        """Set Q(s, a), creating the cell if needed, and count the update."""
+        self.add(state, action)
+        entry = self._cells[state][action]
+        entry.q = value
+        entry.updates += 1
+
+    def row(self, state: RState) -> dict[RAction, float]:
+        """Q-values of every known action in ``state``."""
+        return {a: e.q for a, e in self._cells.get(state, {}).items()}
+
+    def max_q(self, state: RState) -> float:
+        """max_a Q(s, a); ``initial_q`` when the state has no actions."""
+        row = self._cells.get(state)
+        if not row:
+            return self.initial_q
+        return max(e.q for e in row.values())
+
+    def best(self, state: RState) -> tuple[RAction, float] | None:
+        """The greedy action and its value (ties go to the action entered first), or None."""
+        row = self._cells.get(state)
+        if not row:
+            return None
+        # max() keeps the first of equal values: ties go to the action entered first.
+        action, entry = max(row.items(), key=lambda kv: kv[1].q)
+        return action, entry.q
+
+    def generalize(self, state: RState) -> tuple[RAction, float] | None:
+        """What to do in an r-state nobody showed: the rule of the most similar known r-state
+        whose preconditions hold here, or None.
+
+        Each known r-state contributes its greedy r-action, applicable when that r-action's
+        preconditions (the atoms it depends on) are all true in ``state``; the one from the known
+        r-state sharing the most atoms (Jaccard similarity) wins, then the higher Q. This is how a
+        relational policy applies to new instances: "If holding ∧ side(w, right) Then move(left)".
+        """
+        atoms = set(state.atoms)
+        best: tuple[float, float, RAction] | None = None
+        for known, row in self._cells.items():
+            if not row or known == state:
+                continue
+            action, entry = max(row.items(), key=lambda kv: kv[1].q)
+            if not action.applicable(state):
+                continue
+            other = set(known.atoms)
+            score = len(atoms & other) / len(atoms | other)
+            if best is None or (score, entry.q) > (best[0], best[1]):
+                best = (score, entry.q, action)
+        if best is None:
+            return None
+        return best[2], best[1]
+
+    def rules(self) -> list[Rule]:
+        """The greedy rule of every r-state, best first."""
+        rules = []
+        for state, row in self._cells.items():
+            if not row:
+                continue
+            action, entry = max(row.items(), key=lambda kv: kv[1].q)
+            rules.append(Rule(state, action, entry.q, entry.updates, entry.shown))
+        rules.sort(key=lambda r: (-r.q, str(r.rstate)))
+        return rules
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready representation (states and actions in printed form)."""
+        return {
+            "initial_q": self.initial_q,
+            "states": [
+                {
+                    "rstate": [str(a) for a in state],
+                    "actions": [
+                        {"raction": str(a), "q": e.q, "updates": e.updates, "shown": e.shown}
+                        for a, e in sorted(row.items(), key=lambda kv: str(kv[0]))
+                    ],
+                }
+                for state, row in self._cells.items()
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> QTable:
+        """Inverse of :meth:`to_dict`."""
+        table = cls(float(data.get("initial_q", 0.0)))
+        for item in data["states"]:
+            state = RState.of(parse_atom(t) for t in item["rstate"])
+            table.add_state(state)
+            for act in item["actions"]:
+                action = RAction(parse_atom(act["raction"]), state)
+                table._cells[state][action] = Entry(
+                    float(act["q"]), int(act.get("updates", 0)), int(act.get("shown", 0))
+                )
+        return table
+
+    def copy(self) -> QTable:
+        """A deep copy (for undo and for comparing tables)."""
+        return QTable.from_dict(self.to_dict())
+
+
+__all__ = ["Atom", "Entry", "QTable", "RAction", "RState", "Rule"]

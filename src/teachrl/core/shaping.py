@@ -1,0 +1,164 @@
+"""Dynamic reward shaping: R = R_task + R_user, with the user's reward credited late (section 3.3).
+
+People judge what they saw a moment ago, so a qualifier given at time t is credited to the steps
+whose time lies in ``[t - max_delay, t - min_delay]``, weighted by a reaction-time kernel (a gamma
+density peaking around ``peak`` seconds, as in TAMER's credit assignment), the weights summing to
+one. Each credited step gets an extra update ``Q(s, a) += alpha * w * R_user``: the task part of
+the reward was applied when the step happened, the user part arrives now. Every such change is
+recorded, so "undo" can take the last event's effect off the table exactly.
+
+>>> weights = credit_weights(2.0, [0.0, 1.0, 1.5, 1.9], ShapingConfig())
+>>> [i for i, _ in weights]
+[0, 1, 2]
+>>> round(sum(w for _, w in weights), 6)
+1.0
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from teachrl.core.model import RelationalModel
+from teachrl.core.qtable import QTable
+from teachrl.core.relational import RAction, RState
+
+
+@dataclass(frozen=True)
+class ShapingConfig:
+    """How a qualifier's reward is spread over the steps before it."""
+
+    min_delay: float = 0.2
+    """Seconds: steps more recent than this are too recent to have been judged."""
+    max_delay: float = 4.0
+    """Seconds: steps older than this are not credited."""
+    peak: float = 0.8
+    """Seconds: the most likely reaction time (mode of the gamma kernel)."""
+    shape: float = 2.0
+    """Shape of the gamma kernel (2 gives a skewed bump; larger is narrower)."""
+    intensity_bounds: tuple[float, float] = (0.5, 2.0)
+    """Loud or urgent feedback scales its reward by its intensity, clamped to these bounds."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.min_delay < self.max_delay:
+            raise ValueError("need 0 <= min_delay < max_delay")
+        if self.peak <= 0 or self.shape < 1:
+            raise ValueError("need peak > 0 and shape >= 1")
+        lo, hi = self.intensity_bounds
+        if not 0 < lo <= 1 <= hi:
+            raise ValueError("intensity_bounds must satisfy 0 < low <= 1 <= high")
+
+
+def _kernel(delay: float, config: ShapingConfig) -> float:
+    scale = config.peak / (config.shape - 1) if config.shape > 1 else config.peak
+    return delay ** (config.shape - 1) * math.exp(-delay / scale)
+
+
+def credit_weights(
+    event_time: float, step_times: Sequence[float], config: ShapingConfig
+) -> list[tuple[int, float]]:
+    """The steps a qualifier given at ``event_time`` is credited to, and their weights (sum 1).
+
+    When no step lies in the window (feedback very early or very late), the most recent step
+    before ``event_time - min_delay`` gets it all, or the last step if there is none.
+    """
+    raw = []
+    for i, t in enumerate(step_times):
+        delay = event_time - t
+        if config.min_delay <= delay <= config.max_delay:
+            raw.append((i, _kernel(delay, config)))
+    total = sum(w for _, w in raw)
+    if raw and total > 0:
+        return [(i, w / total) for i, w in raw]
+    if not step_times:
+        return []
+    older = [i for i, t in enumerate(step_times) if event_time - t >= config.min_delay]
+    return [(older[-1] if older else len(step_times) - 1, 1.0)]
+
+
+def scaled_reward(reward: float, intensity: float, config: ShapingConfig) -> float:
+    """A qualifier's reward scaled by how strongly it was said, within the configured bounds."""
+    lo, hi = config.intensity_bounds
+    return reward * min(hi, max(lo, intensity))
+
+
+@dataclass
+class StepRecord:
+    """A step the user may judge: when it happened and which Q cell it touched."""
+
+    time: float
+    rstate: RState
+    raction: RAction
+
+
+@dataclass
+class Credit:
+    """The effect of one feedback event on the table, kept so it can be undone."""
+
+    event_id: int
+    reward: float
+    changes: list[tuple[RState, RAction, float, float]] = field(default_factory=list)
+    """(r-state, r-action, delta added to Q, share of the user reward credited)."""
+
+
+class Shaper:
+    """Applies user rewards to a Q-table with delayed credit, and undoes them on request."""
+
+    def __init__(
+        self,
+        config: ShapingConfig | None = None,
+        alpha: float = 0.3,
+        model: RelationalModel | None = None,
+    ) -> None:
+        self.config = config or ShapingConfig()
+        self.alpha = alpha
+        self.model = model
+        """When the learner plans, user rewards also enter the model's R(s, a), so planning
+        keeps them (R = R_task + R_user) instead of washing them out."""
+        self.steps: list[StepRecord] = []
+        self.history: list[Credit] = []
+        self._next_id = 0
+
+    def record_step(self, time: float, rstate: RState, raction: RAction) -> None:
+        """Remember a step so later feedback can be credited to it."""
+        self.steps.append(StepRecord(time, rstate, raction))
+        # Only steps inside the window can ever be credited again; keep the list short.
+        horizon = time - self.config.max_delay - 1.0
+        if len(self.steps) > 256 and self.steps[0].time < horizon:
+            self.steps = [s for s in self.steps if s.time >= horizon]
+
+    def new_episode(self) -> None:
+        """Forget the steps of the last episode (feedback does not reach across episodes)."""
+        self.steps.clear()
+
+    def apply(self, table: QTable, event_time: float, reward: float, intensity: float = 1.0) -> Credit:
+        """Credit a qualifier's reward to the steps before ``event_time``; return what changed."""
+        r = scaled_reward(reward, intensity, self.config)
+        credit = Credit(self._next_id, r)
+        self._next_id += 1
+        times = [s.time for s in self.steps]
+        for index, weight in credit_weights(event_time, times, self.config):
+            step = self.steps[index]
+            delta = self.alpha * weight * r
+            table.set(step.rstate, step.raction, table.q(step.rstate, step.raction) + delta)
+            if self.model is not None:
+                self.model.add_user_reward(step.rstate, step.raction, weight * r)
+            credit.changes.append((step.rstate, step.raction, delta, weight * r))
+        self.history.append(credit)
+        return credit
+
+    def push(self, credit: Credit) -> None:
+        """Record an effect applied elsewhere (a command), so undo can reach it too."""
+        self.history.append(credit)
+
+    def undo(self, table: QTable) -> Credit | None:
+        """Take the last feedback event's effect off the table; None when there is nothing."""
+        if not self.history:
+            return None
+        credit = self.history.pop()
+        for rstate, raction, delta, share in credit.changes:
+            table.set(rstate, raction, table.q(rstate, raction) - delta)
+            if self.model is not None:
+                self.model.add_user_reward(rstate, raction, -share)
+        return credit

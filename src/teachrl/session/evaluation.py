@@ -1,0 +1,110 @@
+"""Evaluating a learned policy as the paper does: 100 random tasks, success / incomplete / failed.
+
+Evaluation runs the greedy policy without learning. Its tasks come from a seed stream that no
+training run draws from (the evaluation tag below), so a policy is never scored on the tasks it
+learned on, even when the same ``--seed`` is passed to both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from teachrl.core.qtable import QTable
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
+from teachrl.tasks import Task, make_env
+
+EVALUATION_TAG = 0xE7A1
+"""Mixed into the seed of evaluation tasks; training seeds never include it."""
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """What ``teachrl evaluate`` does."""
+
+    env: str = "kinematic"
+    """Environment to evaluate on: ``kinematic`` or ``fetch``."""
+    episodes: int = 100
+    """Number of random tasks."""
+    seed: int = 0
+    """Seed of the random tasks (drawn from the evaluation stream)."""
+    env_options: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments for the environment."""
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError("episodes must be >= 1")
+
+
+@dataclass
+class Evaluation:
+    """The scores of a policy on random tasks."""
+
+    episodes: int
+    success: float
+    incomplete: float
+    failed: float
+    mean_steps: float
+    mean_robot_time: float
+    reports: list[EpisodeReport]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object ``teachrl evaluate --json`` prints."""
+        return {
+            "episodes": self.episodes,
+            "success": self.success,
+            "incomplete": self.incomplete,
+            "failed": self.failed,
+            "mean_steps": self.mean_steps,
+            "mean_robot_time": self.mean_robot_time,
+        }
+
+
+def evaluation_seeds(seed: int, count: int) -> list[int]:
+    """The reset seeds of ``count`` evaluation tasks."""
+    rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, seed]))
+    return [int(s) for s in rng.integers(2**31, size=count)]
+
+
+def evaluate(
+    table: QTable,
+    task: Task,
+    config: EvaluateConfig,
+    on_episode: Callable[[EpisodeReport], None] | None = None,
+    on_step: Callable[[TeachingSession], None] | None = None,
+) -> Evaluation:
+    """Run the greedy policy of ``table`` on ``config.episodes`` random tasks."""
+    env = make_env(task, config.env, **config.env_options)
+    learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0), table)
+    rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, config.seed, 1]))
+    session = TeachingSession(task, env, learner, rng, None, LoopConfig(ask_when_unknown=False))
+    reports = []
+    try:
+        for seed in evaluation_seeds(config.seed, config.episodes):
+            session.begin(seed, learn=False, greedy=True)
+            if on_step is not None:
+                on_step(session)
+            while not session.done:
+                session.step()
+                if on_step is not None:
+                    on_step(session)
+            report = session.report()
+            reports.append(report)
+            if on_episode is not None:
+                on_episode(report)
+    finally:
+        env.close()
+    n = len(reports)
+    return Evaluation(
+        episodes=n,
+        success=sum(r.outcome == "success" for r in reports) / n,
+        incomplete=sum(r.outcome == "incomplete" for r in reports) / n,
+        failed=sum(r.outcome == "failed" for r in reports) / n,
+        mean_steps=float(np.mean([r.steps for r in reports])),
+        mean_robot_time=float(np.mean([r.robot_time for r in reports])),
+        reports=reports,
+    )

@@ -1,0 +1,427 @@
+"""The teaching loop: one episode of the robot trying the task while a teacher may intervene.
+
+Every interface drives this one loop: the CLI's ``learn`` and ``teach``, the experiments and the
+web console. It advances one step at a time (:meth:`TeachingSession.step`) and reports what
+happened, so a terminal, a web page and a batch run share the code.
+
+Each step (Algorithm 2 with the paper's section 3.3):
+
+1. poll the teacher; a *command* replaces the agent's r-action (and counts as a demonstration of
+   it), a *qualifier* becomes a user reward credited to the steps before it, *stop* ends the
+   episode, *undo* cancels the last feedback event;
+2. in an r-state never seen, ask the teacher what to do; without an answer act as in the most
+   similar known r-state, or try a random primitive action; either way a new r-action is built;
+3. instantiate the r-action into a primitive action (or blend several), step the environment,
+   abstract the next frame and apply the Q-learning update with the task reward.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from teachrl.core.blending import blend_weights, combine
+from teachrl.core.predicates import Frame
+from teachrl.core.relational import Atom, RAction, RState
+from teachrl.core.relational import Transition
+from teachrl.core.rq import RQLearner
+from teachrl.core.shaping import Credit, Shaper, ShapingConfig
+from teachrl.core.vocabulary import MeaningKind
+from teachrl.tasks.base import Outcome, OutcomeTracker, Task
+from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """How the loop treats unknown states and feedback."""
+
+    ask_when_unknown: bool = True
+    """Ask the teacher what to do in an r-state never seen before."""
+    similar_when_unknown: bool = True
+    """Without an answer, act as in the most similar known r-state (else a random primitive)."""
+    shaping: ShapingConfig = field(default_factory=ShapingConfig)
+    """How qualifiers are credited to earlier steps."""
+    persist: bool = True
+    """An r-action lasts until the r-state changes (it stands for every movement of its kind
+    under its preconditions); off, every primitive step is a decision."""
+    max_persist: int = 10
+    """Longest an r-action lasts, in primitive steps, before the robot decides again."""
+
+
+@dataclass
+class StepReport:
+    """What happened in one step."""
+
+    episode: int
+    step: int
+    time: float
+    rstate: RState
+    raction: RAction | None
+    how: str
+    """greedy, explore, blend, commanded, asked, similar, random, or stopped."""
+    command: np.ndarray | None
+    reward_task: float
+    reward_user: float
+    next_rstate: RState
+    done: bool
+    success: bool
+    events: list[FeedbackEvent] = field(default_factory=list)
+    credits: list[Credit] = field(default_factory=list)
+    out_of_bounds: bool = False
+
+
+@dataclass
+class EpisodeReport:
+    """What happened in one episode."""
+
+    episode: int
+    steps: int
+    robot_time: float
+    wall_time: float
+    reward: float
+    """Accumulated reward (task plus user)."""
+    task_reward: float
+    success: bool
+    outcome: str
+    """success, incomplete or failed."""
+    stopped: bool
+    interventions: dict[str, int]
+    """Feedback events by kind (command, qualifier, control, unknown) and times asked."""
+    new_states: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return dict(self.__dict__)
+
+
+class TeachingSession:
+    """Runs episodes of ``task`` on ``env`` with ``learner``, optionally with a teacher."""
+
+    def __init__(
+        self,
+        task: Task,
+        env: gym.Env[Any, Any],
+        learner: RQLearner,
+        rng: np.random.Generator,
+        teacher: FeedbackSource | None = None,
+        config: LoopConfig | None = None,
+        control_period: float | None = None,
+    ) -> None:
+        self.task = task
+        self.env = env
+        self.learner = learner
+        self.rng = rng
+        self.teacher = teacher
+        self.config = config or LoopConfig()
+        self.shaper = Shaper(self.config.shaping, learner.config.alpha, learner.model)
+        self.control_period = control_period or _control_period(env)
+        self.episode = -1
+        self.learn = True
+        self.greedy = False
+        self._frame: Frame = {}
+        self._rstate = RState(())
+        self._step = 0
+        self._done = True
+        self._tracker: OutcomeTracker | None = None
+        self._counts: Counter[str] = Counter()
+        self._reward = 0.0
+        self._task_reward = 0.0
+        self._success = False
+        self._stopped = False
+        self._new_states = 0
+        self._start_wall = 0.0
+        self._pending: list[FeedbackEvent] = []
+        self._transitions: list[Transition] = []
+        self._weights: list[float] = []
+        # The r-step in progress: its origin r-state, its (weighted) r-actions and how it goes.
+        self._current: list[tuple[RAction, float]] = []
+        self._origin = RState(())
+        self._how = ""
+        self._acc_reward = 0.0
+        self._acc_steps = 0
+
+    # -- episode control -------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Robot time (s) since the episode began."""
+        return self._step * self.control_period
+
+    @property
+    def done(self) -> bool:
+        """True once the episode has ended."""
+        return self._done
+
+    @property
+    def rstate(self) -> RState:
+        """The current r-state."""
+        return self._rstate
+
+    @property
+    def frame(self) -> Frame:
+        """The current frame."""
+        return self._frame
+
+    def begin(self, seed: int | None = None, learn: bool = True, greedy: bool = False) -> None:
+        """Start an episode (a random task from ``seed``)."""
+        self.episode += 1
+        self.learn, self.greedy = learn, greedy
+        obs, _ = self.env.reset(seed=seed if seed is not None else int(self.rng.integers(2**31)))
+        self._frame = self.task.frame(obs, 0.0)
+        self._rstate = self.task.predicates.rstate(self._frame)
+        self._step = 0
+        self._done = False
+        self._tracker = self.task.outcome_tracker()
+        self._tracker.observe(self._frame)
+        self._counts = Counter()
+        self._reward = self._task_reward = 0.0
+        self._success = self._stopped = False
+        self._new_states = 0
+        self._start_wall = wallclock.perf_counter()
+        self._pending = []
+        self._transitions = []
+        self._weights = []
+        self._current = []
+        self._acc_reward = 0.0
+        self._acc_steps = 0
+        self.shaper.new_episode()
+
+    def view(self, raction: RAction | None = None, reward: float = 0.0) -> StepView:
+        """What the teacher sees now."""
+        return StepView(self.episode, self._step, self.time, self._frame, self._rstate, raction, reward)
+
+    def give(self, event: FeedbackEvent) -> None:
+        """Hand feedback to the session from outside the teacher (e.g. a web request)."""
+        self._pending.append(event)
+
+    # -- one step --------------------------------------------------------------------------
+    def step(self) -> StepReport:
+        """Advance one step; call :meth:`begin` first and stop when :attr:`done`."""
+        if self._done:
+            raise RuntimeError("the episode is over; call begin() for another")
+        s = self._rstate
+        events = list(self._pending)
+        self._pending = []
+        if self.teacher is not None:
+            events.extend(self.teacher.poll(self.view()))
+        credits: list[Credit] = []
+        commanded: RAction | None = None
+        user_reward = 0.0
+        for event in events:
+            meaning = event.meaning
+            if meaning is None:
+                self._counts["unknown"] += 1
+                continue
+            self._counts[meaning.kind.value] += 1
+            if meaning.kind is MeaningKind.CONTROL:
+                if meaning.control == "stop":
+                    self._stopped = True
+                elif meaning.control == "undo":
+                    undone = self.shaper.undo(self.learner.table)
+                    if undone is not None:
+                        credits.append(undone)
+            elif meaning.kind is MeaningKind.QUALIFIER and self.learn:
+                credit = self.shaper.apply(
+                    self.learner.table, event.time, meaning.reward, event.intensity
+                )
+                credits.append(credit)
+                user_reward += credit.reward
+            elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
+                commanded = self._raction(meaning.command, s)
+        if self._stopped:
+            self._commit(s, terminal=False)
+            return self._finish_stopped(s, events, credits, user_reward)
+
+        origin = self._origin if self._current else s
+        if commanded is not None or not self._continues(s):
+            self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
+            self._how, self._current, command = self._decide(s, commanded)
+            origin = self._origin = s
+        else:
+            command = self._instantiate(self._current)
+        acting = self._current[0][0]
+        obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
+        self._step += 1
+        next_frame = self.task.frame(obs, self.time)
+        s2 = self.task.predicates.rstate(next_frame)
+        success = bool(info.get("is_success", terminated))
+        if self.learn:
+            if s2 not in self.learner.table:
+                self._new_states += 1
+                self.learner.table.add_state(s2)
+            for action, _ in self._current:
+                self.shaper.record_step(self.time, origin, action)
+        self._acc_reward += self.learner.config.gamma**self._acc_steps * float(reward)
+        self._acc_steps += 1
+        self._done = bool(terminated or truncated)
+        if self._done or s2 != origin or not self._persistent():
+            self._commit(s2, terminal=bool(terminated))
+        if self._tracker is not None:
+            self._tracker.observe(next_frame)
+        self._frame, self._rstate = next_frame, s2
+        self._reward += reward + user_reward
+        self._task_reward += reward
+        self._success = success
+        return StepReport(
+            self.episode, self._step, self.time, s, acting, self._how, command,
+            float(reward), user_reward, s2, self._done, success, events, credits,
+            bool(info.get("out_of_bounds", False)),
+        )
+
+    def _persistent(self) -> bool:
+        """Whether the r-step in progress may go on (moves persist; gripper actions do not)."""
+        return (
+            self.config.persist
+            and len(self._current) > 0
+            and all(self.task.blend_group(a) is not None for a, _ in self._current)
+            and self._acc_steps < self.config.max_persist
+        )
+
+    def _continues(self, s: RState) -> bool:
+        return bool(self._current) and s == self._origin and self._persistent()
+
+    def _instantiate(self, weighted: list[tuple[RAction, float]]) -> np.ndarray:
+        if len(weighted) == 1:
+            return self.task.instantiate(weighted[0][0].atom, self._frame, self.rng)
+        primitives = [self.task.instantiate(a.atom, self._frame, self.rng) for a, _ in weighted]
+        command = combine(primitives, [w for _, w in weighted])
+        command[3] = primitives[0][3]  # the gripper is never blended
+        return np.clip(command, -1.0, 1.0)
+
+    def _commit(self, s2: RState, terminal: bool) -> None:
+        """Close the r-step in progress: one r-transition per r-action, learned now."""
+        if not self._current or self._acc_steps == 0:
+            self._current, self._acc_reward, self._acc_steps = [], 0.0, 0
+            return
+        if self.learn:
+            for action, w in self._current:
+                t = Transition(
+                    self._origin, action, self._acc_reward, s2, terminal, self._acc_steps
+                )
+                self.learner.learn(t, w)
+                self._transitions.append(t)
+                self._weights.append(w)
+        self._current, self._acc_reward, self._acc_steps = [], 0.0, 0
+
+    def _decide(
+        self, s: RState, commanded: RAction | None
+    ) -> tuple[str, list[tuple[RAction, float]], np.ndarray]:
+        """Which r-action(s) to take in ``s`` and the primitive command that does it."""
+        table = self.learner.table
+        frame = self._frame
+        if commanded is not None:
+            if self.learn:
+                table.add(s, commanded, shown=True)
+            return "commanded", [(commanded, 1.0)], self.task.instantiate(commanded.atom, frame, self.rng)
+        known = bool(table.actions(s))
+        action = self.learner.choose(s, self.rng, greedy=self.greedy)
+        if action is None:
+            if not known:
+                asked = self._ask(s)
+                if asked is not None:
+                    return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
+                if self.config.similar_when_unknown:
+                    rule = table.generalize(s)
+                    if rule is not None:
+                        action = self._raction(rule[0].atom, s)
+                        if self.learn:  # start from the rule's value, not from nothing
+                            table.add(s, action)
+                            table.set(s, action, rule[1])
+                        return "similar", [(action, 1.0)], self.task.instantiate(action.atom, frame, self.rng)
+            command = self.task.random_primitive(frame, self.rng)
+            atom = self.task.abstract_action(frame, command)
+            if atom is None:  # a primitive with no motion: nothing to learn from it
+                atom = self.task.actions[0].atom
+                command = self.task.instantiate(atom, frame, self.rng)
+            action = self._raction(atom, s)
+            if self.learn:
+                table.add(s, action)
+            return "random", [(action, 1.0)], command
+        greedy_best = table.best(s)
+        is_greedy = greedy_best is not None and greedy_best[0] == action
+        if self.learner.config.blend and is_greedy:
+            weighted = blend_weights(
+                table.row(s), self.task.blend_group, self.learner.config.blend_k
+            )
+            if len(weighted) > 1:
+                return "blend", weighted, self._instantiate(weighted)
+        how = "greedy" if is_greedy else "explore"
+        return how, [(action, 1.0)], self.task.instantiate(action.atom, frame, self.rng)
+
+    def _ask(self, s: RState) -> RAction | None:
+        if self.teacher is None or not self.config.ask_when_unknown:
+            return None
+        self._counts["asked"] += 1
+        atom = self.teacher.ask(self.view(), [a.atom for a in self.task.actions])
+        if atom is None:
+            return None
+        action = self._raction(atom, s)
+        if self.learn:
+            self.learner.table.add(s, action, shown=True)
+        return action
+
+    def _raction(self, atom: Atom, s: RState) -> RAction:
+        """The r-action of an action atom in ``s``, with the task's preconditions."""
+        return RAction(atom, self.task.preconditions(atom, s))
+
+    def _finish_stopped(
+        self, s: RState, events: list[FeedbackEvent], credits: list[Credit], user_reward: float
+    ) -> StepReport:
+        self._done = True
+        self._reward += user_reward
+        return StepReport(
+            self.episode, self._step, self.time, s, None, "stopped", None, 0.0, user_reward, s,
+            True, False, events, credits,
+        )
+
+    # -- whole episodes --------------------------------------------------------------------
+    def report(self) -> EpisodeReport:
+        """The report of the current (or just finished) episode."""
+        outcome: Outcome = (
+            self._tracker.outcome(self._success)
+            if self._tracker is not None
+            else Outcome(self._success, False, False)
+        )
+        return EpisodeReport(
+            episode=self.episode,
+            steps=self._step,
+            robot_time=self.time,
+            wall_time=wallclock.perf_counter() - self._start_wall,
+            reward=self._reward,
+            task_reward=self._task_reward,
+            success=self._success,
+            outcome=outcome.category,
+            stopped=self._stopped,
+            interventions=dict(self._counts),
+            new_states=self._new_states,
+        )
+
+    def run_episode(
+        self, seed: int | None = None, learn: bool = True, greedy: bool = False
+    ) -> EpisodeReport:
+        """Run one whole episode and return its report."""
+        self.begin(seed, learn=learn, greedy=greedy)
+        while not self._done:
+            self.step()
+        if learn:
+            self.end_episode()
+        return self.report()
+
+    def end_episode(self) -> None:
+        """Learning between episodes: replay this one, plan, decay exploration."""
+        self.learner.end_episode(self._transitions, self._weights)
+
+
+def _control_period(env: gym.Env[Any, Any]) -> float:
+    """Seconds of robot time per step: the env's ``control_period`` or ``dt``, else 1/fps."""
+    base = env.unwrapped
+    for name in ("control_period", "dt"):
+        value = getattr(base, name, None)
+        if isinstance(value, (int, float)) and value > 0:
+            return float(value)
+    fps = env.metadata.get("render_fps") or 25
+    return 1.0 / float(fps)

@@ -1,0 +1,200 @@
+"""Learning a task under one of the paper's conditions: demonstrations, RL, simulation, feedback.
+
+:func:`learn` is the plain function behind ``teachrl learn`` and the experiments: it seeds the
+Q-table from demonstrations (when the condition has them), then runs real episodes on the robot
+environment, with interleaved practice in the cheap simulator between them and a teacher's
+feedback during them, as the condition says.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachrl.core.demos import Trace, tried_episodes
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.session.conditions import Condition, get_condition
+from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
+from teachrl.tasks import Task, get_task, make_env
+from teachrl.teachers.protocol import FeedbackSource
+
+SIMULATOR = "kinematic"
+"""The environment used for demonstrations by the scripted demonstrator and for practice."""
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """What ``teachrl learn`` does."""
+
+    task: str = "pickplace"
+    """Task name (see ``teachrl.tasks.TASKS``)."""
+    env: str = "kinematic"
+    """Environment the robot learns on: ``kinematic`` or ``fetch``."""
+    condition: str = "hd-rl"
+    """rl, hd-rl, hd-rl-fb, hd-s-rl or hd-s-rl-fb."""
+    demos: int = 5
+    """Number of scripted (noisy, non-expert) demonstrations, when the condition uses them."""
+    demos_from: Path | None = None
+    """A saved demonstration dataset or motion-capture CSV instead of the scripted demonstrator."""
+    episodes: int = 100
+    """Real episodes on the robot environment."""
+    seed: int = 0
+    """Seed of everything random in the run."""
+    rq: RQConfig = field(default_factory=RQConfig)
+    """rQ-learning hyper-parameters."""
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    """Unknown-state and feedback handling."""
+    teacher: str | None = None
+    """Teacher for the feedback conditions (default ``simulated``); also allowed on others."""
+    teacher_options: dict[str, Any] = field(default_factory=dict)
+    """Options for the teacher's config (e.g. ``{"misrecognition": 0.4}``)."""
+    simulation_seconds: float = 4.0
+    """Practice per real episode in the simulator, in seconds of simulated robot time."""
+    simulation_clock: str = "robot"
+    """``robot``: practise for that much simulated robot time; ``wall``: that much wall time."""
+    env_options: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments for the robot environment."""
+
+    def __post_init__(self) -> None:
+        get_condition(self.condition)  # raises a UserError naming the choices
+        if self.episodes < 0 or self.demos < 0:
+            raise ValueError("episodes and demos must be >= 0")
+        if self.simulation_seconds < 0:
+            raise ValueError("simulation_seconds must be >= 0")
+        if self.simulation_clock not in ("robot", "wall"):
+            raise ValueError("simulation_clock must be 'robot' or 'wall'")
+
+
+@dataclass
+class LearnResult:
+    """What a learning run produced."""
+
+    learner: RQLearner
+    task: Task
+    condition: Condition
+    episodes: list[EpisodeReport]
+    demonstrations: list[Trace]
+    demo_time: float
+    """Seconds the demonstrations took (their own timestamps)."""
+    simulation_time: float = 0.0
+    """Simulated robot seconds of interleaved practice."""
+    simulation_wall: float = 0.0
+    """Wall seconds spent practising."""
+    simulation_episodes: int = 0
+    wall_time: float = 0.0
+
+
+def load_or_make_demonstrations(
+    task: Task, count: int, rng: np.random.Generator, source: Path | None = None
+) -> list[Trace]:
+    """Demonstrations from ``source`` (a dataset or CSV), or ``count`` scripted ones."""
+    if source is not None:
+        from teachrl.storage.demos import load_demonstrations
+
+        return load_demonstrations(source)
+    from teachrl.tasks.pickplace.expert import demonstrate
+
+    env = make_env(task, SIMULATOR)
+    try:
+        return demonstrate(env, count, rng)
+    finally:
+        env.close()
+
+
+def make_teacher(
+    name: str, task: Task, rng: np.random.Generator, options: dict[str, Any]
+) -> FeedbackSource:
+    """A teacher from the registry in :mod:`teachrl.teachers`."""
+    from teachrl.teachers import make_teacher as build
+
+    return build(name, task, rng, options)
+
+
+def practice(
+    session: TeachingSession, budget: float, clock: str = "robot"
+) -> tuple[float, float, int]:
+    """Interleaved simulation: learn in the simulator for ``budget`` seconds.
+
+    Returns (simulated robot seconds, wall seconds, episodes). An episode in progress when the
+    budget runs out is finished, so the table never learns from a cut-off episode.
+    """
+    start = wallclock.perf_counter()
+    robot = 0.0
+    count = 0
+    while True:
+        spent = robot if clock == "robot" else wallclock.perf_counter() - start
+        if spent >= budget:
+            break
+        report = session.run_episode(learn=True)
+        robot += report.robot_time
+        count += 1
+    return robot, wallclock.perf_counter() - start, count
+
+
+def learn(
+    config: LearnConfig,
+    on_episode: Callable[[EpisodeReport], None] | None = None,
+    demonstrations: Sequence[Trace] | None = None,
+) -> LearnResult:
+    """Learn ``config.task`` under ``config.condition``; see :class:`LearnConfig`.
+
+    Args:
+        config: what to do.
+        on_episode: called after every real episode (progress bars, session records).
+        demonstrations: traces to use instead of loading or making them.
+    """
+    start = wallclock.perf_counter()
+    condition = get_condition(config.condition)
+    task = get_task(config.task)
+    seeds = np.random.SeedSequence(config.seed).spawn(4)
+    demo_rng, learn_rng, sim_rng, teacher_rng = (np.random.default_rng(s) for s in seeds)
+    learner = RQLearner(config.rq)
+    traces: list[Trace] = []
+    if condition.demonstrations:
+        traces = (
+            list(demonstrations)
+            if demonstrations is not None
+            else load_or_make_demonstrations(task, config.demos, demo_rng, config.demos_from)
+        )
+        learner.seed(tried_episodes(traces, task, config.rq.gamma))
+    teacher_name = config.teacher or ("simulated" if condition.feedback else None)
+    teacher = (
+        make_teacher(teacher_name, task, teacher_rng, config.teacher_options)
+        if teacher_name
+        else None
+    )
+    env = make_env(task, config.env, **config.env_options)
+    sim_session = None
+    if condition.simulation:
+        sim_env = make_env(task, SIMULATOR)
+        sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
+    session = TeachingSession(task, env, learner, learn_rng, teacher, config.loop)
+    result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
+    try:
+        if teacher is not None:
+            teacher.open()
+        for _ in range(config.episodes):
+            report = session.run_episode(learn=True)
+            result.episodes.append(report)
+            if sim_session is not None and config.simulation_seconds > 0:
+                robot, wall, count = practice(
+                    sim_session, config.simulation_seconds, config.simulation_clock
+                )
+                result.simulation_time += robot
+                result.simulation_wall += wall
+                result.simulation_episodes += count
+            if on_episode is not None:
+                on_episode(report)
+    finally:
+        if teacher is not None:
+            teacher.close()
+        env.close()
+        if sim_session is not None:
+            sim_session.env.close()
+    result.wall_time = wallclock.perf_counter() - start
+    return result

@@ -1,0 +1,127 @@
+"""Audio in: WAV files and raw PCM turned into the 16 kHz mono float signal the recognizer wants.
+
+Everything here is plain numpy and the standard library (``wave``), so reading and resampling
+work without sox or any audio library. Signals are float32 arrays in [-1, 1].
+"""
+
+from __future__ import annotations
+
+import wave
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from teachrl.errors import UserError
+
+#: The rate the acoustic model was trained at.
+MODEL_RATE = 16000
+
+
+@dataclass(frozen=True)
+class Audio:
+    """A mono signal and its sample rate.
+
+    Attributes:
+        samples: float32 samples in [-1, 1].
+        rate: samples per second.
+    """
+
+    samples: np.ndarray
+    rate: int
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds."""
+        return len(self.samples) / self.rate if self.rate else 0.0
+
+
+def _decode_frames(raw: bytes, width: int, channels: int) -> np.ndarray:
+    """PCM bytes of ``width`` bytes per sample -> float32 array of shape (frames, channels)."""
+    if width == 1:  # 8-bit WAV is unsigned
+        data = (np.frombuffer(raw, dtype=np.uint8).astype(np.float32) - 128.0) / 128.0
+    elif width == 2:
+        data = np.frombuffer(raw, dtype="<i2").astype(np.float32) / 32768.0
+    elif width == 3:
+        b = np.frombuffer(raw, dtype=np.uint8).reshape(-1, 3).astype(np.int32)
+        v = b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)
+        v = np.where(v >= 1 << 23, v - (1 << 24), v)
+        data = v.astype(np.float32) / float(1 << 23)
+    elif width == 4:
+        data = np.frombuffer(raw, dtype="<i4").astype(np.float32) / float(1 << 31)
+    else:
+        raise UserError(f"unsupported WAV sample width: {width} bytes")
+    return data.reshape(-1, channels)
+
+
+def read_wav(path: str | Path) -> Audio:
+    """Read a PCM WAV file at any rate and channel count, mixed down to mono.
+
+    Raises:
+        UserError: the file is missing, is not a WAV file, or uses an encoding we cannot read
+            (the message names the file).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"audio file not found: {p}")
+    try:
+        with wave.open(str(p), "rb") as w:
+            channels, width, rate = w.getnchannels(), w.getsampwidth(), w.getframerate()
+            raw = w.readframes(w.getnframes())
+    except (wave.Error, EOFError) as exc:
+        raise UserError(
+            f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. "
+            f"sox '{p}' -b 16 out.wav"
+        ) from None
+    if rate <= 0 or channels <= 0:
+        raise UserError(f"{p}: WAV header has rate {rate} and {channels} channels")
+    frames = _decode_frames(raw[: len(raw) - len(raw) % (width * channels)], width, channels)
+    return Audio(frames.mean(axis=1).astype(np.float32), rate)
+
+
+def pcm16_to_float(data: bytes) -> np.ndarray:
+    """Little-endian signed 16-bit mono PCM bytes -> float32 samples (an odd last byte is dropped)."""
+    return np.frombuffer(data[: len(data) - len(data) % 2], dtype="<i2").astype(np.float32) / 32768.0
+
+
+def float_to_pcm16(samples: np.ndarray) -> bytes:
+    """Float samples -> little-endian signed 16-bit PCM bytes, clipping at full scale."""
+    return (np.clip(samples, -1.0, 32767 / 32768) * 32768.0).astype("<i2").tobytes()
+
+
+def resample(samples: np.ndarray, rate: int, target: int = MODEL_RATE) -> np.ndarray:
+    """Band-limited resampling of a whole utterance by FFT (exact for the short clips we decode).
+
+    The spectrum is truncated (down-sampling, which removes everything above the new Nyquist
+    frequency, so nothing aliases) or zero-padded (up-sampling).
+    """
+    if rate == target or len(samples) == 0:
+        return samples.astype(np.float32)
+    n_out = int(round(len(samples) * target / rate))
+    # Pad to an even length so the Nyquist bin is well defined, and a little past the end so the
+    # circular FFT does not wrap the last samples onto the first.
+    pad = len(samples) // 16 + 64
+    x = np.concatenate([samples.astype(np.float64), np.zeros(pad)])
+    spec = np.fft.rfft(x)
+    n_pad_out = int(round(len(x) * target / rate))
+    k = n_pad_out // 2 + 1
+    out_spec = np.zeros(k, dtype=complex)
+    m = min(k, len(spec))
+    out_spec[:m] = spec[:m]
+    y = np.fft.irfft(out_spec, n_pad_out) * (n_pad_out / len(x))
+    return y[:n_out].astype(np.float32)
+
+
+def to_model_rate(audio: Audio) -> np.ndarray:
+    """The signal resampled to the acoustic model's 16 kHz."""
+    return resample(audio.samples, audio.rate, MODEL_RATE)
+
+
+def write_wav(path: str | Path, samples: np.ndarray, rate: int, channels: int = 1) -> None:
+    """Write 16-bit PCM WAV (mono samples are duplicated when ``channels`` > 1); for corpora."""
+    data = np.repeat(samples[:, None], channels, axis=1).reshape(-1)
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(channels)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(float_to_pcm16(data))

@@ -1,0 +1,97 @@
+"""What a task provides: predicates, r-actions, task reward, expert, outcome and environments.
+
+A task is everything specific to one problem; the core, the session and the interfaces only see
+this protocol. Tasks are found by name in :data:`teachrl.tasks.TASKS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from teachrl.core.predicates import Frame, PredicateSet
+from teachrl.core.relational import Atom, RAction, RState
+
+
+@dataclass
+class Outcome:
+    """How an episode ended, in the paper's three categories (section 4)."""
+
+    success: bool
+    reached_start: bool
+    reached_target: bool
+
+    @property
+    def category(self) -> str:
+        """``success``, ``incomplete`` (reached both positions, not delivered) or ``failed``."""
+        if self.success:
+            return "success"
+        if self.reached_start and self.reached_target:
+            return "incomplete"
+        return "failed"
+
+
+class OutcomeTracker(Protocol):
+    """Watches the frames of one episode to classify its outcome."""
+
+    def observe(self, frame: Frame) -> None:
+        """Record one frame."""
+
+    def outcome(self, success: bool) -> Outcome:
+        """The outcome once the episode is over."""
+        ...
+
+
+class Task(Protocol):
+    """A teachable task."""
+
+    name: str
+    predicates: PredicateSet
+    actions: tuple[RAction, ...]
+    """The r-actions a teacher may command."""
+    envs: Mapping[str, Callable[..., gym.Env[Any, Any]]]
+    """Environment factories by name (``kinematic``, ``fetch``); the first is the cheap simulator."""
+
+    def frame(self, observation: Any, time: float) -> Frame:
+        """The frame of an environment observation."""
+        ...
+
+    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
+        """The action atom of a primitive command (None: no motion)."""
+        ...
+
+    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        """A primitive command for an r-action, drawn among those it stands for."""
+        ...
+
+    def random_primitive(self, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        """A random primitive command."""
+        ...
+
+    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+        """R_task of a step and whether the goal was reached."""
+        ...
+
+    def preconditions(self, atom: Atom, state: RState) -> RState:
+        """The atoms of ``state`` an action depends on: its r-action's preconditions."""
+        ...
+
+    def expert(self, frame: Frame) -> Atom:
+        """The right r-action in a frame."""
+        ...
+
+    def blend_group(self, action: RAction) -> str | None:
+        """The direction group of an r-action for blending, or None."""
+        ...
+
+    def outcome_tracker(self) -> OutcomeTracker:
+        """A fresh tracker for one episode."""
+        ...
+
+    def describe(self, frame: Frame) -> str:
+        """A compact text view of a frame (for the terminal)."""
+        ...

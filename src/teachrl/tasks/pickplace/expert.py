@@ -1,0 +1,137 @@
+"""The pick-and-place expert and a scripted demonstrator that is a non-expert on purpose.
+
+The expert knows the right r-action in every r-state; the simulated teacher uses it to judge and
+command. The demonstrator plays a person showing the task with their hand: it follows one of
+several strategies (x-y first, height first, largest gap first), moves by noisy amounts with
+off-axis jitter, hesitates, and makes mistakes, so its traces are sub-optimal and disagree with
+each other, as the paper's human demonstrations do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from teachrl.core.demos import Trace
+from teachrl.core.relational import Atom
+from teachrl.tasks.pickplace import predicates as P
+from teachrl.tasks.pickplace.frame import frame_from_observation
+
+STRATEGIES = ("xy-first", "height-first", "largest-first")
+
+
+def _axis_order(delta: np.ndarray, strategy: str, holding: bool) -> list[int]:
+    if not holding:
+        # Reaching the block: always from above, so x-y before height whatever the strategy.
+        xy = sorted((0, 1), key=lambda i: -abs(delta[i]))
+        return [*xy, 2]
+    if strategy == "xy-first":
+        return [*sorted((0, 1), key=lambda i: -abs(delta[i])), 2]
+    if strategy == "height-first":
+        return [2, *sorted((0, 1), key=lambda i: -abs(delta[i]))]
+    return sorted(range(3), key=lambda i: -abs(delta[i]))
+
+
+def expert_action(frame: dict[str, object], strategy: str = "largest-first") -> Atom:
+    """The right r-action in ``frame``: open if needed, close the gap axis by axis, then grasp."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown strategy {strategy!r}; choose from {STRATEGIES}")
+    holding = P.is_holding(frame)
+    if not holding and not P.gripper_open(frame):
+        return P.RELEASE.atom
+    delta = P.offsets(frame)
+    for axis in _axis_order(delta, strategy, holding):
+        if P.quality(abs(float(delta[axis]))) != "over":
+            for name, (i, sign) in P.DIRECTIONS.items():
+                if i == axis and sign * delta[axis] < 0:
+                    return Atom("move", (name,))
+    return P.GRASP.atom if not holding else Atom("move", ("down",))
+
+
+@dataclass(frozen=True)
+class DemonstratorConfig:
+    """How a scripted non-expert demonstrates."""
+
+    mistake: float = 0.12
+    """Probability that a step moves in a random direction instead of the right one."""
+    hesitation: float = 0.05
+    """Probability that a step holds still (a frame with no motion)."""
+    magnitude_noise: float = 0.35
+    """Relative spread of a move's length around what the r-action would do."""
+    jitter: float = 0.25
+    """Off-axis motion, relative to the main motion: hands do not move along one axis."""
+    strategies: tuple[str, ...] = STRATEGIES
+    """Strategies to pick from, one per demonstration."""
+    max_steps: int = 150
+    """Give up a demonstration after this many steps."""
+    tries: int = 3
+    """Attempts per demonstration before keeping a failed one."""
+
+    def __post_init__(self) -> None:
+        for name in ("mistake", "hesitation"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"{name} must be in [0, 1)")
+        bad = set(self.strategies) - set(STRATEGIES)
+        if bad or not self.strategies:
+            raise ValueError(f"strategies must be among {STRATEGIES}, got {self.strategies}")
+
+
+def demonstrate_once(
+    env: gym.Env[np.ndarray, np.ndarray],
+    rng: np.random.Generator,
+    config: DemonstratorConfig,
+    strategy: str,
+) -> tuple[Trace, bool]:
+    """Run one noisy demonstration on ``env``; return its trace and whether it succeeded."""
+    obs, info = env.reset(seed=int(rng.integers(2**31)))
+    frame = frame_from_observation(obs, 0.0)
+    frames, actions, times = [frame], [], [0.0]
+    success = False
+    for _ in range(config.max_steps):
+        u = rng.random()
+        if u < config.hesitation:
+            command = np.zeros(4)
+            command[3] = 1.0 if P.gripper_open(frame) else -1.0
+        else:
+            if u < config.hesitation + config.mistake:
+                atom = P.MOVES[int(rng.integers(len(P.MOVES)))].atom
+            else:
+                atom = expert_action(frame, strategy)
+            command = P.instantiate(atom, frame, rng)
+            motion = command[:3]
+            size = float(np.max(np.abs(motion)))
+            if size > 0:
+                off_axis = np.abs(motion) < size
+                motion *= max(0.2, 1.0 + config.magnitude_noise * rng.standard_normal())
+                motion += config.jitter * size * rng.uniform(-1, 1, size=3) * off_axis
+                command[:3] = np.clip(motion, -1, 1)
+        obs, _, terminated, truncated, info = env.step(command.astype(np.float32))
+        frame = frame_from_observation(obs, float(info.get("robot_time", len(frames) * 0.04)))
+        frames.append(frame)
+        actions.append(command)
+        times.append(frame["time"])
+        if terminated or truncated:
+            success = bool(info.get("is_success", terminated))
+            break
+    return Trace(frames, actions, times, meta={"strategy": strategy, "success": success}), success
+
+
+def demonstrate(
+    env: gym.Env[np.ndarray, np.ndarray],
+    count: int,
+    rng: np.random.Generator,
+    config: DemonstratorConfig | None = None,
+) -> list[Trace]:
+    """``count`` demonstrations by the scripted non-expert, each with a strategy drawn at random."""
+    config = config or DemonstratorConfig()
+    traces = []
+    for _ in range(count):
+        strategy = config.strategies[int(rng.integers(len(config.strategies)))]
+        for attempt in range(config.tries):
+            trace, ok = demonstrate_once(env, rng, config, strategy)
+            if ok or attempt == config.tries - 1:
+                traces.append(trace)
+                break
+    return traces

@@ -1,0 +1,148 @@
+"""A fast kinematic simulator of a Cartesian gripper, a block and a goal.
+
+It is the cheap simulator that teachrl interleaves with the robot (section 4 of the paper: "we
+interleave a few seconds of simulation after each episode"), and it poses the same tasks as
+FetchPickAndPlace: same world frame, same sampling of object and goal, same 4-number action
+(dx, dy, dz scaled by 0.05 m, and the gripper: > 0 opens, <= 0 closes), same 25 Hz control period.
+
+Physics is kinematic: the gripper moves exactly as commanded, clamped to the work volume (a move
+that would leave it is refused and rewarded -10); a closing gripper holds the block when it is
+within the grasp tolerance; a held block moves with the gripper and may slip (``slip``); a
+released block drops to the table.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from teachrl.tasks.pickplace import predicates as P
+from teachrl.tasks.pickplace.frame import (
+    GRIPPER_HOME,
+    OBSERVATION_SIZE,
+    TABLE_HEIGHT,
+    sample_task,
+)
+
+CONTROL_PERIOD = 0.04
+"""Seconds of robot time per step (Fetch: 20 MuJoCo steps of 2 ms)."""
+FINGERS_OPEN_WIDTH = 0.1
+FINGERS_HOLDING_WIDTH = 0.05
+
+
+class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Pick a block and place it at a goal, kinematically; the paper's reward.
+
+    Observation: gripper xyz, object xyz, goal xyz, finger opening (see ``frame.py``).
+    Reward: +100 when the object is within 5 cm of the goal (terminates), -10 for a move refused
+    at the work volume's edge, -1 otherwise. ``info`` has ``is_success``, ``out_of_bounds`` and
+    ``robot_time`` (seconds of simulated robot time since reset).
+    """
+
+    metadata = {"render_modes": ["ansi"], "render_fps": 25}
+    control_period = CONTROL_PERIOD
+
+    def __init__(
+        self,
+        max_episode_steps: int = 100,
+        slip: float = 0.0,
+        start_noise: float = 0.05,
+        render_mode: str | None = None,
+    ) -> None:
+        if not 0 <= slip < 1:
+            raise ValueError(f"slip must be in [0, 1), got {slip}")
+        self.max_episode_steps = max_episode_steps
+        self.slip = slip
+        self.start_noise = start_noise
+        self.render_mode = render_mode
+        low = np.concatenate([P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, [0.0]])
+        high = np.concatenate([P.WORKSPACE_HIGH + 0.5, P.WORKSPACE_HIGH + 0.5, P.WORKSPACE_HIGH + 0.5, [0.1]])
+        self.observation_space = spaces.Box(low, high, shape=(OBSERVATION_SIZE,), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self._lo = P.WORKSPACE_LOW.tolist()
+        self._hi = P.WORKSPACE_HIGH.tolist()
+        self._g = [0.0, 0.0, 0.0]
+        self._o = [0.0, 0.0, 0.0]
+        self._goal = [0.0, 0.0, 0.0]
+        self._fingers = FINGERS_OPEN_WIDTH
+        self._holding = False
+        self._steps = 0
+
+    # Plain Python floats on 3-vectors: far faster than numpy at this size (see benchmarks/).
+    def _obs(self) -> np.ndarray:
+        return np.array([*self._g, *self._o, *self._goal, self._fingers])
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        start = GRIPPER_HOME + rng.uniform(-self.start_noise, self.start_noise, size=3)
+        obj, goal = sample_task(rng, start)
+        if options:
+            obj = np.asarray(options.get("object", obj), dtype=float)
+            goal = np.asarray(options.get("goal", goal), dtype=float)
+            start = np.asarray(options.get("gripper", start), dtype=float)
+        self._g = start.tolist()
+        self._o = obj.tolist()
+        self._goal = goal.tolist()
+        self._fingers = FINGERS_OPEN_WIDTH
+        self._holding = False
+        self._steps = 0
+        return self._obs(), {"is_success": False, "out_of_bounds": False, "robot_time": 0.0}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a0, a1, a2, grip = (float(x) for x in action)
+        g, o = self._g, self._o
+        moved = [
+            g[0] + max(-1.0, min(1.0, a0)) * P.ACTION_SCALE,
+            g[1] + max(-1.0, min(1.0, a1)) * P.ACTION_SCALE,
+            g[2] + max(-1.0, min(1.0, a2)) * P.ACTION_SCALE,
+        ]
+        lo, hi = self._lo, self._hi
+        out = any(moved[i] < lo[i] or moved[i] > hi[i] for i in range(3))
+        if not out:
+            g = self._g = moved
+        if grip > 0:
+            if self._holding:  # release: the block drops to the table
+                self._holding = False
+                o = self._o = [g[0], g[1], TABLE_HEIGHT]
+            self._fingers = FINGERS_OPEN_WIDTH
+        elif not self._holding:
+            if self._fingers > P.FINGERS_OPEN and all(
+                abs(g[i] - o[i]) < P.GRASP_TOLERANCE for i in range(3)
+            ):
+                self._holding = True
+                self._fingers = FINGERS_HOLDING_WIDTH
+            else:  # closes on nothing (an already closed gripper must open before it grasps)
+                self._fingers = 0.0
+        if self._holding:
+            if self.slip and self.np_random.random() < self.slip:
+                self._holding = False
+                self._fingers = 0.0
+                o = self._o = [g[0], g[1], TABLE_HEIGHT]
+            else:
+                o = self._o = list(g)
+        self._steps += 1
+        dx, dy, dz = o[0] - self._goal[0], o[1] - self._goal[1], o[2] - self._goal[2]
+        success = dx * dx + dy * dy + dz * dz < P.SUCCESS_DISTANCE**2
+        reward = 100.0 if success else (-10.0 if out else -1.0)
+        truncated = not success and self._steps >= self.max_episode_steps
+        info = {
+            "is_success": success,
+            "out_of_bounds": out,
+            "robot_time": self._steps * CONTROL_PERIOD,
+        }
+        return self._obs(), reward, success, truncated, info
+
+    def render(self) -> str | None:
+        if self.render_mode != "ansi":
+            return None
+        g, o, goal = self._g, self._o, self._goal
+        return (
+            f"gripper ({g[0]:.3f}, {g[1]:.3f}, {g[2]:.3f}) fingers {self._fingers:.2f}  "
+            f"object ({o[0]:.3f}, {o[1]:.3f}, {o[2]:.3f})  goal ({goal[0]:.3f}, {goal[1]:.3f}, {goal[2]:.3f})"
+        )

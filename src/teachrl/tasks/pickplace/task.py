@@ -1,0 +1,100 @@
+"""The pick-and-place task of the paper's experiments, as one object the session can drive."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from teachrl.core.predicates import Frame
+from teachrl.core.relational import Atom, RAction, RState
+from teachrl.tasks.base import Outcome
+from teachrl.tasks.pickplace import predicates as P
+from teachrl.tasks.pickplace.expert import expert_action
+from teachrl.tasks.pickplace.frame import frame_from_observation
+
+
+def make_kinematic(**kwargs: Any) -> gym.Env[np.ndarray, np.ndarray]:
+    """Our kinematic simulator (the cheap one)."""
+    from teachrl.tasks.pickplace.kinematic import KinematicPickPlaceEnv
+
+    return KinematicPickPlaceEnv(**kwargs)
+
+
+def make_fetch(**kwargs: Any) -> gym.Env[np.ndarray, np.ndarray]:
+    """gymnasium-robotics' FetchPickAndPlace behind the pick-and-place adapter (the robot)."""
+    from teachrl.tasks.pickplace.fetch import make_fetch_env
+
+    return make_fetch_env(**kwargs)
+
+
+class PickPlaceTracker:
+    """Classifies a pick-and-place episode: did the gripper reach the object, then the goal?"""
+
+    def __init__(self) -> None:
+        self.reached_object = False
+        self.reached_goal = False
+
+    def observe(self, frame: Frame) -> None:
+        """Record one frame."""
+        g = np.asarray(frame["gripper"])
+        if np.all(np.abs(g - np.asarray(frame["object"])) < 0.03):
+            self.reached_object = True
+        if self.reached_object and np.linalg.norm(g - np.asarray(frame["goal"])) < 0.05:
+            self.reached_goal = True
+
+    def outcome(self, success: bool) -> Outcome:
+        """The outcome once the episode is over."""
+        return Outcome(success, self.reached_object or success, self.reached_goal or success)
+
+
+class PickPlaceTask:
+    """Pick a block from a random place and put it at a random reachable goal."""
+
+    name = "pickplace"
+    predicates = P.PREDICATES
+    actions = P.ACTIONS
+    envs: Mapping[str, Callable[..., gym.Env[Any, Any]]] = {
+        "kinematic": make_kinematic,
+        "fetch": make_fetch,
+    }
+
+    def __init__(self, expert_strategy: str = "largest-first") -> None:
+        self.expert_strategy = expert_strategy
+
+    def frame(self, observation: Any, time: float) -> Frame:
+        return frame_from_observation(observation, time)
+
+    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
+        return P.abstract_action(frame, command)
+
+    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        return P.instantiate(atom, frame, rng)
+
+    def random_primitive(self, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        return P.random_primitive(frame, rng)
+
+    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+        return P.task_reward(frame, next_frame)
+
+    def preconditions(self, atom: Atom, state: RState) -> RState:
+        return P.preconditions(atom, state)
+
+    def expert(self, frame: Frame) -> Atom:
+        return expert_action(dict(frame), self.expert_strategy)
+
+    def blend_group(self, action: RAction) -> str | None:
+        return P.blend_group(action)
+
+    def outcome_tracker(self) -> PickPlaceTracker:
+        return PickPlaceTracker()
+
+    def describe(self, frame: Frame) -> str:
+        g, o, goal = (np.asarray(frame[k]) for k in ("gripper", "object", "goal"))
+        grip = "holding" if P.is_holding(frame) else ("open" if P.gripper_open(frame) else "closed")
+        return (
+            f"gripper {np.round(g, 3).tolist()} ({grip})  object {np.round(o, 3).tolist()}  "
+            f"goal {np.round(goal, 3).tolist()}"
+        )
