@@ -58,7 +58,7 @@ class Abstraction(Protocol):
         ...
 
     def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
-        """R_task of the step from ``frame`` to ``next_frame`` and whether it reached the goal."""
+        """R_task of the step from ``frame`` to ``next_frame`` and whether the episode ends."""
         ...
 
     def preconditions(self, atom: Atom, state: RState) -> RState:
@@ -90,7 +90,7 @@ def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -
         for k, j in enumerate(range(i, end)):
             r, done = abstraction.task_reward(trace.frames[j], trace.frames[j + 1])
             reward += gamma**k * r
-            if done:  # the goal was reached inside this r-step
+            if done:  # the episode ended inside this r-step (goal reached, or failed)
                 terminal, end = True, j + 1
                 break
         s = states[i]

@@ -33,14 +33,28 @@ from teachrl.core.relational import RAction, RState, Transition
 
 
 @dataclass
-class _Cell:
+class _Samples:
     visits: int = 0
     task_reward: float = 0.0
     """Sum of sampled (discounted) task rewards."""
-    user_reward: float = 0.0
-    """Sum of user rewards credited to this cell (persistent dynamic shaping)."""
     outcomes: dict[tuple[RState, int, bool], int] = field(default_factory=dict)
     """(next r-state, steps, terminal) -> count."""
+
+    def add(self, t: Transition) -> None:
+        self.visits += 1
+        self.task_reward += t.reward
+        key = (t.next_rstate, t.steps, t.terminal)
+        self.outcomes[key] = self.outcomes.get(key, 0) + 1
+
+
+@dataclass
+class _Cell:
+    shown: _Samples = field(default_factory=_Samples)
+    """What followed (s, a) in people's demonstrations."""
+    own: _Samples = field(default_factory=_Samples)
+    """What followed (s, a) when the robot did it."""
+    user_reward: float = 0.0
+    """Sum of user rewards credited to this cell (persistent dynamic shaping)."""
 
 
 class RelationalModel:
@@ -52,13 +66,10 @@ class RelationalModel:
     def __len__(self) -> int:
         return sum(len(r) for r in self._cells.values())
 
-    def add(self, t: Transition) -> None:
-        """Count one observed transition."""
+    def add(self, t: Transition, shown: bool = False) -> None:
+        """Count one transition: ``shown`` for a demonstration, else the robot's own."""
         cell = self._cells.setdefault(t.rstate, {}).setdefault(t.raction, _Cell())
-        cell.visits += 1
-        cell.task_reward += t.reward
-        key = (t.next_rstate, t.steps, t.terminal)
-        cell.outcomes[key] = cell.outcomes.get(key, 0) + 1
+        (cell.shown if shown else cell.own).add(t)
 
     def add_user_reward(self, state: RState, action: RAction, reward: float) -> None:
         """Credit (or, negative, take back) a user reward to a cell."""
@@ -66,15 +77,23 @@ class RelationalModel:
         cell.user_reward += reward
 
     def expected(self, state: RState, action: RAction, table: QTable, gamma: float) -> float | None:
-        """The model's one-step backup of (s, a), or None when the cell was never tried."""
+        """The model's one-step backup of (s, a), or None when the cell was never tried.
+
+        The robot's own outcomes, once it has any, replace what the demonstrations showed: a
+        person's hand does not move as the robot does (the correspondence problem), so a
+        demonstrated r-action only predicts the robot's until the robot has tried it.
+        """
         cell = self._cells.get(state, {}).get(action)
-        if cell is None or cell.visits == 0:
+        if cell is None:
+            return None
+        samples = cell.own if cell.own.visits else cell.shown
+        if samples.visits == 0:
             return None
         future = 0.0
-        for (nxt, steps, terminal), count in cell.outcomes.items():
+        for (nxt, steps, terminal), count in samples.outcomes.items():
             if not terminal:
                 future += count * gamma**steps * table.max_q(nxt)
-        return (cell.task_reward + future) / cell.visits + cell.user_reward
+        return (samples.task_reward + future) / samples.visits + cell.user_reward
 
     def sweep(self, table: QTable, gamma: float, sweeps: int = 1, beta: float = 1.0) -> float:
         """Move every tried cell of ``table`` towards its backup; return the last max change."""

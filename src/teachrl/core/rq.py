@@ -184,7 +184,7 @@ class RQLearner:
                 self.table.add(t.rstate, t.raction, shown=True)
                 self.table.add_state(t.next_rstate)
                 if self.model is not None:
-                    self.model.add(t)
+                    self.model.add(t, shown=True)
         count = 0
         for _ in range(self.config.demo_replays):
             for ep in episodes:

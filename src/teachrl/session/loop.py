@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time as wallclock
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -111,6 +112,7 @@ class TeachingSession:
         teacher: FeedbackSource | None = None,
         config: LoopConfig | None = None,
         control_period: float | None = None,
+        on_step: Callable[[StepReport], None] | None = None,
     ) -> None:
         self.task = task
         self.env = env
@@ -120,6 +122,8 @@ class TeachingSession:
         self.config = config or LoopConfig()
         self.shaper = Shaper(self.config.shaping, learner.config.alpha, learner.model)
         self.control_period = control_period or _control_period(env)
+        self.on_step = on_step
+        """Called with every step's report (session records, live displays)."""
         self.episode = -1
         self.learn = True
         self.greedy = False
@@ -234,7 +238,7 @@ class TeachingSession:
                 commanded = self._raction(meaning.command, s)
         if self._stopped:
             self._commit(s, terminal=False)
-            return self._finish_stopped(s, events, credits, user_reward)
+            return self._emit(self._finish_stopped(s, events, credits, user_reward))
 
         origin = self._origin if self._current else s
         if commanded is not None or not self._continues(s):
@@ -266,11 +270,18 @@ class TeachingSession:
         self._reward += reward + user_reward
         self._task_reward += reward
         self._success = success
-        return StepReport(
-            self.episode, self._step, self.time, s, acting, self._how, command,
-            float(reward), user_reward, s2, self._done, success, events, credits,
-            bool(info.get("out_of_bounds", False)),
+        return self._emit(
+            StepReport(
+                self.episode, self._step, self.time, s, acting, self._how, command,
+                float(reward), user_reward, s2, self._done, success, events, credits,
+                bool(info.get("out_of_bounds", False)),
+            )
         )
+
+    def _emit(self, report: StepReport) -> StepReport:
+        if self.on_step is not None:
+            self.on_step(report)
+        return report
 
     def _persistent(self) -> bool:
         """Whether the r-step in progress may go on (moves persist; gripper actions do not)."""

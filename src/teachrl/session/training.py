@@ -19,7 +19,7 @@ import numpy as np
 from teachrl.core.demos import Trace, tried_episodes
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.session.conditions import Condition, get_condition
-from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
+from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.protocol import FeedbackSource
 
@@ -140,6 +140,8 @@ def learn(
     config: LearnConfig,
     on_episode: Callable[[EpisodeReport], None] | None = None,
     demonstrations: Sequence[Trace] | None = None,
+    on_step: Callable[[StepReport], None] | None = None,
+    teacher: FeedbackSource | None = None,
 ) -> LearnResult:
     """Learn ``config.task`` under ``config.condition``; see :class:`LearnConfig`.
 
@@ -147,6 +149,8 @@ def learn(
         config: what to do.
         on_episode: called after every real episode (progress bars, session records).
         demonstrations: traces to use instead of loading or making them.
+        on_step: called after every step of a real episode (session records, live views).
+        teacher: a ready teacher (keyboard, speech) instead of one built from ``config.teacher``.
     """
     start = wallclock.perf_counter()
     condition = get_condition(config.condition)
@@ -163,17 +167,14 @@ def learn(
         )
         learner.seed(tried_episodes(traces, task, config.rq.gamma))
     teacher_name = config.teacher or ("simulated" if condition.feedback else None)
-    teacher = (
-        make_teacher(teacher_name, task, teacher_rng, config.teacher_options)
-        if teacher_name
-        else None
-    )
+    if teacher is None and teacher_name:
+        teacher = make_teacher(teacher_name, task, teacher_rng, config.teacher_options)
     env = make_env(task, config.env, **config.env_options)
     sim_session = None
     if condition.simulation:
         sim_env = make_env(task, SIMULATOR)
         sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
-    session = TeachingSession(task, env, learner, learn_rng, teacher, config.loop)
+    session = TeachingSession(task, env, learner, learn_rng, teacher, config.loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
     try:
         if teacher is not None:

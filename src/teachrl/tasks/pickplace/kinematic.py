@@ -37,9 +37,10 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
     """Pick a block and place it at a goal, kinematically; the paper's reward.
 
     Observation: gripper xyz, object xyz, goal xyz, finger opening (see ``frame.py``).
-    Reward: +100 when the object is within 5 cm of the goal (terminates), -10 for a move refused
-    at the work volume's edge, -1 otherwise. ``info`` has ``is_success``, ``out_of_bounds`` and
-    ``robot_time`` (seconds of simulated robot time since reset).
+    Reward (``predicates.task_reward``): +100 when the object is within 5 cm of the goal
+    (terminates), -10 when the object is dropped away from the goal (terminates), -10 for a move
+    refused at the work volume's edge, -1 otherwise. ``info`` has ``is_success``,
+    ``out_of_bounds``, ``dropped`` and ``robot_time`` (simulated robot seconds since reset).
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 25}
@@ -106,6 +107,7 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         out = any(moved[i] < lo[i] or moved[i] > hi[i] for i in range(3))
         if not out:
             g = self._g = moved
+        was_holding = self._holding
         if grip > 0:
             if self._holding:  # release: the block drops to the table
                 self._holding = False
@@ -129,14 +131,17 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         self._steps += 1
         dx, dy, dz = o[0] - self._goal[0], o[1] - self._goal[1], o[2] - self._goal[2]
         success = dx * dx + dy * dy + dz * dz < P.SUCCESS_DISTANCE**2
-        reward = 100.0 if success else (-10.0 if out else -1.0)
-        truncated = not success and self._steps >= self.max_episode_steps
+        dropped = was_holding and not self._holding and not success
+        reward = 100.0 if success else (-10.0 if out or dropped else -1.0)
+        terminated = success or dropped
+        truncated = not terminated and self._steps >= self.max_episode_steps
         info = {
             "is_success": success,
             "out_of_bounds": out,
+            "dropped": dropped,
             "robot_time": self._steps * CONTROL_PERIOD,
         }
-        return self._obs(), reward, success, truncated, info
+        return self._obs(), reward, terminated, truncated, info
 
     def render(self) -> str | None:
         if self.render_mode != "ansi":

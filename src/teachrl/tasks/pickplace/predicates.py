@@ -217,10 +217,23 @@ def out_of_workspace(position: np.ndarray) -> bool:
     return bool(np.any(p < WORKSPACE_LOW - 1e-9) or np.any(p > WORKSPACE_HIGH + 1e-9))
 
 
+def dropped(frame: Frame, next_frame: Frame) -> bool:
+    """The object left the gripper away from the goal (released or slipped)."""
+    return is_holding(frame) and not is_holding(next_frame) and not delivered(next_frame)
+
+
 def task_reward(frame: Frame, next_frame: Frame) -> tuple[float, bool]:
-    """The paper's R_task: +100 at the goal, -10 outside the working area, -1 otherwise."""
+    """The paper's R_task and whether the episode ends.
+
+    +100 at the goal (ends), -10 outside the working area, -1 otherwise. Dropping the object away
+    from the goal also costs -10 and ends the episode (the paper's "falls from the gripper during
+    its transfer"): without it, releasing and re-grasping looks like a gamble worth taking, since
+    while the gripper is empty the r-state says nothing of the goal.
+    """
     if delivered(next_frame):
         return 100.0, True
+    if dropped(frame, next_frame):
+        return -10.0, True
     if out_of_workspace(next_frame["gripper"]):
         return -10.0, False
     return -1.0, False

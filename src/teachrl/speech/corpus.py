@@ -1,0 +1,125 @@
+"""Synthesized speech corpora (espeak-ng, optional noise) for tests, tuning and benchmarks.
+
+The tuning voices and the held-out voices are disjoint on purpose: accuracy is reported on voices
+the decoder settings were never tuned on.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from teachrl.errors import UserError
+from teachrl.speech.audio import Audio, write_wav
+
+#: Voices the recognizer settings were tuned on.
+TUNING_VOICES = ("en-us", "en-us+m3", "en-us+f2", "en-gb-x-rp", "en-gb-x-gbcwmd+m4", "en-us+f5")
+#: Voices never used for tuning: what accuracy is reported on.
+HELD_OUT_VOICES = ("en-gb", "en-gb+m7", "en+f4", "en-gb-scotland", "en-029+m2", "en-us-nyc+f1")
+#: Speaking rates (words per minute) of the held-out corpus.
+HELD_OUT_SPEEDS = (120, 150, 180)
+
+
+def espeak_available() -> bool:
+    """Whether the espeak-ng program is installed."""
+    return shutil.which("espeak-ng") is not None
+
+
+def synthesize(text: str, voice: str = "en-us", speed: int = 160, amplitude: int = 100) -> Audio:
+    """Speak ``text`` with espeak-ng and return the audio (22.05 kHz mono).
+
+    Args:
+        text: what to say.
+        voice: an espeak-ng voice, optionally with a variant (``en-gb+m7``).
+        speed: words per minute.
+        amplitude: espeak-ng amplitude, 0..200 (100 is ordinary, 200 shouting-loud).
+
+    Raises:
+        UserError: espeak-ng is missing or fails (the message says which voice).
+    """
+    if not espeak_available():
+        raise UserError("espeak-ng is not installed: apt-get install espeak-ng")
+    cmd = ["espeak-ng", "-v", voice, "-s", str(speed), "-a", str(amplitude), "--stdout", text]
+    proc = subprocess.run(cmd, capture_output=True, check=False)
+    if proc.returncode != 0 or len(proc.stdout) < 44:
+        raise UserError(f"espeak-ng failed for voice {voice!r}: {proc.stderr.decode().strip()}")
+    # espeak-ng streams a WAV whose size fields are not filled in; read the chunks by hand.
+    rate, pcm = _parse_stream_wav(proc.stdout)
+    samples = np.frombuffer(pcm, dtype="<i2").astype(np.float32) / 32768.0
+    return Audio(samples, rate)
+
+
+def _parse_stream_wav(data: bytes) -> tuple[int, bytes]:
+    """The rate and PCM of a 16-bit mono WAV byte string whose size fields may be bogus."""
+    if data[:4] != b"RIFF" or data[8:12] != b"WAVE":
+        raise UserError("espeak-ng did not produce WAV audio")
+    pos, rate, pcm = 12, 22050, b""
+    while pos + 8 <= len(data):
+        cid, size = data[pos : pos + 4], int.from_bytes(data[pos + 4 : pos + 8], "little")
+        body = pos + 8
+        if cid == b"fmt ":
+            rate = int.from_bytes(data[body + 4 : body + 8], "little")
+        if cid == b"data":
+            pcm = data[body:]
+            break
+        pos = body + size + size % 2
+    return rate, pcm[: len(pcm) - len(pcm) % 2]
+
+
+def add_noise(samples: np.ndarray, snr_db: float, rng: np.random.Generator) -> np.ndarray:
+    """White noise at ``snr_db`` below the speech level (loudest half of the signal)."""
+    from teachrl.speech.loudness import loudness_dbfs
+
+    level = loudness_dbfs(samples, 16000)
+    sigma = 10 ** ((level - snr_db) / 20)
+    return (samples + rng.normal(0.0, sigma, len(samples))).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class CorpusItem:
+    """One synthesized utterance on disk.
+
+    Attributes:
+        path: the WAV file.
+        phrase: what was said (the truth).
+        voice: espeak-ng voice.
+        speed: words per minute.
+        snr_db: signal-to-noise ratio of added noise, or None for clean audio.
+    """
+
+    path: Path
+    phrase: str
+    voice: str
+    speed: int
+    snr_db: float | None
+
+
+def build_corpus(
+    phrases: Iterable[str],
+    voices: Sequence[str],
+    speeds: Sequence[int],
+    out_dir: str | Path,
+    snrs: Sequence[float | None] = (None,),
+    seed: int = 0,
+) -> list[CorpusItem]:
+    """Synthesize every (phrase, voice, speed, noise) combination into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    items = []
+    for phrase in phrases:
+        for voice in voices:
+            for speed in speeds:
+                audio = synthesize(phrase, voice, speed)
+                for snr in snrs:
+                    x = audio.samples if snr is None else add_noise(audio.samples, snr, rng)
+                    tag = "clean" if snr is None else f"snr{snr:g}"
+                    name = f"{voice}_{speed}_{tag}_{phrase.replace(' ', '-')}.wav"
+                    write_wav(out / name, x, audio.rate)
+                    items.append(CorpusItem(out / name, phrase, voice, speed, snr))
+    return items

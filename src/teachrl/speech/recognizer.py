@@ -1,0 +1,321 @@
+"""Recognize one utterance of the teaching vocabulary with pocketsphinx, with a confidence.
+
+How it decodes (each step was measured on a tuning corpus of espeak-ng voices; see
+``benchmarks/bench_speech.py`` and docs/voice.md):
+
+1. Resample to 16 kHz (FFT, no aliasing), mix down, scale the peak to a fixed level and add a
+   faint noise floor ("dither", -60 dBFS). Synthesized speech has perfectly silent stretches whose
+   log energies wreck the cepstral features; the noise floor alone lifted a plain grammar from
+   62% to 92% on the tuning voices.
+2. Search a JSGF grammar generated from the vocabulary, with a wider word beam (1e-48).
+3. When the best path stops inside a phrase (pocketsphinx then returns a partial phrase such as
+   "move"), take the first complete phrase from the n-best list instead.
+4. Confidence: decode the same audio with a phone loop (allphone search, the "garbage" model) and
+   compare: the per-frame log-likelihood ratio of the phrase path over the free phone path is
+   high when the audio really is that phrase and low for other words and noise. A logistic
+   function fitted on in-vocabulary vs out-of-vocabulary utterances maps it to 0..1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
+from teachrl.errors import UserError, require
+from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample
+from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
+from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
+
+#: pocketsphinx reports 100 feature frames per second.
+FRAMES_PER_SECOND = 100
+
+
+@dataclass(frozen=True)
+class RecognizerConfig:
+    """How utterances are decoded and when a result is trusted."""
+
+    min_confidence: float = 0.5
+    """Results below this calibrated confidence are rejected (no text, never a reward)."""
+    nbest: int = 50
+    """How many n-best paths to search for a complete phrase when the best path is partial."""
+    peak_level: float = 0.5
+    """The peak the signal is scaled to before decoding, so recognition ignores input level."""
+    dither_dbfs: float = -60.0
+    """The faint noise floor added before decoding (None-like: -inf disables it)."""
+    wbeam: float = 1e-48
+    """pocketsphinx word-exit beam; wider than the default 7e-29, measured +0.9 points."""
+    confidence_slope: float = 1.5
+    """Logistic slope on the phrase-vs-phone-loop log-likelihood ratio (per 1000 frames)."""
+    confidence_offset: float = 0.7
+    """Logistic offset; with the slope, fitted on the tuning corpus (in- vs out-of-vocabulary)."""
+    silence_dbfs: float = -55.0
+    """Input quieter than this holds no speech: confidence 0."""
+    extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
+    """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
+    decoder_options: Mapping[str, Any] = field(default_factory=dict)
+    """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
+    intensity: IntensityConfig = field(default_factory=IntensityConfig)
+    """How loudness and speaking rate become an intensity factor."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise ValueError(f"min_confidence must be in [0, 1], not {self.min_confidence}")
+        if self.nbest < 0:
+            raise ValueError("nbest must be >= 0")
+        if not 0.0 < self.peak_level <= 1.0:
+            raise ValueError("peak_level must be in (0, 1]")
+        if not 0.0 < self.wbeam < 1.0:
+            raise ValueError("wbeam must be in (0, 1)")
+        if self.confidence_slope <= 0:
+            raise ValueError("confidence_slope must be positive")
+
+
+@dataclass(frozen=True)
+class Recognition:
+    """What was heard in one utterance and what it means.
+
+    Attributes:
+        text: the recognized vocabulary phrase, or None when nothing was accepted.
+        meaning: its meaning, or None.
+        confidence: calibrated 0..1 confidence in ``best``.
+        best: the best phrase hypothesis even when rejected ("" when there was none).
+        nbest: distinct complete phrases from the n-best list, best first.
+        loudness: RMS level of the utterance in dBFS.
+        intensity: the reward scale from loudness and speaking rate.
+        phones_per_second: speaking rate of the recognized phrase (None when unknown).
+        duration: length of the audio in seconds.
+        decode_seconds: processing time, for the real-time factor.
+    """
+
+    text: str | None
+    meaning: Meaning | None
+    confidence: float
+    best: str
+    nbest: tuple[str, ...]
+    loudness: float
+    intensity: float
+    phones_per_second: float | None
+    duration: float
+    decode_seconds: float
+
+    @property
+    def kind(self) -> str:
+        """``qualifier``, ``command``, ``control`` or ``none``."""
+        return self.meaning.kind.value if self.meaning is not None else "none"
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready summary (what ``teachrl hear --json`` prints)."""
+        m = self.meaning
+        return {
+            "text": self.text,
+            "kind": self.kind,
+            "reward": m.reward if m is not None and m.kind is MeaningKind.QUALIFIER else None,
+            "command": str(m.command) if m is not None and m.command is not None else None,
+            "control": m.control if m is not None else None,
+            "confidence": round(self.confidence, 4),
+            "best": self.best,
+            "nbest": list(self.nbest),
+            "loudness": round(self.loudness, 2),
+            "intensity": round(self.intensity, 3),
+            "duration": round(self.duration, 3),
+        }
+
+
+def _word(token: str) -> str:
+    """``close(2)`` -> ``close``: pocketsphinx marks alternative pronunciations."""
+    return token.split("(")[0]
+
+
+def _is_word(token: str) -> bool:
+    return not (token.startswith("<") or token.startswith("[") or token.startswith("+"))
+
+
+def _clean(hypstr: str) -> str:
+    return " ".join(_word(t) for t in hypstr.split() if _is_word(t))
+
+
+def _log_score(score: float) -> float:
+    # The bindings report path scores as probabilities normalized per frame; in logs they add.
+    return math.log(max(score, 1e-300))
+
+
+class Recognizer:
+    """A pocketsphinx decoder for one vocabulary; thread-safe (one utterance at a time).
+
+    Args:
+        vocabulary: the phrases to recognize; the grammar is generated from it.
+        config: decoding and confidence settings.
+
+    Raises:
+        MissingExtraError: pocketsphinx is not installed.
+        UnknownWordError: a vocabulary word has no pronunciation (the message names it).
+    """
+
+    def __init__(self, vocabulary: Vocabulary, config: RecognizerConfig | None = None) -> None:
+        ps: Any = require("pocketsphinx", "speech")
+        self.vocabulary = vocabulary
+        self.config = config or RecognizerConfig()
+        options = {"wbeam": self.config.wbeam, **dict(self.config.decoder_options)}
+        self._decoder = ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **options)
+        for word, phones in self.config.extra_pronunciations.items():
+            self._decoder.add_word(word, phones, True)
+        missing = missing_words(vocabulary.words, self._decoder.lookup_word)
+        if missing:
+            raise UnknownWordError(missing)
+        self._phones = {w: len(self._decoder.lookup_word(w).split()) for w in vocabulary.words}
+        self._decoder.add_jsgf_string("phrase", jsgf_grammar(vocabulary))
+        self._decoder.add_allphone_file("phones", ps.get_model_path("en-us/en-us-phone.lm.bin"))
+        self._lock = threading.Lock()
+
+    def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
+        self._decoder.activate_search(search)
+        self._decoder.start_utt()
+        self._decoder.process_raw(pcm, full_utt=True)
+        self._decoder.end_utt()
+        return self._decoder.hyp(), self._decoder.n_frames()
+
+    def prepare(self, samples: np.ndarray) -> bytes:
+        """16 kHz float samples -> the level-normalized, dithered PCM that is decoded."""
+        x = samples.astype(np.float64)
+        peak = float(np.max(np.abs(x))) if len(x) else 0.0
+        if peak > 0:
+            x = x * (self.config.peak_level / peak)
+        if math.isfinite(self.config.dither_dbfs):
+            # Seeded by the length so the same audio always decodes the same way.
+            rng = np.random.default_rng(len(x))
+            x = x + rng.normal(0.0, 10 ** (self.config.dither_dbfs / 20), len(x))
+        return (np.clip(x, -1.0, 32767 / 32768) * 32768).astype("<i2").tobytes()
+
+    def recognize(self, samples: np.ndarray, rate: int = MODEL_RATE) -> Recognition:
+        """Recognize one utterance given as float samples in [-1, 1] at ``rate``."""
+        start = time.perf_counter()
+        x = resample(np.asarray(samples, dtype=np.float32), rate, MODEL_RATE)
+        loud = loudness_dbfs(x, MODEL_RATE)
+        duration = len(x) / MODEL_RATE
+        if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
+            return self._result(None, 0.0, (), loud, None, duration, start)
+        pcm = self.prepare(x)
+        with self._lock:
+            hyp, frames = self._decode(pcm, "phrase")
+            best = _clean(hyp.hypstr) if hyp is not None else ""
+            score = hyp.score if hyp is not None else 0.0
+            phrases = set(self.vocabulary.phrases)
+            # Speech frames of the best path (its words, not silence): for the speaking rate.
+            speech_frames = sum(
+                s.end_frame - s.start_frame + 1
+                for s in (self._decoder.seg() or ())
+                if _is_word(s.word)
+            )
+            nbest: list[str] = []
+            if self.config.nbest:
+                for n in self._decoder.nbest():
+                    if n is None or len(nbest) >= self.config.nbest:
+                        break
+                    text = _clean(n.hypstr)
+                    if text in phrases and text not in nbest:
+                        nbest.append(text)
+                        if best not in phrases:  # the best path stopped inside a phrase
+                            best, score = text, n.score
+            phone_hyp, _ = self._decode(pcm, "phones")
+        if best not in phrases:
+            return self._result(None, 0.0, tuple(nbest), loud, None, duration, start)
+        if best in nbest:
+            nbest.remove(best)
+        nbest.insert(0, best)
+        phone_score = phone_hyp.score if phone_hyp is not None else 1.0
+        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
+        llr = max(llr, -20.0)
+        confidence = 1.0 / (1.0 + math.exp(-(self.config.confidence_slope * llr
+                                             + self.config.confidence_offset)))
+        if loud < self.config.silence_dbfs:
+            confidence = 0.0
+        n_phones = sum(self._phones[w] for w in best.split())
+        rate_pps = n_phones / (speech_frames / FRAMES_PER_SECOND) if speech_frames else None
+        return self._result(best, confidence, tuple(nbest), loud, rate_pps, duration, start)
+
+    def _result(
+        self,
+        best: str | None,
+        confidence: float,
+        nbest: tuple[str, ...],
+        loud: float,
+        rate_pps: float | None,
+        duration: float,
+        start: float,
+    ) -> Recognition:
+        accepted = best is not None and confidence >= self.config.min_confidence
+        meaning = self.vocabulary.lookup(best) if accepted and best else None
+        return Recognition(
+            text=best if accepted else None,
+            meaning=meaning,
+            confidence=confidence,
+            best=best or "",
+            nbest=nbest,
+            loudness=loud,
+            intensity=intensity(loud, rate_pps, self.config.intensity),
+            phones_per_second=rate_pps,
+            duration=duration,
+            decode_seconds=time.perf_counter() - start,
+        )
+
+    def recognize_pcm(self, data: bytes, rate: int = MODEL_RATE) -> Recognition:
+        """Recognize raw 16-bit little-endian mono PCM bytes at ``rate``."""
+        if rate <= 0:
+            raise UserError(f"sample rate must be positive, not {rate}")
+        return self.recognize(pcm16_to_float(data), rate)
+
+    def recognize_file(self, path: str | Path) -> Recognition:
+        """Recognize a WAV file at any common rate and channel count.
+
+        Raises:
+            UserError: the file is missing or not a PCM WAV file.
+        """
+        audio = read_wav(path)
+        return self.recognize(audio.samples, audio.rate)
+
+
+def hear_file(
+    path: str | Path,
+    vocabulary_path: str | Path | None = None,
+    min_confidence: float | None = None,
+) -> Recognition:
+    """What ``teachrl hear`` does: load the vocabulary, build a recognizer, recognize one file."""
+    from teachrl.core.vocabulary import VocabularyError
+    from teachrl.storage.vocabulary import load_vocabulary
+
+    try:
+        vocabulary = load_vocabulary(vocabulary_path)
+    except VocabularyError as exc:
+        raise UserError(str(exc)) from None
+    config = RecognizerConfig()
+    if min_confidence is not None:
+        if not 0.0 <= min_confidence <= 1.0:
+            raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
+        config = RecognizerConfig(min_confidence=min_confidence)
+    return Recognizer(vocabulary, config).recognize_file(path)
+
+
+def describe(result: Recognition) -> str:
+    """One line for people: what was heard, what it means, how sure and how strong."""
+    if result.text is None:
+        why = f"best guess {result.best!r}" if result.best else "no phrase"
+        return f"(nothing accepted: {why}, confidence {result.confidence:.2f})"
+    assert result.meaning is not None
+    return (
+        f"{result.text!r} -> {result.meaning.describe()}  (confidence {result.confidence:.2f}, "
+        f"loudness {result.loudness:.1f} dBFS, intensity {result.intensity:.2f})"
+    )
+
+
+def to_json(result: Recognition) -> str:
+    """The ``--json`` output: one object."""
+    return json.dumps(result.to_dict())
