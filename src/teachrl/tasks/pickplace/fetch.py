@@ -13,8 +13,10 @@ r-actions and learned policies move between the two unchanged. It is built only 
    is refused (no motion). Every control step counts in robot time.
 2. :class:`PickPlaceObservation`: Fetch's dictionary observation becomes the 10-number frame of
    ``frame.py`` (gripper, block, goal, finger opening = the sum of the two finger joints).
-3. :class:`PickPlaceReward`: the paper's reward: +100 and terminate once the block is within 5 cm
-   of the goal, -10 for a refused move, -1 per control step otherwise.
+3. :class:`PickPlaceReward`: the kinematic simulator's reward: +100 and terminate once the block
+   is within 5 cm of the goal, -10 and terminate when it leaves the hand away from the goal, -10
+   for a refused move, -1 otherwise (per primitive, however many control periods it took;
+   ``robot_time`` counts those).
 4. ``TimeLimit``: truncation after ``max_episode_steps`` primitives.
 
 gymnasium-robotics is an optional extra (``teachrl[robotics]``); it is imported only here.
@@ -22,7 +24,6 @@ gymnasium-robotics is an optional extra (``teachrl[robotics]``); it is imported 
 
 from __future__ import annotations
 
-import os
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -31,7 +32,7 @@ from gymnasium import spaces
 
 from teachrl.errors import UserError, require
 from teachrl.tasks.pickplace import predicates as P
-from teachrl.tasks.pickplace.frame import GRIPPER_HOME, OBSERVATION_SIZE
+from teachrl.tasks.pickplace.frame import GRIPPER_HOME, OBSERVATION_SIZE, frame_from_observation
 
 FETCH_ID = "FetchPickAndPlace-v4"
 """The gymnasium-robotics environment the adapter wraps."""
@@ -84,7 +85,9 @@ def _fingers(fetch_obs: dict[str, np.ndarray]) -> float:
     return float(o[9] + o[10])
 
 
-class PrimitiveExecutor(gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], np.ndarray]):
+class PrimitiveExecutor(
+    gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], np.ndarray]
+):
     """Carries out one pick-and-place primitive on Fetch over as many control steps as it takes.
 
     The primitive is the kinematic simulator's: (dx, dy, dz) in [-1, 1] scaled by
@@ -138,9 +141,7 @@ class PrimitiveExecutor(gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str,
         info["control_steps"] = 0
         return self._obs, info
 
-    def _place(
-        self, options: dict[str, Any], obs: dict[str, np.ndarray]
-    ) -> dict[str, np.ndarray]:
+    def _place(self, options: dict[str, Any], obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Put the block and the goal where ``options`` says (as the kinematic env allows)."""
         base: Any = self.env.unwrapped
         if "object" in options:
@@ -202,7 +203,7 @@ class PrimitiveExecutor(gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str,
         reward: SupportsFloat = 0.0
         # A block knocked off the table can never be delivered: end the episode there.
         truncated = bool(self._obs["observation"][5] < P.WORKSPACE_LOW[2] - 0.05)
-        info["object_dropped"] = truncated
+        info["off_table"] = truncated
         info["is_success"] = bool(info.get("is_success", False))
         info["out_of_bounds"] = out
         info["control_steps"] = self._control_steps - start
@@ -231,21 +232,40 @@ class PickPlaceObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, dict[s
 
 
 class PickPlaceReward(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
-    """The paper's task reward on the executor's ``info``: +100 at the goal (terminates), -10 for a
-    refused move, -1 per control step otherwise."""
+    """The kinematic simulator's task reward (``predicates.task_reward``) on Fetch's frames.
+
+    +100 when the block is within 5 cm of the goal (terminates); -10 when the block leaves the
+    hand away from the goal (``info["dropped"]``, terminates); -10 for a refused move; -1
+    otherwise. A primitive costs what it costs in the kinematic simulator however many control
+    periods the arm needed, so Q-values mean the same on both (``robot_time`` has the rest).
+    """
+
+    def __init__(self, env: gym.Env[np.ndarray, np.ndarray]) -> None:
+        super().__init__(env)
+        self._frame: dict[str, Any] = {}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._frame = frame_from_observation(obs)
+        return obs, {**info, "dropped": False}
 
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, _, _, truncated, info = self.env.step(action)
+        frame, self._frame = self._frame, frame_from_observation(obs)
         success = bool(info["is_success"])
+        dropped = not success and P.dropped(frame, self._frame)
         if success:
             reward = 100.0
-        elif info["out_of_bounds"]:
+        elif dropped or info["out_of_bounds"]:
             reward = -10.0
         else:
-            reward = -float(info.get("control_steps", 1))
-        return obs, reward, success, truncated, info
+            reward = -1.0
+        info["dropped"] = dropped
+        return obs, reward, success or dropped, truncated and not success, info
 
 
 class FetchPickAndPlace(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
@@ -275,8 +295,10 @@ def make_fetch_env(
         MissingExtraError: when gymnasium-robotics is not installed.
         UserError: when the installed MuJoCo is too new for gymnasium-robotics.
     """
-    if render_mode is not None:
-        os.environ.setdefault("MUJOCO_GL", "egl")
+    if render_mode == "rgb_array":
+        from teachrl.tasks.pickplace.video import choose_gl_backend
+
+        choose_gl_backend()  # sets MUJOCO_GL only where the user has not
     check_mujoco_version()
     robotics: Any = require("gymnasium_robotics", "robotics")
     gym.register_envs(robotics)
