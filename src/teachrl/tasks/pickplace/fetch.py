@@ -85,8 +85,12 @@ def _fingers(fetch_obs: dict[str, np.ndarray]) -> float:
     return float(o[9] + o[10])
 
 
+FetchObs = dict[str, np.ndarray]
+"""Fetch's goal-aware observation: ``observation``, ``achieved_goal``, ``desired_goal``."""
+
+
 class PrimitiveExecutor(
-    gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], np.ndarray]
+    gym.Wrapper[FetchObs, np.ndarray, FetchObs, np.ndarray], gym.utils.RecordConstructorArgs
 ):
     """Carries out one pick-and-place primitive on Fetch over as many control steps as it takes.
 
@@ -101,6 +105,7 @@ class PrimitiveExecutor(
     """
 
     def __init__(self, env: gym.Env[dict[str, np.ndarray], np.ndarray], start_noise: float = 0.05):
+        gym.utils.RecordConstructorArgs.__init__(self, start_noise=start_noise)
         super().__init__(env)
         if start_noise < 0:
             raise ValueError(f"start_noise must be >= 0, got {start_noise}")
@@ -211,10 +216,13 @@ class PrimitiveExecutor(
         return self._obs, reward, False, truncated, info
 
 
-class PickPlaceObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, dict[str, np.ndarray]]):
+class PickPlaceObservation(
+    gym.ObservationWrapper[np.ndarray, np.ndarray, FetchObs], gym.utils.RecordConstructorArgs
+):
     """Fetch's dictionary observation as the 10-number pick-and-place frame (see ``frame.py``)."""
 
     def __init__(self, env: gym.Env[dict[str, np.ndarray], np.ndarray]) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
         low = np.concatenate([np.tile(P.WORKSPACE_LOW - 0.5, 3), [0.0]])
         high = np.concatenate([np.tile(P.WORKSPACE_HIGH + 0.5, 3), [0.1]])
@@ -231,7 +239,9 @@ class PickPlaceObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, dict[s
         return out
 
 
-class PickPlaceReward(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
+class PickPlaceReward(
+    gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray], gym.utils.RecordConstructorArgs
+):
     """The kinematic simulator's task reward (``predicates.task_reward``) on Fetch's frames.
 
     +100 when the block is within 5 cm of the goal (terminates); -10 when the block leaves the
@@ -241,6 +251,7 @@ class PickPlaceReward(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray]) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
         self._frame: dict[str, Any] = {}
 
@@ -268,10 +279,13 @@ class PickPlaceReward(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         return obs, reward, success or dropped, truncated and not success, info
 
 
-class FetchPickAndPlace(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray]):
+class FetchPickAndPlace(
+    gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray], gym.utils.RecordConstructorArgs
+):
     """The outermost layer: names the adapter and exposes ``control_period`` and the limit."""
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray], max_episode_steps: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, max_episode_steps=max_episode_steps)
         super().__init__(env)
         self.max_episode_steps = max_episode_steps
         self.control_period = float(env.unwrapped.dt)  # type: ignore[attr-defined]
