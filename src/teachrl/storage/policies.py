@@ -1,0 +1,155 @@
+"""Policies as versioned JSON files: the Q-table of a learned task and how it was learned.
+
+A policy file reads::
+
+    {"format": "teachrl-policy", "version": 1, "task": "pickplace",
+     "predicates": ["side(Axis, Dir)", "dist(Axis, Qual)", ...],
+     "meta": {"condition": "hd-rl", "seed": 0, "episodes": 100, "date": "...", "teachrl": "0.1.0"},
+     "table": {... QTable.to_dict() ...}}
+
+The predicates' signatures are saved because an r-state is only meaningful under the predicates
+that built it: a table learned with other predicates would silently never match. Files are
+written atomically (a temporary file renamed over the target), so a killed process never leaves
+half a policy.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import secrets
+from pathlib import Path
+from typing import Any
+
+from teachrl.core.qtable import QTable
+from teachrl.errors import UserError
+from teachrl.tasks.base import Task
+
+FORMAT = "teachrl-policy"
+"""The ``format`` tag of a policy file."""
+VERSION = 1
+"""The newest policy format this teachrl reads and the one it writes."""
+
+
+def _teachrl_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("teachrl")
+    except Exception:  # not installed as a distribution (running from a checkout)
+        return "unknown"
+
+
+def policy_document(
+    table: QTable, task: Task, meta: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The JSON object of a policy (what :func:`save_policy` writes)."""
+    full_meta: dict[str, Any] = {
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "teachrl": _teachrl_version(),
+    }
+    full_meta.update(meta or {})
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "task": task.name,
+        "predicates": list(task.predicates.names),
+        "meta": full_meta,
+        "table": table.to_dict(),
+    }
+
+
+def save_policy(
+    path: str | Path, table: QTable, task: Task, meta: dict[str, Any] | None = None
+) -> Path:
+    """Write ``table`` as the policy of ``task`` to ``path`` (atomically).
+
+    Args:
+        path: the JSON file to write (its directory is created).
+        table: the learned Q-table.
+        task: the task it was learned on.
+        meta: how it was learned (condition, seed, episodes, ...); ``date`` and the ``teachrl``
+            version are added.
+
+    Raises:
+        UserError: when the file cannot be written.
+    """
+    path = Path(path)
+    text = json.dumps(policy_document(table, task, meta), indent=1, ensure_ascii=False, default=str)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Not mkstemp: its files are private (0600); os.open lets the umask decide, as for any file.
+        tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_policy_document(path: str | Path) -> dict[str, Any]:
+    """The raw JSON object of a policy file, checked for format and version only.
+
+    Raises:
+        UserError: missing or unreadable file, not JSON, not a policy, or a newer version.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such policy file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read the policy ({exc})") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserError(
+            f"{path}: corrupt policy file (not JSON: {exc.msg} at line {exc.lineno})"
+        ) from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise UserError(f'{path}: not a teachrl policy file (no "format": "{FORMAT}")')
+    version = doc.get("version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise UserError(f"{path}: corrupt policy file (bad version {version!r})")
+    if version > VERSION:
+        raise UserError(
+            f"{path}: policy format version {version} is newer than this teachrl reads "
+            f"({VERSION}); upgrade teachrl"
+        )
+    return doc
+
+
+def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
+    """The Q-table and meta of the policy in ``path``, which must be a policy of ``task``.
+
+    Raises:
+        UserError: (one line) for a missing or corrupt file, a newer format version, a policy
+            of another task, or one learned with other predicates.
+    """
+    doc = read_policy_document(path)
+    if doc.get("task") != task.name:
+        raise UserError(f"{path}: a policy for task {doc.get('task')!r}, not {task.name!r}")
+    predicates = doc.get("predicates")
+    if predicates != list(task.predicates.names):
+        raise UserError(
+            f"{path}: learned with other predicates ({', '.join(map(str, predicates or []))}) "
+            f"than task {task.name} has now ({', '.join(task.predicates.names)})"
+        )
+    meta = doc.get("meta", {})
+    try:
+        table = QTable.from_dict(doc["table"])
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise UserError(f"{path}: corrupt policy table ({type(exc).__name__}: {exc})") from None
+    if not isinstance(meta, dict):
+        raise UserError(f"{path}: corrupt policy file (meta is not an object)")
+    return table, meta

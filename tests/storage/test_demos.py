@@ -1,0 +1,287 @@
+"""Tests of demonstrations as data: Minari round trips and motion-capture CSV import."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from teachrl.core.demos import Trace, tried_episodes
+from teachrl.errors import UserError
+from teachrl.storage.demos import (
+    DemonstrationRecorder,
+    dataset_info,
+    infer_grip,
+    load_demonstrations,
+    load_mocap_csv,
+    save_demonstrations,
+    traces_equal,
+)
+from teachrl.tasks import get_task, make_env
+from teachrl.tasks.pickplace.expert import demonstrate
+
+EXAMPLE = Path(str(resources.files("teachrl") / "data" / "example_mocap.csv"))
+HEADER = "time,hand_x,hand_y,hand_z,object_x,object_y,object_z,goal_x,goal_y,goal_z,grip"
+
+
+@pytest.fixture(scope="module")
+def task():
+    return get_task("pickplace")
+
+
+@pytest.fixture(scope="module")
+def traces(task):
+    env = make_env(task, "kinematic")
+    try:
+        return demonstrate(env, 3, np.random.default_rng(7))
+    finally:
+        env.close()
+
+
+def test_minari_round_trip_restores_traces_exactly(tmp_path, traces):
+    path = save_demonstrations(tmp_path / "demos", traces, "pickplace", meta={"seed": 7})
+    loaded = load_demonstrations(path)
+    assert traces_equal(loaded, traces)
+    assert [t.meta["strategy"] for t in loaded] == [t.meta["strategy"] for t in traces]
+    info = dataset_info(path)
+    assert (info.task, info.env, info.episodes) == ("pickplace", "kinematic", 3)
+    assert info.steps == sum(len(t) for t in traces)
+    assert info.meta == {"seed": 7}
+
+
+def test_round_trip_detects_a_changed_number(tmp_path, traces):
+    # The equality helper must be able to fail, or the round-trip test proves nothing.
+    loaded = load_demonstrations(save_demonstrations(tmp_path / "d", traces, "pickplace"))
+    loaded[1].frames[3]["gripper"][0] += 1e-12
+    assert not traces_equal(loaded, traces)
+
+
+def test_dataset_is_a_minari_dataset_with_rewards_and_times(tmp_path, traces, task):
+    import minari
+
+    path = save_demonstrations(tmp_path / "demos", traces, "pickplace")
+    dataset = minari.MinariDataset(path / "data")
+    episode = next(dataset.iterate_episodes())
+    assert episode.observations.shape == (len(traces[0].frames), 10)
+    assert episode.actions.shape == (len(traces[0]), 4)
+    assert list(episode.infos["time"]) == traces[0].times
+    expected = [task.task_reward(a, b)[0] for a, b in zip(traces[0].frames, traces[0].frames[1:])]
+    assert list(episode.rewards) == expected
+    assert bool(episode.terminations[-1]) == traces[0].meta["success"]
+
+
+def test_minari_finds_it_through_its_datasets_path(tmp_path, traces, monkeypatch):
+    import minari
+
+    save_demonstrations(tmp_path / "my-demos", traces, "pickplace")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    assert minari.load_dataset("my-demos").total_episodes == 3
+
+
+def test_save_refuses_to_overwrite_and_leaves_no_staging(tmp_path, traces):
+    path = save_demonstrations(tmp_path / "demos", traces, "pickplace")
+    with pytest.raises(UserError, match="already exists"):
+        save_demonstrations(path, traces, "pickplace")
+    save_demonstrations(path, traces[:1], "pickplace", overwrite=True)
+    assert len(load_demonstrations(path)) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demos"]
+
+
+def test_recorder_records_while_stepping(tmp_path, task):
+    env = DemonstrationRecorder(make_env(task, "kinematic"))
+    traces = demonstrate(env, 2, np.random.default_rng(3))
+    assert env.traces  # every attempt, kept or not, was stepped and so recorded
+    for trace in traces:
+        # The env is stepped with float32 commands: the recorder keeps what the env received.
+        assert any(
+            r.times == trace.times
+            and all(np.allclose(a, b, atol=1e-6) for a, b in zip(r.actions, trace.actions))
+            and all(
+                np.array_equal(f["object"], g["object"]) for f, g in zip(r.frames, trace.frames)
+            )
+            for r in env.traces
+        )
+    path = env.save(tmp_path / "rec")
+    assert len(load_demonstrations(path)) == len(env.traces)
+
+
+def test_not_a_dataset_is_refused(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UserError, match="not a demonstration dataset"):
+        load_demonstrations(tmp_path / "empty")
+    with pytest.raises(UserError, match="no such file"):
+        load_demonstrations(tmp_path / "missing.csv")
+
+
+# --- motion capture ----------------------------------------------------------------------------
+
+
+def test_example_csv_seeds_a_learner_with_a_successful_episode(task):
+    traces = load_demonstrations(EXAMPLE)
+    assert len(traces) == 1
+    trace = traces[0]
+    assert 60 <= len(trace.frames) <= 150
+    assert trace.meta["success"] and trace.meta["source"] == "mocap"
+    (episode,) = tried_episodes(traces, task)
+    assert episode
+    last = episode[-1]
+    assert last.terminal and last.reward > 50
+    steps = [task.task_reward(a, b) for a, b in zip(trace.frames, trace.frames[1:], strict=False)]
+    first_end = next(r for r, done in steps if done)
+    assert first_end == 100.0  # the demonstration ends by delivering, not by a drop
+    assert any(t.raction.name == "grasp" for t in episode)
+
+
+def test_example_csv_dataset_round_trip(tmp_path):
+    trace = load_mocap_csv(EXAMPLE)
+    path = save_demonstrations(tmp_path / "m", [trace], "pickplace", env_name="mocap")
+    assert traces_equal(load_demonstrations(path), [trace])
+
+
+def test_grip_is_inferred_when_the_column_is_missing(tmp_path, task):
+    lines = EXAMPLE.read_text().splitlines()
+    data = [line for line in lines if line and not line.startswith("#")]
+    stripped = tmp_path / "nogrip.csv"
+    stripped.write_text("\n".join(",".join(row.split(",")[:-1]) for row in data) + "\n")
+    trace = load_mocap_csv(stripped)
+    recorded = load_mocap_csv(EXAMPLE)
+    assert trace.meta["grip"] == "inferred" and recorded.meta["grip"] == "recorded"
+    closed = [f["fingers"] < 0.07 for f in trace.frames]
+    truth = [f["fingers"] < 0.07 for f in recorded.frames]
+    # Inferred from the object's motion: closed over most of the recorded carry, never elsewhere
+    # far from it.
+    overlap = sum(a and b for a, b in zip(closed, truth, strict=True))
+    assert overlap >= 0.75 * sum(truth)
+    assert sum(closed) <= sum(truth) + 4
+    (episode,) = tried_episodes([trace], task)
+    assert episode[-1].terminal and episode[-1].reward > 50
+
+
+def test_an_object_that_never_moves_was_never_grasped():
+    hand = np.linspace([1.3, 0.7, 0.5], [1.3, 0.7, 0.43], 20)
+    obj = np.tile([1.3, 0.7, 0.425], (20, 1))
+    assert not infer_grip(hand, obj).any()
+
+
+def test_actions_are_hand_displacements_over_five_centimetres(tmp_path):
+    path = tmp_path / "two.csv"
+    path.write_text(
+        HEADER
+        + "\n0.0,1.30,0.70,0.50,1.2,0.6,0.425,1.4,0.8,0.425,0"
+        + "\n0.1,1.31,0.70,0.40,1.2,0.6,0.425,1.4,0.8,0.425,0"
+        + "\n0.2,1.31,0.70,0.40,1.2,0.6,0.425,1.4,0.8,0.425,1\n"
+    )
+    trace = load_mocap_csv(path)
+    np.testing.assert_allclose(trace.actions[0], [0.2, 0.0, -1.0, 1.0])  # dz clipped at -1
+    assert trace.actions[1][3] == -1.0  # the hand closes: a grasp command
+    assert trace.frames[2]["fingers"] == 0.0  # closed far from the object: on nothing
+    assert trace.times == [0.0, 0.1, 0.2]
+
+
+def _csv(tmp_path: Path, body: str, name: str = "demo.csv") -> Path:
+    rows = [
+        "0.00,1.30,0.70,0.50,1.2,0.6,0.425,1.4,0.8,0.425,0",
+        "0.03,1.30,0.70,0.49,1.2,0.6,0.425,1.4,0.8,0.425,0",
+        "0.07,1.30,0.70,0.48,1.2,0.6,0.425,1.4,0.8,0.425,0",
+    ]
+    path = tmp_path / name
+    path.write_text(body.format(header=HEADER, rows="\n".join(rows)))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            "time,hand_x,hand_y,hand_z,object_x,object_y,object_z\n0,1,1,1,1,1,1\n",
+            r"demo\.csv line 1: missing column\(s\) goal_x, goal_y, goal_z",
+        ),
+        (
+            "# exported by tracker\n{header}\n{rows}\n0.10,1.30,nan,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n",
+            r"demo\.csv line 6: hand_y is nan",
+        ),
+        (
+            "{header}\n{rows}\n0.10,1.30,0.70,0.48,1.2,abc,0.425,1.4,0.8,0.4,0\n",
+            r"demo\.csv line 5: object_y is not a number \('abc'\)",
+        ),
+        (
+            "{header}\n{rows}\n0.43,1.3,0.7,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n"
+            "0.40,1.3,0.7,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n",
+            r"demo\.csv line 6: time goes backwards \(0\.40 after 0\.43\)",
+        ),
+        (
+            "{header}\n{rows}\n0.07,1.3,0.7,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n",
+            r"demo\.csv line 5: time does not advance",
+        ),
+        (
+            "{header}\n0.0,1.3,0.7,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n",
+            r"demo\.csv: only 1 frame\(s\)",
+        ),
+        (
+            "{header}\n{rows}\n0.10,1.3,0.7,0.48,1.2,0.6,0.425,1.4,0.8\n",
+            r"demo\.csv line 5: 9 values for 11 columns",
+        ),
+        (
+            "{header}\n{rows}\n0.10,1.3,0.7,0.48,1.2,0.6,0.425,1.4,0.8,0.4,2\n",
+            r"demo\.csv line 5: grip must be 0 or 1",
+        ),
+        ("", r"demo\.csv: empty file"),
+        ("just some words\nand more words\n", r"demo\.csv line 1: missing column"),
+    ],
+    ids=[
+        "missing-columns",
+        "nan",
+        "not-a-number",
+        "time-backwards",
+        "time-stuck",
+        "too-few-rows",
+        "short-row",
+        "bad-grip",
+        "empty",
+        "prose",
+    ],
+)
+def test_bad_csv_is_refused_naming_file_and_line(tmp_path, body, message):
+    path = _csv(tmp_path, body)
+    with pytest.raises(UserError, match=message) as info:
+        load_demonstrations(path)
+    assert "\n" not in str(info.value)
+
+
+def test_binary_file_is_not_a_csv(tmp_path):
+    path = tmp_path / "demo.csv"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(UserError, match=r"demo\.csv: not a CSV file"):
+        load_demonstrations(path)
+
+
+def test_unreadable_file_is_refused(tmp_path, monkeypatch):
+    path = _csv(tmp_path, "{header}\n{rows}\n")
+
+    def denied(self: Path) -> bytes:
+        raise PermissionError(13, "Permission denied")
+
+    # chmod 0 does not stop root, so the refusal is simulated where the file is read.
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    with pytest.raises(UserError, match=r"demo\.csv: cannot read \(Permission denied\)"):
+        load_demonstrations(path)
+
+
+def test_saving_frames_of_another_shape_is_refused(tmp_path):
+    bad = Trace([{"gripper": np.zeros(2)}, {"gripper": np.zeros(2)}], [np.zeros(4)], [0.0, 1.0])
+    with pytest.raises(UserError, match="demonstration 0"):
+        save_demonstrations(tmp_path / "x", [bad], "pickplace")
+    with pytest.raises(UserError, match="no demonstrations"):
+        save_demonstrations(tmp_path / "y", [], "pickplace")
+
+
+def test_trace_meta_survives_as_json(tmp_path, traces):
+    traces = [
+        Trace(t.frames, t.actions, t.times, {**t.meta, "notes": {"k": [1, 2]}}) for t in traces
+    ]
+    loaded = load_demonstrations(save_demonstrations(tmp_path / "d", traces, "pickplace"))
+    assert loaded[0].meta["notes"] == {"k": [1, 2]}
+    assert json.dumps(loaded[0].meta)
