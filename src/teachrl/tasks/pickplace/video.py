@@ -35,6 +35,13 @@ DEFAULT_FPS = 8
 """Frames (primitive steps) per second of video: slow enough to follow each r-action."""
 PAUSE_FRAMES = 4
 """Copies of an episode's last frame, so the viewer sees how it ended."""
+FETCH_CAMERA = {
+    "distance": 1.3,
+    "azimuth": 150.0,
+    "elevation": -28.0,
+    "lookat": np.array([1.3, 0.75, 0.45]),
+}
+"""A closer view of the table than Fetch's default camera (which shows the whole robot)."""
 
 _PROBE = "import mujoco; c = mujoco.GLContext(64, 64); c.make_current(); c.free()"
 
@@ -249,6 +256,7 @@ def record_evaluation(
     if config.env == "fetch":
         choose_gl_backend()
         options.setdefault("render_mode", "rgb_array")
+        options.setdefault("default_camera_config", FETCH_CAMERA)
     config = dataclasses.replace(config, env_options=options)
     first = [-1]
 
