@@ -70,8 +70,7 @@ def read_wav(path: str | Path) -> Audio:
             raw = w.readframes(w.getnframes())
     except (wave.Error, EOFError) as exc:
         raise UserError(
-            f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. "
-            f"sox '{p}' -b 16 out.wav"
+            f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. sox '{p}' -b 16 out.wav"
         ) from None
     if rate <= 0 or channels <= 0:
         raise UserError(f"{p}: WAV header has rate {rate} and {channels} channels")
@@ -81,7 +80,9 @@ def read_wav(path: str | Path) -> Audio:
 
 def pcm16_to_float(data: bytes) -> np.ndarray:
     """Little-endian signed 16-bit mono PCM bytes -> float32 samples (an odd last byte is dropped)."""
-    return np.frombuffer(data[: len(data) - len(data) % 2], dtype="<i2").astype(np.float32) / 32768.0
+    return (
+        np.frombuffer(data[: len(data) - len(data) % 2], dtype="<i2").astype(np.float32) / 32768.0
+    )
 
 
 def float_to_pcm16(samples: np.ndarray) -> bytes:

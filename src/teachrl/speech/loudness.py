@@ -31,7 +31,9 @@ class IntensityConfig:
     def __post_init__(self) -> None:
         low, high = self.bounds
         if not 0 < low <= 1 <= high:
-            raise ValueError(f"intensity bounds must satisfy 0 < low <= 1 <= high, not {self.bounds}")
+            raise ValueError(
+                f"intensity bounds must satisfy 0 < low <= 1 <= high, not {self.bounds}"
+            )
         if self.db_per_doubling <= 0:
             raise ValueError("db_per_doubling must be positive")
         if self.reference_rate <= 0:

@@ -61,6 +61,10 @@ class RecognizerConfig:
     """Input quieter than this holds no speech: confidence 0."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
     """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
+    phone_variants: tuple[tuple[str, str], ...] = (("AE", "AH"),)
+    """Phone substitutions that add accent pronunciations of vocabulary words (British "bad" has
+    an open, central vowel that the US model hears as AH); each (from, to) adds a variant.
+    Measured on the tuning voices: AE->AH +0.4 points, AE->AA +0, adding ER->AH -0.2."""
     decoder_options: Mapping[str, Any] = field(default_factory=dict)
     """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
@@ -171,10 +175,28 @@ class Recognizer:
         missing = missing_words(vocabulary.words, self._decoder.lookup_word)
         if missing:
             raise UnknownWordError(missing)
+        self._add_variants()
         self._phones = {w: len(self._decoder.lookup_word(w).split()) for w in vocabulary.words}
         self._decoder.add_jsgf_string("phrase", jsgf_grammar(vocabulary))
         self._decoder.add_allphone_file("phones", ps.get_model_path("en-us/en-us-phone.lm.bin"))
         self._lock = threading.Lock()
+
+    def _add_variants(self) -> None:
+        """Add the accent pronunciations of ``config.phone_variants`` as ``word(2)``, ..."""
+        for word in self.vocabulary.words:
+            base = self._decoder.lookup_word(word).split()
+            known = {tuple(base)}
+            n = 2
+            while self._decoder.lookup_word(f"{word}({n})"):
+                known.add(tuple(self._decoder.lookup_word(f"{word}({n})").split()))
+                n += 1
+            for old, new in self.config.phone_variants:
+                for pron in list(known):
+                    variant = tuple(new if p == old else p for p in pron)
+                    if variant not in known:
+                        self._decoder.add_word(f"{word}({n})", " ".join(variant), False)
+                        known.add(variant)
+                        n += 1
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
         self._decoder.activate_search(search)
@@ -234,8 +256,9 @@ class Recognizer:
         phone_score = phone_hyp.score if phone_hyp is not None else 1.0
         llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
         llr = max(llr, -20.0)
-        confidence = 1.0 / (1.0 + math.exp(-(self.config.confidence_slope * llr
-                                             + self.config.confidence_offset)))
+        confidence = 1.0 / (
+            1.0 + math.exp(-(self.config.confidence_slope * llr + self.config.confidence_offset))
+        )
         if loud < self.config.silence_dbfs:
             confidence = 0.0
         n_phones = sum(self._phones[w] for w in best.split())
