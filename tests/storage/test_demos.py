@@ -68,7 +68,10 @@ def test_dataset_is_a_minari_dataset_with_rewards_and_times(tmp_path, traces, ta
     assert episode.observations.shape == (len(traces[0].frames), 10)
     assert episode.actions.shape == (len(traces[0]), 4)
     assert list(episode.infos["time"]) == traces[0].times
-    expected = [task.task_reward(a, b)[0] for a, b in zip(traces[0].frames, traces[0].frames[1:])]
+    expected = [
+        task.task_reward(a, b)[0]
+        for a, b in zip(traces[0].frames, traces[0].frames[1:], strict=False)
+    ]
     assert list(episode.rewards) == expected
     assert bool(episode.terminations[-1]) == traces[0].meta["success"]
 
@@ -98,9 +101,12 @@ def test_recorder_records_while_stepping(tmp_path, task):
         # The env is stepped with float32 commands: the recorder keeps what the env received.
         assert any(
             r.times == trace.times
-            and all(np.allclose(a, b, atol=1e-6) for a, b in zip(r.actions, trace.actions))
             and all(
-                np.array_equal(f["object"], g["object"]) for f, g in zip(r.frames, trace.frames)
+                np.allclose(a, b, atol=1e-6) for a, b in zip(r.actions, trace.actions, strict=False)
+            )
+            and all(
+                np.array_equal(f["object"], g["object"])
+                for f, g in zip(r.frames, trace.frames, strict=False)
             )
             for r in env.traces
         )
@@ -200,7 +206,8 @@ def _csv(tmp_path: Path, body: str, name: str = "demo.csv") -> Path:
             r"demo\.csv line 1: missing column\(s\) goal_x, goal_y, goal_z",
         ),
         (
-            "# exported by tracker\n{header}\n{rows}\n0.10,1.30,nan,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n",
+            "# exported by tracker\n{header}\n{rows}\n"
+            "0.10,1.30,nan,0.48,1.2,0.6,0.425,1.4,0.8,0.4,0\n",
             r"demo\.csv line 6: hand_y is nan",
         ),
         (

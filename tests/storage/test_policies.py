@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
 
 import pytest
 
@@ -86,10 +85,11 @@ def test_policy_of_another_task_is_refused(tmp_path, table, task):
         load_policy(path, task)
 
 
-@dataclass
 class OtherPredicatesTask:
-    name: str = "pickplace"
-    predicates: PredicateSet = PredicateSet([predicate("holding")(lambda f: True)])
+    """Pick-and-place by name, but abstracted with other predicates."""
+
+    name = "pickplace"
+    predicates = PredicateSet([predicate("holding")(lambda f: True)])
 
 
 def test_policy_with_other_predicates_is_refused(tmp_path, table, task):

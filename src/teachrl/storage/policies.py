@@ -153,3 +153,23 @@ def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
     if not isinstance(meta, dict):
         raise UserError(f"{path}: corrupt policy file (meta is not an object)")
     return table, meta
+
+
+def load_policy_file(path: str | Path) -> tuple[Task, QTable, dict[str, Any]]:
+    """The task (named by the file), Q-table and meta of the policy in ``path``.
+
+    Raises:
+        UserError: as :func:`load_policy`, and for a task this teachrl does not know.
+    """
+    from teachrl.tasks import TASKS, get_task
+
+    doc = read_policy_document(path)
+    name = doc.get("task")
+    if name not in TASKS:
+        raise UserError(
+            f"{path}: a policy for task {name!r}, which this teachrl does not have "
+            f"(it has {', '.join(TASKS)})"
+        )
+    task = get_task(str(name))
+    table, meta = load_policy(path, task)
+    return task, table, meta

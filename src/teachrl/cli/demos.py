@@ -1,0 +1,124 @@
+"""``teachrl demos``: make, inspect and import demonstration sets.
+
+- ``make``: the scripted non-expert demonstrates pick-and-place on the kinematic simulator;
+- ``show``: one row per demonstration (frames, duration, strategy, success, r-steps after
+  abstraction) and, with ``--rules``, the r-state -> r-action pairs Algorithm 1 draws from it;
+- ``import``: motion-capture CSV files into a dataset.
+
+:data:`demos_app` is public: other modules register more commands on it (``demos record``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from teachrl.cli import app, user_errors
+from teachrl.core.demos import Trace, tried_episode
+from teachrl.errors import UserError
+from teachrl.storage.demos import load_demonstrations, load_mocap_csv, save_demonstrations
+from teachrl.tasks import Task, get_task, make_env
+
+demos_app = typer.Typer(help="Make, inspect and import demonstrations.", no_args_is_help=True)
+app.add_typer(demos_app, name="demos")
+
+TASK = "pickplace"
+"""The task the demonstration commands work on (the only one with a demonstrator so far)."""
+
+
+def make_demonstrations(count: int, seed: int, out: Path, env_name: str = "kinematic") -> Path:
+    """``count`` scripted demonstrations on ``env_name``, saved as a dataset in ``out``."""
+    from teachrl.tasks.pickplace.expert import demonstrate
+
+    if count < 1:
+        raise UserError(f"--count must be at least 1, not {count}")
+    if out.exists():
+        raise UserError(f"{out} already exists; choose another directory or remove it")
+    task = get_task(TASK)
+    env = make_env(task, env_name)
+    try:
+        traces = demonstrate(env, count, np.random.default_rng(seed))
+    finally:
+        env.close()
+    meta = {"demonstrator": "scripted", "seed": seed, "count": count}
+    return save_demonstrations(out, traces, task.name, env_name, meta=meta)
+
+
+def import_mocap(csvs: list[Path], out: Path) -> Path:
+    """Motion-capture CSV files (one demonstration each) saved as a dataset in ``out``."""
+    if out.exists():
+        raise UserError(f"{out} already exists; choose another directory or remove it")
+    traces = [load_mocap_csv(path) for path in csvs]
+    meta = {"source": "mocap", "files": [p.name for p in csvs]}
+    return save_demonstrations(out, traces, TASK, "mocap", meta=meta)
+
+
+def demonstration_table(traces: list[Trace], task: Task, title: str) -> Table:
+    """One row per demonstration: its size, strategy, outcome and r-steps."""
+    table = Table(title=title)
+    for column, justify in (
+        ("#", "right"),
+        ("frames", "right"),
+        ("duration", "right"),
+        ("strategy", "left"),
+        ("success", "left"),
+        ("r-steps", "right"),
+    ):
+        table.add_column(column, justify=justify)  # type: ignore[arg-type]
+    for n, trace in enumerate(traces):
+        table.add_row(
+            str(n),
+            str(len(trace.frames)),
+            f"{trace.duration:.2f} s",
+            str(trace.meta.get("strategy", "?")),
+            "yes" if trace.meta.get("success") else "no",
+            str(len(tried_episode(trace, task))),
+        )
+    return table
+
+
+@demos_app.command("make")
+@user_errors
+def make_command(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Dataset directory to create.")],
+    count: Annotated[int, typer.Option(help="Number of demonstrations.")] = 5,
+    seed: Annotated[int, typer.Option(help="Seed of the demonstrator.")] = 0,
+) -> None:
+    """Record demonstrations by the scripted (noisy, non-expert) demonstrator."""
+    path = make_demonstrations(count, seed, out)
+    typer.echo(f"{count} demonstrations saved to {path}")
+
+
+@demos_app.command("show")
+@user_errors
+def show_command(
+    path: Annotated[Path, typer.Argument(help="A dataset directory or a motion-capture CSV.")],
+    rules: Annotated[
+        bool, typer.Option("--rules", help="Also print each r-state -> r-action pair.")
+    ] = False,
+) -> None:
+    """Describe the demonstrations in a dataset or CSV."""
+    traces = load_demonstrations(path)
+    task = get_task(TASK)
+    Console().print(demonstration_table(traces, task, str(path)))
+    if rules:
+        for n, trace in enumerate(traces):
+            typer.echo(f"\ndemonstration {n}:")
+            for t in tried_episode(trace, task):
+                typer.echo(f"  {t.rstate} -> {t.raction}  (r={t.reward:+.1f}, {t.steps} steps)")
+
+
+@demos_app.command("import")
+@user_errors
+def import_command(
+    csv: Annotated[list[Path], typer.Argument(help="Motion-capture CSV file(s).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Dataset directory to create.")],
+) -> None:
+    """Import motion-capture CSV files (one demonstration each) into a dataset."""
+    path = import_mocap(csv, out)
+    typer.echo(f"{len(csv)} demonstration(s) saved to {path}")

@@ -1,0 +1,342 @@
+"""``teachrl learn``, ``teachrl evaluate`` and ``teachrl run``: learn a policy, score it.
+
+Each command builds a config (:class:`~teachrl.session.training.LearnConfig`,
+:class:`~teachrl.session.evaluation.EvaluateConfig`), calls the plain function that does the work
+(:func:`~teachrl.session.training.learn`, :func:`~teachrl.session.evaluation.evaluate`) and only
+adds what a terminal needs: progress bars, a summary, files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections import deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from teachrl.cli import app, user_errors
+from teachrl.core.rq import RQConfig
+from teachrl.errors import UserError
+from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
+from teachrl.session.loop import EpisodeReport
+from teachrl.session.training import LearnConfig, LearnResult, learn
+from teachrl.storage.policies import load_policy_file, save_policy
+from teachrl.tasks import get_task
+
+SUCCESS_WINDOW = 20
+"""Episodes in the moving success rate shown while learning."""
+
+
+def parse_options(items: list[str] | None) -> dict[str, Any]:
+    """``key=value`` strings as a dict; values are JSON when they parse (numbers, booleans).
+
+    >>> parse_options(["misrecognition=0.4", "speech=true", "name=bob"])
+    {'misrecognition': 0.4, 'speech': True, 'name': 'bob'}
+    """
+    options: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"option {item!r} is not key=value")
+        try:
+            options[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            options[key.strip()] = value
+    return options
+
+
+class MovingSuccess:
+    """The success rate of the last ``window`` episodes."""
+
+    def __init__(self, window: int = SUCCESS_WINDOW) -> None:
+        self._recent: deque[bool] = deque(maxlen=window)
+
+    def add(self, success: bool) -> float:
+        """Record one episode; return the current rate."""
+        self._recent.append(success)
+        return self.rate
+
+    @property
+    def rate(self) -> float:
+        """The current rate (0 before any episode)."""
+        return sum(self._recent) / len(self._recent) if self._recent else 0.0
+
+
+@contextmanager
+def progress_bar(console: Console, total: int, label: str) -> Iterator[Callable[[str], None]]:
+    """A rich progress bar of ``total`` steps; yields ``advance(info)``."""
+    progress = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+    with progress:
+        task_id = progress.add_task(label, total=total, info="")
+
+        def advance(info: str) -> None:
+            progress.update(task_id, advance=1, info=info)
+
+        yield advance
+
+
+def open_recorder(store: Path | None, meta: dict[str, Any]) -> Any | None:
+    """The session recorder writing to ``store`` (None when not recording).
+
+    HOOK: :class:`teachrl.storage.sessions.SessionRecorder` (``on_step``, ``on_episode``,
+    ``close``) is written separately; until it exists, asking for ``--store`` is refused
+    with a clear message rather than silently not recording.
+    """
+    if store is None:
+        return None
+    try:
+        from teachrl.storage.sessions import SessionRecorder  # type: ignore[import-not-found]
+    except ModuleNotFoundError as exc:
+        if exc.name != "teachrl.storage.sessions":
+            raise
+        raise UserError(
+            "session records are not available yet (teachrl.storage.sessions is missing); "
+            "run without --store"
+        ) from None
+    return SessionRecorder(store, meta)
+
+
+def learn_with_progress(
+    config: LearnConfig, console: Console, store: Path | None = None
+) -> LearnResult:
+    """:func:`learn` with a progress bar on ``console`` and optional session records."""
+    moving = MovingSuccess()
+    recorder = open_recorder(store, {"command": "learn", **_jsonable(dataclasses.asdict(config))})
+    try:
+        with progress_bar(console, config.episodes, f"learning ({config.condition})") as advance:
+
+            def on_episode(report: EpisodeReport) -> None:
+                rate = moving.add(report.success)
+                if recorder is not None:
+                    recorder.on_episode(report)
+                advance(f"success {rate:.0%} (last {SUCCESS_WINDOW})")
+
+            return learn(
+                config,
+                on_episode=on_episode,
+                on_step=recorder.on_step if recorder is not None else None,
+            )
+    finally:
+        if recorder is not None:
+            recorder.close()
+
+
+def _jsonable(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
+
+
+def summary_table(result: LearnResult) -> Table:
+    """The summary of a learning run."""
+    moving = MovingSuccess()
+    for report in result.episodes:
+        moving.add(report.success)
+    robot = sum(r.robot_time for r in result.episodes)
+    table = Table(
+        title=f"learned {result.task.name} under {result.condition.label}", show_header=False
+    )
+    table.add_column("")
+    table.add_column("", justify="right")
+    table.add_row("demonstrations", f"{len(result.demonstrations)} ({result.demo_time:.1f} s)")
+    table.add_row("episodes on the robot", str(len(result.episodes)))
+    table.add_row(f"success, last {SUCCESS_WINDOW}", f"{moving.rate:.0%}")
+    table.add_row("robot time", f"{robot:.1f} s")
+    if result.simulation_episodes:
+        table.add_row(
+            "simulated practice",
+            f"{result.simulation_episodes} episodes, {result.simulation_time:.1f} s",
+        )
+    table.add_row("r-states learned", str(len(result.learner.table)))
+    table.add_row("wall time", f"{result.wall_time:.1f} s")
+    return table
+
+
+def policy_meta(config: LearnConfig, result: LearnResult) -> dict[str, Any]:
+    """What a saved policy records about how it was learned."""
+    moving = MovingSuccess()
+    for report in result.episodes:
+        moving.add(report.success)
+    return {
+        "condition": config.condition,
+        "env": config.env,
+        "seed": config.seed,
+        "episodes": config.episodes,
+        "demonstrations": len(result.demonstrations),
+        "demos_from": str(config.demos_from) if config.demos_from else None,
+        "teacher": config.teacher,
+        "final_success": moving.rate,
+        "robot_time": sum(r.robot_time for r in result.episodes),
+    }
+
+
+# Flag values are checked by the configs, not by click, so that every bad value a user can type
+# reads the same way: one line "error: ..." and exit code 2.
+def make_learn_config(**fields: Any) -> LearnConfig:
+    """A :class:`LearnConfig`, with its validation errors as user errors."""
+    try:
+        return LearnConfig(**fields)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+
+
+@app.command("learn")
+@user_errors
+def learn_command(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where to save the policy (JSON).")],
+    env: Annotated[str, typer.Option(help="Robot environment: kinematic or fetch.")] = "kinematic",
+    condition: Annotated[
+        str, typer.Option(help="rl, hd-rl, hd-rl-fb, hd-s-rl or hd-s-rl-fb.")
+    ] = "hd-rl",
+    demos: Annotated[int, typer.Option(help="Scripted demonstrations.")] = 5,
+    episodes: Annotated[int, typer.Option(help="Real episodes.")] = 100,
+    seed: Annotated[int, typer.Option(help="Seed of everything random.")] = 0,
+    demos_from: Annotated[
+        Path | None, typer.Option(help="A demonstration dataset or motion-capture CSV.")
+    ] = None,
+    teacher: Annotated[
+        str | None, typer.Option(help="Teacher for feedback (default: simulated).")
+    ] = None,
+    teacher_option: Annotated[
+        list[str] | None, typer.Option(help="A teacher setting, key=value (repeatable).")
+    ] = None,
+    store: Annotated[
+        Path | None, typer.Option(help="Write session records (every step) to this store.")
+    ] = None,
+    no_record: Annotated[
+        bool, typer.Option("--no-record", help="Do not write session records.")
+    ] = False,
+    simulation_seconds: Annotated[
+        float, typer.Option(help="Simulated practice per episode (robot seconds).")
+    ] = 4.0,
+    blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
+) -> None:
+    """Learn a task on a robot environment and save the policy."""
+    config = make_learn_config(
+        env=env,
+        condition=condition,
+        demos=demos,
+        demos_from=demos_from,
+        episodes=episodes,
+        seed=seed,
+        teacher=teacher,
+        teacher_options=parse_options(teacher_option),
+        simulation_seconds=simulation_seconds,
+        rq=dataclasses.replace(RQConfig(), blend=blend),
+    )
+    task = get_task(config.task)
+    if env not in task.envs:  # fail before any demonstration is made
+        raise UserError(
+            f"task {task.name} has no environment {env!r}; choose from {', '.join(task.envs)}"
+        )
+    console = Console(stderr=True)
+    result = learn_with_progress(config, console, None if no_record else store)
+    Console().print(summary_table(result))
+    path = save_policy(out, result.learner.table, result.task, policy_meta(config, result))
+    typer.echo(f"policy saved to {path}")
+
+
+def evaluation_table(evaluation: Evaluation, title: str) -> Table:
+    """The paper's three outcomes and the mean episode length."""
+    table = Table(title=title)
+    for column in ("episodes", "success", "incomplete", "failed", "mean steps", "mean robot time"):
+        table.add_column(column, justify="right")
+    table.add_row(
+        str(evaluation.episodes),
+        f"{evaluation.success:.0%}",
+        f"{evaluation.incomplete:.0%}",
+        f"{evaluation.failed:.0%}",
+        f"{evaluation.mean_steps:.1f}",
+        f"{evaluation.mean_robot_time:.2f} s",
+    )
+    return table
+
+
+def evaluate_with_progress(
+    table: Any, task: Any, config: EvaluateConfig, console: Console, video: Path | None = None
+) -> Evaluation:
+    """:func:`evaluate` (or the video recorder's evaluation) with a progress bar."""
+    with progress_bar(console, config.episodes, "evaluating") as advance:
+        if video is None:
+            return evaluate(table, task, config, on_episode=lambda r: advance(r.outcome))
+        try:
+            from teachrl.tasks.pickplace.video import record_evaluation
+        except ModuleNotFoundError as exc:
+            if exc.name != "teachrl.tasks.pickplace.video":
+                raise
+            raise UserError("video recording is not available in this teachrl") from None
+        return record_evaluation(table, task, config, video)
+
+
+@app.command("evaluate")
+@user_errors
+def evaluate_command(
+    policy: Annotated[Path, typer.Option(help="The policy file (JSON) to evaluate.")],
+    env: Annotated[str, typer.Option(help="Environment: kinematic or fetch.")] = "kinematic",
+    episodes: Annotated[int, typer.Option(help="Random tasks.")] = 100,
+    seed: Annotated[int, typer.Option(help="Seed of the random tasks.")] = 0,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print one JSON object on stdout, nothing else.")
+    ] = False,
+    video: Annotated[
+        Path | None, typer.Option(help="Record the first episodes to this video (.mp4, .gif).")
+    ] = None,
+) -> None:
+    """Evaluate a saved policy on random tasks it never saw."""
+    task, table, _meta = load_policy_file(policy)
+    if env not in task.envs:
+        raise UserError(
+            f"task {task.name} has no environment {env!r}; choose from {', '.join(task.envs)}"
+        )
+    try:
+        config = EvaluateConfig(env=env, episodes=episodes, seed=seed)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    # Progress goes to stderr so that --json leaves stdout to the one JSON object.
+    evaluation = evaluate_with_progress(table, task, config, Console(stderr=True), video)
+    if as_json:
+        typer.echo(json.dumps(evaluation.to_dict()))
+        return
+    Console().print(evaluation_table(evaluation, f"{policy.name} on {env}"))
+    if video is not None:
+        typer.echo(f"video saved to {video}")
+
+
+def run_main(console: Console | None = None) -> Evaluation:
+    """The main job of ``make run``: learn pick-and-place and score it on unseen tasks.
+
+    Learns on the kinematic simulator from 5 scripted demonstrations (HD + RL, 100 episodes,
+    seed 0), then evaluates the greedy policy on 100 tasks it never saw and prints the table.
+    """
+    console = console or Console()
+    config = LearnConfig(condition="hd-rl", demos=5, episodes=100, seed=0)
+    result = learn_with_progress(config, Console(stderr=True))
+    console.print(summary_table(result))
+    evaluation = evaluate_with_progress(
+        result.learner.table,
+        result.task,
+        EvaluateConfig(episodes=100, seed=0),
+        Console(stderr=True),
+    )
+    console.print(evaluation_table(evaluation, "greedy policy on 100 unseen tasks"))
+    return evaluation
+
+
+@app.command("run")
+@user_errors
+def run_command() -> None:
+    """The main job (make run): learn pick-and-place from demonstrations and evaluate it."""
+    run_main()

@@ -1,0 +1,206 @@
+"""Tests of the ``teachrl`` command with tiny budgets: learn, evaluate, policy, demos, run."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+from teachrl.cli.learning import parse_options, run_main
+from teachrl.errors import UserError
+from teachrl.storage.demos import load_demonstrations
+from teachrl.storage.policies import load_policy
+from teachrl.tasks import get_task
+
+EXAMPLE = Path(str(resources.files("teachrl") / "data" / "example_mocap.csv"))
+runner = CliRunner()
+
+
+def invoke(*args: str | Path):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("policy") / "policy.json"
+    result = invoke(
+        "learn", "--episodes", "3", "--demos", "2", "--seed", "1", "--out", out, "--no-record"
+    )
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_learn_writes_a_policy_and_a_summary(policy):
+    table, meta = load_policy(policy, get_task("pickplace"))
+    assert len(table) > 0
+    assert (meta["condition"], meta["episodes"], meta["seed"], meta["demonstrations"]) == (
+        "hd-rl",
+        3,
+        1,
+        2,
+    )
+
+
+def test_learn_prints_the_summary(tmp_path):
+    result = invoke("learn", "--episodes", "2", "--demos", "1", "--out", tmp_path / "p.json")
+    assert result.exit_code == 0, result.output
+    assert "episodes on the robot" in result.stdout
+    assert "policy saved to" in result.stdout
+
+
+def test_learn_from_the_example_csv_with_options(tmp_path):
+    out = tmp_path / "p.json"
+    result = invoke(
+        "learn",
+        "--episodes",
+        "2",
+        "--demos-from",
+        EXAMPLE,
+        "--condition",
+        "hd-s-rl",
+        "--simulation-seconds",
+        "0.5",
+        "--blend",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 0, result.output
+    _, meta = load_policy(out, get_task("pickplace"))
+    assert meta["demonstrations"] == 1 and meta["demos_from"].endswith("example_mocap.csv")
+    assert "simulated practice" in result.stdout
+
+
+def test_policy_show_prints_rules_best_first(policy):
+    result = invoke("policy", "show", policy, "--top", "3")
+    assert result.exit_code == 0, result.output
+    rules = [line for line in result.stdout.splitlines() if line.startswith("If ")]
+    assert len(rules) == 3
+    assert all(" Then " in line and "(Q=" in line for line in rules)
+    q = [float(line.split("(Q=")[1].split(")")[0]) for line in rules]
+    assert q == sorted(q, reverse=True)
+
+
+def test_evaluate_json_prints_exactly_one_object(policy):
+    result = invoke("evaluate", "--policy", policy, "--episodes", "3", "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)  # fails if anything else is on stdout
+    assert {"success", "incomplete", "failed", "mean_steps", "episodes"} <= set(data)
+    assert data["episodes"] == 3
+    assert data["success"] + data["incomplete"] + data["failed"] == pytest.approx(1.0)
+
+
+def test_evaluate_prints_a_table(policy):
+    result = invoke("evaluate", "--policy", policy, "--episodes", "2", "--seed", "4")
+    assert result.exit_code == 0, result.output
+    for word in ("success", "incomplete", "failed", "mean steps"):
+        assert word in result.stdout
+
+
+def test_demos_make_show_and_import(tmp_path):
+    made = tmp_path / "made"
+    result = invoke("demos", "make", "--count", "2", "--seed", "5", "--out", made)
+    assert result.exit_code == 0, result.output
+    assert len(load_demonstrations(made)) == 2
+
+    result = invoke("demos", "show", made, "--rules")
+    assert result.exit_code == 0, result.output
+    assert "strategy" in result.stdout and "r-steps" in result.stdout
+    assert "demonstration 1:" in result.stdout and " -> move(" in result.stdout
+
+    imported = tmp_path / "imported"
+    result = invoke("demos", "import", EXAMPLE, "--out", imported)
+    assert result.exit_code == 0, result.output
+    (trace,) = load_demonstrations(imported)
+    assert trace.meta["source"] == "mocap"
+    result = invoke("demos", "show", imported)
+    assert result.exit_code == 0 and "human" in result.stdout
+
+
+def test_run_main_learns_and_evaluates():
+    evaluation = run_main()
+    assert evaluation.episodes == 100
+    # Five noisy demonstrations and 100 episodes give a policy that mostly works on new tasks.
+    assert evaluation.success >= 0.5
+
+
+def test_parse_options():
+    assert parse_options(["a=1", "b=x", "c=[1, 2]"]) == {"a": 1, "b": "x", "c": [1, 2]}
+    with pytest.raises(UserError):
+        parse_options(["novalue"])
+
+
+def _bad_csv(tmp_path: Path) -> Path:
+    path = tmp_path / "demo.csv"
+    path.write_text(EXAMPLE.read_text().replace("0.2333,", "0.0100,", 1))
+    return path
+
+
+def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
+    doc = json.loads(policy.read_text())
+    doc["task"] = "navigation"
+    path = tmp_path / "nav.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["evaluate", "--policy", "{tmp}/missing.json"], "no such policy file"),
+        (["policy", "show", "{tmp}/missing.json"], "no such policy file"),
+        (["evaluate", "--policy", "{policy}", "--env", "moon"], "no environment 'moon'"),
+        (["evaluate", "--policy", "{policy}", "--episodes", "0"], "episodes must be >= 1"),
+        (["evaluate", "--policy", "{nav}"], "a policy for task 'navigation'"),
+        (["learn", "--out", "{tmp}/p.json", "--env", "moon"], "no environment 'moon'"),
+        (["learn", "--out", "{tmp}/p.json", "--condition", "magic"], "unknown condition 'magic'"),
+        (["learn", "--out", "{tmp}/p.json", "--episodes", "-1"], "must be >= 0"),
+        (["learn", "--out", "{tmp}/p.json", "--demos-from", "{tmp}/none.csv"], "no such file"),
+        (["learn", "--out", "{tmp}/p.json", "--demos-from", "{bad}"], "demo.csv line 12: time"),
+        (["learn", "--out", "{tmp}/p.json", "--teacher-option", "oops"], "not key=value"),
+        (["demos", "show", "{bad}"], "demo.csv line 12: time goes backwards (0.01 after 0.20)"),
+        (["demos", "import", "{bad}", "--out", "{tmp}/d"], "demo.csv line 12"),
+        (["demos", "make", "--count", "0", "--out", "{tmp}/d"], "--count must be at least 1"),
+        (["demos", "make", "--out", "{policy}"], "already exists"),
+        (["policy", "show", "{policy}", "--top", "0"], "--top must be at least 1"),
+        (["policy", "show", "{bad}"], "corrupt policy file"),
+    ],
+)
+def test_user_errors_exit_2_with_one_line(tmp_path, policy, args, message):
+    values = {
+        "tmp": tmp_path,
+        "policy": policy,
+        "bad": _bad_csv(tmp_path),
+        "nav": _other_task_policy(tmp_path, policy),
+    }
+    result = invoke(*(a.format(**values) for a in args))
+    assert result.exit_code == 2, result.output
+    assert not isinstance(result.exception, Exception) or isinstance(
+        result.exception, SystemExit
+    ), result.exception
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: ") and message in lines[0], lines[0]
+    assert "Traceback" not in result.output
+    assert result.stdout == ""
+
+
+def test_store_writes_session_records_or_says_why_not(tmp_path):
+    store = tmp_path / "sessions.sqlite"
+    args = ["learn", "--episodes", "1", "--demos", "1", "--out", tmp_path / "p.json"]
+    result = invoke(*args, "--store", store)
+    try:
+        import teachrl.storage.sessions  # noqa: F401
+    except ModuleNotFoundError:
+        assert result.exit_code == 2
+        assert "session records are not available yet" in result.stderr
+    else:
+        assert result.exit_code == 0, result.output
+        assert store.exists()
+    # --no-record wins over --store.
+    result = invoke(*args, "--store", tmp_path / "other.sqlite", "--no-record")
+    assert result.exit_code == 0, result.output
+    assert not (tmp_path / "other.sqlite").exists()
