@@ -20,6 +20,12 @@ EXAMPLE = Path(str(resources.files("teachrl") / "data" / "example_mocap.csv"))
 runner = CliRunner()
 
 
+@pytest.fixture(autouse=True)
+def user_dirs(tmp_path, monkeypatch):
+    """Sessions are recorded by default in the user's data directory: keep it in tmp_path."""
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+
+
 def invoke(*args: str | Path):
     return runner.invoke(app, [str(a) for a in args])
 
@@ -188,19 +194,23 @@ def test_user_errors_exit_2_with_one_line(tmp_path, policy, args, message):
     assert result.stdout == ""
 
 
-def test_store_writes_session_records_or_says_why_not(tmp_path):
-    store = tmp_path / "sessions.sqlite"
+def test_sessions_are_recorded_by_default_to_store_or_not_at_all(tmp_path):
     args = ["learn", "--episodes", "1", "--demos", "1", "--out", tmp_path / "p.json"]
-    result = invoke(*args, "--store", store)
+    store = tmp_path / "sessions.sqlite"
+    default = tmp_path / "xdg" / "teachrl" / "sessions.sqlite"  # the user's store, here
     try:
         import teachrl.storage.sessions  # noqa: F401
     except ModuleNotFoundError:
+        result = invoke(*args, "--store", store)
         assert result.exit_code == 2
-        assert "session records are not available yet" in result.stderr
-    else:
-        assert result.exit_code == 0, result.output
-        assert store.exists()
-    # --no-record wins over --store.
+        assert "session records are not available" in result.stderr
+        return
+    result = invoke(*args, "--store", store)
+    assert result.exit_code == 0, result.output
+    assert store.exists() and not default.exists()
+    result = invoke(*args)
+    assert result.exit_code == 0, result.output
+    assert default.exists()
     result = invoke(*args, "--store", tmp_path / "other.sqlite", "--no-record")
     assert result.exit_code == 0, result.output
     assert not (tmp_path / "other.sqlite").exists()

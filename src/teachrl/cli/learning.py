@@ -90,33 +90,40 @@ def progress_bar(console: Console, total: int, label: str) -> Iterator[Callable[
         yield advance
 
 
-def open_recorder(store: Path | None, meta: dict[str, Any]) -> Any | None:
-    """The session recorder writing to ``store`` (None when not recording).
+def open_recorder(record: bool, store: Path | None, meta: dict[str, Any]) -> Any | None:
+    """The session recorder (None when not recording).
+
+    Sessions are recorded by default, to ``store`` or else to the session store's default place
+    (:func:`teachrl.storage.sessions.default_store`).
 
     HOOK: :class:`teachrl.storage.sessions.SessionRecorder` (``on_step``, ``on_episode``,
-    ``close``) is written separately; until it exists, asking for ``--store`` is refused
-    with a clear message rather than silently not recording.
+    ``close``) is written separately. Where it is missing, recording by default is skipped,
+    and an explicit ``--store`` is refused rather than silently not recorded.
     """
-    if store is None:
+    if not record:
         return None
     try:
-        from teachrl.storage.sessions import SessionRecorder  # type: ignore[import-not-found]
+        from teachrl.storage.sessions import SessionRecorder
     except ModuleNotFoundError as exc:
         if exc.name != "teachrl.storage.sessions":
             raise
+        if store is None:
+            return None
         raise UserError(
-            "session records are not available yet (teachrl.storage.sessions is missing); "
+            "session records are not available in this teachrl (no teachrl.storage.sessions); "
             "run without --store"
         ) from None
     return SessionRecorder(store, meta)
 
 
 def learn_with_progress(
-    config: LearnConfig, console: Console, store: Path | None = None
+    config: LearnConfig, console: Console, record: bool = False, store: Path | None = None
 ) -> LearnResult:
-    """:func:`learn` with a progress bar on ``console`` and optional session records."""
+    """:func:`learn` with a progress bar on ``console``, recording the session if ``record``
+    (to ``store``, or the default session store)."""
     moving = MovingSuccess()
-    recorder = open_recorder(store, {"command": "learn", **_jsonable(dataclasses.asdict(config))})
+    meta = {"command": "learn", **_jsonable(dataclasses.asdict(config))}
+    recorder = open_recorder(record, store, meta)
     try:
         with progress_bar(console, config.episodes, f"learning ({config.condition})") as advance:
 
@@ -214,10 +221,11 @@ def learn_command(
         list[str] | None, typer.Option(help="A teacher setting, key=value (repeatable).")
     ] = None,
     store: Annotated[
-        Path | None, typer.Option(help="Write session records (every step) to this store.")
+        Path | None,
+        typer.Option(help="Session store (SQLite) to record to; default: the user's store."),
     ] = None,
     no_record: Annotated[
-        bool, typer.Option("--no-record", help="Do not write session records.")
+        bool, typer.Option("--no-record", help="Do not record the session.")
     ] = False,
     simulation_seconds: Annotated[
         float, typer.Option(help="Simulated practice per episode (robot seconds).")
@@ -243,7 +251,7 @@ def learn_command(
             f"task {task.name} has no environment {env!r}; choose from {', '.join(task.envs)}"
         )
     console = Console(stderr=True)
-    result = learn_with_progress(config, console, None if no_record else store)
+    result = learn_with_progress(config, console, record=not no_record, store=store)
     Console().print(summary_table(result))
     path = save_policy(out, result.learner.table, result.task, policy_meta(config, result))
     typer.echo(f"policy saved to {path}")
