@@ -79,7 +79,7 @@ def read_wav(path: str | Path) -> Audio:
 
 
 def pcm16_to_float(data: bytes) -> np.ndarray:
-    """Little-endian signed 16-bit mono PCM bytes -> float32 samples (an odd last byte is dropped)."""
+    """Little-endian signed 16-bit mono PCM bytes -> float32 samples (odd last byte dropped)."""
     return (
         np.frombuffer(data[: len(data) - len(data) % 2], dtype="<i2").astype(np.float32) / 32768.0
     )
@@ -98,13 +98,13 @@ def resample(samples: np.ndarray, rate: int, target: int = MODEL_RATE) -> np.nda
     """
     if rate == target or len(samples) == 0:
         return samples.astype(np.float32)
-    n_out = int(round(len(samples) * target / rate))
+    n_out = round(len(samples) * target / rate)
     # Pad to an even length so the Nyquist bin is well defined, and a little past the end so the
     # circular FFT does not wrap the last samples onto the first.
     pad = len(samples) // 16 + 64
     x = np.concatenate([samples.astype(np.float64), np.zeros(pad)])
     spec = np.fft.rfft(x)
-    n_pad_out = int(round(len(x) * target / rate))
+    n_pad_out = round(len(x) * target / rate)
     k = n_pad_out // 2 + 1
     out_spec = np.zeros(k, dtype=complex)
     m = min(k, len(spec))
