@@ -214,3 +214,11 @@ def test_sessions_are_recorded_by_default_to_store_or_not_at_all(tmp_path):
     result = invoke(*args, "--store", tmp_path / "other.sqlite", "--no-record")
     assert result.exit_code == 0, result.output
     assert not (tmp_path / "other.sqlite").exists()
+
+
+def test_evaluate_records_a_video(tmp_path, policy):
+    video = tmp_path / "eval.gif"
+    result = invoke("evaluate", "--policy", policy, "--episodes", "1", "--video", video)
+    assert result.exit_code == 0, result.output
+    assert video.stat().st_size > 1000
+    assert video.read_bytes()[:3] == b"GIF"
