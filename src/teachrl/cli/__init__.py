@@ -60,22 +60,10 @@ _load_commands()
 
 
 def main() -> None:
-    """Entry point: run the app, turning :class:`UserError` into a one-line message."""
+    """Entry point: typer handles usage errors and exit codes; a stray :class:`UserError` (one
+    raised outside a ``user_errors`` command) still becomes a one-line message and exit 2."""
     try:
-        app(standalone_mode=False)
+        app()
     except UserError as exc:
         typer.secho(f"error: {exc}", err=True, fg="red")
         sys.exit(2)
-    except typer.Abort:
-        typer.echo("aborted", err=True)
-        sys.exit(130)
-    except (typer.Exit, SystemExit) as exc:
-        code = getattr(exc, "exit_code", getattr(exc, "code", 0))
-        sys.exit(code or 0)
-    except Exception as exc:  # click usage errors arrive here in non-standalone mode
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        raise

@@ -26,6 +26,7 @@ milliseconds, and it makes one demonstration or one episode count as much as it 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from teachrl.core.qtable import QTable
@@ -95,8 +96,19 @@ class RelationalModel:
                 future += count * gamma**steps * table.max_q(nxt)
         return (samples.task_reward + future) / samples.visits + cell.user_reward
 
-    def sweep(self, table: QTable, gamma: float, sweeps: int = 1, beta: float = 1.0) -> float:
-        """Move every tried cell of ``table`` towards its backup; return the last max change."""
+    def sweep(
+        self,
+        table: QTable,
+        gamma: float,
+        sweeps: int = 1,
+        beta: float = 1.0,
+        on_backup: Callable[[RState, RAction, float], object] | None = None,
+    ) -> float:
+        """Move every tried cell of ``table`` towards its backup; return the last max change.
+
+        ``on_backup(state, action, target)`` sees every backup (the generalization model learns
+        from them too).
+        """
         change = 0.0
         for _ in range(sweeps):
             change = 0.0
@@ -105,6 +117,8 @@ class RelationalModel:
                     target = self.expected(state, action, table, gamma)
                     if target is None:
                         continue
+                    if on_backup is not None:
+                        on_backup(state, action, target)
                     old = table.q(state, action)
                     new = old + beta * (target - old)
                     if new != old:

@@ -32,6 +32,8 @@ class Entry:
     q: float
     updates: int = 0
     shown: int = 0
+    suggested: bool = False
+    """The value came from a generalized rule and no experience of this cell yet."""
 
 
 @dataclass(frozen=True)
@@ -107,17 +109,38 @@ class QTable:
         entry = self._cells[state][action]
         entry.q = value
         entry.updates += 1
+        entry.suggested = False
+
+    def add_suggested(self, state: RState, action: RAction, value: float) -> None:
+        """Enter a rule's suggestion: a candidate valued by its rule, not yet experienced here.
+
+        Its value ranks it among the state's actions (so it gets tried), but it is not used to
+        bootstrap other states' values until experience confirms it: otherwise optimistic rule
+        values would prop up loops of states that never reach the goal.
+        """
+        if self.add(state, action):
+            self.set(state, action, value)
+            entry = self._cells[state][action]
+            entry.updates = 0
+            entry.suggested = True
 
     def row(self, state: RState) -> dict[RAction, float]:
         """Q-values of every known action in ``state``."""
         return {a: e.q for a, e in self._cells.get(state, {}).items()}
 
     def max_q(self, state: RState) -> float:
-        """max_a Q(s, a); ``initial_q`` when the state has no actions."""
+        """max_a Q(s, a) over experienced cells (suggestions only when there is nothing else);
+        ``initial_q`` when the state has no actions. This is the bootstrap value V(s)."""
         row = self._cells.get(state)
         if not row:
             return self.initial_q
-        return max(e.q for e in row.values())
+        best = None
+        for e in row.values():
+            if not e.suggested and (best is None or e.q > best):
+                best = e.q
+        if best is None:
+            return max(e.q for e in row.values())
+        return best
 
     def best(self, state: RState) -> tuple[RAction, float] | None:
         """The greedy action and its value (ties go to the action entered first), or None."""
@@ -128,30 +151,9 @@ class QTable:
         action, entry = max(row.items(), key=lambda kv: kv[1].q)
         return action, entry.q
 
-    def generalize(self, state: RState) -> tuple[RAction, float] | None:
-        """What to do in an r-state nobody showed: the rule of the most similar known r-state
-        whose preconditions hold here, or None.
-
-        Each known r-state contributes its greedy r-action, applicable when that r-action's
-        preconditions (the atoms it depends on) are all true in ``state``; the one from the known
-        r-state sharing the most atoms (Jaccard similarity) wins, then the higher Q. This is how a
-        relational policy applies to new instances: "If holding ∧ side(w, right) Then move(left)".
-        """
-        atoms = set(state.atoms)
-        best: tuple[float, float, RAction] | None = None
-        for known, row in self._cells.items():
-            if not row or known == state:
-                continue
-            action, entry = max(row.items(), key=lambda kv: kv[1].q)
-            if not action.applicable(state):
-                continue
-            other = set(known.atoms)
-            score = len(atoms & other) / len(atoms | other)
-            if best is None or (score, entry.q) > (best[0], best[1]):
-                best = (score, entry.q, action)
-        if best is None:
-            return None
-        return best[2], best[1]
+    def experienced(self, state: RState) -> bool:
+        """True when some action of ``state`` has real experience (not only suggestions)."""
+        return any(not e.suggested for e in self._cells.get(state, {}).values())
 
     def rules(self) -> list[Rule]:
         """The greedy rule of every r-state, best first."""
@@ -172,7 +174,13 @@ class QTable:
                 {
                     "rstate": [str(a) for a in state],
                     "actions": [
-                        {"raction": str(a), "q": e.q, "updates": e.updates, "shown": e.shown}
+                        {
+                            "raction": str(a),
+                            "preconditions": [str(p) for p in a.preconditions],
+                            "q": e.q,
+                            "updates": e.updates,
+                            "shown": e.shown,
+                        }
                         for a, e in sorted(row.items(), key=lambda kv: str(kv[0]))
                     ],
                 }
@@ -188,10 +196,16 @@ class QTable:
             state = RState.of(parse_atom(t) for t in item["rstate"])
             table.add_state(state)
             for act in item["actions"]:
-                action = RAction(parse_atom(act["raction"]), state)
-                table._cells[state][action] = Entry(
-                    float(act["q"]), int(act.get("updates", 0)), int(act.get("shown", 0))
+                pre = act.get("preconditions")
+                action = RAction(
+                    parse_atom(act["raction"]),
+                    state if pre is None else RState.of(parse_atom(t) for t in pre),
                 )
+                table.add(state, action)
+                entry = table._cells[state][action]
+                table.set(state, action, float(act["q"]))
+                entry.updates = int(act.get("updates", 0))
+                entry.shown = int(act.get("shown", 0))
         return table
 
     def copy(self) -> QTable:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from teachrl.core.qtable import QTable
+from teachrl.core.generalization import AtomModel
 from teachrl.core.model import RelationalModel
 from teachrl.core.relational import RAction, RState, Transition
 
@@ -67,6 +68,11 @@ class RQConfig:
     """Planning sweeps after seeding from demonstrations (when planning is on)."""
     planning_rate: float = 1.0
     """Step size of a planning sweep towards the model's backup."""
+    generalize: bool = True
+    """Fit a linear model over the r-states' atoms (:mod:`teachrl.core.generalization`) that
+    values r-actions never tried in an r-state, so policies apply to new instances."""
+    generalize_rate: float = 0.3
+    """Step size of the generalization model."""
     blend: bool = False
     """Blend the best discrete actions of different directions into one continuous action."""
     blend_k: int = 3
@@ -85,6 +91,8 @@ class RQConfig:
                 raise ValueError(f"{name} must be in [0, 1], got {value}")
         if not 0 < self.epsilon_decay <= 1:
             raise ValueError(f"epsilon_decay must be in (0, 1], got {self.epsilon_decay}")
+        if not 0 < self.generalize_rate <= 1:
+            raise ValueError(f"generalize_rate must be in (0, 1], got {self.generalize_rate}")
         if self.planning_sweeps < 0 or self.seed_sweeps < 0 or not 0 < self.planning_rate <= 1:
             raise ValueError("planning sweeps must be >= 0 and planning_rate in (0, 1]")
         if self.demo_replays < 0 or self.blend_k < 1:
@@ -101,6 +109,7 @@ class RQLearner:
         self.model = (
             RelationalModel() if self.config.planning_sweeps or self.config.seed_sweeps else None
         )
+        self.atoms = AtomModel(self.config.generalize_rate) if self.config.generalize else None
 
     def choose(self, state: RState, rng: np.random.Generator, greedy: bool = False) -> RAction | None:
         """Choose an r-action in ``state``.
@@ -148,8 +157,20 @@ class RQLearner:
         """Apply the Q-learning update to Q(s, a), scaled by ``weight``; return the TD error."""
         delta = self.td_error(state, action, reward, next_state, terminal, steps)
         rate = self.config.alpha if alpha is None else alpha
-        self.table.set(state, action, self.table.q(state, action) + rate * weight * delta)
+        q = self.table.q(state, action)
+        self.table.set(state, action, q + rate * weight * delta)
+        if self.atoms is not None:
+            self.atoms.fit(state, action, q + delta, weight)
         return delta
+
+    def suggest(self, state: RState, candidates: Sequence[RAction]) -> dict[RAction, float]:
+        """Values for candidate r-actions that ``state`` does not have yet, from generalization."""
+        if self.atoms is None:
+            return {}
+        known = set(self.table.actions(state))
+        return {
+            a: v for a, v in self.atoms.rank(state, candidates) if a not in known
+        }
 
     def learn(self, t: Transition, weight: float = 1.0) -> float:
         """Learn from one experienced r-transition: the Q update, and the model when planning."""
@@ -170,7 +191,8 @@ class RQLearner:
         """Planning sweeps over the empirical model (no-op when planning is off)."""
         n = self.config.planning_sweeps if sweeps is None else sweeps
         if self.model is not None and n > 0:
-            self.model.sweep(self.table, self.config.gamma, n, self.config.planning_rate)
+            fit = self.atoms.fit if self.atoms is not None else None
+            self.model.sweep(self.table, self.config.gamma, n, self.config.planning_rate, fit)
 
     def seed(self, episodes: Iterable[Sequence[Transition]]) -> int:
         """Seed the table from demonstrations; return the number of transitions replayed.

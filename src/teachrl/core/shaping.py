@@ -100,6 +100,8 @@ class Credit:
     reward: float
     changes: list[tuple[RState, RAction, float, float]] = field(default_factory=list)
     """(r-state, r-action, delta added to Q, share of the user reward credited)."""
+    times: list[float] = field(default_factory=list)
+    """Robot time of each credited step, parallel to ``changes`` (for session records)."""
 
 
 class Shaper:
@@ -145,6 +147,7 @@ class Shaper:
             if self.model is not None:
                 self.model.add_user_reward(step.rstate, step.raction, weight * r)
             credit.changes.append((step.rstate, step.raction, delta, weight * r))
+            credit.times.append(step.time)
         self.history.append(credit)
         return credit
 

@@ -9,8 +9,9 @@ Each step (Algorithm 2 with the paper's section 3.3):
 1. poll the teacher; a *command* replaces the agent's r-action (and counts as a demonstration of
    it), a *qualifier* becomes a user reward credited to the steps before it, *stop* ends the
    episode, *undo* cancels the last feedback event;
-2. in an r-state never seen, ask the teacher what to do; without an answer act as in the most
-   similar known r-state, or try a random primitive action; either way a new r-action is built;
+2. in an r-state never seen, ask the teacher what to do; in every r-state, the generalized
+   rules whose preconditions hold become candidates; with nothing known, try a random
+   primitive action; either way new r-actions are built;
 3. instantiate the r-action into a primitive action (or blend several), step the environment,
    abstract the next frame and apply the Q-learning update with the task reward.
 """
@@ -43,14 +44,12 @@ class LoopConfig:
 
     ask_when_unknown: bool = True
     """Ask the teacher what to do in an r-state never seen before."""
-    similar_when_unknown: bool = True
-    """Without an answer, act as in the most similar known r-state (else a random primitive)."""
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
     """How qualifiers are credited to earlier steps."""
     persist: bool = True
     """An r-action lasts until the r-state changes (it stands for every movement of its kind
     under its preconditions); off, every primitive step is a decision."""
-    max_persist: int = 10
+    max_persist: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
 
 
@@ -64,7 +63,7 @@ class StepReport:
     rstate: RState
     raction: RAction | None
     how: str
-    """greedy, explore, blend, commanded, asked, similar, random, or stopped."""
+    """greedy, explore, blend, rule, commanded, asked, random, or stopped."""
     command: np.ndarray | None
     reward_task: float
     reward_user: float
@@ -145,9 +144,12 @@ class TeachingSession:
         # The r-step in progress: its origin r-state, its (weighted) r-actions and how it goes.
         self._current: list[tuple[RAction, float]] = []
         self._origin = RState(())
+        self._candidate_cache: dict[RState, list[RAction]] = {}
         self._how = ""
         self._acc_reward = 0.0
         self._acc_steps = 0
+        self._last_action: RAction | None = None
+        self._last_reward = 0.0
 
     # -- episode control -------------------------------------------------------------------
     @property
@@ -192,6 +194,7 @@ class TeachingSession:
         self._current = []
         self._acc_reward = 0.0
         self._acc_steps = 0
+        self._last_action, self._last_reward = None, 0.0
         self.shaper.new_episode()
 
     def view(self, raction: RAction | None = None, reward: float = 0.0) -> StepView:
@@ -211,7 +214,8 @@ class TeachingSession:
         events = list(self._pending)
         self._pending = []
         if self.teacher is not None:
-            events.extend(self.teacher.poll(self.view()))
+            # The teacher sees the r-action the robot just took and its reward, so it can judge it.
+            events.extend(self.teacher.poll(self.view(self._last_action, self._last_reward)))
         credits: list[Credit] = []
         commanded: RAction | None = None
         user_reward = 0.0
@@ -262,7 +266,8 @@ class TeachingSession:
         self._acc_reward += self.learner.config.gamma**self._acc_steps * float(reward)
         self._acc_steps += 1
         self._done = bool(terminated or truncated)
-        if self._done or s2 != origin or not self._persistent():
+        blocked = bool(info.get("out_of_bounds", False))
+        if self._done or s2 != origin or blocked or not self._persistent():
             self._commit(s2, terminal=bool(terminated))
         if self._tracker is not None:
             self._tracker.observe(next_frame)
@@ -270,11 +275,12 @@ class TeachingSession:
         self._reward += reward + user_reward
         self._task_reward += reward
         self._success = success
+        self._last_action, self._last_reward = acting, float(reward)
         return self._emit(
             StepReport(
                 self.episode, self._step, self.time, s, acting, self._how, command,
                 float(reward), user_reward, s2, self._done, success, events, credits,
-                bool(info.get("out_of_bounds", False)),
+                blocked,
             )
         )
 
@@ -328,21 +334,20 @@ class TeachingSession:
             if self.learn:
                 table.add(s, commanded, shown=True)
             return "commanded", [(commanded, 1.0)], self.task.instantiate(commanded.atom, frame, self.rng)
-        known = bool(table.actions(s))
+        if not table.actions(s):
+            asked = self._ask(s)
+            if asked is not None:
+                return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
+        if self.learn:  # every applicable r-action not tried here joins, valued by generalization
+            for candidate, value in self.learner.suggest(s, self._candidates(s)).items():
+                table.add_suggested(s, candidate, value)
+        elif not table.experienced(s):  # a new instance: act on what generalizes
+            ranked = self.learner.suggest(s, self._candidates(s))
+            if ranked:
+                best = max(ranked, key=lambda a: ranked[a])
+                return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
         action = self.learner.choose(s, self.rng, greedy=self.greedy)
-        if action is None:
-            if not known:
-                asked = self._ask(s)
-                if asked is not None:
-                    return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
-                if self.config.similar_when_unknown:
-                    rule = table.generalize(s)
-                    if rule is not None:
-                        action = self._raction(rule[0].atom, s)
-                        if self.learn:  # start from the rule's value, not from nothing
-                            table.add(s, action)
-                            table.set(s, action, rule[1])
-                        return "similar", [(action, 1.0)], self.task.instantiate(action.atom, frame, self.rng)
+        if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
             atom = self.task.abstract_action(frame, command)
             if atom is None:  # a primitive with no motion: nothing to learn from it
@@ -374,6 +379,17 @@ class TeachingSession:
         if self.learn:
             self.learner.table.add(s, action, shown=True)
         return action
+
+    def _candidates(self, s: RState) -> list[RAction]:
+        """The r-actions applicable in ``s``, with their preconditions (cached per r-state)."""
+        cached = self._candidate_cache.get(s)
+        if cached is None:
+            cached = self._candidate_cache[s] = [
+                self._raction(a.atom, s)
+                for a in self.task.actions
+                if self.task.applicable(a.atom, s)
+            ]
+        return cached
 
     def _raction(self, atom: Atom, s: RState) -> RAction:
         """The r-action of an action atom in ``s``, with the task's preconditions."""

@@ -80,6 +80,10 @@ class Task(Protocol):
         """The atoms of ``state`` an action depends on: its r-action's preconditions."""
         ...
 
+    def applicable(self, atom: Atom, state: RState) -> bool:
+        """Whether the action ``atom`` can apply in ``state`` (a candidate for the learner)."""
+        ...
+
     def expert(self, frame: Frame) -> Atom:
         """The right r-action in a frame."""
         ...

@@ -175,9 +175,31 @@ def instantiate(atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarra
     return command
 
 
+def applicable(atom: Atom, state: RState) -> bool:
+    """Whether an r-action can apply in an r-state: the "state predicates that make it applicable".
+
+    A move needs its axis not yet over the target (a ``side`` atom on that axis; either
+    direction, the learner finds which), a grasp an open gripper, a release a closed one.
+
+    >>> s = RState.of([Atom("side", ("w", "left")), Atom("gripper", ("open",))])
+    >>> applicable(Atom("move", ("right",)), s), applicable(Atom("move", ("up",)), s)
+    (True, False)
+    """
+    if atom.name == "move" and atom.args and atom.args[0] in AXIS_OF:
+        axis = AXIS_OF[atom.args[0]]
+        return any(a.name == "side" and a.args[0] == axis for a in state)
+    if atom.name == "grasp":
+        return Atom("gripper", ("open",)) in state
+    if atom.name == "release":
+        return Atom("gripper", ("closed",)) in state
+    return False
+
+
 def random_primitive(frame: Frame, rng: np.random.Generator) -> np.ndarray:
-    """A random primitive action (for an r-state where nobody showed what to do)."""
-    choice = ACTIONS[int(rng.integers(len(ACTIONS)))]
+    """A random primitive action among the applicable ones (for an r-state nobody showed)."""
+    state = PREDICATES.rstate(frame)
+    choices = [a for a in ACTIONS if applicable(a.atom, state)] or list(ACTIONS)
+    choice = choices[int(rng.integers(len(choices)))]
     return instantiate(choice.atom, frame, rng)
 
 

@@ -82,6 +82,9 @@ class PickPlaceTask:
     def preconditions(self, atom: Atom, state: RState) -> RState:
         return P.preconditions(atom, state)
 
+    def applicable(self, atom: Atom, state: RState) -> bool:
+        return P.applicable(atom, state)
+
     def expert(self, frame: Frame) -> Atom:
         return expert_action(dict(frame), self.expert_strategy)
 

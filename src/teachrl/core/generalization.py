@@ -1,0 +1,76 @@
+"""Relational generalization: a Q estimate for r-state/r-action pairs never tried (beyond the paper).
+
+The tabular Q of rQ-learning knows only the cells that were shown or tried. To act well in new
+instances of the task, the learner also fits a linear model over the atoms of the r-state, one
+weight per (action atom, state atom) pair plus one per action:
+
+    Q_hat(s, a) = w[a] + sum over atoms p of s of w[a, p]
+
+so that what was learned about ``move(left)`` under ``side(w, right)`` in one r-state carries to
+every r-state with that atom. The values of pick-and-place are close to additive over axes
+(moving along one axis changes one ``dist`` atom), which is why so few weights go so far. It is
+fitted with normalized least-mean-squares on the same targets as the table, and used only to
+rank and initialize r-actions the table does not have yet.
+
+>>> from teachrl.core.relational import Atom, RAction, RState
+>>> model = AtomModel(rate=0.5)
+>>> s = RState.of([Atom("side", ("w", "right")), Atom("holding")])
+>>> left = RAction.parse("move(left)")
+>>> for _ in range(20):
+...     _ = model.fit(s, left, 10.0)
+>>> round(model.predict(s, left), 3)
+10.0
+>>> t = RState.of([Atom("side", ("w", "right"))])
+>>> model.predict(t, left) > 5
+True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from teachrl.core.relational import Atom, RAction, RState
+
+
+class AtomModel:
+    """A linear Q estimate over (action atom, state atom) indicator features."""
+
+    def __init__(self, rate: float = 0.3) -> None:
+        if not 0 < rate <= 1:
+            raise ValueError(f"rate must be in (0, 1], got {rate}")
+        self.rate = rate
+        self._w: dict[tuple[Atom, Atom | None], float] = {}
+        self._n: dict[Atom, int] = {}
+
+    def __len__(self) -> int:
+        return len(self._w)
+
+    def _keys(self, state: RState, action: RAction) -> list[tuple[Atom, Atom | None]]:
+        a = action.atom
+        return [(a, None), *((a, p) for p in state)]
+
+    def known(self, action: RAction) -> bool:
+        """True once the model has been fitted on at least one cell of ``action``."""
+        return self._n.get(action.atom, 0) > 0
+
+    def predict(self, state: RState, action: RAction) -> float:
+        """Q_hat(s, a)."""
+        w = self._w
+        return sum(w.get(k, 0.0) for k in self._keys(state, action))
+
+    def fit(self, state: RState, action: RAction, target: float, weight: float = 1.0) -> float:
+        """One normalized LMS step of Q_hat(s, a) towards ``target``; returns the error before."""
+        keys = self._keys(state, action)
+        error = target - self.predict(state, action)
+        step = self.rate * weight * error / len(keys)
+        w = self._w
+        for k in keys:
+            w[k] = w.get(k, 0.0) + step
+        self._n[action.atom] = self._n.get(action.atom, 0) + 1
+        return error
+
+    def rank(self, state: RState, actions: Iterable[RAction]) -> list[tuple[RAction, float]]:
+        """``actions`` the model knows, with their estimates, best first."""
+        scored = [(a, self.predict(state, a)) for a in actions if self.known(a)]
+        scored.sort(key=lambda item: -item[1])
+        return scored
