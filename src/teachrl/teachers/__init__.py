@@ -16,7 +16,20 @@ from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, Feedbac
 
 TeacherFactory = Callable[[Task, np.random.Generator, dict[str, Any]], FeedbackSource]
 
-TEACHERS: dict[str, TeacherFactory] = {}
+
+def _simulated(task: Task, rng: np.random.Generator, options: dict[str, Any]) -> FeedbackSource:
+    from teachrl.teachers.simulated import make_simulated_teacher
+
+    return make_simulated_teacher(task, rng, options)
+
+
+def _keyboard(task: Task, rng: np.random.Generator, options: dict[str, Any]) -> FeedbackSource:
+    from teachrl.teachers.keyboard import make_keyboard_teacher
+
+    return make_keyboard_teacher(task, rng, options)
+
+
+TEACHERS: dict[str, TeacherFactory] = {"simulated": _simulated, "keyboard": _keyboard}
 
 
 def make_teacher(

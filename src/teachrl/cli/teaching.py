@@ -1,0 +1,103 @@
+"""``teachrl teach`` and ``teachrl demos record``: teaching from a terminal (thin entry points).
+
+The work is in :mod:`teachrl.session.terminal`; these commands only translate flags.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from teachrl.cli import app, user_errors
+from teachrl.cli.demos import demos_app
+from teachrl.session.terminal import (
+    RecordConfig,
+    TeachConfig,
+    record_demonstrations,
+    summary,
+    teach,
+)
+
+
+@app.command("teach")
+@user_errors
+def teach_command(
+    env: Annotated[str, typer.Option(help="Robot environment: kinematic or fetch.")] = "kinematic",
+    policy: Annotated[
+        Path | None, typer.Option(help="Start from this saved policy (JSON).")
+    ] = None,
+    demos: Annotated[
+        int, typer.Option(help="Without --policy: scripted demonstrations to start from.")
+    ] = 5,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Save the learned policy here (JSON).")
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="Episodes to teach.")] = 5,
+    vocabulary: Annotated[
+        Path | None, typer.Option(help="Vocabulary file (TOML); default: the English one.")
+    ] = None,
+    voice: Annotated[bool, typer.Option("--voice", help="Listen to the microphone too.")] = False,
+    store: Annotated[
+        Path | None, typer.Option(help="Session records database (default: user data dir).")
+    ] = None,
+    no_record: Annotated[
+        bool, typer.Option("--no-record", help="Do not write session records.")
+    ] = False,
+    speed: Annotated[
+        float, typer.Option(help="Robot seconds per wall second (below 1: slowed down).")
+    ] = 0.25,
+    steps: Annotated[int | None, typer.Option(help="Longest episode, in steps.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
+    ask_timeout: Annotated[
+        float, typer.Option(help="Seconds to wait for an answer when the robot asks.")
+    ] = 60.0,
+) -> None:
+    """Watch the robot learn and correct it live: keys, typed words or (--voice) speech."""
+    config = TeachConfig(
+        env=env,
+        episodes=episodes,
+        policy=policy,
+        demos=demos,
+        out=out,
+        vocabulary=vocabulary,
+        voice=voice,
+        store=store,
+        record=not no_record,
+        speed=speed,
+        steps=steps,
+        seed=seed,
+        ask_timeout=ask_timeout,
+    )
+    result = teach(config)
+    console = Console()
+    console.print(summary(result))
+    if result.session_id is not None:
+        typer.echo(f"session {result.session_id} recorded")
+    if result.saved is not None:
+        typer.echo(f"policy saved to {result.saved}")
+
+
+@demos_app.command("record")
+@user_errors
+def record_command(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Dataset directory to create.")],
+    env: Annotated[str, typer.Option(help="Environment: kinematic or fetch.")] = "kinematic",
+    count: Annotated[int, typer.Option(help="Demonstrations to record.")] = 3,
+    steps: Annotated[int | None, typer.Option(help="Longest demonstration, in steps.")] = None,
+    vocabulary: Annotated[
+        Path | None, typer.Option(help="Vocabulary file (TOML) with the key bindings.")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
+) -> None:
+    """Demonstrate the task yourself with keys (directions, grab, release); save a dataset."""
+    config = RecordConfig(
+        env=env, out=out, count=count, steps=steps, vocabulary=vocabulary, seed=seed
+    )
+    path, traces = record_demonstrations(config)
+    if path is None:
+        typer.echo("nothing recorded")
+        raise typer.Exit(1)
+    typer.echo(f"{len(traces)} demonstration(s) saved to {path}")

@@ -1,0 +1,364 @@
+"""Session records: every teaching or learning session, its episodes and its feedback, in SQLite.
+
+A record answers the questions the paper asks of its user (section 4): how many interventions,
+of which kind, how they fade, what they were credited to. Recording is a side effect of stepping:
+:class:`SessionRecorder` is handed to the loop as its ``on_step`` and ``on_episode`` observers.
+
+The database (stdlib :mod:`sqlite3`, WAL mode, so a reader never blocks the writer) holds:
+
+- ``sessions``: id, start and end time, the command, condition, environment, seed, meta (JSON);
+- ``episodes``: every field of :class:`~teachrl.session.loop.EpisodeReport`;
+- ``events``: each feedback event: robot time, raw text, source, its interpretation (kind,
+  phrase, meaning), the user reward it gave, confidence, intensity, extra (JSON);
+- ``credits``: the steps a qualifier was credited to, with their weights and Q changes (an undo
+  event points at the event it cancelled).
+
+Rows are committed once per episode, so a killed process loses at most the episode in progress.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import sqlite3
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from teachrl.core.shaping import Credit
+from teachrl.core.vocabulary import MeaningKind
+from teachrl.errors import UserError
+from teachrl.session.loop import EpisodeReport, StepReport
+from teachrl.teachers.protocol import FeedbackEvent
+
+SCHEMA_VERSION = 1
+"""Stored in ``PRAGMA user_version``; a newer database is refused."""
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    started TEXT NOT NULL,
+    ended TEXT,
+    command TEXT,
+    condition TEXT,
+    env TEXT,
+    seed INTEGER,
+    meta TEXT NOT NULL DEFAULT '{}'
+);
+CREATE TABLE IF NOT EXISTS episodes (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    episode INTEGER NOT NULL,
+    steps INTEGER NOT NULL,
+    robot_time REAL NOT NULL,
+    wall_time REAL NOT NULL,
+    reward REAL NOT NULL,
+    task_reward REAL NOT NULL,
+    success INTEGER NOT NULL,
+    outcome TEXT NOT NULL,
+    stopped INTEGER NOT NULL,
+    interventions TEXT NOT NULL,
+    new_states INTEGER NOT NULL,
+    PRIMARY KEY (session_id, episode)
+);
+CREATE TABLE IF NOT EXISTS events (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    episode INTEGER NOT NULL,
+    step INTEGER NOT NULL,
+    time REAL NOT NULL,
+    text TEXT NOT NULL,
+    source TEXT NOT NULL,
+    kind TEXT,
+    phrase TEXT,
+    meaning TEXT,
+    reward REAL NOT NULL DEFAULT 0,
+    confidence REAL NOT NULL,
+    intensity REAL NOT NULL,
+    extra TEXT NOT NULL DEFAULT '{}'
+);
+CREATE TABLE IF NOT EXISTS credits (
+    event_id INTEGER NOT NULL REFERENCES events(id),
+    step INTEGER,
+    step_time REAL NOT NULL,
+    rstate TEXT NOT NULL,
+    raction TEXT NOT NULL,
+    weight REAL NOT NULL,
+    delta REAL NOT NULL,
+    undoes INTEGER REFERENCES events(id)
+);
+CREATE INDEX IF NOT EXISTS events_by_session ON events(session_id, episode);
+CREATE INDEX IF NOT EXISTS credits_by_event ON credits(event_id);
+"""
+
+
+def default_store() -> Path:
+    """Where session records go unless ``--store`` says otherwise (the user's data directory)."""
+    import platformdirs
+
+    return Path(platformdirs.user_data_dir("teachrl")) / "sessions.sqlite"
+
+
+def connect(path: str | Path, create: bool = True) -> sqlite3.Connection:
+    """Open (and, with ``create``, initialize) a session database.
+
+    Raises:
+        UserError: the file cannot be opened, is not a session database, or is newer.
+    """
+    path = Path(path)
+    if not create and not path.exists():
+        raise UserError(f"{path}: no session records there (run `teachrl teach` or `learn` first)")
+    try:
+        if create:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        conn = sqlite3.connect(path, timeout=30.0)
+        conn.row_factory = sqlite3.Row
+        version = conn.execute("PRAGMA user_version").fetchone()[0]
+        if version > SCHEMA_VERSION:
+            conn.close()
+            raise UserError(
+                f"{path}: session records of a newer teachrl (schema {version}); upgrade teachrl"
+            )
+        if create:
+            conn.execute("PRAGMA journal_mode=WAL")
+            conn.executescript(_SCHEMA)
+            conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+            conn.commit()
+        else:
+            conn.execute("SELECT 1 FROM sessions LIMIT 1")
+    except sqlite3.DatabaseError as exc:
+        raise UserError(f"{path}: not a teachrl session database ({exc})") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot open session records ({exc.strerror or exc})") from None
+    return conn
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+
+
+def _json(value: Any) -> str:
+    return json.dumps(value, default=str, ensure_ascii=False, sort_keys=True)
+
+
+class SessionRecorder:
+    """Writes one session to a database as the loop steps: ``on_step``, ``on_episode``, ``close``.
+
+    Args:
+        path: the SQLite file (created with its directory); None for :func:`default_store`.
+        meta: how the session was started; ``command``, ``condition``, ``env`` and ``seed`` get
+            their own columns, the whole dict is kept as JSON.
+    """
+
+    def __init__(self, path: str | Path | None = None, meta: dict[str, Any] | None = None) -> None:
+        self.path = Path(path) if path is not None else default_store()
+        meta = dict(meta or {})
+        self._conn = connect(self.path)
+        seed = meta.get("seed")
+        cursor = self._conn.execute(
+            "INSERT INTO sessions (started, command, condition, env, seed, meta)"
+            " VALUES (?, ?, ?, ?, ?, ?)",
+            (
+                _now(),
+                meta.get("command"),
+                meta.get("condition"),
+                meta.get("env"),
+                int(seed) if isinstance(seed, int) else None,
+                _json(meta),
+            ),
+        )
+        self._conn.commit()
+        self.session_id = int(cursor.lastrowid or 0)
+        self._closed = False
+        self._episode = -1
+        self._step_at: dict[float, int] = {}
+        self._event_of_credit: dict[int, int] = {}
+        self._newest_credit = -1
+        self.events = 0
+        """Feedback events written so far."""
+
+    # -- observers -------------------------------------------------------------------------
+    def on_step(self, report: StepReport) -> None:
+        """Write the step's feedback events and what they were credited to."""
+        if report.episode != self._episode:
+            self._episode = report.episode
+            self._step_at = {}
+        self._step_at[round(report.time, 6)] = report.step
+        credits = list(report.credits)
+        for event in report.events:
+            credit = self._credit_for(event, credits)
+            self._write_event(report, event, credit)
+
+    def on_episode(self, report: EpisodeReport) -> None:
+        """Write the episode's summary and commit everything since the last episode."""
+        self._conn.execute(
+            "INSERT OR REPLACE INTO episodes (session_id, episode, steps, robot_time, wall_time,"
+            " reward, task_reward, success, outcome, stopped, interventions, new_states)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (
+                self.session_id,
+                report.episode,
+                report.steps,
+                report.robot_time,
+                report.wall_time,
+                report.reward,
+                report.task_reward,
+                int(report.success),
+                report.outcome,
+                int(report.stopped),
+                _json(report.interventions),
+                report.new_states,
+            ),
+        )
+        self._conn.commit()
+
+    def close(self) -> None:
+        """Mark the session ended and close the database (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._conn.execute("UPDATE sessions SET ended = ? WHERE id = ?", (_now(), self.session_id))
+        self._conn.commit()
+        self._conn.close()
+
+    def __enter__(self) -> SessionRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # -- internals -------------------------------------------------------------------------
+    def _credit_for(self, event: FeedbackEvent, credits: list[Credit]) -> Credit | None:
+        """The credit the loop made for ``event``: the loop handles a step's events in order, a
+        qualifier making a new credit and an undo returning an older one."""
+        meaning = event.meaning
+        if meaning is None or not credits:
+            return None
+        head = credits[0]
+        is_new = head.event_id > self._newest_credit
+        if meaning.kind is MeaningKind.QUALIFIER and is_new:
+            self._newest_credit = head.event_id
+            return credits.pop(0)
+        if meaning.kind is MeaningKind.CONTROL and meaning.control == "undo" and not is_new:
+            return credits.pop(0)
+        return None
+
+    def _write_event(self, report: StepReport, event: FeedbackEvent, credit: Credit | None) -> None:
+        meaning = event.meaning
+        undo = (
+            meaning is not None
+            and meaning.kind is MeaningKind.CONTROL
+            and meaning.control == "undo"
+        )
+        reward = credit.reward if credit is not None and not undo else 0.0
+        cursor = self._conn.execute(
+            "INSERT INTO events (session_id, episode, step, time, text, source, kind, phrase,"
+            " meaning, reward, confidence, intensity, extra)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (
+                self.session_id,
+                report.episode,
+                report.step,
+                float(event.time),
+                event.text,
+                event.source,
+                meaning.kind.value if meaning is not None else None,
+                meaning.phrase if meaning is not None else None,
+                meaning.describe() if meaning is not None else None,
+                reward,
+                float(event.confidence),
+                float(event.intensity),
+                _json(event.extra),
+            ),
+        )
+        event_id = int(cursor.lastrowid or 0)
+        self.events += 1
+        if credit is None:
+            return
+        undoes = self._event_of_credit.get(credit.event_id) if undo else None
+        if not undo:
+            self._event_of_credit[credit.event_id] = event_id
+        times = credit.times or [float("nan")] * len(credit.changes)
+        rows = []
+        for (rstate, raction, delta, share), t in zip(credit.changes, times, strict=False):
+            weight = share / credit.reward if credit.reward else 0.0
+            rows.append(
+                (
+                    event_id,
+                    self._step_at.get(round(t, 6)),
+                    t,
+                    str(rstate),
+                    str(raction),
+                    weight,
+                    -delta if undo else delta,
+                    undoes,
+                )
+            )
+        self._conn.executemany(
+            "INSERT INTO credits (event_id, step, step_time, rstate, raction, weight, delta,"
+            " undoes) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+            rows,
+        )
+
+
+# -- reading -------------------------------------------------------------------------------
+def list_sessions(path: str | Path | None = None) -> list[dict[str, Any]]:
+    """Every recorded session, newest first, with its episode count, success rate and
+    number of feedback events."""
+    conn = connect(path if path is not None else default_store(), create=False)
+    try:
+        rows = conn.execute(
+            "SELECT s.id, s.started, s.ended, s.command, s.condition, s.env, s.seed,"
+            " (SELECT COUNT(*) FROM episodes e WHERE e.session_id = s.id) AS episodes,"
+            " (SELECT AVG(success) FROM episodes e WHERE e.session_id = s.id) AS success,"
+            " (SELECT COUNT(*) FROM events v WHERE v.session_id = s.id) AS events"
+            " FROM sessions s ORDER BY s.id DESC"
+        ).fetchall()
+    finally:
+        conn.close()
+    return [dict(r) for r in rows]
+
+
+def load_session(session_id: int, path: str | Path | None = None) -> dict[str, Any]:
+    """One session with its episodes and events (each with its credits), JSON-ready.
+
+    Raises:
+        UserError: no such session.
+    """
+    conn = connect(path if path is not None else default_store(), create=False)
+    try:
+        row = conn.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
+        if row is None:
+            raise UserError(f"no session {session_id} in {path or default_store()}")
+        session = dict(row)
+        session["meta"] = json.loads(session["meta"] or "{}")
+        episodes = []
+        for e in conn.execute(
+            "SELECT * FROM episodes WHERE session_id = ? ORDER BY episode", (session_id,)
+        ):
+            d = dict(e)
+            d.pop("session_id")
+            d["success"], d["stopped"] = bool(d["success"]), bool(d["stopped"])
+            d["interventions"] = json.loads(d["interventions"])
+            episodes.append(d)
+        events = []
+        for v in conn.execute(
+            "SELECT * FROM events WHERE session_id = ? ORDER BY id", (session_id,)
+        ):
+            d = dict(v)
+            d.pop("session_id")
+            d["extra"] = json.loads(d["extra"] or "{}")
+            d["credits"] = [
+                {k: v for k, v in dict(c).items() if k != "event_id"}
+                for c in conn.execute("SELECT * FROM credits WHERE event_id = ?", (d["id"],))
+            ]
+            events.append(d)
+    finally:
+        conn.close()
+    session["episodes"] = episodes
+    session["events"] = events
+    return session
