@@ -68,7 +68,16 @@ def read_wav(path: str | Path) -> Audio:
         with wave.open(str(p), "rb") as w:
             channels, width, rate = w.getnchannels(), w.getsampwidth(), w.getframerate()
             raw = w.readframes(w.getnframes())
-    except (wave.Error, EOFError) as exc:
+    except wave.Error as exc:
+        # The wave module refuses WAVE_FORMAT_EXTENSIBLE, which sox writes for > 16 bits.
+        parsed = _read_extensible(p.read_bytes()) if "65534" in str(exc) else None
+        if parsed is None:
+            raise UserError(
+                f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. "
+                f"sox '{p}' -b 16 out.wav"
+            ) from None
+        channels, width, rate, raw = parsed
+    except EOFError as exc:
         raise UserError(
             f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. sox '{p}' -b 16 out.wav"
         ) from None
@@ -76,6 +85,30 @@ def read_wav(path: str | Path) -> Audio:
         raise UserError(f"{p}: WAV header has rate {rate} and {channels} channels")
     frames = _decode_frames(raw[: len(raw) - len(raw) % (width * channels)], width, channels)
     return Audio(frames.mean(axis=1).astype(np.float32), rate)
+
+
+def _read_extensible(data: bytes) -> tuple[int, int, int, bytes] | None:
+    """(channels, bytes per sample, rate, PCM) of an extensible-format integer PCM WAV, or None."""
+    if data[:4] != b"RIFF" or data[8:12] != b"WAVE":
+        return None
+    pos, fmt, pcm = 12, None, None
+    while pos + 8 <= len(data):
+        cid, size = data[pos : pos + 4], int.from_bytes(data[pos + 4 : pos + 8], "little")
+        body = data[pos + 8 : pos + 8 + size]
+        if cid == b"fmt ":
+            fmt = body
+        elif cid == b"data":
+            pcm = body
+        pos += 8 + size + size % 2
+    if fmt is None or pcm is None or len(fmt) < 40:
+        return None
+    channels = int.from_bytes(fmt[2:4], "little")
+    rate = int.from_bytes(fmt[4:8], "little")
+    bits = int.from_bytes(fmt[14:16], "little")
+    subformat = int.from_bytes(fmt[24:26], "little")
+    if subformat != 1:  # only integer PCM (not float, not compressed)
+        return None
+    return channels, bits // 8, rate, pcm
 
 
 def pcm16_to_float(data: bytes) -> np.ndarray:

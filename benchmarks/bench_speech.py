@@ -1,0 +1,141 @@
+"""Speech recognition benchmark: utterance accuracy per held-out voice, rejection, real-time factor.
+
+Builds a corpus with espeak-ng voices the recognizer was never tuned on (clean and with 20 dB
+white noise), decodes it with the tuned recognizer and, in the same run, with a plain JSGF
+grammar at default decoder settings, and prints both. Also measures how much out-of-vocabulary
+speech and noise is rejected.
+
+    .venv/bin/python benchmarks/bench_speech.py            # full corpus (about 3 minutes)
+    .venv/bin/python benchmarks/bench_speech.py --quick    # one speed, no noise
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections import defaultdict
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from teachrl.speech.audio import float_to_pcm16, read_wav, resample, write_wav
+from teachrl.speech.corpus import HELD_OUT_SPEEDS, HELD_OUT_VOICES, build_corpus, synthesize
+from teachrl.speech.grammar import jsgf_grammar
+from teachrl.speech.recognizer import Recognizer
+from teachrl.storage.vocabulary import load_vocabulary
+
+OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
+
+
+def plain_jsgf_decoder(vocabulary: object) -> object:
+    """The baseline: one JSGF rule listing the phrases, default pocketsphinx settings."""
+    from pocketsphinx import Decoder
+
+    d = Decoder(samprate=16000, lm=None, loglevel="FATAL")
+    d.add_jsgf_string("plain", jsgf_grammar(vocabulary))  # type: ignore[arg-type]
+    d.activate_search("plain")
+    return d
+
+
+def plain_decode(decoder: object, samples: np.ndarray, rate: int) -> str:
+    """Decode with the baseline decoder (resampled correctly, nothing else)."""
+    d = decoder
+    d.start_utt()  # type: ignore[attr-defined]
+    d.process_raw(float_to_pcm16(resample(samples, rate)), full_utt=True)  # type: ignore[attr-defined]
+    d.end_utt()  # type: ignore[attr-defined]
+    hyp = d.hyp()  # type: ignore[attr-defined]
+    return hyp.hypstr if hyp is not None else ""
+
+
+def main() -> None:
+    """Run the benchmark and print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one speed, clean audio only")
+    args = parser.parse_args()
+    vocab = load_vocabulary()
+    speeds = (150,) if args.quick else HELD_OUT_SPEEDS
+    snrs = (None,) if args.quick else (None, 20.0)
+    console = Console()
+    recognizer = Recognizer(vocab)
+    baseline = plain_jsgf_decoder(vocab)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        items = build_corpus(vocab.phrases, HELD_OUT_VOICES, speeds, tmp, snrs=snrs)
+        console.print(
+            f"corpus: {len(items)} utterances, {len(HELD_OUT_VOICES)} held-out voices x speeds "
+            f"{speeds} x noise {snrs}, built in {time.perf_counter() - t0:.0f} s"
+        )
+        stats: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+        audio_s = decode_s = 0.0
+        for item in items:
+            audio = read_wav(item.path)
+            res = recognizer.recognize(audio.samples, audio.rate)
+            audio_s += res.duration
+            decode_s += res.decode_seconds
+            plain = plain_decode(baseline, audio.samples, audio.rate)
+            for key in (item.voice, f"noise {item.snr_db or 'clean'}", "overall"):
+                s = stats[key]
+                s["best"].append(res.best == item.phrase)
+                s["accepted"].append(res.text == item.phrase)
+                s["wrong"].append(res.text is not None and res.text != item.phrase)
+                s["plain"].append(plain == item.phrase)
+        # Out-of-vocabulary speech and noise: should be rejected.
+        rejected: dict[str, list[bool]] = defaultdict(list)
+        rng = np.random.default_rng(0)
+        for voice in HELD_OUT_VOICES:
+            for text in OUT_OF_VOCABULARY:
+                a = synthesize(text, voice, 150)
+                rejected["out-of-vocabulary speech"].append(
+                    recognizer.recognize(a.samples, a.rate).text is None
+                )
+        for level in (0.02, 0.05, 0.1, 0.2, 0.3, 0.5):
+            for _ in range(3):
+                noise = rng.normal(0, level, 16000).astype(np.float32)
+                write_wav(f"{tmp}/noise.wav", noise, 16000)
+                rejected["white noise"].append(
+                    recognizer.recognize_file(f"{tmp}/noise.wav").text is None
+                )
+
+    table = Table(title="Utterance accuracy on held-out espeak-ng voices (whole vocabulary)")
+    for col in (
+        "voice / condition",
+        "n",
+        "tuned: best",
+        "tuned: accepted",
+        "accepted wrong",
+        "plain JSGF",
+    ):
+        table.add_column(col, justify="right" if col != "voice / condition" else "left")
+    for key, s in stats.items():
+        table.add_row(
+            key,
+            str(len(s["best"])),
+            f"{np.mean(s['best']):.1%}",
+            f"{np.mean(s['accepted']):.1%}",
+            f"{np.mean(s['wrong']):.1%}",
+            f"{np.mean(s['plain']):.1%}",
+            style="bold" if key == "overall" else None,
+        )
+    console.print(table)
+    rej = Table(title="Rejection (confidence below the threshold)")
+    rej.add_column("input")
+    rej.add_column("n", justify="right")
+    rej.add_column("rejected", justify="right")
+    for key, r in rejected.items():
+        rej.add_row(key, str(len(r)), f"{np.mean(r):.1%}")
+    console.print(rej)
+    console.print(
+        f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
+        f"({decode_s:.1f} s for {audio_s:.1f} s of audio)"
+    )
+    console.print(
+        "tuned: best = the recognizer's phrase is right; accepted = right and above the "
+        f"confidence threshold {recognizer.config.min_confidence}; accepted wrong = a wrong phrase "
+        "got through (would become a wrong reward or action)."
+    )
+
+
+if __name__ == "__main__":
+    main()

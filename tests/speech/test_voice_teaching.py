@@ -1,0 +1,130 @@
+"""The speech teacher (injected audio), the speech channel and ``teachrl hear``."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+from teachrl.core.vocabulary import MeaningKind, Vocabulary
+from teachrl.speech.audio import float_to_pcm16, resample, write_wav
+from teachrl.speech.channel import ChannelConfig, SpeechChannel
+from teachrl.speech.corpus import CorpusItem, synthesize
+from teachrl.speech.recognizer import Recognition
+from teachrl.teachers.protocol import StepView
+from teachrl.teachers.speech import SpeechTeacher
+
+
+def _stream(phrases: list[str]) -> list[bytes]:
+    """Phrases separated by a second of quiet room noise, as 0.1 s PCM chunks at 16 kHz."""
+    rng = np.random.default_rng(0)
+    parts = []
+    for p in phrases:
+        a = synthesize(p, "en-us", 160)
+        parts += [np.zeros(16000, np.float32), resample(a.samples, a.rate)]
+    parts.append(np.zeros(16000, np.float32))
+    x = np.concatenate(parts)
+    pcm = float_to_pcm16(x + rng.normal(0, 0.001, len(x)).astype(np.float32))
+    return [pcm[i : i + 3200] for i in range(0, len(pcm), 3200)]
+
+
+def _view(time: float) -> StepView:
+    return StepView(0, 3, time, None, frozenset(), None, 0.0)  # type: ignore[arg-type]
+
+
+def test_speech_teacher_queues_events_from_injected_audio(vocabulary: Vocabulary) -> None:
+    heard: list[Recognition] = []
+    teacher = SpeechTeacher(
+        vocabulary, on_heard=heard.append, audio_source=_stream(["terrible", "move upwards"])
+    )
+    with teacher:
+        teacher.wait(timeout=30)
+        events = teacher.poll(_view(4.5))
+    assert teacher.error is None
+    assert [e.text for e in events] == ["terrible", "move upwards"]
+    assert len(heard) == 2
+    first, second = events
+    assert first.source == "speech" and first.time == 4.5
+    assert first.meaning is not None and first.meaning.kind is MeaningKind.QUALIFIER
+    assert second.meaning is not None and str(second.meaning.command) == "move(up)"
+    assert 0.5 <= first.confidence <= 1.0 and 0.5 <= first.intensity <= 2.0
+    assert "loudness" in first.extra and first.extra["nbest"][0] == "terrible"
+    assert teacher.poll(_view(5.0)) == []  # drained
+
+
+def test_speech_teacher_close_stops_an_endless_source(vocabulary: Vocabulary) -> None:
+    def endless():  # type: ignore[no-untyped-def]
+        while True:
+            yield b"\x00" * 3200
+
+    teacher = SpeechTeacher(vocabulary, audio_source=endless())
+    teacher.open()
+    teacher.close()
+    assert not any(
+        t.name.startswith("Thread") and t.is_alive()
+        for t in threading.enumerate()
+        if t is not threading.current_thread() and t.daemon
+    )
+
+
+def test_speech_channel_transmits_and_caches(vocabulary: Vocabulary) -> None:
+    channel = SpeechChannel(vocabulary, ChannelConfig(voices=("en-us",), speeds=(160,)))
+    rng = np.random.default_rng(0)
+    heard = channel.transmit("excellent", rng)
+    assert heard.text == "excellent" and heard.meaning is not None
+    assert heard.meaning.reward == 50 and (heard.voice, heard.speed) == ("en-us", 160)
+    again = channel.transmit("excellent", rng)
+    assert again == heard and channel.cache_size == 1
+
+
+def test_speech_channel_noise_is_deterministic(vocabulary: Vocabulary) -> None:
+    cfg = ChannelConfig(voices=("en-us+f2",), speeds=(160,), snrs=(15.0,))
+    a = SpeechChannel(vocabulary, cfg).hear("good", "en-us+f2", 160, 15.0)
+    b = SpeechChannel(vocabulary, cfg).hear("good", "en-us+f2", 160, 15.0)
+    assert a == b
+
+
+def test_cli_hear_json(corpus: list[CorpusItem], sox_file) -> None:  # type: ignore[no-untyped-def]
+    item = next(i for i in corpus if i.phrase == "stop" and i.voice == "en-us")
+    stereo = sox_file(item.path, "stop44.wav", "-r", "44100", "-c", "2")
+    result = CliRunner().invoke(app, ["hear", str(stereo), "--json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.output)
+    assert {"text", "kind", "reward", "command", "confidence", "loudness"} <= set(data)
+    assert (data["text"], data["kind"]) == ("stop", "control")
+    result = CliRunner().invoke(app, ["hear", str(stereo), "--json", "--min-confidence", "1"])
+    assert json.loads(result.output)["text"] is None
+
+
+def test_cli_hear_bad_file_is_one_line(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "x.wav"
+    bad.write_bytes(b"hello")
+    result = CliRunner().invoke(app, ["hear", str(bad)])
+    assert result.exit_code == 2
+    assert "not a readable PCM WAV" in result.output and "Traceback" not in result.output
+
+
+def test_cli_hear_with_own_vocabulary(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    vocab = tmp_path / "v.toml"
+    vocab.write_text('[[entry]]\nphrase = "banana"\nkind = "qualifier"\nreward = 7\n')
+    a = synthesize("banana", "en-us")
+    write_wav(tmp_path / "b.wav", a.samples, a.rate)
+    result = CliRunner().invoke(
+        app, ["hear", str(tmp_path / "b.wav"), "--json", "--vocabulary", str(vocab)]
+    )
+    data = json.loads(result.output)
+    assert data["best"] == "banana"
+    if data["text"] is not None:
+        assert data["reward"] == 7.0
+
+
+@pytest.mark.parametrize("snr", [20.0])
+def test_mild_noise_is_still_recognized(vocabulary: Vocabulary, snr: float) -> None:
+    channel = SpeechChannel(vocabulary, ChannelConfig(voices=("en-us",), speeds=(160,)))
+    phrases = ["goal", "excellent", "move forward", "turn to your left", "open the hand", "undo"]
+    right = [channel.hear(p, "en-us", 160, snr).text == p for p in phrases]
+    assert np.mean(right) >= 0.8, right
