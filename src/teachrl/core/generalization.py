@@ -28,8 +28,9 @@ True
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
-from teachrl.core.relational import Atom, RAction, RState
+from teachrl.core.relational import Atom, RAction, RState, parse_atom
 
 
 class AtomModel:
@@ -74,3 +75,22 @@ class AtomModel:
         scored = [(a, self.predict(state, a)) for a in actions if self.known(a)]
         scored.sort(key=lambda item: -item[1])
         return scored
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready representation (atoms in printed form; ``null`` for the action's bias)."""
+        return {
+            "rate": self.rate,
+            "weights": [
+                [str(a), None if p is None else str(p), w] for (a, p), w in self._w.items()
+            ],
+            "fitted": {str(a): n for a, n in self._n.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> AtomModel:
+        """Inverse of :meth:`to_dict`."""
+        model = cls(float(data.get("rate", 0.3)))
+        for a, p, w in data.get("weights", []):
+            model._w[(parse_atom(a), None if p is None else parse_atom(p))] = float(w)
+        model._n = {parse_atom(a): int(n) for a, n in data.get("fitted", {}).items()}
+        return model

@@ -106,24 +106,25 @@ class RelationalModel:
     ) -> float:
         """Move every tried cell of ``table`` towards its backup; return the last max change.
 
-        ``on_backup(state, action, target)`` sees every backup (the generalization model learns
-        from them too).
+        ``on_backup(state, action, target)`` sees every backup of the last sweep (the
+        generalization model learns from them too).
         """
         change = 0.0
-        for _ in range(sweeps):
+        for sweep in range(sweeps):
+            last = sweep == sweeps - 1
             change = 0.0
             for state, row in self._cells.items():
                 for action in row:
                     target = self.expected(state, action, table, gamma)
                     if target is None:
                         continue
-                    if on_backup is not None:
+                    if on_backup is not None and last:
                         on_backup(state, action, target)
                     old = table.q(state, action)
                     new = old + beta * (target - old)
                     if new != old:
                         table.set(state, action, new)
                     change = max(change, abs(new - old))
-            if change < 1e-6:
+            if change < 1e-6 and on_backup is None:
                 break
         return change

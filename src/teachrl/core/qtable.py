@@ -12,8 +12,8 @@ search on what people demonstrated.
 True
 >>> table.set(s, up, 3.0)
 >>> action, q = table.best(s)
->>> str(action), q, str(action.preconditions)
-('move(up)', 3.0, 'holding')
+>>> str(action), q
+('move(up)', 3.0)
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
+from teachrl.core.generalization import AtomModel
 from teachrl.core.relational import Atom, RAction, RState, parse_atom
 
 
@@ -53,9 +54,11 @@ class Rule:
 class QTable:
     """Q-values indexed by r-state, then by r-action; new cells start at ``initial_q``."""
 
-    def __init__(self, initial_q: float = 0.0) -> None:
+    def __init__(self, initial_q: float = 0.0, generalization: AtomModel | None = None) -> None:
         self.initial_q = initial_q
         self._cells: dict[RState, dict[RAction, Entry]] = {}
+        self.generalization = generalization
+        """Values r-actions never tried in an r-state (see :mod:`teachrl.core.generalization`)."""
 
     def __contains__(self, state: object) -> bool:
         return state in self._cells
@@ -118,10 +121,10 @@ class QTable:
         bootstrap other states' values until experience confirms it: otherwise optimistic rule
         values would prop up loops of states that never reach the goal.
         """
-        if self.add(state, action):
-            self.set(state, action, value)
-            entry = self._cells[state][action]
-            entry.updates = 0
+        new = self.add(state, action)
+        entry = self._cells[state][action]
+        if new or entry.suggested:
+            entry.q = value
             entry.suggested = True
 
     def row(self, state: RState) -> dict[RAction, float]:
@@ -170,6 +173,9 @@ class QTable:
         """A JSON-ready representation (states and actions in printed form)."""
         return {
             "initial_q": self.initial_q,
+            "generalization": (
+                self.generalization.to_dict() if self.generalization is not None else None
+            ),
             "states": [
                 {
                     "rstate": [str(a) for a in state],
@@ -180,6 +186,7 @@ class QTable:
                             "q": e.q,
                             "updates": e.updates,
                             "shown": e.shown,
+                            "suggested": e.suggested,
                         }
                         for a, e in sorted(row.items(), key=lambda kv: str(kv[0]))
                     ],
@@ -191,7 +198,11 @@ class QTable:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> QTable:
         """Inverse of :meth:`to_dict`."""
-        table = cls(float(data.get("initial_q", 0.0)))
+        gen = data.get("generalization")
+        table = cls(
+            float(data.get("initial_q", 0.0)),
+            AtomModel.from_dict(gen) if gen is not None else None,
+        )
         for item in data["states"]:
             state = RState.of(parse_atom(t) for t in item["rstate"])
             table.add_state(state)
@@ -206,6 +217,7 @@ class QTable:
                 table.set(state, action, float(act["q"]))
                 entry.updates = int(act.get("updates", 0))
                 entry.shown = int(act.get("shown", 0))
+                entry.suggested = bool(act.get("suggested", False))
         return table
 
     def copy(self) -> QTable:

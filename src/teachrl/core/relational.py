@@ -17,16 +17,23 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 _ATOM_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\s*(?:\(\s*(.*?)\s*\))?\s*$")
 
 
-@dataclass(frozen=True, order=True)
-class Atom:
-    """A ground atom: a predicate name and constant arguments."""
+class Atom(NamedTuple):
+    """A ground atom: a predicate name and constant arguments.
+
+    A named tuple, so hashing and comparison run at C speed: atoms are hashed on every
+    Q-table lookup.
+    """
 
     name: str
     args: tuple[str, ...] = ()
+
+    def __repr__(self) -> str:
+        return f"Atom(name={self.name!r}, args={self.args!r})"
 
     def __str__(self) -> str:
         if not self.args:
@@ -64,6 +71,14 @@ class RState:
     """
 
     atoms: tuple[Atom, ...]
+    _hash: int = field(init=False, repr=False, compare=False, default=0)
+
+    def __post_init__(self) -> None:
+        # r-states key every table; caching the hash makes each lookup one dict probe.
+        object.__setattr__(self, "_hash", hash(self.atoms))
+
+    def __hash__(self) -> int:
+        return self._hash
 
     @classmethod
     def of(cls, atoms: Iterable[Atom]) -> RState:

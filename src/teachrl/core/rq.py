@@ -109,7 +109,13 @@ class RQLearner:
         self.model = (
             RelationalModel() if self.config.planning_sweeps or self.config.seed_sweeps else None
         )
-        self.atoms = AtomModel(self.config.generalize_rate) if self.config.generalize else None
+        if self.config.generalize and self.table.generalization is None:
+            self.table.generalization = AtomModel(self.config.generalize_rate)
+
+    @property
+    def atoms(self) -> AtomModel | None:
+        """The generalization model; it belongs to the table, so a saved policy keeps it."""
+        return self.table.generalization
 
     def choose(self, state: RState, rng: np.random.Generator, greedy: bool = False) -> RAction | None:
         """Choose an r-action in ``state``.
@@ -121,6 +127,10 @@ class RQLearner:
         actions = self.table.actions(state)
         if not actions:
             return None
+        if greedy:  # the learned policy: what experience supports, suggestions only when alone
+            tried = [a for a in actions if not self.table.entry(state, a).suggested]  # type: ignore[union-attr]
+            row = self.table.row(state)
+            return max(tried or actions, key=lambda a: row[a])
         if not greedy:
             if self.config.explore_new and rng.random() < self.config.explore_new:
                 return None
@@ -164,13 +174,15 @@ class RQLearner:
         return delta
 
     def suggest(self, state: RState, candidates: Sequence[RAction]) -> dict[RAction, float]:
-        """Values for candidate r-actions that ``state`` does not have yet, from generalization."""
-        if self.atoms is None:
+        """Values, from generalization, for candidates not experienced in ``state`` (untried
+        ones, and earlier suggestions, whose values are refreshed)."""
+        atoms = self.atoms
+        if atoms is None:
             return {}
-        known = set(self.table.actions(state))
-        return {
-            a: v for a, v in self.atoms.rank(state, candidates) if a not in known
+        tried = {
+            a for a in self.table.actions(state) if not self.table.entry(state, a).suggested  # type: ignore[union-attr]
         }
+        return {a: v for a, v in atoms.rank(state, candidates) if a not in tried}
 
     def learn(self, t: Transition, weight: float = 1.0) -> float:
         """Learn from one experienced r-transition: the Q update, and the model when planning."""

@@ -144,6 +144,7 @@ class TeachingSession:
         # The r-step in progress: its origin r-state, its (weighted) r-actions and how it goes.
         self._current: list[tuple[RAction, float]] = []
         self._origin = RState(())
+        self._robot_time: float | None = None
         self._candidate_cache: dict[RState, list[RAction]] = {}
         self._how = ""
         self._acc_reward = 0.0
@@ -154,7 +155,10 @@ class TeachingSession:
     # -- episode control -------------------------------------------------------------------
     @property
     def time(self) -> float:
-        """Robot time (s) since the episode began."""
+        """Robot time (s) since the episode began: the env's ``info["robot_time"]`` when it
+        reports one (a step may take several control periods), else steps x control period."""
+        if self._robot_time is not None:
+            return self._robot_time
         return self._step * self.control_period
 
     @property
@@ -180,6 +184,7 @@ class TeachingSession:
         self._frame = self.task.frame(obs, 0.0)
         self._rstate = self.task.predicates.rstate(self._frame)
         self._step = 0
+        self._robot_time: float | None = None
         self._done = False
         self._tracker = self.task.outcome_tracker()
         self._tracker.observe(self._frame)
@@ -254,6 +259,8 @@ class TeachingSession:
         acting = self._current[0][0]
         obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
         self._step += 1
+        if "robot_time" in info:
+            self._robot_time = float(info["robot_time"])
         next_frame = self.task.frame(obs, self.time)
         s2 = self.task.predicates.rstate(next_frame)
         success = bool(info.get("is_success", terminated))
@@ -341,7 +348,7 @@ class TeachingSession:
         if self.learn:  # every applicable r-action not tried here joins, valued by generalization
             for candidate, value in self.learner.suggest(s, self._candidates(s)).items():
                 table.add_suggested(s, candidate, value)
-        elif not table.experienced(s):  # a new instance: act on what generalizes
+        elif not table.experienced(s):  # evaluating a new instance: act on what generalizes
             ranked = self.learner.suggest(s, self._candidates(s))
             if ranked:
                 best = max(ranked, key=lambda a: ranked[a])

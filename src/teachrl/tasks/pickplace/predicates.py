@@ -179,7 +179,8 @@ def applicable(atom: Atom, state: RState) -> bool:
     """Whether an r-action can apply in an r-state: the "state predicates that make it applicable".
 
     A move needs its axis not yet over the target (a ``side`` atom on that axis; either
-    direction, the learner finds which), a grasp an open gripper, a release a closed one.
+    direction, the learner finds which); a grasp an open, empty gripper over the object on all
+    three axes (the object between the fingers); a release a closed gripper.
 
     >>> s = RState.of([Atom("side", ("w", "left")), Atom("gripper", ("open",))])
     >>> applicable(Atom("move", ("right",)), s), applicable(Atom("move", ("up",)), s)
@@ -189,7 +190,9 @@ def applicable(atom: Atom, state: RState) -> bool:
         axis = AXIS_OF[atom.args[0]]
         return any(a.name == "side" and a.args[0] == axis for a in state)
     if atom.name == "grasp":
-        return Atom("gripper", ("open",)) in state
+        return Atom("gripper", ("open",)) in state and all(
+            Atom("dist", (axis, "over")) in state for axis in AXES
+        )
     if atom.name == "release":
         return Atom("gripper", ("closed",)) in state
     return False
