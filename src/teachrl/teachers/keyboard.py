@@ -202,16 +202,30 @@ class KeyboardTeacher(BaseFeedbackSource):
                 self._keys.put(k)
 
     def _read_lines(self, stream: TextIO) -> None:
+        if self._fd is None:  # no descriptor to wait on: a plain blocking reader
+            for line in stream:
+                if self._stop.is_set():
+                    return
+                for k in self.decoder.line(line):
+                    self._keys.put(k)
+            return
+        # Raw reads, not readline(): a buffered reader would hide waiting lines from select().
+        pending = b""
         while not self._stop.is_set():
-            if self._fd is not None:
-                ready, _, _ = select.select([self._fd], [], [], 0.05)
-                if not ready:
-                    continue
-            line = stream.readline()
-            if not line:
+            ready, _, _ = select.select([self._fd], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = os.read(self._fd, 4096)
+            except OSError:
                 return
-            for k in self.decoder.line(line):
-                self._keys.put(k)
+            if not data:
+                return
+            pending += data
+            *lines, pending = pending.split(b"\n")
+            for line in lines:
+                for k in self.decoder.line(line.decode("utf-8", errors="replace")):
+                    self._keys.put(k)
 
     def type(self, chars: str) -> None:
         """Enter ``chars`` as if typed (tests, and a display forwarding its own keys)."""

@@ -62,7 +62,8 @@ class SimulatedTeacherConfig:
     max_reaction: float = 3.0
     """Longest reaction time (s); the distribution is clipped here."""
     min_gap: float = 0.4
-    """Shortest time (s) between two utterances: saying something takes time."""
+    """Seconds after saying something before the teacher can notice the next thing: one
+    utterance at a time, and saying it takes time."""
     answer: float = 1.0
     """Probability of answering when the robot asks what to do in an unseen r-state."""
     speech: bool = False
@@ -167,7 +168,7 @@ class SimulatedTeacher(BaseFeedbackSource):
         self._episode = -1
         self._previous: StepView | None = None
         self._queue: deque[_Utterance] = deque()
-        self._last_spoken = -math.inf
+        self._busy_until = -math.inf
         self._last_result: Any = None
         self.spoken = 0
         """Utterances so far (for statistics)."""
@@ -188,7 +189,7 @@ class SimulatedTeacher(BaseFeedbackSource):
             self._episode = view.episode
             self._queue.clear()
             self._previous = None
-            self._last_spoken = -math.inf
+            self._busy_until = -math.inf
         previous, self._previous = self._previous, view
         if previous is not None and view.raction is not None:
             self._watch(previous, view)
@@ -222,10 +223,9 @@ class SimulatedTeacher(BaseFeedbackSource):
         rate = c.rate_at(now.episode) * (1.0 if not correct else c.when_right)
         if self.rng.random() >= 1.0 - math.exp(-rate * dt):
             return
-        delay = self._reaction_time()
-        due = now.time + delay
-        if due - self._last_spoken < c.min_gap:
-            return  # still speaking: the thought is dropped
+        if now.time < self._busy_until:
+            return  # still thinking of or saying the last thing: this one goes unsaid
+        due = now.time + self._reaction_time()
         wrong = self.rng.random() < c.inconsistency
         if self.rng.random() < c.command_share:
             # Commands say what to do in the state just seen, which may be stale on arrival.
@@ -243,7 +243,7 @@ class SimulatedTeacher(BaseFeedbackSource):
             judged = "right" if correct else "wrong"
         if meaning is None:
             return
-        self._last_spoken = due
+        self._busy_until = due + c.min_gap
         self._queue.append(_Utterance(due, meaning, now.time, judged))
 
     def _reaction_time(self) -> float:
@@ -260,7 +260,7 @@ class SimulatedTeacher(BaseFeedbackSource):
             "intended": utterance.intended.phrase,
             "perceived_at": utterance.perceived_at,
             "judged": utterance.judged,
-            "misrecognized": heard is None or heard.phrase != utterance.intended.phrase,
+            "misrecognized": heard is None or _sense(heard) != _sense(utterance.intended),
         }
         if heard is None:
             if not self.config.speech:
@@ -284,9 +284,11 @@ class SimulatedTeacher(BaseFeedbackSource):
             text = getattr(result, "text", None)
             heard = self.vocabulary.lookup(text) if text else None
             return heard, float(result.confidence), float(result.intensity)
-        if self.rng.random() < self.config.misrecognition and len(self._phrases) > 1:
-            others = [m for m in self._phrases if m.phrase != meaning.phrase]
-            return others[int(self.rng.integers(len(others)))], 1.0, 1.0
+        if self.rng.random() < self.config.misrecognition:
+            # Heard as an entry that means something else (a synonym would be no error).
+            others = [m for m in self._phrases if _sense(m) != _sense(meaning)]
+            if others:
+                return others[int(self.rng.integers(len(others)))], 1.0, 1.0
         return meaning, 1.0, 1.0
 
     def _command_phrase(self, atom: Atom) -> Meaning | None:
@@ -296,6 +298,11 @@ class SimulatedTeacher(BaseFeedbackSource):
         if not meanings:
             return None
         return meanings[int(self.rng.integers(len(meanings)))]
+
+
+def _sense(m: Meaning) -> tuple[Any, ...]:
+    """What a phrase does, whatever its words."""
+    return (m.kind, m.reward, m.command, m.control)
 
 
 def _qualifier_levels(

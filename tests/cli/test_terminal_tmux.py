@@ -1,0 +1,126 @@
+"""The terminal modes driven as a person would, through a real terminal: tmux send-keys.
+
+``teachrl teach`` and ``teachrl demos record`` run in a detached tmux session of their own
+(a private server socket, so nothing else is touched); keys are sent with ``send-keys`` and the
+screen read back with ``capture-pane``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from teachrl.session.terminal import ASK_TEXT
+from teachrl.storage.sessions import list_sessions, load_session
+
+pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")
+
+
+def teachrl_command() -> str:
+    script = Path(sys.executable).parent / "teachrl"
+    if script.exists():
+        return shlex.quote(str(script))
+    return f"{shlex.quote(sys.executable)} -c 'from teachrl.cli import main; main()'"
+
+
+class Terminal:
+    """One command in a detached tmux pane."""
+
+    def __init__(self, socket: str, cwd: Path) -> None:
+        self.socket = socket
+        self.cwd = cwd
+
+    def tmux(self, *args: str) -> str:
+        out = subprocess.run(
+            ["tmux", "-L", self.socket, *args], capture_output=True, text=True, timeout=10
+        )
+        return out.stdout
+
+    def start(self, args: str) -> None:
+        # `sleep` keeps the pane (and its last screen) after the command exits.
+        command = f"cd {shlex.quote(str(self.cwd))} && {teachrl_command()} {args}; sleep 60"
+        self.tmux("new-session", "-d", "-s", "t", "-x", "160", "-y", "50", command)
+
+    def keys(self, *keys: str) -> None:
+        self.tmux("send-keys", "-t", "t", *keys)
+
+    def screen(self) -> str:
+        return self.tmux("capture-pane", "-p", "-t", "t")
+
+    def wait_for(
+        self, text: str, timeout: float = 30.0, between: Callable[[], None] | None = None
+    ) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            screen = self.screen()
+            if text in screen:
+                return screen
+            if between is not None:
+                between()
+            time.sleep(0.2)
+        raise AssertionError(f"{text!r} never appeared; the screen was:\n{self.screen()}")
+
+
+@pytest.fixture
+def terminal(tmp_path: Path) -> Iterator[Terminal]:
+    term = Terminal(f"teachrl-test-{os.getpid()}-{time.monotonic_ns()}", tmp_path)
+    try:
+        yield term
+    finally:
+        term.tmux("kill-server")
+
+
+def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Path) -> None:
+    out, store = tmp_path / "taught.json", tmp_path / "sessions.sqlite"
+    terminal.start(
+        f"teach --demos 0 --episodes 1 --steps 25 --speed 1 --ask-timeout 4 "
+        f"--out {out} --store {store}"
+    )
+    # Knowing nothing, the robot asks at once.
+    terminal.wait_for(ASK_TEXT)
+    terminal.keys("/blorp", "Enter")
+    terminal.wait_for("'blorp' is not in the vocabulary")
+    terminal.keys("d")
+    screen = terminal.wait_for("heard 'd (right)' -> command move(right)")
+    assert "r-action move(right)  (asked)" in terminal.wait_for("(asked)")
+    assert "keys:" in screen and "w forward" in screen
+    # Answer every further question with "down" until the episode is over and saved.
+    terminal.wait_for("policy saved to", timeout=90, between=lambda: terminal.keys("f"))
+    final = terminal.screen()
+    assert "teaching session" in final and "session 1 recorded" in final
+    doc = json.loads(out.read_text())
+    assert doc["format"] == "teachrl-policy" and doc["meta"]["condition"] == "teach"
+    (row,) = list_sessions(store)
+    session = load_session(row["id"], store)
+    (episode,) = session["episodes"]
+    assert episode["interventions"].get("asked", 0) >= 1
+    assert "blorp" in [v["text"] for v in session["events"]]
+
+
+def test_demos_record_saves_what_the_keys_did(terminal: Terminal, tmp_path: Path) -> None:
+    from teachrl.storage.demos import load_demonstrations
+
+    out = tmp_path / "mine"
+    terminal.start(f"demos record --out {out} --count 1 --steps 50")
+    terminal.wait_for("demonstration 1/1")
+    for key in "ffff":
+        terminal.keys(key)
+        time.sleep(0.15)
+    terminal.wait_for("step 4")
+    terminal.keys("c")  # grab (nothing there, but it is a step)
+    terminal.wait_for("step 5")
+    terminal.keys("x")  # stop: the demonstration ends and is kept
+    terminal.wait_for("saved to", timeout=60)
+    (trace,) = load_demonstrations(out)
+    assert len(trace.actions) == 5
+    assert all(a[2] < 0 for a in trace.actions[:4])  # four moves down
+    assert trace.actions[4][3] < 0  # then the gripper closed

@@ -1,0 +1,246 @@
+"""Human feedback in the teaching loop: credit, undo, stop, commands, asking, convergence."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from teachrl.core.demos import tried_episodes
+from teachrl.core.relational import Atom, RAction, RState
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.core.shaping import Shaper, ShapingConfig, credit_weights
+from teachrl.core.vocabulary import VocabularyError, parse_vocabulary
+from teachrl.session.evaluation import EvaluateConfig, evaluate
+from teachrl.session.loop import StepReport, TeachingSession
+from teachrl.session.training import LearnConfig, learn
+from teachrl.storage.vocabulary import load_vocabulary
+from teachrl.tasks import get_task, make_env
+from teachrl.tasks.pickplace.expert import demonstrate
+from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, StepView
+
+VOCAB = load_vocabulary()
+TASK = get_task("pickplace")
+UP = Atom("move", ("up",))
+
+
+class Scripted(BaseFeedbackSource):
+    """Says given phrases at given steps, answers asks with ``answer``, remembers what it saw."""
+
+    name = "scripted"
+
+    def __init__(self, script: dict[int, list[str]] | None = None, answer: Atom | None = None):
+        self.script = script or {}
+        self.answer = answer
+        self.views: list[StepView] = []
+        self.asked: list[StepView] = []
+
+    def poll(self, view: StepView) -> list[FeedbackEvent]:
+        self.views.append(view)
+        return [
+            FeedbackEvent(view.time, p, VOCAB.lookup(p), self.name)
+            for p in self.script.get(view.step, [])
+        ]
+
+    def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
+        self.asked.append(view)
+        return self.answer
+
+
+def seeded_learner(seed: int = 0, **rq: object) -> RQLearner:
+    env = make_env(TASK, "kinematic")
+    traces = demonstrate(env, 3, np.random.default_rng(seed))
+    env.close()
+    learner = RQLearner(RQConfig(**rq))  # type: ignore[arg-type]
+    learner.seed(tried_episodes(traces, TASK))
+    return learner
+
+
+def session(
+    teacher: BaseFeedbackSource | None, learner: RQLearner | None = None
+) -> TeachingSession:
+    return TeachingSession(
+        TASK,
+        make_env(TASK, "kinematic"),
+        learner or seeded_learner(),
+        np.random.default_rng(1),
+        teacher,
+    )
+
+
+def run_until(s: TeachingSession, step: int) -> list[StepReport]:
+    reports = []
+    while not s.done and len(reports) < step:
+        reports.append(s.step())
+    return reports
+
+
+def test_a_qualifier_is_credited_to_earlier_steps_by_the_reaction_kernel() -> None:
+    s = session(Scripted({30: ["excellent"]}))
+    s.begin(seed=5)
+    reports = run_until(s, 31)
+    assert len(reports) == 31, "the episode ended too early for this test"
+    report = reports[30]
+    (credit,) = report.credits
+    step_times = [r.time for r in reports[:30]]
+    expected = credit_weights(report.events[0].time, step_times, s.shaper.config)
+    # Every credited step lies 0.2 s to 4 s before the event, weights summing to one.
+    assert credit.times == pytest.approx([step_times[i] for i, _ in expected])
+    alpha = s.learner.config.alpha
+    for (_, _, delta, share), (_, w) in zip(credit.changes, expected, strict=True):
+        assert share == pytest.approx(50 * w)
+        assert delta == pytest.approx(alpha * 50 * w)
+    assert sum(share for *_, share in credit.changes) == pytest.approx(50.0)
+    assert report.reward_user == 50.0
+    assert s.report().interventions.get("qualifier") == 1
+
+
+def test_credit_weights_follow_the_gamma_kernel() -> None:
+    config = ShapingConfig(min_delay=0.2, max_delay=4.0, peak=0.8, shape=2.0)
+    weights = dict(credit_weights(3.0, [-1.5, 0.0, 1.0, 2.2, 2.9], config))
+    assert set(weights) == {1, 2, 3}  # 4.5 s and 0.1 s before are outside [0.2, 4]
+    # Gamma kernel of shape 2 peaking at 0.8 s: d * exp(-d / 0.8), normalized.
+    raw = {i: d * np.exp(-d / 0.8) for i, d in ((1, 3.0), (2, 2.0), (3, 0.8))}
+    total = sum(raw.values())
+    for i, w in raw.items():
+        assert weights[i] == pytest.approx(w / total)
+    assert max(weights, key=weights.get) == 3  # the step 0.8 s before weighs most
+    # No step in the window: the last step old enough takes it all.
+    assert credit_weights(10.0, [0.0, 1.0], config) == [(1, 1.0)]
+
+
+def test_undo_restores_the_table_exactly() -> None:
+    learner = seeded_learner()
+    shaper = Shaper(ShapingConfig(), alpha=0.25, model=learner.model)
+    states = list(learner.table.states())[:3]
+    for i, st in enumerate(states):
+        for a in learner.table.actions(st)[:1]:
+            shaper.record_step(0.1 * i, st, a)
+    before = {(st, a): learner.table.q(st, a) for st in states for a in learner.table.actions(st)}
+    model_before = copy.deepcopy(learner.model)
+    shaper.apply(learner.table, 0.5, -50.0)
+    shaper.apply(learner.table, 0.9, 10.0, intensity=2.0)
+    assert any(learner.table.q(*k) != v for k, v in before.items())
+    assert shaper.undo(learner.table) is not None
+    assert shaper.undo(learner.table) is not None
+    assert shaper.undo(learner.table) is None  # nothing left to undo
+    for k, v in before.items():
+        assert learner.table.q(*k) == pytest.approx(v, abs=1e-12)
+    # The model's user rewards (used by planning) are taken back too.
+    for st in states:
+        for a in learner.table.actions(st):
+            after = learner.model._cells.get(st, {}).get(a)
+            was = model_before._cells.get(st, {}).get(a)
+            assert (after.user_reward if after else 0.0) == pytest.approx(
+                was.user_reward if was else 0.0, abs=1e-12
+            )
+
+
+def test_undo_in_the_loop_cancels_the_qualifier_before_it() -> None:
+    def table_after(script: dict[int, list[str]]) -> dict[tuple[RState, RAction], float]:
+        s = session(Scripted(script), seeded_learner())
+        s.begin(seed=3)
+        run_until(s, 25)
+        t = s.learner.table
+        return {(st, a): t.q(st, a) for st in t.states() for a in t.actions(st)}
+
+    plain = table_after({})
+    undone = table_after({20: ["terrible", "undo"]})
+    assert undone.keys() == plain.keys()
+    for k, v in plain.items():
+        assert undone[k] == pytest.approx(v, abs=1e-9)
+    kept = table_after({20: ["terrible"]})
+    assert any(abs(kept[k] - v) > 1e-6 for k, v in plain.items())
+
+
+def test_stop_ends_the_episode_at_once() -> None:
+    s = session(Scripted({4: ["stop"]}))
+    s.begin(seed=2)
+    reports = run_until(s, 50)
+    assert len(reports) == 5
+    last = reports[-1]
+    assert last.how == "stopped" and last.done and last.raction is None
+    assert s.done and s.report().stopped and s.report().steps == 4
+    assert s.report().interventions.get("control") == 1
+    with pytest.raises(RuntimeError):
+        s.step()
+
+
+def test_a_command_is_executed_now_and_counted_as_shown() -> None:
+    s = session(Scripted({3: ["move upwards"]}))
+    s.begin(seed=4)
+    reports = run_until(s, 4)
+    r = reports[3]
+    assert r.how == "commanded" and r.raction is not None and r.raction.atom == UP
+    assert r.command is not None and r.command[2] > 0  # the gripper went up
+    assert r.raction.preconditions == TASK.preconditions(UP, r.rstate)
+    entry = s.learner.table.entry(r.rstate, r.raction)
+    assert entry is not None and entry.shown >= 1
+    assert s.report().interventions.get("command") == 1
+
+
+def test_asking_builds_a_new_raction_from_the_answer() -> None:
+    teacher = Scripted(answer=Atom("grasp"))
+    s = session(teacher, RQLearner(RQConfig()))  # knows nothing: asks in every new r-state
+    s.begin(seed=6)
+    first = s.step()
+    assert first.how == "asked" and teacher.asked
+    assert first.raction == RAction(Atom("grasp"), TASK.preconditions(Atom("grasp"), first.rstate))
+    assert s.learner.table.actions(first.rstate) == [first.raction]
+    assert s.learner.table.entry(first.rstate, first.raction).shown == 1
+    assert s.report().interventions["asked"] >= 1
+
+
+def test_the_teacher_sees_the_raction_it_judges() -> None:
+    teacher = Scripted()
+    s = session(teacher)
+    s.begin(seed=8)
+    reports = run_until(s, 10)
+    assert teacher.views[0].raction is None
+    for view, before in zip(teacher.views[1:], reports, strict=False):
+        assert view.raction == before.raction and view.reward == before.reward_task
+
+
+def test_unknown_words_are_counted_not_fatal() -> None:
+    s = session(Scripted())
+    s.begin(seed=9)
+    s.give(FeedbackEvent(0.0, "blorp", None, "web"))
+    s.step()
+    assert s.report().interventions.get("unknown") == 1
+
+
+def test_vocabulary_errors_name_the_entry() -> None:
+    text = """
+[[entry]]
+phrase = "good"
+kind = "qualifier"
+reward = 10
+
+[[entry]]
+phrase = "jump"
+kind = "command"
+"""
+    with pytest.raises(VocabularyError, match=r"entry 2 \('jump'\).*needs 'command'"):
+        parse_vocabulary(text)
+    with pytest.raises(VocabularyError, match=r"entry 1 \('meh'\).*numeric 'reward'"):
+        parse_vocabulary('[[entry]]\nphrase = "meh"\nkind = "qualifier"\nreward = "lots"\n')
+
+
+@pytest.mark.slow
+def test_learning_converges_with_misheard_and_late_feedback() -> None:
+    """20% misrecognized, delayed, fading feedback: the final policy still solves new tasks."""
+    result = learn(
+        LearnConfig(
+            condition="hd-rl-fb",
+            episodes=150,
+            seed=3,
+            teacher_options={"misrecognition": 0.2, "reaction_time": 0.6},
+        )
+    )
+    interventions = sum(sum(r.interventions.values()) for r in result.episodes)
+    assert interventions > 100  # the teacher did intervene, and was misheard at times
+    tail = [r.success for r in result.episodes[-30:]]
+    assert np.mean(tail) >= 0.85
+    scores = evaluate(result.learner.table, result.task, EvaluateConfig(seed=10_003))
+    assert scores.success >= 0.9

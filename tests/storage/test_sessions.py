@@ -1,0 +1,179 @@
+"""Session records: what the loop did is in SQLite, an episode at a time, and reads back."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+from teachrl.core.relational import Atom
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.errors import UserError
+from teachrl.session.loop import StepReport, TeachingSession
+from teachrl.storage.sessions import (
+    SessionRecorder,
+    default_store,
+    list_sessions,
+    load_session,
+)
+from teachrl.storage.vocabulary import load_vocabulary
+from teachrl.tasks import get_task, make_env
+from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, StepView
+
+VOCAB = load_vocabulary()
+TASK = get_task("pickplace")
+
+
+class Scripted(BaseFeedbackSource):
+    name = "scripted"
+
+    def __init__(self, script: dict[int, list[str]]) -> None:
+        self.script = script
+
+    def poll(self, view: StepView) -> list[FeedbackEvent]:
+        return [
+            FeedbackEvent(view.time, p, VOCAB.lookup(p), self.name, 0.9, 1.0, {"n": view.step})
+            for p in self.script.get(view.step, [])
+        ]
+
+    def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
+        return Atom("move", ("down",))
+
+
+def record(path: Path, script: dict[int, list[str]], episodes: int = 2) -> list[StepReport]:
+    reports: list[StepReport] = []
+    with SessionRecorder(
+        path,
+        {
+            "command": "test",
+            "condition": "hd-rl-fb",
+            "env": "kinematic",
+            "seed": 4,
+            "extra": [1, 2],
+        },
+    ) as recorder:
+
+        def on_step(r: StepReport) -> None:
+            reports.append(r)
+            recorder.on_step(r)
+
+        s = TeachingSession(
+            TASK,
+            make_env(TASK, "kinematic", max_episode_steps=40),
+            RQLearner(RQConfig()),
+            np.random.default_rng(0),
+            Scripted(script),
+            on_step=on_step,
+        )
+        for _ in range(episodes):
+            recorder.on_episode(s.run_episode(seed=11))
+    return reports
+
+
+def test_records_sessions_episodes_events_and_credits(tmp_path: Path) -> None:
+    db = tmp_path / "s.sqlite"
+    reports = record(db, {10: ["good", "blorp"], 20: ["terrible", "undo"], 25: ["up"]})
+    (summary,) = list_sessions(db)
+    assert summary["command"] == "test" and summary["seed"] == 4 and summary["episodes"] == 2
+    session = load_session(summary["id"], db)
+    assert session["meta"]["extra"] == [1, 2] and session["ended"] is not None
+    assert [e["episode"] for e in session["episodes"]] == [0, 1]
+    first = session["episodes"][0]
+    assert first["interventions"]["qualifier"] == 2 and first["interventions"]["unknown"] == 1
+    events = [v for v in session["events"] if v["episode"] == 0]
+    assert [v["text"] for v in events] == ["good", "blorp", "terrible", "undo", "up"]
+    good, blorp, terrible, undo, up = events
+    assert good["kind"] == "qualifier" and good["reward"] == 10.0 and good["confidence"] == 0.9
+    assert blorp["kind"] is None and blorp["meaning"] is None
+    assert up["kind"] == "command" and up["meaning"] == "command move(up)"
+    assert good["extra"] == {"n": 10}
+    # The credits are the loop's: same steps, weights summing to one, Q changes as applied.
+    (credit,) = reports[10].credits
+    assert [c["step_time"] for c in good["credits"]] == pytest.approx(credit.times)
+    assert sum(c["weight"] for c in good["credits"]) == pytest.approx(1.0)
+    assert [c["delta"] for c in good["credits"]] == pytest.approx(
+        [d for _, _, d, _ in credit.changes]
+    )
+    steps = {r.time: r.step for r in reports[:10]}
+    assert [c["step"] for c in good["credits"]] == [steps[t] for t in credit.times]
+    # Undo points at what it cancelled, with the opposite changes.
+    assert undo["credits"] and all(c["undoes"] == terrible["id"] for c in undo["credits"])
+    assert [c["delta"] for c in undo["credits"]] == pytest.approx(
+        [-c["delta"] for c in terrible["credits"]]
+    )
+
+
+def test_commits_each_episode_so_a_killed_process_keeps_them(tmp_path: Path) -> None:
+    db = tmp_path / "killed.sqlite"
+    script = f"""
+import os, numpy as np
+from teachrl.core.rq import RQLearner
+from teachrl.session.loop import TeachingSession
+from teachrl.storage.sessions import SessionRecorder
+from teachrl.tasks import get_task, make_env
+task = get_task("pickplace")
+rec = SessionRecorder({str(db)!r}, {{"command": "killed"}})
+s = TeachingSession(task, make_env(task, "kinematic", max_episode_steps=20), RQLearner(),
+                    np.random.default_rng(0), None, on_step=rec.on_step)
+for _ in range(2):
+    rec.on_episode(s.run_episode(seed=1))
+s.begin(seed=2); s.step()
+os._exit(9)  # no close, no commit of the episode in progress
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=120)
+    assert proc.returncode == 9, proc.stderr.decode()
+    (summary,) = list_sessions(db)
+    assert summary["episodes"] == 2 and summary["ended"] is None
+    conn = sqlite3.connect(db)
+    assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    conn.close()
+
+
+def test_default_store_is_in_the_user_data_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    assert default_store() == tmp_path / "teachrl" / "sessions.sqlite"
+    with SessionRecorder(None, {"command": "x"}) as r:
+        assert r.path == default_store()
+    assert default_store().exists()
+
+
+def test_bad_stores_are_one_line_errors(tmp_path: Path) -> None:
+    with pytest.raises(UserError, match="no session records there"):
+        list_sessions(tmp_path / "none.sqlite")
+    junk = tmp_path / "junk.sqlite"
+    junk.write_text("this is not a database\n" * 100)
+    with pytest.raises(UserError, match="not a teachrl session database"):
+        list_sessions(junk)
+    with pytest.raises(UserError, match="not a teachrl session database"):
+        SessionRecorder(junk)
+    db = tmp_path / "s.sqlite"
+    SessionRecorder(db).close()
+    with pytest.raises(UserError, match="no session 42"):
+        load_session(42, db)
+
+
+def test_sessions_cli_lists_and_shows(tmp_path: Path) -> None:
+    db = tmp_path / "s.sqlite"
+    record(db, {5: ["excellent"], 8: ["w"]}, episodes=1)
+    runner = CliRunner()
+    listed = runner.invoke(app, ["sessions", "list", "--store", str(db), "--json"])
+    assert listed.exit_code == 0, listed.output
+    (row,) = json.loads(listed.output)
+    shown = runner.invoke(app, ["sessions", "show", str(row["id"]), "--store", str(db), "--json"])
+    assert shown.exit_code == 0, shown.output
+    doc = json.loads(shown.output)
+    assert [v["text"] for v in doc["events"]] == ["excellent", "w"]
+    assert doc["events"][1]["meaning"] is None  # "w" is a key binding, not a phrase
+    table = runner.invoke(app, ["sessions", "show", str(row["id"]), "--store", str(db)])
+    assert table.exit_code == 0 and "excellent" in table.output
+    missing = runner.invoke(app, ["sessions", "show", "99", "--store", str(db)])
+    assert missing.exit_code == 2 and "no session 99" in missing.output
