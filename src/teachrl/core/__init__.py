@@ -3,8 +3,8 @@ reward shaping and demonstrations. Standard library and numpy only; no I/O, cloc
 
 from teachrl.core.predicates import Frame, Predicate, PredicateSet, predicate
 from teachrl.core.qtable import QTable, Rule
-from teachrl.core.relational import Atom, RAction, RState, parse_atom
-from teachrl.core.rq import RQConfig, RQLearner, Transition
+from teachrl.core.relational import Atom, RAction, RState, Transition, parse_atom
+from teachrl.core.rq import RQConfig, RQLearner
 
 __all__ = [
     "Atom",

@@ -40,15 +40,12 @@ class AtomModel:
         if not 0 < rate <= 1:
             raise ValueError(f"rate must be in (0, 1], got {rate}")
         self.rate = rate
-        self._w: dict[tuple[Atom, Atom | None], float] = {}
+        # action atom -> state atom (None: the action's bias) -> weight
+        self._w: dict[Atom, dict[Atom | None, float]] = {}
         self._n: dict[Atom, int] = {}
 
     def __len__(self) -> int:
-        return len(self._w)
-
-    def _keys(self, state: RState, action: RAction) -> list[tuple[Atom, Atom | None]]:
-        a = action.atom
-        return [(a, None), *((a, p) for p in state)]
+        return sum(len(w) for w in self._w.values())
 
     def known(self, action: RAction) -> bool:
         """True once the model has been fitted on at least one cell of ``action``."""
@@ -56,17 +53,22 @@ class AtomModel:
 
     def predict(self, state: RState, action: RAction) -> float:
         """Q_hat(s, a)."""
-        w = self._w
-        return sum(w.get(k, 0.0) for k in self._keys(state, action))
+        w = self._w.get(action.atom)
+        if w is None:
+            return 0.0
+        get = w.get
+        return get(None, 0.0) + sum(get(p, 0.0) for p in state.atoms)
 
     def fit(self, state: RState, action: RAction, target: float, weight: float = 1.0) -> float:
         """One normalized LMS step of Q_hat(s, a) towards ``target``; returns the error before."""
-        keys = self._keys(state, action)
-        error = target - self.predict(state, action)
-        step = self.rate * weight * error / len(keys)
-        w = self._w
-        for k in keys:
-            w[k] = w.get(k, 0.0) + step
+        w = self._w.setdefault(action.atom, {})
+        atoms = state.atoms
+        get = w.get
+        error = target - (get(None, 0.0) + sum(get(p, 0.0) for p in atoms))
+        step = self.rate * weight * error / (len(atoms) + 1)
+        w[None] = get(None, 0.0) + step
+        for p in atoms:
+            w[p] = get(p, 0.0) + step
         self._n[action.atom] = self._n.get(action.atom, 0) + 1
         return error
 
@@ -81,7 +83,9 @@ class AtomModel:
         return {
             "rate": self.rate,
             "weights": [
-                [str(a), None if p is None else str(p), w] for (a, p), w in self._w.items()
+                [str(a), None if p is None else str(p), w]
+                for a, row in self._w.items()
+                for p, w in row.items()
             ],
             "fitted": {str(a): n for a, n in self._n.items()},
         }
@@ -91,6 +95,7 @@ class AtomModel:
         """Inverse of :meth:`to_dict`."""
         model = cls(float(data.get("rate", 0.3)))
         for a, p, w in data.get("weights", []):
-            model._w[(parse_atom(a), None if p is None else parse_atom(p))] = float(w)
+            row = model._w.setdefault(parse_atom(a), {})
+            row[None if p is None else parse_atom(p)] = float(w)
         model._n = {parse_atom(a): int(n) for a, n in data.get("fitted", {}).items()}
         return model

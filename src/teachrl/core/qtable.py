@@ -97,6 +97,16 @@ class QTable:
             entry.shown += 1
         return new
 
+    def cell(self, state: RState, action: RAction) -> Entry:
+        """The cell of (s, a), created if needed (the learner's hot path: one lookup)."""
+        row = self._cells.get(state)
+        if row is None:
+            row = self._cells[state] = {}
+        entry = row.get(action)
+        if entry is None:
+            entry = row[action] = Entry(self.initial_q)
+        return entry
+
     def entry(self, state: RState, action: RAction) -> Entry | None:
         """The cell, or None."""
         return self._cells.get(state, {}).get(action)
@@ -108,8 +118,7 @@ class QTable:
 
     def set(self, state: RState, action: RAction, value: float) -> None:
         """Set Q(s, a), creating the cell if needed, and count the update."""
-        self.add(state, action)
-        entry = self._cells[state][action]
+        entry = self.cell(state, action)
         entry.q = value
         entry.updates += 1
         entry.suggested = False

@@ -122,7 +122,7 @@ class RState:
         return " ∧ ".join(str(a) for a in self.atoms) if self.atoms else "⊤"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RAction:
     """A relational action: an action atom and the state atoms that make it applicable.
 
@@ -133,6 +133,12 @@ class RAction:
 
     atom: Atom
     preconditions: RState = field(default=RState(()), compare=False, hash=False)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RAction) and self.atom == other.atom
+
+    def __hash__(self) -> int:
+        return hash(self.atom)
 
     @classmethod
     def parse(cls, text: str) -> RAction:

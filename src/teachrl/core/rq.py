@@ -165,11 +165,17 @@ class RQLearner:
         steps: int = 1,
     ) -> float:
         """Apply the Q-learning update to Q(s, a), scaled by ``weight``; return the TD error."""
-        delta = self.td_error(state, action, reward, next_state, terminal, steps)
-        rate = self.config.alpha if alpha is None else alpha
-        q = self.table.q(state, action)
-        self.table.set(state, action, q + rate * weight * delta)
-        if self.atoms is not None:
+        config = self.config
+        entry = self.table.cell(state, action)
+        q = entry.q
+        future = 0.0 if terminal else config.gamma**steps * self.table.max_q(next_state)
+        delta = reward + future - q
+        entry.q = q + (config.alpha if alpha is None else alpha) * weight * delta
+        entry.updates += 1
+        entry.suggested = False
+        if self.atoms is not None and self.model is None:
+            # Without planning, generalization learns here; with it, from the planning backups,
+            # which visit every tried cell once per episode and keep this hot path short.
             self.atoms.fit(state, action, q + delta, weight)
         return delta
 

@@ -52,7 +52,7 @@ class ShapingConfig:
 
 def _kernel(delay: float, config: ShapingConfig) -> float:
     scale = config.peak / (config.shape - 1) if config.shape > 1 else config.peak
-    return delay ** (config.shape - 1) * math.exp(-delay / scale)
+    return float(delay ** (config.shape - 1) * math.exp(-delay / scale))
 
 
 def credit_weights(

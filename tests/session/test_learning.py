@@ -1,0 +1,35 @@
+"""Learning tests on fixed seeds: hd-rl succeeds, RL from scratch lags, runs are deterministic."""
+
+import numpy as np
+import pytest
+
+from teachrl.core.qtable import QTable
+from teachrl.session.evaluation import EvaluateConfig, evaluate, evaluation_seeds
+from teachrl.session.training import LearnConfig, learn
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_hd_rl_reaches_90_percent_on_unseen_tasks(seed: int) -> None:
+    result = learn(LearnConfig(condition="hd-rl", demos=5, episodes=100, seed=seed))
+    score = evaluate(result.learner.table, result.task, EvaluateConfig(episodes=100, seed=77 + seed))
+    assert score.success >= 0.90, score.to_dict()
+    assert score.success + score.incomplete + score.failed == pytest.approx(1.0)
+
+
+def test_demonstrations_give_a_jump_start_over_rl_from_scratch() -> None:
+    hd = learn(LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=3))
+    rl = learn(LearnConfig(condition="rl", episodes=20, seed=3))
+    assert np.mean([e.success for e in hd.episodes]) > np.mean([e.success for e in rl.episodes]) + 0.3
+
+
+def test_same_seed_same_table() -> None:
+    def table(seed: int) -> QTable:
+        return learn(LearnConfig(condition="hd-rl", demos=3, episodes=15, seed=seed)).learner.table
+
+    assert table(5).to_dict() == table(5).to_dict()
+    assert table(5).to_dict() != table(6).to_dict()
+
+
+def test_evaluation_tasks_never_overlap_training_seeds() -> None:
+    train = np.random.default_rng(np.random.SeedSequence(0).spawn(4)[1]).integers(2**31, size=500)
+    assert not set(evaluation_seeds(0, 100)) & set(train.tolist())
