@@ -79,16 +79,16 @@ class BaseFeedbackSource:
 
     name = "base"
 
-    def open(self) -> None:  # noqa: D102 - see FeedbackSource
+    def open(self) -> None:
         return None
 
-    def close(self) -> None:  # noqa: D102
+    def close(self) -> None:
         return None
 
-    def poll(self, view: StepView) -> list[FeedbackEvent]:  # noqa: D102
+    def poll(self, view: StepView) -> list[FeedbackEvent]:
         return []
 
-    def ask(self, view: StepView, options: list[Atom]) -> Atom | None:  # noqa: D102
+    def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
         return None
 
     def __enter__(self) -> BaseFeedbackSource:
