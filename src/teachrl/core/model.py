@@ -55,7 +55,7 @@ class _Cell:
     own: _Samples = field(default_factory=_Samples)
     """What followed (s, a) when the robot did it."""
     user_reward: float = 0.0
-    """Sum of user rewards credited to this cell (persistent dynamic shaping)."""
+    """Sum of user rewards credited to this cell (dynamic shaping), averaged over its visits."""
 
 
 class RelationalModel:
@@ -94,7 +94,9 @@ class RelationalModel:
         for (nxt, steps, terminal), count in samples.outcomes.items():
             if not terminal:
                 future += count * gamma**steps * table.max_q(nxt)
-        return (samples.task_reward + future) / samples.visits + cell.user_reward
+        # User rewards are samples of R(s, a) like the task's, averaged over the visits: summed,
+        # one misheard "goal" (+100) would stay a goal forever and trap the greedy policy.
+        return (samples.task_reward + cell.user_reward + future) / samples.visits
 
     def sweep(
         self,
