@@ -323,28 +323,31 @@ def evaluate_command(
         typer.echo(f"video saved to {video}")
 
 
-def run_main(console: Console | None = None) -> Evaluation:
-    """The main job of ``make run``: learn pick-and-place and score it on unseen tasks.
+def run_main(console: Console | None = None, config: Any | None = None) -> dict[str, Any]:
+    """The main job of ``make run``: a short version of the paper's experiment on Fetch.
 
-    Learns on the kinematic simulator from 5 scripted demonstrations (HD + RL, 100 episodes,
-    seed 0), then evaluates the greedy policy on 100 tasks it never saw and prints the table.
+    The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 2 repetitions
+    each with fewer episodes than the full experiment (a few minutes on 2 cores), into
+    ``runs/run-<date>`` (resumed if it exists); prints the summary and where the report is.
+    Returns ``results.json``'s content. ``config`` (a
+    :class:`~teachrl.experiments.paper.PaperConfig`) replaces the short version.
     """
+    from teachrl.cli.experiment import default_out, results_table, run_with_progress
+    from teachrl.experiments.paper import PaperConfig
+
     console = console or Console()
-    config = LearnConfig(condition="hd-rl", demos=5, episodes=100, seed=0)
-    result = learn_with_progress(config, Console(stderr=True))
-    console.print(summary_table(result))
-    evaluation = evaluate_with_progress(
-        result.learner.table,
-        result.task,
-        EvaluateConfig(episodes=100, seed=0),
-        Console(stderr=True),
-    )
-    console.print(evaluation_table(evaluation, "greedy policy on 100 unseen tasks"))
-    return evaluation
+    if config is None:
+        config = PaperConfig(
+            out=default_out("run"), env="fetch", reps=2, episodes=60, rl_episodes=100
+        )
+    result = run_with_progress(config, Console(stderr=True))
+    console.print(results_table(result.results))
+    console.print(f"report: {config.out / 'report.md'} (figure5.png, table2.md, results.json)")
+    return result.results
 
 
 @app.command("run")
 @user_errors
 def run_command() -> None:
-    """The main job (make run): learn pick-and-place from demonstrations and evaluate it."""
+    """The main job (make run): a short version of the paper's experiment on Fetch."""
     run_main()

@@ -1,0 +1,185 @@
+"""``teachrl experiment paper``: reproduce the paper's section 4 (Figure 5, Table 2, the tests).
+
+A thin entry point: it builds a :class:`~teachrl.experiments.paper.PaperConfig`, calls
+:func:`~teachrl.experiments.runner.run_experiment` with a progress bar over repetitions and
+prints the summary; the experiment directory holds the report.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from teachrl.cli import app, user_errors
+from teachrl.errors import UserError
+from teachrl.experiments.paper import (
+    DEFAULT_CONDITIONS,
+    DEFAULT_EPISODES,
+    DEFAULT_RL_EPISODES,
+    EXPERIMENT_CONDITIONS,
+    PaperConfig,
+)
+from teachrl.experiments.runner import ExperimentResult, run_experiment
+
+experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
+
+
+def default_out(prefix: str = "paper") -> Path:
+    """``runs/<prefix>-<date>``: one experiment directory per day unless told otherwise."""
+    return Path("runs") / f"{prefix}-{dt.date.today().isoformat()}"
+
+
+def make_paper_config(**fields: Any) -> PaperConfig:
+    """A :class:`PaperConfig`, with its validation errors as user errors."""
+    try:
+        return PaperConfig(**fields)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+
+
+def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult:
+    """:func:`run_experiment` with a rich progress bar over repetitions on ``console``."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    total = len(config.conditions) * config.reps
+    progress = Progress(
+        TextColumn("[bold]repetitions"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    )
+    with progress:
+        task_id = progress.add_task("repetitions", total=total, info="")
+
+        def on_repetition(record: dict[str, Any], done: int, _total: int) -> None:
+            info = (
+                f"{record['condition']} #{record['rep']}: "
+                f"test {record['test']['success']:.0%}, {record['wall_time']:.0f} s"
+            )
+            progress.update(task_id, completed=done, info=info)
+
+        return run_experiment(config, on_repetition=on_repetition)
+
+
+def results_table(results: dict[str, Any]) -> Table:
+    """The experiment's summary: convergence, Table 2's total and the test, per condition."""
+    table = Table(title="paper experiment (≥: includes unconverged repetitions)")
+    for column in (
+        "condition",
+        "converged",
+        "episodes",
+        "robot time (s)",
+        "total (s)",
+        "success",
+        "incomplete",
+        "failed",
+    ):
+        table.add_column(column, justify="left" if column == "condition" else "right")
+    for c in results["conditions"].values():
+        bound = "≥ " if c["lower_bound"] else ""
+        t = c["test"]
+        table.add_row(
+            c["label"],
+            f"{c['converged']}/{c['repetitions']}",
+            f"{bound}{c['episodes_to_converge']:.1f}",
+            f"{bound}{c['total_robot_time_s']:,.1f}",
+            f"{bound}{c['table2_total_s']:,.1f}",
+            f"{t['success']:.1%}",
+            f"{t['incomplete']:.1%}",
+            f"{t['failed']:.1%}",
+        )
+    s = results.get("speedup") or {}
+    if s.get("robot_time") is not None:
+        table.caption = (
+            f"RL / HD + S + RL + FB robot time: x{s['robot_time']:.2f} ({s['bound']}); "
+            f"paper x{s['paper_rl']:.2f}"
+        )
+    return table
+
+
+def parse_conditions(text: str) -> tuple[str, ...]:
+    """``rl,hd-rl`` as a tuple of known condition names."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    for name in names:
+        if name not in EXPERIMENT_CONDITIONS:
+            raise UserError(
+                f"unknown condition {name!r}; choose from {', '.join(EXPERIMENT_CONDITIONS)}"
+            )
+    return names
+
+
+@experiment_app.command("paper")
+@user_errors
+def paper_command(
+    env: Annotated[str, typer.Option(help="Robot environment: fetch or kinematic.")] = "fetch",
+    reps: Annotated[int, typer.Option(help="Repetitions per condition.")] = 12,
+    seed: Annotated[int, typer.Option(help="Seed of the whole experiment.")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Experiment directory (resumed if it exists); default runs/paper-DATE."),
+    ] = None,
+    episodes: Annotated[
+        int, typer.Option(help="Real episodes per repetition with demonstrations.")
+    ] = DEFAULT_EPISODES,
+    rl_episodes: Annotated[
+        int, typer.Option(help="Real episodes per repetition without demonstrations.")
+    ] = DEFAULT_RL_EPISODES,
+    demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
+    conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
+        DEFAULT_CONDITIONS
+    ),
+    simulation_seconds: Annotated[
+        float, typer.Option(help="Simulated practice after each real episode (robot s).")
+    ] = 4.0,
+    test_episodes: Annotated[int, typer.Option(help="Random test tasks per policy.")] = 100,
+    backend: Annotated[str, typer.Option(help="Where repetitions run: local or ray.")] = "local",
+    address: Annotated[
+        str | None, typer.Option(help="Ray cluster address (default: a local Ray).")
+    ] = None,
+    workers: Annotated[int, typer.Option(help="Repetitions at once.")] = 2,
+    teacher_option: Annotated[
+        list[str] | None, typer.Option(help="A simulated-teacher setting, key=value (repeatable).")
+    ] = None,
+) -> None:
+    """The paper's four conditions, repeated; writes Figure 5, Table 2, tests and results.json."""
+    from teachrl.cli.learning import parse_options
+
+    config = make_paper_config(
+        out=out or default_out(),
+        env=env,
+        reps=reps,
+        seed=seed,
+        conditions=parse_conditions(conditions),
+        episodes=episodes,
+        rl_episodes=rl_episodes,
+        demos=demos,
+        simulation_seconds=simulation_seconds,
+        test_episodes=test_episodes,
+        teacher_options=parse_options(teacher_option),
+        backend=backend,
+        address=address,
+        workers=workers,
+    )
+    result = run_with_progress(config, Console(stderr=True))
+    Console().print(results_table(result.results))
+    typer.echo(
+        f"{result.ran} repetitions run, {len(result.records) - result.ran} resumed; "
+        f"report in {config.out / 'report.md'}"
+    )

@@ -1,0 +1,105 @@
+"""Where repetitions run: a local process pool, or a Ray cluster.
+
+A backend takes the experiment's config and the repetitions still to do and yields each
+``(condition, rep, record)`` as soon as it finishes, in whatever order they finish, so the runner
+can write every one to disk at once. Every backend calls the same
+:func:`teachrl.experiments.paper.run_repetition`, whose record depends only on the config, so the
+same seeds give the same results whichever backend runs them.
+
+:data:`BACKENDS` maps a backend's name to it (add one by adding an entry).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any
+
+from teachrl.errors import UserError, require
+from teachrl.experiments.paper import PaperConfig, run_repetition
+
+Job = tuple[str, int]
+"""One repetition to run: (condition, rep)."""
+Done = tuple[str, int, dict[str, Any]]
+"""One finished repetition: (condition, rep, record)."""
+Backend = Callable[[PaperConfig, Sequence[Job]], Iterator[Done]]
+
+
+def run_local(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
+    """Run ``jobs`` on a pool of ``config.workers`` processes (in this process for one worker).
+
+    Workers are started with ``spawn``: a fresh interpreter per worker, so no MuJoCo context,
+    thread or lock of the parent (a progress bar's refresh thread) is inherited half-copied.
+    """
+    if config.workers == 1 or len(jobs) <= 1:
+        for condition, rep in jobs:
+            yield condition, rep, run_repetition(config, condition, rep)
+        return
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=min(config.workers, len(jobs)), mp_context=context
+    ) as pool:
+        pending: dict[Future[dict[str, Any]], Job] = {
+            pool.submit(run_repetition, config, condition, rep): (condition, rep)
+            for condition, rep in jobs
+        }
+        try:
+            while pending:
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    condition, rep = pending.pop(future)
+                    yield condition, rep, future.result()
+        finally:
+            # A consumer that stops early (an error, Ctrl-C) must not wait for the whole queue.
+            for future in pending:
+                future.cancel()
+
+
+def run_ray(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
+    """Run ``jobs`` as Ray tasks, one CPU each.
+
+    Connects to ``config.address`` when given; otherwise uses the Ray instance this process has
+    already started, or starts a local one with ``config.workers`` CPUs (and stops it after).
+    Workers must have teachrl installed (a cluster's runtime environment, or a shared venv).
+    """
+    ray: Any = require("ray", "ray")
+    started = False
+    if not ray.is_initialized():
+        try:
+            if config.address:
+                ray.init(address=config.address, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(num_cpus=config.workers, include_dashboard=False, log_to_driver=False)
+        except ConnectionError as exc:
+            raise UserError(f"cannot reach the Ray cluster at {config.address}: {exc}") from None
+        started = True
+    remote = ray.remote(num_cpus=1, max_retries=0)(run_repetition)
+    try:
+        pending = {
+            remote.remote(config, condition, rep): (condition, rep) for condition, rep in jobs
+        }
+        try:
+            while pending:
+                finished, _ = ray.wait(list(pending), num_returns=1)
+                for ref in finished:
+                    condition, rep = pending.pop(ref)
+                    yield condition, rep, ray.get(ref)
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+BACKENDS: dict[str, Backend] = {"local": run_local, "ray": run_ray}
+"""Backends by name."""
+
+
+def get_backend(name: str) -> Backend:
+    """The backend called ``name``, or a :class:`UserError` listing them."""
+    try:
+        return BACKENDS[name]
+    except KeyError:
+        raise UserError(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}") from None

@@ -1,0 +1,257 @@
+"""The paper's experiment (section 4): four conditions, repeated, each final policy tested.
+
+A *repetition* is one learning run (:func:`teachrl.session.training.learn`) under one condition
+followed by one evaluation (:func:`teachrl.session.evaluation.evaluate`) of its final greedy
+policy on ``test_episodes`` random tasks drawn from a seed stream that training never uses.
+:func:`run_repetition` does one and returns a JSON-ready record of every episode; the runner
+(:mod:`teachrl.experiments.runner`) schedules them on a backend and keeps them on disk, and the
+report (:mod:`teachrl.experiments.report`) turns the records into Figure 5, Table 2 and the rest.
+
+Repetition ``i`` of every condition uses the same seed (the ``i``-th child of
+``numpy.random.SeedSequence(seed)``): the same demonstrations and the same test tasks, so the
+conditions are compared pairwise while the repetitions are independent of one another.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time as wallclock
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachrl.errors import UserError
+
+
+@dataclass(frozen=True)
+class ExperimentCondition:
+    """One arm of the experiment: a learning condition, and the teacher it learns with."""
+
+    name: str
+    """Name used in files and ``results.json``."""
+    base: str
+    """The learning condition (:data:`teachrl.session.conditions.CONDITIONS`)."""
+    label: str
+    """How figures and tables name it (the paper's Figure 5 labels)."""
+    teacher: str | None = None
+    """A teacher on a condition that has none of its own (``rl-fb``)."""
+    analysis_only: bool = False
+    """Used only for the intervention analysis, not in Figure 5 or Table 2."""
+
+
+EXPERIMENT_CONDITIONS: dict[str, ExperimentCondition] = {
+    c.name: c
+    for c in (
+        ExperimentCondition("rl", "rl", "RL"),
+        ExperimentCondition("hd-rl", "hd-rl", "HD + RL"),
+        ExperimentCondition("hd-s-rl", "hd-s-rl", "HD + S + RL"),
+        ExperimentCondition("hd-s-rl-fb", "hd-s-rl-fb", "HD + S + RL + FB"),
+        # RL with the user's feedback but no demonstrations: the paper's "interventions with and
+        # without demonstrations" compares feedback runs that differ only in the demonstrations.
+        ExperimentCondition("rl-fb", "rl", "RL + FB", teacher="simulated", analysis_only=True),
+        ExperimentCondition("hd-rl-fb", "hd-rl-fb", "HD + RL + FB", analysis_only=True),
+    )
+}
+"""Every condition the experiment can run, by name."""
+
+PAPER_CONDITIONS = ("rl", "hd-rl", "hd-s-rl", "hd-s-rl-fb")
+"""The paper's four conditions, in Figure 5's order."""
+DEFAULT_CONDITIONS = (*PAPER_CONDITIONS, "rl-fb")
+"""What ``teachrl experiment paper`` runs: the four, and RL + FB for the intervention analysis."""
+
+DEFAULT_EPISODES = 150
+"""Real episodes per repetition of a condition with demonstrations."""
+DEFAULT_RL_EPISODES = 300
+"""Real episodes per repetition of a condition without demonstrations: RL from scratch needs
+more to converge (the paper's RL took 4.5 h against 1 h with everything)."""
+
+
+@dataclass(frozen=True)
+class PaperConfig:
+    """What ``teachrl experiment paper`` does."""
+
+    out: Path = Path("runs/paper")
+    """Directory of the experiment: ``reps/`` (one file per finished repetition) and the report."""
+    env: str = "fetch"
+    """Environment the robot learns and is tested on: ``fetch`` (MuJoCo) or ``kinematic``."""
+    reps: int = 12
+    """Repetitions of every condition (the paper: 12)."""
+    seed: int = 0
+    """Seed of the whole experiment; repetition ``i`` uses the ``i``-th child of its
+    ``SeedSequence``."""
+    conditions: tuple[str, ...] = DEFAULT_CONDITIONS
+    """Conditions to run (names in :data:`EXPERIMENT_CONDITIONS`)."""
+    episodes: int = DEFAULT_EPISODES
+    """Real episodes per repetition of a condition with demonstrations."""
+    rl_episodes: int = DEFAULT_RL_EPISODES
+    """Real episodes per repetition of a condition without demonstrations."""
+    demos: int = 5
+    """Scripted (noisy, non-expert) demonstrations per repetition."""
+    simulation_seconds: float = 4.0
+    """Interleaved simulation after every real episode, in simulated robot seconds."""
+    test_episodes: int = 100
+    """Random tasks each final policy is tested on (the paper: 100)."""
+    window: int = 20
+    """Episodes in the moving success rate that defines convergence."""
+    threshold: float = 0.95
+    """Moving success rate that must hold to the end of the run for convergence."""
+    teacher_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the simulated teacher in the feedback conditions."""
+    backend: str = "local"
+    """Where repetitions run: ``local`` (a process pool) or ``ray`` (a Ray cluster)."""
+    address: str | None = None
+    """Ray cluster address (``ray`` backend; default: start a local Ray instance)."""
+    workers: int = 2
+    """Repetitions run at once (local pool size; CPUs of a local Ray instance)."""
+
+    def __post_init__(self) -> None:
+        if self.reps < 1:
+            raise ValueError("reps must be >= 1")
+        if self.episodes < 1 or self.rl_episodes < 1:
+            raise ValueError("episodes must be >= 1")
+        if self.demos < 1:
+            raise ValueError("demos must be >= 1")
+        if self.simulation_seconds < 0:
+            raise ValueError("simulation_seconds must be >= 0")
+        if self.test_episodes < 1:
+            raise ValueError("test_episodes must be >= 1")
+        if self.window < 1 or not 0 < self.threshold <= 1:
+            raise ValueError("window must be >= 1 and threshold in (0, 1]")
+        if self.workers < 1:
+            raise ValueError("workers must be >= 1")
+        if not self.conditions:
+            raise ValueError("conditions must not be empty")
+        for name in self.conditions:
+            if name not in EXPERIMENT_CONDITIONS:
+                raise UserError(
+                    f"unknown condition {name!r}; choose from {', '.join(EXPERIMENT_CONDITIONS)}"
+                )
+        if len(set(self.conditions)) != len(self.conditions):
+            raise ValueError("conditions must not repeat")
+
+    def episodes_of(self, condition: str) -> int:
+        """Real episodes per repetition of ``condition``."""
+        from teachrl.session.conditions import get_condition
+
+        base = get_condition(EXPERIMENT_CONDITIONS[condition].base)
+        return self.episodes if base.demonstrations else self.rl_episodes
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that decide the results (everything but where and how it runs, and how
+        many repetitions): a resumed experiment must agree on all of them."""
+        skip = {"out", "backend", "address", "workers", "reps"}
+        return {
+            f.name: _plain(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if f.name not in skip
+        }
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as JSON would give it back (tuples as lists, paths as strings)."""
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def repetition_seed(seed: int, rep: int) -> int:
+    """The seed of repetition ``rep``: the ``rep``-th child of ``SeedSequence(seed)``.
+
+    A child does not depend on how many are spawned, so adding repetitions keeps the old ones.
+
+    >>> repetition_seed(0, 3) == repetition_seed(0, 3) != repetition_seed(0, 4)
+    True
+    """
+    child = np.random.SeedSequence(seed).spawn(rep + 1)[rep]
+    return int(child.generate_state(1)[0])
+
+
+def repetition_name(condition: str, rep: int) -> str:
+    """The file stem of one repetition (``hd-s-rl-fb-03``)."""
+    return f"{condition}-{rep:02d}"
+
+
+def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, Any]:
+    """Learn under ``condition`` with repetition ``rep``'s seed, then test the final policy.
+
+    Returns the repetition's record: every real episode's accumulated reward, task reward, robot
+    time, wall time, steps, outcome and interventions by kind; the demonstration and simulation
+    times; the test (success / incomplete / failed on ``config.test_episodes`` unseen tasks);
+    and the final policy. Everything but the wall times is a function of the config alone.
+    """
+    from teachrl.session.evaluation import EvaluateConfig, evaluate
+    from teachrl.session.training import LearnConfig, learn
+    from teachrl.storage.policies import policy_document
+
+    start = wallclock.perf_counter()
+    arm = EXPERIMENT_CONDITIONS[condition]
+    seed = repetition_seed(config.seed, rep)
+    learn_config = LearnConfig(
+        env=config.env,
+        condition=arm.base,
+        demos=config.demos,
+        episodes=config.episodes_of(condition),
+        seed=seed,
+        teacher=arm.teacher,
+        teacher_options=dict(config.teacher_options),
+        simulation_seconds=config.simulation_seconds,
+        simulation_clock="robot",  # wall-clock practice would make results depend on the machine
+    )
+    result = learn(learn_config)
+    learn_wall = wallclock.perf_counter() - start
+    test = evaluate(
+        result.learner.table,
+        result.task,
+        EvaluateConfig(env=config.env, episodes=config.test_episodes, seed=seed),
+    )
+    meta = {"condition": condition, "rep": rep, "seed": seed, "env": config.env}
+    return {
+        "condition": condition,
+        "rep": rep,
+        "seed": seed,
+        "env": config.env,
+        "episodes": [
+            {
+                "reward": e.reward,
+                "task_reward": e.task_reward,
+                "robot_time": e.robot_time,
+                "wall_time": e.wall_time,
+                "steps": e.steps,
+                "success": e.success,
+                "outcome": e.outcome,
+                "interventions": dict(sorted(e.interventions.items())),
+            }
+            for e in result.episodes
+        ],
+        "demonstrations": len(result.demonstrations),
+        "demo_time": result.demo_time,
+        "simulation_time": result.simulation_time,
+        "simulation_wall": result.simulation_wall,
+        "simulation_episodes": result.simulation_episodes,
+        "rstates": len(result.learner.table),
+        "test": test.to_dict(),
+        "learn_wall": learn_wall,
+        "wall_time": wallclock.perf_counter() - start,
+        "policy": policy_document(result.learner.table, result.task, meta),
+    }
+
+
+WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall")
+"""Fields of a record that depend on the machine, not the seed."""
+
+
+def deterministic_part(record: dict[str, Any]) -> dict[str, Any]:
+    """A record without its wall times and dates: what must agree between two runs of it."""
+    out = {k: v for k, v in record.items() if k not in WALL_FIELDS}
+    out["episodes"] = [{k: v for k, v in e.items() if k != "wall_time"} for e in record["episodes"]]
+    if "policy" in out:
+        policy = dict(out["policy"])
+        policy["meta"] = {k: v for k, v in policy["meta"].items() if k not in ("date",)}
+        out["policy"] = policy
+    return out

@@ -1,0 +1,178 @@
+"""Running the paper's experiment: schedule repetitions, keep each on disk, resume, report.
+
+The experiment directory holds ``experiment.json`` (the settings that decide the results) and
+``reps/<condition>-<rep>.json``, one file per finished repetition, written atomically the moment
+it finishes. Starting again with the same directory runs only the repetitions without a file, so
+a killed experiment loses at most the repetitions that were in flight; starting it with
+different settings is refused, naming the first difference, rather than mixing two experiments.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import secrets
+import time as wallclock
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from teachrl.errors import UserError
+from teachrl.experiments.backends import Job, get_backend
+from teachrl.experiments.paper import (
+    EXPERIMENT_CONDITIONS,
+    PaperConfig,
+    repetition_name,
+)
+
+EXPERIMENT_FILE = "experiment.json"
+"""The settings of the experiment in its directory."""
+REPS_DIR = "reps"
+"""Where finished repetitions are kept."""
+
+
+@dataclass
+class ExperimentResult:
+    """What a finished experiment left."""
+
+    out: Path
+    records: list[dict[str, Any]]
+    """One per repetition, in (condition, rep) order."""
+    results: dict[str, Any]
+    """What ``results.json`` holds."""
+    ran: int
+    """Repetitions run this time (the others were already on disk)."""
+
+
+def write_json_atomic(path: Path, document: Any) -> None:
+    """Write ``document`` to ``path`` so that a reader (or a crash) sees all of it or nothing.
+
+    The text goes to a temporary file in the same directory, is flushed to disk, and then
+    replaces ``path`` in one rename.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(document, f, indent=1, default=str)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def jobs_of(config: PaperConfig) -> list[Job]:
+    """Every repetition of the experiment, in the order they are handed to the backend.
+
+    Repetition by repetition, so a partial experiment covers every condition; within one, the
+    longest runs (no demonstrations: more episodes) first, so the pool's tail is short.
+    """
+    order = sorted(config.conditions, key=lambda c: -config.episodes_of(c))
+    return [(condition, rep) for rep in range(config.reps) for condition in order]
+
+
+def repetition_path(out: Path, condition: str, rep: int) -> Path:
+    """The file of one finished repetition."""
+    return out / REPS_DIR / f"{repetition_name(condition, rep)}.json"
+
+
+def check_experiment(config: PaperConfig) -> None:
+    """Record the experiment's settings in its directory, or check that they are the same.
+
+    Raises:
+        UserError: the directory holds an experiment with other settings.
+    """
+    path = config.out / EXPERIMENT_FILE
+    identity = config.identity()
+    if path.exists():
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))["identity"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise UserError(f"{path}: not an experiment file ({exc})") from None
+        for key in sorted(set(identity) | set(stored)):
+            if identity.get(key) != stored.get(key):
+                raise UserError(
+                    f"{config.out} holds an experiment with {key}={stored.get(key)!r}, not "
+                    f"{identity.get(key)!r}: use the same settings to resume it, or another --out"
+                )
+        return
+    write_json_atomic(
+        path,
+        {"identity": identity, "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds")},
+    )
+
+
+def load_record(path: Path) -> dict[str, Any] | None:
+    """A finished repetition's record, or None when there is none (or it cannot be read)."""
+    try:
+        record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if "episodes" in record and "test" in record else None
+
+
+def run_experiment(
+    config: PaperConfig,
+    on_repetition: Callable[[dict[str, Any], int, int], None] | None = None,
+    report: bool = True,
+) -> ExperimentResult:
+    """Run (or resume) the experiment in ``config.out`` and write its report there.
+
+    Args:
+        config: what to run.
+        on_repetition: called with each repetition's record as it finishes (also for those
+            found on disk), with the number done so far and the total.
+        report: write the report (figure, tables, ``results.json``) at the end.
+
+    Raises:
+        UserError: ``config.out`` holds an experiment with other settings, or the backend is
+            unknown or unavailable.
+    """
+    start = wallclock.perf_counter()
+    backend = get_backend(config.backend)
+    if config.env not in _task_envs():
+        raise UserError(f"no environment {config.env!r}; choose from {', '.join(_task_envs())}")
+    try:
+        config.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{config.out}: cannot create ({exc.strerror or exc})") from None
+    check_experiment(config)
+    jobs = jobs_of(config)
+    records: dict[Job, dict[str, Any]] = {}
+    for condition, rep in jobs:
+        record = load_record(repetition_path(config.out, condition, rep))
+        if record is not None:
+            records[condition, rep] = record
+    todo = [job for job in jobs if job not in records]
+    total = len(jobs)
+    if on_repetition is not None:
+        for done, record in enumerate(records.values(), start=1):
+            on_repetition(record, done, total)
+    for condition, rep, record in backend(config, todo):
+        write_json_atomic(repetition_path(config.out, condition, rep), record)
+        records[condition, rep] = record
+        if on_repetition is not None:
+            on_repetition(record, len(records), total)
+    ordered = [records[c, r] for c in _ordered(config.conditions) for r in range(config.reps)]
+    results: dict[str, Any] = {}
+    if report:
+        from teachrl.experiments.report import write_report
+
+        results = write_report(config, ordered, wallclock.perf_counter() - start)
+    return ExperimentResult(config.out, ordered, results, ran=len(todo))
+
+
+def _ordered(conditions: tuple[str, ...]) -> list[str]:
+    """Conditions in the registry's order (the paper's), whatever order they were given in."""
+    return [name for name in EXPERIMENT_CONDITIONS if name in conditions]
+
+
+def _task_envs() -> list[str]:
+    from teachrl.tasks import get_task
+
+    return list(get_task("pickplace").envs)
