@@ -24,7 +24,7 @@ from teachrl.experiments.paper import (
     EXPERIMENT_CONDITIONS,
     PaperConfig,
 )
-from teachrl.experiments.runner import ExperimentResult, run_experiment
+from teachrl.experiments.runner import ExperimentResult, prepare, run_experiment
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
 app.add_typer(experiment_app, name="experiment")
@@ -54,6 +54,7 @@ def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult
         TimeRemainingColumn,
     )
 
+    prepare(config)  # a user's mistake is one line, not a line under a half-drawn bar
     total = len(config.conditions) * config.reps
     progress = Progress(
         TextColumn("[bold]repetitions"),

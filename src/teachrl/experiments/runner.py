@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from teachrl.errors import UserError
-from teachrl.experiments.backends import Job, get_backend
+from teachrl.experiments.backends import Backend, Job, get_backend
 from teachrl.experiments.paper import (
     EXPERIMENT_CONDITIONS,
     PaperConfig,
@@ -116,6 +116,27 @@ def load_record(path: Path) -> dict[str, Any] | None:
     return record if "episodes" in record and "test" in record else None
 
 
+def prepare(config: PaperConfig) -> Backend:
+    """Check everything a user can get wrong before any work starts; return the backend.
+
+    Creates ``config.out`` and records the settings there (or checks them against those
+    recorded). Calling it twice is harmless.
+
+    Raises:
+        UserError: an unknown backend or environment, a directory that cannot be made, or one
+            that holds an experiment with other settings.
+    """
+    backend = get_backend(config.backend)
+    if config.env not in _task_envs():
+        raise UserError(f"no environment {config.env!r}; choose from {', '.join(_task_envs())}")
+    try:
+        config.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{config.out}: cannot create ({exc.strerror or exc})") from None
+    check_experiment(config)
+    return backend
+
+
 def run_experiment(
     config: PaperConfig,
     on_repetition: Callable[[dict[str, Any], int, int], None] | None = None,
@@ -134,14 +155,7 @@ def run_experiment(
             unknown or unavailable.
     """
     start = wallclock.perf_counter()
-    backend = get_backend(config.backend)
-    if config.env not in _task_envs():
-        raise UserError(f"no environment {config.env!r}; choose from {', '.join(_task_envs())}")
-    try:
-        config.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"{config.out}: cannot create ({exc.strerror or exc})") from None
-    check_experiment(config)
+    backend = prepare(config)
     jobs = jobs_of(config)
     records: dict[Job, dict[str, Any]] = {}
     for condition, rep in jobs:

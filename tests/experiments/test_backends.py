@@ -1,0 +1,44 @@
+"""The backends agree: the same seeds give the same repetitions on the local pool and on Ray."""
+
+from __future__ import annotations
+
+import pytest
+
+from teachrl.errors import UserError
+from teachrl.experiments.backends import BACKENDS, get_backend
+from teachrl.experiments.paper import deterministic_part
+from teachrl.experiments.runner import run_experiment
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance for the module (starting Ray takes seconds)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_backends_are_a_registry():
+    assert set(BACKENDS) >= {"local", "ray"}
+    with pytest.raises(UserError, match="choose from local, ray"):
+        get_backend("slurm")
+
+
+def test_local_pool_and_ray_give_the_same_results(local_ray, make_config, tmp_path):
+    local = run_experiment(make_config(tmp_path / "local", backend="local", workers=2))
+    ray = run_experiment(make_config(tmp_path / "ray", backend="ray", workers=2))
+    assert local.ran == ray.ran == 6
+    assert local_ray.is_initialized()  # the backend used the running instance, left it running
+    assert [deterministic_part(r) for r in local.records] == [
+        deterministic_part(r) for r in ray.records
+    ]
+    # In-process (one worker) is a third way to run them, and agrees too.
+    inline = run_experiment(make_config(tmp_path / "inline", workers=1), report=False)
+    assert [deterministic_part(r) for r in inline.records] == [
+        deterministic_part(r) for r in local.records
+    ]
+    for key in ("rl", "hd-s-rl", "hd-s-rl-fb"):
+        a, b = local.results["conditions"][key], ray.results["conditions"][key]
+        assert a["total_robot_time_s"] == b["total_robot_time_s"]
+        assert a["test"] == b["test"]

@@ -1,0 +1,186 @@
+"""The runner: repetitions on disk as they finish, resume after a kill, refusal of other
+settings, and the report's files holding the records' numbers."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+from teachrl.errors import UserError
+from teachrl.experiments.paper import (
+    PaperConfig,
+    deterministic_part,
+    repetition_seed,
+    run_repetition,
+)
+from teachrl.experiments.runner import jobs_of, repetition_path, run_experiment
+
+
+def test_repetitions_are_independent_and_paired():
+    seeds = [repetition_seed(3, r) for r in range(4)]
+    assert len(set(seeds)) == 4
+    assert seeds == [repetition_seed(3, r) for r in range(4)]
+    assert repetition_seed(4, 0) != seeds[0]
+
+
+def test_a_repetition_records_every_episode_and_its_test(tiny):
+    record = run_repetition(tiny, "hd-s-rl-fb", 1)
+    assert len(record["episodes"]) == tiny.episodes
+    episode = record["episodes"][0]
+    for key in ("reward", "task_reward", "robot_time", "steps", "success", "outcome"):
+        assert key in episode
+    assert record["seed"] == repetition_seed(tiny.seed, 1)
+    assert record["test"]["episodes"] == tiny.test_episodes
+    assert record["demonstrations"] == tiny.demos and record["demo_time"] > 0
+    assert record["simulation_time"] >= tiny.simulation_seconds * tiny.episodes
+    # The simulated teacher spoke in a feedback condition, and it is counted by kind.
+    said = sum(sum(e["interventions"].values()) for e in record["episodes"])
+    assert said > 0
+    # Same config, same record (but for the wall clock).
+    assert deterministic_part(run_repetition(tiny, "hd-s-rl-fb", 1)) == deterministic_part(record)
+
+
+def test_the_experiment_writes_every_repetition_and_the_report(tiny):
+    seen = []
+    result = run_experiment(tiny, on_repetition=lambda r, done, total: seen.append((done, total)))
+    n = len(tiny.conditions) * tiny.reps
+    assert result.ran == n and seen[-1] == (n, n)
+    for condition, rep in jobs_of(tiny):
+        assert repetition_path(tiny.out, condition, rep).is_file()
+        assert (tiny.out / "policies" / f"{condition}-{rep:02d}.json").is_file()
+    for name in ("figure5.png", "table2.md", "tests.md", "interventions.md", "report.md"):
+        assert (tiny.out / name).stat().st_size > 0
+    assert (tiny.out / "figure5.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    results = json.loads((tiny.out / "results.json").read_text())
+    assert set(results["conditions"]) == set(tiny.conditions)
+    for condition in tiny.conditions:
+        c = results["conditions"][condition]
+        records = [json.loads(repetition_path(tiny.out, condition, r).read_text()) for r in (0, 1)]
+        # The summary's numbers are the records' numbers.
+        assert c["test"]["success"] == pytest.approx(sum(r["test"]["success"] for r in records) / 2)
+        per_rep = c["per_repetition"]
+        assert c["total_robot_time_s"] == pytest.approx(sum(p["robot_time"] for p in per_rep) / 2)
+        for p, r in zip(per_rep, records, strict=True):
+            upto = p["episode"]
+            assert p["robot_time"] == pytest.approx(
+                sum(e["robot_time"] for e in r["episodes"][:upto])
+            )
+        assert c["episodes_to_converge"] == pytest.approx(sum(p["episode"] for p in per_rep) / 2)
+        assert {"success", "incomplete", "failed"} <= set(c["test"])
+        assert c["test"]["success"] + c["test"]["incomplete"] + c["test"]["failed"] == (
+            pytest.approx(1.0)
+        )
+    table2 = (tiny.out / "table2.md").read_text()
+    for condition in tiny.conditions:
+        c = results["conditions"][condition]
+        row = next(line for line in table2.splitlines() if line.startswith(f"| {c['label']} |"))
+        assert f"{c['total_robot_time_s']:,.1f}" in row
+        assert "16,169" in row or condition != "rl"
+    report = (tiny.out / "report.md").read_text()
+    assert "figure5.png" in report and "16,169" in report and "88%" in report
+    assert "HD + S + RL + FB" in (tiny.out / "interventions.md").read_text()
+    assert results["speedup"]["robot_time"] == pytest.approx(
+        results["conditions"]["rl"]["total_robot_time_s"]
+        / results["conditions"]["hd-s-rl-fb"]["total_robot_time_s"]
+    )
+
+    # Started again, it runs nothing and reports the same numbers.
+    again = run_experiment(tiny)
+    assert again.ran == 0
+    assert again.results["conditions"] == results["conditions"]
+
+
+def test_resuming_with_other_settings_is_refused_naming_the_difference(tiny, make_config):
+    run_experiment(tiny, report=False)
+    other = make_config(tiny.out, episodes=7)
+    with pytest.raises(UserError, match="episodes=6"):
+        run_experiment(other)
+    # Where and how it runs, and how many repetitions, may change.
+    more = run_experiment(make_config(tiny.out, reps=3, workers=1), report=False)
+    assert more.ran == len(tiny.conditions)
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_killed_experiment_resumes_without_redoing_or_losing_repetitions(tmp_path, make_config):
+    out = tmp_path / "exp"
+    # One worker, slow enough repetitions that the kill lands mid-experiment.
+    config = make_config(out, reps=4, episodes=15, rl_episodes=15, workers=2)
+    args = [
+        "experiment", "paper", "--env", "kinematic", "--reps", "4", "--seed", "7",
+        "--out", str(out), "--episodes", "15", "--rl-episodes", "15", "--demos", "2",
+        "--conditions", "rl,hd-s-rl,hd-s-rl-fb", "--simulation-seconds", "2",
+        "--test-episodes", "5", "--workers", "1",
+    ]  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from teachrl.cli import main; main()", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    reps = out / "reps"
+    try:
+        landed = _wait_for(lambda: reps.is_dir() and len(list(reps.glob("*.json"))) >= 2, 60)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert landed
+    before = {p.name: p.read_bytes() for p in reps.glob("*.json")}
+    total = len(jobs_of(config))
+    assert 2 <= len(before) < total, "the kill came after the experiment finished"
+    assert not (out / "results.json").exists()
+
+    resumed = run_experiment(config)
+    assert resumed.ran == total - len(before)
+    after = {p.name: p.read_bytes() for p in reps.glob("*.json")}
+    assert len(after) == total
+    for name, content in before.items():
+        assert after[name] == content  # finished repetitions were not redone
+    assert all(r["rep"] < 4 for r in resumed.records) and len(resumed.records) == total
+
+
+def test_the_cli_runs_a_tiny_experiment_and_reports_user_errors_in_one_line(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "cli"
+    base = ["experiment", "paper", "--env", "kinematic", "--out", str(out), "--reps", "1",
+            "--episodes", "3", "--rl-episodes", "3", "--demos", "1", "--test-episodes", "2",
+            "--conditions", "rl,hd-rl", "--workers", "1"]  # fmt: skip
+    result = runner.invoke(app, base)
+    assert result.exit_code == 0, result.output
+    assert "report in" in result.output and (out / "results.json").is_file()
+    for bad in (["--reps", "0"], ["--backend", "nowhere"], ["--conditions", "rl,magic"]):
+        result = runner.invoke(app, [*base, *bad])
+        assert result.exit_code == 2, result.output
+        assert result.output.count("\n") == 1 and "error:" in result.output
+    result = runner.invoke(app, [*base[:-2], "--workers", "1", "--demos", "3"])
+    assert result.exit_code == 2 and "demos=1" in result.output
+
+
+def test_run_main_runs_a_given_experiment_and_says_where_the_report_is(
+    tmp_path, capsys, make_config
+):
+    from rich.console import Console
+
+    from teachrl.cli.learning import run_main
+
+    config: PaperConfig = make_config(tmp_path / "main", reps=1, workers=1)
+    console = Console(file=None, width=200)
+    results = run_main(console, config)
+    assert set(results["conditions"]) == set(config.conditions)
+    assert "report.md" in capsys.readouterr().out
