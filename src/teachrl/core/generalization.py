@@ -72,9 +72,22 @@ class AtomModel:
         self._n[action.atom] = self._n.get(action.atom, 0) + 1
         return error
 
+    def supported(self, action: RAction) -> bool:
+        """True when every precondition atom of ``action`` was seen with it in training.
+
+        The weight of an (action, atom) pair never fitted is zero, so the estimate of, say,
+        ``move(back)`` under ``side(d, back)`` would come from the other atoms alone, as if the
+        direction did not matter. A rule is only trusted where its preconditions were seen.
+        """
+        w = self._w.get(action.atom)
+        return w is not None and all(p in w for p in action.preconditions.atoms)
+
     def rank(self, state: RState, actions: Iterable[RAction]) -> list[tuple[RAction, float]]:
-        """``actions`` the model knows, with their estimates, best first."""
-        scored = [(a, self.predict(state, a)) for a in actions if self.known(a)]
+        """``actions`` the model knows, with their estimates, best first; those whose
+        preconditions are supported by training come first, the others only when none is."""
+        known = [a for a in actions if self.known(a)]
+        trusted = [a for a in known if self.supported(a)] or known
+        scored = [(a, self.predict(state, a)) for a in trusted]
         scored.sort(key=lambda item: -item[1])
         return scored
 

@@ -6,9 +6,10 @@ FetchPickAndPlace: same world frame, same sampling of object and goal, same 4-nu
 (dx, dy, dz scaled by 0.05 m, and the gripper: > 0 opens, <= 0 closes), same 25 Hz control period.
 
 Physics is kinematic: the gripper moves exactly as commanded, clamped to the work volume (a move
-that would leave it is refused and rewarded -10); a closing gripper holds the block when it is
-within the grasp tolerance; a held block moves with the gripper and may slip (``slip``); a
-released block drops to the table.
+that would leave it is refused and rewarded -10); a hand moved into the block at its height
+pushes it (open fingers straddle it when it fits between them), and a block pushed off the table
+ends the episode; a closing gripper holds the block when it is within the grasp tolerance; a held
+block moves with the gripper and may slip (``slip``); a released block drops to the table.
 """
 
 from __future__ import annotations
@@ -31,6 +32,13 @@ CONTROL_PERIOD = 0.04
 """Seconds of robot time per step (Fetch: 20 MuJoCo steps of 2 ms)."""
 FINGERS_OPEN_WIDTH = 0.1
 FINGERS_HOLDING_WIDTH = 0.05
+BLOCK_HALF = 0.025
+"""Half the block's side (m), as in Fetch."""
+FINGER_HALF = 0.012
+"""Half a finger's thickness (m)."""
+TABLE_LOW = (1.05, 0.40)
+TABLE_HIGH = (1.55, 1.10)
+"""The table top's x-y extent (m, Fetch's world frame); a block pushed past it falls."""
 
 
 class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -51,6 +59,7 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         max_episode_steps: int = 100,
         slip: float = 0.0,
         start_noise: float = 0.05,
+        contacts: bool = True,
         render_mode: str | None = None,
     ) -> None:
         if not 0 <= slip < 1:
@@ -58,9 +67,15 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.max_episode_steps = max_episode_steps
         self.slip = slip
         self.start_noise = start_noise
+        self.contacts = contacts
+        """The hand pushes the block instead of passing through it (see :meth:`_contact`)."""
         self.render_mode = render_mode
-        low = np.concatenate([P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, [0.0]])
-        high = np.concatenate([P.WORKSPACE_HIGH + 0.5, P.WORKSPACE_HIGH + 0.5, P.WORKSPACE_HIGH + 0.5, [0.1]])
+        low = np.concatenate(
+            [P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, [0.0]]
+        )
+        high = np.concatenate(
+            [P.WORKSPACE_HIGH + 0.5, P.WORKSPACE_HIGH + 0.5, P.WORKSPACE_HIGH + 0.5, [0.1]]
+        )
         self.observation_space = spaces.Box(low, high, shape=(OBSERVATION_SIZE,), dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self._lo = P.WORKSPACE_LOW.tolist()
@@ -105,7 +120,10 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         ]
         lo, hi = self._lo, self._hi
         out = any(moved[i] < lo[i] or moved[i] > hi[i] for i in range(3))
+        off_table = False
         if not out:
+            if not self._holding and self.contacts:
+                off_table = self._contact(g, moved)
             g = self._g = moved
         was_holding = self._holding
         if grip > 0:
@@ -134,14 +152,48 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         dropped = was_holding and not self._holding and not success
         reward = 100.0 if success else (-10.0 if out or dropped else -1.0)
         terminated = success or dropped
-        truncated = not terminated and self._steps >= self.max_episode_steps
+        truncated = not terminated and (off_table or self._steps >= self.max_episode_steps)
         info = {
             "is_success": success,
             "out_of_bounds": out,
             "dropped": dropped,
+            "off_table": off_table,
             "robot_time": self._steps * CONTROL_PERIOD,
         }
         return self._obs(), reward, terminated, truncated, info
+
+    def _contact(self, g: list[float], moved: list[float]) -> bool:
+        """The hand meets the block: it pushes the block, or rests on it; True if it fell off.
+
+        Fingers reach the block when the gripper is below the block's top. Open fingers straddle
+        the block when it fits between them (along y, the fingers' axis); otherwise the hand
+        pushes the block along its horizontal motion, or, coming straight down, stops on top.
+        Fetch does this with real contacts; without it a policy learned here may slide the hand
+        into the block, which on Fetch knocks it away.
+        """
+        o = self._o
+        top = o[2] + BLOCK_HALF
+        if moved[2] > top + 0.005:
+            return False
+        dx, dy = moved[0] - o[0], moved[1] - o[1]
+        outer = self._fingers / 2 + FINGER_HALF
+        inner = self._fingers / 2 - FINGER_HALF
+        if abs(dy) + BLOCK_HALF <= inner and abs(dx) < BLOCK_HALF:
+            return False  # the block is between the fingers
+        if abs(dx) >= BLOCK_HALF + FINGER_HALF or abs(dy) >= BLOCK_HALF + outer:
+            return False  # no overlap
+        mx, my = moved[0] - g[0], moved[1] - g[1]
+        if abs(mx) < 1e-9 and abs(my) < 1e-9:
+            moved[2] = top + 0.005  # straight down onto the block: the hand rests on it
+            return False
+        if abs(mx) >= abs(my):
+            o[0] = moved[0] + (BLOCK_HALF + FINGER_HALF) * (1.0 if mx > 0 else -1.0)
+        else:
+            o[1] = moved[1] + (BLOCK_HALF + outer) * (1.0 if my > 0 else -1.0)
+        if not (TABLE_LOW[0] <= o[0] <= TABLE_HIGH[0] and TABLE_LOW[1] <= o[1] <= TABLE_HIGH[1]):
+            o[2] = 0.0  # pushed off the table: it can never be delivered
+            return True
+        return False
 
     def render(self) -> str | None:
         if self.render_mode != "ansi":

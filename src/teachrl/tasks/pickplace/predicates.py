@@ -180,7 +180,11 @@ def applicable(atom: Atom, state: RState) -> bool:
 
     A move needs its axis not yet over the target (a ``side`` atom on that axis; either
     direction, the learner finds which); a grasp an open, empty gripper over the object on all
-    three axes (the object between the fingers); a release a closed gripper.
+    three axes (the object between the fingers); a release a closed, empty gripper (re-opening
+    after a missed grasp). Releasing the held object is never a step towards the goal here
+    (delivery is the object at the goal, held or not), and as a way out worth -10 it would cap
+    the value of every state the learner is still unsure of at -10: the robot would learn to
+    drop things rather than to carry them.
 
     >>> s = RState.of([Atom("side", ("w", "left")), Atom("gripper", ("open",))])
     >>> applicable(Atom("move", ("right",)), s), applicable(Atom("move", ("up",)), s)
@@ -194,7 +198,7 @@ def applicable(atom: Atom, state: RState) -> bool:
             Atom("dist", (axis, "over")) in state for axis in AXES
         )
     if atom.name == "release":
-        return Atom("gripper", ("closed",)) in state
+        return Atom("gripper", ("closed",)) in state and Atom("holding") not in state
     return False
 
 
@@ -224,7 +228,9 @@ def preconditions(atom: Atom, state: RState) -> RState:
     """
     if atom.name == "move" and atom.args and atom.args[0] in AXIS_OF:
         axis = AXIS_OF[atom.args[0]]
-        keep = [a for a in state if a.name in ("gripper", "holding") or (a.args and a.args[0] == axis)]
+        keep = [
+            a for a in state if a.name in ("gripper", "holding") or (a.args and a.args[0] == axis)
+        ]
     else:
         keep = [a for a in state if a.name in ("gripper", "holding", "dist")]
     return RState.of(keep)
