@@ -117,28 +117,36 @@ class RQLearner:
         """The generalization model; it belongs to the table, so a saved policy keeps it."""
         return self.table.generalization
 
-    def choose(self, state: RState, rng: np.random.Generator, greedy: bool = False) -> RAction | None:
-        """Choose an r-action in ``state``.
+    def choose(
+        self,
+        state: RState,
+        rng: np.random.Generator,
+        greedy: bool = False,
+        candidates: Sequence[RAction] = (),
+    ) -> RAction | None:
+        """Choose an r-action in ``state``, epsilon-greedily (a persistently exciting policy).
 
-        Returns None when the robot does not know what to do: the r-state has no actions yet (the
-        session then asks the teacher or tries a random primitive), or, with probability
-        ``explore_new``, to try a primitive action outside the demonstrated ones.
+        The random pick is among the r-actions known in ``state`` and the applicable
+        ``candidates`` (so learning from scratch can find actions nobody showed). Returns None
+        when the robot does not know what to do: nothing known or applicable (the session then
+        asks the teacher or tries a random primitive), or, with probability ``explore_new``, to
+        try a primitive action outside the known ones.
         """
         actions = self.table.actions(state)
-        if not actions:
-            return None
         if greedy:  # the learned policy: what experience supports, suggestions only when alone
+            if not actions:
+                return None
             tried = [a for a in actions if not self.table.entry(state, a).suggested]  # type: ignore[union-attr]
             row = self.table.row(state)
             return max(tried or actions, key=lambda a: row[a])
-        if not greedy:
-            if self.config.explore_new and rng.random() < self.config.explore_new:
-                return None
-            if rng.random() < self.epsilon:
-                return actions[int(rng.integers(len(actions)))]
+        if self.config.explore_new and rng.random() < self.config.explore_new:
+            return None
+        if rng.random() < self.epsilon:
+            pool = list(dict.fromkeys([*actions, *candidates]))
+            if pool:
+                return pool[int(rng.integers(len(pool)))]
         best = self.table.best(state)
-        assert best is not None
-        return best[0]
+        return None if best is None else best[0]
 
     def td_error(
         self,
@@ -186,7 +194,9 @@ class RQLearner:
         if atoms is None:
             return {}
         tried = {
-            a for a in self.table.actions(state) if not self.table.entry(state, a).suggested  # type: ignore[union-attr]
+            a
+            for a in self.table.actions(state)
+            if not self.table.entry(state, a).suggested  # type: ignore[union-attr]
         }
         return {a: v for a, v in atoms.rank(state, candidates) if a not in tried}
 
@@ -198,9 +208,7 @@ class RQLearner:
             t.rstate, t.raction, t.reward, t.next_rstate, t.terminal, weight, steps=t.steps
         )
 
-    def learn_blended(
-        self, transitions: Sequence[Transition], weights: Sequence[float]
-    ) -> None:
+    def learn_blended(self, transitions: Sequence[Transition], weights: Sequence[float]) -> None:
         """Update every discrete action of a blended r-step in proportion to its weight."""
         for t, w in zip(transitions, weights, strict=True):
             self.learn(t, w)
@@ -232,16 +240,20 @@ class RQLearner:
         self.plan(self.config.seed_sweeps)
         return count
 
-    def replay(self, episode: Sequence[Transition], alpha: float | None = None,
-               weights: Sequence[float] | None = None) -> int:
+    def replay(
+        self,
+        episode: Sequence[Transition],
+        alpha: float | None = None,
+        weights: Sequence[float] | None = None,
+    ) -> int:
         """Replay an episode's transitions (last first when ``backward_replay``); return how many."""
-        order = range(len(episode) - 1, -1, -1) if self.config.backward_replay else range(len(episode))
+        order = (
+            range(len(episode) - 1, -1, -1) if self.config.backward_replay else range(len(episode))
+        )
         for i in order:
             t = episode[i]
             w = 1.0 if weights is None else weights[i]
-            self.update(
-                t.rstate, t.raction, t.reward, t.next_rstate, t.terminal, w, alpha, t.steps
-            )
+            self.update(t.rstate, t.raction, t.reward, t.next_rstate, t.terminal, w, alpha, t.steps)
         return len(episode)
 
     def end_episode(

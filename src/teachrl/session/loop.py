@@ -214,7 +214,9 @@ class TeachingSession:
 
     def view(self, raction: RAction | None = None, reward: float = 0.0) -> StepView:
         """What the teacher sees now."""
-        return StepView(self.episode, self._step, self.time, self._frame, self._rstate, raction, reward)
+        return StepView(
+            self.episode, self._step, self.time, self._frame, self._rstate, raction, reward
+        )
 
     def give(self, event: FeedbackEvent) -> None:
         """Hand feedback to the session from outside the teacher (e.g. a web request)."""
@@ -295,8 +297,20 @@ class TeachingSession:
         self._last_action, self._last_reward = acting, float(reward)
         return self._emit(
             StepReport(
-                self.episode, self._step, self.time, s, acting, self._how, command,
-                float(reward), user_reward, s2, self._done, success, events, credits,
+                self.episode,
+                self._step,
+                self.time,
+                s,
+                acting,
+                self._how,
+                command,
+                float(reward),
+                user_reward,
+                s2,
+                self._done,
+                success,
+                events,
+                credits,
                 blocked,
             )
         )
@@ -350,7 +364,11 @@ class TeachingSession:
         if commanded is not None:
             if self.learn:
                 table.add(s, commanded, shown=True)
-            return "commanded", [(commanded, 1.0)], self.task.instantiate(commanded.atom, frame, self.rng)
+            return (
+                "commanded",
+                [(commanded, 1.0)],
+                self.task.instantiate(commanded.atom, frame, self.rng),
+            )
         if not table.actions(s):
             asked = self._ask(s)
             if asked is not None:
@@ -363,7 +381,9 @@ class TeachingSession:
             if ranked:
                 best = max(ranked, key=lambda a: ranked[a])
                 return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
-        action = self.learner.choose(s, self.rng, greedy=self.greedy)
+        action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s))
+        if action is not None and self.learn:
+            table.add(s, action)  # an exploratory pick may be new here
         if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
             atom = self.task.abstract_action(frame, command)
@@ -418,8 +438,20 @@ class TeachingSession:
         self._done = True
         self._reward += user_reward
         return StepReport(
-            self.episode, self._step, self.time, s, None, "stopped", None, 0.0, user_reward, s,
-            True, False, events, credits,
+            self.episode,
+            self._step,
+            self.time,
+            s,
+            None,
+            "stopped",
+            None,
+            0.0,
+            user_reward,
+            s,
+            True,
+            False,
+            events,
+            credits,
         )
 
     # -- whole episodes --------------------------------------------------------------------

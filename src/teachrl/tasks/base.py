@@ -99,3 +99,73 @@ class Task(Protocol):
     def describe(self, frame: Frame) -> str:
         """A compact text view of a frame (for the terminal)."""
         ...
+
+
+class SuccessTracker:
+    """The simplest outcome tracker: success or failed (no "incomplete")."""
+
+    def observe(self, frame: Frame) -> None:
+        """Nothing to watch."""
+
+    def outcome(self, success: bool) -> Outcome:
+        """Success, else failed."""
+        return Outcome(success, success, success)
+
+
+class BaseTask:
+    """Defaults for a new task, so defining one takes its predicates and a few methods.
+
+    A subclass sets ``name``, ``predicates``, ``actions`` and ``envs`` and implements
+    :meth:`frame`, :meth:`abstract_action`, :meth:`instantiate` and :meth:`task_reward`; the rest
+    has sensible defaults: every r-action applies everywhere and depends on the whole r-state, a
+    random primitive is a random r-action instantiated, nothing blends, and an episode either
+    succeeds or fails. See ``examples/corridor_task.py`` for a complete task.
+    """
+
+    name = "task"
+    predicates: PredicateSet
+    actions: tuple[RAction, ...] = ()
+    envs: Mapping[str, Callable[..., gym.Env[Any, Any]]] = {}
+
+    def frame(self, observation: Any, time: float) -> Frame:
+        """The frame of an observation: by default the observation is already a mapping."""
+        return dict(observation)
+
+    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
+        raise NotImplementedError
+
+    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        raise NotImplementedError
+
+    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+        raise NotImplementedError
+
+    def random_primitive(self, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        """A random applicable r-action, instantiated."""
+        state = self.predicates.rstate(frame)
+        choices = [a for a in self.actions if self.applicable(a.atom, state)] or list(self.actions)
+        return self.instantiate(choices[int(rng.integers(len(choices)))].atom, frame, rng)
+
+    def preconditions(self, atom: Atom, state: RState) -> RState:
+        """By default an r-action depends on the whole r-state it was built in."""
+        return state
+
+    def applicable(self, atom: Atom, state: RState) -> bool:
+        """By default every r-action applies everywhere."""
+        return True
+
+    def expert(self, frame: Frame) -> Atom:
+        """The right action (only needed by the scripted demonstrator and simulated teacher)."""
+        raise NotImplementedError(f"task {self.name} has no expert")
+
+    def blend_group(self, action: RAction) -> str | None:
+        """By default nothing blends."""
+        return None
+
+    def outcome_tracker(self) -> OutcomeTracker:
+        """Success or failed."""
+        return SuccessTracker()
+
+    def describe(self, frame: Frame) -> str:
+        """The frame's readings, one line."""
+        return ", ".join(f"{k}={v}" for k, v in frame.items())
