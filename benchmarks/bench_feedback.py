@@ -32,6 +32,8 @@ WINDOW = 20
 """Episodes in the moving success rate."""
 TARGET = 0.95
 """Moving success rate that counts as mastered."""
+EARLY = 50
+"""Episodes in which failures are counted."""
 
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "hd-rl": ("hd-rl", {}),
@@ -64,6 +66,9 @@ class Run:
     to_target: int | None
     final_success: float | None
     interventions: int
+    asked: int
+    early_failures: int
+    """Failed episodes among the first ``EARLY`` (the jump start feedback gives)."""
     wall: float
 
 
@@ -82,12 +87,16 @@ def run_one(args: tuple[str, int, int, bool]) -> Run:
     interventions = sum(
         v for r in result.episodes for k, v in r.interventions.items() if k != "asked"
     )
+    asked = sum(r.interventions.get("asked", 0) for r in result.episodes)
+    early = sum(not s for s in successes[:EARLY])
     return Run(
         variant,
         seed,
         episodes_to_target(successes),
         final.success if final is not None else None,
         interventions,
+        asked,
+        early,
         time.perf_counter() - start,
     )
 
@@ -109,7 +118,7 @@ def main() -> None:
     wall = time.perf_counter() - start
     by: dict[str, list[Run]] = {v: [r for r in runs if r.variant == v] for v in VARIANTS}
 
-    console = Console()
+    console = Console(width=130)
     per_seed = Table(title=f"episodes until {TARGET:.0%} moving success (window {WINDOW})")
     per_seed.add_column("seed", justify="right")
     for v in VARIANTS:
@@ -135,7 +144,9 @@ def main() -> None:
         "median",
         "reached",
         "final success",
-        "interventions / run",
+        f"failures in first {EARLY}",
+        "feedback / run",
+        "asked / run",
     ):
         summary.add_column(column, justify="right")
     for v in VARIANTS:
@@ -147,7 +158,9 @@ def main() -> None:
             f"{np.median([r.to_target or args.episodes for r in by[v]]):.0f}",
             f"{len(reached)}/{args.seeds}",
             f"{np.mean(finals):.1%}" if finals else "-",
+            f"{np.mean([r.early_failures for r in by[v]]):.1f}",
             f"{np.mean([r.interventions for r in by[v]]):.0f}",
+            f"{np.mean([r.asked for r in by[v]]):.0f}",
         )
     console.print(summary)
     ratio = mean_to_target("hd-rl-fb") / mean_to_target("hd-rl")
@@ -155,7 +168,8 @@ def main() -> None:
     noisy = by["hd-rl-fb (40% misheard)"]
     converged = sum(r.to_target is not None for r in noisy)
     console.print(
-        f"ratio hd-rl-fb / hd-rl (mean episodes to 95%): [bold]{ratio:.2f}[/] (target <= 0.50)\n"
+        f"ratio hd-rl-fb / hd-rl (mean episodes to 95%): [bold]{ratio:.2f}[/] (target <= 0.50; "
+        f"a window of {WINDOW} makes {WINDOW / mean_to_target('hd-rl'):.2f} the lowest possible)\n"
         f"hd-rl-fb final success on 100 unseen tasks: [bold]{final:.1%}[/] (target >= 95%)\n"
         f"40% misrecognition: converged in {converged}/{len(noisy)} runs, "
         f"final success {np.mean([r.final_success for r in noisy]):.1%}"

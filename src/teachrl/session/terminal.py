@@ -181,6 +181,17 @@ class TeachView:
         """The teacher heard something."""
         self.heard.appendleft(describe_event(event))
 
+    def on_recognition(self, heard: Any) -> None:
+        """The microphone heard something (a :class:`teachrl.speech.recognizer.Recognition`)."""
+        if heard.text is None:
+            guess = f" (best guess '{heard.best}')" if heard.best else ""
+            self.heard.appendleft(Text(f"did not catch that{guess}", style="yellow"))
+            return
+        meaning = heard.meaning.describe() if heard.meaning is not None else "not in the vocabulary"
+        self.heard.appendleft(
+            Text(f"heard '{heard.text}' -> {meaning}  ({heard.confidence:.0%} sure)", style="cyan")
+        )
+
     def __rich__(self) -> Panel:
         r = self.report
         done = self.results
@@ -257,7 +268,7 @@ class _Watched(BaseFeedbackSource):
             self.view.asking = False
 
 
-def _speech_teacher(vocabulary: Vocabulary, on_heard: Callable[[FeedbackEvent], None]) -> Any:
+def _speech_teacher(vocabulary: Vocabulary, on_heard: Callable[[Any], None]) -> Any:
     from teachrl.teachers.speech import SpeechTeacher  # the speech extra; errors are UserErrors
 
     return SpeechTeacher(vocabulary, on_heard=on_heard)
@@ -319,7 +330,7 @@ def teach(
     live = Live(view, console=console, refresh_per_second=12, auto_refresh=True)
     if teacher is None:
         if config.voice:
-            inner: FeedbackSource = _speech_teacher(vocabulary, view.on_heard)
+            inner: FeedbackSource = _speech_teacher(vocabulary, view.on_recognition)
             watched = _Watched(inner, view, live.refresh)
             watched.extra.append(keyboard)
         else:
@@ -576,7 +587,8 @@ def _one_demonstration(
     """One demonstration driven by keys; None when the person undid it."""
     obs, _ = env.reset(seed=int(rng.integers(2**31)))
     frame = task.frame(obs, 0.0)
-    frames, actions, times = [frame], [], [0.0]
+    frames, times = [frame], [0.0]
+    actions: list[np.ndarray] = []
     success = False
     view.steps, view.last = 0, ""
     view.frame_text = task.describe(frame)

@@ -210,7 +210,7 @@ class KeyboardTeacher(BaseFeedbackSource):
                     self._keys.put(k)
             return
         # Raw reads, not readline(): a buffered reader would hide waiting lines from select().
-        pending = b""
+        pending: bytes = b""
         while not self._stop.is_set():
             ready, _, _ = select.select([self._fd], [], [], 0.05)
             if not ready:
@@ -222,9 +222,10 @@ class KeyboardTeacher(BaseFeedbackSource):
             if not data:
                 return
             pending += data
-            *lines, pending = pending.split(b"\n")
-            for line in lines:
-                for k in self.decoder.line(line.decode("utf-8", errors="replace")):
+            *lines, rest = pending.split(b"\n")
+            pending = rest
+            for raw in lines:
+                for k in self.decoder.line(raw.decode("utf-8", errors="replace")):
                     self._keys.put(k)
 
     def type(self, chars: str) -> None:

@@ -98,7 +98,8 @@ class SimulatedTeacherConfig:
         >>> SimulatedTeacherConfig(rate=2.0, half_life=10, floor=0.0).rate_at(10)
         1.0
         """
-        return self.floor + (self.rate - self.floor) * 0.5 ** (max(episode, 0) / self.half_life)
+        fade = 0.5 ** (max(episode, 0) / self.half_life)
+        return float(self.floor + (self.rate - self.floor) * fade)
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> SimulatedTeacherConfig:
