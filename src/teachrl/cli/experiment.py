@@ -137,10 +137,10 @@ def paper_command(
         typer.Option(help="Experiment directory (resumed if it exists); default runs/paper-DATE."),
     ] = None,
     episodes: Annotated[
-        int, typer.Option(help="Real episodes per repetition with demonstrations.")
+        int, typer.Option(help="Real episodes per repetition of the other conditions.")
     ] = DEFAULT_EPISODES,
     rl_episodes: Annotated[
-        int, typer.Option(help="Real episodes per repetition without demonstrations.")
+        int, typer.Option(help="Real episodes per repetition of RL alone (no demos, no feedback).")
     ] = DEFAULT_RL_EPISODES,
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(

@@ -338,7 +338,7 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
     console = console or Console()
     if config is None:
         config = PaperConfig(
-            out=default_out("run"), env="fetch", reps=2, episodes=60, rl_episodes=100
+            out=default_out("run"), env="fetch", reps=2, episodes=60, rl_episodes=200
         )
     result = run_with_progress(config, Console(stderr=True))
     console.print(results_table(result.results))

@@ -63,9 +63,9 @@ DEFAULT_CONDITIONS = (*PAPER_CONDITIONS, "rl-fb")
 
 DEFAULT_EPISODES = 150
 """Real episodes per repetition of a condition with demonstrations."""
-DEFAULT_RL_EPISODES = 300
-"""Real episodes per repetition of a condition without demonstrations: RL from scratch needs
-more to converge (the paper's RL took 4.5 h against 1 h with everything)."""
+DEFAULT_RL_EPISODES = 400
+"""Real episodes per repetition of RL alone (no demonstrations, no feedback): RL from scratch
+needs more to converge (the paper's RL took 4.5 h against 1 h with everything)."""
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,8 @@ class PaperConfig:
     episodes: int = DEFAULT_EPISODES
     """Real episodes per repetition of a condition with demonstrations."""
     rl_episodes: int = DEFAULT_RL_EPISODES
-    """Real episodes per repetition of a condition without demonstrations."""
+    """Real episodes per repetition of a condition with neither demonstrations nor feedback
+    (RL alone)."""
     demos: int = 5
     """Scripted (noisy, non-expert) demonstrations per repetition."""
     simulation_seconds: float = 4.0
@@ -132,11 +133,14 @@ class PaperConfig:
             raise ValueError("conditions must not repeat")
 
     def episodes_of(self, condition: str) -> int:
-        """Real episodes per repetition of ``condition``."""
+        """Real episodes per repetition of ``condition``: ``rl_episodes`` for RL alone (no
+        demonstrations, no teacher), ``episodes`` for every condition with some help."""
         from teachrl.session.conditions import get_condition
 
-        base = get_condition(EXPERIMENT_CONDITIONS[condition].base)
-        return self.episodes if base.demonstrations else self.rl_episodes
+        arm = EXPERIMENT_CONDITIONS[condition]
+        base = get_condition(arm.base)
+        helped = base.demonstrations or base.feedback or arm.teacher is not None
+        return self.episodes if helped else self.rl_episodes
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the results (everything but where and how it runs, and how
