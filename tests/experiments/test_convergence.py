@@ -46,13 +46,20 @@ def test_robot_time_counts_episodes_up_to_convergence_and_unconverged_runs_count
         {"success": s, "robot_time": t, "interventions": {"command": 1}}
         for s, t in [(False, 5.0), (True, 3.0), (True, 2.0), (True, 1.0)]
     ]
-    record = {"episodes": episodes, "simulation_time": 8.0, "demo_time": 10.0}
+    record = {
+        "episodes": episodes,
+        "simulation_time": 8.0,
+        "simulation_wall": 4.0,
+        "demo_time": 10.0,
+    }
     c = convergence(record, window=2, threshold=0.95)
-    # Rates: 0, .5, 1, 1 -> converged at episode 3; robot time 5 + 3 + 2; practice 8 * 3/4.
+    # Rates: 0, .5, 1, 1 -> converged at episode 3; robot time 5 + 3 + 2; practice 8 * 3/4
+    # simulated seconds, 4 * 3/4 wall seconds; Table 2's total: demos + practice wall + robot.
     assert (c["converged"], c["episode"]) == (True, 3)
     assert c["robot_time"] == pytest.approx(10.0)
     assert c["simulation_time"] == pytest.approx(6.0)
-    assert c["total_time"] == pytest.approx(26.0)
+    assert c["simulation_wall"] == pytest.approx(3.0)
+    assert c["total_time"] == pytest.approx(23.0)
     assert c["interventions"]["command"] == 3
     record["episodes"] = [*episodes, {**episodes[0]}]  # ends with a failure
     c = convergence(record, window=2, threshold=0.95)

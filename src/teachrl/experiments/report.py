@@ -82,15 +82,18 @@ def convergence_episode(successes: Sequence[bool], window: int, threshold: float
 def convergence(record: dict[str, Any], window: int, threshold: float) -> dict[str, Any]:
     """The convergence of one repetition: when, and the time it took on every clock.
 
-    The simulated practice up to episode ``c`` is the run's practice times ``c / n``: the
-    practice after every real episode has the same robot-time budget.
+    The simulated practice up to episode ``c`` is the run's practice times ``c / n`` (on both
+    clocks): the practice after every real episode has the same robot-time budget. Table 2's
+    total counts the practice's wall time, as the paper's does: it is time the robot waits.
     """
     episodes = record["episodes"]
     n = len(episodes)
     c = convergence_episode([e["success"] for e in episodes], window, threshold)
     upto = c if c is not None else n
     robot = float(sum(e["robot_time"] for e in episodes[:upto]))
-    simulation = float(record["simulation_time"]) * upto / n if n else 0.0
+    share = upto / n if n else 0.0
+    simulation = float(record["simulation_time"]) * share
+    simulation_wall = float(record["simulation_wall"]) * share
     interventions = {k: sum(e["interventions"].get(k, 0) for e in episodes[:upto]) for k in KINDS}
     return {
         "converged": c is not None,
@@ -98,8 +101,9 @@ def convergence(record: dict[str, Any], window: int, threshold: float) -> dict[s
         "episodes_run": n,
         "robot_time": robot,
         "simulation_time": simulation,
+        "simulation_wall": simulation_wall,
         "demo_time": float(record["demo_time"]),
-        "total_time": float(record["demo_time"]) + simulation + robot,
+        "total_time": float(record["demo_time"]) + simulation_wall + robot,
         "interventions": interventions,
     }
 
@@ -142,6 +146,7 @@ def summarize_condition(
         "robot_time_stats": _stats([c["robot_time"] for c in conv]),
         "demo_time_s": float(np.mean([c["demo_time"] for c in conv])),
         "simulation_time_s": float(np.mean([c["simulation_time"] for c in conv])),
+        "simulation_wall_until_convergence_s": float(np.mean([c["simulation_wall"] for c in conv])),
         "table2_total_s": float(np.mean([c["total_time"] for c in conv])),
         "run_robot_time_s": float(
             np.mean([sum(e["robot_time"] for e in r["episodes"]) for r in records])
@@ -352,9 +357,9 @@ def _seconds(value: float, bound: bool = False) -> str:
 def table2_markdown(results: dict[str, Any]) -> str:
     """Table 2: demonstration, simulation, RL robot time and their total, until convergence."""
     lines = [
-        "| Condition | Demos (s) | Sim. (s) | RL (s) | Total (s) | Episodes | Converged "
-        "| Paper demos | Paper sim. | Paper RL | Paper total |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| Condition | Demos (s) | Sim. (s) | Sim. robot (s) | RL (s) | Total (s) | Episodes "
+        "| Converged | Paper demos | Paper sim. | Paper RL | Paper total |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name in PAPER_CONDITIONS:
         c = results["conditions"].get(name)
@@ -363,7 +368,8 @@ def table2_markdown(results: dict[str, Any]) -> str:
         p = PAPER["table2"][name]
         b = c["lower_bound"]
         lines.append(
-            f"| {c['label']} | {c['demo_time_s']:.1f} | {c['simulation_time_s']:.1f} "
+            f"| {c['label']} | {c['demo_time_s']:.1f} "
+            f"| {c['simulation_wall_until_convergence_s']:.1f} | {c['simulation_time_s']:.1f} "
             f"| {_seconds(c['total_robot_time_s'], b)} | {_seconds(c['table2_total_s'], b)} "
             f"| {'≥ ' if b else ''}{c['episodes_to_converge']:.1f} "
             f"| {c['converged']}/{c['repetitions']} "
@@ -441,11 +447,13 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
         f"clock) after every real episode in the S conditions; every final policy tested on "
         f"{config.test_episodes} random tasks no training run saw.\n",
         "## Convergence\n",
-        results["convergence"]["definition"].capitalize() + ". Table 2's *Sim.* is the "
-        "simulated practice that came with those episodes, *Demos* the demonstrations' own "
-        "duration (scripted demonstrations in the kinematic simulator, not a person's 5 "
-        "minutes), *Total* their sum. Times are means over repetitions; ≥ marks a mean that "
-        "includes unconverged repetitions (counted with their whole run).\n",
+        results["convergence"]["definition"].capitalize() + ". In Table 2, *RL* is that robot "
+        "time; *Sim.* the wall time of the simulated practice that came with those episodes "
+        "(the time the robot waits for it, as in the paper) and *Sim. robot* the simulated "
+        "robot seconds practised; *Demos* the demonstrations' own duration (scripted, noisy "
+        "demonstrations in the kinematic simulator, not a person's 5 minutes); *Total* = Demos "
+        "+ Sim. + RL. Times are means over repetitions; ≥ marks a mean that includes "
+        "unconverged repetitions (counted with their whole run).\n",
         "## Table 2: training time until convergence\n",
         table2_markdown(results),
     ]
