@@ -41,9 +41,13 @@ class CorridorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._t += 1
         if action[1] > 0:  # dock: success when close enough
             success = abs(self._x - self._dock) < 0.3
-            return np.array([self._x, self._dock]), (100.0 if success else -10.0), True, False, {
-                "is_success": success
-            }
+            return (
+                np.array([self._x, self._dock]),
+                (100.0 if success else -10.0),
+                True,
+                False,
+                {"is_success": success},
+            )
         self._x = float(np.clip(self._x + action[0], 0, 10))
         return np.array([self._x, self._dock]), -1.0, False, self._t >= 60, {"is_success": False}
 
@@ -82,7 +86,9 @@ class CorridorTask(BaseTask):
             return None
         return Atom("move", ("right" if command[0] > 0 else "left",))
 
-    def instantiate(self, atom: Atom, frame: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
+    def instantiate(
+        self, atom: Atom, frame: dict[str, Any], rng: np.random.Generator
+    ) -> np.ndarray:
         if atom.name == "dock":
             return np.array([0.0, 1.0])
         qual = self.predicates.rstate(frame).value("dist") or "far"
@@ -102,7 +108,9 @@ def main(episodes: int = 300, seed: int = 0) -> float:
     session = TeachingSession(task, env, learner, rng, config=LoopConfig())
     for _ in range(episodes):
         session.run_episode()
-    wins = sum(session.run_episode(seed=10_000 + i, learn=False, greedy=True).success for i in range(100))
+    wins = sum(
+        session.run_episode(seed=10_000 + i, learn=False, greedy=True).success for i in range(100)
+    )
     for rule in learner.table.rules()[:6]:
         print(rule)
     print(f"greedy success on 100 new corridors: {wins}%")

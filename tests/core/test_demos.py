@@ -1,5 +1,7 @@
 """Algorithm 1: traces into r-state/r-action pairs, merged per decision."""
 
+import itertools
+
 import numpy as np
 
 from teachrl.core.demos import Trace, shown_pairs, tried_episode
@@ -20,7 +22,7 @@ def test_consecutive_frames_of_one_decision_merge_and_idle_frames_are_skipped() 
     task = get_task("pickplace")
     xs = [1.40, 1.39, 1.38, 1.37, 1.37, 1.36]  # moving back towards the object, one idle frame
     frames = [frame([x, 0.75, TABLE_HEIGHT]) for x in xs]
-    actions = [np.array([(b - a) / 0.05, 0.0, 0.0, 1.0]) for a, b in zip(xs, xs[1:])]
+    actions = [np.array([(b - a) / 0.05, 0.0, 0.0, 1.0]) for a, b in itertools.pairwise(xs)]
     trace = Trace(frames, actions, [0.04 * i for i in range(len(frames))])
     episode = tried_episode(trace, task, gamma=0.9)
     assert [str(t.raction) for t in episode] == ["move(back)"] * len(episode)

@@ -26,8 +26,16 @@ def test_update_matches_hand_computation() -> None:
 
 
 def test_seeding_enters_shown_pairs_and_replays_them_as_tried_episodes() -> None:
-    learner = RQLearner(RQConfig(gamma=0.9, demo_replays=1, demo_alpha=1.0, seed_sweeps=0,
-                                 planning_sweeps=0, generalize=False))
+    learner = RQLearner(
+        RQConfig(
+            gamma=0.9,
+            demo_replays=1,
+            demo_alpha=1.0,
+            seed_sweeps=0,
+            planning_sweeps=0,
+            generalize=False,
+        )
+    )
     episode = [Transition(A, GO, -1.0, B, False), Transition(B, GO, 100.0, C, True)]
     assert learner.seed([episode]) == 2
     # backward replay: Q(B,go) = 100 first, then Q(A,go) = -1 + 0.9 * 100

@@ -4,7 +4,7 @@ import pytest
 
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.core.shaping import ShapingConfig, Shaper, credit_weights, scaled_reward
+from teachrl.core.shaping import Shaper, ShapingConfig, credit_weights, scaled_reward
 
 S = [RState.of([Atom(f"s{i}")]) for i in range(6)]
 GO = RAction.parse("go")

@@ -11,7 +11,9 @@ from teachrl.session.training import LearnConfig, learn
 @pytest.mark.parametrize("seed", [0, 1])
 def test_hd_rl_reaches_90_percent_on_unseen_tasks(seed: int) -> None:
     result = learn(LearnConfig(condition="hd-rl", demos=5, episodes=100, seed=seed))
-    score = evaluate(result.learner.table, result.task, EvaluateConfig(episodes=100, seed=77 + seed))
+    score = evaluate(
+        result.learner.table, result.task, EvaluateConfig(episodes=100, seed=77 + seed)
+    )
     assert score.success >= 0.90, score.to_dict()
     assert score.success + score.incomplete + score.failed == pytest.approx(1.0)
 
@@ -19,7 +21,9 @@ def test_hd_rl_reaches_90_percent_on_unseen_tasks(seed: int) -> None:
 def test_demonstrations_give_a_jump_start_over_rl_from_scratch() -> None:
     hd = learn(LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=3))
     rl = learn(LearnConfig(condition="rl", episodes=20, seed=3))
-    assert np.mean([e.success for e in hd.episodes]) > np.mean([e.success for e in rl.episodes]) + 0.3
+    assert (
+        np.mean([e.success for e in hd.episodes]) > np.mean([e.success for e in rl.episodes]) + 0.3
+    )
 
 
 def test_same_seed_same_table() -> None:

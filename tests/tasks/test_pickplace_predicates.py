@@ -8,7 +8,9 @@ from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.frame import TABLE_HEIGHT
 
 
-def frame(g: list[float], fingers: float = 0.1, obj: list[float] | None = None) -> dict[str, object]:
+def frame(
+    g: list[float], fingers: float = 0.1, obj: list[float] | None = None
+) -> dict[str, object]:
     return {
         "gripper": np.array(g),
         "object": np.array(obj or [1.30, 0.75, TABLE_HEIGHT]),

@@ -1,4 +1,5 @@
-"""Relational generalization: a Q estimate for r-state/r-action pairs never tried (beyond the paper).
+"""Relational generalization: Q estimates for r-state/r-action pairs never tried (beyond the
+paper).
 
 The tabular Q of rQ-learning knows only the cells that were shown or tried. To act well in new
 instances of the task, the learner also fits a linear model over the atoms of the r-state, one

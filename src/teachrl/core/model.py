@@ -4,7 +4,8 @@ Every r-transition the robot has seen, in demonstrations or in its own episodes,
 which r-state followed each (r-state, r-action), with what reward, after how many steps. A
 planning sweep then sets each Q(s, a) towards the model's expected backup
 
-    Q(s, a) <- Q(s, a) + beta * (R(s, a) + sum_s' P(s' | s, a) * gamma^n * max_a' Q(s', a') - Q(s, a)),
+    Q(s, a) <- Q(s, a) + beta * (R(s, a)
+                                 + sum_s' P(s' | s, a) * gamma^n * max_a' Q(s', a') - Q(s, a)),
 
 where R includes the user's rewards credited to (s, a). This is certainty-equivalence planning
 (Dyna-Q without sampling): since relational states are few, a full sweep costs a few

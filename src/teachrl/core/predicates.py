@@ -86,7 +86,8 @@ class PredicateSet:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The predicates' signatures, e.g. ``('dist(Axis, Qual)', 'holding')``; saved in policies."""
+        """The predicates' signatures, e.g. ``('dist(Axis, Qual)', 'holding')``, as policies
+        save them."""
         return tuple(str(p) for p in self.predicates)
 
     def rstate(self, frame: Frame) -> RState:

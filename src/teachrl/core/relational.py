@@ -165,7 +165,7 @@ class RAction:
 
 @dataclass(frozen=True)
 class Transition:
-    """One r-step: (s_R, a_R, r, s'_R), whether s' is terminal, and how many primitive steps it took.
+    """One r-step: (s_R, a_R, r, s'_R), whether s' is terminal, and its primitive steps.
 
     An r-action lasts until the r-state changes (it stands for every movement of its kind under
     its preconditions), so one r-step may span several primitive steps; ``reward`` is then their

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from teachrl.core.qtable import QTable
 from teachrl.core.generalization import AtomModel
 from teachrl.core.model import RelationalModel
+from teachrl.core.qtable import QTable
 from teachrl.core.relational import RAction, RState, Transition
 
 
@@ -47,7 +47,8 @@ class RQConfig:
     epsilon_min: float = 0.01
     """Floor of the decayed epsilon."""
     explore_new: float = 0.02
-    """Probability, in a known r-state, of trying a random primitive action (a possibly new r-action)."""
+    """Probability, in a known r-state, of trying a random primitive action (perhaps a new
+    r-action)."""
     initial_q: float = 0.0
     """Value of a new cell."""
     demo_replays: int = 2
@@ -246,7 +247,8 @@ class RQLearner:
         alpha: float | None = None,
         weights: Sequence[float] | None = None,
     ) -> int:
-        """Replay an episode's transitions (last first when ``backward_replay``); return how many."""
+        """Replay an episode's transitions (last first when ``backward_replay``); return the
+        count."""
         order = (
             range(len(episode) - 1, -1, -1) if self.config.backward_replay else range(len(episode))
         )

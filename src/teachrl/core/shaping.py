@@ -134,7 +134,9 @@ class Shaper:
         """Forget the steps of the last episode (feedback does not reach across episodes)."""
         self.steps.clear()
 
-    def apply(self, table: QTable, event_time: float, reward: float, intensity: float = 1.0) -> Credit:
+    def apply(
+        self, table: QTable, event_time: float, reward: float, intensity: float = 1.0
+    ) -> Credit:
         """Credit a qualifier's reward to the steps before ``event_time``; return what changed."""
         r = scaled_reward(reward, intensity, self.config)
         credit = Credit(self._next_id, r)

@@ -21,13 +21,13 @@ import re
 import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 from teachrl.core.relational import Atom, parse_atom
 
 
-class MeaningKind(str, Enum):
+class MeaningKind(StrEnum):
     """What a phrase does."""
 
     QUALIFIER = "qualifier"
@@ -144,7 +144,7 @@ def _entry(raw: Mapping[str, Any], where: str) -> Meaning:
     where = f"{where} ({phrase!r})"
     kind_text = raw.get("kind")
     try:
-        kind = MeaningKind(kind_text)
+        kind = MeaningKind(str(kind_text))
     except ValueError:
         raise VocabularyError(
             f"{where}: 'kind' must be qualifier, command or control, not {kind_text!r}"

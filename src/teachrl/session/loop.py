@@ -29,8 +29,7 @@ import numpy as np
 
 from teachrl.core.blending import blend_weights, combine
 from teachrl.core.predicates import Frame
-from teachrl.core.relational import Atom, RAction, RState
-from teachrl.core.relational import Transition
+from teachrl.core.relational import Atom, RAction, RState, Transition
 from teachrl.core.rq import RQLearner
 from teachrl.core.shaping import Credit, Shaper, ShapingConfig
 from teachrl.core.vocabulary import MeaningKind

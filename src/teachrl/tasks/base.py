@@ -54,7 +54,7 @@ class Task(Protocol):
     actions: tuple[RAction, ...]
     """The r-actions a teacher may command."""
     envs: Mapping[str, Callable[..., gym.Env[Any, Any]]]
-    """Environment factories by name (``kinematic``, ``fetch``); the first is the cheap simulator."""
+    """Environment factories by name (``kinematic``, ``fetch``); the first is the cheap one."""
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an environment observation."""

@@ -26,7 +26,9 @@ def frame_from_observation(obs: np.ndarray, time: float = 0.0) -> dict[str, Any]
     """The frame (named readings) of a 10-number observation."""
     obs = np.asarray(obs, dtype=float)
     if obs.shape != (OBSERVATION_SIZE,):
-        raise ValueError(f"a pick-and-place observation has {OBSERVATION_SIZE} numbers, got {obs.shape}")
+        raise ValueError(
+            f"a pick-and-place observation has {OBSERVATION_SIZE} numbers, got {obs.shape}"
+        )
     return {
         "gripper": obs[0:3],
         "object": obs[3:6],
@@ -43,7 +45,9 @@ def observation_from_frame(frame: dict[str, Any]) -> np.ndarray:
     ).astype(float)
 
 
-def sample_task(rng: np.random.Generator, gripper: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def sample_task(
+    rng: np.random.Generator, gripper: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """A random object position on the table and a random reachable goal (in the air half the time).
 
     Mirrors FetchPickAndPlace's sampling so both simulators pose the same distribution of tasks.

@@ -201,5 +201,6 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         g, o, goal = self._g, self._o, self._goal
         return (
             f"gripper ({g[0]:.3f}, {g[1]:.3f}, {g[2]:.3f}) fingers {self._fingers:.2f}  "
-            f"object ({o[0]:.3f}, {o[1]:.3f}, {o[2]:.3f})  goal ({goal[0]:.3f}, {goal[1]:.3f}, {goal[2]:.3f})"
+            f"object ({o[0]:.3f}, {o[1]:.3f}, {o[2]:.3f})  "
+            f"goal ({goal[0]:.3f}, {goal[1]:.3f}, {goal[2]:.3f})"
         )

@@ -41,9 +41,11 @@ MAGNITUDES = {
     "veryfar": (0.045, 0.050),
 }
 """Range (m) of a move's displacement by the qualitative distance along its axis: a move is long
-when the target is far and short when it is close (the paper's pD). At most 0.05 m, one Fetch step."""
+when the target is far and short when it is close (the paper's pD). At most 0.05 m: one Fetch
+step."""
 ACTION_SCALE = 0.05
-"""A primitive action is (dx, dy, dz, grip) in [-1, 1]; displacement = ACTION_SCALE * (dx, dy, dz)."""
+"""A primitive action is (dx, dy, dz, grip) in [-1, 1]; the displacement is ACTION_SCALE times
+(dx, dy, dz)."""
 FINGERS_OPEN = 0.07
 """Finger opening (m) above which the gripper counts as open."""
 GRASP_TOLERANCE = 0.02
