@@ -194,6 +194,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
     from teachrl.storage.policies import policy_document
 
     start = wallclock.perf_counter()
+    cpu = wallclock.process_time()
     arm = EXPERIMENT_CONDITIONS[condition]
     seed = repetition_seed(config.seed, rep)
     learn_config = LearnConfig(
@@ -242,11 +243,13 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
         "test": test.to_dict(),
         "learn_wall": learn_wall,
         "wall_time": wallclock.perf_counter() - start,
+        # CPU seconds too: on a shared machine the wall time says more about the neighbours.
+        "cpu_time": wallclock.process_time() - cpu,
         "policy": policy_document(result.learner.table, result.task, meta),
     }
 
 
-WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall")
+WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall", "cpu_time")
 """Fields of a record that depend on the machine, not the seed."""
 
 

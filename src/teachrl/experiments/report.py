@@ -169,6 +169,7 @@ def summarize_condition(
             ),
         },
         "wall_time_s": float(sum(r["wall_time"] for r in records)),
+        "cpu_time_s": float(sum(r.get("cpu_time", r["wall_time"]) for r in records)),
         "per_repetition": [
             {
                 "rep": r["rep"],
@@ -280,6 +281,8 @@ def summarize(
         "speedup": speedup(conditions),
         "interventions": intervention_analysis(conditions),
         "wall_time_s": wall_time,
+        "repetitions_wall_s": float(sum(r["wall_time"] for r in records)),
+        "repetitions_cpu_s": float(sum(r.get("cpu_time", r["wall_time"]) for r in records)),
         "paper": PAPER,
         "curves": figure_series(by),
     }
@@ -479,7 +482,13 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
         "never seen before (commands too, counted apart).\n",
     ]
     if wall is not None:
-        parts.append(f"\nWall time of this run of the experiment: {wall / 60:.1f} min.\n")
+        reps_wall = results["repetitions_wall_s"] / 60
+        parts.append(
+            f"\nWall time of this run of the experiment: {wall / 60:.1f} min on "
+            f"{config.workers} workers; the repetitions took {reps_wall:.1f}"
+            f" min of wall time and {results['repetitions_cpu_s'] / 60:.1f} min of CPU time in "
+            "all (CPU time / workers is the wall time on an otherwise idle machine).\n"
+        )
     return "\n".join(parts)
 
 
