@@ -81,6 +81,8 @@ def main() -> None:
                 s["accepted"].append(res.text == item.phrase)
                 s["wrong"].append(res.text is not None and res.text != item.phrase)
                 s["plain"].append(plain == item.phrase)
+                s["audio_s"].append(res.duration)
+                s["decode_s"].append(res.decode_seconds)
         # Out-of-vocabulary speech and noise: should be rejected.
         rejected: dict[str, list[bool]] = defaultdict(list)
         rng = np.random.default_rng(0)
@@ -106,6 +108,7 @@ def main() -> None:
         "tuned: accepted",
         "accepted wrong",
         "plain JSGF",
+        "RTF",
     ):
         table.add_column(col, justify="right" if col != "voice / condition" else "left")
     for key, s in stats.items():
@@ -116,6 +119,7 @@ def main() -> None:
             f"{np.mean(s['accepted']):.1%}",
             f"{np.mean(s['wrong']):.1%}",
             f"{np.mean(s['plain']):.1%}",
+            f"{sum(s['decode_s']) / sum(s['audio_s']):.3f}",
             style="bold" if key == "overall" else None,
         )
     console.print(table)

@@ -18,6 +18,7 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import threading
@@ -33,6 +34,7 @@ from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError, require
 from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
+from teachrl.speech.phonematch import phones_heard, phrase_distance
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
 
 #: pocketsphinx reports 100 feature frames per second.
@@ -61,10 +63,23 @@ class RecognizerConfig:
     """Input quieter than this holds no speech: confidence 0."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
     """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
-    phone_variants: tuple[tuple[str, str], ...] = (("AE", "AH"),)
+    phone_variants: tuple[tuple[str, str], ...] = (("AE", "AH"), ("UH", "OW"), ("AA", "OW"))
     """Phone substitutions that add accent pronunciations of vocabulary words (British "bad" has
-    an open, central vowel that the US model hears as AH); each (from, to) adds a variant.
-    Measured on the tuning voices: AE->AH +0.4 points, AE->AA +0, adding ER->AH -0.2."""
+    an open, central vowel that the US model hears as AH; the model hears the espeak-ng vowels of
+    "good" and "not" as OW); each (from, to) adds a variant. Measured on the tuning voices:
+    AE->AH +0.4 points, then UH->OW +1.0 ("good" no longer heard as "goal"), then AA->OW +0.3;
+    AE->AA +0, AE->EH +0, IH->IY +0, ER->AH -0.2."""
+    phone_match_weight: float = 0.0
+    """Weight of the phone-loop match (``phonematch``) against the grammar's n-best path scores
+    (100 x log score) when choosing the phrase; 0 (default) keeps the grammar's choice. Measured
+    on the tuning voices: weight 2 lifts 91.7% to 92.6% (90.2% -> 91.8% before the UH/AA variants,
+    leaving each voice out of the phone costs in turn) but turns clear en-us "move upwards" into
+    "move backwards" (a one-point grammar margin loses to the phone loop's K), so it is off."""
+    phone_match_always: bool = True
+    """With a phone-match weight: fuse on every utterance (92.6% on the tuning voices), or, when
+    False, only when the grammar's best path stopped inside a phrase (91.1%)."""
+    fusion_floor: float = -80.0
+    """The grammar score of a phrase absent from the n-best list, for the fusion."""
     decoder_options: Mapping[str, Any] = field(default_factory=dict)
     """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
@@ -177,6 +192,13 @@ class Recognizer:
             raise UnknownWordError(missing)
         self._add_variants()
         self._phones = {w: len(self._decoder.lookup_word(w).split()) for w in vocabulary.words}
+        self._pronunciations = {
+            p: [
+                sum(c, ())
+                for c in itertools.product(*(self._word_pronunciations(w) for w in p.split()))
+            ]
+            for p in vocabulary.phrases
+        }
         self._decoder.add_jsgf_string("phrase", jsgf_grammar(vocabulary))
         self._decoder.add_allphone_file("phones", ps.get_model_path("en-us/en-us-phone.lm.bin"))
         self._lock = threading.Lock()
@@ -197,6 +219,24 @@ class Recognizer:
                         self._decoder.add_word(f"{word}({n})", " ".join(variant), False)
                         known.add(variant)
                         n += 1
+
+    def _word_pronunciations(self, word: str) -> list[tuple[str, ...]]:
+        """Every pronunciation of ``word`` in the decoder's dictionary (with the variants)."""
+        out, n = [], 1
+        while pron := self._decoder.lookup_word(word if n == 1 else f"{word}({n})"):
+            out.append(tuple(pron.split()))
+            n += 1
+        return out
+
+    def _fused_score(self, phrase: str, scores: Mapping[str, float], heard: tuple[str, ...]) -> float:
+        """The grammar path score of a phrase fused with how well the phone loop matches it."""
+        cfg = self.config
+        grammar = 100.0 * _log_score(scores[phrase]) if phrase in scores else cfg.fusion_floor
+        if not cfg.phone_match_weight:
+            return grammar
+        return grammar - cfg.phone_match_weight * phrase_distance(
+            self._pronunciations[phrase], heard
+        )
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
         self._decoder.activate_search(search)
@@ -237,19 +277,33 @@ class Recognizer:
                 for s in (self._decoder.seg() or ())
                 if _is_word(s.word)
             )
-            nbest: list[str] = []
+            scores: dict[str, float] = {}  # complete phrases of the n-best list -> path score
             if self.config.nbest:
                 for n in self._decoder.nbest():
-                    if n is None or len(nbest) >= self.config.nbest:
+                    if n is None or len(scores) >= self.config.nbest:
                         break
                     text = _clean(n.hypstr)
-                    if text in phrases and text not in nbest:
-                        nbest.append(text)
-                        if best not in phrases:  # the best path stopped inside a phrase
-                            best, score = text, n.score
+                    if text in phrases and text not in scores:
+                        scores[text] = n.score
+            if best in phrases and best not in scores:
+                scores[best] = score
             phone_hyp, _ = self._decode(pcm, "phones")
-        if best not in phrases:
-            return self._result(None, 0.0, tuple(nbest), loud, None, duration, start)
+        if not scores:
+            return self._result(None, 0.0, (), loud, None, duration, start)
+        heard = phones_heard(phone_hyp.hypstr) if phone_hyp is not None else ()
+        if not self.config.phone_match_weight:
+            # The grammar's best path, or the first complete phrase of the n-best list.
+            fused = {p: -i for i, p in enumerate(scores)}
+            if best in phrases:
+                fused[best] = 1
+        elif best in phrases and not self.config.phone_match_always:
+            fused = {p: 100.0 * _log_score(v) for p, v in scores.items()}
+            fused[best] = math.inf  # the grammar's complete best path stands
+        else:
+            fused = {p: self._fused_score(p, scores, heard) for p in scores}
+        best = max(fused, key=lambda p: fused[p])
+        score = scores.get(best, min(scores.values()))
+        nbest = sorted(scores, key=lambda p: -fused[p])
         if best in nbest:
             nbest.remove(best)
         nbest.insert(0, best)
