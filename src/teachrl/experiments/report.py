@@ -198,6 +198,7 @@ def intervention_analysis(conditions: dict[str, dict[str, Any]]) -> dict[str, An
             continue
         reps = summary["repetitions"]
         until = summary["interventions"]["until_convergence"]
+        own = [k for k in KINDS if k != "asked"]
         out["by_condition"][name] = {
             "counts": counts,
             "command_share": counts["command"] / said if said else 0.0,
@@ -207,6 +208,9 @@ def intervention_analysis(conditions: dict[str, dict[str, Any]]) -> dict[str, An
             "per_repetition_whole_run": sum(counts.values()) / reps,
             "per_repetition_until_convergence": sum(until.values()) / reps,
             "per_episode": sum(counts.values()) / (reps * summary["episodes_per_repetition"]),
+            # What the teacher said unasked (the paper's interventions), apart from answers.
+            "unasked_per_repetition_whole_run": sum(counts[k] for k in own) / reps,
+            "unasked_per_repetition_until_convergence": sum(until[k] for k in own) / reps,
         }
     by = out["by_condition"]
     pairs = [(with_, "rl-fb") for with_ in ("hd-rl-fb", "hd-s-rl-fb") if with_ in by]
@@ -219,6 +223,14 @@ def intervention_analysis(conditions: dict[str, dict[str, Any]]) -> dict[str, An
                     by[without]["per_repetition_until_convergence"],
                 ),
                 "ratio_per_episode": _ratio(by[with_]["per_episode"], by[without]["per_episode"]),
+                "unasked_ratio_until_convergence": _ratio(
+                    by[with_]["unasked_per_repetition_until_convergence"],
+                    by[without]["unasked_per_repetition_until_convergence"],
+                ),
+                "unasked_ratio_whole_run": _ratio(
+                    by[with_]["unasked_per_repetition_whole_run"],
+                    by[without]["unasked_per_repetition_whole_run"],
+                ),
             }
             for with_, without in pairs
         }
@@ -409,8 +421,9 @@ def interventions_markdown(results: dict[str, Any]) -> str:
     analysis = results["interventions"]
     lines = [
         "| Condition | Commands | Qualifiers | Control | Unheard | Answers to questions "
-        "| Command share | Qualifier share | Per rep. until conv. | Per episode |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| Command share | Qualifier share | Per rep. until conv. | Unasked, per rep. until conv. "
+        "| Per episode |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, a in analysis["by_condition"].items():
         k = a["counts"]
@@ -418,16 +431,18 @@ def interventions_markdown(results: dict[str, Any]) -> str:
             f"| {EXPERIMENT_CONDITIONS[name].label} | {k['command']} | {k['qualifier']} "
             f"| {k['control']} | {k['unknown']} | {k['asked']} | {a['command_share']:.0%} "
             f"| {a['qualifier_share']:.0%} | {a['per_repetition_until_convergence']:.1f} "
-            f"| {a['per_episode']:.2f} |"
+            f"| {a['unasked_per_repetition_until_convergence']:.1f} | {a['per_episode']:.2f} |"
         )
-    lines.append("| *paper* | | | | | | 60% | 40% | | |")
+    lines.append("| *paper* | | | | | | 60% | 40% | | | |")
     text = "\n".join(lines) + "\n"
     for with_, w in analysis.get("with_vs_without_demonstrations", {}).items():
         r1, r2 = w["ratio_until_convergence"], w["ratio_per_episode"]
+        r3, r4 = w["unasked_ratio_until_convergence"], w["unasked_ratio_whole_run"]
         a, b = EXPERIMENT_CONDITIONS[with_].label, EXPERIMENT_CONDITIONS[w["without"]].label
         text += (
             f"\n{a} over {b}"
-            f": interventions until convergence x{_fmt(r1)}, per episode x{_fmt(r2)} "
+            f": interventions until convergence x{_fmt(r1)}, per episode x{_fmt(r2)}; unasked "
+            f"ones until convergence x{_fmt(r3)}, over the whole run x{_fmt(r4)} "
             "(paper: about x0.5).\n"
         )
     return text
