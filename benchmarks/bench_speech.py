@@ -57,7 +57,7 @@ def main() -> None:
     vocab = load_vocabulary()
     speeds = (150,) if args.quick else HELD_OUT_SPEEDS
     snrs = (None,) if args.quick else (None, 20.0)
-    console = Console()
+    console = Console(width=120)
     recognizer = Recognizer(vocab)
     baseline = plain_jsgf_decoder(vocab)
     with tempfile.TemporaryDirectory() as tmp:
