@@ -34,8 +34,8 @@ from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError, require
 from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
-from teachrl.speech.phonematch import phones_heard, phrase_distance
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
+from teachrl.speech.phonematch import phones_heard, phrase_distance
 
 #: pocketsphinx reports 100 feature frames per second.
 FRAMES_PER_SECOND = 100
@@ -228,7 +228,9 @@ class Recognizer:
             n += 1
         return out
 
-    def _fused_score(self, phrase: str, scores: Mapping[str, float], heard: tuple[str, ...]) -> float:
+    def _fused_score(
+        self, phrase: str, scores: Mapping[str, float], heard: tuple[str, ...]
+    ) -> float:
         """The grammar path score of a phrase fused with how well the phone loop matches it."""
         cfg = self.config
         grammar = 100.0 * _log_score(scores[phrase]) if phrase in scores else cfg.fusion_floor
