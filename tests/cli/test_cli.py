@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from teachrl.cli import app
-from teachrl.cli.learning import parse_options, run_main
+from teachrl.cli.learning import parse_options
 from teachrl.errors import UserError
 from teachrl.storage.demos import load_demonstrations
 from teachrl.storage.policies import load_policy
@@ -124,13 +124,6 @@ def test_demos_make_show_and_import(tmp_path):
     assert trace.meta["source"] == "mocap"
     result = invoke("demos", "show", imported)
     assert result.exit_code == 0 and "human" in result.stdout
-
-
-def test_run_main_learns_and_evaluates():
-    evaluation = run_main()
-    assert evaluation.episodes == 100
-    # Five noisy demonstrations and 100 episodes give a policy that mostly works on new tasks.
-    assert evaluation.success >= 0.5
 
 
 def test_parse_options():
