@@ -24,6 +24,8 @@ gymnasium-robotics is an optional extra (``teachrl[robotics]``); it is imported 
 
 from __future__ import annotations
 
+import contextlib
+import io
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -314,7 +316,10 @@ def make_fetch_env(
 
         choose_gl_backend()  # sets MUJOCO_GL only where the user has not
     check_mujoco_version()
-    robotics: Any = require("gymnasium_robotics", "robotics")
+    # gymnasium-robotics prints a notice about its Adroit hand environments to stderr on
+    # import; it has nothing to do with Fetch and would clutter every command's output.
+    with contextlib.redirect_stderr(io.StringIO()):
+        robotics: Any = require("gymnasium_robotics", "robotics")
     gym.register_envs(robotics)
     # Fetch's own limit counts control steps; ours counts primitives, so leave Fetch room for all.
     fetch = gym.make(
