@@ -51,3 +51,13 @@ def test_intensity_scales_within_bounds() -> None:
     assert scaled_reward(-50.0, 0.1, config) == -25.0
     with pytest.raises(ValueError):
         ShapingConfig(intensity_bounds=(1.5, 2.0))
+
+
+def test_undo_takes_back_that_a_command_was_shown() -> None:
+    table = QTable()
+    shaper = Shaper()
+    table.add(S[0], GO, shown=True)
+    shaper.command(table, S[0], GO)
+    assert table.entry(S[0], GO).shown == 2  # type: ignore[union-attr]
+    shaper.undo(table)
+    assert table.entry(S[0], GO).shown == 1  # type: ignore[union-attr]

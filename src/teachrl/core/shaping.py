@@ -102,6 +102,8 @@ class Credit:
     """(r-state, r-action, delta added to Q, share of the user reward credited)."""
     times: list[float] = field(default_factory=list)
     """Robot time of each credited step, parallel to ``changes`` (for session records)."""
+    shown: list[tuple[RState, RAction]] = field(default_factory=list)
+    """Cells a command counted as demonstrated (undo takes the demonstration back)."""
 
 
 class Shaper:
@@ -153,9 +155,17 @@ class Shaper:
         self.history.append(credit)
         return credit
 
-    def push(self, credit: Credit) -> None:
-        """Record an effect applied elsewhere (a command), so undo can reach it too."""
+    def command(self, table: QTable, state: RState, action: RAction) -> Credit:
+        """Count a command as a demonstration of ``action`` in ``state``, undoably.
+
+        The motion itself cannot be undone (the robot moved), and what it led to is experience
+        like any other; "undo" takes back that the person *showed* it.
+        """
+        table.add(state, action, shown=True)
+        credit = Credit(self._next_id, 0.0, shown=[(state, action)])
+        self._next_id += 1
         self.history.append(credit)
+        return credit
 
     def undo(self, table: QTable) -> Credit | None:
         """Take the last feedback event's effect off the table; None when there is nothing."""
@@ -166,4 +176,8 @@ class Shaper:
             table.set(rstate, raction, table.q(rstate, raction) - delta)
             if self.model is not None:
                 self.model.add_user_reward(rstate, raction, -share)
+        for rstate, raction in credit.shown:
+            entry = table.entry(rstate, raction)
+            if entry is not None and entry.shown > 0:
+                entry.shown -= 1
         return credit

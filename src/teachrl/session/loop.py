@@ -362,7 +362,7 @@ class TeachingSession:
         frame = self._frame
         if commanded is not None:
             if self.learn:
-                table.add(s, commanded, shown=True)
+                self.shaper.command(table, s, commanded)
             return (
                 "commanded",
                 [(commanded, 1.0)],
