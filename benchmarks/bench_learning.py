@@ -1,0 +1,100 @@
+"""Benchmark: how well each condition learns pick-and-place, on tasks training never saw.
+
+For every seed, ``learn(condition, demos, episodes, seed)`` then ``evaluate`` of its final policy
+on 100 random tasks from the evaluation seed stream (seed 1000 + s, never used in training),
+exactly what ``teachrl learn`` + ``teachrl evaluate --json`` do. Repetitions run on both cores.
+Prints per-condition success / incomplete / failed (mean and worst seed), the episode at which
+the moving success rate over 20 episodes first reached 95%, and wall time.
+
+Run: ``.venv/bin/python benchmarks/bench_learning.py [--env kinematic] [--seeds 12]
+[--conditions hd-rl,rl] [--episodes 100] [--demos 5]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from teachrl.session.evaluation import EvaluateConfig, evaluate
+from teachrl.session.training import LearnConfig, learn
+
+
+def first_reaching(successes: list[bool], window: int = 20, level: float = 0.95) -> int | None:
+    """The first episode count at which the moving success rate reaches ``level``."""
+    s = np.asarray(successes, dtype=float)
+    for end in range(window, len(s) + 1):
+        if s[end - window : end].mean() >= level:
+            return end
+    return None
+
+
+def one(args: tuple[str, str, int, int, int]) -> dict[str, Any]:
+    env, condition, demos, episodes, seed = args
+    start = time.perf_counter()
+    result = learn(
+        LearnConfig(env=env, condition=condition, demos=demos, episodes=episodes, seed=seed)
+    )
+    score = evaluate(
+        result.learner.table, result.task, EvaluateConfig(env=env, episodes=100, seed=1000 + seed)
+    )
+    return {
+        "condition": condition,
+        "seed": seed,
+        **score.to_dict(),
+        "reached": first_reaching([e.success for e in result.episodes]),
+        "wall": time.perf_counter() - start,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--env", default="kinematic")
+    parser.add_argument("--seeds", type=int, default=12)
+    parser.add_argument("--conditions", default="hd-rl,rl")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--demos", type=int, default=5)
+    args = parser.parse_args()
+    jobs = [
+        (args.env, c, args.demos, args.episodes, s)
+        for c in args.conditions.split(",")
+        for s in range(args.seeds)
+    ]
+    with ProcessPoolExecutor(2) as pool:
+        rows = list(pool.map(one, jobs))
+    table = Table(
+        title=f"{args.env}: {args.demos} demonstrations, {args.episodes} episodes, "
+        f"{args.seeds} seeds, 100 unseen tasks each"
+    )
+    for col in (
+        "condition",
+        "success",
+        "worst seed",
+        "incomplete",
+        "failed",
+        "95% reached at",
+        "wall s/run",
+    ):
+        table.add_column(col, justify="right")
+    for condition in args.conditions.split(","):
+        mine = [r for r in rows if r["condition"] == condition]
+        reached = [r["reached"] for r in mine if r["reached"] is not None]
+        table.add_row(
+            condition,
+            f"{np.mean([r['success'] for r in mine]):.1%}",
+            f"{min(r['success'] for r in mine):.0%}",
+            f"{np.mean([r['incomplete'] for r in mine]):.1%}",
+            f"{np.mean([r['failed'] for r in mine]):.1%}",
+            f"median {np.median(reached):.0f} ({len(reached)}/{len(mine)})" if reached else "never",
+            f"{np.mean([r['wall'] for r in mine]):.1f}",
+        )
+    Console(width=120).print(table)
+
+
+if __name__ == "__main__":
+    main()
