@@ -55,3 +55,11 @@ def test_json_round_trip_keeps_values_preconditions_and_generalization() -> None
     assert back.actions(S)[0].preconditions == pre
     assert back.entry(S, UP).suggested  # type: ignore[union-attr]
     assert back.generalization.predict(S, DOWN) == table.generalization.predict(S, DOWN)  # type: ignore[union-attr]
+
+
+def test_rules_skip_untried_suggestions() -> None:
+    table = QTable()
+    table.set(S, DOWN, 1.0)
+    table.add_suggested(S, UP, 120.0)
+    table.add_suggested(T, UP, 5.0)
+    assert [(str(r.raction), r.q) for r in table.rules()] == [("move(down)", 1.0)]

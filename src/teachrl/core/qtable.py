@@ -168,12 +168,14 @@ class QTable:
         return any(not e.suggested for e in self._cells.get(state, {}).values())
 
     def rules(self) -> list[Rule]:
-        """The greedy rule of every r-state, best first."""
+        """The greedy rule of every r-state with experience, best first (what the learned policy
+        does there; untried suggestions are not rules yet)."""
         rules = []
         for state, row in self._cells.items():
-            if not row:
+            tried = [(a, e) for a, e in row.items() if not e.suggested]
+            if not tried:
                 continue
-            action, entry = max(row.items(), key=lambda kv: kv[1].q)
+            action, entry = max(tried, key=lambda kv: kv[1].q)
             rules.append(Rule(state, action, entry.q, entry.updates, entry.shown))
         rules.sort(key=lambda r: (-r.q, str(r.rstate)))
         return rules
