@@ -97,6 +97,8 @@ def test_the_experiment_writes_every_repetition_and_the_report(tiny):
     again = run_experiment(tiny)
     assert again.ran == 0
     assert again.results["conditions"] == results["conditions"]
+    # The wall time reported is the experiment's, not the resumption's.
+    assert again.results["wall_time_s"] == results["wall_time_s"] > 0
 
 
 def test_resuming_with_other_settings_is_refused_naming_the_difference(tiny, make_config):

@@ -169,7 +169,9 @@ def summarize_condition(
             ),
         },
         "wall_time_s": float(sum(r["wall_time"] for r in records)),
-        "cpu_time_s": float(sum(r.get("cpu_time", r["wall_time"]) for r in records)),
+        "cpu_time_s": float(sum(r["cpu_time"] for r in records))
+        if all("cpu_time" in r for r in records)
+        else None,
         "per_repetition": [
             {
                 "rep": r["rep"],
@@ -294,7 +296,9 @@ def summarize(
         "interventions": intervention_analysis(conditions),
         "wall_time_s": wall_time,
         "repetitions_wall_s": float(sum(r["wall_time"] for r in records)),
-        "repetitions_cpu_s": float(sum(r.get("cpu_time", r["wall_time"]) for r in records)),
+        "repetitions_cpu_s": float(sum(r["cpu_time"] for r in records))
+        if all("cpu_time" in r for r in records)
+        else None,
         "paper": PAPER,
         "curves": figure_series(by),
     }
@@ -459,8 +463,9 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
     parts = [
         "# Reproduction of the paper's experiment (section 4)\n",
         f"{config.reps} repetitions per condition on `{config.env}`, seed {config.seed}; "
-        f"{config.episodes} real episodes per repetition with demonstrations "
-        f"({config.demos} scripted, noisy demonstrations), {config.rl_episodes} without; "
+        f"{config.rl_episodes} real episodes per repetition of RL alone, {config.episodes} of "
+        f"every other condition ({config.demos} scripted, noisy demonstrations in those with "
+        "demonstrations); "
         f"{config.simulation_seconds:g} s of simulated practice (kinematic simulator, robot "
         f"clock) after every real episode in the S conditions; every final policy tested on "
         f"{config.test_episodes} random tasks no training run saw.\n",
@@ -497,13 +502,17 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
         "never seen before (commands too, counted apart).\n",
     ]
     if wall is not None:
-        reps_wall = results["repetitions_wall_s"] / 60
-        parts.append(
-            f"\nWall time of this run of the experiment: {wall / 60:.1f} min on "
-            f"{config.workers} workers; the repetitions took {reps_wall:.1f}"
-            f" min of wall time and {results['repetitions_cpu_s'] / 60:.1f} min of CPU time in "
-            "all (CPU time / workers is the wall time on an otherwise idle machine).\n"
+        text = (
+            f"\nWall time of the experiment: {wall / 60:.1f} min (the runs of it that ran "
+            f"repetitions; this one on {config.workers} workers); the repetitions took "
+            f"{results['repetitions_wall_s'] / 60:.1f} min of wall time in all"
         )
+        if results["repetitions_cpu_s"] is not None:
+            text += (
+                f" and {results['repetitions_cpu_s'] / 60:.1f} min of CPU time (CPU time / "
+                "workers is the wall time on an otherwise idle machine)"
+            )
+        parts.append(text + ".\n")
     return "\n".join(parts)
 
 

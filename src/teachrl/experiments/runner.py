@@ -107,6 +107,27 @@ def check_experiment(config: PaperConfig) -> None:
     )
 
 
+def record_session(config: PaperConfig, ran: int, wall: float) -> float:
+    """Add this invocation's wall time to ``experiment.json``; return the experiment's total
+    wall time over every invocation that ran repetitions (so a resumed experiment, or a report
+    written again, still reports how long the experiment took)."""
+    path = config.out / EXPERIMENT_FILE
+    document = json.loads(path.read_text(encoding="utf-8"))
+    sessions = document.setdefault("sessions", [])
+    if ran:
+        sessions.append(
+            {
+                "ended": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                "ran": ran,
+                "wall_s": wall,
+                "workers": config.workers,
+                "backend": config.backend,
+            }
+        )
+        write_json_atomic(path, document)
+    return float(sum(s["wall_s"] for s in sessions))
+
+
 def load_record(path: Path) -> dict[str, Any] | None:
     """A finished repetition's record, or None when there is none (or it cannot be read)."""
     try:
@@ -173,11 +194,12 @@ def run_experiment(
         if on_repetition is not None:
             on_repetition(record, len(records), total)
     ordered = [records[c, r] for c in _ordered(config.conditions) for r in range(config.reps)]
+    wall = record_session(config, len(todo), wallclock.perf_counter() - start)
     results: dict[str, Any] = {}
     if report:
         from teachrl.experiments.report import write_report
 
-        results = write_report(config, ordered, wallclock.perf_counter() - start)
+        results = write_report(config, ordered, wall)
     return ExperimentResult(config.out, ordered, results, ran=len(todo))
 
 
