@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from teachrl.core.vocabulary import parse_vocabulary
+from teachrl.core.vocabulary import Vocabulary, parse_vocabulary
 from teachrl.errors import UserError
 from teachrl.speech.audio import read_wav, write_wav
 from teachrl.speech.corpus import CorpusItem, synthesize
@@ -133,3 +133,16 @@ def test_write_and_read_round_trip(tmp_path: Path) -> None:
 
 def _samples(audio) -> tuple[np.ndarray, int]:  # type: ignore[no-untyped-def]
     return audio.samples, audio.rate
+
+
+def test_rescoring_never_overturns_a_confident_grammar_result(
+    vocabulary: Vocabulary, recognizer: Recognizer, corpus: list[CorpusItem]
+) -> None:
+    from teachrl.speech.recognizer import RESCORE_KEEP_CONFIDENCE
+
+    plain = Recognizer(vocabulary, RecognizerConfig(rescore=False))
+    for item in corpus[::4]:
+        before, after = plain.recognize_file(item.path), recognizer.recognize_file(item.path)
+        assert after.best in after.nbest and before.best in after.nbest
+        if before.confidence >= RESCORE_KEEP_CONFIDENCE:
+            assert after.best == before.best, item.phrase

@@ -9,7 +9,9 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
    62% to 92% on the tuning voices.
 2. Search a JSGF grammar generated from the vocabulary, with a wider word beam (1e-48).
 3. When the best path stops inside a phrase (pocketsphinx then returns a partial phrase such as
-   "move"), take the first complete phrase from the n-best list instead.
+   "move"), take the first complete phrase from the n-best list instead. Unless the grammar's
+   choice is confident, rescore the n-best phrases with a small learned linear scorer (grammar
+   rank and the phone-loop match distance of ``phonematch``; ``RESCORE_*``).
 4. Confidence: decode the same audio with a phone loop (allphone search, the "garbage" model) and
    compare: the per-frame log-likelihood ratio of the phrase path over the free phone path is
    high when the audio really is that phrase and low for other words and noise. A logistic
@@ -39,6 +41,22 @@ from teachrl.speech.phonematch import phones_heard, phrase_distance
 
 #: pocketsphinx reports 100 feature frames per second.
 FRAMES_PER_SECOND = 100
+
+#: The n-best rescorer: a conditional logit over the complete phrases of the n-best list, fitted
+#: on the tuning corpus (``corpus.TUNING_VOICES``, 130/160/190 wpm, clean and 20 dB noise; L2 10,
+#: features chosen by forward selection under leave-one-voice-out cross-validation). A phrase's
+#: score is RESCORE_BEST if it is the grammar's complete best path, plus RESCORE_FIRST if it is
+#: the first complete phrase of the n-best list, plus a (negative) weight times its phone-loop
+#: match distance (``phonematch.phrase_distance``), a smaller weight when the best path stopped
+#: inside a phrase. The grammar's choice stands when its confidence is at least
+#: RESCORE_KEEP_CONFIDENCE: the phone loop sometimes hears garbage ("AH M IH G L" for a clear
+#: "terrible") and would overturn a sure result. Tuning voices, each left out in turn:
+#: 91.7% -> 92.7% ungated, 92.4% gated at 0.85.
+RESCORE_KEEP_CONFIDENCE = 0.85
+RESCORE_BEST = 0.774
+RESCORE_FIRST = 1.496
+RESCORE_DIST = -0.605
+RESCORE_DIST_PARTIAL = -0.439
 
 
 @dataclass(frozen=True)
@@ -78,6 +96,9 @@ class RecognizerConfig:
     phone_match_always: bool = True
     """With a phone-match weight: fuse on every utterance (92.6% on the tuning voices), or, when
     False, only when the grammar's best path stopped inside a phrase (91.1%)."""
+    rescore: bool = True
+    """Choose among the n-best phrases with the learned rescorer (``RESCORE_*``, when the
+    phone-match weight is 0); False keeps the grammar's best path or first complete phrase."""
     fusion_floor: float = -80.0
     """The grammar score of a phrase absent from the n-best list, for the fusion."""
     decoder_options: Mapping[str, Any] = field(default_factory=dict)
@@ -240,6 +261,13 @@ class Recognizer:
             self._pronunciations[phrase], heard
         )
 
+    def _confidence(self, score: float, phone_score: float, frames: int) -> float:
+        """The calibrated confidence of a phrase path score against the phone-loop score."""
+        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
+        llr = max(llr, -20.0)
+        cfg = self.config
+        return 1.0 / (1.0 + math.exp(-(cfg.confidence_slope * llr + cfg.confidence_offset)))
+
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
         self._decoder.activate_search(search)
         self._decoder.start_utt()
@@ -293,7 +321,21 @@ class Recognizer:
         if not scores:
             return self._result(None, 0.0, (), loud, None, duration, start)
         heard = phones_heard(phone_hyp.hypstr) if phone_hyp is not None else ()
-        if not self.config.phone_match_weight:
+        phone_score = phone_hyp.score if phone_hyp is not None else 1.0
+        # The grammar's own choice: its best path, or the first complete phrase of the n-best list.
+        grammar_choice = best if best in phrases else next(iter(scores))
+        grammar_confidence = self._confidence(scores[grammar_choice], phone_score, frames)
+        sure = grammar_confidence >= RESCORE_KEEP_CONFIDENCE
+        if not self.config.phone_match_weight and self.config.rescore and not sure:
+            complete = best in phrases
+            weight = RESCORE_DIST if complete else RESCORE_DIST_PARTIAL
+            fused = {
+                p: RESCORE_BEST * (complete and p == best)
+                + RESCORE_FIRST * (i == 0)
+                + weight * phrase_distance(self._pronunciations[p], heard)
+                for i, p in enumerate(scores)
+            }
+        elif not self.config.phone_match_weight:
             # The grammar's best path, or the first complete phrase of the n-best list.
             fused = {p: -i for i, p in enumerate(scores)}
             if best in phrases:
@@ -309,12 +351,7 @@ class Recognizer:
         if best in nbest:
             nbest.remove(best)
         nbest.insert(0, best)
-        phone_score = phone_hyp.score if phone_hyp is not None else 1.0
-        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
-        llr = max(llr, -20.0)
-        confidence = 1.0 / (
-            1.0 + math.exp(-(self.config.confidence_slope * llr + self.config.confidence_offset))
-        )
+        confidence = self._confidence(score, phone_score, frames)
         if loud < self.config.silence_dbfs:
             confidence = 0.0
         n_phones = sum(self._phones[w] for w in best.split())
