@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.table import Table
 
@@ -81,18 +82,17 @@ def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult
 
 def results_table(results: dict[str, Any]) -> Table:
     """The experiment's summary: convergence, Table 2's total and the test, per condition."""
-    table = Table(title="paper experiment (≥: includes unconverged repetitions)")
-    for column in (
-        "condition",
-        "converged",
-        "episodes",
-        "robot time (s)",
-        "total (s)",
-        "success",
-        "incomplete",
-        "failed",
-    ):
-        table.add_column(column, justify="left" if column == "condition" else "right")
+    # Compact enough for an 80-column log: a pipe's console is 80 wide.
+    table = Table(
+        title="paper experiment, until convergence (≥: some repetitions never converged)",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 1),
+        collapse_padding=True,
+    )
+    table.add_column("condition", no_wrap=True)
+    for column in ("conv.", "ep.", "robot s", "total s", "success", "incompl.", "failed"):
+        table.add_column(column, justify="right", no_wrap=True)
     for c in results["conditions"].values():
         bound = "≥ " if c["lower_bound"] else ""
         t = c["test"]

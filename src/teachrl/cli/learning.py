@@ -326,7 +326,7 @@ def evaluate_command(
 def run_main(console: Console | None = None, config: Any | None = None) -> dict[str, Any]:
     """The main job of ``make run``: a short version of the paper's experiment on Fetch.
 
-    The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 2 repetitions
+    The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 3 repetitions
     each with fewer episodes than the full experiment (a few minutes on 2 cores), into
     ``runs/run-<date>`` (resumed if it exists); prints the summary and where the report is.
     Returns ``results.json``'s content. ``config`` (a
@@ -338,7 +338,7 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
     console = console or Console()
     if config is None:
         config = PaperConfig(
-            out=default_out("run"), env="fetch", reps=2, episodes=60, rl_episodes=200
+            out=default_out("run"), env="fetch", reps=3, episodes=60, rl_episodes=200
         )
     result = run_with_progress(config, Console(stderr=True))
     console.print(results_table(result.results))
