@@ -245,12 +245,36 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
         "wall_time": wallclock.perf_counter() - start,
         # CPU seconds too: on a shared machine the wall time says more about the neighbours.
         "cpu_time": wallclock.process_time() - cpu,
+        "code": code_version(),
         "policy": policy_document(result.learner.table, result.task, meta),
     }
 
 
-WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall", "cpu_time")
-"""Fields of a record that depend on the machine, not the seed."""
+def code_version() -> dict[str, Any]:
+    """The teachrl commit the report was made with (and whether the tree had changes), so
+    numbers from a learner being tuned can be traced; empty outside a git checkout."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[3]
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    if head.returncode != 0:
+        return {}
+    return {"commit": head.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
+
+
+WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall", "cpu_time", "code")
+"""Fields of a record that depend on the machine (and checkout), not the seed."""
 
 
 def deterministic_part(record: dict[str, Any]) -> dict[str, Any]:

@@ -281,6 +281,11 @@ def summarize(
     return {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "config": {**config.identity(), "reps": config.reps, "backend": config.backend},
+        # Which code made the repetitions: numbers from a learner being tuned must be traceable.
+        "code": [
+            json.loads(t)
+            for t in sorted({json.dumps(r.get("code", {}), sort_keys=True) for r in records})
+        ],
         "convergence": {
             "window": config.window,
             "threshold": config.threshold,
