@@ -527,7 +527,7 @@ def write_report(
     """Write ``figure5.png``, ``table2.md``, ``tests.md``, ``interventions.md``, ``report.md``,
     ``results.json`` and the final policies (``policies/``) to ``config.out``; return the
     results."""
-    from teachrl.experiments.runner import write_json_atomic
+    from teachrl.storage.files import write_json_atomic
 
     out = config.out
     results = summarize(config, records, wall_time)

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
-import secrets
 import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,6 +24,7 @@ from teachrl.experiments.paper import (
     PaperConfig,
     repetition_name,
 )
+from teachrl.storage.files import write_json_atomic
 
 EXPERIMENT_FILE = "experiment.json"
 """The settings of the experiment in its directory."""
@@ -44,26 +43,6 @@ class ExperimentResult:
     """What ``results.json`` holds."""
     ran: int
     """Repetitions run this time (the others were already on disk)."""
-
-
-def write_json_atomic(path: Path, document: Any) -> None:
-    """Write ``document`` to ``path`` so that a reader (or a crash) sees all of it or nothing.
-
-    The text goes to a temporary file in the same directory, is flushed to disk, and then
-    replaces ``path`` in one rename.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(document, f, indent=1, default=str)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def jobs_of(config: PaperConfig) -> list[Job]:

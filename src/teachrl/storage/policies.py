@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
-import secrets
 from pathlib import Path
 from typing import Any
 
 from teachrl.core.qtable import QTable
 from teachrl.errors import UserError
+from teachrl.storage.files import write_text_atomic
 from teachrl.tasks.base import Task
 
 FORMAT = "teachrl-policy"
@@ -75,26 +74,8 @@ def save_policy(
     Raises:
         UserError: when the file cannot be written.
     """
-    path = Path(path)
     text = json.dumps(policy_document(table, task, meta), indent=1, ensure_ascii=False, default=str)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # Not mkstemp: its files are private (0600); os.open lets the umask decide, as for any file.
-        tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as exc:
-        raise UserError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return write_text_atomic(path, text)
 
 
 def read_policy_document(path: str | Path) -> dict[str, Any]:
