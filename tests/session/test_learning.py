@@ -19,11 +19,17 @@ def test_hd_rl_reaches_90_percent_on_unseen_tasks(seed: int) -> None:
 
 
 def test_demonstrations_give_a_jump_start_over_rl_from_scratch() -> None:
-    hd = learn(LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=3))
-    rl = learn(LearnConfig(condition="rl", episodes=20, seed=3))
-    assert (
-        np.mean([e.success for e in hd.episodes]) > np.mean([e.success for e in rl.episodes]) + 0.3
-    )
+    # The paper's Figure 5: with demonstrations the first episodes already earn far more reward.
+    hd_success, rl_success, hd_reward, rl_reward = [], [], [], []
+    for seed in (3, 4, 5):
+        hd = learn(LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=seed))
+        rl = learn(LearnConfig(condition="rl", episodes=20, seed=seed))
+        hd_success += [e.success for e in hd.episodes]
+        rl_success += [e.success for e in rl.episodes]
+        hd_reward += [e.task_reward for e in hd.episodes]
+        rl_reward += [e.task_reward for e in rl.episodes]
+    assert np.mean(hd_success) > np.mean(rl_success) + 0.2
+    assert np.mean(hd_reward) > np.mean(rl_reward) + 50
 
 
 def test_same_seed_same_table() -> None:

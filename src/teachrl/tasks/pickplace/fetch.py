@@ -271,14 +271,18 @@ class PickPlaceReward(
         frame, self._frame = self._frame, frame_from_observation(obs)
         success = bool(info["is_success"])
         dropped = not success and P.dropped(frame, self._frame)
+        # A block knocked off the table has left the working area for good: the paper's -10,
+        # and the end. (Ended without a penalty, pushing it off looked like a cheap way out.)
+        off = not success and bool(info.get("off_table", False))
         if success:
             reward = 100.0
-        elif dropped or info["out_of_bounds"]:
+        elif dropped or off or info["out_of_bounds"]:
             reward = -10.0
         else:
             reward = -1.0
         info["dropped"] = dropped
-        return obs, reward, success or dropped, truncated and not success, info
+        terminated = success or dropped or off
+        return obs, reward, terminated, truncated and not terminated, info
 
 
 class FetchPickAndPlace(

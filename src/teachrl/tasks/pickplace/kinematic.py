@@ -8,7 +8,7 @@ FetchPickAndPlace: same world frame, same sampling of object and goal, same 4-nu
 Physics is kinematic: the gripper moves exactly as commanded, clamped to the work volume (a move
 that would leave it is refused and rewarded -10); a hand moved into the block at its height
 pushes it (open fingers straddle it when it fits between them), and a block pushed off the table
-ends the episode; a closing gripper holds the block when it is within the grasp tolerance; a held
+has left the working area (-10, the episode ends); a closing gripper holds the block when it is within the grasp tolerance; a held
 block moves with the gripper and may slip (``slip``); a released block drops to the table.
 """
 
@@ -46,8 +46,8 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Observation: gripper xyz, object xyz, goal xyz, finger opening (see ``frame.py``).
     Reward (``predicates.task_reward``): +100 when the object is within 5 cm of the goal
-    (terminates), -10 when the object is dropped away from the goal (terminates), -10 for a move
-    refused at the work volume's edge, -1 otherwise. ``info`` has ``is_success``,
+    (terminates), -10 when the object is dropped away from the goal or pushed off the table
+    (terminates), -10 for a move refused at the work volume's edge, -1 otherwise. ``info`` has ``is_success``,
     ``out_of_bounds``, ``dropped`` and ``robot_time`` (simulated robot seconds since reset).
     """
 
@@ -150,9 +150,9 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         dx, dy, dz = o[0] - self._goal[0], o[1] - self._goal[1], o[2] - self._goal[2]
         success = dx * dx + dy * dy + dz * dz < P.SUCCESS_DISTANCE**2
         dropped = was_holding and not self._holding and not success
-        reward = 100.0 if success else (-10.0 if out or dropped else -1.0)
-        terminated = success or dropped
-        truncated = not terminated and (off_table or self._steps >= self.max_episode_steps)
+        reward = 100.0 if success else (-10.0 if out or dropped or off_table else -1.0)
+        terminated = success or dropped or off_table
+        truncated = not terminated and self._steps >= self.max_episode_steps
         info = {
             "is_success": success,
             "out_of_bounds": out,

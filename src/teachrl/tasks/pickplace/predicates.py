@@ -255,17 +255,22 @@ def dropped(frame: Frame, next_frame: Frame) -> bool:
     return is_holding(frame) and not is_holding(next_frame) and not delivered(next_frame)
 
 
+def fell(frame: Frame) -> bool:
+    """The object is below the table: pushed off it, it can never be delivered."""
+    return bool(np.asarray(frame["object"])[2] < WORKSPACE_LOW[2] - 0.05)
+
+
 def task_reward(frame: Frame, next_frame: Frame) -> tuple[float, bool]:
     """The paper's R_task and whether the episode ends.
 
     +100 at the goal (ends), -10 outside the working area, -1 otherwise. Dropping the object away
-    from the goal also costs -10 and ends the episode (the paper's "falls from the gripper during
+    from the goal, or pushing it off the table, also costs -10 and ends the episode (the paper's "falls from the gripper during
     its transfer"): without it, releasing and re-grasping looks like a gamble worth taking, since
     while the gripper is empty the r-state says nothing of the goal.
     """
     if delivered(next_frame):
         return 100.0, True
-    if dropped(frame, next_frame):
+    if dropped(frame, next_frame) or fell(next_frame):
         return -10.0, True
     if out_of_workspace(next_frame["gripper"]):
         return -10.0, False
