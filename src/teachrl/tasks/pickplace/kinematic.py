@@ -8,8 +8,9 @@ FetchPickAndPlace: same world frame, same sampling of object and goal, same 4-nu
 Physics is kinematic: the gripper moves exactly as commanded, clamped to the work volume (a move
 that would leave it is refused and rewarded -10); a hand moved into the block at its height
 pushes it (open fingers straddle it when it fits between them), and a block pushed off the table
-has left the working area (-10, the episode ends); a closing gripper holds the block when it is within the grasp tolerance; a held
-block moves with the gripper and may slip (``slip``); a released block drops to the table.
+has left the working area (-10, the episode ends); a closing gripper holds the block when it
+is within the grasp tolerance; a held block moves with the gripper and may slip (``slip``); a
+released block drops to the table.
 """
 
 from __future__ import annotations
@@ -47,8 +48,9 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
     Observation: gripper xyz, object xyz, goal xyz, finger opening (see ``frame.py``).
     Reward (``predicates.task_reward``): +100 when the object is within 5 cm of the goal
     (terminates), -10 when the object is dropped away from the goal or pushed off the table
-    (terminates), -10 for a move refused at the work volume's edge, -1 otherwise. ``info`` has ``is_success``,
-    ``out_of_bounds``, ``dropped`` and ``robot_time`` (simulated robot seconds since reset).
+    (terminates), -10 for a move refused at the work volume's edge, -1 otherwise. ``info`` has
+    ``is_success``, ``out_of_bounds``, ``dropped``, ``off_table`` and ``robot_time`` (simulated
+    robot seconds since reset).
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 25}

@@ -263,9 +263,9 @@ def fell(frame: Frame) -> bool:
 def task_reward(frame: Frame, next_frame: Frame) -> tuple[float, bool]:
     """The paper's R_task and whether the episode ends.
 
-    +100 at the goal (ends), -10 outside the working area, -1 otherwise. Dropping the object away
-    from the goal, or pushing it off the table, also costs -10 and ends the episode (the paper's "falls from the gripper during
-    its transfer"): without it, releasing and re-grasping looks like a gamble worth taking, since
+    +100 at the goal (ends), -10 outside the working area, -1 otherwise. Dropping the object
+    away from the goal, or pushing it off the table, also costs -10 and ends the episode (the
+    paper's "falls from the gripper during its transfer"): without it, releasing and re-grasping looks like a gamble worth taking, since
     while the gripper is empty the r-state says nothing of the goal.
     """
     if delivered(next_frame):
