@@ -265,8 +265,9 @@ def task_reward(frame: Frame, next_frame: Frame) -> tuple[float, bool]:
 
     +100 at the goal (ends), -10 outside the working area, -1 otherwise. Dropping the object
     away from the goal, or pushing it off the table, also costs -10 and ends the episode (the
-    paper's "falls from the gripper during its transfer"): without it, releasing and re-grasping looks like a gamble worth taking, since
-    while the gripper is empty the r-state says nothing of the goal.
+    paper's "falls from the gripper during its transfer"): without it, releasing and
+    re-grasping looks like a gamble worth taking, since while the gripper is empty the r-state
+    says nothing of the goal; and ending for free, pushing the block off is a cheap way out.
     """
     if delivered(next_frame):
         return 100.0, True
