@@ -292,3 +292,16 @@ def test_trace_meta_survives_as_json(tmp_path, traces):
     loaded = load_demonstrations(save_demonstrations(tmp_path / "d", traces, "pickplace"))
     assert loaded[0].meta["notes"] == {"k": [1, 2]}
     assert json.dumps(loaded[0].meta)
+
+
+def test_a_relative_dataset_path_works(tmp_path, monkeypatch):
+    """`teachrl demos make --out demos/` is how people call it: a path relative to the cwd."""
+    import numpy as np
+
+    from teachrl.tasks import get_task, make_env
+    from teachrl.tasks.pickplace.expert import demonstrate
+
+    monkeypatch.chdir(tmp_path)
+    traces = demonstrate(make_env(get_task("pickplace"), "kinematic"), 2, np.random.default_rng(0))
+    save_demonstrations("demos", traces, "pickplace")
+    assert len(load_demonstrations("demos")) == 2

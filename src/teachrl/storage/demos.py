@@ -158,7 +158,7 @@ def save_demonstrations(
     from minari.data_collector.episode_buffer import EpisodeBuffer
     from minari.dataset.minari_storage import MinariStorage
 
-    path = Path(path)
+    path = Path(path).absolute()  # Minari doubles a relative data path
     if not traces:
         raise UserError("no demonstrations to save")
     if path.exists() and not overwrite:
@@ -270,7 +270,7 @@ def _open_dataset(path: Path) -> tuple[Any, dict[str, Any]]:
 
 def dataset_info(path: str | Path) -> DatasetInfo:
     """The task, environment, size and meta of a saved demonstration set."""
-    path = Path(path)
+    path = Path(path).absolute()  # Minari doubles a relative data path
     dataset, metadata = _open_dataset(path)
     return DatasetInfo(
         path,
@@ -316,7 +316,7 @@ def load_demonstrations(path: str | Path) -> list[Trace]:
         UserError: when the path does not exist, is not a dataset, or is a bad CSV (the message
             names the file and the line).
     """
-    path = Path(path)
+    path = Path(path).absolute()  # Minari doubles a relative data path
     if path.is_dir():
         return _load_dataset(path)
     if not path.exists():
@@ -510,7 +510,7 @@ def load_mocap_csv(path: str | Path) -> Trace:
             finite numbers, time that does not advance, too few frames, or a file that is not
             a readable CSV.
     """
-    path = Path(path)
+    path = Path(path).absolute()  # Minari doubles a relative data path
     times, positions, grip = _parse_table(path)
     return mocap_trace(
         times,
