@@ -149,19 +149,6 @@ class RQLearner:
         best = self.table.best(state)
         return None if best is None else best[0]
 
-    def td_error(
-        self,
-        state: RState,
-        action: RAction,
-        reward: float,
-        next_state: RState,
-        terminal: bool,
-        steps: int = 1,
-    ) -> float:
-        """r + gamma^steps * max_a' Q(s', a') - Q(s, a)."""
-        future = 0.0 if terminal else self.config.gamma**steps * self.table.max_q(next_state)
-        return reward + future - self.table.q(state, action)
-
     def update(
         self,
         state: RState,
@@ -208,11 +195,6 @@ class RQLearner:
         return self.update(
             t.rstate, t.raction, t.reward, t.next_rstate, t.terminal, weight, steps=t.steps
         )
-
-    def learn_blended(self, transitions: Sequence[Transition], weights: Sequence[float]) -> None:
-        """Update every discrete action of a blended r-step in proportion to its weight."""
-        for t, w in zip(transitions, weights, strict=True):
-            self.learn(t, w)
 
     def plan(self, sweeps: int | None = None) -> None:
         """Planning sweeps over the empirical model (no-op when planning is off)."""

@@ -204,14 +204,6 @@ def applicable(atom: Atom, state: RState) -> bool:
     return False
 
 
-def random_primitive(frame: Frame, rng: np.random.Generator) -> np.ndarray:
-    """A random primitive action among the applicable ones (for an r-state nobody showed)."""
-    state = PREDICATES.rstate(frame)
-    choices = [a for a in ACTIONS if applicable(a.atom, state)] or list(ACTIONS)
-    choice = choices[int(rng.integers(len(choices)))]
-    return instantiate(choice.atom, frame, rng)
-
-
 def blend_group(action: RAction) -> str | None:
     """Moves blend across axes; gripper actions never blend."""
     if action.name == "move" and action.args and action.args[0] in AXIS_OF:

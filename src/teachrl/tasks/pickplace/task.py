@@ -10,7 +10,7 @@ import numpy as np
 
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.tasks.base import Outcome
+from teachrl.tasks.base import BaseTask, Outcome
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.frame import frame_from_observation
@@ -50,7 +50,7 @@ class PickPlaceTracker:
         return Outcome(success, self.reached_object or success, self.reached_goal or success)
 
 
-class PickPlaceTask:
+class PickPlaceTask(BaseTask):
     """Pick a block from a random place and put it at a random reachable goal."""
 
     name = "pickplace"
@@ -72,9 +72,6 @@ class PickPlaceTask:
 
     def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
         return P.instantiate(atom, frame, rng)
-
-    def random_primitive(self, frame: Frame, rng: np.random.Generator) -> np.ndarray:
-        return P.random_primitive(frame, rng)
 
     def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
         return P.task_reward(frame, next_frame)
