@@ -2,13 +2,16 @@
 without the simulated teacher, measured in the same run on the kinematic simulator.
 
 For each of 12 seeds, ``hd-rl`` (demonstrations, then RL) and ``hd-rl-fb`` (the same with the
-simulated teacher's commands and qualifiers: 20% misrecognized, late, fading) learn for up to
-``--episodes`` episodes; the figure is the first episode at which the moving success rate over
-the last 20 episodes reaches 95% (a run that never gets there counts as the budget, and is
-flagged). The ratio compares the two conditions' means (target: at most 0.5). The final policy
-of ``hd-rl-fb`` is then scored greedily on 100 random tasks from seeds it never saw
-(``EvaluateConfig(seed=10_000 + seed)``; target: at least 95%). The same is repeated with the
-misrecognition raised to 40%, to see whether learning still converges.
+simulated teacher's commands and qualifiers: 20% misrecognized, late, fading) learn for
+``--episodes`` episodes. The figure is the experiment report's convergence episode
+(:func:`teachrl.experiments.report.convergence_episode`): the first episode from which the
+moving success rate over the last 20 episodes (fewer at the start of the run) stays at or above
+95% to the end of the run; a run that never gets there counts as the budget, and is flagged. The
+ratio compares the two conditions' means (target: at most 0.5). The looser "first full window of
+20 at 95%" (:func:`~teachrl.experiments.report.first_reaching`, at least 20 by construction) is
+printed beside it. The final policy of ``hd-rl-fb`` is then scored greedily on 100 random tasks
+from seeds it never saw (``EvaluateConfig(seed=10_000 + seed)``; target: at least 95%). The same
+is repeated with the misrecognition raised to 40%, to see whether learning still converges.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 """
@@ -25,6 +28,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from teachrl.experiments.report import convergence_episode, first_reaching
 from teachrl.session.evaluation import EvaluateConfig, evaluate
 from teachrl.session.training import LearnConfig, learn
 
@@ -42,21 +46,6 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 
-def episodes_to_target(
-    successes: list[bool], window: int = WINDOW, target: float = TARGET
-) -> int | None:
-    """The first episode (counted from 1) at which the last ``window`` episodes' success rate
-    reaches ``target``, or None.
-
-    >>> episodes_to_target([False] * 5 + [True] * 20)
-    25
-    """
-    for end in range(window, len(successes) + 1):
-        if np.mean(successes[end - window : end]) >= target:
-            return end
-    return None
-
-
 @dataclass
 class Run:
     """One learning run's figures."""
@@ -64,6 +53,9 @@ class Run:
     variant: str
     seed: int
     to_target: int | None
+    """Convergence episode (None: never converged)."""
+    first_window: int | None
+    """First full window at the target (None: never)."""
     final_success: float | None
     interventions: int
     asked: int
@@ -92,7 +84,8 @@ def run_one(args: tuple[str, int, int, bool]) -> Run:
     return Run(
         variant,
         seed,
-        episodes_to_target(successes),
+        convergence_episode(successes, WINDOW, TARGET),
+        first_reaching(successes, WINDOW, TARGET),
         final.success if final is not None else None,
         interventions,
         asked,
@@ -119,7 +112,10 @@ def main() -> None:
     by: dict[str, list[Run]] = {v: [r for r in runs if r.variant == v] for v in VARIANTS}
 
     console = Console(width=130)
-    per_seed = Table(title=f"episodes until {TARGET:.0%} moving success (window {WINDOW})")
+    per_seed = Table(
+        title=f"convergence episode: moving success (window {WINDOW}) stays >= {TARGET:.0%}; "
+        "in brackets the first full window at it"
+    )
     per_seed.add_column("seed", justify="right")
     for v in VARIANTS:
         per_seed.add_column(v, justify="right")
@@ -128,21 +124,24 @@ def main() -> None:
         cells = []
         for v in VARIANTS:
             r = by[v][seed]
-            cells.append(str(r.to_target) if r.to_target is not None else f">{args.episodes}")
+            conv = str(r.to_target) if r.to_target is not None else f">{args.episodes}"
+            full = str(r.first_window) if r.first_window is not None else "-"
+            cells.append(f"{conv} ({full})")
         fb, fb40 = by["hd-rl-fb"][seed], by["hd-rl-fb (40% misheard)"][seed]
         cells.append(f"{fb.final_success:.0%} / {fb40.final_success:.0%}")
         per_seed.add_row(str(seed), *cells)
     console.print(per_seed)
 
-    def mean_to_target(v: str) -> float:
-        return float(np.mean([r.to_target or args.episodes for r in by[v]]))
+    def mean_of(v: str, field: str = "to_target") -> float:
+        return float(np.mean([getattr(r, field) or args.episodes for r in by[v]]))
 
     summary = Table(title=f"summary over {args.seeds} seeds ({wall:.0f} s on 2 processes)")
     for column in (
         "condition",
-        "mean episodes to 95%",
+        "mean convergence episode",
         "median",
-        "reached",
+        "converged",
+        "first full window",
         "final success",
         f"failures in first {EARLY}",
         "feedback / run",
@@ -154,22 +153,25 @@ def main() -> None:
         finals = [r.final_success for r in by[v] if r.final_success is not None]
         summary.add_row(
             v,
-            f"{mean_to_target(v):.1f}",
+            f"{mean_of(v):.1f}",
             f"{np.median([r.to_target or args.episodes for r in by[v]]):.0f}",
             f"{len(reached)}/{args.seeds}",
+            f"{mean_of(v, 'first_window'):.1f}",
             f"{np.mean(finals):.1%}" if finals else "-",
             f"{np.mean([r.early_failures for r in by[v]]):.1f}",
             f"{np.mean([r.interventions for r in by[v]]):.0f}",
             f"{np.mean([r.asked for r in by[v]]):.0f}",
         )
     console.print(summary)
-    ratio = mean_to_target("hd-rl-fb") / mean_to_target("hd-rl")
+    ratio = mean_of("hd-rl-fb") / mean_of("hd-rl")
+    loose = mean_of("hd-rl-fb", "first_window") / mean_of("hd-rl", "first_window")
     final = np.mean([r.final_success for r in by["hd-rl-fb"]])
     noisy = by["hd-rl-fb (40% misheard)"]
     converged = sum(r.to_target is not None for r in noisy)
     console.print(
-        f"ratio hd-rl-fb / hd-rl (mean episodes to 95%): [bold]{ratio:.2f}[/] (target <= 0.50; "
-        f"a window of {WINDOW} makes {WINDOW / mean_to_target('hd-rl'):.2f} the lowest possible)\n"
+        f"ratio hd-rl-fb / hd-rl (mean convergence episode): [bold]{ratio:.2f}[/] "
+        f"(target <= 0.50); on the first full window: {loose:.2f} "
+        f"(at least {WINDOW / mean_of('hd-rl', 'first_window'):.2f} by construction)\n"
         f"hd-rl-fb final success on 100 unseen tasks: [bold]{final:.1%}[/] (target >= 95%)\n"
         f"40% misrecognition: converged in {converged}/{len(noisy)} runs, "
         f"final success {np.mean([r.final_success for r in noisy]):.1%}"

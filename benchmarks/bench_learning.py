@@ -21,17 +21,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from teachrl.experiments.report import first_reaching
 from teachrl.session.evaluation import EvaluateConfig, evaluate
 from teachrl.session.training import LearnConfig, learn
-
-
-def first_reaching(successes: list[bool], window: int = 20, level: float = 0.95) -> int | None:
-    """The first episode count at which the moving success rate reaches ``level``."""
-    s = np.asarray(successes, dtype=float)
-    for end in range(window, len(s) + 1):
-        if s[end - window : end].mean() >= level:
-            return end
-    return None
 
 
 def one(args: tuple[str, str, int, int, int]) -> dict[str, Any]:
@@ -47,7 +39,7 @@ def one(args: tuple[str, str, int, int, int]) -> dict[str, Any]:
         "condition": condition,
         "seed": seed,
         **score.to_dict(),
-        "reached": first_reaching([e.success for e in result.episodes]),
+        "reached": first_reaching([e.success for e in result.episodes], 20, 0.95),
         "wall": time.perf_counter() - start,
     }
 

@@ -79,6 +79,21 @@ def convergence_episode(successes: Sequence[bool], window: int, threshold: float
     return below[-1] + 2 if below else 1
 
 
+def first_reaching(successes: Sequence[bool], window: int, threshold: float) -> int | None:
+    """The first episode (counted from 1) at which a *full* window of the last ``window``
+    episodes reaches ``threshold``; None if none does. A looser figure than
+    :func:`convergence_episode` (it may drop below again), and never below ``window``.
+
+    >>> first_reaching([False] * 5 + [True] * 20, 20, 0.95)
+    25
+    """
+    rates = moving_success(successes, window)
+    for j in range(window - 1, len(rates)):
+        if rates[j] >= threshold - 1e-12:
+            return j + 1
+    return None
+
+
 def convergence(record: dict[str, Any], window: int, threshold: float) -> dict[str, Any]:
     """The convergence of one repetition: when, and the time it took on every clock.
 
