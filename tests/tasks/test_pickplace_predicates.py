@@ -69,3 +69,20 @@ def test_applicability_and_rewards() -> None:
     assert P.task_reward(dropped, outside) == (-10.0, False)
     delivered = frame([1.2, 0.9, 0.7], 0.05, [1.2, 0.9, 0.7])
     assert P.task_reward(held, delivered) == (100.0, True)
+
+
+def test_an_empty_hand_beside_the_block_lifts_before_moving_sideways() -> None:
+    from teachrl.tasks.pickplace.expert import expert_action
+
+    beside = frame([1.36, 0.75, TABLE_HEIGHT])  # at the block's height, 6 cm in front of it
+    s = P.PREDICATES.rstate(beside)
+    assert Atom("dist", ("h", "over")) in s and P.beside_object(s)
+    # Moving back would push the block; lifting applies although the height is "over".
+    assert P.applicable(Atom("move", ("up",)), s)
+    assert not P.applicable(Atom("move", ("down",)), s)
+    assert expert_action(beside) == Atom("move", ("up",))
+    # Clear of the block's top, the expert closes the gap as before.
+    high = frame([1.36, 0.75, TABLE_HEIGHT + 0.04])
+    assert expert_action(high) == Atom("move", ("back",))
+    # Carrying, or over the block, nothing changes.
+    assert not P.beside_object(P.PREDICATES.rstate(frame([1.30, 0.75, TABLE_HEIGHT])))

@@ -22,6 +22,15 @@ from teachrl.tasks.pickplace.frame import frame_from_observation
 STRATEGIES = ("xy-first", "height-first", "largest-first")
 
 
+CLEARANCE = 0.03
+"""Height (m) above the block's centre below which the hand's fingers meet the block (its top
+plus a margin; see the kinematic simulator's contacts)."""
+
+
+def _over_xy(delta: np.ndarray) -> bool:
+    return all(P.quality(abs(float(delta[i]))) == "over" for i in (0, 1))
+
+
 def _axis_order(delta: np.ndarray, strategy: str, holding: bool) -> list[int]:
     if not holding:
         # Reaching the block: always from above, so x-y before height whatever the strategy.
@@ -35,13 +44,17 @@ def _axis_order(delta: np.ndarray, strategy: str, holding: bool) -> list[int]:
 
 
 def expert_action(frame: dict[str, object], strategy: str = "largest-first") -> Atom:
-    """The right r-action in ``frame``: open if needed, close the gap axis by axis, then grasp."""
+    """The right r-action in ``frame``: open if needed, lift clear of the block when beside it,
+    close the gap axis by axis, then grasp."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; choose from {STRATEGIES}")
     holding = P.is_holding(frame)
     if not holding and not P.gripper_open(frame):
         return P.RELEASE.atom
     delta = P.offsets(frame)
+    if not holding and delta[2] < CLEARANCE and not _over_xy(delta):
+        # Low beside the block, a sideways move would push it (off the table, in the end).
+        return Atom("move", ("up",))
     for axis in _axis_order(delta, strategy, holding):
         if P.quality(abs(float(delta[axis]))) != "over":
             for name, (i, sign) in P.DIRECTIONS.items():

@@ -181,7 +181,8 @@ def applicable(atom: Atom, state: RState) -> bool:
     """Whether an r-action can apply in an r-state: the "state predicates that make it applicable".
 
     A move needs its axis not yet over the target (a ``side`` atom on that axis; either
-    direction, the learner finds which); a grasp an open, empty gripper over the object on all
+    direction, the learner finds which), or, for ``move(up)``, an empty hand beside the object
+    at its height (:func:`beside_object`); a grasp an open, empty gripper over the object on all
     three axes (the object between the fingers); a release a closed, empty gripper (re-opening
     after a missed grasp). Releasing the held object is never a step towards the goal here
     (delivery is the object at the goal, held or not), and as a way out worth -10 it would cap
@@ -194,7 +195,9 @@ def applicable(atom: Atom, state: RState) -> bool:
     """
     if atom.name == "move" and atom.args and atom.args[0] in AXIS_OF:
         axis = AXIS_OF[atom.args[0]]
-        return any(a.name == "side" and a.args[0] == axis for a in state)
+        if any(a.name == "side" and a.args[0] == axis for a in state):
+            return True
+        return atom.args[0] == "up" and beside_object(state)
     if atom.name == "grasp":
         return Atom("gripper", ("open",)) in state and all(
             Atom("dist", (axis, "over")) in state for axis in AXES
@@ -202,6 +205,20 @@ def applicable(atom: Atom, state: RState) -> bool:
     if atom.name == "release":
         return Atom("gripper", ("closed",)) in state and Atom("holding") not in state
     return False
+
+
+def beside_object(state: RState) -> bool:
+    """An empty hand at the object's height but not over it: it must lift to pass the object
+    (a sideways move pushes it), so ``move(up)`` applies here although the height is "over".
+
+    >>> beside_object(RState.of([Atom("dist", ("h", "over")), Atom("side", ("w", "left"))]))
+    True
+    """
+    return (
+        Atom("dist", ("h", "over")) in state
+        and Atom("holding") not in state
+        and any(a.name == "side" and a.args[0] in ("d", "w") for a in state)
+    )
 
 
 def blend_group(action: RAction) -> str | None:
