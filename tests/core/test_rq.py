@@ -70,3 +70,15 @@ def test_config_is_validated() -> None:
     for bad in ({"alpha": 0}, {"gamma": 1.5}, {"epsilon": -0.1}, {"planning_rate": 0}):
         with pytest.raises(ValueError):
             RQConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_restricted_choice_never_repeats_a_known_inapplicable_action() -> None:
+    learner = RQLearner(RQConfig(epsilon=1.0, explore_new=0.0))
+    rng = np.random.default_rng(0)
+    learner.table.set(A, GO, 5.0)  # shown once, but the task says it cannot apply here
+    learner.table.set(A, STAY, -1.0)
+    assert learner.choose(A, rng, greedy=True) == GO
+    picks = {learner.choose(A, rng, candidates=[STAY], restrict=True) for _ in range(200)}
+    assert picks == {STAY}
+    assert learner.choose(A, rng, greedy=True, candidates=[STAY], restrict=True) == STAY
+    assert learner.choose(A, rng, greedy=True, candidates=[], restrict=True) is None

@@ -180,6 +180,35 @@ def test_a_command_is_executed_now_and_counted_as_shown() -> None:
     assert s.report().interventions.get("command") == 1
 
 
+def test_a_command_that_cannot_apply_is_refused() -> None:
+    # At the start the hand is open and empty: "release" (re-open a closed, empty hand) cannot
+    # apply, and a misheard "open the hand" must not make the robot drop what it may carry.
+    s = session(Scripted({1: ["open the hand"]}))
+    s.begin(seed=4)
+    reports = run_until(s, 2)
+    assert not TASK.applicable(Atom("release"), reports[1].rstate)
+    assert reports[1].how != "commanded"
+    counts = s.report().interventions
+    assert counts["command"] == 1 and counts["refused"] == 1
+
+
+def test_asking_offers_only_the_applicable_actions() -> None:
+    offered: list[list[Atom]] = []
+
+    class Recording(Scripted):
+        def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
+            offered.append(options)
+            return None
+
+    s = session(Recording(), RQLearner(RQConfig()))
+    s.begin(seed=6)
+    first = s.step()
+    assert offered and set(offered[0]) == {
+        a.atom for a in TASK.actions if TASK.applicable(a.atom, first.rstate)
+    }
+    assert Atom("grasp") not in offered[0]
+
+
 def test_asking_builds_a_new_raction_from_the_answer() -> None:
     teacher = Scripted(answer=Atom("grasp"))
     s = session(teacher, RQLearner(RQConfig()))  # knows nothing: asks in every new r-state

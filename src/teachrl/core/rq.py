@@ -124,6 +124,7 @@ class RQLearner:
         rng: np.random.Generator,
         greedy: bool = False,
         candidates: Sequence[RAction] = (),
+        restrict: bool = False,
     ) -> RAction | None:
         """Choose an r-action in ``state``, epsilon-greedily (a persistently exciting policy).
 
@@ -132,8 +133,15 @@ class RQLearner:
         when the robot does not know what to do: nothing known or applicable (the session then
         asks the teacher or tries a random primitive), or, with probability ``explore_new``, to
         try a primitive action outside the known ones.
+
+        With ``restrict``, known r-actions whose action is not among ``candidates`` (the
+        applicable ones) are never chosen: a mistake in a demonstration or a misheard command
+        ("release" while carrying) stays in the table, valued, but the robot does not repeat it.
         """
         actions = self.table.actions(state)
+        if restrict:
+            allowed = {c.atom for c in candidates}
+            actions = [a for a in actions if a.atom in allowed]
         if greedy:  # the learned policy: what experience supports, suggestions only when alone
             if not actions:
                 return None
@@ -146,6 +154,9 @@ class RQLearner:
             pool = list(dict.fromkeys([*actions, *candidates]))
             if pool:
                 return pool[int(rng.integers(len(pool)))]
+        if restrict:
+            row = self.table.row(state)
+            return max(actions, key=lambda a: row[a]) if actions else None
         best = self.table.best(state)
         return None if best is None else best[0]
 

@@ -54,6 +54,9 @@ class LoopConfig:
     persist: bool = True
     """An r-action lasts until the r-state changes (it stands for every movement of its kind
     under its preconditions); off, every primitive step is a decision."""
+    refuse_inapplicable: bool = True
+    """Refuse a command the task says cannot apply in the current r-state ("release" while
+    carrying the block, mostly a misheard word): it is counted as ``refused``, not executed."""
     max_persist: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
 
@@ -255,6 +258,9 @@ class TeachingSession:
                 credits.append(credit)
                 user_reward += credit.reward
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
+                if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
+                    self._counts["refused"] += 1
+                    continue
                 commanded = self._raction(meaning.command, s)
         if self._stopped:
             self._commit(s, terminal=False)
@@ -380,7 +386,7 @@ class TeachingSession:
             if ranked:
                 best = max(ranked, key=lambda a: ranked[a])
                 return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
-        action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s))
+        action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s), restrict=True)
         if action is not None and self.learn:
             table.add(s, action)  # an exploratory pick may be new here
         if action is None:  # nothing known here, or a deliberate try outside what was shown
@@ -393,8 +399,11 @@ class TeachingSession:
             if self.learn:
                 table.add(s, action)
             return "random", [(action, 1.0)], command
-        greedy_best = table.best(s)
-        is_greedy = greedy_best is not None and greedy_best[0] == action
+        row = table.row(s)
+        applicable = {c.atom for c in self._candidates(s)}
+        is_greedy = action == max(
+            (a for a in row if a.atom in applicable), key=lambda a: row[a], default=None
+        )
         if self.learner.config.blend and is_greedy:
             weighted = blend_weights(
                 table.row(s), self.task.blend_group, self.learner.config.blend_k
@@ -408,7 +417,9 @@ class TeachingSession:
         if self.teacher is None or not self.config.ask_when_unknown:
             return None
         self._counts["asked"] += 1
-        atom = self.teacher.ask(self.view(), [a.atom for a in self.task.actions])
+        # Only applicable r-actions are offered: a misheard answer ("release" for "left") that the
+        # task says cannot apply here is no answer, rather than a dropped block.
+        atom = self.teacher.ask(self.view(), [a.atom for a in self._candidates(s)])
         if atom is None:
             return None
         action = self._raction(atom, s)
