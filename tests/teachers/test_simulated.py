@@ -177,6 +177,19 @@ def test_people_need_time_to_say_something() -> None:
             assert b.extra["perceived_at"] >= a.time + 0.5 - 1e-9
 
 
+def test_timing_is_the_persons_while_the_robot_runs_slowed_down() -> None:
+    # At a quarter of real time, a person's 0.6 s reaction is 0.15 s of robot time, and they
+    # speak four times as often per robot second.
+    options = {"floor": 2.0, "rate": 2.0, "min_gap": 0.0, "reaction_spread": 0.0}
+    real = run(teacher(reaction_time=0.6, **options), range(40), 100, DOWN)
+    slow = run(teacher(reaction_time=0.6, time_scale=0.25, **options), range(40), 100, DOWN)
+    delays = {round(e.time - e.extra["perceived_at"], 2) for e in slow}
+    assert max(delays) <= 0.15 + DT
+    assert len(slow) == pytest.approx(4 * len(real), rel=0.25)
+    with pytest.raises(UserError):
+        SimulatedTeacherConfig(time_scale=0)
+
+
 def test_same_seed_same_feedback() -> None:
     a = [(e.time, e.text) for e in run(teacher(seed=7), range(10), 100, DOWN)]
     b = [(e.time, e.text) for e in run(teacher(seed=7), range(10), 100, DOWN)]

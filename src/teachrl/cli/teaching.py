@@ -20,6 +20,7 @@ from teachrl.session.terminal import (
     summary,
     teach,
 )
+from teachrl.teachers.protocol import TEACHING_SPEED
 
 
 @app.command("teach")
@@ -48,7 +49,7 @@ def teach_command(
     ] = False,
     speed: Annotated[
         float, typer.Option(help="Robot seconds per wall second (below 1: slowed down).")
-    ] = 0.25,
+    ] = TEACHING_SPEED,
     steps: Annotated[int | None, typer.Option(help="Longest episode, in steps.")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
     ask_timeout: Annotated[

@@ -14,7 +14,6 @@ demonstration.
 
 from __future__ import annotations
 
-import dataclasses
 import time as wallclock
 from collections import deque
 from collections.abc import Callable
@@ -39,7 +38,13 @@ from teachrl.errors import UserError
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.keyboard import KeyboardTeacher
-from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, FeedbackSource, StepView
+from teachrl.teachers.protocol import (
+    TEACHING_SPEED,
+    BaseFeedbackSource,
+    FeedbackEvent,
+    FeedbackSource,
+    StepView,
+)
 
 ASK_TEXT = "I don't know what to do here: which action?"
 
@@ -69,7 +74,7 @@ class TeachConfig:
     """Session records database (default: the user's data directory)."""
     record: bool = True
     """Write session records."""
-    speed: float = 0.25
+    speed: float = TEACHING_SPEED
     """Robot seconds per wall second: below 1 the robot is slowed down so a person can react."""
     steps: int | None = None
     """Longest episode in steps (the environment's default when None)."""
@@ -103,21 +108,6 @@ class TeachResult:
     saved: Path | None
     session_id: int | None
     interrupted: bool
-
-
-def scaled_shaping(speed: float, base: ShapingConfig | None = None) -> ShapingConfig:
-    """The credit window in robot seconds when the robot runs at ``speed`` x real time.
-
-    A person's reaction time is in wall seconds; at a quarter of real time, 0.8 s of reaction
-    is 0.2 s of robot time, so the window shrinks with the speed.
-    """
-    base = base or ShapingConfig()
-    return dataclasses.replace(
-        base,
-        min_delay=base.min_delay * speed,
-        max_delay=base.max_delay * speed,
-        peak=base.peak * speed,
-    )
 
 
 def load_vocabulary_or_fail(path: Path | None) -> Vocabulary:
@@ -358,7 +348,7 @@ def teach(
         )
         own_recorder = True
 
-    loop = LoopConfig(shaping=scaled_shaping(config.speed))
+    loop = LoopConfig(shaping=ShapingConfig().at_speed(config.speed))
     session: TeachingSession
 
     def on_step(report: StepReport) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time as wallclock
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.session.conditions import Condition, get_condition
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
 from teachrl.tasks import Task, get_task, make_env
-from teachrl.teachers.protocol import FeedbackSource
+from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackSource
 
 SIMULATOR = "kinematic"
 """The environment used for demonstrations by the scripted demonstrator and for practice."""
@@ -53,6 +53,10 @@ class LearnConfig:
     """Teacher for the feedback conditions (default ``simulated``); also allowed on others."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options for the teacher's config (e.g. ``{"misrecognition": 0.4}``)."""
+    teaching_speed: float = TEACHING_SPEED
+    """Robot seconds per wall second while the teacher watches (``teachrl teach --speed``): the
+    credit window (``loop.shaping``, in the person's seconds) and the simulated teacher's timing
+    are scaled by it. 1 has the person watch the simulated arm at its own, unrealistic pace."""
     simulation_seconds: float = 4.0
     """Practice per real episode in the simulator, in seconds of simulated robot time."""
     simulation_clock: str = "robot"
@@ -64,6 +68,8 @@ class LearnConfig:
         get_condition(self.condition)  # raises a UserError naming the choices
         if self.episodes < 0 or self.demos < 0:
             raise ValueError("episodes and demos must be >= 0")
+        if not 0 < self.teaching_speed <= 100:
+            raise ValueError("teaching_speed must be in (0, 100]")
         if self.simulation_seconds < 0:
             raise ValueError("simulation_seconds must be >= 0")
         if self.simulation_clock not in ("robot", "wall"):
@@ -168,13 +174,19 @@ def learn(
         learner.seed(tried_episodes(traces, task, config.rq.gamma))
     teacher_name = config.teacher or ("simulated" if condition.feedback else None)
     if teacher is None and teacher_name:
-        teacher = make_teacher(teacher_name, task, teacher_rng, config.teacher_options)
+        options = dict(config.teacher_options)
+        if teacher_name == "simulated":  # it watches the robot at the teaching speed
+            options.setdefault("time_scale", config.teaching_speed)
+        teacher = make_teacher(teacher_name, task, teacher_rng, options)
+    loop = config.loop
+    if teacher is not None:
+        loop = replace(loop, shaping=loop.shaping.at_speed(config.teaching_speed))
     env = make_env(task, config.env, **config.env_options)
     sim_session = None
     if condition.simulation:
         sim_env = make_env(task, SIMULATOR)
         sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
-    session = TeachingSession(task, env, learner, learn_rng, teacher, config.loop, on_step=on_step)
+    session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
     try:
         if teacher is not None:

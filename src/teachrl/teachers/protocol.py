@@ -15,6 +15,13 @@ from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
 from teachrl.core.vocabulary import Meaning
 
+TEACHING_SPEED = 0.25
+"""Robot seconds per wall second while a person watches and teaches (``teachrl teach --speed``).
+
+The simulated arms move a primitive (up to 5 cm) in one 0.04 s control period, far faster than
+a person can follow; teaching runs them at a quarter of real time, and a person's reaction time,
+speaking rate and credit window (all in wall seconds) are scaled by it."""
+
 
 @dataclass(frozen=True)
 class FeedbackEvent:

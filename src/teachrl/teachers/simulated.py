@@ -40,7 +40,7 @@ class SimulatedTeacherConfig:
     """How the simulated teacher behaves; every field is a ``--teacher-option``."""
 
     rate: float = 2.0
-    """Interventions per second of robot time in the first episode, while the robot errs."""
+    """Interventions per second in the first episode, while the robot errs."""
     when_right: float = 0.3
     """Relative rate while the robot does the right thing (people speak up about mistakes)."""
     half_life: float = 15.0
@@ -56,7 +56,7 @@ class SimulatedTeacherConfig:
     inconsistency: float = 0.05
     """Probability that the teacher itself is wrong: a wrong command, a judgement reversed."""
     reaction_time: float = 0.5
-    """Median reaction time, in robot seconds, between seeing something and saying it."""
+    """Median reaction time (s) between seeing something and saying it."""
     reaction_spread: float = 0.4
     """Spread of the reaction time (sigma of its logarithm)."""
     max_reaction: float = 3.0
@@ -66,6 +66,11 @@ class SimulatedTeacherConfig:
     utterance at a time, and saying it takes time."""
     answer: float = 1.0
     """Probability of answering when the robot asks what to do in an unseen r-state."""
+    time_scale: float = 1.0
+    """Robot seconds per wall second while it watches: the rates, reaction times and gap above
+    are the person's (wall) seconds, and the robot runs at this speed
+    (:data:`~teachrl.teachers.protocol.TEACHING_SPEED` when :func:`~teachrl.session.training.learn`
+    builds it, as a person teaching in the terminal sees it)."""
     speech: bool = False
     """Speak through :class:`teachrl.speech.channel.SpeechChannel` (espeak-ng and the
     recognizer) instead of the misrecognition model above."""
@@ -85,6 +90,8 @@ class SimulatedTeacherConfig:
         for name in ("rate", "floor", "min_gap", "reaction_spread"):
             if getattr(self, name) < 0:
                 raise UserError(f"teacher option {name} must be >= 0")
+        if self.time_scale <= 0:
+            raise UserError("teacher option time_scale must be > 0")
         if self.floor > self.rate:
             raise UserError("teacher option floor must not exceed rate")
         if self.half_life <= 0:
@@ -220,13 +227,13 @@ class SimulatedTeacher(BaseFeedbackSource):
         assert now.raction is not None
         right = self.task.expert(before.frame)
         correct = now.raction.atom == right
-        dt = max(now.time - before.time, 0.0)
+        dt = max(now.time - before.time, 0.0) / c.time_scale  # the person's seconds
         rate = c.rate_at(now.episode) * (1.0 if not correct else c.when_right)
         if self.rng.random() >= 1.0 - math.exp(-rate * dt):
             return
         if now.time < self._busy_until:
             return  # still thinking of or saying the last thing: this one goes unsaid
-        due = now.time + self._reaction_time()
+        due = now.time + self._reaction_time() * c.time_scale
         wrong = self.rng.random() < c.inconsistency
         if self.rng.random() < c.command_share:
             # Commands say what to do in the state just seen, which may be stale on arrival.
@@ -244,7 +251,7 @@ class SimulatedTeacher(BaseFeedbackSource):
             judged = "right" if correct else "wrong"
         if meaning is None:
             return
-        self._busy_until = due + c.min_gap
+        self._busy_until = due + c.min_gap * c.time_scale
         self._queue.append(_Utterance(due, meaning, now.time, judged))
 
     def _reaction_time(self) -> float:
