@@ -22,9 +22,9 @@ from teachrl.tasks.pickplace.frame import frame_from_observation
 STRATEGIES = ("xy-first", "height-first", "largest-first")
 
 
-CLEARANCE = 0.03
-"""Height (m) above the block's centre below which the hand's fingers meet the block (its top
-plus a margin; see the kinematic simulator's contacts)."""
+CLEARANCE = P.THRESHOLDS[1]
+"""Height (m) above the block's centre below which the hand's fingers meet the block: its top,
+the bound of ``dist(h, veryclose)`` (see the kinematic simulator's contacts)."""
 
 
 def _over_xy(delta: np.ndarray) -> bool:

@@ -175,7 +175,9 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         o = self._o
         top = o[2] + BLOCK_HALF
-        if moved[2] > top + 0.005:
+        # Below the block's top, 2.5 cm above its centre: exactly where dist(h) turns from close
+        # to veryclose, so whether a sideways move pushes the block shows in the r-state.
+        if moved[2] >= top:
             return False
         dx, dy = moved[0] - o[0], moved[1] - o[1]
         outer = self._fingers / 2 + FINGER_HALF
@@ -186,7 +188,7 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
             return False  # no overlap
         mx, my = moved[0] - g[0], moved[1] - g[1]
         if abs(mx) < 1e-9 and abs(my) < 1e-9:
-            moved[2] = top + 0.005  # straight down onto the block: the hand rests on it
+            moved[2] = top  # straight down onto the block: the hand rests on it
             return False
         if abs(mx) >= abs(my):
             o[0] = moved[0] + (BLOCK_HALF + FINGER_HALF) * (1.0 if mx > 0 else -1.0)
