@@ -273,3 +273,19 @@ def test_learning_converges_with_misheard_and_late_feedback() -> None:
     assert np.mean(tail) >= 0.85
     scores = evaluate(result.learner.table, result.task, EvaluateConfig(seed=10_003))
     assert scores.success >= 0.9
+
+
+def test_learn_has_the_teacher_watch_at_the_teaching_speed() -> None:
+    """A person's reaction (up to 3 s) is a quarter of that in robot time at speed 0.25."""
+    delays: dict[float, list[float]] = {}
+    for speed in (0.25, 1.0):
+        events: list[FeedbackEvent] = []
+        learn(
+            LearnConfig(condition="hd-rl-fb", episodes=6, seed=2, teaching_speed=speed),
+            on_step=lambda r: events.extend(r.events),
+        )
+        delays[speed] = [e.time - e.extra["perceived_at"] for e in events]
+    assert delays[0.25] and max(delays[0.25]) <= 3.0 * 0.25 + 0.05
+    assert np.median(delays[1.0]) > 2 * np.median(delays[0.25])
+    with pytest.raises(ValueError, match="teaching_speed"):
+        LearnConfig(teaching_speed=0)
