@@ -279,12 +279,12 @@ def test_learn_has_the_teacher_watch_at_the_teaching_speed() -> None:
     """A person's reaction (up to 3 s) is a quarter of that in robot time at speed 0.25."""
     delays: dict[float, list[float]] = {}
     for speed in (0.25, 1.0):
-        events: list[FeedbackEvent] = []
+        reports: list[StepReport] = []
         learn(
             LearnConfig(condition="hd-rl-fb", episodes=6, seed=2, teaching_speed=speed),
-            on_step=lambda r: events.extend(r.events),
+            on_step=reports.append,
         )
-        delays[speed] = [e.time - e.extra["perceived_at"] for e in events]
+        delays[speed] = [e.time - e.extra["perceived_at"] for r in reports for e in r.events]
     assert delays[0.25] and max(delays[0.25]) <= 3.0 * 0.25 + 0.05
     assert np.median(delays[1.0]) > 2 * np.median(delays[0.25])
     with pytest.raises(ValueError, match="teaching_speed"):
