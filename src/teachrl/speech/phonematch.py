@@ -5,9 +5,10 @@ vocabulary, e.g. "OW D" for an espeak-ng "good". Each phrase is scored by a weig
 between that phone string and the phrase's pronunciations (every dictionary and accent variant),
 where the costs are -log probabilities of the model hearing phone b for phone a, of dropping a
 phone, or of hearing a phone that is not there. The costs were counted by aligning the phone-loop
-output of the tuning corpus (espeak-ng tuning voices of ``corpus.TUNING_VOICES``, 130/160/190 wpm,
-clean and 20 dB noise) with the true phrases' pronunciations (three rounds of re-alignment); they
-are about phones, not phrases, so an edited vocabulary uses them as they are.
+output of the tuning corpus (the first six espeak-ng voices of ``corpus.TUNING_VOICES``,
+130/160/190 wpm, clean and 20 dB noise) with the true phrases' pronunciations (three rounds of
+re-alignment; counting them again on all 18 tuning voices did not help the rescorer); they are
+about phones, not phrases, so an edited vocabulary uses them as they are.
 """
 
 from __future__ import annotations

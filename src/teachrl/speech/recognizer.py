@@ -11,7 +11,7 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
 3. When the best path stops inside a phrase (pocketsphinx then returns a partial phrase such as
    "move"), take the first complete phrase from the n-best list instead. Unless the grammar's
    choice is confident, rescore the n-best phrases with a small learned linear scorer (grammar
-   rank and the phone-loop match distance of ``phonematch``; ``RESCORE_*``).
+   rank and path score, and the phone-loop match distance of ``phonematch``; ``RESCORE_*``).
 4. Confidence: decode the same audio with a phone loop (allphone search, the "garbage" model) and
    compare: the per-frame log-likelihood ratio of the phrase path over the free phone path is
    high when the audio really is that phrase and low for other words and noise. A logistic
@@ -43,20 +43,25 @@ from teachrl.speech.phonematch import phones_heard, phrase_distance
 FRAMES_PER_SECOND = 100
 
 #: The n-best rescorer: a conditional logit over the complete phrases of the n-best list, fitted
-#: on the tuning corpus (``corpus.TUNING_VOICES``, 130/160/190 wpm, clean and 20 dB noise; L2 10,
-#: features chosen by forward selection under leave-one-voice-out cross-validation). A phrase's
-#: score is RESCORE_BEST if it is the grammar's complete best path, plus RESCORE_FIRST if it is
-#: the first complete phrase of the n-best list, plus a (negative) weight times its phone-loop
-#: match distance (``phonematch.phrase_distance``), a smaller weight when the best path stopped
-#: inside a phrase. The grammar's choice stands when its confidence is at least
-#: RESCORE_KEEP_CONFIDENCE: the phone loop sometimes hears garbage ("AH M IH G L" for a clear
-#: "terrible") and would overturn a sure result. Tuning voices, each left out in turn:
-#: 91.7% -> 92.7% ungated, 92.4% gated at 0.85.
-RESCORE_KEEP_CONFIDENCE = 0.85
-RESCORE_BEST = 0.774
-RESCORE_FIRST = 1.496
-RESCORE_DIST = -0.605
-RESCORE_DIST_PARTIAL = -0.439
+#: on the tuning corpus (``corpus.TUNING_VOICES``: 18 voices, 130/160/190 wpm, clean and 20 dB
+#: noise, 3,348 utterances; L2 10, features chosen under leave-one-voice-out cross-validation). A
+#: phrase's score is RESCORE_BEST if it is the grammar's complete best path, plus RESCORE_FIRST if
+#: it is the first complete phrase of the n-best list, plus RESCORE_GRAMMAR times its n-best path
+#: score relative to the best n-best phrase (10 x log ratio, floored at -6), plus a (negative)
+#: weight times its phone-loop match distance (``phonematch.phrase_distance``), a smaller weight
+#: when the best path stopped inside a phrase. The grammar's choice stands when its confidence is
+#: at least RESCORE_KEEP_CONFIDENCE: the phone loop sometimes hears garbage ("AH M IH G L" for a
+#: clear "terrible") and would overturn a sure result. Tuning voices, each left out in turn:
+#: 87.4% with the earlier constants, 87.6% refitted without the grammar-score term (ungated),
+#: 87.8% with it gated at 0.95 (88.1% ungated).
+RESCORE_KEEP_CONFIDENCE = 0.95
+RESCORE_BEST = 0.657
+RESCORE_FIRST = 0.567
+RESCORE_GRAMMAR = 0.678
+RESCORE_DIST = -0.483
+RESCORE_DIST_PARTIAL = -0.419
+#: The floor of the grammar-score term (a phrase far down the n-best list loses no more).
+RESCORE_GRAMMAR_FLOOR = -6.0
 
 
 @dataclass(frozen=True)
@@ -81,12 +86,20 @@ class RecognizerConfig:
     """Input quieter than this holds no speech: confidence 0."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
     """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
-    phone_variants: tuple[tuple[str, str], ...] = (("AE", "AH"), ("UH", "OW"), ("AA", "OW"))
+    phone_variants: tuple[tuple[str, str], ...] = (
+        ("AE", "AH"),
+        ("UH", "OW"),
+        ("AA", "OW"),
+        ("ER", "AH"),
+    )
     """Phone substitutions that add accent pronunciations of vocabulary words (British "bad" has
     an open, central vowel that the US model hears as AH; the model hears the espeak-ng vowels of
-    "good" and "not" as OW); each (from, to) adds a variant. Measured on the tuning voices:
-    AE->AH +0.4 points, then UH->OW +1.0 ("good" no longer heard as "goal"), then AA->OW +0.3;
-    AE->AA +0, AE->EH +0, IH->IY +0, ER->AH -0.2."""
+    "good" and "not" as OW; non-rhotic accents say "backwards" with a schwa, B AE K W AH D Z);
+    each (from, to) adds a variant. Measured on the first six tuning voices: AE->AH +0.4 points,
+    then UH->OW +1.0 ("good" no longer heard as "goal"), then AA->OW +0.3; AE->EH +0, IH->IY +0.
+    On the 18 tuning voices (more British and Caribbean accents): then ER->AH +0.3 (-0.2 on the
+    six). AE->AA gave +0.8 more on the 18 but turns a US "move upwards" at 8 kHz or 44.1 kHz
+    stereo into "move backwards", so it is not used."""
     phone_match_weight: float = 0.0
     """Weight of the phone-loop match (``phonematch``) against the grammar's n-best path scores
     (100 x log score) when choosing the phrase; 0 (default) keeps the grammar's choice. Measured
@@ -329,9 +342,11 @@ class Recognizer:
         if not self.config.phone_match_weight and self.config.rescore and not sure:
             complete = best in phrases
             weight = RESCORE_DIST if complete else RESCORE_DIST_PARTIAL
+            top = max(_log_score(v) for v in scores.values())
             fused = {
                 p: RESCORE_BEST * (complete and p == best)
                 + RESCORE_FIRST * (i == 0)
+                + RESCORE_GRAMMAR * max(10.0 * (_log_score(scores[p]) - top), RESCORE_GRAMMAR_FLOOR)
                 + weight * phrase_distance(self._pronunciations[p], heard)
                 for i, p in enumerate(scores)
             }
