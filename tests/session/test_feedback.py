@@ -188,6 +188,7 @@ def test_a_command_that_cannot_apply_is_refused() -> None:
     reports = run_until(s, 2)
     assert not TASK.applicable(Atom("release"), reports[1].rstate)
     assert reports[1].how != "commanded"
+    assert [e.text for e in reports[1].refused] == ["open the hand"]
     counts = s.report().interventions
     assert counts["command"] == 1 and counts["refused"] == 1
 

@@ -79,7 +79,9 @@ def record(path: Path, script: dict[int, list[str]], episodes: int = 2) -> list[
 
 def test_records_sessions_episodes_events_and_credits(tmp_path: Path) -> None:
     db = tmp_path / "s.sqlite"
-    reports = record(db, {10: ["good", "blorp"], 20: ["terrible", "undo"], 25: ["up"]})
+    reports = record(
+        db, {10: ["good", "blorp"], 20: ["terrible", "undo"], 25: ["up"], 30: ["grab"]}
+    )
     (summary,) = list_sessions(db)
     assert summary["command"] == "test" and summary["seed"] == 4 and summary["episodes"] == 2
     session = load_session(summary["id"], db)
@@ -88,8 +90,10 @@ def test_records_sessions_episodes_events_and_credits(tmp_path: Path) -> None:
     first = session["episodes"][0]
     assert first["interventions"]["qualifier"] == 2 and first["interventions"]["unknown"] == 1
     events = [v for v in session["events"] if v["episode"] == 0]
-    assert [v["text"] for v in events] == ["good", "blorp", "terrible", "undo", "up"]
-    good, blorp, terrible, undo, up = events
+    assert [v["text"] for v in events] == ["good", "blorp", "terrible", "undo", "up", "grab"]
+    good, blorp, terrible, undo, up, grab = events
+    # A grasp away from the block cannot apply: recorded with its meaning, marked refused.
+    assert grab["meaning"] == "command grasp" and grab["extra"] == {"n": 30, "refused": True}
     assert good["kind"] == "qualifier" and good["reward"] == 10.0 and good["confidence"] == 0.9
     assert blorp["kind"] is None and blorp["meaning"] is None
     assert up["kind"] == "command" and up["meaning"] == "command move(up)"

@@ -81,6 +81,8 @@ class StepReport:
     events: list[FeedbackEvent] = field(default_factory=list)
     credits: list[Credit] = field(default_factory=list)
     out_of_bounds: bool = False
+    refused: list[FeedbackEvent] = field(default_factory=list)
+    """Commands among ``events`` that could not apply in ``rstate`` and were not executed."""
 
 
 @dataclass
@@ -236,6 +238,7 @@ class TeachingSession:
             # The teacher sees the r-action the robot just took and its reward, so it can judge it.
             events.extend(self.teacher.poll(self.view(self._last_action, self._last_reward)))
         credits: list[Credit] = []
+        refused: list[FeedbackEvent] = []
         commanded: RAction | None = None
         user_reward = 0.0
         for event in events:
@@ -260,6 +263,7 @@ class TeachingSession:
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
                 if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
                     self._counts["refused"] += 1
+                    refused.append(event)
                     continue
                 commanded = self._raction(meaning.command, s)
         if self._stopped:
@@ -317,6 +321,7 @@ class TeachingSession:
                 events,
                 credits,
                 blocked,
+                refused,
             )
         )
 

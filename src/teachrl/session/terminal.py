@@ -166,6 +166,10 @@ class TeachView:
         self.report = report
         self.total += report.reward_task + report.reward_user
         self.frame_text = self.task.describe(session.frame)
+        for event in report.refused:
+            self.heard.appendleft(
+                Text(f"'{event.text}' cannot apply here: not done", style="yellow")
+            )
 
     def on_heard(self, event: FeedbackEvent) -> None:
         """The teacher heard something."""

@@ -255,6 +255,7 @@ class SessionRecorder:
             and meaning.control == "undo"
         )
         reward = credit.reward if credit is not None and not undo else 0.0
+        refused = any(event is r for r in report.refused)
         cursor = self._conn.execute(
             "INSERT INTO events (session_id, episode, step, time, text, source, kind, phrase,"
             " meaning, reward, confidence, intensity, extra)"
@@ -272,7 +273,8 @@ class SessionRecorder:
                 reward,
                 float(event.confidence),
                 float(event.intensity),
-                _json(event.extra),
+                # A refused command (it could not apply) is recorded with what it meant, marked.
+                _json({**event.extra, "refused": True} if refused else event.extra),
             ),
         )
         event_id = int(cursor.lastrowid or 0)
