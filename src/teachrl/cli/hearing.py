@@ -1,20 +1,68 @@
-"""``teachrl hear``: recognize one spoken feedback recording and say what it means."""
+"""``teachrl hear``: recognize spoken feedback (a recording, a raw stream or the microphone) and
+say what it means."""
 
 from __future__ import annotations
 
+import contextlib
+import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, BinaryIO
 
 import typer
 
 from teachrl.cli import app, user_errors
+from teachrl.errors import UserError
+
+CHUNK_BYTES = 3200
+"""Bytes read from a raw stream at a time (0.1 s at 16 kHz): results come as utterances end."""
+
+
+def _raw_chunks(stream: BinaryIO) -> Iterator[bytes]:
+    while chunk := stream.read(CHUNK_BYTES):
+        yield chunk
+
+
+def _recognizer(vocabulary: Path | None, min_confidence: float | None) -> Any:
+    """A recognizer for the vocabulary file, with a bad file or threshold as a UserError."""
+    from teachrl.core.vocabulary import VocabularyError
+    from teachrl.speech.recognizer import Recognizer, RecognizerConfig
+    from teachrl.storage.vocabulary import load_vocabulary
+
+    try:
+        words = load_vocabulary(vocabulary)
+    except VocabularyError as exc:
+        raise UserError(str(exc)) from None
+    if min_confidence is not None and not 0.0 <= min_confidence <= 1.0:
+        raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
+    config = RecognizerConfig() if min_confidence is None else RecognizerConfig(min_confidence)
+    return Recognizer(words, config)
 
 
 @app.command("hear")
 @user_errors
 def hear(
-    file: Annotated[Path, typer.Argument(help="A WAV recording (any rate, mono or stereo).")],
-    json_output: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    file: Annotated[
+        Path | None,
+        typer.Argument(
+            help="A WAV recording (any rate, mono or stereo); with --raw, 16-bit mono PCM, "
+            "'-' for standard input."
+        ),
+    ] = None,
+    raw: Annotated[
+        bool,
+        typer.Option(
+            "--raw", help="FILE is a raw PCM stream: cut into utterances, one result each."
+        ),
+    ] = False,
+    rate: Annotated[int, typer.Option(help="Sample rate of --raw input (Hz).")] = 16000,
+    mic: Annotated[
+        bool,
+        typer.Option("--mic", help="Listen on the microphone, one result per utterance (Ctrl-C)."),
+    ] = False,
+    json_output: Annotated[
+        bool, typer.Option("--json", help="Print one JSON object (a line per utterance).")
+    ] = False,
     vocabulary: Annotated[
         Path | None, typer.Option(help="Vocabulary TOML file (default: the paper's).")
     ] = None,
@@ -22,8 +70,37 @@ def hear(
         float | None, typer.Option(help="Reject results below this confidence (0..1).")
     ] = None,
 ) -> None:
-    """Print what was heard in FILE and what it means (reward, command or control)."""
-    from teachrl.speech.recognizer import describe, hear_file, to_json
+    """Print what was heard and what it means (reward, command or control).
 
-    result = hear_file(file, vocabulary, min_confidence)
-    typer.echo(to_json(result) if json_output else describe(result))
+    A WAV FILE gives one result; ``--raw FILE|-`` and ``--mic`` cut a stream into utterances with
+    pocketsphinx's Endpointer and print a result as each one ends.
+    """
+    from teachrl.speech.recognizer import describe, to_json
+
+    if raw and file is None:
+        raise UserError("--raw needs a FILE, or - for standard input")
+    if mic == (file is not None):
+        raise UserError("give a WAV file, --raw FILE (or - for standard input), or --mic")
+    recognizer = _recognizer(vocabulary, min_confidence)
+    if file is not None and not raw:
+        result = recognizer.recognize_file(file)
+        typer.echo(to_json(result) if json_output else describe(result))
+        return
+    from teachrl.speech.microphone import microphone_chunks, segment_utterances
+
+    if rate not in (8000, 11025, 16000, 22050, 32000, 44100, 48000):
+        raise UserError(f"--rate {rate} is not a common sample rate (e.g. 16000)")
+    with contextlib.ExitStack() as stack:
+        if mic:
+            chunks: Iterator[bytes] = microphone_chunks(rate)
+        elif str(file) == "-":
+            chunks = _raw_chunks(sys.stdin.buffer)
+        else:
+            assert file is not None
+            if not file.is_file():
+                raise UserError(f"{file}: no such file")
+            chunks = _raw_chunks(stack.enter_context(file.open("rb")))
+        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C ends listening, quietly
+            for utterance in segment_utterances(chunks, rate):
+                result = recognizer.recognize_pcm(utterance, rate)
+                typer.echo(to_json(result) if json_output else describe(result))
