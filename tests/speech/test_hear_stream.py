@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -72,3 +74,43 @@ def test_missing_microphone_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None
     result = CliRunner().invoke(app, ["hear", "--mic"])
     assert result.exit_code == 2
     assert "sounddevice" in result.output and "Traceback" not in result.output
+
+
+def _fake_rec(tmp_path: Path, body: str) -> str:
+    """A ``rec`` program on PATH (sox's recorder) that runs ``body`` instead of recording."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    rec = bin_dir / "rec"
+    rec.write_text(f"#!/bin/sh\n{body}\n")
+    rec.chmod(0o755)
+    return f"{bin_dir}:{os.environ['PATH']}"
+
+
+def _without_sounddevice(monkeypatch: pytest.MonkeyPatch) -> None:
+    """As on a machine without PortAudio: the microphone is read with sox's ``rec``."""
+    monkeypatch.setitem(sys.modules, "sounddevice", None)
+
+
+def test_microphone_through_sox_rec(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # No audio device here: a stand-in rec streams speech as the real one would (raw s16 mono,
+    # at the rate asked for), through the same pipe, segmentation and recognition.
+    speech = tmp_path / "speech.raw"
+    speech.write_bytes(_raw(["excellent", "go to your right"]))
+    _without_sounddevice(monkeypatch)
+    monkeypatch.setenv("PATH", _fake_rec(tmp_path, f"cat {speech}"))
+    result = CliRunner().invoke(app, ["hear", "--mic", "--json"])
+    assert result.exit_code == 0, result.output
+    texts = [json.loads(line)["text"] for line in result.output.splitlines()]
+    assert texts == ["excellent", "go to your right"]
+
+
+def test_a_microphone_that_cannot_open_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _without_sounddevice(monkeypatch)
+    failing = "echo \"rec FAIL formats: can't open input 'default'\" >&2; exit 1"
+    monkeypatch.setenv("PATH", _fake_rec(tmp_path, failing))
+    result = CliRunner().invoke(app, ["hear", "--mic"])
+    assert result.exit_code == 2
+    assert "cannot open the microphone with sox rec" in result.output
+    assert "can't open input" in result.output and "Traceback" not in result.output
