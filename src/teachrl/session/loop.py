@@ -411,7 +411,9 @@ class TeachingSession:
         )
         if self.learner.config.blend and is_greedy:
             weighted = blend_weights(
-                table.row(s), self.task.blend_group, self.learner.config.blend_k
+                {a: v for a, v in row.items() if a.atom in applicable},
+                self.task.blend_group,
+                self.learner.config.blend_k,
             )
             if len(weighted) > 1:
                 return "blend", weighted, self._instantiate(weighted)
