@@ -18,9 +18,12 @@ from teachrl.errors import UserError
 from teachrl.speech.audio import Audio, write_wav
 
 #: Voices the recognizer settings were tuned on: the first six for the decoder settings and the
-#: phone-loop costs, all 18 for the later accent variants and the n-best rescorer. Some share a
-#: base accent with a held-out voice (en-029, en-gb-scotland, en-us-nyc, en-gb) but never its
-#: voice variant, so every held-out voice stays one the recognizer has not heard.
+#: phone-loop costs, all eleven for the accent variants and the n-best rescorer. They are
+#: accent-disjoint from HELD_OUT_VOICES: no tuning voice shares an espeak-ng base voice (its
+#: pronunciation rules) with a held-out one. en-gb, en (the same gmw/en file as en-gb),
+#: en-gb-scotland, en-029 and en-us-nyc are held-out accents, so none of their variants tunes
+#: anything; an earlier set of 18 voices included en-029+f2, en-029+m6, en-gb-scotland+f3,
+#: en-gb-scotland+m1, en-us-nyc+m6, en-gb+m3 and en-gb+f5, which leaked those accents.
 TUNING_VOICES = (
     "en-us",
     "en-us+m3",
@@ -31,16 +34,12 @@ TUNING_VOICES = (
     "en-gb-x-gbclan",
     "en-gb-x-gbclan+f3",
     "en-gb-x-gbclan+m5",
-    "en-029+f2",
-    "en-029+m6",
-    "en-gb-scotland+f3",
-    "en-gb-scotland+m1",
-    "en-us-nyc+m6",
-    "en-gb+m3",
-    "en-gb+f5",
     "en-us+klatt",
     "en-gb-x-rp+f1",
 )
+#: The espeak-ng base voices of the held-out voices (``en`` is gmw/en, the same file as en-gb):
+#: no tuning voice may use one of them.
+HELD_OUT_BASES = ("en-gb", "en", "en-gb-scotland", "en-029", "en-us-nyc")
 #: Voices never used for tuning: what accuracy is reported on.
 HELD_OUT_VOICES = ("en-gb", "en-gb+m7", "en+f4", "en-gb-scotland", "en-029+m2", "en-us-nyc+f1")
 #: Speaking rates (words per minute) of the held-out corpus.

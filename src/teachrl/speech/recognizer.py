@@ -43,23 +43,23 @@ from teachrl.speech.phonematch import phones_heard, phrase_distance
 FRAMES_PER_SECOND = 100
 
 #: The n-best rescorer: a conditional logit over the complete phrases of the n-best list, fitted
-#: on the tuning corpus (``corpus.TUNING_VOICES``: 18 voices, 130/160/190 wpm, clean and 20 dB
-#: noise, 3,348 utterances; L2 10, features chosen under leave-one-voice-out cross-validation). A
-#: phrase's score is RESCORE_BEST if it is the grammar's complete best path, plus RESCORE_FIRST if
-#: it is the first complete phrase of the n-best list, plus RESCORE_GRAMMAR times its n-best path
-#: score relative to the best n-best phrase (10 x log ratio, floored at -6), plus a (negative)
-#: weight times its phone-loop match distance (``phonematch.phrase_distance``), a smaller weight
-#: when the best path stopped inside a phrase. The grammar's choice stands when its confidence is
-#: at least RESCORE_KEEP_CONFIDENCE: the phone loop sometimes hears garbage ("AH M IH G L" for a
-#: clear "terrible") and would overturn a sure result. Tuning voices, each left out in turn:
-#: 87.4% with the earlier constants, 87.6% refitted without the grammar-score term (ungated),
-#: 87.8% with it gated at 0.95 (88.1% ungated).
-RESCORE_KEEP_CONFIDENCE = 0.95
-RESCORE_BEST = 0.657
-RESCORE_FIRST = 0.567
-RESCORE_GRAMMAR = 0.678
-RESCORE_DIST = -0.483
-RESCORE_DIST_PARTIAL = -0.419
+#: on the tuning corpus (``corpus.TUNING_VOICES``: 11 voices accent-disjoint from the held-out
+#: ones, 130/160/190 wpm, clean and 20 dB noise, 2,046 utterances; L2 10, features and gate chosen
+#: under leave-one-voice-out cross-validation). A phrase's score is RESCORE_BEST if it is the
+#: grammar's complete best path, plus RESCORE_FIRST if it is the first complete phrase of the
+#: n-best list, plus RESCORE_GRAMMAR times its n-best path score relative to the best n-best
+#: phrase (10 x log ratio, floored at -6), plus a (negative) weight times its phone-loop match
+#: distance (``phonematch.phrase_distance``), a smaller weight when the best path stopped inside a
+#: phrase. The grammar's choice stands when its confidence is at least RESCORE_KEEP_CONFIDENCE:
+#: the phone loop sometimes hears garbage ("AH M IH G L" for a clear "terrible") and would
+#: overturn a sure result. Tuning voices, each left out in turn: grammar alone 89.3%, rescored
+#: 90.6% gated at 0.95, 91.0% at 0.97, 90.9% ungated.
+RESCORE_KEEP_CONFIDENCE = 0.97
+RESCORE_BEST = 0.756
+RESCORE_FIRST = 0.781
+RESCORE_GRAMMAR = 0.589
+RESCORE_DIST = -0.573
+RESCORE_DIST_PARTIAL = -0.404
 #: The floor of the grammar-score term (a phrase far down the n-best list loses no more).
 RESCORE_GRAMMAR_FLOOR = -6.0
 
@@ -97,9 +97,9 @@ class RecognizerConfig:
     "good" and "not" as OW; non-rhotic accents say "backwards" with a schwa, B AE K W AH D Z);
     each (from, to) adds a variant. Measured on the first six tuning voices: AE->AH +0.4 points,
     then UH->OW +1.0 ("good" no longer heard as "goal"), then AA->OW +0.3; AE->EH +0, IH->IY +0.
-    On the 18 tuning voices (more British and Caribbean accents): then ER->AH +0.3 (-0.2 on the
-    six). AE->AA gave +0.8 more on the 18 but turns a US "move upwards" at 8 kHz or 44.1 kHz
-    stereo into "move backwards", so it is not used."""
+    On the 11 accent-disjoint tuning voices: ER->AH +0.5 for the grammar alone, +0.1 rescored.
+    AE->AA (measured on an earlier, leaky set of 18 voices: +0.8) turns a US "move upwards" at
+    8 kHz or 44.1 kHz stereo into "move backwards", so it is not used."""
     phone_match_weight: float = 0.0
     """Weight of the phone-loop match (``phonematch``) against the grammar's n-best path scores
     (100 x log score) when choosing the phrase; 0 (default) keeps the grammar's choice. Measured
