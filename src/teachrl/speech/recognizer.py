@@ -12,10 +12,12 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
    "move"), take the first complete phrase from the n-best list instead. Unless the grammar's
    choice is confident, rescore the n-best phrases with a small learned linear scorer (grammar
    rank and path score, and the phone-loop match distance of ``phonematch``; ``RESCORE_*``).
-4. Confidence: decode the same audio with a phone loop (allphone search, the "garbage" model) and
-   compare: the per-frame log-likelihood ratio of the phrase path over the free phone path is
-   high when the audio really is that phrase and low for other words and noise. A logistic
-   function fitted on in-vocabulary vs out-of-vocabulary utterances maps it to 0..1.
+4. Confidence: decode the same audio with a phone loop (allphone search, the "garbage" model,
+   with a light phone-bigram weight so it writes down what it hears) and compare: the per-frame
+   log-likelihood ratio of the phrase path over the free phone path is high when the audio
+   really is that phrase and low for other words and noise, and so is the phone loop's nearness
+   to the phrase's pronunciation. A logistic function of both, fitted on in-vocabulary vs
+   out-of-vocabulary utterances, maps them to 0..1.
 """
 
 from __future__ import annotations
@@ -50,16 +52,16 @@ FRAMES_PER_SECOND = 100
 #: n-best list, plus RESCORE_GRAMMAR times its n-best path score relative to the best n-best
 #: phrase (10 x log ratio, floored at -6), plus a (negative) weight times its phone-loop match
 #: distance (``phonematch.phrase_distance``), a smaller weight when the best path stopped inside a
-#: phrase. The grammar's choice stands when its confidence is at least RESCORE_KEEP_CONFIDENCE:
-#: the phone loop sometimes hears garbage ("AH M IH G L" for a clear "terrible") and would
-#: overturn a sure result. Tuning voices, each left out in turn: grammar alone 89.3%, rescored
-#: 90.6% gated at 0.95, 91.0% at 0.97, 90.9% ungated.
-RESCORE_KEEP_CONFIDENCE = 0.97
-RESCORE_BEST = 0.756
-RESCORE_FIRST = 0.781
-RESCORE_GRAMMAR = 0.589
-RESCORE_DIST = -0.573
-RESCORE_DIST_PARTIAL = -0.404
+#: phrase. The grammar's choice stands when its confidence is at least RESCORE_KEEP_CONFIDENCE, a
+#: guard for clear speech the phone loop mishears. Tuning voices, each left out in turn (phone
+#: costs fixed): grammar alone 89.3%; with the phone loop at lw 1.5, 93.6% ungated, 93.55% at
+#: 0.995, 93.3% at 0.99, 92.9% at 0.97 (at the default loop weight: 91.0% at 0.97).
+RESCORE_KEEP_CONFIDENCE = 0.995
+RESCORE_BEST = 0.693
+RESCORE_FIRST = 0.776
+RESCORE_GRAMMAR = 0.555
+RESCORE_DIST = -0.821
+RESCORE_DIST_PARTIAL = -0.599
 #: The floor of the grammar-score term (a phrase far down the n-best list loses no more).
 RESCORE_GRAMMAR_FLOOR = -6.0
 
@@ -78,10 +80,17 @@ class RecognizerConfig:
     """The faint noise floor added before decoding (None-like: -inf disables it)."""
     wbeam: float = 1e-48
     """pocketsphinx word-exit beam; wider than the default 7e-29, measured +0.9 points."""
-    confidence_slope: float = 1.5
+    confidence_slope: float = 2.042
     """Logistic slope on the phrase-vs-phone-loop log-likelihood ratio (per 1000 frames)."""
-    confidence_offset: float = 0.7
-    """Logistic offset; with the slope, fitted on the tuning corpus (in- vs out-of-vocabulary)."""
+    confidence_distance: float = -1.721
+    """Logistic slope on the phrase's phone-loop match distance per phone: a phrase the phone loop
+    did not hear is doubtful however well the grammar path scores."""
+    confidence_offset: float = 6.708
+    """Logistic offset; with the slopes, fitted on the tuning corpus: right in-vocabulary results
+    against wrong ones and out-of-vocabulary words (16 words, none of the benchmark's, weighted 3x),
+    each voice left out in turn. Tuning voices at 0.5: 88.4% accepted and right, 3.3% accepted
+    and wrong, 93.0% of out-of-vocabulary words rejected (86.6%, 5.0%, 75.7% with the earlier
+    ratio-only confidence and phone loop)."""
     silence_dbfs: float = -55.0
     """Input quieter than this holds no speech: confidence 0."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
@@ -100,6 +109,12 @@ class RecognizerConfig:
     On the 11 accent-disjoint tuning voices: ER->AH +0.5 for the grammar alone, +0.1 rescored.
     AE->AA (measured on an earlier, leaky set of 18 voices: +0.8) turns a US "move upwards" at
     8 kHz or 44.1 kHz stereo into "move backwards", so it is not used."""
+    phone_loop_lw: float = 1.5
+    """Language-model weight of the phone loop (the grammar keeps the model's 6.5). The phone
+    bigram at 6.5 makes the loop hear too few phones (4.8 per utterance: "down" as "OW IY"); at
+    1.5 it hears 6.4 and the phrase with the nearest phone match is the right one far more often
+    (on the tuning voices at 160 wpm: 70% -> 83%; rescored, each voice left out of the costs and
+    the weights in turn, 90.3% -> 93.0%; lw 1 and 3 were worse, 0.5 and 12 much worse)."""
     phone_match_weight: float = 0.0
     """Weight of the phone-loop match (``phonematch``) against the grammar's n-best path scores
     (100 x log score) when choosing the phrase; 0 (default) keeps the grammar's choice. Measured
@@ -130,6 +145,8 @@ class RecognizerConfig:
             raise ValueError("wbeam must be in (0, 1)")
         if self.confidence_slope <= 0:
             raise ValueError("confidence_slope must be positive")
+        if self.phone_loop_lw <= 0:
+            raise ValueError("phone_loop_lw must be positive")
 
 
 @dataclass(frozen=True)
@@ -234,7 +251,12 @@ class Recognizer:
             for p in vocabulary.phrases
         }
         self._decoder.add_jsgf_string("phrase", jsgf_grammar(vocabulary))
+        # A search reads the language-model weight when it is added, so the phone loop gets its
+        # own (lighter) weight and the grammar keeps the model's.
+        grammar_lw = self._decoder.config["lw"]
+        self._decoder.config["lw"] = self.config.phone_loop_lw
         self._decoder.add_allphone_file("phones", ps.get_model_path("en-us/en-us-phone.lm.bin"))
+        self._decoder.config["lw"] = grammar_lw
         self._lock = threading.Lock()
 
     def _add_variants(self) -> None:
@@ -274,12 +296,17 @@ class Recognizer:
             self._pronunciations[phrase], heard
         )
 
-    def _confidence(self, score: float, phone_score: float, frames: int) -> float:
-        """The calibrated confidence of a phrase path score against the phone-loop score."""
+    def _confidence(
+        self, phrase: str, score: float, phone_score: float, frames: int, distance: float
+    ) -> float:
+        """The calibrated confidence in a phrase: its path score against the phone loop's, and
+        how far the phone loop's phones are from its pronunciation (per phone)."""
         llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
         llr = max(llr, -20.0)
+        per_phone = distance / max(sum(self._phones[w] for w in phrase.split()), 1)
         cfg = self.config
-        return 1.0 / (1.0 + math.exp(-(cfg.confidence_slope * llr + cfg.confidence_offset)))
+        z = cfg.confidence_slope * llr + cfg.confidence_distance * per_phone
+        return 1.0 / (1.0 + math.exp(-min(max(z + cfg.confidence_offset, -500.0), 500.0)))
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
         self._decoder.activate_search(search)
@@ -337,7 +364,10 @@ class Recognizer:
         phone_score = phone_hyp.score if phone_hyp is not None else 1.0
         # The grammar's own choice: its best path, or the first complete phrase of the n-best list.
         grammar_choice = best if best in phrases else next(iter(scores))
-        grammar_confidence = self._confidence(scores[grammar_choice], phone_score, frames)
+        distances = {p: phrase_distance(self._pronunciations[p], heard) for p in scores}
+        grammar_confidence = self._confidence(
+            grammar_choice, scores[grammar_choice], phone_score, frames, distances[grammar_choice]
+        )
         sure = grammar_confidence >= RESCORE_KEEP_CONFIDENCE
         if not self.config.phone_match_weight and self.config.rescore and not sure:
             complete = best in phrases
@@ -347,7 +377,7 @@ class Recognizer:
                 p: RESCORE_BEST * (complete and p == best)
                 + RESCORE_FIRST * (i == 0)
                 + RESCORE_GRAMMAR * max(10.0 * (_log_score(scores[p]) - top), RESCORE_GRAMMAR_FLOOR)
-                + weight * phrase_distance(self._pronunciations[p], heard)
+                + weight * distances[p]
                 for i, p in enumerate(scores)
             }
         elif not self.config.phone_match_weight:
@@ -366,7 +396,7 @@ class Recognizer:
         if best in nbest:
             nbest.remove(best)
         nbest.insert(0, best)
-        confidence = self._confidence(score, phone_score, frames)
+        confidence = self._confidence(best, score, phone_score, frames, distances[best])
         if loud < self.config.silence_dbfs:
             confidence = 0.0
         n_phones = sum(self._phones[w] for w in best.split())
