@@ -7,7 +7,7 @@ import contextlib
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any, BinaryIO
+from typing import Annotated, BinaryIO
 
 import typer
 
@@ -21,22 +21,6 @@ CHUNK_BYTES = 3200
 def _raw_chunks(stream: BinaryIO) -> Iterator[bytes]:
     while chunk := stream.read(CHUNK_BYTES):
         yield chunk
-
-
-def _recognizer(vocabulary: Path | None, min_confidence: float | None) -> Any:
-    """A recognizer for the vocabulary file, with a bad file or threshold as a UserError."""
-    from teachrl.core.vocabulary import VocabularyError
-    from teachrl.speech.recognizer import Recognizer, RecognizerConfig
-    from teachrl.storage.vocabulary import load_vocabulary
-
-    try:
-        words = load_vocabulary(vocabulary)
-    except VocabularyError as exc:
-        raise UserError(str(exc)) from None
-    if min_confidence is not None and not 0.0 <= min_confidence <= 1.0:
-        raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
-    config = RecognizerConfig() if min_confidence is None else RecognizerConfig(min_confidence)
-    return Recognizer(words, config)
 
 
 @app.command("hear")
@@ -75,13 +59,13 @@ def hear(
     A WAV FILE gives one result; ``--raw FILE|-`` and ``--mic`` cut a stream into utterances with
     pocketsphinx's Endpointer and print a result as each one ends.
     """
-    from teachrl.speech.recognizer import describe, to_json
+    from teachrl.speech.recognizer import describe, make_recognizer, to_json
 
     if raw and file is None:
         raise UserError("--raw needs a FILE, or - for standard input")
     if mic == (file is not None):
         raise UserError("give a WAV file, --raw FILE (or - for standard input), or --mic")
-    recognizer = _recognizer(vocabulary, min_confidence)
+    recognizer = make_recognizer(vocabulary, min_confidence)
     if file is not None and not raw:
         result = recognizer.recognize_file(file)
         typer.echo(to_json(result) if json_output else describe(result))

@@ -444,12 +444,11 @@ class Recognizer:
         return self.recognize(audio.samples, audio.rate)
 
 
-def hear_file(
-    path: str | Path,
-    vocabulary_path: str | Path | None = None,
-    min_confidence: float | None = None,
-) -> Recognition:
-    """What ``teachrl hear`` does: load the vocabulary, build a recognizer, recognize one file."""
+def make_recognizer(
+    vocabulary_path: str | Path | None = None, min_confidence: float | None = None
+) -> Recognizer:
+    """A recognizer for a vocabulary file (default: the paper's), as ``teachrl hear`` builds it;
+    a malformed file or a threshold outside 0..1 is a :class:`UserError`."""
     from teachrl.core.vocabulary import VocabularyError
     from teachrl.storage.vocabulary import load_vocabulary
 
@@ -462,7 +461,16 @@ def hear_file(
         if not 0.0 <= min_confidence <= 1.0:
             raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
         config = RecognizerConfig(min_confidence=min_confidence)
-    return Recognizer(vocabulary, config).recognize_file(path)
+    return Recognizer(vocabulary, config)
+
+
+def hear_file(
+    path: str | Path,
+    vocabulary_path: str | Path | None = None,
+    min_confidence: float | None = None,
+) -> Recognition:
+    """What ``teachrl hear FILE.wav`` does: build a recognizer, recognize one file."""
+    return make_recognizer(vocabulary_path, min_confidence).recognize_file(path)
 
 
 def describe(result: Recognition) -> str:
