@@ -9,7 +9,7 @@ import pytest
 
 from teachrl.core.vocabulary import Vocabulary, parse_vocabulary
 from teachrl.errors import UserError
-from teachrl.speech.audio import read_wav, write_wav
+from teachrl.speech.audio import read_wav, resample, write_wav
 from teachrl.speech.corpus import CorpusItem, synthesize
 from teachrl.speech.grammar import UnknownWordError
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
@@ -146,3 +146,31 @@ def test_rescoring_never_overturns_a_confident_grammar_result(
         assert after.best in after.nbest and before.best in after.nbest
         if before.confidence >= RESCORE_KEEP_CONFIDENCE:
             assert after.best == before.best, item.phrase
+
+
+def test_warped_decodes_leave_the_main_decoder_as_it_was(
+    vocabulary: Vocabulary, corpus: list[CorpusItem]
+) -> None:
+    # The second decodes use decoders of their own: the main decoder (whose front end carries
+    # state from one utterance to the next) must decode the next utterance as if they had not run.
+    def pcm(item: CorpusItem) -> bytes:
+        audio = read_wav(item.path)
+        return plain.prepare(resample(audio.samples, audio.rate))
+
+    plain, warped = Recognizer(vocabulary), Recognizer(vocabulary)
+    first, second = pcm(corpus[3]), pcm(corpus[4])
+    plain._decode(first, "phrase")
+    warped._decode(first, "phrase")
+    extra = warped._warped(first)
+    assert len(extra) == len(warped.config.warps)
+    assert all(best or scores for best, scores in extra)
+    a, b = plain._decode(second, "phrase")[0], warped._decode(second, "phrase")[0]
+    assert (a.hypstr, a.score) == (b.hypstr, b.score)
+
+
+def test_one_decode_when_no_warps(vocabulary: Vocabulary, corpus: list[CorpusItem]) -> None:
+    once = Recognizer(vocabulary, RecognizerConfig(warps=()))
+    for item in corpus[::8]:
+        assert once.recognize_file(item.path).best in once.vocabulary.phrases
+    with pytest.raises(ValueError, match="warps"):
+        RecognizerConfig(warps=(0.0,))

@@ -11,7 +11,9 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
 3. When the best path stops inside a phrase (pocketsphinx then returns a partial phrase such as
    "move"), take the first complete phrase from the n-best list instead. Unless the grammar's
    choice is confident, rescore the n-best phrases with a small learned linear scorer (grammar
-   rank and path score, and the phone-loop match distance of ``phonematch``; ``RESCORE_*``).
+   rank and path score, and the phone-loop match distance of ``phonematch``; ``RESCORE_*``);
+   when the grammar is unsure, decode again with the front end's frequency warped (0.9, 1.1:
+   speaker normalization) and pool the n-best lists of all decodes in the rescorer.
 4. Confidence: decode the same audio with a phone loop (allphone search, the "garbage" model,
    with a light phone-bigram weight so it writes down what it hears) and compare: the per-frame
    log-likelihood ratio of the phrase path over the free phone path is high when the audio
@@ -47,21 +49,29 @@ FRAMES_PER_SECOND = 100
 #: The n-best rescorer: a conditional logit over the complete phrases of the n-best list, fitted
 #: on the tuning corpus (``corpus.TUNING_VOICES``: 11 voices accent-disjoint from the held-out
 #: ones, 130/160/190 wpm, clean and 20 dB noise, 2,046 utterances; L2 10, features and gate chosen
-#: under leave-one-voice-out cross-validation). A phrase's score is RESCORE_BEST if it is the
-#: grammar's complete best path, plus RESCORE_FIRST if it is the first complete phrase of the
-#: n-best list, plus RESCORE_GRAMMAR times its n-best path score relative to the best n-best
-#: phrase (10 x log ratio, floored at -6), plus a (negative) weight times its phone-loop match
-#: distance (``phonematch.phrase_distance``), a smaller weight when the best path stopped inside a
-#: phrase. The grammar's choice stands when its confidence is at least RESCORE_KEEP_CONFIDENCE, a
-#: guard for clear speech the phone loop mishears. Tuning voices, each left out in turn (phone
-#: costs fixed): grammar alone 89.3%; with the phone loop at lw 1.5, 93.6% ungated, 93.55% at
-#: 0.995, 93.3% at 0.99, 92.9% at 0.97 (at the default loop weight: 91.0% at 0.97).
+#: under leave-one-voice-out cross-validation). When the grammar's confidence is below
+#: RESCORE_AGAIN_BELOW, the grammar search is run again with the frequency warps of
+#: RESCORE_WARPS (speaker normalization: a vocal tract longer or shorter than the model's), and
+#: the candidates are the phrases of all the n-best lists. Each decode adds to a phrase's score:
+#: RESCORE_BEST if it is that decode's complete best path, RESCORE_FIRST if it is its first
+#: complete n-best phrase, RESCORE_GRAMMAR times its path score relative to that decode's best
+#: n-best phrase (10 x log ratio, floored at -6; the floor when absent), RESCORE_ABSENT when it is
+#: absent from that decode's list, and a (negative) weight times its phone-loop match distance
+#: (``phonematch.phrase_distance``; a smaller weight when that decode's best path stopped inside a
+#: phrase). Without the second decodes the first one's terms count for all three (the same
+#: choice as one decode's terms). The grammar's choice stands when its confidence is at least
+#: RESCORE_KEEP_CONFIDENCE, a guard for clear speech the phone loop mishears. Tuning voices, each
+#: left out in turn (phone costs fixed): grammar alone 89.3%; one decode 93.55% at 0.995; with the
+#: warped decodes 93.84% (second decodes on 48% of the utterances).
 RESCORE_KEEP_CONFIDENCE = 0.995
-RESCORE_BEST = 0.693
-RESCORE_FIRST = 0.776
-RESCORE_GRAMMAR = 0.555
-RESCORE_DIST = -0.821
-RESCORE_DIST_PARTIAL = -0.599
+RESCORE_AGAIN_BELOW = 0.97
+RESCORE_WARPS = (0.9, 1.1)
+RESCORE_BEST = 0.368
+RESCORE_FIRST = 0.332
+RESCORE_GRAMMAR = 0.150
+RESCORE_ABSENT = 0.431
+RESCORE_DIST = -0.311
+RESCORE_DIST_PARTIAL = -0.191
 #: The floor of the grammar-score term (a phrase far down the n-best list loses no more).
 RESCORE_GRAMMAR_FLOOR = -6.0
 
@@ -127,6 +137,13 @@ class RecognizerConfig:
     rescore: bool = True
     """Choose among the n-best phrases with the learned rescorer (``RESCORE_*``, when the
     phone-match weight is 0); False keeps the grammar's best path or first complete phrase."""
+    warps: tuple[float, ...] = RESCORE_WARPS
+    """Frequency warps (pocketsphinx ``warp_params``, inverse linear) of the second grammar
+    decodes that the rescorer pools when the grammar is unsure; () decodes once. Tuning voices,
+    each left out: one decode 93.55%, warps 0.9 alone 93.7%, 0.9 and 1.1 93.84%."""
+    decode_again_below: float = RESCORE_AGAIN_BELOW
+    """Decode again with ``warps`` when the grammar's confidence is below this (0.97: 48% of the
+    tuning utterances, RTF +0.02; the grammar search costs a quarter of the phone loop)."""
     fusion_floor: float = -80.0
     """The grammar score of a phrase absent from the n-best list, for the fusion."""
     decoder_options: Mapping[str, Any] = field(default_factory=dict)
@@ -141,6 +158,8 @@ class RecognizerConfig:
             raise ValueError("nbest must be >= 0")
         if not 0.0 < self.peak_level <= 1.0:
             raise ValueError("peak_level must be in (0, 1]")
+        if any(w <= 0 for w in self.warps):
+            raise ValueError("warps must be positive")
         if not 0.0 < self.wbeam < 1.0:
             raise ValueError("wbeam must be in (0, 1)")
         if self.confidence_slope <= 0:
@@ -257,7 +276,31 @@ class Recognizer:
         self._decoder.config["lw"] = self.config.phone_loop_lw
         self._decoder.add_allphone_file("phones", ps.get_model_path("en-us/en-us-phone.lm.bin"))
         self._decoder.config["lw"] = grammar_lw
+        self._ps = ps
+        self._options = options
+        self._warped_decoders: dict[float, Any] = {}  # built when first needed
         self._lock = threading.Lock()
+
+    def _warped_decoder(self, warp: float) -> Any:
+        """A grammar decoder like the main one with the front end's frequency warp set.
+
+        A decoder of its own, not the main one re-initialized: re-initializing the front end
+        resets its adaptive state (the noise estimate carried from one utterance to the next),
+        which changed confident first decodes."""
+        if warp not in self._warped_decoders:
+            d = self._ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **self._options)
+            for word in self.vocabulary.words:
+                for n, pron in enumerate(self._word_pronunciations(word), 1):
+                    name = word if n == 1 else f"{word}({n})"
+                    if d.lookup_word(name) != " ".join(pron):
+                        d.add_word(name, " ".join(pron), False)
+            # Front-end settings take effect only through reinit_feat (not Decoder(...)).
+            d.config["warp_params"] = f"{warp:g}"
+            d.reinit_feat()
+            d.add_jsgf_string("phrase", jsgf_grammar(self.vocabulary))
+            d.activate_search("phrase")
+            self._warped_decoders[warp] = d
+        return self._warped_decoders[warp]
 
     def _add_variants(self) -> None:
         """Add the accent pronunciations of ``config.phone_variants`` as ``word(2)``, ..."""
@@ -315,6 +358,63 @@ class Recognizer:
         self._decoder.end_utt()
         return self._decoder.hyp(), self._decoder.n_frames()
 
+    def _nbest(self, decoder: Any) -> tuple[str, float, dict[str, float]]:
+        """A decoder's last best path (cleaned), its score and the complete phrases of its n-best
+        list with their path scores, best first."""
+        hyp = decoder.hyp()
+        best = _clean(hyp.hypstr) if hyp is not None else ""
+        score = hyp.score if hyp is not None else 0.0
+        phrases = set(self.vocabulary.phrases)
+        scores: dict[str, float] = {}
+        if self.config.nbest:
+            for n in decoder.nbest():
+                if n is None or len(scores) >= self.config.nbest:
+                    break
+                text = _clean(n.hypstr)
+                if text in phrases and text not in scores:
+                    scores[text] = n.score
+        if best in phrases and best not in scores:
+            scores[best] = score
+        return best, score, scores
+
+    def _warped(self, pcm: bytes) -> list[tuple[str, dict[str, float]]]:
+        """The grammar decode again at each of ``config.warps``: (best path, n-best scores)."""
+        out = []
+        for warp in self.config.warps:
+            d = self._warped_decoder(warp)
+            d.start_utt()
+            d.process_raw(pcm, full_utt=True)
+            d.end_utt()
+            best, _, scores = self._nbest(d)
+            out.append((best, scores))
+        return out
+
+    def _rescored(
+        self, decodes: list[tuple[str, dict[str, float]]], distances: Mapping[str, float]
+    ) -> dict[str, float]:
+        """The rescorer's score of every candidate phrase, summed over the decodes."""
+        candidates = list(dict.fromkeys(p for _, scores in decodes for p in scores))
+        fused = dict.fromkeys(candidates, 0.0)
+        for best, scores in decodes:
+            complete = best in scores
+            weight = RESCORE_DIST if complete else RESCORE_DIST_PARTIAL
+            first = next(iter(scores), None)
+            top = max((_log_score(v) for v in scores.values()), default=0.0)
+            for p in candidates:
+                grammar = (
+                    max(10.0 * (_log_score(scores[p]) - top), RESCORE_GRAMMAR_FLOOR)
+                    if p in scores
+                    else RESCORE_GRAMMAR_FLOOR
+                )
+                fused[p] += (
+                    RESCORE_BEST * (complete and p == best)
+                    + RESCORE_FIRST * (p == first)
+                    + RESCORE_GRAMMAR * grammar
+                    + RESCORE_ABSENT * (p not in scores)
+                    + weight * distances[p]
+                )
+        return fused
+
     def prepare(self, samples: np.ndarray) -> bytes:
         """16 kHz float samples -> the level-normalized, dithered PCM that is decoded."""
         x = samples.astype(np.float64)
@@ -337,9 +437,8 @@ class Recognizer:
             return self._result(None, 0.0, (), loud, None, duration, start)
         pcm = self.prepare(x)
         with self._lock:
-            hyp, frames = self._decode(pcm, "phrase")
-            best = _clean(hyp.hypstr) if hyp is not None else ""
-            score = hyp.score if hyp is not None else 0.0
+            _, frames = self._decode(pcm, "phrase")
+            best, score, scores = self._nbest(self._decoder)
             phrases = set(self.vocabulary.phrases)
             # Speech frames of the best path (its words, not silence): for the speaking rate.
             speech_frames = sum(
@@ -347,39 +446,32 @@ class Recognizer:
                 for s in (self._decoder.seg() or ())
                 if _is_word(s.word)
             )
-            scores: dict[str, float] = {}  # complete phrases of the n-best list -> path score
-            if self.config.nbest:
-                for n in self._decoder.nbest():
-                    if n is None or len(scores) >= self.config.nbest:
-                        break
-                    text = _clean(n.hypstr)
-                    if text in phrases and text not in scores:
-                        scores[text] = n.score
-            if best in phrases and best not in scores:
-                scores[best] = score
             phone_hyp, _ = self._decode(pcm, "phones")
-        if not scores:
-            return self._result(None, 0.0, (), loud, None, duration, start)
-        heard = phones_heard(phone_hyp.hypstr) if phone_hyp is not None else ()
-        phone_score = phone_hyp.score if phone_hyp is not None else 1.0
-        # The grammar's own choice: its best path, or the first complete phrase of the n-best list.
-        grammar_choice = best if best in phrases else next(iter(scores))
-        distances = {p: phrase_distance(self._pronunciations[p], heard) for p in scores}
-        grammar_confidence = self._confidence(
-            grammar_choice, scores[grammar_choice], phone_score, frames, distances[grammar_choice]
-        )
-        sure = grammar_confidence >= RESCORE_KEEP_CONFIDENCE
-        if not self.config.phone_match_weight and self.config.rescore and not sure:
-            complete = best in phrases
-            weight = RESCORE_DIST if complete else RESCORE_DIST_PARTIAL
-            top = max(_log_score(v) for v in scores.values())
-            fused = {
-                p: RESCORE_BEST * (complete and p == best)
-                + RESCORE_FIRST * (i == 0)
-                + RESCORE_GRAMMAR * max(10.0 * (_log_score(scores[p]) - top), RESCORE_GRAMMAR_FLOOR)
-                + weight * distances[p]
-                for i, p in enumerate(scores)
-            }
+            if not scores:
+                return self._result(None, 0.0, (), loud, None, duration, start)
+            heard = phones_heard(phone_hyp.hypstr) if phone_hyp is not None else ()
+            phone_score = phone_hyp.score if phone_hyp is not None else 1.0
+            # The grammar's own choice: its best path, or the first complete n-best phrase.
+            grammar_choice = best if best in phrases else next(iter(scores))
+            distances = {p: phrase_distance(self._pronunciations[p], heard) for p in scores}
+            grammar_confidence = self._confidence(
+                grammar_choice,
+                scores[grammar_choice],
+                phone_score,
+                frames,
+                distances[grammar_choice],
+            )
+            sure = grammar_confidence >= RESCORE_KEEP_CONFIDENCE
+            rescore = not self.config.phone_match_weight and self.config.rescore and not sure
+            decodes = [(best, scores)]
+            if rescore and grammar_confidence < self.config.decode_again_below:
+                decodes += self._warped(pcm)
+                for _, more in decodes[1:]:
+                    for p in more:
+                        if p not in distances:
+                            distances[p] = phrase_distance(self._pronunciations[p], heard)
+        if rescore:
+            fused = self._rescored(decodes, distances)
         elif not self.config.phone_match_weight:
             # The grammar's best path, or the first complete phrase of the n-best list.
             fused = {p: -i for i, p in enumerate(scores)}
@@ -391,8 +483,10 @@ class Recognizer:
         else:
             fused = {p: self._fused_score(p, scores, heard) for p in scores}
         best = max(fused, key=lambda p: fused[p])
+        # A phrase only the warped decodes found has no path score of the first decode: the
+        # confidence then takes the lowest of its list.
         score = scores.get(best, min(scores.values()))
-        nbest = sorted(scores, key=lambda p: -fused[p])
+        nbest = sorted(fused, key=lambda p: -fused[p])
         if best in nbest:
             nbest.remove(best)
         nbest.insert(0, best)
