@@ -7,20 +7,12 @@ import contextlib
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, BinaryIO
+from typing import Annotated
 
 import typer
 
 from teachrl.cli import app, user_errors
 from teachrl.errors import UserError
-
-CHUNK_BYTES = 3200
-"""Bytes read from a raw stream at a time (0.1 s at 16 kHz): results come as utterances end."""
-
-
-def _raw_chunks(stream: BinaryIO) -> Iterator[bytes]:
-    while chunk := stream.read(CHUNK_BYTES):
-        yield chunk
 
 
 @app.command("hear")
@@ -70,7 +62,7 @@ def hear(
         result = recognizer.recognize_file(file)
         typer.echo(to_json(result) if json_output else describe(result))
         return
-    from teachrl.speech.microphone import microphone_chunks, segment_utterances
+    from teachrl.speech.microphone import microphone_chunks, read_chunks, segment_utterances
 
     if rate not in (8000, 11025, 16000, 22050, 32000, 44100, 48000):
         raise UserError(f"--rate {rate} is not a common sample rate (e.g. 16000)")
@@ -78,12 +70,12 @@ def hear(
         if mic:
             chunks: Iterator[bytes] = microphone_chunks(rate)
         elif str(file) == "-":
-            chunks = _raw_chunks(sys.stdin.buffer)
+            chunks = read_chunks(sys.stdin.buffer)
         else:
             assert file is not None
             if not file.is_file():
                 raise UserError(f"{file}: no such file")
-            chunks = _raw_chunks(stack.enter_context(file.open("rb")))
+            chunks = read_chunks(stack.enter_context(file.open("rb")))
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C ends listening, quietly
             for utterance in segment_utterances(chunks, rate):
                 result = recognizer.recognize_pcm(utterance, rate)

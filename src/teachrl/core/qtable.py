@@ -18,7 +18,7 @@ True
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -154,13 +154,21 @@ class QTable:
             return max(e.q for e in row.values())
         return best
 
-    def best(self, state: RState) -> tuple[RAction, float] | None:
-        """The greedy action and its value (ties go to the action entered first), or None."""
+    def best(
+        self, state: RState, allowed: Collection[Atom] | None = None
+    ) -> tuple[RAction, float] | None:
+        """The greedy action and its value (ties go to the action entered first), or None;
+        with ``allowed``, only among the actions whose atom is in it."""
         row = self._cells.get(state)
         if not row:
             return None
+        items = (
+            row.items() if allowed is None else [kv for kv in row.items() if kv[0].atom in allowed]
+        )
+        if not items:
+            return None
         # max() keeps the first of equal values: ties go to the action entered first.
-        action, entry = max(row.items(), key=lambda kv: kv[1].q)
+        action, entry = max(items, key=lambda kv: kv[1].q)
         return action, entry.q
 
     def experienced(self, state: RState) -> bool:

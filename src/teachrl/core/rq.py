@@ -139,8 +139,8 @@ class RQLearner:
         ("release" while carrying) stays in the table, valued, but the robot does not repeat it.
         """
         actions = self.table.actions(state)
-        if restrict:
-            allowed = {c.atom for c in candidates}
+        allowed = {c.atom for c in candidates} if restrict else None
+        if allowed is not None:
             actions = [a for a in actions if a.atom in allowed]
         if greedy:  # the learned policy: what experience supports, suggestions only when alone
             if not actions:
@@ -154,10 +154,7 @@ class RQLearner:
             pool = list(dict.fromkeys([*actions, *candidates]))
             if pool:
                 return pool[int(rng.integers(len(pool)))]
-        if restrict:
-            row = self.table.row(state)
-            return max(actions, key=lambda a: row[a]) if actions else None
-        best = self.table.best(state)
+        best = self.table.best(state, allowed)
         return None if best is None else best[0]
 
     def update(

@@ -404,14 +404,12 @@ class TeachingSession:
             if self.learn:
                 table.add(s, action)
             return "random", [(action, 1.0)], command
-        row = table.row(s)
         applicable = {c.atom for c in self._candidates(s)}
-        is_greedy = action == max(
-            (a for a in row if a.atom in applicable), key=lambda a: row[a], default=None
-        )
+        greedy_best = table.best(s, applicable)
+        is_greedy = greedy_best is not None and greedy_best[0] == action
         if self.learner.config.blend and is_greedy:
             weighted = blend_weights(
-                {a: v for a, v in row.items() if a.atom in applicable},
+                {a: v for a, v in table.row(s).items() if a.atom in applicable},
                 self.task.blend_group,
                 self.learner.config.blend_k,
             )

@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 from collections.abc import Iterable, Iterator
+from typing import IO
 
 from teachrl.errors import MissingExtraError, UserError, require
 from teachrl.speech.audio import MODEL_RATE
@@ -48,11 +49,16 @@ def _sox_chunks(rate: int) -> Iterator[bytes]:
             err = proc.stderr.read().decode().strip() if proc.stderr else ""
             raise UserError(f"cannot open the microphone with sox rec: {err or 'no audio'}")
         yield first
-        while chunk := proc.stdout.read(CHUNK_BYTES):
-            yield chunk
+        yield from read_chunks(proc.stdout)
     finally:
         proc.terminate()
         proc.wait(timeout=2)
+
+
+def read_chunks(stream: IO[bytes]) -> Iterator[bytes]:
+    """A byte stream (a pipe, a file, standard input) in ``CHUNK_BYTES`` chunks, to its end."""
+    while chunk := stream.read(CHUNK_BYTES):
+        yield chunk
 
 
 def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
