@@ -5,8 +5,13 @@ white noise), decodes it with the tuned recognizer and, in the same run, with a 
 grammar at default decoder settings, and prints both. Also measures how much out-of-vocabulary
 speech and noise is rejected.
 
-    .venv/bin/python benchmarks/bench_speech.py            # full corpus (about 3 minutes)
+    .venv/bin/python benchmarks/bench_speech.py            # full corpus (about 6 minutes)
     .venv/bin/python benchmarks/bench_speech.py --quick    # one speed, no noise
+    .venv/bin/python benchmarks/bench_speech.py --no-stream  # files only (about 3 minutes)
+
+The same utterances are also joined into streams over a room-noise floor and cut by the
+Endpointer, as the microphone path (``teachrl hear --mic``, ``teach --voice``) does, once at
+the Endpointer's own bounds and once trimmed to the speech as ``segment_utterances`` cuts them.
 """
 
 from __future__ import annotations
@@ -20,13 +25,26 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from teachrl.speech.audio import float_to_pcm16, read_wav, resample, write_wav
-from teachrl.speech.corpus import HELD_OUT_SPEEDS, HELD_OUT_VOICES, build_corpus, synthesize
+from teachrl.speech.audio import MODEL_RATE, float_to_pcm16, read_wav, resample, write_wav
+from teachrl.speech.corpus import (
+    HELD_OUT_SPEEDS,
+    HELD_OUT_VOICES,
+    CorpusItem,
+    build_corpus,
+    speech_stream,
+    synthesize,
+)
 from teachrl.speech.grammar import jsgf_grammar
+from teachrl.speech.microphone import CHUNK_BYTES, utterance_spans
 from teachrl.speech.recognizer import Recognizer
 from teachrl.storage.vocabulary import load_vocabulary
 
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
+STREAM_CUTS = {
+    "Endpointer's bounds": {"context": 0.0, "trim": False},
+    "trimmed to the speech (default)": {},
+}
+"""How the stream section cuts utterances (:func:`utterance_spans` arguments)."""
 
 
 def plain_jsgf_decoder(vocabulary: object) -> object:
@@ -49,10 +67,62 @@ def plain_decode(decoder: object, samples: np.ndarray, rate: int) -> str:
     return hyp.hypstr if hyp is not None else ""
 
 
+def stream_results(
+    recognizer: Recognizer, items: list[CorpusItem], snrs: tuple[float | None, ...]
+) -> dict[str, dict[str, list[bool]]]:
+    """Each (voice, speed)'s clean utterances as one stream per noise condition, cut by the
+    Endpointer with each of :data:`STREAM_CUTS` and recognized. A clip is scored on the cut that
+    overlaps it most; one with no cut, or whose cut holds another clip as well, counts as wrong
+    (``missed`` / ``merged``)."""
+    groups: dict[tuple[str, int], list[CorpusItem]] = defaultdict(list)
+    for item in items:
+        if item.snr_db is None:
+            groups[(item.voice, item.speed)].append(item)
+    rng = np.random.default_rng(1)
+    out: dict[str, dict[str, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    for (_voice, _speed), group in groups.items():
+        clips = []
+        for item in group:
+            audio = read_wav(item.path)
+            clips.append(resample(audio.samples, audio.rate, MODEL_RATE))
+        for snr in snrs:
+            x, spans = speech_stream(clips, MODEL_RATE, rng, snr_db=snr)
+            pcm = float_to_pcm16(x)
+            chunks = [pcm[i : i + CHUNK_BYTES] for i in range(0, len(pcm), CHUNK_BYTES)]
+            for name, cut_args in STREAM_CUTS.items():
+                cuts = [
+                    (first, first + len(p) // 2, recognizer.recognize_pcm(p, MODEL_RATE))
+                    for first, p in utterance_spans(chunks, **cut_args)  # type: ignore[arg-type]
+                ]
+                for item, (a, b) in zip(group, spans, strict=True):
+                    overlaps = [min(b, e) - max(a, f) for f, e, _ in cuts]
+                    i = int(np.argmax(overlaps)) if cuts else -1
+                    s = out[name]
+                    missed = i < 0 or overlaps[i] <= 0
+                    merged = (
+                        not missed
+                        and sum(
+                            min(e, cuts[i][1]) - max(f, cuts[i][0]) > 0.5 * (e - f)
+                            for f, e in spans
+                        )
+                        > 1
+                    )
+                    res = None if missed or merged else cuts[i][2]
+                    s["best"].append(res is not None and res.best == item.phrase)
+                    s["accepted"].append(res is not None and res.text == item.phrase)
+                    s["wrong"].append(res is not None and res.text not in (None, item.phrase))
+                    s["missed"].append(missed)
+                    s["merged"].append(merged)
+    return out
+
+
 def main() -> None:
     """Run the benchmark and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one speed, clean audio only")
+    parser.add_argument(
+        "--no-stream", action="store_true", help="skip the streams cut by the Endpointer"
+    )
     args = parser.parse_args()
     vocab = load_vocabulary()
     speeds = (150,) if args.quick else HELD_OUT_SPEEDS
@@ -99,6 +169,7 @@ def main() -> None:
                 rejected["white noise"].append(
                     recognizer.recognize_file(f"{tmp}/noise.wav").text is None
                 )
+        streams = {} if args.no_stream else stream_results(recognizer, items, snrs)
 
     table = Table(title="Utterance accuracy on held-out espeak-ng voices (whole vocabulary)")
     for col in (
@@ -130,6 +201,18 @@ def main() -> None:
     for key, r in rejected.items():
         rej.add_row(key, str(len(r)), f"{np.mean(r):.1%}")
     console.print(rej)
+    if streams:
+        st = Table(title="The same utterances in streams cut by the Endpointer (microphone path)")
+        for col in ("cut", "n", "best", "accepted", "accepted wrong", "missed", "merged"):
+            st.add_column(col, justify="right" if col != "cut" else "left")
+        for key, s in streams.items():
+            st.add_row(
+                key,
+                str(len(s["best"])),
+                *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
+                *(f"{np.mean(s[k]):.1%}" for k in ("missed", "merged")),
+            )
+        console.print(st)
     console.print(
         f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
         f"({decode_s:.1f} s for {audio_s:.1f} s of audio)"

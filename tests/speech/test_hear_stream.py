@@ -13,24 +13,19 @@ from typer.testing import CliRunner
 
 from teachrl.cli import app
 from teachrl.speech.audio import float_to_pcm16, resample
-from teachrl.speech.corpus import synthesize
-
-
-def _raw(phrases: list[str], rate: int = 16000) -> bytes:
-    """The phrases separated by a second of faint room noise, as 16-bit mono PCM at ``rate``."""
-    rng = np.random.default_rng(0)
-    parts = []
-    for p in phrases:
-        a = synthesize(p, "en-us", 160)
-        parts += [np.zeros(rate, np.float32), resample(a.samples, a.rate, rate)]
-    parts.append(np.zeros(rate, np.float32))
-    x = np.concatenate(parts)
-    return float_to_pcm16(x + rng.normal(0, 0.001, len(x)).astype(np.float32))
+from teachrl.speech.corpus import speech_stream, spoken_stream, synthesize
+from teachrl.speech.microphone import (
+    UTTERANCE_LEAD,
+    UTTERANCE_TRAIL,
+    segment_utterances,
+    trim_to_speech,
+    utterance_spans,
+)
 
 
 def test_raw_stdin_gives_one_json_line_per_utterance() -> None:
     result = CliRunner().invoke(
-        app, ["hear", "--raw", "-", "--json"], input=_raw(["terrible", "move upwards"])
+        app, ["hear", "--raw", "-", "--json"], input=spoken_stream(["terrible", "move upwards"])
     )
     assert result.exit_code == 0, result.output
     lines = [json.loads(line) for line in result.output.splitlines()]
@@ -41,7 +36,7 @@ def test_raw_stdin_gives_one_json_line_per_utterance() -> None:
 @pytest.mark.parametrize(("rate", "phrase"), [(8000, "move forward"), (44100, "stop")])
 def test_raw_file_at_another_rate(tmp_path: Path, rate: int, phrase: str) -> None:
     path = tmp_path / "s.raw"
-    path.write_bytes(_raw([phrase], rate))
+    path.write_bytes(spoken_stream([phrase], rate=rate))
     result = CliRunner().invoke(app, ["hear", "--raw", str(path), "--rate", str(rate)])
     assert result.exit_code == 0, result.output
     assert result.output.startswith(f"'{phrase}' ->")
@@ -95,7 +90,7 @@ def test_microphone_through_sox_rec(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     # No audio device here: a stand-in rec streams speech as the real one would (raw s16 mono,
     # at the rate asked for), through the same pipe, segmentation and recognition.
     speech = tmp_path / "speech.raw"
-    speech.write_bytes(_raw(["excellent", "go to your right"]))
+    speech.write_bytes(spoken_stream(["excellent", "go to your right"]))
     _without_sounddevice(monkeypatch)
     monkeypatch.setenv("PATH", _fake_rec(tmp_path, f"cat {speech}"))
     result = CliRunner().invoke(app, ["hear", "--mic", "--json"])
@@ -114,3 +109,28 @@ def test_a_microphone_that_cannot_open_is_one_line(
     assert result.exit_code == 2
     assert "cannot open the microphone with sox rec" in result.output
     assert "can't open input" in result.output and "Traceback" not in result.output
+
+
+def test_utterances_are_cut_to_the_speech_in_a_stream() -> None:
+    spoken = [synthesize(p, "en-us", 160) for p in ("bad", "move down")]
+    clips = [resample(a.samples, a.rate) for a in spoken]
+    x, spans = speech_stream(clips, 16000, np.random.default_rng(0))
+    pcm = float_to_pcm16(x)
+    chunks = [pcm[i : i + 3200] for i in range(0, len(pcm), 3200)]
+    cuts = list(utterance_spans(chunks))
+    assert len(cuts) == 2
+    for (first, audio), (start, end) in zip(cuts, spans, strict=True):
+        # espeak-ng's clips start at the speech and end with ~0.35 s of silence, the shape the
+        # recognizer was tuned on; the cuts from the stream should match it.
+        assert abs(first - start) < 0.06 * 16000
+        assert abs(first + len(audio) // 2 - end) < 0.15 * 16000
+    assert [p for _, p in cuts] == list(segment_utterances(chunks))
+
+
+def test_trim_to_speech_keeps_the_lead_and_trail() -> None:
+    rng = np.random.default_rng(0)
+    tone = 0.3 * np.sin(np.arange(8000) * 0.2)
+    x = np.concatenate([np.zeros(4800), tone, np.zeros(8000)]) + rng.normal(0, 0.001, 20800)
+    first, end = trim_to_speech(float_to_pcm16(x.astype(np.float32)), 16000)
+    assert abs(first - (4800 - UTTERANCE_LEAD * 16000)) <= 160
+    assert abs(end - (12800 + UTTERANCE_TRAIL * 16000)) <= 160

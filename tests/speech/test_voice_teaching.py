@@ -11,24 +11,17 @@ from typer.testing import CliRunner
 
 from teachrl.cli import app
 from teachrl.core.vocabulary import MeaningKind, Vocabulary
-from teachrl.speech.audio import float_to_pcm16, resample, write_wav
+from teachrl.speech.audio import write_wav
 from teachrl.speech.channel import ChannelConfig, SpeechChannel
-from teachrl.speech.corpus import CorpusItem, synthesize
+from teachrl.speech.corpus import CorpusItem, spoken_stream, synthesize
 from teachrl.speech.recognizer import Recognition
 from teachrl.teachers.protocol import StepView
 from teachrl.teachers.speech import SpeechTeacher
 
 
 def _stream(phrases: list[str]) -> list[bytes]:
-    """Phrases separated by a second of quiet room noise, as 0.1 s PCM chunks at 16 kHz."""
-    rng = np.random.default_rng(0)
-    parts = []
-    for p in phrases:
-        a = synthesize(p, "en-us", 160)
-        parts += [np.zeros(16000, np.float32), resample(a.samples, a.rate)]
-    parts.append(np.zeros(16000, np.float32))
-    x = np.concatenate(parts)
-    pcm = float_to_pcm16(x + rng.normal(0, 0.001, len(x)).astype(np.float32))
+    """The phrases as a microphone would deliver them, in 0.1 s PCM chunks at 16 kHz."""
+    pcm = spoken_stream(phrases)
     return [pcm[i : i + 3200] for i in range(0, len(pcm), 3200)]
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from teachrl.errors import UserError
-from teachrl.speech.audio import Audio, write_wav
+from teachrl.speech.audio import MODEL_RATE, Audio, float_to_pcm16, resample, write_wav
 
 #: Voices the recognizer settings were tuned on: the first six for the decoder settings and the
 #: phone-loop costs, all eleven for the accent variants and the n-best rescorer. They are
@@ -99,6 +99,51 @@ def add_noise(samples: np.ndarray, snr_db: float, rng: np.random.Generator) -> n
     level = loudness_dbfs(samples, 16000)
     sigma = 10 ** ((level - snr_db) / 20)
     return (samples + rng.normal(0.0, sigma, len(samples))).astype(np.float32)
+
+
+def speech_stream(
+    clips: Sequence[np.ndarray],
+    rate: int,
+    rng: np.random.Generator,
+    gap: float = 1.0,
+    floor_dbfs: float = -60.0,
+    snr_db: float | None = None,
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Clips joined into one stream, as a microphone would deliver them.
+
+    The clips are separated (and framed) by ``gap`` seconds, over a continuous noise floor at
+    ``floor_dbfs``: a room and a microphone never give digital silence, and the Endpointer
+    takes noise that follows digital silence for speech. With ``snr_db``, white noise that much
+    below the speech level is added to the whole stream as well.
+
+    Returns:
+        The stream (float samples) and each clip's (first, end) sample indices in it.
+    """
+    pause = np.zeros(round(gap * rate), np.float32)
+    parts, spans, at = [pause], [], len(pause)
+    for clip in clips:
+        parts += [clip.astype(np.float32), pause]
+        spans.append((at, at + len(clip)))
+        at += len(clip) + len(pause)
+    x = np.concatenate(parts)
+    x = x + rng.normal(0.0, 10 ** (floor_dbfs / 20), len(x)).astype(np.float32)
+    if snr_db is not None:
+        from teachrl.speech.loudness import loudness_dbfs
+
+        level = loudness_dbfs(np.concatenate(clips), rate)  # the speech's level, not the pauses'
+        x = x + rng.normal(0.0, 10 ** ((level - snr_db) / 20), len(x)).astype(np.float32)
+    return x, spans
+
+
+def spoken_stream(
+    phrases: Sequence[str], voice: str = "en-us", speed: int = 160, rate: int = MODEL_RATE
+) -> bytes:
+    """The phrases spoken one after another, as a microphone would deliver them: 16-bit mono
+    PCM at ``rate``, a second apart over a -60 dBFS noise floor (:func:`speech_stream`)."""
+    spoken = [synthesize(p, voice, speed) for p in phrases]
+    clips = [resample(a.samples, a.rate, rate) for a in spoken]
+    x, _ = speech_stream(clips, rate, np.random.default_rng(0))
+    return float_to_pcm16(x)
 
 
 @dataclass(frozen=True)
