@@ -11,7 +11,8 @@ speech and noise is rejected.
 
 The same utterances are also joined into streams over a room-noise floor and cut by the
 Endpointer, as the microphone path (``teachrl hear --mic``, ``teach --voice``) does, once at
-the Endpointer's own bounds and once trimmed to the speech as ``segment_utterances`` cuts them.
+the Endpointer's own bounds and once as the default path does: the stretch ``segment_utterances``
+cuts, trimmed to the speech by the recognizer.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import argparse
 import tempfile
 import time
 from collections import defaultdict
+from dataclasses import replace
 
 import numpy as np
 from rich.console import Console
@@ -35,16 +37,17 @@ from teachrl.speech.corpus import (
     synthesize,
 )
 from teachrl.speech.grammar import jsgf_grammar
-from teachrl.speech.microphone import CHUNK_BYTES, utterance_spans
+from teachrl.speech.microphone import CHUNK_BYTES, ENDPOINT_CONTEXT, utterance_spans
 from teachrl.speech.recognizer import Recognizer
 from teachrl.storage.vocabulary import load_vocabulary
 
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
 STREAM_CUTS = {
-    "Endpointer's bounds": {"context": 0.0, "trim": False},
-    "trimmed to the speech (default)": {},
+    "the Endpointer's bounds": (0.0, False),
+    "widened by 0.3 s, trimmed to the speech (default)": (ENDPOINT_CONTEXT, True),
 }
-"""How the stream section cuts utterances (:func:`utterance_spans` arguments)."""
+"""How the stream section cuts utterances: seconds kept around the Endpointer's bounds, and
+whether the recognizer trims them to the speech (``RecognizerConfig.trim_silence``)."""
 
 
 def plain_jsgf_decoder(vocabulary: object) -> object:
@@ -79,6 +82,10 @@ def stream_results(
         if item.snr_db is None:
             groups[(item.voice, item.speed)].append(item)
     rng = np.random.default_rng(1)
+    recognizers = {
+        True: recognizer,
+        False: Recognizer(recognizer.vocabulary, replace(recognizer.config, trim_silence=False)),
+    }
     out: dict[str, dict[str, list[bool]]] = defaultdict(lambda: defaultdict(list))
     for (_voice, _speed), group in groups.items():
         clips = []
@@ -89,10 +96,11 @@ def stream_results(
             x, spans = speech_stream(clips, MODEL_RATE, rng, snr_db=snr)
             pcm = float_to_pcm16(x)
             chunks = [pcm[i : i + CHUNK_BYTES] for i in range(0, len(pcm), CHUNK_BYTES)]
-            for name, cut_args in STREAM_CUTS.items():
+            for name, (context, trim) in STREAM_CUTS.items():
+                hearer = recognizers[trim]
                 cuts = [
-                    (first, first + len(p) // 2, recognizer.recognize_pcm(p, MODEL_RATE))
-                    for first, p in utterance_spans(chunks, **cut_args)  # type: ignore[arg-type]
+                    (first, first + len(p) // 2, hearer.recognize_pcm(p, MODEL_RATE))
+                    for first, p in utterance_spans(chunks, context=context)
                 ]
                 for item, (a, b) in zip(group, spans, strict=True):
                     overlaps = [min(b, e) - max(a, f) for f, e, _ in cuts]

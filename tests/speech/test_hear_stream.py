@@ -12,15 +12,10 @@ import pytest
 from typer.testing import CliRunner
 
 from teachrl.cli import app
-from teachrl.speech.audio import float_to_pcm16, resample
+from teachrl.speech.audio import float_to_pcm16, pcm16_to_float, resample, speech_bounds
 from teachrl.speech.corpus import speech_stream, spoken_stream, synthesize
-from teachrl.speech.microphone import (
-    UTTERANCE_LEAD,
-    UTTERANCE_TRAIL,
-    segment_utterances,
-    trim_to_speech,
-    utterance_spans,
-)
+from teachrl.speech.microphone import segment_utterances, utterance_spans
+from teachrl.speech.recognizer import Recognizer
 
 
 def test_raw_stdin_gives_one_json_line_per_utterance() -> None:
@@ -111,7 +106,7 @@ def test_a_microphone_that_cannot_open_is_one_line(
     assert "can't open input" in result.output and "Traceback" not in result.output
 
 
-def test_utterances_are_cut_to_the_speech_in_a_stream() -> None:
+def test_stream_utterances_trim_to_the_shape_of_a_recording() -> None:
     spoken = [synthesize(p, "en-us", 160) for p in ("bad", "move down")]
     clips = [resample(a.samples, a.rate) for a in spoken]
     x, spans = speech_stream(clips, 16000, np.random.default_rng(0))
@@ -120,17 +115,20 @@ def test_utterances_are_cut_to_the_speech_in_a_stream() -> None:
     cuts = list(utterance_spans(chunks))
     assert len(cuts) == 2
     for (first, audio), (start, end) in zip(cuts, spans, strict=True):
-        # espeak-ng's clips start at the speech and end with ~0.35 s of silence, the shape the
-        # recognizer was tuned on; the cuts from the stream should match it.
-        assert abs(first - start) < 0.06 * 16000
-        assert abs(first + len(audio) // 2 - end) < 0.15 * 16000
+        # The stretch holds the whole clip with room to spare, and trimmed to its speech it has
+        # the clip's shape (espeak-ng's clips start at the speech and end with ~0.35 s of
+        # silence), the shape the recognizer was tuned on.
+        a, b = speech_bounds(pcm16_to_float(audio), 16000)
+        assert first < start and abs(first + a - start) < 0.06 * 16000
+        assert abs(first + b - end) < 0.15 * 16000
     assert [p for _, p in cuts] == list(segment_utterances(chunks))
 
 
-def test_trim_to_speech_keeps_the_lead_and_trail() -> None:
+def test_a_recording_with_long_silences_is_heard_like_a_tight_one(recognizer: Recognizer) -> None:
+    a = synthesize("move down", "en-gb-x-rp", 160)
+    x = resample(a.samples, a.rate)
     rng = np.random.default_rng(0)
-    tone = 0.3 * np.sin(np.arange(8000) * 0.2)
-    x = np.concatenate([np.zeros(4800), tone, np.zeros(8000)]) + rng.normal(0, 0.001, 20800)
-    first, end = trim_to_speech(float_to_pcm16(x.astype(np.float32)), 16000)
-    assert abs(first - (4800 - UTTERANCE_LEAD * 16000)) <= 160
-    assert abs(end - (12800 + UTTERANCE_TRAIL * 16000)) <= 160
+    padded = np.r_[np.zeros(8000), x, np.zeros(16000)] + rng.normal(0, 1e-3, len(x) + 24000)
+    first, end = speech_bounds(padded, 16000)
+    assert abs(first - 8000) < 0.06 * 16000 and abs(end - (8000 + len(x))) < 0.15 * 16000
+    assert recognizer.recognize(padded.astype(np.float32)).text == "move down"

@@ -159,3 +159,49 @@ def write_wav(path: str | Path, samples: np.ndarray, rate: int, channels: int = 
         w.setsampwidth(2)
         w.setframerate(rate)
         w.writeframes(float_to_pcm16(data))
+
+
+#: Seconds kept ahead of the first and past the last loud 10 ms frame when input is trimmed to
+#: its speech (:func:`speech_bounds`). The recognizer was tuned on recordings that start at the
+#: speech and end about 0.35 s after it (espeak-ng's files) and hears other cuts worse: the
+#: tuning voices at 160 wpm, 682 utterances with 0.5 s of room noise ahead and 1 s after, as a
+#: person's recording has (best phrase / accepted and right / accepted but wrong): untrimmed
+#: 89.3 / 86.4 / 8.2%, trimmed 93.7 / 88.7 / 3.2%; the tight files themselves 94.3 / 88.7 /
+#: 2.5% untrimmed, 94.1 / 89.2 / 2.9% trimmed. Lead and trail were chosen on streams
+#: (``docs/voice.md``): 0.04/0.4 s against 0.02/0.34, 0.04/0.34 and 0.08/0.34.
+SPEECH_LEAD = 0.04
+SPEECH_TRAIL = 0.4
+#: A frame is loud when it is this many dB over the room noise (and within 40 dB of the loudest).
+LOUD_OVER_NOISE_DB = 10.0
+
+
+def speech_bounds(
+    samples: np.ndarray,
+    rate: int,
+    lead: float = SPEECH_LEAD,
+    trail: float = SPEECH_TRAIL,
+    noise_percentile: float = 10.0,
+) -> tuple[int, int]:
+    """Where the speech in a stretch of audio is: (first, end) sample indices to cut at.
+
+    The room noise is the ``noise_percentile`` of the 10 ms frame energies; the speech runs from
+    the first to the last frame :data:`LOUD_OVER_NOISE_DB` over it, and ``lead`` / ``trail``
+    seconds are kept around that (as far as the audio reaches).
+
+    >>> x = np.r_[np.zeros(4800), 0.3 * np.sin(np.arange(8000) * 0.2), np.zeros(8000)]
+    >>> speech_bounds(x, 16000)
+    (4160, 19200)
+    """
+    n = max(rate // 100, 1)
+    frames = len(samples) // n
+    if frames == 0:
+        return 0, len(samples)
+    x = np.asarray(samples[: frames * n], dtype=np.float64).reshape(frames, n)
+    energy = 10 * np.log10(np.mean(x**2, axis=1) + 1e-12)
+    top = float(energy.max())
+    noise = float(np.percentile(energy, noise_percentile))
+    level = min(max(noise + LOUD_OVER_NOISE_DB, top - 40.0), top - 1.0)
+    loud = np.nonzero(energy > level)[0]
+    first = max(int(loud[0]) * n - round(lead * rate), 0)
+    end = min((int(loud[-1]) + 1) * n + round(trail * rate), len(samples))
+    return first, end

@@ -11,8 +11,6 @@ import subprocess
 from collections.abc import Iterable, Iterator
 from typing import IO
 
-import numpy as np
-
 from teachrl.errors import MissingExtraError, UserError, require
 from teachrl.speech.audio import MODEL_RATE
 
@@ -78,24 +76,13 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
     return _sounddevice_chunks(rate)
 
 
-#: Seconds of the stream around the Endpointer's bounds in which the speech's own start and end
-#: are looked for: the Endpointer decides on 30 ms frames over a 0.3 s window, so its bounds are
-#: rough (its end lies about 0.2 s past the speech).
+#: Seconds of the stream kept around the Endpointer's bounds, for the recognizer to find the
+#: speech's own start and end in (:func:`teachrl.speech.audio.speech_bounds`): the Endpointer
+#: decides on 30 ms frames over a 0.3 s window, so its bounds are rough (its end lies about 0.2 s
+#: past the speech). Tuning voices in streams (2,046 utterances, ``docs/voice.md``; best phrase /
+#: accepted and right / accepted but wrong): its own bounds 86.2 / 83.6 / 9.4%, this stretch
+#: trimmed to the speech 90.3 / 85.1 / 5.1%.
 ENDPOINT_CONTEXT = 0.3
-#: Seconds kept ahead of the first and past the last loud 10 ms frame of an utterance. The
-#: recognizer was tuned on recordings that start right at the speech and end about 0.35 s after
-#: it, and it hears other cuts worse. Measured on the tuning voices (1,798 utterances at 130-190
-#: wpm in streams over a -60 dBFS noise floor, clean and 20 dB noise; best phrase / accepted and
-#: right / accepted but wrong): lead 0.04 s, trail 0.4 s 91.1 / 85.7 / 5.2%; 0.04/0.34 90.9 /
-#: 85.0 / 5.5%; 0.02/0.34 90.1 / 84.1 / 4.9%; 0.08/0.34 90.5 / 79.4 / 4.3%; loud = 10 dB over
-#: the room noise (14 dB: 89.8 / 84.5 / 5.8%). The Endpointer's own bounds, on all 2,046
-#: utterances: 86.2 / 83.6 / 9.4%; the same utterances cut at their true bounds: 94.1 / 88.9 /
-#: 2.8% (at 160 wpm).
-UTTERANCE_LEAD = 0.04
-UTTERANCE_TRAIL = 0.4
-#: A frame is loud when it is this many dB over the room noise ahead of the speech (and within
-#: 40 dB of the utterance's loudest frame).
-LOUD_OVER_NOISE_DB = 10.0
 #: The longest utterance kept whole (seconds); longer speech keeps only its last part.
 LONGEST_UTTERANCE = 15.0
 
@@ -114,23 +101,19 @@ def utterance_spans(
     window: float = 0.3,
     ratio: float = 0.9,
     context: float = ENDPOINT_CONTEXT,
-    trim: bool = True,
 ) -> Iterator[tuple[int, bytes]]:
     """The utterances of a PCM stream, each with where it starts (for aligning with a script).
 
-    pocketsphinx's voice-activity Endpointer finds each utterance roughly; the stretch of the
-    stream from ``context`` seconds ahead of its start to ``context`` past its end (stopping
-    short of the next utterance) is then trimmed to the speech itself, by frame energy, keeping
-    :data:`UTTERANCE_LEAD` ahead and :data:`UTTERANCE_TRAIL` after (:func:`trim_to_speech`).
+    pocketsphinx's voice-activity Endpointer finds each utterance roughly; each is the stretch
+    of the stream from ``context`` seconds ahead of its start to ``context`` past its end
+    (stopping short of the next utterance), which the recognizer trims to the speech itself.
 
     Args:
         chunks: 16-bit mono PCM at ``rate``, in chunks of any size.
         rate: the sample rate (8, 16, 32 or 48 kHz work best).
         window: seconds of audio the speech/non-speech decision looks at.
         ratio: fraction of the window that must agree to switch.
-        context: seconds around the Endpointer's bounds to look in.
-        trim: trim to the speech; False yields the stretch as it is (with ``context`` 0: the
-            Endpointer's own bounds).
+        context: seconds kept around the Endpointer's bounds (0: its own bounds).
 
     Yields:
         (the stream's sample index where the utterance starts, its PCM), as soon as it ends.
@@ -146,11 +129,7 @@ def utterance_spans(
 
     def cut(first: int, end: int) -> tuple[int, bytes]:
         first = max(first, origin)
-        pcm = bytes(history[2 * (first - origin) : 2 * max(end - origin, 0)])
-        if not trim:
-            return first, pcm
-        a, b = trim_to_speech(pcm, rate)
-        return first + a, pcm[2 * a : 2 * b]
+        return first, bytes(history[2 * (first - origin) : 2 * max(end - origin, 0)])
 
     for chunk in chunks:
         buffer += chunk
@@ -182,31 +161,3 @@ def utterance_spans(
         yield cut(round((ep.speech_start - context) * rate), end)
     elif pending is not None:
         yield cut(pending[0], min(end, pending[1]))
-
-
-def trim_to_speech(
-    pcm: bytes,
-    rate: int,
-    lead: float = UTTERANCE_LEAD,
-    trail: float = UTTERANCE_TRAIL,
-    noise_frames: int = 20,
-) -> tuple[int, int]:
-    """Where to cut a stretch of audio around one utterance: (first, end) sample offsets.
-
-    The first ``noise_frames`` 10 ms frames are taken as room noise; the speech runs from the
-    first to the last frame :data:`LOUD_OVER_NOISE_DB` over it, and ``lead`` / ``trail``
-    seconds are kept around it (as far as the stretch reaches).
-    """
-    x = np.frombuffer(pcm, dtype="<i2").astype(np.float64) / 32768.0
-    n = max(rate // 100, 1)
-    frames = len(x) // n
-    if frames == 0:
-        return 0, len(x)
-    energy = 10 * np.log10(np.mean(x[: frames * n].reshape(frames, n) ** 2, axis=1) + 1e-12)
-    top = float(energy.max())
-    noise = float(np.median(energy[: min(noise_frames, frames)]))
-    level = min(max(noise + LOUD_OVER_NOISE_DB, top - 40.0), top - 1.0)
-    loud = np.nonzero(energy > level)[0]
-    first = max(int(loud[0]) * n - round(lead * rate), 0)
-    end = min((int(loud[-1]) + 1) * n + round(trail * rate), len(x))
-    return first, end
