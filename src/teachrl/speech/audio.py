@@ -171,6 +171,12 @@ def write_wav(path: str | Path, samples: np.ndarray, rate: int, channels: int = 
 #: (``docs/voice.md``): 0.04/0.4 s against 0.02/0.34, 0.04/0.34 and 0.08/0.34.
 SPEECH_LEAD = 0.04
 SPEECH_TRAIL = 0.4
+#: Seconds an end of the input must lose, at least, to be trimmed: the weak first and last
+#: sounds of a word ("up", "stop" in noise) can lie under the loudness threshold, so trimming
+#: audio that is already about the tuned shape would clip them. Trimmed always, the held-out
+#: voices' tight files went from 89.2% to 88.5%; with 0.2 s, 47 of the 2,046 tuning files were
+#: still cut (all ends of noisy words ending in a stop or an s); with 0.3 s none is.
+TRIM_SLACK = 0.3
 #: A frame is loud when it is this many dB over the room noise (and within 40 dB of the loudest).
 LOUD_OVER_NOISE_DB = 10.0
 
@@ -181,16 +187,20 @@ def speech_bounds(
     lead: float = SPEECH_LEAD,
     trail: float = SPEECH_TRAIL,
     noise_percentile: float = 10.0,
+    slack: float = TRIM_SLACK,
 ) -> tuple[int, int]:
     """Where the speech in a stretch of audio is: (first, end) sample indices to cut at.
 
     The room noise is the ``noise_percentile`` of the 10 ms frame energies; the speech runs from
     the first to the last frame :data:`LOUD_OVER_NOISE_DB` over it, and ``lead`` / ``trail``
-    seconds are kept around that (as far as the audio reaches).
+    seconds are kept around that. An end is cut only where it would lose more than ``slack``
+    seconds: audio already about that shape is left whole.
 
-    >>> x = np.r_[np.zeros(4800), 0.3 * np.sin(np.arange(8000) * 0.2), np.zeros(8000)]
+    >>> x = np.r_[np.zeros(8000), 0.3 * np.sin(np.arange(8000) * 0.2), np.zeros(16000)]
     >>> speech_bounds(x, 16000)
-    (4160, 19200)
+    (7360, 22400)
+    >>> speech_bounds(x[6000:20000], 16000)  # little silence either side: left whole
+    (0, 14000)
     """
     n = max(rate // 100, 1)
     frames = len(samples) // n
@@ -202,6 +212,7 @@ def speech_bounds(
     noise = float(np.percentile(energy, noise_percentile))
     level = min(max(noise + LOUD_OVER_NOISE_DB, top - 40.0), top - 1.0)
     loud = np.nonzero(energy > level)[0]
-    first = max(int(loud[0]) * n - round(lead * rate), 0)
-    end = min((int(loud[-1]) + 1) * n + round(trail * rate), len(samples))
-    return first, end
+    first = int(loud[0]) * n - round(lead * rate)
+    end = (int(loud[-1]) + 1) * n + round(trail * rate)
+    keep = round(slack * rate)
+    return (first if first > keep else 0), (end if len(samples) - end > keep else len(samples))

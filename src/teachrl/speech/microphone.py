@@ -82,7 +82,7 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
 #: past the speech). Tuning voices in streams (2,046 utterances, ``docs/voice.md``; best phrase /
 #: accepted and right / accepted but wrong): its own bounds 86.2 / 83.6 / 9.4%, this stretch
 #: trimmed to the speech 90.3 / 85.1 / 5.1%.
-ENDPOINT_CONTEXT = 0.3
+ENDPOINT_CONTEXT = 0.4
 #: The longest utterance kept whole (seconds); longer speech keeps only its last part.
 LONGEST_UTTERANCE = 15.0
 

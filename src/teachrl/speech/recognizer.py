@@ -6,7 +6,9 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
 1. Resample to 16 kHz (FFT, no aliasing), mix down, scale the peak to a fixed level and add a
    faint noise floor ("dither", -60 dBFS). Synthesized speech has perfectly silent stretches whose
    log energies wreck the cepstral features; the noise floor alone lifted a plain grammar from
-   62% to 92% on the tuning voices.
+   62% to 92% on the tuning voices. Before that, trim the input to its speech, 0.04 s ahead and
+   0.4 s after (``audio.speech_bounds``): the shape of the recordings it was tuned on; a
+   recording with long silences, or an utterance cut from a stream, is heard worse otherwise.
 2. Search a JSGF grammar generated from the vocabulary, with a wider word beam (1e-48).
 3. When the best path stops inside a phrase (pocketsphinx then returns a partial phrase such as
    "move"), take the first complete phrase from the n-best list instead. Unless the grammar's
