@@ -44,7 +44,7 @@ from teachrl.storage.vocabulary import load_vocabulary
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
 STREAM_CUTS = {
     "the Endpointer's bounds": (0.0, False),
-    "widened by 0.3 s, trimmed to the speech (default)": (ENDPOINT_CONTEXT, True),
+    f"widened by {ENDPOINT_CONTEXT:g} s, silence trimmed (default)": (ENDPOINT_CONTEXT, True),
 }
 """How the stream section cuts utterances: seconds kept around the Endpointer's bounds, and
 whether the recognizer trims them to the speech (``RecognizerConfig.trim_silence``)."""

@@ -12,7 +12,13 @@ import pytest
 from typer.testing import CliRunner
 
 from teachrl.cli import app
-from teachrl.speech.audio import float_to_pcm16, pcm16_to_float, resample, speech_bounds
+from teachrl.speech.audio import (
+    TRIM_SLACK,
+    float_to_pcm16,
+    pcm16_to_float,
+    resample,
+    speech_bounds,
+)
 from teachrl.speech.corpus import speech_stream, spoken_stream, synthesize
 from teachrl.speech.microphone import segment_utterances, utterance_spans
 from teachrl.speech.recognizer import Recognizer
@@ -115,12 +121,13 @@ def test_stream_utterances_trim_to_the_shape_of_a_recording() -> None:
     cuts = list(utterance_spans(chunks))
     assert len(cuts) == 2
     for (first, audio), (start, end) in zip(cuts, spans, strict=True):
-        # The stretch holds the whole clip with room to spare, and trimmed to its speech it has
-        # the clip's shape (espeak-ng's clips start at the speech and end with ~0.35 s of
-        # silence), the shape the recognizer was tuned on.
+        # The stretch holds the whole clip with room to spare, and trimmed it has about the
+        # clip's shape (espeak-ng's clips start at the speech and end with ~0.35 s of silence),
+        # the shape the recognizer was tuned on: its end is cut only where more than the slack
+        # would go.
         a, b = speech_bounds(pcm16_to_float(audio), 16000)
         assert first < start and abs(first + a - start) < 0.06 * 16000
-        assert abs(first + b - end) < 0.15 * 16000
+        assert end - 0.15 * 16000 < first + b < end + (TRIM_SLACK + 0.1) * 16000
     assert [p for _, p in cuts] == list(segment_utterances(chunks))
 
 

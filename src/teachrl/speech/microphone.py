@@ -79,9 +79,10 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
 #: Seconds of the stream kept around the Endpointer's bounds, for the recognizer to find the
 #: speech's own start and end in (:func:`teachrl.speech.audio.speech_bounds`): the Endpointer
 #: decides on 30 ms frames over a 0.3 s window, so its bounds are rough (its end lies about 0.2 s
-#: past the speech). Tuning voices in streams (2,046 utterances, ``docs/voice.md``; best phrase /
-#: accepted and right / accepted but wrong): its own bounds 86.2 / 83.6 / 9.4%, this stretch
-#: trimmed to the speech 90.3 / 85.1 / 5.1%.
+#: past the speech). It is more than the trimming's lead and slack (0.04 + 0.3 s), so the
+#: stretch's start is always trimmed. Tuning voices in streams (2,046 utterances,
+#: ``docs/voice.md``; best phrase / accepted and right / accepted but wrong): the Endpointer's
+#: own bounds 86.2 / 83.6 / 9.4%, this stretch as the recognizer trims it 90.7 / 86.5 / 6.3%.
 ENDPOINT_CONTEXT = 0.4
 #: The longest utterance kept whole (seconds); longer speech keeps only its last part.
 LONGEST_UTTERANCE = 15.0

@@ -6,9 +6,10 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
 1. Resample to 16 kHz (FFT, no aliasing), mix down, scale the peak to a fixed level and add a
    faint noise floor ("dither", -60 dBFS). Synthesized speech has perfectly silent stretches whose
    log energies wreck the cepstral features; the noise floor alone lifted a plain grammar from
-   62% to 92% on the tuning voices. Before that, trim the input to its speech, 0.04 s ahead and
-   0.4 s after (``audio.speech_bounds``): the shape of the recordings it was tuned on; a
-   recording with long silences, or an utterance cut from a stream, is heard worse otherwise.
+   62% to 92% on the tuning voices. Before that, cut excess silence, to 0.04 s ahead of the
+   speech and 0.4 s after (``audio.speech_bounds``): the shape of the recordings it was tuned
+   on; a recording with long silences, or an utterance cut from a stream, is heard worse
+   otherwise.
 2. Search a JSGF grammar generated from the vocabulary, with a wider word beam (1e-48).
 3. When the best path stops inside a phrase (pocketsphinx then returns a partial phrase such as
    "move"), take the first complete phrase from the n-best list instead. Unless the grammar's
@@ -106,9 +107,10 @@ class RecognizerConfig:
     silence_dbfs: float = -55.0
     """Input quieter than this holds no speech: confidence 0."""
     trim_silence: bool = True
-    """Cut the input to its speech, 0.04 s ahead and 0.4 s after (``audio.speech_bounds``), the
-    shape of the recordings the recognizer was tuned on: a recording with 0.5 s of room noise
-    ahead and 1 s after is recognized 93.7% right instead of 89.3% (tuning voices)."""
+    """Cut excess silence: keep 0.04 s ahead of the speech and 0.4 s after it, where more than
+    0.3 s would go (``audio.speech_bounds``), the shape of the recordings the recognizer was
+    tuned on. A recording with 0.5 s of room noise ahead and 1 s after is recognized 93.7% right
+    instead of 89.3% (tuning voices); tight recordings are left as they are."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
     """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
     phone_variants: tuple[tuple[str, str], ...] = (
