@@ -8,6 +8,8 @@ speech and noise is rejected.
     .venv/bin/python benchmarks/bench_speech.py            # full corpus (about 6 minutes)
     .venv/bin/python benchmarks/bench_speech.py --quick    # one speed, no noise
     .venv/bin/python benchmarks/bench_speech.py --no-stream  # files only (about 3 minutes)
+    .venv/bin/python benchmarks/bench_speech.py --padded   # also: files with long silences
+    .venv/bin/python benchmarks/bench_speech.py --voices tuning  # the tuning voices (in-sample)
 
 The same utterances are also joined into streams over a room-noise floor and cut by the
 Endpointer, as the microphone path (``teachrl hear --mic``, ``teach --voice``) does, once at
@@ -31,6 +33,8 @@ from teachrl.speech.audio import MODEL_RATE, float_to_pcm16, read_wav, resample,
 from teachrl.speech.corpus import (
     HELD_OUT_SPEEDS,
     HELD_OUT_VOICES,
+    TUNING_SPEEDS,
+    TUNING_VOICES,
     CorpusItem,
     build_corpus,
     speech_stream,
@@ -124,6 +128,32 @@ def stream_results(
     return out
 
 
+def padded_results(
+    recognizer: Recognizer, items: list[CorpusItem]
+) -> dict[str, dict[str, list[bool]]]:
+    """The files again with 0.5 s of room noise ahead and 1 s after, as a person's recording
+    has, recognized with and without trimming the excess silence."""
+    rng = np.random.default_rng(2)
+    untrimmed = Recognizer(recognizer.vocabulary, replace(recognizer.config, trim_silence=False))
+    out: dict[str, dict[str, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    for item in items:
+        audio = read_wav(item.path)
+        x = resample(audio.samples, audio.rate)
+        # The noise of a noisy file goes on; a clean one gets a -60 dBFS room-noise floor.
+        sigma = float(np.std(x[-160:])) if item.snr_db is not None else 1e-3
+        if item.snr_db is None:
+            x = x + rng.normal(0, sigma, len(x)).astype(np.float32)
+        pad = [rng.normal(0, sigma, round(k * MODEL_RATE)).astype(np.float32) for k in (0.5, 1.0)]
+        padded = np.concatenate([pad[0], x, pad[1]])
+        for name, hearer in (("untrimmed", untrimmed), ("excess silence trimmed", recognizer)):
+            res = hearer.recognize(padded)
+            s = out[name]
+            s["best"].append(res.best == item.phrase)
+            s["accepted"].append(res.text == item.phrase)
+            s["wrong"].append(res.text not in (None, item.phrase))
+    return out
+
+
 def main() -> None:
     """Run the benchmark and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -131,18 +161,31 @@ def main() -> None:
     parser.add_argument(
         "--no-stream", action="store_true", help="skip the streams cut by the Endpointer"
     )
+    parser.add_argument(
+        "--padded", action="store_true", help="also the files with long silences around them"
+    )
+    parser.add_argument(
+        "--voices",
+        choices=("held-out", "tuning"),
+        default="held-out",
+        help="which voices (tuning: what the settings were fitted on, so in-sample)",
+    )
     args = parser.parse_args()
     vocab = load_vocabulary()
-    speeds = (150,) if args.quick else HELD_OUT_SPEEDS
+    tuning = args.voices == "tuning"
+    voices = TUNING_VOICES if tuning else HELD_OUT_VOICES
+    kind = "tuning (in-sample)" if tuning else "held-out"
+    speeds = (TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS)[1:2] if args.quick else None
+    speeds = speeds or (TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS)
     snrs = (None,) if args.quick else (None, 20.0)
     console = Console(width=120)
     recognizer = Recognizer(vocab)
     baseline = plain_jsgf_decoder(vocab)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        items = build_corpus(vocab.phrases, HELD_OUT_VOICES, speeds, tmp, snrs=snrs)
+        items = build_corpus(vocab.phrases, voices, speeds, tmp, snrs=snrs)
         console.print(
-            f"corpus: {len(items)} utterances, {len(HELD_OUT_VOICES)} held-out voices x speeds "
+            f"corpus: {len(items)} utterances, {len(voices)} {kind} voices x speeds "
             f"{speeds} x noise {snrs}, built in {time.perf_counter() - t0:.0f} s"
         )
         stats: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
@@ -164,7 +207,7 @@ def main() -> None:
         # Out-of-vocabulary speech and noise: should be rejected.
         rejected: dict[str, list[bool]] = defaultdict(list)
         rng = np.random.default_rng(0)
-        for voice in HELD_OUT_VOICES:
+        for voice in voices:
             for text in OUT_OF_VOCABULARY:
                 a = synthesize(text, voice, 150)
                 rejected["out-of-vocabulary speech"].append(
@@ -178,8 +221,9 @@ def main() -> None:
                     recognizer.recognize_file(f"{tmp}/noise.wav").text is None
                 )
         streams = {} if args.no_stream else stream_results(recognizer, items, snrs)
+        padded = padded_results(recognizer, items) if args.padded else {}
 
-    table = Table(title="Utterance accuracy on held-out espeak-ng voices (whole vocabulary)")
+    table = Table(title=f"Utterance accuracy on {kind} espeak-ng voices (whole vocabulary)")
     for col in (
         "voice / condition",
         "n",
@@ -221,6 +265,17 @@ def main() -> None:
                 *(f"{np.mean(s[k]):.1%}" for k in ("missed", "merged")),
             )
         console.print(st)
+    if padded:
+        pt = Table(title="The same files with 0.5 s of room noise ahead and 1 s after")
+        for col in ("recognizer", "n", "best", "accepted", "accepted wrong"):
+            pt.add_column(col, justify="right" if col != "recognizer" else "left")
+        for key, s in padded.items():
+            pt.add_row(
+                key,
+                str(len(s["best"])),
+                *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
+            )
+        console.print(pt)
     console.print(
         f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
         f"({decode_s:.1f} s for {audio_s:.1f} s of audio)"

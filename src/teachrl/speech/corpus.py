@@ -37,6 +37,8 @@ TUNING_VOICES = (
     "en-us+klatt",
     "en-gb-x-rp+f1",
 )
+#: Speaking rates (words per minute) of the tuning corpus.
+TUNING_SPEEDS = (130, 160, 190)
 #: The espeak-ng base voices of the held-out voices (``en`` is gmw/en, the same file as en-gb):
 #: no tuning voice may use one of them.
 HELD_OUT_BASES = ("en-gb", "en", "en-gb-scotland", "en-029", "en-us-nyc")
