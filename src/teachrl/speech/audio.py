@@ -164,11 +164,11 @@ def write_wav(path: str | Path, samples: np.ndarray, rate: int, channels: int = 
 #: Seconds kept ahead of the first and past the last loud 10 ms frame when input is trimmed to
 #: its speech (:func:`speech_bounds`). The recognizer was tuned on recordings that start at the
 #: speech and end about 0.35 s after it (espeak-ng's files) and hears other cuts worse: the
-#: tuning voices at 160 wpm, 682 utterances with 0.5 s of room noise ahead and 1 s after, as a
-#: person's recording has (best phrase / accepted and right / accepted but wrong): untrimmed
-#: 89.3 / 86.4 / 8.2%, trimmed 93.7 / 88.7 / 3.2%; the tight files themselves 94.3 / 88.7 /
-#: 2.5% untrimmed, 94.1 / 89.2 / 2.9% trimmed. Lead and trail were chosen on streams
-#: (``docs/voice.md``): 0.04/0.4 s against 0.02/0.34, 0.04/0.34 and 0.08/0.34.
+#: tuning voices' 2,046 utterances with 0.5 s of room noise ahead and 1 s after, as a person's
+#: recording has (best phrase / accepted and right / accepted but wrong; ``bench_speech.py
+#: --voices tuning --padded``): untrimmed 88.8 / 84.7 / 8.6%, trimmed 92.1 / 86.4 / 4.5%. Lead
+#: and trail were chosen on streams (``docs/voice.md``): 0.04/0.4 s against 0.02/0.34,
+#: 0.04/0.34 and 0.08/0.34.
 SPEECH_LEAD = 0.04
 SPEECH_TRAIL = 0.4
 #: Seconds an end of the input must lose, at least, to be trimmed: the weak first and last

@@ -82,7 +82,8 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
 #: past the speech). It is more than the trimming's lead and slack (0.04 + 0.3 s), so the
 #: stretch's start is always trimmed. Tuning voices in streams (2,046 utterances,
 #: ``docs/voice.md``; best phrase / accepted and right / accepted but wrong): the Endpointer's
-#: own bounds 86.2 / 83.6 / 9.4%, this stretch as the recognizer trims it 90.7 / 86.5 / 6.3%.
+#: own bounds 85.9 / 83.3 / 9.4%, this stretch as the recognizer trims it 91.3 / 86.7 / 5.7%
+#: (``bench_speech.py --voices tuning``).
 ENDPOINT_CONTEXT = 0.4
 #: The longest utterance kept whole (seconds); longer speech keeps only its last part.
 LONGEST_UTTERANCE = 15.0

@@ -109,8 +109,9 @@ class RecognizerConfig:
     trim_silence: bool = True
     """Cut excess silence: keep 0.04 s ahead of the speech and 0.4 s after it, where more than
     0.3 s would go (``audio.speech_bounds``), the shape of the recordings the recognizer was
-    tuned on. A recording with 0.5 s of room noise ahead and 1 s after is recognized 93.7% right
-    instead of 89.3% (tuning voices); tight recordings are left as they are."""
+    tuned on. A recording with 0.5 s of room noise ahead and 1 s after is recognized 92.1% right
+    instead of 88.8% on the tuning voices, 89.2% instead of 82.6% on the held-out ones
+    (``bench_speech.py --padded``); tight recordings are left as they are."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
     """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
     phone_variants: tuple[tuple[str, str], ...] = (
