@@ -154,6 +154,20 @@ def padded_results(
     return out
 
 
+def share_table(
+    title: str, first: str, results: dict[str, dict[str, list[bool]]], columns: tuple[str, ...]
+) -> Table:
+    """A table of the share of True in each of ``columns``, a row per entry of ``results``."""
+    names = {"wrong": "accepted wrong"}
+    table = Table(title=title)
+    table.add_column(first)
+    for col in ("n", *columns):
+        table.add_column(names.get(col, col), justify="right")
+    for key, s in results.items():
+        table.add_row(key, str(len(s["best"])), *(f"{np.mean(s[k]):.1%}" for k in columns))
+    return table
+
+
 def main() -> None:
     """Run the benchmark and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -254,28 +268,23 @@ def main() -> None:
         rej.add_row(key, str(len(r)), f"{np.mean(r):.1%}")
     console.print(rej)
     if streams:
-        st = Table(title="The same utterances in streams cut by the Endpointer (microphone path)")
-        for col in ("cut", "n", "best", "accepted", "accepted wrong", "missed", "merged"):
-            st.add_column(col, justify="right" if col != "cut" else "left")
-        for key, s in streams.items():
-            st.add_row(
-                key,
-                str(len(s["best"])),
-                *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
-                *(f"{np.mean(s[k]):.1%}" for k in ("missed", "merged")),
+        console.print(
+            share_table(
+                "The same utterances in streams cut by the Endpointer (microphone path)",
+                "cut",
+                streams,
+                ("best", "accepted", "wrong", "missed", "merged"),
             )
-        console.print(st)
+        )
     if padded:
-        pt = Table(title="The same files with 0.5 s of room noise ahead and 1 s after")
-        for col in ("recognizer", "n", "best", "accepted", "accepted wrong"):
-            pt.add_column(col, justify="right" if col != "recognizer" else "left")
-        for key, s in padded.items():
-            pt.add_row(
-                key,
-                str(len(s["best"])),
-                *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
+        console.print(
+            share_table(
+                "The same files with 0.5 s of room noise ahead and 1 s after",
+                "recognizer",
+                padded,
+                ("best", "accepted", "wrong"),
             )
-        console.print(pt)
+        )
     console.print(
         f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
         f"({decode_s:.1f} s for {audio_s:.1f} s of audio)"
