@@ -23,7 +23,9 @@ import argparse
 import tempfile
 import time
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -42,7 +44,7 @@ from teachrl.speech.corpus import (
 )
 from teachrl.speech.grammar import jsgf_grammar
 from teachrl.speech.microphone import CHUNK_BYTES, ENDPOINT_CONTEXT, utterance_spans
-from teachrl.speech.recognizer import Recognizer
+from teachrl.speech.recognizer import Recognition, Recognizer
 from teachrl.storage.vocabulary import load_vocabulary
 
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
@@ -74,6 +76,13 @@ def plain_decode(decoder: object, samples: np.ndarray, rate: int) -> str:
     return hyp.hypstr if hyp is not None else ""
 
 
+def tally(s: Mapping[str, list[Any]], res: Recognition | None, phrase: str) -> None:
+    """Count one result (None: no utterance to recognize) against the phrase said."""
+    s["best"].append(res is not None and res.best == phrase)
+    s["accepted"].append(res is not None and res.text == phrase)
+    s["wrong"].append(res is not None and res.text not in (None, phrase))
+
+
 def stream_results(
     recognizer: Recognizer, items: list[CorpusItem], snrs: tuple[float | None, ...]
 ) -> dict[str, dict[str, list[bool]]]:
@@ -86,6 +95,8 @@ def stream_results(
         if item.snr_db is None:
             groups[(item.voice, item.speed)].append(item)
     rng = np.random.default_rng(1)
+    # A recognizer of its own for each section (a decoder's front end carries state from one
+    # utterance to the next, so sharing one would make a section's figures depend on the other's).
     recognizers = {
         True: recognizer,
         False: Recognizer(recognizer.vocabulary, replace(recognizer.config, trim_silence=False)),
@@ -119,10 +130,7 @@ def stream_results(
                         )
                         > 1
                     )
-                    res = None if missed or merged else cuts[i][2]
-                    s["best"].append(res is not None and res.best == item.phrase)
-                    s["accepted"].append(res is not None and res.text == item.phrase)
-                    s["wrong"].append(res is not None and res.text not in (None, item.phrase))
+                    tally(s, None if missed or merged else cuts[i][2], item.phrase)
                     s["missed"].append(missed)
                     s["merged"].append(merged)
     return out
@@ -146,11 +154,7 @@ def padded_results(
         pad = [rng.normal(0, sigma, round(k * MODEL_RATE)).astype(np.float32) for k in (0.5, 1.0)]
         padded = np.concatenate([pad[0], x, pad[1]])
         for name, hearer in (("untrimmed", untrimmed), ("excess silence trimmed", recognizer)):
-            res = hearer.recognize(padded)
-            s = out[name]
-            s["best"].append(res.best == item.phrase)
-            s["accepted"].append(res.text == item.phrase)
-            s["wrong"].append(res.text not in (None, item.phrase))
+            tally(out[name], hearer.recognize(padded), item.phrase)
     return out
 
 
@@ -189,8 +193,8 @@ def main() -> None:
     tuning = args.voices == "tuning"
     voices = TUNING_VOICES if tuning else HELD_OUT_VOICES
     kind = "tuning (in-sample)" if tuning else "held-out"
-    speeds = (TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS)[1:2] if args.quick else None
-    speeds = speeds or (TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS)
+    all_speeds = TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS
+    speeds = all_speeds[1:2] if args.quick else all_speeds  # --quick: the middle speed
     snrs = (None,) if args.quick else (None, 20.0)
     console = Console(width=120)
     recognizer = Recognizer(vocab)
@@ -212,9 +216,7 @@ def main() -> None:
             plain = plain_decode(baseline, audio.samples, audio.rate)
             for key in (item.voice, f"noise {item.snr_db or 'clean'}", "overall"):
                 s = stats[key]
-                s["best"].append(res.best == item.phrase)
-                s["accepted"].append(res.text == item.phrase)
-                s["wrong"].append(res.text is not None and res.text != item.phrase)
+                tally(s, res, item.phrase)
                 s["plain"].append(plain == item.phrase)
                 s["audio_s"].append(res.duration)
                 s["decode_s"].append(res.decode_seconds)

@@ -16,6 +16,7 @@ import numpy as np
 
 from teachrl.errors import UserError
 from teachrl.speech.audio import MODEL_RATE, Audio, float_to_pcm16, resample, write_wav
+from teachrl.speech.loudness import loudness_dbfs
 
 #: Voices the recognizer settings were tuned on: the first six for the decoder settings and the
 #: phone-loop costs, all eleven for the accent variants and the n-best rescorer. They are
@@ -96,8 +97,6 @@ def _parse_stream_wav(data: bytes) -> tuple[int, bytes]:
 
 def add_noise(samples: np.ndarray, snr_db: float, rng: np.random.Generator) -> np.ndarray:
     """White noise at ``snr_db`` below the speech level (loudest half of the signal)."""
-    from teachrl.speech.loudness import loudness_dbfs
-
     level = loudness_dbfs(samples, 16000)
     sigma = 10 ** ((level - snr_db) / 20)
     return (samples + rng.normal(0.0, sigma, len(samples))).astype(np.float32)
@@ -130,8 +129,6 @@ def speech_stream(
     x = np.concatenate(parts)
     x = x + rng.normal(0.0, 10 ** (floor_dbfs / 20), len(x)).astype(np.float32)
     if snr_db is not None:
-        from teachrl.speech.loudness import loudness_dbfs
-
         level = loudness_dbfs(np.concatenate(clips), rate)  # the speech's level, not the pauses'
         x = x + rng.normal(0.0, 10 ** ((level - snr_db) / 20), len(x)).astype(np.float32)
     return x, spans

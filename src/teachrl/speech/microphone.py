@@ -146,8 +146,8 @@ def utterance_spans(
                 pending = (first, round((ep.speech_end + context) * rate))
             if pending is not None and (ep.in_speech or now >= pending[1]):
                 # The stretch ends early when the next utterance has begun within it.
-                end = min(pending[1], round(ep.speech_start * rate)) if ep.in_speech else now
-                yield cut(pending[0], min(end, pending[1]))
+                end = min(pending[1], round(ep.speech_start * rate)) if ep.in_speech else pending[1]
+                yield cut(pending[0], end)
                 pending = None
             if pending is None:
                 excess = len(history) // 2 - (

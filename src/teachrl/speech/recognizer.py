@@ -362,9 +362,7 @@ class Recognizer:
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
         self._decoder.activate_search(search)
-        self._decoder.start_utt()
-        self._decoder.process_raw(pcm, full_utt=True)
-        self._decoder.end_utt()
+        _run(self._decoder, pcm)
         return self._decoder.hyp(), self._decoder.n_frames()
 
     def _nbest(self, decoder: Any) -> tuple[str, float, dict[str, float]]:
@@ -391,9 +389,7 @@ class Recognizer:
         out = []
         for warp in self.config.warps:
             d = self._warped_decoder(warp)
-            d.start_utt()
-            d.process_raw(pcm, full_utt=True)
-            d.end_utt()
+            _run(d, pcm)
             best, _, scores = self._nbest(d)
             out.append((best, scores))
         return out
@@ -548,6 +544,13 @@ class Recognizer:
         """
         audio = read_wav(path)
         return self.recognize(audio.samples, audio.rate)
+
+
+def _run(decoder: Any, pcm: bytes) -> None:
+    """Decode one whole utterance with a decoder's active search."""
+    decoder.start_utt()
+    decoder.process_raw(pcm, full_utt=True)
+    decoder.end_utt()
 
 
 def make_recognizer(
