@@ -44,7 +44,7 @@ from teachrl.speech.corpus import (
 )
 from teachrl.speech.grammar import jsgf_grammar
 from teachrl.speech.microphone import CHUNK_BYTES, ENDPOINT_CONTEXT, utterance_spans
-from teachrl.speech.recognizer import Recognition, Recognizer
+from teachrl.speech.recognizer import Recognition, Recognizer, RecognizerConfig
 from teachrl.storage.vocabulary import load_vocabulary
 
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
@@ -158,6 +158,37 @@ def padded_results(
     return out
 
 
+def session_results(vocabulary: Any, items: list[CorpusItem]) -> dict[str, dict[str, list[Any]]]:
+    """Each voice's utterances as one teaching session, in a shuffled order (seeded by the
+    voice), heard by the default recognizer, which adapts to the speaker as it goes
+    (``RecognizerConfig.adaptation``); the speaker is forgotten between voices. Also counts the
+    utterances after the first transform ("adapted") and the decode time with the adaptation's
+    own work (aligning accepted utterances, fitting transforms, rebuilding decoders) included."""
+    recognizer = Recognizer(vocabulary)
+    by_voice: dict[str, list[CorpusItem]] = defaultdict(list)
+    for item in items:
+        by_voice[item.voice].append(item)
+    out: dict[str, dict[str, list[Any]]] = defaultdict(lambda: defaultdict(list))
+    for voice, group in by_voice.items():
+        order = list(group)
+        np.random.default_rng(sum(map(ord, voice))).shuffle(order)  # type: ignore[arg-type]
+        recognizer.reset_speaker()
+        for item in order:
+            audio = read_wav(item.path)
+            adapted = recognizer.adapted > 0
+            start = time.perf_counter()
+            res = recognizer.recognize(audio.samples, audio.rate)
+            seconds = time.perf_counter() - start  # with the adaptation after the result
+            for key in (voice, "overall"):
+                s = out[key]
+                tally(s, res, item.phrase)
+                if adapted:
+                    s["adapted"].append(res.best == item.phrase)
+                s["audio_s"].append(res.duration)
+                s["decode_s"].append(seconds)
+    return out
+
+
 def share_table(
     title: str, first: str, results: dict[str, dict[str, list[bool]]], columns: tuple[str, ...]
 ) -> Table:
@@ -197,7 +228,8 @@ def main() -> None:
     speeds = all_speeds[1:2] if args.quick else all_speeds  # --quick: the middle speed
     snrs = (None,) if args.quick else (None, 20.0)
     console = Console(width=120)
-    recognizer = Recognizer(vocab)
+    # Each utterance on its own: no speaker adaptation (the sessions section adapts).
+    recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None))
     baseline = plain_jsgf_decoder(vocab)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -236,10 +268,14 @@ def main() -> None:
                 rejected["white noise"].append(
                     recognizer.recognize_file(f"{tmp}/noise.wav").text is None
                 )
+        sessions = session_results(vocab, items)
         streams = {} if args.no_stream else stream_results(recognizer, items, snrs)
         padded = padded_results(recognizer, items) if args.padded else {}
 
-    table = Table(title=f"Utterance accuracy on {kind} espeak-ng voices (whole vocabulary)")
+    table = Table(
+        title=f"Utterance accuracy on {kind} espeak-ng voices (whole vocabulary), "
+        "each utterance alone"
+    )
     for col in (
         "voice / condition",
         "n",
@@ -262,6 +298,22 @@ def main() -> None:
             style="bold" if key == "overall" else None,
         )
     console.print(table)
+    ses = Table(
+        title="The same utterances as one teaching session per voice, the recognizer adapting "
+        "to the speaker (default)"
+    )
+    for col in ("voice", "n", "best", "accepted", "accepted wrong", "best once adapted", "RTF"):
+        ses.add_column(col, justify="left" if col == "voice" else "right")
+    for key, s in sessions.items():
+        ses.add_row(
+            key,
+            str(len(s["best"])),
+            *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
+            f"{np.mean(s['adapted']):.1%} of {len(s['adapted'])}",
+            f"{sum(s['decode_s']) / sum(s['audio_s']):.3f}",
+            style="bold" if key == "overall" else None,
+        )
+    console.print(ses)
     rej = Table(title="Rejection (confidence below the threshold)")
     rej.add_column("input")
     rej.add_column("n", justify="right")
@@ -289,7 +341,9 @@ def main() -> None:
         )
     console.print(
         f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
-        f"({decode_s:.1f} s for {audio_s:.1f} s of audio)"
+        f"({decode_s:.1f} s for {audio_s:.1f} s of audio) each utterance alone; "
+        f"{sum(sessions['overall']['decode_s']) / sum(sessions['overall']['audio_s']):.3f} "
+        "in the sessions, with the adaptation's work"
     )
     console.print(
         "tuned: best = the recognizer's phrase is right; accepted = right and above the "

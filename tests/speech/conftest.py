@@ -10,7 +10,7 @@ import pytest
 
 from teachrl.core.vocabulary import Vocabulary
 from teachrl.speech.corpus import CorpusItem, build_corpus, espeak_available
-from teachrl.speech.recognizer import Recognizer
+from teachrl.speech.recognizer import Recognizer, RecognizerConfig
 from teachrl.storage.vocabulary import load_vocabulary
 
 if not espeak_available():
@@ -29,8 +29,9 @@ def vocabulary() -> Vocabulary:
 
 @pytest.fixture(scope="session")
 def recognizer(vocabulary: Vocabulary) -> Recognizer:
-    """One recognizer for the session (building it takes a second)."""
-    return Recognizer(vocabulary)
+    """One recognizer for the session, each utterance heard on its own: the tests mix voices,
+    so it does not adapt to a speaker (``test_adaptation`` covers that)."""
+    return Recognizer(vocabulary, RecognizerConfig(adaptation=None))
 
 
 @pytest.fixture(scope="session")

@@ -140,7 +140,7 @@ def test_rescoring_never_overturns_a_confident_grammar_result(
 ) -> None:
     from teachrl.speech.recognizer import RESCORE_KEEP_CONFIDENCE
 
-    plain = Recognizer(vocabulary, RecognizerConfig(rescore=False))
+    plain = Recognizer(vocabulary, RecognizerConfig(rescore=False, adaptation=None))
     for item in corpus[::4]:
         before, after = plain.recognize_file(item.path), recognizer.recognize_file(item.path)
         assert after.best in after.nbest and before.best in after.nbest

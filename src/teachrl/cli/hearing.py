@@ -45,6 +45,13 @@ def hear(
     min_confidence: Annotated[
         float | None, typer.Option(help="Reject results below this confidence (0..1).")
     ] = None,
+    adapt: Annotated[
+        bool,
+        typer.Option(
+            help="Adapt to the speaker of a stream or the microphone as they speak (after 10, "
+            "20 and 40 accepted utterances)."
+        ),
+    ] = True,
 ) -> None:
     """Print what was heard and what it means (reward, command or control).
 
@@ -57,8 +64,10 @@ def hear(
         raise UserError("--raw needs a FILE, or - for standard input")
     if mic == (file is not None):
         raise UserError("give a WAV file, --raw FILE (or - for standard input), or --mic")
-    recognizer = make_recognizer(vocabulary, min_confidence)
-    if file is not None and not raw:
+    single = file is not None and not raw
+    # One recording is too little to adapt on.
+    recognizer = make_recognizer(vocabulary, min_confidence, adapt=adapt and not single)
+    if single:
         result = recognizer.recognize_file(file)
         typer.echo(to_json(result) if json_output else describe(result))
         return

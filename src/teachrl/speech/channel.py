@@ -49,8 +49,9 @@ class ChannelConfig:
     """Speaking rates in words per minute, one drawn at random per utterance."""
     snrs: tuple[float | None, ...] = (None,)
     """Signal-to-noise ratios in dB (None: clean), one drawn at random per utterance."""
-    recognizer: RecognizerConfig = field(default_factory=RecognizerConfig)
-    """The recognizer settings."""
+    recognizer: RecognizerConfig = field(default_factory=lambda: RecognizerConfig(adaptation=None))
+    """The recognizer settings; no speaker adaptation by default, since the channel draws a
+    voice per utterance (and caches what each voice was heard as)."""
 
     def __post_init__(self) -> None:
         if not self.voices or not self.speeds or not self.snrs:

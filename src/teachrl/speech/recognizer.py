@@ -23,6 +23,10 @@ How it decodes (each step was measured on a tuning corpus of espeak-ng voices; s
    really is that phrase and low for other words and noise, and so is the phone loop's nearness
    to the phrase's pronunciation. A logistic function of both, fitted on in-vocabulary vs
    out-of-vocabulary utterances, maps them to 0..1.
+5. Speaker adaptation (``adaptation``): an accepted utterance is aligned to its phrase, and after
+   10, 20 and 40 of them the acoustic model's means are fitted to the speaker (MLLR, then MAP)
+   and the decoders rebuilt on them. Nothing is labelled: the recognizer learns from what it
+   heard with confidence.
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ import math
 import threading
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +45,7 @@ import numpy as np
 
 from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError, require
+from teachrl.speech.adaptation import AdaptationConfig, SpeakerAdapter
 from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample, speech_bounds
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
@@ -159,6 +164,9 @@ class RecognizerConfig:
     """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
     """How loudness and speaking rate become an intensity factor."""
+    adaptation: AdaptationConfig | None = field(default_factory=AdaptationConfig)
+    """Speaker adaptation (``adaptation``): after enough accepted utterances, fit the acoustic
+    model to the speaker, unsupervised; None decodes every utterance with the model as shipped."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_confidence <= 1.0:
@@ -262,14 +270,13 @@ class Recognizer:
         ps: Any = require("pocketsphinx", "speech")
         self.vocabulary = vocabulary
         self.config = config or RecognizerConfig()
-        options = {"wbeam": self.config.wbeam, **dict(self.config.decoder_options)}
-        self._decoder = ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **options)
-        for word, phones in self.config.extra_pronunciations.items():
-            self._decoder.add_word(word, phones, True)
+        self._ps = ps
+        self._options = {"wbeam": self.config.wbeam, **dict(self.config.decoder_options)}
+        self._means: Path | None = None  # the speaker-adapted means, once fitted
+        self._build()
         missing = missing_words(vocabulary.words, self._decoder.lookup_word)
         if missing:
             raise UnknownWordError(missing)
-        self._add_variants()
         self._phones = {w: len(self._decoder.lookup_word(w).split()) for w in vocabulary.words}
         self._pronunciations = {
             p: [
@@ -278,17 +285,61 @@ class Recognizer:
             ]
             for p in vocabulary.phrases
         }
-        self._decoder.add_jsgf_string("phrase", jsgf_grammar(vocabulary))
+        self._adapter: SpeakerAdapter | None = None
+        if self.config.adaptation is not None:
+            self._adapter = SpeakerAdapter(ps, self._dictionary(), self.config.adaptation)
+        self._lock = threading.Lock()
+
+    def _build(self, means: Path | None = None) -> None:
+        """Build the main decoder (grammar and phone loop); the warped ones follow when needed.
+
+        ``means``: the acoustic model's means adapted to the speaker (``adaptation``), or None
+        for the means the model ships with (or the last adapted ones)."""
+        ps = self._ps
+        if means is not None:
+            self._means = means
+        self._decoder = ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **self._settings)
+        for word, phones in self.config.extra_pronunciations.items():
+            self._decoder.add_word(word, phones, True)
+        if missing_words(self.vocabulary.words, self._decoder.lookup_word):
+            return  # __init__ reports them
+        self._add_variants()
+        self._decoder.add_jsgf_string("phrase", jsgf_grammar(self.vocabulary))
         # A search reads the language-model weight when it is added, so the phone loop gets its
         # own (lighter) weight and the grammar keeps the model's.
         grammar_lw = self._decoder.config["lw"]
         self._decoder.config["lw"] = self.config.phone_loop_lw
         self._decoder.add_allphone_file("phones", ps.get_model_path("en-us/en-us-phone.lm.bin"))
         self._decoder.config["lw"] = grammar_lw
-        self._ps = ps
-        self._options = options
         self._warped_decoders: dict[float, Any] = {}  # built when first needed
-        self._lock = threading.Lock()
+
+    @property
+    def _settings(self) -> dict[str, Any]:
+        """The pocketsphinx options of every decoder: the configured ones, and the speaker's
+        adapted means once there are some."""
+        return {**self._options, **({"mean": str(self._means)} if self._means else {})}
+
+    def _dictionary(self) -> list[tuple[str, str]]:
+        """Every (dictionary name, phones) of the vocabulary's words, accent variants included."""
+        return [
+            (word if n == 1 else f"{word}({n})", " ".join(pron))
+            for word in self.vocabulary.words
+            for n, pron in enumerate(self._word_pronunciations(word), 1)
+        ]
+
+    def reset_speaker(self) -> None:
+        """Forget the speaker adaptation (a new person is speaking)."""
+        with self._lock:
+            if self._means is not None:
+                self._means = None
+                self._build()
+            if self._adapter is not None:
+                self._adapter.reset()
+
+    @property
+    def adapted(self) -> int:
+        """How many speaker transforms have been fitted since the last reset (0: none)."""
+        return self._adapter.transforms if self._adapter is not None else 0
 
     def _warped_decoder(self, warp: float) -> Any:
         """A grammar decoder like the main one with the front end's frequency warp set.
@@ -297,12 +348,10 @@ class Recognizer:
         resets its adaptive state (the noise estimate carried from one utterance to the next),
         which changed confident first decodes."""
         if warp not in self._warped_decoders:
-            d = self._ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **self._options)
-            for word in self.vocabulary.words:
-                for n, pron in enumerate(self._word_pronunciations(word), 1):
-                    name = word if n == 1 else f"{word}({n})"
-                    if d.lookup_word(name) != " ".join(pron):
-                        d.add_word(name, " ".join(pron), False)
+            d = self._ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **self._settings)
+            for name, phones in self._dictionary():
+                if d.lookup_word(name) != phones:
+                    d.add_word(name, phones, False)
             # Front-end settings take effect only through reinit_feat (not Decoder(...)).
             d.config["warp_params"] = f"{warp:g}"
             d.reinit_feat()
@@ -503,7 +552,20 @@ class Recognizer:
             confidence = 0.0
         n_phones = sum(self._phones[w] for w in best.split())
         rate_pps = n_phones / (speech_frames / FRAMES_PER_SECOND) if speech_frames else None
+        if self._adapter is not None:
+            self._adapt(pcm, best, confidence)
         return self._result(best, confidence, tuple(nbest), loud, rate_pps, duration, start)
+
+    def _adapt(self, pcm: bytes, phrase: str, confidence: float) -> None:
+        """Learn the speaker from an utterance confident enough to be trusted unlabelled."""
+        assert self._adapter is not None
+        threshold = self._adapter.config.min_confidence
+        if confidence < (self.config.min_confidence if threshold is None else threshold):
+            return
+        with self._lock:
+            means = self._adapter.observe(pcm, phrase)
+            if means is not None:
+                self._build(means)
 
     def _result(
         self,
@@ -554,10 +616,13 @@ def _run(decoder: Any, pcm: bytes) -> None:
 
 
 def make_recognizer(
-    vocabulary_path: str | Path | None = None, min_confidence: float | None = None
+    vocabulary_path: str | Path | None = None,
+    min_confidence: float | None = None,
+    adapt: bool = True,
 ) -> Recognizer:
     """A recognizer for a vocabulary file (default: the paper's), as ``teachrl hear`` builds it;
-    a malformed file or a threshold outside 0..1 is a :class:`UserError`."""
+    ``adapt`` False hears every utterance with the model as shipped (no speaker adaptation). A
+    malformed file or a threshold outside 0..1 is a :class:`UserError`."""
     from teachrl.core.vocabulary import VocabularyError
     from teachrl.storage.vocabulary import load_vocabulary
 
@@ -565,11 +630,11 @@ def make_recognizer(
         vocabulary = load_vocabulary(vocabulary_path)
     except VocabularyError as exc:
         raise UserError(str(exc)) from None
-    config = RecognizerConfig()
+    config = RecognizerConfig() if adapt else RecognizerConfig(adaptation=None)
     if min_confidence is not None:
         if not 0.0 <= min_confidence <= 1.0:
             raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
-        config = RecognizerConfig(min_confidence=min_confidence)
+        config = replace(config, min_confidence=min_confidence)
     return Recognizer(vocabulary, config)
 
 
