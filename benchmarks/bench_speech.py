@@ -2,19 +2,21 @@
 
 Builds a corpus with espeak-ng voices the recognizer was never tuned on (clean and with 20 dB
 white noise), decodes it with the tuned recognizer and, in the same run, with a plain JSGF
-grammar at default decoder settings, and prints both. Also measures how much out-of-vocabulary
-speech and noise is rejected.
+grammar at default decoder settings, and prints both, each utterance on its own. Then decodes
+the same utterances again as one teaching session per voice (shuffled), with the recognizer
+adapting to the speaker as it goes, as ``teach --voice`` does. Also measures how much
+out-of-vocabulary speech and noise is rejected.
 
-    .venv/bin/python benchmarks/bench_speech.py            # full corpus (about 6 minutes)
+    .venv/bin/python benchmarks/bench_speech.py            # full corpus (about 10 minutes)
     .venv/bin/python benchmarks/bench_speech.py --quick    # one speed, no noise
-    .venv/bin/python benchmarks/bench_speech.py --no-stream  # files only (about 3 minutes)
+    .venv/bin/python benchmarks/bench_speech.py --no-stream  # files only (about 5 minutes)
     .venv/bin/python benchmarks/bench_speech.py --padded   # also: files with long silences
     .venv/bin/python benchmarks/bench_speech.py --voices tuning  # the tuning voices (in-sample)
 
 The same utterances are also joined into streams over a room-noise floor and cut by the
 Endpointer, as the microphone path (``teachrl hear --mic``, ``teach --voice``) does, once at
-the Endpointer's own bounds and once as the default path does: the stretch ``segment_utterances``
-cuts, trimmed to the speech by the recognizer.
+the Endpointer's own bounds and as the default path does: the stretch ``segment_utterances``
+cuts, trimmed to the speech by the recognizer, without and with speaker adaptation.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import argparse
 import tempfile
 import time
 from collections import defaultdict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -49,11 +51,13 @@ from teachrl.storage.vocabulary import load_vocabulary
 
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
 STREAM_CUTS = {
-    "the Endpointer's bounds": (0.0, False),
-    f"widened by {ENDPOINT_CONTEXT:g} s, silence trimmed (default)": (ENDPOINT_CONTEXT, True),
+    "the Endpointer's bounds": (0.0, False, False),
+    f"widened by {ENDPOINT_CONTEXT:g} s, silence trimmed": (ENDPOINT_CONTEXT, True, False),
+    "the same, adapting to each voice (default)": (ENDPOINT_CONTEXT, True, True),
 }
-"""How the stream section cuts utterances: seconds kept around the Endpointer's bounds, and
-whether the recognizer trims them to the speech (``RecognizerConfig.trim_silence``)."""
+"""How the stream section cuts utterances: seconds kept around the Endpointer's bounds, whether
+the recognizer trims them to the speech (``RecognizerConfig.trim_silence``), and whether it
+adapts to the speaker (one session per voice, its streams in turn)."""
 
 
 def plain_jsgf_decoder(vocabulary: object) -> object:
@@ -98,11 +102,18 @@ def stream_results(
     # A recognizer of its own for each section (a decoder's front end carries state from one
     # utterance to the next, so sharing one would make a section's figures depend on the other's).
     recognizers = {
-        True: recognizer,
-        False: Recognizer(recognizer.vocabulary, replace(recognizer.config, trim_silence=False)),
+        (True, False): recognizer,
+        (False, False): Recognizer(
+            recognizer.vocabulary, replace(recognizer.config, trim_silence=False)
+        ),
+        (True, True): Recognizer(recognizer.vocabulary),
     }
     out: dict[str, dict[str, list[bool]]] = defaultdict(lambda: defaultdict(list))
-    for (_voice, _speed), group in groups.items():
+    speaker = None
+    for (voice, _speed), group in groups.items():
+        if voice != speaker:
+            recognizers[(True, True)].reset_speaker()
+            speaker = voice
         clips = []
         for item in group:
             audio = read_wav(item.path)
@@ -111,8 +122,8 @@ def stream_results(
             x, spans = speech_stream(clips, MODEL_RATE, rng, snr_db=snr)
             pcm = float_to_pcm16(x)
             chunks = [pcm[i : i + CHUNK_BYTES] for i in range(0, len(pcm), CHUNK_BYTES)]
-            for name, (context, trim) in STREAM_CUTS.items():
-                hearer = recognizers[trim]
+            for name, (context, trim, adapt) in STREAM_CUTS.items():
+                hearer = recognizers[(trim, adapt)]
                 cuts = [
                     (first, first + len(p) // 2, hearer.recognize_pcm(p, MODEL_RATE))
                     for first, p in utterance_spans(chunks, context=context)
@@ -187,6 +198,30 @@ def session_results(vocabulary: Any, items: list[CorpusItem]) -> dict[str, dict[
                 s["audio_s"].append(res.duration)
                 s["decode_s"].append(seconds)
     return out
+
+
+def accuracy_table(
+    title: str,
+    first: str,
+    results: Mapping[str, Mapping[str, list[Any]]],
+    extra: Mapping[str, Callable[[Mapping[str, list[Any]]], str]],
+) -> Table:
+    """A row per voice or condition: n, best phrase, accepted and right, accepted but wrong, the
+    ``extra`` columns, and the real-time factor; the overall row in bold."""
+    table = Table(title=title)
+    table.add_column(first)
+    for col in ("n", "best", "accepted", "accepted wrong", *extra, "RTF"):
+        table.add_column(col, justify="right")
+    for key, s in results.items():
+        table.add_row(
+            key,
+            str(len(s["best"])),
+            *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
+            *(cell(s) for cell in extra.values()),
+            f"{sum(s['decode_s']) / sum(s['audio_s']):.3f}",
+            style="bold" if key == "overall" else None,
+        )
+    return table
 
 
 def share_table(
@@ -272,48 +307,24 @@ def main() -> None:
         streams = {} if args.no_stream else stream_results(recognizer, items, snrs)
         padded = padded_results(recognizer, items) if args.padded else {}
 
-    table = Table(
-        title=f"Utterance accuracy on {kind} espeak-ng voices (whole vocabulary), "
-        "each utterance alone"
-    )
-    for col in (
-        "voice / condition",
-        "n",
-        "tuned: best",
-        "tuned: accepted",
-        "accepted wrong",
-        "plain JSGF",
-        "RTF",
-    ):
-        table.add_column(col, justify="right" if col != "voice / condition" else "left")
-    for key, s in stats.items():
-        table.add_row(
-            key,
-            str(len(s["best"])),
-            f"{np.mean(s['best']):.1%}",
-            f"{np.mean(s['accepted']):.1%}",
-            f"{np.mean(s['wrong']):.1%}",
-            f"{np.mean(s['plain']):.1%}",
-            f"{sum(s['decode_s']) / sum(s['audio_s']):.3f}",
-            style="bold" if key == "overall" else None,
+    console.print(
+        accuracy_table(
+            f"Utterance accuracy on {kind} espeak-ng voices (whole vocabulary), each utterance "
+            "alone",
+            "voice / condition",
+            stats,
+            {"plain JSGF": lambda s: f"{np.mean(s['plain']):.1%}"},
         )
-    console.print(table)
-    ses = Table(
-        title="The same utterances as one teaching session per voice, the recognizer adapting "
-        "to the speaker (default)"
     )
-    for col in ("voice", "n", "best", "accepted", "accepted wrong", "best once adapted", "RTF"):
-        ses.add_column(col, justify="left" if col == "voice" else "right")
-    for key, s in sessions.items():
-        ses.add_row(
-            key,
-            str(len(s["best"])),
-            *(f"{np.mean(s[k]):.1%}" for k in ("best", "accepted", "wrong")),
-            f"{np.mean(s['adapted']):.1%} of {len(s['adapted'])}",
-            f"{sum(s['decode_s']) / sum(s['audio_s']):.3f}",
-            style="bold" if key == "overall" else None,
+    console.print(
+        accuracy_table(
+            "The same utterances as one teaching session per voice, the recognizer adapting to "
+            "the speaker (default)",
+            "voice",
+            sessions,
+            {"best once adapted": lambda s: f"{np.mean(s['adapted']):.1%} of {len(s['adapted'])}"},
         )
-    console.print(ses)
+    )
     rej = Table(title="Rejection (confidence below the threshold)")
     rej.add_column("input")
     rej.add_column("n", justify="right")
@@ -346,9 +357,10 @@ def main() -> None:
         "in the sessions, with the adaptation's work"
     )
     console.print(
-        "tuned: best = the recognizer's phrase is right; accepted = right and above the "
+        "best = the tuned recognizer's phrase is right; accepted = right and above the "
         f"confidence threshold {recognizer.config.min_confidence}; accepted wrong = a wrong phrase "
-        "got through (would become a wrong reward or action)."
+        "got through (would become a wrong reward or action); plain JSGF = the baseline grammar "
+        "at default settings."
     )
 
 

@@ -248,14 +248,26 @@ class SpeakerStatistics:
         (frame, codebook, senone)."""
         if not frames:
             return
-        cb = np.asarray([c for _, c, _ in frames])
-        for f in range(self.model.n_streams):
-            loglik, obs = self.model.log_likelihoods(feats, frames, f)
-            post = np.exp(loglik - loglik.max(axis=1, keepdims=True))
-            post /= post.sum(axis=1, keepdims=True)
-            post[post < _MIN_POSTERIOR] = 0.0
-            np.add.at(self._occupancy[f], cb, post)
-            np.add.at(self._observed[f], cb, post[:, :, None] * obs[:, None, :])
+        t, cb, sen = (np.asarray(v) for v in zip(*frames, strict=True))
+        m = self.model
+        # A codebook at a time: its frames' log-likelihoods are matrix products.
+        for c in np.unique(cb):
+            mine = cb == c
+            for f in range(m.n_streams):
+                obs = feats[f][t[mine]]  # [T, n]
+                inv_var = 1.0 / m.variances[c, f]  # [K, n]
+                mu = m.means[c, f]
+                loglik = -0.5 * (
+                    (obs**2) @ inv_var.T
+                    - 2.0 * obs @ (mu * inv_var).T
+                    + ((mu**2) * inv_var + np.log(m.variances[c, f])).sum(axis=1)
+                )
+                loglik += m.log_weights[f][:, sen[mine]].T
+                post = np.exp(loglik - loglik.max(axis=1, keepdims=True))
+                post /= post.sum(axis=1, keepdims=True)
+                post[post < _MIN_POSTERIOR] = 0.0
+                self._occupancy[f, c] += post.sum(axis=0)
+                self._observed[f, c] += post.T @ obs
         self.frames += len(frames)
         self.utterances += 1
 
@@ -385,8 +397,13 @@ class SpeakerAdapter:
     ) -> None:
         self.config = config
         self.model = AcousticModel.load(ps.get_model_path("en-us/en-us"))
+        pronunciations = list(pronunciations)
         self._aligner = Aligner(ps, pronunciations, self.model)
         self._dir = tempfile.TemporaryDirectory(prefix="teachrl-speaker-")
+        self.dictionary = Path(self._dir.name) / "vocabulary.dict"
+        """The vocabulary's words alone, for the rebuilt decoders: loading the whole
+        pronunciation dictionary (135,000 words) is most of a decoder's 0.1 s start."""
+        self.dictionary.write_text("".join(f"{w} {p}\n" for w, p in pronunciations))
         self.reset()
 
     def reset(self) -> None:
