@@ -144,6 +144,38 @@ def test_a_session_adapts_then_settles_and_forgets_on_reset(
     assert session.adapted == 0 and "mean" not in session._settings
 
 
+def test_a_returning_speaker_is_heard_adapted_from_the_first_word(
+    tmp_path: Path, vocabulary: Vocabulary, speaker: list[CorpusItem]
+) -> None:
+    profile = tmp_path / "alice.npz"
+    seen = [i for i in speaker if i.speed != 190]
+    unseen = [i for i in speaker if i.speed == 190]
+    first = Recognizer(vocabulary, RecognizerConfig(adaptation=AdaptationConfig(profile=profile)))
+    for item in seen:
+        first.recognize_file(item.path)
+    assert first.adapted == 3 and profile.exists()
+    # A new process: the profile is read at start, the model is adapted before a word is heard.
+    again = Recognizer(vocabulary, RecognizerConfig(adaptation=AdaptationConfig(profile=profile)))
+    assert again.adapted == 3
+    assert np.array_equal(again._adapter.means(), first._adapter.means())  # type: ignore[union-attr]
+    heard = [again.recognize_file(i.path).best for i in unseen]
+    assert heard == [first.recognize_file(i.path).best for i in unseen]
+
+
+def test_a_bad_profile_is_a_one_line_error(tmp_path: Path, corpus: list[CorpusItem]) -> None:
+    from typer.testing import CliRunner
+
+    from teachrl.cli import app
+
+    bad = tmp_path / "bob.npz"
+    bad.write_bytes(b"not a profile")
+    result = CliRunner().invoke(app, ["hear", str(corpus[0].path), "--speaker", str(bad)])
+    assert result.exit_code == 2 and "not a teachrl speaker profile" in result.output
+    assert "Traceback" not in result.output
+    result = CliRunner().invoke(app, ["teach", "--speaker", str(bad)])
+    assert result.exit_code == 2 and "--voice" in result.output
+
+
 def test_bad_settings_are_refused() -> None:
     with pytest.raises(ValueError, match="growth"):
         AdaptationConfig(growth=1.0)

@@ -52,6 +52,13 @@ def hear(
             "20 and 40 accepted utterances)."
         ),
     ] = True,
+    speaker: Annotated[
+        Path | None,
+        typer.Option(
+            help="A speaker profile file: start adapted to the voice saved there, and keep it "
+            "up to date (created if missing)."
+        ),
+    ] = None,
 ) -> None:
     """Print what was heard and what it means (reward, command or control).
 
@@ -66,7 +73,14 @@ def hear(
         raise UserError("give a WAV file, --raw FILE (or - for standard input), or --mic")
     single = file is not None and not raw
     # One recording is too little to adapt on.
-    recognizer = make_recognizer(vocabulary, min_confidence, adapt=adapt and not single)
+    if speaker is not None and not adapt:
+        raise UserError("--speaker needs adaptation: drop --no-adapt")
+    recognizer = make_recognizer(
+        vocabulary,
+        min_confidence,
+        adapt=adapt and (not single or speaker is not None),
+        speaker=speaker,
+    )
     if single:
         result = recognizer.recognize_file(file)
         typer.echo(to_json(result) if json_output else describe(result))

@@ -13,6 +13,7 @@ from rich.console import Console
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.errors import UserError
 from teachrl.session.terminal import (
     RecordConfig,
     TeachConfig,
@@ -41,6 +42,13 @@ def teach_command(
         Path | None, typer.Option(help="Vocabulary file (TOML); default: the English one.")
     ] = None,
     voice: Annotated[bool, typer.Option("--voice", help="Listen to the microphone too.")] = False,
+    speaker: Annotated[
+        Path | None,
+        typer.Option(
+            help="With --voice: a speaker profile file; start adapted to the voice saved there "
+            "and keep it up to date (created if missing)."
+        ),
+    ] = None,
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
     ] = None,
@@ -57,6 +65,8 @@ def teach_command(
     ] = 60.0,
 ) -> None:
     """Watch the robot learn and correct it live: keys, typed words or (--voice) speech."""
+    if speaker is not None and not voice:
+        raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
     config = TeachConfig(
         env=env,
         episodes=episodes,
@@ -65,6 +75,7 @@ def teach_command(
         out=out,
         vocabulary=vocabulary,
         voice=voice,
+        speaker=speaker,
         store=store,
         record=not no_record,
         speed=speed,

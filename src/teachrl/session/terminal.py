@@ -70,6 +70,8 @@ class TeachConfig:
     """A vocabulary file (default: the shipped English one)."""
     voice: bool = False
     """Listen to the microphone too (the ``speech`` extra)."""
+    speaker: Path | None = None
+    """With ``voice``: a speaker profile file to start adapted from and keep up to date."""
     store: Path | None = None
     """Session records database (default: the user's data directory)."""
     record: bool = True
@@ -262,10 +264,16 @@ class _Watched(BaseFeedbackSource):
             self.view.asking = False
 
 
-def _speech_teacher(vocabulary: Vocabulary, on_heard: Callable[[Any], None]) -> Any:
-    from teachrl.teachers.speech import SpeechTeacher  # the speech extra; errors are UserErrors
+def _speech_teacher(
+    vocabulary: Vocabulary, on_heard: Callable[[Any], None], speaker: Path | None = None
+) -> Any:
+    # The speech extra; its errors are UserErrors.
+    from teachrl.speech.adaptation import AdaptationConfig
+    from teachrl.speech.recognizer import RecognizerConfig
+    from teachrl.teachers.speech import SpeechTeacher
 
-    return SpeechTeacher(vocabulary, on_heard=on_heard)
+    config = RecognizerConfig(adaptation=AdaptationConfig(profile=speaker))
+    return SpeechTeacher(vocabulary, on_heard=on_heard, config=config)
 
 
 def starting_table(config: TeachConfig, task: Task, rng: np.random.Generator) -> RQLearner:
@@ -324,7 +332,7 @@ def teach(
     live = Live(view, console=console, refresh_per_second=12, auto_refresh=True)
     if teacher is None:
         if config.voice:
-            inner: FeedbackSource = _speech_teacher(vocabulary, view.on_recognition)
+            inner: FeedbackSource = _speech_teacher(vocabulary, view.on_recognition, config.speaker)
             watched = _Watched(inner, view, live.refresh)
             watched.extra.append(keyboard)
         else:

@@ -37,6 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from teachrl.errors import UserError
+from teachrl.storage.speakers import load_speaker, save_speaker
+
 #: pocketsphinx's mixture weights are 8-bit -log values in base 1.0001, shifted by 10 bits.
 _MIXW_SCALE = 1024 * np.log(1.0001)
 #: pocketsphinx's default variance floor (``-varfloor``).
@@ -70,6 +73,10 @@ class AdaptationConfig:
     min_confidence: float | None = None
     """Utterances used for adaptation must be at least this confident; None takes the
     recognizer's acceptance threshold."""
+    profile: Path | None = None
+    """A speaker profile file (``storage.speakers``): read at start when it exists, so a
+    returning teacher is heard with their adapted model from the first word, and written after
+    every refit."""
 
     def __post_init__(self) -> None:
         if self.first_after < 1:
@@ -271,6 +278,30 @@ class SpeakerStatistics:
         self.frames += len(frames)
         self.utterances += 1
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The statistics as arrays, for a speaker profile."""
+        return {
+            "occupancy": self._occupancy,
+            "observed": self._observed,
+            "utterances": np.array(self.utterances),
+            "frames": np.array(self.frames),
+        }
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Take the statistics of a speaker profile.
+
+        Raises:
+            ValueError: the profile was made with another acoustic model.
+        """
+        if arrays["occupancy"].shape != self._occupancy.shape or (
+            arrays["observed"].shape != self._observed.shape
+        ):
+            raise ValueError("the speaker profile was made with another acoustic model")
+        self._occupancy = np.array(arrays["occupancy"], dtype=np.float64)
+        self._observed = np.array(arrays["observed"], dtype=np.float64)
+        self.utterances = int(arrays["utterances"])
+        self.frames = int(arrays["frames"])
+
     def transform(self, prior: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per stream (A, b), each row solved with ``prior`` times the identity row added."""
         m, n = self.model, self.model.dim
@@ -407,10 +438,39 @@ class SpeakerAdapter:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the speaker (a new person is teaching)."""
+        """Forget the speaker (a new person is teaching); the profile file, if any, is kept
+        until the next refit overwrites it."""
         self.statistics = SpeakerStatistics(self.model)
         self._next = self.config.first_after
         self.transforms = 0
+
+    def resume(self) -> Path | None:
+        """Take the statistics of ``config.profile`` when the file exists; returns the adapted
+        means file to build the decoders on, or None (no profile, or too little in it).
+
+        Raises:
+            UserError: the file is not a speaker profile, or is one for another model.
+        """
+        if self.config.profile is None or (arrays := load_speaker(self.config.profile)) is None:
+            return None
+        try:
+            self.statistics.restore(arrays)
+        except ValueError as exc:
+            raise UserError(f"{self.config.profile}: {exc}") from None
+        while self.statistics.utterances >= self._next and not self.settled:
+            self._advance()
+        return self._write() if self.transforms else None
+
+    def _advance(self) -> None:
+        """Count a refit and schedule the next (the last one uses exactly ``last_after``)."""
+        grown = max(self._next + 1, round(self._next * self.config.growth))
+        last = self.config.last_after
+        self._next = grown if self._next == last else min(grown, last)
+        self.transforms += 1
+
+    def _write(self) -> Path:
+        """The adapted means, written for the decoders to load."""
+        return write_means(self.means(), Path(self._dir.name) / f"means-{self.transforms}")
 
     @property
     def settled(self) -> bool:
@@ -428,13 +488,10 @@ class SpeakerAdapter:
         self.statistics.add(*aligned)
         if self.statistics.utterances < self._next:
             return None
-        grown = max(self._next + 1, round(self._next * self.config.growth))
-        # The last transform uses exactly ``last_after`` utterances.
-        self._next = (
-            grown if self._next == self.config.last_after else min(grown, self.config.last_after)
-        )
-        self.transforms += 1
-        return write_means(self.means(), Path(self._dir.name) / f"means-{self.transforms}")
+        self._advance()
+        if self.config.profile is not None:
+            save_speaker(self.config.profile, self.statistics.arrays())
+        return self._write()
 
     def means(self) -> np.ndarray:
         """The model's means adapted to what has been observed: the MLLR transform, then the

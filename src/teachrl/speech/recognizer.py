@@ -288,6 +288,8 @@ class Recognizer:
         self._adapter: SpeakerAdapter | None = None
         if self.config.adaptation is not None:
             self._adapter = SpeakerAdapter(ps, self._dictionary(), self.config.adaptation)
+            if (means := self._adapter.resume()) is not None:
+                self._build(means)  # a returning speaker's profile
         self._lock = threading.Lock()
 
     def _build(self, means: Path | None = None) -> None:
@@ -623,10 +625,12 @@ def make_recognizer(
     vocabulary_path: str | Path | None = None,
     min_confidence: float | None = None,
     adapt: bool = True,
+    speaker: str | Path | None = None,
 ) -> Recognizer:
     """A recognizer for a vocabulary file (default: the paper's), as ``teachrl hear`` builds it;
-    ``adapt`` False hears every utterance with the model as shipped (no speaker adaptation). A
-    malformed file or a threshold outside 0..1 is a :class:`UserError`."""
+    ``adapt`` False hears every utterance with the model as shipped (no speaker adaptation);
+    ``speaker`` is a speaker profile file to resume from and keep up to date. A malformed file
+    or a threshold outside 0..1 is a :class:`UserError`."""
     from teachrl.core.vocabulary import VocabularyError
     from teachrl.storage.vocabulary import load_vocabulary
 
@@ -634,7 +638,8 @@ def make_recognizer(
         vocabulary = load_vocabulary(vocabulary_path)
     except VocabularyError as exc:
         raise UserError(str(exc)) from None
-    config = RecognizerConfig() if adapt else RecognizerConfig(adaptation=None)
+    adaptation = AdaptationConfig(profile=Path(speaker) if speaker else None) if adapt else None
+    config = RecognizerConfig(adaptation=adaptation)
     if min_confidence is not None:
         if not 0.0 <= min_confidence <= 1.0:
             raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")

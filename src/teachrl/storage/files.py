@@ -11,11 +11,11 @@ from typing import Any
 from teachrl.errors import UserError
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` (plus a final newline) to ``path`` atomically; return the path.
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; return the path.
 
-    The text goes to a temporary file in the same directory, is flushed to disk, and then
-    replaces ``path`` in one rename, so a process killed half-way never leaves half a file.
+    The data go to a temporary file in the same directory, are flushed to disk, and then
+    replace ``path`` in one rename, so a process killed half-way never leaves half a file.
 
     Raises:
         UserError: when the directory or file cannot be written.
@@ -29,9 +29,8 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     except OSError as exc:
         raise UserError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.write("\n")
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -39,6 +38,12 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` (plus a final newline) to ``path`` atomically (see
+    :func:`write_bytes_atomic`); return the path."""
+    return write_bytes_atomic(path, (text + "\n").encode("utf-8"))
 
 
 def write_json_atomic(path: str | Path, document: Any) -> Path:
