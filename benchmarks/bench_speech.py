@@ -47,6 +47,7 @@ from teachrl.speech.corpus import (
 from teachrl.speech.grammar import jsgf_grammar
 from teachrl.speech.microphone import CHUNK_BYTES, ENDPOINT_CONTEXT, utterance_spans
 from teachrl.speech.recognizer import Recognition, Recognizer, RecognizerConfig
+from teachrl.speech.sphinx import run_utterance
 from teachrl.storage.vocabulary import load_vocabulary
 
 OUT_OF_VOCABULARY = ("banana", "hello there", "seven", "what time is it", "yellow", "computer")
@@ -72,11 +73,8 @@ def plain_jsgf_decoder(vocabulary: object) -> object:
 
 def plain_decode(decoder: object, samples: np.ndarray, rate: int) -> str:
     """Decode with the baseline decoder (resampled correctly, nothing else)."""
-    d = decoder
-    d.start_utt()  # type: ignore[attr-defined]
-    d.process_raw(float_to_pcm16(resample(samples, rate)), full_utt=True)  # type: ignore[attr-defined]
-    d.end_utt()  # type: ignore[attr-defined]
-    hyp = d.hyp()  # type: ignore[attr-defined]
+    run_utterance(decoder, float_to_pcm16(resample(samples, rate)))
+    hyp = decoder.hyp()  # type: ignore[attr-defined]
     return hyp.hypstr if hyp is not None else ""
 
 

@@ -16,7 +16,6 @@ from teachrl.speech.adaptation import (
     SpeakerAdapter,
     SpeakerStatistics,
     features,
-    map_means,
     write_means,
     write_mllr,
 )
@@ -108,7 +107,7 @@ def test_the_transform_fits_the_speaker_on_speech_it_did_not_see(
         assert aligned is not None, item.phrase
         adapter.statistics.add(*aligned)
     transformed = model.transformed(adapter.statistics.transform(prior=20.0))
-    mapped = replace(transformed, means=map_means(adapter.statistics, transformed.means, 5.0))
+    mapped = replace(transformed, means=adapter.statistics.map_means(transformed.means, 5.0))
     assert np.array_equal(mapped.means, adapter.means())
     gains: dict[str, list[float]] = {"mllr": [], "map": []}
     for item in unseen:

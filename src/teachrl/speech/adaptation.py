@@ -30,7 +30,7 @@ import glob
 import os
 import struct
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from teachrl.errors import UserError
+from teachrl.speech.sphinx import run_utterance
 from teachrl.storage.speakers import load_speaker, save_speaker
 
 #: pocketsphinx's mixture weights are 8-bit -log values in base 1.0001, shifted by 10 bits.
@@ -183,22 +184,26 @@ class AcousticModel:
         means = np.stack([self.means[:, f] @ a.T + b for f, (a, b) in enumerate(transform)], axis=1)
         return AcousticModel(means, self.variances, self.log_weights, self.ciphones)
 
-    def log_likelihoods(
-        self, feats: np.ndarray, frames: Sequence[tuple[int, int, int]], stream: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Per aligned frame and Gaussian of its codebook: the weighted log-likelihood [T, K]
-        (up to a constant) in one stream, and the observations [T, dim]."""
-        t, cb, sen = (np.asarray(v) for v in zip(*frames, strict=True))
-        obs = feats[stream][t]
-        mu, var = self.means[cb, stream], self.variances[cb, stream]  # [T, K, n]
-        loglik = -0.5 * (((obs[:, None, :] - mu) ** 2 / var) + np.log(var)).sum(-1)
-        return loglik + self.log_weights[stream][:, sen].T, obs
+    def codebook_log_likelihoods(
+        self, codebook: int, stream: int, obs: np.ndarray, senones: np.ndarray
+    ) -> np.ndarray:
+        """The weighted log-likelihood (up to a constant) of each observation [T, dim] under
+        each Gaussian of one codebook in one stream, the weights those of each frame's senone:
+        [T, K], as matrix products."""
+        inv_var = 1.0 / self.variances[codebook, stream]  # [K, n]
+        mu = self.means[codebook, stream]
+        loglik = -0.5 * (
+            (obs**2) @ inv_var.T
+            - 2.0 * obs @ (mu * inv_var).T
+            + ((mu**2) * inv_var + np.log(self.variances[codebook, stream])).sum(axis=1)
+        )
+        return loglik + self.log_weights[stream][:, senones].T
 
     def score(self, feats: np.ndarray, frames: Sequence[tuple[int, int, int]]) -> float:
         """The mean log-likelihood per aligned frame (up to a constant): higher fits better."""
         total = 0.0
-        for f in range(self.n_streams):
-            loglik, _ = self.log_likelihoods(feats, frames, f)
+        for c, f, obs, senones in _by_codebook(feats, frames, self.n_streams):
+            loglik = self.codebook_log_likelihoods(c, f, obs, senones)
             top = loglik.max(axis=1)
             total += float(np.sum(top + np.log(np.exp(loglik - top[:, None]).sum(axis=1))))
         return total / max(len(frames), 1)
@@ -210,6 +215,20 @@ class AcousticModel:
     @property
     def dim(self) -> int:
         return int(self.means.shape[3])
+
+
+def _by_codebook(
+    feats: np.ndarray, frames: Sequence[tuple[int, int, int]], n_streams: int
+) -> Iterator[tuple[int, int, np.ndarray, np.ndarray]]:
+    """The aligned frames grouped by codebook, per stream: (codebook, stream, observations
+    [T, dim], senones [T])."""
+    if not frames:
+        return
+    t, cb, sen = (np.asarray(v) for v in zip(*frames, strict=True))
+    for c in np.unique(cb):
+        mine = cb == c
+        for f in range(n_streams):
+            yield int(c), f, feats[f][t[mine]], sen[mine]
 
 
 def read_cepstra(path: str | Path, dim: int = 13) -> np.ndarray:
@@ -236,11 +255,11 @@ def features(cepstra: np.ndarray) -> np.ndarray:
 
 
 class SpeakerStatistics:
-    """The sufficient statistics of a global MLLR mean transform, one per feature stream.
+    """What adaptation needs of a speaker's aligned speech, for MLLR and MAP alike.
 
     Per stream, codebook and Gaussian: its occupancy (summed posteriors) and the
-    posterior-weighted sum of the observations; the regression is formed from them only when a
-    transform is asked for, so adding an utterance costs a few milliseconds."""
+    posterior-weighted sum of the observations; the regression and the MAP means are formed from
+    them only when asked for, so adding an utterance costs a few milliseconds."""
 
     def __init__(self, model: AcousticModel) -> None:
         self.model = model
@@ -253,28 +272,13 @@ class SpeakerStatistics:
     def add(self, feats: np.ndarray, frames: Sequence[tuple[int, int, int]]) -> None:
         """Add one aligned utterance: ``feats`` [stream, frames, dim] and, per aligned frame,
         (frame, codebook, senone)."""
-        if not frames:
-            return
-        t, cb, sen = (np.asarray(v) for v in zip(*frames, strict=True))
-        m = self.model
-        # A codebook at a time: its frames' log-likelihoods are matrix products.
-        for c in np.unique(cb):
-            mine = cb == c
-            for f in range(m.n_streams):
-                obs = feats[f][t[mine]]  # [T, n]
-                inv_var = 1.0 / m.variances[c, f]  # [K, n]
-                mu = m.means[c, f]
-                loglik = -0.5 * (
-                    (obs**2) @ inv_var.T
-                    - 2.0 * obs @ (mu * inv_var).T
-                    + ((mu**2) * inv_var + np.log(m.variances[c, f])).sum(axis=1)
-                )
-                loglik += m.log_weights[f][:, sen[mine]].T
-                post = np.exp(loglik - loglik.max(axis=1, keepdims=True))
-                post /= post.sum(axis=1, keepdims=True)
-                post[post < _MIN_POSTERIOR] = 0.0
-                self._occupancy[f, c] += post.sum(axis=0)
-                self._observed[f, c] += post.T @ obs
+        for c, f, obs, senones in _by_codebook(feats, frames, self.model.n_streams):
+            loglik = self.model.codebook_log_likelihoods(c, f, obs, senones)
+            post = np.exp(loglik - loglik.max(axis=1, keepdims=True))
+            post /= post.sum(axis=1, keepdims=True)
+            post[post < _MIN_POSTERIOR] = 0.0
+            self._occupancy[f, c] += post.sum(axis=0)
+            self._observed[f, c] += post.T @ obs
         self.frames += len(frames)
         self.utterances += 1
 
@@ -302,6 +306,14 @@ class SpeakerStatistics:
         self.utterances = int(arrays["utterances"])
         self.frames = int(arrays["frames"])
 
+    def map_means(self, prior_means: np.ndarray, weight: float) -> np.ndarray:
+        """Maximum a posteriori means: each Gaussian moves from ``prior_means`` (the model's
+        means, or the MLLR-transformed ones) toward the speaker's observations as its occupancy
+        grows past ``weight`` frames; Gaussians the speaker never used stay at the prior."""
+        occ = np.moveaxis(self._occupancy, 0, 1)[..., None]  # [codebook, stream, K, 1]
+        observed = np.moveaxis(self._observed, 0, 1)
+        return (weight * prior_means + observed) / (weight + occ)
+
     def transform(self, prior: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per stream (A, b), each row solved with ``prior`` times the identity row added."""
         m, n = self.model, self.model.dim
@@ -321,15 +333,6 @@ class SpeakerStatistics:
                 b[i], a[i] = w[0], w[1:]
             out.append((a, b))
         return out
-
-
-def map_means(statistics: SpeakerStatistics, prior_means: np.ndarray, weight: float) -> np.ndarray:
-    """Maximum a posteriori means: each Gaussian moves from ``prior_means`` (the model's means,
-    or the MLLR-transformed ones) toward the speaker's observations as its occupancy grows past
-    ``weight`` frames; Gaussians the speaker never used stay at the prior."""
-    occ = np.moveaxis(statistics._occupancy, 0, 1)[..., None]  # [codebook, stream, K, 1]
-    observed = np.moveaxis(statistics._observed, 0, 1)
-    return (weight * prior_means + observed) / (weight + occ)
 
 
 def write_means(means: np.ndarray, path: str | Path) -> Path:
@@ -361,42 +364,37 @@ class Aligner:
 
     Args:
         ps: the pocketsphinx module.
-        pronunciations: every (word, pronunciation) the recognizer's dictionary has, so that
-            accent variants align too.
+        dictionary: a pronunciation dictionary file with every (accent variant of a) vocabulary
+            word, so that variants align too.
         model: the acoustic model (for its phone names).
     """
 
-    def __init__(
-        self, ps: Any, pronunciations: Iterable[tuple[str, str]], model: AcousticModel
-    ) -> None:
+    def __init__(self, ps: Any, dictionary: Path, model: AcousticModel) -> None:
         self._dir = tempfile.TemporaryDirectory(prefix="teachrl-adapt-")
         # bestpath off: the lattice rescoring after the word alignment pass sometimes loses the
         # final state, and the state alignment then fails (6 of 372 tuning utterances).
         self._decoder = ps.Decoder(
-            samprate=16000, lm=None, loglevel="FATAL", mfclogdir=self._dir.name, bestpath=False
+            samprate=16000,
+            lm=None,
+            loglevel="FATAL",
+            dict=str(dictionary),
+            mfclogdir=self._dir.name,
+            bestpath=False,
         )
-        for name, phones in pronunciations:
-            if self._decoder.lookup_word(name) != phones:
-                self._decoder.add_word(name, phones, False)
         self._codebook = {p: i for i, p in enumerate(model.ciphones)}
-
-    def _run(self, pcm: bytes) -> None:
-        for old in glob.glob(os.path.join(self._dir.name, "*.mfc")):
-            os.remove(old)
-        self._decoder.start_utt()
-        self._decoder.process_raw(pcm, full_utt=True)
-        self._decoder.end_utt()
 
     def align(
         self, pcm: bytes, phrase: str
     ) -> tuple[np.ndarray, list[tuple[int, int, int]]] | None:
         """(features [stream, frames, dim], [(frame, codebook, senone)]) of 16 kHz PCM spoken as
         ``phrase``, or None where the aligner finds no path."""
+        for old in glob.glob(os.path.join(self._dir.name, "*.mfc")):
+            os.remove(old)  # each pass logs the same cepstra; keep only this utterance's
         try:
             self._decoder.set_align_text(phrase)
-            self._run(pcm)  # word alignment
+            run_utterance(self._decoder, pcm)  # word alignment
             self._decoder.set_alignment()
-            self._run(pcm)  # state alignment within it
+            run_utterance(self._decoder, pcm)  # state alignment within it
             alignment = self._decoder.get_alignment()
         except RuntimeError:
             return None
@@ -428,13 +426,12 @@ class SpeakerAdapter:
     ) -> None:
         self.config = config
         self.model = AcousticModel.load(ps.get_model_path("en-us/en-us"))
-        pronunciations = list(pronunciations)
-        self._aligner = Aligner(ps, pronunciations, self.model)
         self._dir = tempfile.TemporaryDirectory(prefix="teachrl-speaker-")
         self.dictionary = Path(self._dir.name) / "vocabulary.dict"
-        """The vocabulary's words alone, for the rebuilt decoders: loading the whole
-        pronunciation dictionary (135,000 words) is most of a decoder's 0.1 s start."""
+        """The vocabulary's words alone, for the aligner and the rebuilt decoders: loading the
+        whole pronunciation dictionary (135,000 words) is most of a decoder's 0.1 s start."""
         self.dictionary.write_text("".join(f"{w} {p}\n" for w, p in pronunciations))
+        self._aligner = Aligner(ps, self.dictionary, self.model)
         self.reset()
 
     def reset(self) -> None:
@@ -499,4 +496,4 @@ class SpeakerAdapter:
         adapted = self.model.transformed(self.statistics.transform(self.config.prior)).means
         if self.config.map_weight is None:
             return adapted
-        return map_means(self.statistics, adapted, self.config.map_weight)
+        return self.statistics.map_means(adapted, self.config.map_weight)

@@ -50,6 +50,7 @@ from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample,
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
 from teachrl.speech.phonematch import phones_heard, phrase_distance
+from teachrl.speech.sphinx import add_pronunciations, run_utterance
 
 #: pocketsphinx reports 100 feature frames per second.
 FRAMES_PER_SECOND = 100
@@ -289,17 +290,14 @@ class Recognizer:
         if self.config.adaptation is not None:
             self._adapter = SpeakerAdapter(ps, self._dictionary(), self.config.adaptation)
             if (means := self._adapter.resume()) is not None:
-                self._build(means)  # a returning speaker's profile
+                self._means = means  # a returning speaker's profile
+                self._build()
         self._lock = threading.Lock()
 
-    def _build(self, means: Path | None = None) -> None:
-        """Build the main decoder (grammar and phone loop); the warped ones follow when needed.
-
-        ``means``: the acoustic model's means adapted to the speaker (``adaptation``), or None
-        for the means the model ships with (or the last adapted ones)."""
+    def _build(self) -> None:
+        """Build the main decoder (grammar and phone loop) on the current means (the speaker's
+        once adapted, ``_means``); the warped ones follow when needed."""
         ps = self._ps
-        if means is not None:
-            self._means = means
         self._decoder = ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **self._settings)
         for word, phones in self.config.extra_pronunciations.items():
             self._decoder.add_word(word, phones, True)
@@ -355,9 +353,7 @@ class Recognizer:
         which changed confident first decodes."""
         if warp not in self._warped_decoders:
             d = self._ps.Decoder(samprate=MODEL_RATE, lm=None, loglevel="FATAL", **self._settings)
-            for name, phones in self._dictionary():
-                if d.lookup_word(name) != phones:
-                    d.add_word(name, phones, False)
+            add_pronunciations(d, self._dictionary())
             # Front-end settings take effect only through reinit_feat (not Decoder(...)).
             d.config["warp_params"] = f"{warp:g}"
             d.reinit_feat()
@@ -417,7 +413,7 @@ class Recognizer:
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
         self._decoder.activate_search(search)
-        _run(self._decoder, pcm)
+        run_utterance(self._decoder, pcm)
         return self._decoder.hyp(), self._decoder.n_frames()
 
     def _nbest(self, decoder: Any) -> tuple[str, float, dict[str, float]]:
@@ -444,7 +440,7 @@ class Recognizer:
         out = []
         for warp in self.config.warps:
             d = self._warped_decoder(warp)
-            _run(d, pcm)
+            run_utterance(d, pcm)
             best, _, scores = self._nbest(d)
             out.append((best, scores))
         return out
@@ -571,7 +567,8 @@ class Recognizer:
         with self._lock:
             means = self._adapter.observe(pcm, phrase)
             if means is not None:
-                self._build(means)
+                self._means = means
+                self._build()
 
     def _result(
         self,
@@ -612,13 +609,6 @@ class Recognizer:
         """
         audio = read_wav(path)
         return self.recognize(audio.samples, audio.rate)
-
-
-def _run(decoder: Any, pcm: bytes) -> None:
-    """Decode one whole utterance with a decoder's active search."""
-    decoder.start_utt()
-    decoder.process_raw(pcm, full_utt=True)
-    decoder.end_utt()
 
 
 def make_recognizer(
