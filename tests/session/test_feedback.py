@@ -276,8 +276,9 @@ def test_learning_converges_with_misheard_and_late_feedback() -> None:
     assert scores.success >= 0.9
 
 
-def test_learn_has_the_teacher_watch_at_the_teaching_speed() -> None:
-    """A person's reaction (up to 3 s) is a quarter of that in robot time at speed 0.25."""
+def test_the_teachers_times_are_a_persons_seconds_on_the_robot_clock() -> None:
+    """At any robot speed the teacher reacts in a person's seconds (at most 3 s of robot time),
+    and the same motion costs four times the robot time at a quarter of the speed."""
     delays: dict[float, list[float]] = {}
     for speed in (0.25, 1.0):
         reports: list[StepReport] = []
@@ -286,7 +287,7 @@ def test_learn_has_the_teacher_watch_at_the_teaching_speed() -> None:
             on_step=reports.append,
         )
         delays[speed] = [e.time - e.extra["perceived_at"] for r in reports for e in r.events]
-    assert delays[0.25] and max(delays[0.25]) <= 3.0 * 0.25 + 0.05
-    assert np.median(delays[1.0]) > 2 * np.median(delays[0.25])
+        assert delays[speed] and max(delays[speed]) <= 3.0 + 1.0  # + one step of the clock
+    assert np.median(delays[1.0]) == pytest.approx(np.median(delays[0.25]), rel=0.5)
     with pytest.raises(ValueError, match="teaching_speed"):
         LearnConfig(teaching_speed=0)

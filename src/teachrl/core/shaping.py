@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from teachrl.core.model import RelationalModel
 from teachrl.core.qtable import QTable
@@ -27,8 +27,8 @@ from teachrl.core.relational import RAction, RState
 
 @dataclass(frozen=True)
 class ShapingConfig:
-    """How a qualifier's reward is spread over the steps before it (seconds of the person's time
-    at real-time speed; :meth:`at_speed` for a slowed-down robot)."""
+    """How a qualifier's reward is spread over the steps before it, in seconds of the person's
+    time, which is the robot clock's (:attr:`teachrl.session.loop.LoopConfig.speed`)."""
 
     min_delay: float = 0.2
     """Seconds: steps more recent than this are too recent to have been judged."""
@@ -40,23 +40,6 @@ class ShapingConfig:
     """Shape of the gamma kernel (2 gives a skewed bump; larger is narrower)."""
     intensity_bounds: tuple[float, float] = (0.5, 2.0)
     """Loud or urgent feedback scales its reward by its intensity, clamped to these bounds."""
-
-    def at_speed(self, speed: float) -> ShapingConfig:
-        """This window in robot seconds when the robot runs at ``speed`` x real time.
-
-        The delays above are a person's reaction times, in their (wall) seconds; at a quarter
-        of real time, 0.8 s of reaction is 0.2 s of robot time, so the window shrinks with the
-        speed.
-
-        >>> ShapingConfig().at_speed(0.25).peak
-        0.2
-        """
-        return replace(
-            self,
-            min_delay=self.min_delay * speed,
-            max_delay=self.max_delay * speed,
-            peak=self.peak * speed,
-        )
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_delay < self.max_delay:

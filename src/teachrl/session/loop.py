@@ -59,6 +59,16 @@ class LoopConfig:
     carrying the block, mostly a misheard word): it is counted as ``refused``, not executed."""
     max_persist: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
+    speed: float = 1.0
+    """The robot clock: the fraction of the simulator's own speed at which the robot moves.
+    Robot time is simulated motion time / ``speed`` plus every second the robot stands still
+    for its teacher (:meth:`TeachingSession.add_wait`). Learning on the robot uses
+    :data:`~teachrl.teachers.protocol.TEACHING_SPEED` for every condition, with or without a
+    teacher, so that all conditions are timed on one clock; practice in the simulator keeps 1."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.speed <= 100:
+            raise ValueError("speed must be in (0, 100]")
 
 
 @dataclass
@@ -92,6 +102,7 @@ class EpisodeReport:
     episode: int
     steps: int
     robot_time: float
+    """Seconds on the robot clock: motion at the loop's speed plus waiting."""
     wall_time: float
     reward: float
     """Accumulated reward (task plus user)."""
@@ -103,6 +114,10 @@ class EpisodeReport:
     interventions: dict[str, int]
     """Feedback events by kind (command, qualifier, control, unknown) and times asked."""
     new_states: int
+    waiting_time: float = 0.0
+    """Robot seconds the robot stood still for its teacher (answers, pauses); in ``robot_time``."""
+    waits: dict[str, float] = field(default_factory=dict)
+    """``waiting_time`` by reason (``answer``: a question in an unseen r-state; ``pause``)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -159,6 +174,7 @@ class TeachingSession:
         self._current: list[tuple[RAction, float]] = []
         self._origin = RState(())
         self._robot_time: float | None = None
+        self._waits: Counter[str] = Counter()
         self._candidate_cache: dict[RState, list[RAction]] = {}
         self._how = ""
         self._acc_reward = 0.0
@@ -168,12 +184,35 @@ class TeachingSession:
 
     # -- episode control -------------------------------------------------------------------
     @property
-    def time(self) -> float:
-        """Robot time (s) since the episode began: the env's ``info["robot_time"]`` when it
-        reports one (a step may take several control periods), else steps x control period."""
+    def motion_time(self) -> float:
+        """Simulated seconds of motion since the episode began: the env's
+        ``info["robot_time"]`` when it reports one (a step may take several control periods),
+        else steps x control period."""
         if self._robot_time is not None:
             return self._robot_time
         return self._step * self.control_period
+
+    @property
+    def time(self) -> float:
+        """Robot time (s) since the episode began, on the robot clock: motion at the loop's
+        ``speed`` plus the seconds the robot stood still for its teacher. Teachers, credit
+        windows and reports all read this one clock."""
+        return self.motion_time / self.config.speed + self.waiting_time
+
+    @property
+    def waiting_time(self) -> float:
+        """Robot seconds this episode has stood still for the teacher."""
+        return float(sum(self._waits.values()))
+
+    def add_wait(self, seconds: float, reason: str) -> None:
+        """The robot stood still ``seconds`` for its teacher (an answer, a pause): robot time.
+
+        Raises:
+            ValueError: for a negative or non-finite wait.
+        """
+        if not (seconds >= 0 and seconds < float("inf")):
+            raise ValueError(f"a wait must be a finite number of seconds >= 0, not {seconds}")
+        self._waits[reason] += float(seconds)
 
     @property
     def done(self) -> bool:
@@ -198,7 +237,8 @@ class TeachingSession:
         self._frame = self.task.frame(obs, 0.0)
         self._rstate = self.task.predicates.rstate(self._frame)
         self._step = 0
-        self._robot_time: float | None = None
+        self._robot_time = None
+        self._waits = Counter()
         self._done = False
         self._tracker = self.task.outcome_tracker()
         self._tracker.observe(self._frame)
@@ -242,6 +282,8 @@ class TeachingSession:
         commanded: RAction | None = None
         user_reward = 0.0
         for event in events:
+            if event.pause > 0:
+                self.add_wait(event.pause, "pause")
             meaning = event.meaning
             if meaning is None:
                 self._counts["unknown"] += 1
@@ -424,7 +466,15 @@ class TeachingSession:
         self._counts["asked"] += 1
         # Only applicable r-actions are offered: a misheard answer ("release" for "left") that the
         # task says cannot apply here is no answer, rather than a dropped block.
+        # The robot stands still until the answer comes: a person's real wait, measured, unless
+        # the teacher states how long its answer took (a simulated person answers at once).
+        asked_at = wallclock.perf_counter()
         atom = self.teacher.ask(self.view(), [a.atom for a in self._candidates(s)])
+        latency = getattr(self.teacher, "last_latency", None)
+        self.add_wait(
+            float(latency) if latency is not None else wallclock.perf_counter() - asked_at,
+            "answer",
+        )
         if atom is None:
             return None
         action = self._raction(atom, s)
@@ -489,6 +539,8 @@ class TeachingSession:
             stopped=self._stopped,
             interventions=dict(self._counts),
             new_states=self._new_states,
+            waiting_time=self.waiting_time,
+            waits=dict(self._waits),
         )
 
     def run_episode(

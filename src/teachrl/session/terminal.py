@@ -32,7 +32,6 @@ from teachrl.core.demos import Trace, tried_episodes
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import Atom, RAction
 from teachrl.core.rq import RQConfig, RQLearner
-from teachrl.core.shaping import ShapingConfig
 from teachrl.core.vocabulary import MeaningKind, Vocabulary, VocabularyError
 from teachrl.errors import UserError
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
@@ -326,7 +325,8 @@ def teach(
     env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
     env = make_env(task, config.env, **env_options)
 
-    keyboard = KeyboardTeacher(vocabulary, time_scale=config.speed, ask_timeout=config.ask_timeout)
+    # The loop's clock is the robot's at `speed`, which the terminal paces to the wall clock.
+    keyboard = KeyboardTeacher(vocabulary, time_scale=1.0, ask_timeout=config.ask_timeout)
     view = TeachView(task, vocabulary, config.episodes, lambda: keyboard.typing)
     keyboard.on_heard = view.on_heard
     live = Live(view, console=console, refresh_per_second=12, auto_refresh=True)
@@ -360,7 +360,7 @@ def teach(
         )
         own_recorder = True
 
-    loop = LoopConfig(shaping=ShapingConfig().at_speed(config.speed))
+    loop = LoopConfig(speed=config.speed)
     session: TeachingSession
 
     def on_step(report: StepReport) -> None:
@@ -380,8 +380,9 @@ def teach(
                 base_wall, base_time = wallclock.monotonic(), 0.0
                 while not session.done:
                     session.step()
-                    # Pace robot time at `speed` x wall time; after a wait (asking), start over.
-                    target = base_wall + (session.time - base_time) / config.speed
+                    # Pace the robot clock (motion at `speed`, and waits) to the wall clock; after
+                    # falling behind (a slow step), start over.
+                    target = base_wall + (session.time - base_time)
                     now = wallclock.monotonic()
                     if now > target + 0.5:
                         base_wall, base_time = now, session.time

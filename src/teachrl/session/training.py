@@ -54,9 +54,10 @@ class LearnConfig:
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options for the teacher's config (e.g. ``{"misrecognition": 0.4}``)."""
     teaching_speed: float = TEACHING_SPEED
-    """Robot seconds per wall second while the teacher watches (``teachrl teach --speed``): the
-    credit window (``loop.shaping``, in the person's seconds) and the simulated teacher's timing
-    are scaled by it. 1 has the person watch the simulated arm at its own, unrealistic pace."""
+    """The robot clock (:attr:`LoopConfig.speed`): the fraction of the simulator's speed at
+    which the robot moves on the robot, in every condition, with or without a teacher. A
+    teacher's times (reaction, credit window, answers) are a person's seconds on that clock.
+    1 would have a person watch the simulated arm at its own, unrealistic pace."""
     simulation_seconds: float = 4.0
     """Practice per real episode in the simulator, in seconds of simulated robot time."""
     simulation_clock: str = "robot"
@@ -174,13 +175,10 @@ def learn(
         learner.seed(tried_episodes(traces, task, config.rq.gamma))
     teacher_name = config.teacher or ("simulated" if condition.feedback else None)
     if teacher is None and teacher_name:
-        options = dict(config.teacher_options)
-        if teacher_name == "simulated":  # it watches the robot at the teaching speed
-            options.setdefault("time_scale", config.teaching_speed)
-        teacher = make_teacher(teacher_name, task, teacher_rng, options)
-    loop = config.loop
-    if teacher is not None:
-        loop = replace(loop, shaping=loop.shaping.at_speed(config.teaching_speed))
+        teacher = make_teacher(teacher_name, task, teacher_rng, dict(config.teacher_options))
+    # One robot clock for every condition: the robot moves at the teaching speed whether or not
+    # a teacher watches, and practice in the simulator stays off that clock.
+    loop = replace(config.loop, speed=config.teaching_speed)
     env = make_env(task, config.env, **config.env_options)
     sim_session = None
     if condition.simulation:

@@ -16,11 +16,15 @@ from teachrl.core.relational import Atom, RAction, RState
 from teachrl.core.vocabulary import Meaning
 
 TEACHING_SPEED = 0.25
-"""Robot seconds per wall second while a person watches and teaches (``teachrl teach --speed``).
+"""The robot clock's speed: the fraction of the simulator's own speed at which the robot moves
+while it learns on the robot, with or without a teacher (``teachrl teach --speed``).
 
-The simulated arms move a primitive (up to 5 cm) in one 0.04 s control period, far faster than
-a person can follow; teaching runs them at a quarter of real time, and a person's reaction time,
-speaking rate and credit window (all in wall seconds) are scaled by it."""
+The simulated Fetch arm moves a primitive (up to 5 cm) in one 0.04 s control period, up to
+1.25 m/s, far faster than a person can follow or than a robot may move beside one: a quarter of
+that is about 0.3 m/s, near the 250 mm/s "reduced speed" that ISO 10218-1 sets for a robot
+taught by a person standing beside it. Every condition's robot time is counted at this speed
+(:class:`~teachrl.session.loop.LoopConfig`), so a person's reaction (in wall seconds) is worth
+as much robot motion in the experiments as in ``teachrl teach``."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,8 @@ class FeedbackEvent:
         intensity: how strongly it was meant (loud or urgent speech > 1, mumbled < 1); scales a
             qualifier's reward within the configured bounds.
         extra: anything else worth recording (loudness, n-best list, ...).
+        pause: seconds the robot stood still because of this event (a pause the teacher asked
+            for); the loop counts them as robot time spent waiting.
     """
 
     time: float
@@ -45,6 +51,7 @@ class FeedbackEvent:
     confidence: float = 1.0
     intensity: float = 1.0
     extra: dict[str, Any] = field(default_factory=dict)
+    pause: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -77,7 +84,11 @@ class FeedbackSource(Protocol):
         ...
 
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
-        """The action to take in an r-state never seen before, or None to let the robot guess."""
+        """The action to take in an r-state never seen before, or None to let the robot guess.
+
+        The robot stands still until it returns: the loop counts the wall time of the call as
+        robot time spent waiting, unless the source sets ``last_latency`` (seconds) after
+        answering, as a simulated person does."""
         ...
 
 

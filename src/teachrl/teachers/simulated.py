@@ -14,8 +14,17 @@ It watches the robot as a person would and speaks through the teaching vocabular
   speech recognizer would), or go through the real speech channel with ``speech=True``;
 - it is sometimes *inconsistent*: it commands a wrong action or judges the wrong way round.
 
-It answers :meth:`SimulatedTeacher.ask` with the expert's action. All randomness comes from the
-generator it is given, so a run is reproducible from its seed.
+It answers :meth:`SimulatedTeacher.ask` with the expert's action, after a human decision time
+(:attr:`SimulatedTeacherConfig.answer_time`) that the robot spends standing still: the loop
+counts it as robot time. All randomness comes from the generator it is given, so a run is
+reproducible from its seed.
+
+Where its timing comes from: the reaction time (median 0.5 s, at most 3 s) is within the
+0.2-0.8 s delays of human reward that TAMER's credit assignment assumes (Knox & Stone, 2009,
+"Interactively shaping agents via human reinforcement", K-CAP); the time to answer a question
+grows with the number of choices by the Hick-Hyman law (Hick, 1952; Hyman, 1953: about 0.15-0.2 s
+per bit of choice), on top of seeing the situation, starting to speak and saying a short phrase
+(about a second), which puts a decision among 6-8 r-actions near 1.5 s and the slow tail near 3 s.
 """
 
 from __future__ import annotations
@@ -66,6 +75,16 @@ class SimulatedTeacherConfig:
     utterance at a time, and saying it takes time."""
     answer: float = 1.0
     """Probability of answering when the robot asks what to do in an unseen r-state."""
+    answer_time: float = 0.9
+    """Seconds to answer a question with one choice: seeing the situation, starting to speak
+    and saying the phrase. The robot stands still meanwhile."""
+    answer_per_bit: float = 0.2
+    """Seconds more per bit of choice (Hick-Hyman): the median answer takes ``answer_time +
+    answer_per_bit * log2(options + 1)``."""
+    answer_spread: float = 0.3
+    """Spread of the answer time (sigma of its logarithm)."""
+    max_answer: float = 5.0
+    """Longest answer (s); also how long the robot waits before guessing when no answer comes."""
     time_scale: float = 1.0
     """Robot seconds per wall second while it watches: the rates, reaction times and gap above
     are the person's (wall) seconds, and the robot runs at this speed
@@ -87,7 +106,14 @@ class SimulatedTeacherConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise UserError(f"teacher option {name} must be in [0, 1], not {value}")
-        for name in ("rate", "floor", "min_gap", "reaction_spread"):
+        for name in (
+            "rate",
+            "floor",
+            "min_gap",
+            "reaction_spread",
+            "answer_per_bit",
+            "answer_spread",
+        ):
             if getattr(self, name) < 0:
                 raise UserError(f"teacher option {name} must be >= 0")
         if self.time_scale <= 0:
@@ -98,6 +124,16 @@ class SimulatedTeacherConfig:
             raise UserError("teacher option half_life must be > 0")
         if not 0 <= self.reaction_time <= self.max_reaction:
             raise UserError("teacher options need 0 <= reaction_time <= max_reaction")
+        if not 0 <= self.answer_time <= self.max_answer:
+            raise UserError("teacher options need 0 <= answer_time <= max_answer")
+
+    def answer_median(self, options: int) -> float:
+        """The median seconds to choose among ``options`` r-actions and say it.
+
+        >>> round(SimulatedTeacherConfig().answer_median(7), 2)
+        1.5
+        """
+        return self.answer_time + self.answer_per_bit * math.log2(max(options, 0) + 1)
 
     def rate_at(self, episode: int) -> float:
         """Interventions per second (while the robot errs) in episode ``episode`` (from 0).
@@ -178,6 +214,8 @@ class SimulatedTeacher(BaseFeedbackSource):
         self._queue: deque[_Utterance] = deque()
         self._busy_until = -math.inf
         self._last_result: Any = None
+        self.last_latency: float | None = None
+        """Seconds the last answer to :meth:`ask` took (the robot's wait; read by the loop)."""
         self.spoken = 0
         """Utterances so far (for statistics)."""
 
@@ -209,9 +247,15 @@ class SimulatedTeacher(BaseFeedbackSource):
         return events
 
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
-        """The expert's action, said at once (the robot waits), though it may be misheard."""
-        if self.rng.random() >= self.config.answer:
+        """The expert's action after a human decision time (:attr:`last_latency`, which the
+        robot spends waiting), though it may be misheard."""
+        c = self.config
+        if self.rng.random() >= c.answer:
+            self.last_latency = c.max_answer  # the robot waits in vain, then guesses
             return None
+        median = c.answer_median(len(options))
+        spread = math.exp(c.answer_spread * float(self.rng.standard_normal()))
+        self.last_latency = min(median * spread, c.max_answer)
         meaning = self._command_phrase(self.task.expert(view.frame))
         if meaning is None:
             return None
