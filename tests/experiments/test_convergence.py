@@ -1,10 +1,77 @@
-"""Convergence arithmetic on hand-made series: the definition the report states, to the episode."""
+"""Convergence on hand-made series: the policy's own snapshots decide it, to the snapshot."""
 
 from __future__ import annotations
 
 import pytest
 
-from teachrl.experiments.report import convergence, convergence_episode, moving_success
+from teachrl.experiments.metrics import (
+    moving_convergence,
+    moving_success,
+    policy_convergence,
+    snapshot_convergence,
+)
+from teachrl.experiments.summary import convergence
+
+
+def test_the_first_snapshot_from_which_every_later_one_reaches_the_threshold() -> None:
+    assert policy_convergence([0.1, 0.5, 0.96, 0.97, 1.0]) == 2
+    assert policy_convergence([1.0, 1.0, 1.0]) == 0
+    # A dip after reaching it: convergence is after the dip.
+    assert policy_convergence([0.2, 0.97, 1.0, 0.93, 0.96, 1.0]) == 4
+    # Exactly at the threshold counts; just under does not.
+    assert policy_convergence([0.5, 0.95, 0.95]) == 1
+    assert policy_convergence([0.5, 0.95, 0.9499]) is None
+    assert policy_convergence([]) is None
+
+
+def _snapshots(scores: list[float], every: int = 10, per_episode: float = 3.0) -> list[dict]:
+    return [
+        {
+            "episode": i * every,
+            "robot_time": i * every * per_episode,
+            "waiting_time": i * every * 0.5,
+            "success": s,
+        }
+        for i, s in enumerate(scores)
+    ]
+
+
+def test_robot_time_is_that_before_the_converged_snapshot_and_unconverged_runs_count_whole():
+    c = snapshot_convergence(_snapshots([0.0, 0.4, 0.97, 1.0]))
+    assert (c["converged"], c["episode"]) == (True, 20)
+    assert c["robot_time"] == pytest.approx(60.0)
+    assert c["waiting_time"] == pytest.approx(10.0)
+    c = snapshot_convergence(_snapshots([0.0, 0.97, 1.0, 0.8]))
+    assert (c["converged"], c["episode"], c["robot_time"]) == (False, 30, pytest.approx(90.0))
+    with pytest.raises(ValueError, match="snapshots"):
+        snapshot_convergence([])
+
+
+def test_a_teacher_driving_every_episode_is_no_convergence_unless_the_policy_converges():
+    # Every training episode succeeds because the teacher commands the robot through it, but
+    # the policy alone, scored on held-out tasks, stays poor until snapshot 4.
+    episodes = [
+        {"success": True, "robot_time": 4.0, "interventions": {"command": 12, "asked": 4}}
+        for _ in range(50)
+    ]
+    record = {
+        "episodes": episodes,
+        "snapshots": _snapshots([0.1, 0.3, 0.5, 0.8, 0.97, 1.0], per_episode=4.0),
+        "simulation_time": 100.0,
+        "simulation_wall": 10.0,
+        "demo_time": 5.0,
+    }
+    c = convergence(record, window=20, threshold=0.95)
+    assert c["moving"]["episode"] == 1  # the old definition: "converged at episode 1"
+    assert (c["converged"], c["episode"]) == (True, 40)
+    assert c["robot_time"] == pytest.approx(160.0)
+    assert c["simulation_time"] == pytest.approx(80.0)  # practice that came with 40 of 50
+    assert c["simulation_wall"] == pytest.approx(8.0)
+    assert c["total_time"] == pytest.approx(5.0 + 8.0 + 160.0)
+    assert c["interventions"]["command"] == 12 * 40
+    record["snapshots"] = _snapshots([0.1, 0.3, 0.5, 0.8, 0.9, 0.9], per_episode=4.0)
+    c = convergence(record, window=20, threshold=0.95)
+    assert (c["converged"], c["episode"], c["robot_time"]) == (False, 50, pytest.approx(200.0))
 
 
 def test_moving_success_uses_what_there_is_at_the_start():
@@ -13,55 +80,10 @@ def test_moving_success_uses_what_there_is_at_the_start():
     )
 
 
-def test_success_from_the_first_episode_converges_at_once():
-    assert convergence_episode([True] * 30, 20, 0.95) == 1
-
-
-def test_one_failure_in_a_full_window_is_allowed_at_95_percent():
-    # A failure at episode 3: partial windows before episode 20 hold it at < 95% (18/19), the
-    # full window at episode 20 is 19/20 = 95%, so convergence is episode 20.
-    series = [True, True, False] + [True] * 40
-    assert convergence_episode(series, 20, 0.95) == 20
-
-
-def test_two_failures_in_a_window_delay_convergence_until_one_leaves_it():
-    # Failures at episodes 10 and 25: the window holds both until episode 29 (10 leaves at 30).
-    series = [i not in (10, 25) for i in range(1, 61)]
-    assert convergence_episode(series, 20, 0.95) == 30
-
-
-def test_a_late_failure_resets_convergence():
+def test_the_definition_used_before_on_training_episodes():
+    assert moving_convergence([True] * 30, 20, 0.95) == 1
+    # A failure at episode 3: the full window at episode 20 is 19/20 = 95%.
+    assert moving_convergence([True, True, False] + [True] * 40, 20, 0.95) == 20
     series = [True] * 50 + [False, False] + [True] * 30
-    # Episodes 51, 52 fail; the window holds both until episode 70; at 71 only 52 is in it.
-    assert convergence_episode(series, 20, 0.95) == 71
-
-
-def test_a_run_that_ends_below_the_threshold_never_converged():
-    assert convergence_episode([True] * 30 + [False, False], 20, 0.95) is None
-    assert convergence_episode([], 20, 0.95) is None
-
-
-def test_robot_time_counts_episodes_up_to_convergence_and_unconverged_runs_count_whole():
-    episodes = [
-        {"success": s, "robot_time": t, "interventions": {"command": 1}}
-        for s, t in [(False, 5.0), (True, 3.0), (True, 2.0), (True, 1.0)]
-    ]
-    record = {
-        "episodes": episodes,
-        "simulation_time": 8.0,
-        "simulation_wall": 4.0,
-        "demo_time": 10.0,
-    }
-    c = convergence(record, window=2, threshold=0.95)
-    # Rates: 0, .5, 1, 1 -> converged at episode 3; robot time 5 + 3 + 2; practice 8 * 3/4
-    # simulated seconds, 4 * 3/4 wall seconds; Table 2's total: demos + practice wall + robot.
-    assert (c["converged"], c["episode"]) == (True, 3)
-    assert c["robot_time"] == pytest.approx(10.0)
-    assert c["simulation_time"] == pytest.approx(6.0)
-    assert c["simulation_wall"] == pytest.approx(3.0)
-    assert c["total_time"] == pytest.approx(23.0)
-    assert c["interventions"]["command"] == 3
-    record["episodes"] = [*episodes, {**episodes[0]}]  # ends with a failure
-    c = convergence(record, window=2, threshold=0.95)
-    assert (c["converged"], c["episode"]) == (False, 5)
-    assert c["robot_time"] == pytest.approx(16.0)
+    assert moving_convergence(series, 20, 0.95) == 71
+    assert moving_convergence([True] * 30 + [False, False], 20, 0.95) is None

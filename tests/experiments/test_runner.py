@@ -123,10 +123,11 @@ def _wait_for(predicate, timeout: float) -> bool:
 def test_a_killed_experiment_resumes_without_redoing_or_losing_repetitions(tmp_path, make_config):
     out = tmp_path / "exp"
     # One worker, slow enough repetitions that the kill lands mid-experiment.
-    config = make_config(out, reps=4, episodes=15, rl_episodes=15, workers=2)
+    config = make_config(out, reps=4, episodes=15, workers=2)
     args = [
         "experiment", "paper", "--env", "kinematic", "--reps", "4", "--seed", "7",
-        "--out", str(out), "--episodes", "15", "--rl-episodes", "15", "--demos", "2",
+        "--out", str(out), "--episodes", "15", "--snapshot-every", "2", "--snapshot-tasks", "3",
+        "--demos", "2",
         "--conditions", "rl,hd-s-rl,hd-s-rl-fb", "--simulation-seconds", "2",
         "--test-episodes", "5", "--workers", "1",
     ]  # fmt: skip
@@ -161,7 +162,8 @@ def test_the_cli_runs_a_tiny_experiment_and_reports_user_errors_in_one_line(tmp_
     runner = CliRunner()
     out = tmp_path / "cli"
     base = ["experiment", "paper", "--env", "kinematic", "--out", str(out), "--reps", "1",
-            "--episodes", "3", "--rl-episodes", "3", "--demos", "1", "--test-episodes", "2",
+            "--episodes", "3", "--snapshot-every", "1", "--snapshot-tasks", "2", "--demos", "1",
+            "--test-episodes", "2",
             "--conditions", "rl,hd-rl", "--workers", "1"]  # fmt: skip
     result = runner.invoke(app, base)
     assert result.exit_code == 0, result.output
@@ -185,4 +187,12 @@ def test_run_main_runs_a_given_experiment_and_says_where_the_report_is(
     console = Console(file=None, width=200)
     results = run_main(console, config)
     assert set(results["conditions"]) == set(config.conditions)
-    assert "report.md" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"report: {config.out / 'report.md'}" in printed
+    on_disk = json.loads((config.out / "results.json").read_text())
+    # The table printed is the one on disk: each condition's robot time and test success.
+    for c in on_disk["conditions"].values():
+        row = next(line for line in printed.splitlines() if line.strip().startswith(c["label"]))
+        bound = "≥ " if c["lower_bound"] else ""
+        assert f"{bound}{c['total_robot_time_s']:,.1f}" in row
+        assert f"{c['test']['success']:.1%}" in row

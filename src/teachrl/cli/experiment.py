@@ -18,10 +18,10 @@ from rich.table import Table
 
 from teachrl.cli import app, user_errors
 from teachrl.errors import UserError
+from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
 from teachrl.experiments.paper import (
     DEFAULT_CONDITIONS,
     DEFAULT_EPISODES,
-    DEFAULT_RL_EPISODES,
     EXPERIMENT_CONDITIONS,
     PaperConfig,
 )
@@ -137,11 +137,14 @@ def paper_command(
         typer.Option(help="Experiment directory (resumed if it exists); default runs/paper-DATE."),
     ] = None,
     episodes: Annotated[
-        int, typer.Option(help="Real episodes per repetition of the other conditions.")
+        int, typer.Option(help="Real episodes per repetition (the same for every condition).")
     ] = DEFAULT_EPISODES,
-    rl_episodes: Annotated[
-        int, typer.Option(help="Real episodes per repetition of RL alone (no demos, no feedback).")
-    ] = DEFAULT_RL_EPISODES,
+    snapshot_every: Annotated[
+        int, typer.Option(help="Real episodes between the policy snapshots that judge convergence.")
+    ] = SNAPSHOT_EVERY,
+    snapshot_tasks: Annotated[
+        int, typer.Option(help="Held-out tasks each policy snapshot is scored on.")
+    ] = SNAPSHOT_TASKS,
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
@@ -169,7 +172,8 @@ def paper_command(
         seed=seed,
         conditions=parse_conditions(conditions),
         episodes=episodes,
-        rl_episodes=rl_episodes,
+        snapshot_every=snapshot_every,
+        snapshot_tasks=snapshot_tasks,
         demos=demos,
         simulation_seconds=simulation_seconds,
         test_episodes=test_episodes,

@@ -337,9 +337,7 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
 
     console = console or Console()
     if config is None:
-        config = PaperConfig(
-            out=default_out("run"), env="fetch", reps=3, episodes=60, rl_episodes=200
-        )
+        config = PaperConfig(out=default_out("run"), env="fetch", reps=3, episodes=80)
     result = run_with_progress(config, Console(stderr=True))
     console.print(results_table(result.results))
     console.print(f"report: {config.out / 'report.md'} (figure5.png, table2.md, results.json)")

@@ -1,8 +1,11 @@
 """The paper's experiment (section 4): four conditions, repeated, each final policy tested.
 
-A *repetition* is one learning run (:func:`teachrl.session.training.learn`) under one condition
-followed by one evaluation (:func:`teachrl.session.evaluation.evaluate`) of its final greedy
-policy on ``test_episodes`` random tasks drawn from a seed stream that training never uses.
+A *repetition* is one learning run (:func:`teachrl.session.training.learn`) under one condition,
+the scores of its policy snapshots on held-out tasks (:func:`teachrl.session.evaluation
+.score_snapshots`, which decide its convergence: :mod:`teachrl.experiments.metrics`), and one
+evaluation (:func:`teachrl.session.evaluation.evaluate`) of its final greedy policy on
+``test_episodes`` random tasks; both task sets come from seed streams that training never uses.
+Every condition runs the same number of real episodes, timed on the one robot clock.
 :func:`run_repetition` does one and returns a JSON-ready record of every episode; the runner
 (:mod:`teachrl.experiments.runner`) schedules them on a backend and keeps them on disk, and the
 report (:mod:`teachrl.experiments.report`) turns the records into Figure 5, Table 2 and the rest.
@@ -23,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from teachrl.errors import UserError
+from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS, THRESHOLD
 
 
 @dataclass(frozen=True)
@@ -61,11 +65,10 @@ PAPER_CONDITIONS = ("rl", "hd-rl", "hd-s-rl", "hd-s-rl-fb")
 DEFAULT_CONDITIONS = (*PAPER_CONDITIONS, "rl-fb")
 """What ``teachrl experiment paper`` runs: the four, and RL + FB for the intervention analysis."""
 
-DEFAULT_EPISODES = 150
-"""Real episodes per repetition of a condition with demonstrations."""
-DEFAULT_RL_EPISODES = 400
-"""Real episodes per repetition of RL alone (no demonstrations, no feedback): RL from scratch
-needs more to converge (the paper's RL took 4.5 h against 1 h with everything)."""
+DEFAULT_EPISODES = 200
+"""Real episodes per repetition, the same for every condition: convergence ("every later
+snapshot reaches the threshold") then means the same for all, and RL from scratch has room to
+converge."""
 
 
 @dataclass(frozen=True)
@@ -84,10 +87,7 @@ class PaperConfig:
     conditions: tuple[str, ...] = DEFAULT_CONDITIONS
     """Conditions to run (names in :data:`EXPERIMENT_CONDITIONS`)."""
     episodes: int = DEFAULT_EPISODES
-    """Real episodes per repetition of a condition with demonstrations."""
-    rl_episodes: int = DEFAULT_RL_EPISODES
-    """Real episodes per repetition of a condition with neither demonstrations nor feedback
-    (RL alone)."""
+    """Real episodes per repetition of every condition."""
     demos: int = 5
     """Scripted (noisy, non-expert) demonstrations per repetition."""
     simulation_seconds: float = 4.0
@@ -95,9 +95,13 @@ class PaperConfig:
     test_episodes: int = 100
     """Random tasks each final policy is tested on (the paper: 100)."""
     window: int = 20
-    """Episodes in the moving success rate that defines convergence."""
-    threshold: float = 0.95
-    """Moving success rate that must hold to the end of the run for convergence."""
+    """Episodes in the moving success rate of the training curves (not convergence)."""
+    threshold: float = THRESHOLD
+    """Success on held-out tasks that every later policy snapshot must reach for convergence."""
+    snapshot_every: int = SNAPSHOT_EVERY
+    """Real episodes between policy snapshots."""
+    snapshot_tasks: int = SNAPSHOT_TASKS
+    """Held-out tasks every snapshot is scored on (the same for all snapshots of a repetition)."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options of the simulated teacher in the feedback conditions."""
     backend: str = "local"
@@ -110,8 +114,10 @@ class PaperConfig:
     def __post_init__(self) -> None:
         if self.reps < 1:
             raise ValueError("reps must be >= 1")
-        if self.episodes < 1 or self.rl_episodes < 1:
+        if self.episodes < 1:
             raise ValueError("episodes must be >= 1")
+        if self.snapshot_every < 1 or self.snapshot_tasks < 1:
+            raise ValueError("snapshot_every and snapshot_tasks must be >= 1")
         if self.demos < 1:
             raise ValueError("demos must be >= 1")
         if self.simulation_seconds < 0:
@@ -131,16 +137,6 @@ class PaperConfig:
                 )
         if len(set(self.conditions)) != len(self.conditions):
             raise ValueError("conditions must not repeat")
-
-    def episodes_of(self, condition: str) -> int:
-        """Real episodes per repetition of ``condition``: ``rl_episodes`` for RL alone (no
-        demonstrations, no teacher), ``episodes`` for every condition with some help."""
-        from teachrl.session.conditions import get_condition
-
-        arm = EXPERIMENT_CONDITIONS[condition]
-        base = get_condition(arm.base)
-        helped = base.demonstrations or base.feedback or arm.teacher is not None
-        return self.episodes if helped else self.rl_episodes
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the results (everything but where and how it runs, and how
@@ -189,7 +185,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
     times; the test (success / incomplete / failed on ``config.test_episodes`` unseen tasks);
     and the final policy. Everything but the wall times is a function of the config alone.
     """
-    from teachrl.session.evaluation import EvaluateConfig, evaluate
+    from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
     from teachrl.session.training import LearnConfig, learn
     from teachrl.storage.policies import policy_document
 
@@ -201,15 +197,21 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
         env=config.env,
         condition=arm.base,
         demos=config.demos,
-        episodes=config.episodes_of(condition),
+        episodes=config.episodes,
         seed=seed,
         teacher=arm.teacher,
         teacher_options=dict(config.teacher_options),
         simulation_seconds=config.simulation_seconds,
         simulation_clock="robot",  # wall-clock practice would make results depend on the machine
+        snapshot_every=config.snapshot_every,
     )
     result = learn(learn_config)
     learn_wall = wallclock.perf_counter() - start
+    snapshots = score_snapshots(
+        result.snapshots,
+        result.task,
+        EvaluateConfig(env=config.env, episodes=config.snapshot_tasks, seed=seed),
+    )
     test = evaluate(
         result.learner.table,
         result.task,
@@ -226,6 +228,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
                 "reward": e.reward,
                 "task_reward": e.task_reward,
                 "robot_time": e.robot_time,
+                "waiting_time": e.waiting_time,
                 "wall_time": e.wall_time,
                 "steps": e.steps,
                 "success": e.success,
@@ -239,6 +242,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
         "simulation_time": result.simulation_time,
         "simulation_wall": result.simulation_wall,
         "simulation_episodes": result.simulation_episodes,
+        "snapshots": snapshots,
         "rstates": len(result.learner.table),
         "test": test.to_dict(),
         "learn_wall": learn_wall,

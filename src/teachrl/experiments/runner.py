@@ -49,9 +49,15 @@ def jobs_of(config: PaperConfig) -> list[Job]:
     """Every repetition of the experiment, in the order they are handed to the backend.
 
     Repetition by repetition, so a partial experiment covers every condition; within one, the
-    longest runs (no demonstrations: more episodes) first, so the pool's tail is short.
+    longest runs (no demonstrations: more failed, full-length episodes) first, so the pool's tail
+    is short.
     """
-    order = sorted(config.conditions, key=lambda c: -config.episodes_of(c))
+    from teachrl.session.conditions import get_condition
+
+    def helped(name: str) -> bool:
+        return get_condition(EXPERIMENT_CONDITIONS[name].base).demonstrations
+
+    order = sorted(config.conditions, key=helped)
     return [(condition, rep) for rep in range(config.reps) for condition in order]
 
 

@@ -7,7 +7,7 @@ learned on, even when the same ``--seed`` is passed to both.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,6 +16,7 @@ import numpy as np
 from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
+from teachrl.session.training import Snapshot
 from teachrl.tasks import Task, make_env
 
 EVALUATION_TAG = 0xE7A1
@@ -64,9 +65,15 @@ class Evaluation:
         }
 
 
-def evaluation_seeds(seed: int, count: int) -> list[int]:
-    """The reset seeds of ``count`` evaluation tasks."""
-    rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, seed]))
+SNAPSHOT_STREAM = 1
+"""The evaluation stream of the tasks that judge a learning run's policy snapshots: apart from
+the final test's tasks (stream 0), and like them never drawn by training."""
+
+
+def evaluation_seeds(seed: int, count: int, stream: int = 0) -> list[int]:
+    """The reset seeds of ``count`` evaluation tasks (``stream`` 0: the final test)."""
+    entropy = [EVALUATION_TAG, seed] if stream == 0 else [EVALUATION_TAG, seed, stream, 0]
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
     return [int(s) for s in rng.integers(2**31, size=count)]
 
 
@@ -76,15 +83,20 @@ def evaluate(
     config: EvaluateConfig,
     on_episode: Callable[[EpisodeReport], None] | None = None,
     on_step: Callable[[TeachingSession], None] | None = None,
+    stream: int = 0,
+    env: Any = None,
 ) -> Evaluation:
-    """Run the greedy policy of ``table`` on ``config.episodes`` random tasks."""
-    env = make_env(task, config.env, **config.env_options)
+    """Run the greedy policy of ``table`` on ``config.episodes`` random tasks of evaluation
+    stream ``stream``; on ``env`` when given (left open), else on a new ``config.env``."""
+    own_env = env is None
+    if env is None:
+        env = make_env(task, config.env, **config.env_options)
     learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0), table)
     rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, config.seed, 1]))
     session = TeachingSession(task, env, learner, rng, None, LoopConfig(ask_when_unknown=False))
     reports = []
     try:
-        for seed in evaluation_seeds(config.seed, config.episodes):
+        for seed in evaluation_seeds(config.seed, config.episodes, stream):
             session.begin(seed, learn=False, greedy=True)
             if on_step is not None:
                 on_step(session)
@@ -97,7 +109,8 @@ def evaluate(
             if on_episode is not None:
                 on_episode(report)
     finally:
-        env.close()
+        if own_env:
+            env.close()
     n = len(reports)
     return Evaluation(
         episodes=n,
@@ -108,3 +121,30 @@ def evaluate(
         mean_robot_time=float(np.mean([r.robot_time for r in reports])),
         reports=reports,
     )
+
+
+def score_snapshots(
+    snapshots: Sequence[Snapshot], task: Task, config: EvaluateConfig
+) -> list[dict[str, Any]]:
+    """Every snapshot's greedy policy on the same ``config.episodes`` tasks (the snapshot
+    stream), with no teacher: how good the policy itself was along the run. It costs no robot
+    time: nothing is learned. One JSON-ready row per snapshot: its episode, robot time and
+    waiting time, and its success / incomplete / failed shares."""
+    env = make_env(task, config.env, **config.env_options)
+    rows = []
+    try:
+        for s in snapshots:
+            score = evaluate(s.table, task, config, stream=SNAPSHOT_STREAM, env=env)
+            rows.append(
+                {
+                    "episode": s.episode,
+                    "robot_time": s.robot_time,
+                    "waiting_time": s.waiting_time,
+                    "success": score.success,
+                    "incomplete": score.incomplete,
+                    "failed": score.failed,
+                }
+            )
+    finally:
+        env.close()
+    return rows

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from teachrl.core.demos import Trace, tried_episodes
+from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.session.conditions import Condition, get_condition
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
@@ -64,9 +65,14 @@ class LearnConfig:
     """``robot``: practise for that much simulated robot time; ``wall``: that much wall time."""
     env_options: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments for the robot environment."""
+    snapshot_every: int = 0
+    """Keep a copy of the policy before the first real episode and after every this many (and
+    the last), so that convergence can be judged on the policy alone; 0 keeps none."""
 
     def __post_init__(self) -> None:
         get_condition(self.condition)  # raises a UserError naming the choices
+        if self.snapshot_every < 0:
+            raise ValueError("snapshot_every must be >= 0")
         if self.episodes < 0 or self.demos < 0:
             raise ValueError("episodes and demos must be >= 0")
         if not 0 < self.teaching_speed <= 100:
@@ -75,6 +81,18 @@ class LearnConfig:
             raise ValueError("simulation_seconds must be >= 0")
         if self.simulation_clock not in ("robot", "wall"):
             raise ValueError("simulation_clock must be 'robot' or 'wall'")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The policy as it was after ``episode`` real episodes (0: before the first)."""
+
+    episode: int
+    robot_time: float
+    """Robot time of the real episodes up to it, waits included."""
+    waiting_time: float
+    """The part of ``robot_time`` the robot stood still for its teacher."""
+    table: QTable
 
 
 @dataclass
@@ -94,6 +112,19 @@ class LearnResult:
     """Wall seconds spent practising."""
     simulation_episodes: int = 0
     wall_time: float = 0.0
+    snapshots: list[Snapshot] = field(default_factory=list)
+    """Copies of the policy along the run (``LearnConfig.snapshot_every``)."""
+
+    def snapshot(self) -> None:
+        """Keep a copy of the policy as it is now."""
+        self.snapshots.append(
+            Snapshot(
+                len(self.episodes),
+                float(sum(e.robot_time for e in self.episodes)),
+                float(sum(e.waiting_time for e in self.episodes)),
+                self.learner.table.copy(),
+            )
+        )
 
 
 def load_or_make_demonstrations(
@@ -186,10 +217,13 @@ def learn(
         sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
     session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
+    every = config.snapshot_every
     try:
         if teacher is not None:
             teacher.open()
-        for _ in range(config.episodes):
+        if every:
+            result.snapshot()
+        for n in range(1, config.episodes + 1):
             report = session.run_episode(learn=True)
             result.episodes.append(report)
             if sim_session is not None and config.simulation_seconds > 0:
@@ -199,6 +233,8 @@ def learn(
                 result.simulation_time += robot
                 result.simulation_wall += wall
                 result.simulation_episodes += count
+            if every and (n % every == 0 or n == config.episodes):
+                result.snapshot()  # after the practice: the policy the next episode starts with
             if on_episode is not None:
                 on_episode(report)
     finally:

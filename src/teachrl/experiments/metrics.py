@@ -1,0 +1,103 @@
+"""When a learning run has converged, and what it cost on the robot clock: one definition for
+the paper's experiment, the benchmarks and anything else that compares conditions.
+
+**Convergence is the policy's own.** A run keeps a snapshot of its policy before its first real
+episode and every few episodes after (:attr:`teachrl.session.training.LearnConfig.snapshot_every`);
+after the run every snapshot is scored greedily, with no teacher, on the same held-out tasks
+(:func:`teachrl.session.evaluation.score_snapshots`). The run has converged at the first
+snapshot from which every later snapshot reaches the threshold (95%), and its *robot time to
+convergence* is the robot time of the real episodes before that snapshot, on the one robot clock:
+motion at the teaching speed plus every second the robot waited for its teacher. Every condition
+runs the same number of episodes, so "every later snapshot" means the same for all. A run whose
+last snapshot is below the threshold has not converged: it counts with its whole run and makes a
+mean over runs a lower bound.
+
+The training episodes' own moving success rate (with the teacher commanding the robot at times)
+is kept for the training curves and for comparison with the definition used before, never for
+convergence.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+THRESHOLD = 0.95
+"""Success on held-out tasks that counts as mastered."""
+SNAPSHOT_EVERY = 10
+"""Real episodes between policy snapshots."""
+SNAPSHOT_TASKS = 30
+"""Held-out tasks each snapshot is scored on (the same tasks for every snapshot of a run)."""
+
+
+def policy_convergence(scores: Sequence[float], threshold: float = THRESHOLD) -> int | None:
+    """The index of the first snapshot from which every later one scores >= ``threshold``;
+    None when the last one is below it (never converged) or there is none.
+
+    >>> policy_convergence([0.2, 0.97, 0.9, 0.96, 1.0])
+    3
+    >>> policy_convergence([1.0, 1.0]), policy_convergence([1.0, 0.5]) is None
+    (0, True)
+    """
+    c = None
+    for i in range(len(scores) - 1, -1, -1):
+        if scores[i] < threshold - 1e-12:
+            break
+        c = i
+    return c
+
+
+def snapshot_convergence(
+    snapshots: Sequence[Mapping[str, Any]], threshold: float = THRESHOLD
+) -> dict[str, Any]:
+    """When a run's policy converged (its snapshot rows, :func:`score_snapshots`), and the
+    robot time and waiting time it took; an unconverged run counts with its last snapshot.
+
+    >>> rows = [{"episode": e, "robot_time": 2.0 * e, "waiting_time": 0.5 * e, "success": s}
+    ...         for e, s in ((0, 0.1), (10, 0.97), (20, 1.0))]
+    >>> snapshot_convergence(rows)["robot_time"], snapshot_convergence(rows)["episode"]
+    (20.0, 10)
+    """
+    if not snapshots:
+        raise ValueError("a run without policy snapshots has no convergence")
+    c = policy_convergence([float(s["success"]) for s in snapshots], threshold)
+    at = snapshots[c if c is not None else -1]
+    return {
+        "converged": c is not None,
+        "episode": int(at["episode"]),
+        "robot_time": float(at["robot_time"]),
+        "waiting_time": float(at["waiting_time"]),
+    }
+
+
+def moving_success(successes: Sequence[bool], window: int) -> list[float]:
+    """The success rate of the last ``window`` episodes (fewer at the start) after each one.
+
+    >>> moving_success([False, True, True, True], 2)
+    [0.0, 0.5, 1.0, 1.0]
+    """
+    rates = []
+    total = 0
+    for i, s in enumerate(successes):
+        total += bool(s)
+        if i >= window:
+            total -= bool(successes[i - window])
+        rates.append(total / min(i + 1, window))
+    return rates
+
+
+def moving_convergence(successes: Sequence[bool], window: int, threshold: float) -> int | None:
+    """The definition used before: the training episode (counted from 1) from which the
+    moving success rate of the training episodes stays >= ``threshold`` to the end of the run.
+    It credits the teacher's commanded successes to the policy; kept for comparison only.
+
+    >>> moving_convergence([False, True, True, True], 2, 0.95)
+    3
+    >>> moving_convergence([True, True, False], 2, 0.95) is None
+    True
+    """
+    rates = moving_success(successes, window)
+    if not rates or rates[-1] < threshold - 1e-12:
+        return None
+    below = [j for j, r in enumerate(rates) if r < threshold - 1e-12]
+    return below[-1] + 2 if below else 1
