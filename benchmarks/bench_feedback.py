@@ -2,16 +2,17 @@
 without the simulated teacher, measured in the same run on the kinematic simulator.
 
 For each of 12 seeds, ``hd-rl`` (demonstrations, then RL) and ``hd-rl-fb`` (the same with the
-simulated teacher's commands and qualifiers: 20% misrecognized, late, fading) learn for
-``--episodes`` episodes. The figure is the experiment report's convergence episode
-(:func:`teachrl.experiments.report.convergence_episode`): the first episode from which the
-moving success rate over the last 20 episodes (fewer at the start of the run) stays at or above
-95% to the end of the run; a run that never gets there counts as the budget, and is flagged. The
-ratio compares the two conditions' means (target: at most 0.5). The looser "first full window of
-20 at 95%" (:func:`~teachrl.experiments.report.first_reaching`, at least 20 by construction) is
-printed beside it. The final policy of ``hd-rl-fb`` is then scored greedily on 100 random tasks
-from seeds it never saw (``EvaluateConfig(seed=10_000 + seed)``; target: at least 95%). The same
-is repeated with the misrecognition raised to 40%, to see whether learning still converges.
+simulated teacher's commands and qualifiers: 20% misrecognized, late, fading, and its answers
+when asked, which the robot waits for) learn for ``--episodes`` episodes. The figure is the
+experiment's convergence (:mod:`teachrl.experiments.metrics`): the policy is snapshotted every
+``--snapshot-every`` episodes, every snapshot is scored greedily with no teacher on the same
+``--snapshot-tasks`` held-out tasks, and the run converged at the first snapshot from which every
+later one reaches 95%; a run that never gets there counts as the budget, and is flagged. The
+ratio compares the two conditions' mean convergence episodes (target: at most 0.5), and beside
+it their robot time to convergence on the one robot clock (waits included). The final policy is
+then scored greedily on 100 random tasks from seeds it never saw (``EvaluateConfig(seed=10_000 +
+seed)``; target: at least 95%). The same is repeated with the misrecognition raised to 40%, to
+see whether learning still converges.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 """
@@ -28,14 +29,10 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from teachrl.experiments.report import convergence_episode, first_reaching
-from teachrl.session.evaluation import EvaluateConfig, evaluate
+from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
+from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.training import LearnConfig, learn
 
-WINDOW = 20
-"""Episodes in the moving success rate."""
-TARGET = 0.95
-"""Moving success rate that counts as mastered."""
 EARLY = 50
 """Episodes in which failures are counted."""
 
@@ -53,9 +50,11 @@ class Run:
     variant: str
     seed: int
     to_target: int | None
-    """Convergence episode (None: never converged)."""
-    first_window: int | None
-    """First full window at the target (None: never)."""
+    """Convergence episode of the policy (None: never converged)."""
+    robot_time: float
+    """Robot time to convergence (the whole run's when it never converged), waits included."""
+    waiting: float
+    """The part of ``robot_time`` the robot waited for its teacher."""
     final_success: float | None
     interventions: int
     asked: int
@@ -64,18 +63,26 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, bool]) -> Run:
-    """Learn one variant on one seed; evaluate its final policy when asked."""
-    variant, seed, episodes, score = args
+def run_one(args: tuple[str, int, int, int, int]) -> Run:
+    """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
+    variant, seed, episodes, every, tasks = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
-        LearnConfig(condition=condition, episodes=episodes, seed=seed, teacher_options=options)
+        LearnConfig(
+            condition=condition,
+            episodes=episodes,
+            seed=seed,
+            teacher_options=options,
+            snapshot_every=every,
+        )
     )
     successes = [r.success for r in result.episodes]
-    final = None
-    if score:
-        final = evaluate(result.learner.table, result.task, EvaluateConfig(seed=10_000 + seed))
+    judged = snapshot_convergence(
+        score_snapshots(result.snapshots, result.task, EvaluateConfig(episodes=tasks, seed=seed)),
+        THRESHOLD,
+    )
+    final = evaluate(result.learner.table, result.task, EvaluateConfig(seed=10_000 + seed))
     interventions = sum(
         v for r in result.episodes for k, v in r.interventions.items() if k != "asked"
     )
@@ -84,9 +91,10 @@ def run_one(args: tuple[str, int, int, bool]) -> Run:
     return Run(
         variant,
         seed,
-        convergence_episode(successes, WINDOW, TARGET),
-        first_reaching(successes, WINDOW, TARGET),
-        final.success if final is not None else None,
+        judged["episode"] if judged["converged"] else None,
+        judged["robot_time"],
+        judged["waiting_time"],
+        final.success,
         interventions,
         asked,
         early,
@@ -98,10 +106,12 @@ def main() -> None:
     """Run the benchmark and print its tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=12)
-    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--episodes", type=int, default=250)
+    parser.add_argument("--snapshot-every", type=int, default=5)
+    parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
     args = parser.parse_args()
     jobs = [
-        (variant, seed, args.episodes, variant != "hd-rl")
+        (variant, seed, args.episodes, args.snapshot_every, args.snapshot_tasks)
         for seed in range(args.seeds)
         for variant in VARIANTS
     ]
@@ -113,27 +123,27 @@ def main() -> None:
 
     console = Console(width=130)
     per_seed = Table(
-        title=f"convergence episode: moving success (window {WINDOW}) stays >= {TARGET:.0%}; "
-        "in brackets the first full window at it"
+        title=f"convergence episode of the policy: every later snapshot (every "
+        f"{args.snapshot_every} episodes, {args.snapshot_tasks} held-out tasks, no teacher) "
+        f">= {THRESHOLD:.0%}; in brackets its robot time (s)"
     )
     per_seed.add_column("seed", justify="right")
     for v in VARIANTS:
         per_seed.add_column(v, justify="right")
-    per_seed.add_column("final (fb / fb 40%)", justify="right")
+    per_seed.add_column("final (hd-rl / fb / fb 40%)", justify="right")
     for seed in range(args.seeds):
         cells = []
         for v in VARIANTS:
             r = by[v][seed]
             conv = str(r.to_target) if r.to_target is not None else f">{args.episodes}"
-            full = str(r.first_window) if r.first_window is not None else "-"
-            cells.append(f"{conv} ({full})")
-        fb, fb40 = by["hd-rl-fb"][seed], by["hd-rl-fb (40% misheard)"][seed]
-        cells.append(f"{fb.final_success:.0%} / {fb40.final_success:.0%}")
+            cells.append(f"{conv} ({r.robot_time:.0f})")
+        cells.append(" / ".join(f"{by[v][seed].final_success:.0%}" for v in VARIANTS))
         per_seed.add_row(str(seed), *cells)
     console.print(per_seed)
 
     def mean_of(v: str, field: str = "to_target") -> float:
-        return float(np.mean([getattr(r, field) or args.episodes for r in by[v]]))
+        values = [getattr(r, field) for r in by[v]]
+        return float(np.mean([args.episodes if x is None else x for x in values]))
 
     summary = Table(title=f"summary over {args.seeds} seeds ({wall:.0f} s on 2 processes)")
     for column in (
@@ -141,7 +151,8 @@ def main() -> None:
         "mean convergence episode",
         "median",
         "converged",
-        "first full window",
+        "robot time (s)",
+        "of it waiting (s)",
         "final success",
         f"failures in first {EARLY}",
         "feedback / run",
@@ -156,7 +167,8 @@ def main() -> None:
             f"{mean_of(v):.1f}",
             f"{np.median([r.to_target or args.episodes for r in by[v]]):.0f}",
             f"{len(reached)}/{args.seeds}",
-            f"{mean_of(v, 'first_window'):.1f}",
+            f"{mean_of(v, 'robot_time'):.1f}",
+            f"{mean_of(v, 'waiting'):.1f}",
             f"{np.mean(finals):.1%}" if finals else "-",
             f"{np.mean([r.early_failures for r in by[v]]):.1f}",
             f"{np.mean([r.interventions for r in by[v]]):.0f}",
@@ -164,14 +176,15 @@ def main() -> None:
         )
     console.print(summary)
     ratio = mean_of("hd-rl-fb") / mean_of("hd-rl")
-    loose = mean_of("hd-rl-fb", "first_window") / mean_of("hd-rl", "first_window")
+    robot = mean_of("hd-rl-fb", "robot_time") / mean_of("hd-rl", "robot_time")
     final = np.mean([r.final_success for r in by["hd-rl-fb"]])
     noisy = by["hd-rl-fb (40% misheard)"]
     converged = sum(r.to_target is not None for r in noisy)
+    bound = any(r.to_target is None for r in by["hd-rl"] + by["hd-rl-fb"])
     console.print(
-        f"ratio hd-rl-fb / hd-rl (mean convergence episode): [bold]{ratio:.2f}[/] "
-        f"(target <= 0.50); on the first full window: {loose:.2f} "
-        f"(at least {WINDOW / mean_of('hd-rl', 'first_window'):.2f} by construction)\n"
+        f"ratio hd-rl-fb / hd-rl (mean convergence episode of the policy): [bold]{ratio:.2f}[/] "
+        f"(target <= 0.50){' (some runs never converged: counted as the budget)' if bound else ''}"
+        f"; robot time to convergence, waits included: {robot:.2f}\n"
         f"hd-rl-fb final success on 100 unseen tasks: [bold]{final:.1%}[/] (target >= 95%)\n"
         f"40% misrecognition: converged in {converged}/{len(noisy)} runs, "
         f"final success {np.mean([r.final_success for r in noisy]):.1%}"

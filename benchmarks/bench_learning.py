@@ -3,11 +3,13 @@
 For every seed, ``learn(condition, demos, episodes, seed)`` then ``evaluate`` of its final policy
 on 100 random tasks from the evaluation seed stream (seed 1000 + s, never used in training),
 exactly what ``teachrl learn`` + ``teachrl evaluate --json`` do. Repetitions run on both cores.
-Prints per-condition success / incomplete / failed (mean and worst seed), the episode at which
-the moving success rate over 20 episodes first reached 95%, and wall time.
+Prints per-condition success / incomplete / failed (mean and worst seed), the convergence episode
+of the policy (the experiment's definition, :mod:`teachrl.experiments.metrics`: every later
+snapshot, scored greedily with no teacher on held-out tasks, reaches 95%) and its robot time on
+the one robot clock, and wall time.
 
 Run: ``.venv/bin/python benchmarks/bench_learning.py [--env kinematic] [--seeds 12]
-[--conditions hd-rl,rl] [--episodes 100] [--demos 5]``
+[--conditions hd-rl,rl] [--episodes 100] [--demos 5] [--snapshot-every 5]``
 """
 
 from __future__ import annotations
@@ -21,25 +23,41 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from teachrl.experiments.report import first_reaching
-from teachrl.session.evaluation import EvaluateConfig, evaluate
+from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
+from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.training import LearnConfig, learn
 
 
-def one(args: tuple[str, str, int, int, int]) -> dict[str, Any]:
-    env, condition, demos, episodes, seed = args
+def one(args: tuple[str, str, int, int, int, int]) -> dict[str, Any]:
+    env, condition, demos, episodes, seed, every = args
     start = time.perf_counter()
     result = learn(
-        LearnConfig(env=env, condition=condition, demos=demos, episodes=episodes, seed=seed)
+        LearnConfig(
+            env=env,
+            condition=condition,
+            demos=demos,
+            episodes=episodes,
+            seed=seed,
+            snapshot_every=every,
+        )
     )
     score = evaluate(
         result.learner.table, result.task, EvaluateConfig(env=env, episodes=100, seed=1000 + seed)
+    )
+    judged = snapshot_convergence(
+        score_snapshots(
+            result.snapshots,
+            result.task,
+            EvaluateConfig(env=env, episodes=SNAPSHOT_TASKS, seed=seed),
+        ),
+        THRESHOLD,
     )
     return {
         "condition": condition,
         "seed": seed,
         **score.to_dict(),
-        "reached": first_reaching([e.success for e in result.episodes], 20, 0.95),
+        "reached": judged["episode"] if judged["converged"] else None,
+        "robot_time": judged["robot_time"],
         "wall": time.perf_counter() - start,
     }
 
@@ -51,9 +69,10 @@ def main() -> None:
     parser.add_argument("--conditions", default="hd-rl,rl")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--demos", type=int, default=5)
+    parser.add_argument("--snapshot-every", type=int, default=5)
     args = parser.parse_args()
     jobs = [
-        (args.env, c, args.demos, args.episodes, s)
+        (args.env, c, args.demos, args.episodes, s, args.snapshot_every)
         for c in args.conditions.split(",")
         for s in range(args.seeds)
     ]
@@ -69,7 +88,8 @@ def main() -> None:
         "worst seed",
         "incomplete",
         "failed",
-        "95% reached at",
+        "converged at (policy)",
+        "robot s to it",
         "wall s/run",
     ):
         table.add_column(col, justify="right")
@@ -83,6 +103,8 @@ def main() -> None:
             f"{np.mean([r['incomplete'] for r in mine]):.1%}",
             f"{np.mean([r['failed'] for r in mine]):.1%}",
             f"median {np.median(reached):.0f} ({len(reached)}/{len(mine)})" if reached else "never",
+            f"{np.mean([r['robot_time'] for r in mine]):.0f}"
+            + ("" if len(reached) == len(mine) else " (≥)"),
             f"{np.mean([r['wall'] for r in mine]):.1f}",
         )
     Console(width=120).print(table)

@@ -191,13 +191,6 @@ def test_sessions_are_recorded_by_default_to_store_or_not_at_all(tmp_path):
     args = ["learn", "--episodes", "1", "--demos", "1", "--out", tmp_path / "p.json"]
     store = tmp_path / "sessions.sqlite"
     default = tmp_path / "xdg" / "teachrl" / "sessions.sqlite"  # the user's store, here
-    try:
-        import teachrl.storage.sessions  # noqa: F401
-    except ModuleNotFoundError:
-        result = invoke(*args, "--store", store)
-        assert result.exit_code == 2
-        assert "session records are not available" in result.stderr
-        return
     result = invoke(*args, "--store", store)
     assert result.exit_code == 0, result.output
     assert store.exists() and not default.exists()

@@ -40,6 +40,32 @@ def test_same_seed_same_table() -> None:
     assert table(5).to_dict() != table(6).to_dict()
 
 
-def test_evaluation_tasks_never_overlap_training_seeds() -> None:
-    train = np.random.default_rng(np.random.SeedSequence(0).spawn(4)[1]).integers(2**31, size=500)
-    assert not set(evaluation_seeds(0, 100)) & set(train.tolist())
+def test_evaluation_tasks_never_overlap_training_tasks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tasks a run trains on (the seeds it passes to ``env.reset``, recorded as they are
+    passed) are none of the final test's nor the policy snapshots' tasks."""
+    import gymnasium as gym
+
+    import teachrl.session.training as training
+    from teachrl.session.evaluation import SNAPSHOT_STREAM
+
+    seen: list[int | None] = []
+
+    class Recording(gym.Wrapper):  # type: ignore[type-arg]
+        def reset(self, *, seed=None, options=None):  # type: ignore[no-untyped-def]
+            seen.append(seed)
+            return self.env.reset(seed=seed, options=options)
+
+    make_env = training.make_env
+    monkeypatch.setattr(training, "make_env", lambda *a, **k: Recording(make_env(*a, **k)))
+    for seed in (0, 1):
+        seen.clear()
+        learn(LearnConfig(condition="hd-s-rl", demos=2, episodes=12, seed=seed))
+        trained = {s for s in seen if s is not None}
+        assert len(trained) >= 12  # every real and practice episode was seen
+        held_out = set(evaluation_seeds(seed, 100)) | set(
+            evaluation_seeds(seed, 100, SNAPSHOT_STREAM)
+        )
+        assert not trained & held_out
+        assert not set(evaluation_seeds(seed, 100)) & set(
+            evaluation_seeds(seed, 100, SNAPSHOT_STREAM)
+        )

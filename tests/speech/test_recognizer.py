@@ -35,8 +35,8 @@ def test_plain_meanings_are_reported(recognizer: Recognizer, corpus: list[Corpus
     item = next(i for i in corpus if i.phrase == "terrible" and i.voice == "en-us")
     d = recognizer.recognize_file(item.path).to_dict()
     assert {"text", "kind", "reward", "command", "confidence", "loudness"} <= set(d)
-    if d["text"] is not None:
-        assert (d["kind"], d["reward"]) == ("qualifier", -50.0)
+    # A clean en-us "terrible" is heard and accepted: its meaning must be in the dict.
+    assert (d["text"], d["kind"], d["reward"]) == ("terrible", "qualifier", -50.0)
 
 
 def test_white_noise_and_silence_are_rejected(recognizer: Recognizer) -> None:

@@ -43,7 +43,7 @@ class RQConfig:
     epsilon: float = 0.1
     """Probability of a random known r-action instead of the greedy one (epsilon-greedy)."""
     epsilon_decay: float = 0.97
-    """Multiplier applied to epsilon after every real episode; feedback makes it fade faster."""
+    """Multiplier applied to epsilon after every real episode."""
     epsilon_min: float = 0.01
     """Floor of the decayed epsilon."""
     explore_new: float = 0.02
