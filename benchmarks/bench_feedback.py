@@ -31,6 +31,7 @@ from rich.table import Table
 
 from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
+from teachrl.session.loop import ASK_POLICIES, LoopConfig
 from teachrl.session.training import LearnConfig, learn
 
 EARLY = 50
@@ -63,9 +64,9 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int]) -> Run:
+def run_one(args: tuple[str, int, int, int, int, str]) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks = args
+    variant, seed, episodes, every, tasks, ask = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
@@ -75,6 +76,7 @@ def run_one(args: tuple[str, int, int, int, int]) -> Run:
             seed=seed,
             teacher_options=options,
             snapshot_every=every,
+            loop=LoopConfig(ask=ask),
         )
     )
     successes = [r.success for r in result.episodes]
@@ -109,9 +111,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=250)
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
+    parser.add_argument("--ask", default="unseen", choices=ASK_POLICIES)
     args = parser.parse_args()
     jobs = [
-        (variant, seed, args.episodes, args.snapshot_every, args.snapshot_tasks)
+        (variant, seed, args.episodes, args.snapshot_every, args.snapshot_tasks, args.ask)
         for seed in range(args.seeds)
         for variant in VARIANTS
     ]

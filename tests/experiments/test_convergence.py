@@ -10,6 +10,13 @@ from teachrl.experiments.metrics import (
     policy_convergence,
     snapshot_convergence,
 )
+from teachrl.experiments.records import (
+    EpisodeRecord,
+    RecordError,
+    RepetitionRecord,
+    SnapshotRecord,
+    TestRecord,
+)
 from teachrl.experiments.summary import convergence
 
 
@@ -50,18 +57,22 @@ def test_robot_time_is_that_before_the_converged_snapshot_and_unconverged_runs_c
 def test_a_teacher_driving_every_episode_is_no_convergence_unless_the_policy_converges():
     # Every training episode succeeds because the teacher commands the robot through it, but
     # the policy alone, scored on held-out tasks, stays poor until snapshot 4.
-    episodes = [
-        {"success": True, "robot_time": 4.0, "interventions": {"command": 12, "asked": 4}}
-        for _ in range(50)
-    ]
-    record = {
-        "episodes": episodes,
-        "snapshots": _snapshots([0.1, 0.3, 0.5, 0.8, 0.97, 1.0], per_episode=4.0),
-        "simulation_time": 100.0,
-        "simulation_wall": 10.0,
-        "demo_time": 5.0,
-    }
-    c = convergence(record, window=20, threshold=0.95)
+    episode = EpisodeRecord(
+        150.0, 90.0, 4.0, 0.5, 0.1, 40, True, "success", {"command": 12, "asked": 4}
+    )
+    test = TestRecord(10, 1.0, 0.0, 0.0, 20.0, 3.0)
+
+    def record(scores: list[float]) -> RepetitionRecord:
+        snapshots = [
+            SnapshotRecord(**s, incomplete=0.0, failed=1 - s["success"])
+            for s in _snapshots(scores, per_episode=4.0)
+        ]
+        return RepetitionRecord(
+            "hd-s-rl-fb", 0, 1, "kinematic", [episode] * 50, 5, 5.0, 100.0, 10.0, 300,
+            snapshots, 40, test, 1.0, 1.0, 1.0,
+        )  # fmt: skip
+
+    c = convergence(record([0.1, 0.3, 0.5, 0.8, 0.97, 1.0]), window=20, threshold=0.95)
     assert c["moving"]["episode"] == 1  # the old definition: "converged at episode 1"
     assert (c["converged"], c["episode"]) == (True, 40)
     assert c["robot_time"] == pytest.approx(160.0)
@@ -69,8 +80,7 @@ def test_a_teacher_driving_every_episode_is_no_convergence_unless_the_policy_con
     assert c["simulation_wall"] == pytest.approx(8.0)
     assert c["total_time"] == pytest.approx(5.0 + 8.0 + 160.0)
     assert c["interventions"]["command"] == 12 * 40
-    record["snapshots"] = _snapshots([0.1, 0.3, 0.5, 0.8, 0.9, 0.9], per_episode=4.0)
-    c = convergence(record, window=20, threshold=0.95)
+    c = convergence(record([0.1, 0.3, 0.5, 0.8, 0.9, 0.9]), window=20, threshold=0.95)
     assert (c["converged"], c["episode"], c["robot_time"]) == (False, 50, pytest.approx(200.0))
 
 
@@ -87,3 +97,17 @@ def test_the_definition_used_before_on_training_episodes():
     series = [True] * 50 + [False, False] + [True] * 30
     assert moving_convergence(series, 20, 0.95) == 71
     assert moving_convergence([True] * 30 + [False, False], 20, 0.95) is None
+
+
+def test_a_hand_edited_record_is_named_not_a_traceback():
+    good = {"episode": 0, "robot_time": 0.0, "waiting_time": 0.0, "success": 1.0,
+            "incomplete": 0.0, "failed": 0.0}  # fmt: skip
+    assert SnapshotRecord.from_dict(good).success == 1.0
+    for bad, what in (
+        ({**good, "success": "high"}, "'success' must be float"),
+        ({k: v for k, v in good.items() if k != "episode"}, "'episode' is missing"),
+        ({**good, "robot_time": float("nan")}, "finite"),
+        ([good], "expected an object"),
+    ):
+        with pytest.raises(RecordError, match=what):
+            SnapshotRecord.from_dict(bad)  # type: ignore[arg-type]

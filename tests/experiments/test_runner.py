@@ -21,6 +21,7 @@ from teachrl.experiments.paper import (
     repetition_seed,
     run_repetition,
 )
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import jobs_of, repetition_path, run_experiment
 
 
@@ -33,17 +34,22 @@ def test_repetitions_are_independent_and_paired():
 
 def test_a_repetition_records_every_episode_and_its_test(tiny):
     record = run_repetition(tiny, "hd-s-rl-fb", 1)
-    assert len(record["episodes"]) == tiny.episodes
-    episode = record["episodes"][0]
-    for key in ("reward", "task_reward", "robot_time", "steps", "success", "outcome"):
-        assert key in episode
-    assert record["seed"] == repetition_seed(tiny.seed, 1)
-    assert record["test"]["episodes"] == tiny.test_episodes
-    assert record["demonstrations"] == tiny.demos and record["demo_time"] > 0
-    assert record["simulation_time"] >= tiny.simulation_seconds * tiny.episodes
+    assert len(record.episodes) == tiny.episodes
+    assert all(e.robot_time > e.waiting_time >= 0 for e in record.episodes)
+    assert record.seed == repetition_seed(tiny.seed, 1)
+    assert record.test.episodes == tiny.test_episodes
+    assert record.demonstrations == tiny.demos and record.demo_time > 0
+    assert record.simulation_time >= tiny.simulation_seconds * tiny.episodes
+    # A snapshot before the first episode and every `snapshot_every` after, on the clock.
+    assert [s.episode for s in record.snapshots] == list(range(0, tiny.episodes + 1, 2))
+    assert record.snapshots[-1].robot_time == pytest.approx(
+        sum(e.robot_time for e in record.episodes)
+    )
     # The simulated teacher spoke in a feedback condition, and it is counted by kind.
-    said = sum(sum(e["interventions"].values()) for e in record["episodes"])
+    said = sum(sum(e.interventions.values()) for e in record.episodes)
     assert said > 0
+    # What goes to disk reads back the same.
+    assert RepetitionRecord.from_dict(json.loads(json.dumps(record.to_dict()))) == record
     # Same config, same record (but for the wall clock).
     assert deterministic_part(run_repetition(tiny, "hd-s-rl-fb", 1)) == deterministic_part(record)
 
@@ -155,7 +161,7 @@ def test_a_killed_experiment_resumes_without_redoing_or_losing_repetitions(tmp_p
     assert len(after) == total
     for name, content in before.items():
         assert after[name] == content  # finished repetitions were not redone
-    assert all(r["rep"] < 4 for r in resumed.records) and len(resumed.records) == total
+    assert all(r.rep < 4 for r in resumed.records) and len(resumed.records) == total
 
 
 def test_the_cli_runs_a_tiny_experiment_and_reports_user_errors_in_one_line(tmp_path):

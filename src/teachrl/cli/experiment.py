@@ -25,6 +25,7 @@ from teachrl.experiments.paper import (
     EXPERIMENT_CONDITIONS,
     PaperConfig,
 )
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import ExperimentResult, prepare, run_experiment
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
@@ -70,10 +71,10 @@ def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult
     with progress:
         task_id = progress.add_task("repetitions", total=total, info="")
 
-        def on_repetition(record: dict[str, Any], done: int, _total: int) -> None:
+        def on_repetition(record: RepetitionRecord, done: int, _total: int) -> None:
             info = (
-                f"{record['condition']} #{record['rep']}: "
-                f"test {record['test']['success']:.0%}, {record['wall_time']:.0f} s"
+                f"{record.condition} #{record.rep}: "
+                f"test {record.test.success:.0%}, {record.wall_time:.0f} s"
             )
             progress.update(task_id, completed=done, info=info)
 

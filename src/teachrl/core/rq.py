@@ -196,6 +196,12 @@ class RQLearner:
         }
         return {a: v for a, v in atoms.rank(state, candidates) if a not in tried}
 
+    def knows(self, state: RState, candidates: Sequence[RAction]) -> bool:
+        """True when a learned rule whose preconditions were all seen in training applies to
+        one of ``candidates`` in ``state``: the robot need not ask what to do there."""
+        atoms = self.atoms
+        return atoms is not None and any(atoms.known(a) and atoms.supported(a) for a in candidates)
+
     def learn(self, t: Transition, weight: float = 1.0) -> float:
         """Learn from one experienced r-transition: the Q update, and the model when planning."""
         if self.model is not None:

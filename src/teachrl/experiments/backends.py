@@ -18,10 +18,11 @@ from typing import Any
 
 from teachrl.errors import UserError, require
 from teachrl.experiments.paper import PaperConfig, run_repetition
+from teachrl.experiments.records import RepetitionRecord
 
 Job = tuple[str, int]
 """One repetition to run: (condition, rep)."""
-Done = tuple[str, int, dict[str, Any]]
+Done = tuple[str, int, RepetitionRecord]
 """One finished repetition: (condition, rep, record)."""
 Backend = Callable[[PaperConfig, Sequence[Job]], Iterator[Done]]
 
@@ -40,7 +41,7 @@ def run_local(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
     with ProcessPoolExecutor(
         max_workers=min(config.workers, len(jobs)), mp_context=context
     ) as pool:
-        pending: dict[Future[dict[str, Any]], Job] = {
+        pending: dict[Future[RepetitionRecord], Job] = {
             pool.submit(run_repetition, config, condition, rep): (condition, rep)
             for condition, rep in jobs
         }

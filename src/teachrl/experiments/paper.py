@@ -27,6 +27,12 @@ import numpy as np
 
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS, THRESHOLD
+from teachrl.experiments.records import (
+    EpisodeRecord,
+    RepetitionRecord,
+    SnapshotRecord,
+    TestRecord,
+)
 
 
 @dataclass(frozen=True)
@@ -177,13 +183,14 @@ def repetition_name(condition: str, rep: int) -> str:
     return f"{condition}-{rep:02d}"
 
 
-def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, Any]:
+def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionRecord:
     """Learn under ``condition`` with repetition ``rep``'s seed, then test the final policy.
 
     Returns the repetition's record: every real episode's accumulated reward, task reward, robot
-    time, wall time, steps, outcome and interventions by kind; the demonstration and simulation
-    times; the test (success / incomplete / failed on ``config.test_episodes`` unseen tasks);
-    and the final policy. Everything but the wall times is a function of the config alone.
+    time (waits included), wall time, steps, outcome and interventions by kind; the policy
+    snapshots' scores; the demonstration and simulation times; the test (success / incomplete /
+    failed on ``config.test_episodes`` unseen tasks); and the final policy. Everything but the
+    wall times is a function of the config alone.
     """
     from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
     from teachrl.session.training import LearnConfig, learn
@@ -218,40 +225,27 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
         EvaluateConfig(env=config.env, episodes=config.test_episodes, seed=seed),
     )
     meta = {"condition": condition, "rep": rep, "seed": seed, "env": config.env}
-    return {
-        "condition": condition,
-        "rep": rep,
-        "seed": seed,
-        "env": config.env,
-        "episodes": [
-            {
-                "reward": e.reward,
-                "task_reward": e.task_reward,
-                "robot_time": e.robot_time,
-                "waiting_time": e.waiting_time,
-                "wall_time": e.wall_time,
-                "steps": e.steps,
-                "success": e.success,
-                "outcome": e.outcome,
-                "interventions": dict(sorted(e.interventions.items())),
-            }
-            for e in result.episodes
-        ],
-        "demonstrations": len(result.demonstrations),
-        "demo_time": result.demo_time,
-        "simulation_time": result.simulation_time,
-        "simulation_wall": result.simulation_wall,
-        "simulation_episodes": result.simulation_episodes,
-        "snapshots": snapshots,
-        "rstates": len(result.learner.table),
-        "test": test.to_dict(),
-        "learn_wall": learn_wall,
-        "wall_time": wallclock.perf_counter() - start,
+    return RepetitionRecord(
+        condition=condition,
+        rep=rep,
+        seed=seed,
+        env=config.env,
+        episodes=[EpisodeRecord.of(e) for e in result.episodes],
+        demonstrations=len(result.demonstrations),
+        demo_time=result.demo_time,
+        simulation_time=result.simulation_time,
+        simulation_wall=result.simulation_wall,
+        simulation_episodes=result.simulation_episodes,
+        snapshots=[SnapshotRecord.from_dict(s) for s in snapshots],
+        rstates=len(result.learner.table),
+        test=TestRecord.from_dict(test.to_dict()),
+        learn_wall=learn_wall,
+        wall_time=wallclock.perf_counter() - start,
         # CPU seconds too: on a shared machine the wall time says more about the neighbours.
-        "cpu_time": wallclock.process_time() - cpu,
-        "code": code_version(),
-        "policy": policy_document(result.learner.table, result.task, meta),
-    }
+        cpu_time=wallclock.process_time() - cpu,
+        code=code_version(),
+        policy=policy_document(result.learner.table, result.task, meta),
+    )
 
 
 def code_version() -> dict[str, Any]:
@@ -281,10 +275,10 @@ WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall", "cpu_time", "code")
 """Fields of a record that depend on the machine (and checkout), not the seed."""
 
 
-def deterministic_part(record: dict[str, Any]) -> dict[str, Any]:
+def deterministic_part(record: RepetitionRecord) -> dict[str, Any]:
     """A record without its wall times and dates: what must agree between two runs of it."""
-    out = {k: v for k, v in record.items() if k not in WALL_FIELDS}
-    out["episodes"] = [{k: v for k, v in e.items() if k != "wall_time"} for e in record["episodes"]]
+    out = {k: v for k, v in record.to_dict().items() if k not in WALL_FIELDS}
+    out["episodes"] = [{k: v for k, v in e.items() if k != "wall_time"} for e in out["episodes"]]
     if "policy" in out:
         policy = dict(out["policy"])
         policy["meta"] = {k: v for k, v in policy["meta"].items() if k not in ("date",)}

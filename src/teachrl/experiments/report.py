@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from teachrl.experiments.paper import PaperConfig
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.render import (
     interventions_markdown,
     plot_figure5,
@@ -23,7 +24,7 @@ from teachrl.experiments.summary import summarize
 
 
 def write_report(
-    config: PaperConfig, records: Sequence[dict[str, Any]], wall_time: float | None = None
+    config: PaperConfig, records: Sequence[RepetitionRecord], wall_time: float | None = None
 ) -> dict[str, Any]:
     """Write ``figure5.png``, ``table2.md``, ``tests.md``, ``interventions.md``, ``report.md``,
     ``results.json`` and the final policies (``policies/``) to ``config.out``; return the
@@ -38,8 +39,8 @@ def write_report(
     (out / "interventions.md").write_text(interventions_markdown(results), encoding="utf-8")
     (out / "report.md").write_text(report_markdown(config, results), encoding="utf-8")
     for record in records:
-        if "policy" in record:
-            name = f"{record['condition']}-{record['rep']:02d}.json"
-            write_json_atomic(out / "policies" / name, record["policy"])
+        if record.policy:
+            name = f"{record.condition}-{record.rep:02d}.json"
+            write_json_atomic(out / "policies" / name, record.policy)
     write_json_atomic(out / "results.json", json.loads(json.dumps(results, default=str)))
     return results

@@ -24,6 +24,7 @@ from teachrl.experiments.paper import (
     PaperConfig,
     repetition_name,
 )
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import write_json_atomic
 
 EXPERIMENT_FILE = "experiment.json"
@@ -37,7 +38,7 @@ class ExperimentResult:
     """What a finished experiment left."""
 
     out: Path
-    records: list[dict[str, Any]]
+    records: list[RepetitionRecord]
     """One per repetition, in (condition, rep) order."""
     results: dict[str, Any]
     """What ``results.json`` holds."""
@@ -113,13 +114,25 @@ def record_session(config: PaperConfig, ran: int, wall: float) -> float:
     return float(sum(s["wall_s"] for s in sessions))
 
 
-def load_record(path: Path) -> dict[str, Any] | None:
-    """A finished repetition's record, or None when there is none (or it cannot be read)."""
+def load_record(path: Path) -> RepetitionRecord | None:
+    """A finished repetition's record, or None when there is none.
+
+    Raises:
+        UserError: the file is there but is not a repetition record (edited by hand, or cut
+            short), naming it and what is wrong, and how to run that repetition again.
+    """
     try:
-        record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
         return None
-    return record if "episodes" in record and "test" in record else None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path} cannot be read ({exc}); delete it to run it again") from None
+    try:
+        return RepetitionRecord.from_dict(json.loads(text))
+    except (ValueError, RecursionError) as exc:
+        raise UserError(
+            f"{path} is not a repetition record ({exc}); delete it to run it again"
+        ) from None
 
 
 def prepare(config: PaperConfig) -> Backend:
@@ -145,7 +158,7 @@ def prepare(config: PaperConfig) -> Backend:
 
 def run_experiment(
     config: PaperConfig,
-    on_repetition: Callable[[dict[str, Any], int, int], None] | None = None,
+    on_repetition: Callable[[RepetitionRecord, int, int], None] | None = None,
     report: bool = True,
 ) -> ExperimentResult:
     """Run (or resume) the experiment in ``config.out`` and write its report there.
@@ -163,7 +176,7 @@ def run_experiment(
     start = wallclock.perf_counter()
     backend = prepare(config)
     jobs = jobs_of(config)
-    records: dict[Job, dict[str, Any]] = {}
+    records: dict[Job, RepetitionRecord] = {}
     for condition, rep in jobs:
         record = load_record(repetition_path(config.out, condition, rep))
         if record is not None:
@@ -174,7 +187,7 @@ def run_experiment(
         for done, record in enumerate(records.values(), start=1):
             on_repetition(record, done, total)
     for condition, rep, record in backend(config, todo):
-        write_json_atomic(repetition_path(config.out, condition, rep), record)
+        write_json_atomic(repetition_path(config.out, condition, rep), record.to_dict())
         records[condition, rep] = record
         if on_repetition is not None:
             on_repetition(record, len(records), total)

@@ -16,6 +16,7 @@ import numpy as np
 
 from teachrl.experiments.metrics import moving_convergence, snapshot_convergence
 from teachrl.experiments.paper import EXPERIMENT_CONDITIONS, PaperConfig
+from teachrl.experiments.records import RepetitionRecord
 
 PAPER = {
     "table2": {
@@ -37,7 +38,7 @@ KINDS = ("command", "qualifier", "control", "unknown", "asked")
 """Intervention kinds the loop counts (``asked``: the robot asked in an unseen r-state)."""
 
 
-def convergence(record: dict[str, Any], window: int, threshold: float) -> dict[str, Any]:
+def convergence(record: RepetitionRecord, window: int, threshold: float) -> dict[str, Any]:
     """The convergence of one repetition (:mod:`teachrl.experiments.metrics`): when its policy
     converged, and the time it took on every clock.
 
@@ -47,16 +48,16 @@ def convergence(record: dict[str, Any], window: int, threshold: float) -> dict[s
     waits. ``moving`` is the definition used before (training episodes' moving success), on
     the same clock, kept to show what the change of definition moved.
     """
-    episodes = record["episodes"]
+    episodes = record.episodes
     n = len(episodes)
-    policy = snapshot_convergence(record["snapshots"], threshold)
+    policy = snapshot_convergence([s.to_dict() for s in record.snapshots], threshold)
     upto = policy["episode"]
     share = upto / n if n else 0.0
-    simulation = float(record["simulation_time"]) * share
-    simulation_wall = float(record["simulation_wall"]) * share
+    simulation = record.simulation_time * share
+    simulation_wall = record.simulation_wall * share
     robot = policy["robot_time"]
-    interventions = {k: sum(e["interventions"].get(k, 0) for e in episodes[:upto]) for k in KINDS}
-    m = moving_convergence([e["success"] for e in episodes], window, threshold)
+    interventions = {k: sum(e.interventions.get(k, 0) for e in episodes[:upto]) for k in KINDS}
+    m = moving_convergence([e.success for e in episodes], window, threshold)
     m_upto = m if m is not None else n
     return {
         "converged": policy["converged"],
@@ -66,13 +67,13 @@ def convergence(record: dict[str, Any], window: int, threshold: float) -> dict[s
         "waiting_time": policy["waiting_time"],
         "simulation_time": simulation,
         "simulation_wall": simulation_wall,
-        "demo_time": float(record["demo_time"]),
-        "total_time": float(record["demo_time"]) + simulation_wall + robot,
+        "demo_time": record.demo_time,
+        "total_time": record.demo_time + simulation_wall + robot,
         "interventions": interventions,
         "moving": {
             "converged": m is not None,
             "episode": m_upto,
-            "robot_time": float(sum(e["robot_time"] for e in episodes[:m_upto])),
+            "robot_time": float(sum(e.robot_time for e in episodes[:m_upto])),
         },
     }
 
@@ -89,22 +90,21 @@ def _stats(values: Sequence[float]) -> dict[str, float]:
 
 
 def summarize_condition(
-    records: Sequence[dict[str, Any]], window: int, threshold: float
+    records: Sequence[RepetitionRecord], window: int, threshold: float
 ) -> dict[str, Any]:
     """Everything ``results.json`` says about one condition (its repetitions pooled)."""
     conv = [convergence(r, window, threshold) for r in records]
-    unconverged = [r["rep"] for r, c in zip(records, conv, strict=True) if not c["converged"]]
-    tests = [r["test"] for r in records]
+    unconverged = [r.rep for r, c in zip(records, conv, strict=True) if not c["converged"]]
+    tests = [r.test for r in records]
     whole = {
-        k: sum(sum(e["interventions"].get(k, 0) for e in r["episodes"]) for r in records)
-        for k in KINDS
+        k: sum(sum(e.interventions.get(k, 0) for e in r.episodes) for r in records) for k in KINDS
     }
     until = {k: sum(c["interventions"][k] for c in conv) for k in KINDS}
-    name = records[0]["condition"]
+    name = records[0].condition
     return {
         "label": EXPERIMENT_CONDITIONS[name].label,
         "repetitions": len(records),
-        "episodes_per_repetition": len(records[0]["episodes"]),
+        "episodes_per_repetition": len(records[0].episodes),
         "converged": len(records) - len(unconverged),
         "unconverged_reps": unconverged,
         "lower_bound": bool(unconverged),
@@ -125,20 +125,20 @@ def summarize_condition(
         "simulation_wall_until_convergence_s": float(np.mean([c["simulation_wall"] for c in conv])),
         "table2_total_s": float(np.mean([c["total_time"] for c in conv])),
         "run_robot_time_s": float(
-            np.mean([sum(e["robot_time"] for e in r["episodes"]) for r in records])
+            np.mean([sum(e.robot_time for e in r.episodes) for r in records])
         ),
         "run_waiting_robot_time_s": float(
-            np.mean([sum(e.get("waiting_time", 0.0) for e in r["episodes"]) for r in records])
+            np.mean([sum(e.waiting_time for e in r.episodes) for r in records])
         ),
-        "run_simulation_time_s": float(np.mean([r["simulation_time"] for r in records])),
-        "simulation_wall_s": float(np.mean([r["simulation_wall"] for r in records])),
+        "run_simulation_time_s": float(np.mean([r.simulation_time for r in records])),
+        "simulation_wall_s": float(np.mean([r.simulation_wall for r in records])),
         "test": {
-            "episodes": int(sum(t["episodes"] for t in tests)),
-            "success": float(np.mean([t["success"] for t in tests])),
-            "incomplete": float(np.mean([t["incomplete"] for t in tests])),
-            "failed": float(np.mean([t["failed"] for t in tests])),
-            "min_success": float(min(t["success"] for t in tests)),
-            "mean_steps": float(np.mean([t["mean_steps"] for t in tests])),
+            "episodes": int(sum(t.episodes for t in tests)),
+            "success": float(np.mean([t.success for t in tests])),
+            "incomplete": float(np.mean([t.incomplete for t in tests])),
+            "failed": float(np.mean([t.failed for t in tests])),
+            "min_success": float(min(t.success for t in tests)),
+            "mean_steps": float(np.mean([t.mean_steps for t in tests])),
         },
         "interventions": {
             "whole_run": whole,
@@ -147,17 +147,15 @@ def summarize_condition(
                 [sum(c["interventions"][k] for k in KINDS) for c in conv]
             ),
         },
-        "wall_time_s": float(sum(r["wall_time"] for r in records)),
-        "cpu_time_s": float(sum(r["cpu_time"] for r in records))
-        if all("cpu_time" in r for r in records)
-        else None,
+        "wall_time_s": float(sum(r.wall_time for r in records)),
+        "cpu_time_s": float(sum(r.cpu_time for r in records)),
         "per_repetition": [
             {
-                "rep": r["rep"],
-                "seed": r["seed"],
+                "rep": r.rep,
+                "seed": r.seed,
                 **{k: v for k, v in c.items() if k not in ("interventions", "moving")},
-                "test_success": r["test"]["success"],
-                "wall_time_s": r["wall_time"],
+                "test_success": r.test.success,
+                "wall_time_s": r.wall_time,
             }
             for r, c in zip(records, conv, strict=True)
         ],
@@ -254,12 +252,12 @@ def speedup(conditions: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 
 def summarize(
-    config: PaperConfig, records: Sequence[dict[str, Any]], wall_time: float | None = None
+    config: PaperConfig, records: Sequence[RepetitionRecord], wall_time: float | None = None
 ) -> dict[str, Any]:
     """What ``results.json`` holds."""
-    by: dict[str, list[dict[str, Any]]] = {}
+    by: dict[str, list[RepetitionRecord]] = {}
     for r in records:
-        by.setdefault(r["condition"], []).append(r)
+        by.setdefault(r.condition, []).append(r)
     conditions = {
         name: summarize_condition(rs, config.window, config.threshold) for name, rs in by.items()
     }
@@ -268,8 +266,7 @@ def summarize(
         "config": {**config.identity(), "reps": config.reps, "backend": config.backend},
         # Which code made the repetitions: numbers from a learner being tuned must be traceable.
         "code": [
-            json.loads(t)
-            for t in sorted({json.dumps(r.get("code", {}), sort_keys=True) for r in records})
+            json.loads(t) for t in sorted({json.dumps(r.code, sort_keys=True) for r in records})
         ],
         "convergence": {
             "threshold": config.threshold,
@@ -292,10 +289,8 @@ def summarize(
         "speedup": speedup(conditions),
         "interventions": intervention_analysis(conditions),
         "wall_time_s": wall_time,
-        "repetitions_wall_s": float(sum(r["wall_time"] for r in records)),
-        "repetitions_cpu_s": float(sum(r["cpu_time"] for r in records))
-        if all("cpu_time" in r for r in records)
-        else None,
+        "repetitions_wall_s": float(sum(r.wall_time for r in records)),
+        "repetitions_cpu_s": float(sum(r.cpu_time for r in records)),
         "paper": PAPER,
         "curves": figure_series(by),
     }
@@ -309,18 +304,18 @@ def _smooth(values: np.ndarray, width: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def figure_series(by: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+def figure_series(by: dict[str, list[RepetitionRecord]]) -> dict[str, Any]:
     """Figure 5's curves: per condition, mean and std over repetitions of the smoothed
     accumulated reward and robot time of every training episode, and the policy snapshots'
     greedy success against the robot time before them."""
     out: dict[str, Any] = {}
     for name, records in by.items():
-        n = min(len(r["episodes"]) for r in records)
+        n = min(len(r.episodes) for r in records)
         series: dict[str, Any] = {"smoothing": SMOOTHING}
         for key in ("reward", "robot_time"):
             rows = np.array(
                 [
-                    _smooth(np.array([e[key] for e in r["episodes"][:n]], float), SMOOTHING)
+                    _smooth(np.array([getattr(e, key) for e in r.episodes[:n]], float), SMOOTHING)
                     for r in records
                 ]
             )
@@ -328,20 +323,19 @@ def figure_series(by: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
                 "mean": [round(float(v), 4) for v in rows.mean(axis=0)],
                 "std": [round(float(v), 4) for v in rows.std(axis=0)],
             }
-        k = min(len(r["snapshots"]) for r in records)
+        k = min(len(r.snapshots) for r in records)
         series["snapshots"] = {
-            "episode": [int(s["episode"]) for s in records[0]["snapshots"][:k]],
+            "episode": [s.episode for s in records[0].snapshots[:k]],
             "robot_time": [
-                round(float(np.mean([r["snapshots"][i]["robot_time"] for r in records])), 3)
+                round(float(np.mean([r.snapshots[i].robot_time for r in records])), 3)
                 for i in range(k)
             ],
             "success": [
-                round(float(np.mean([r["snapshots"][i]["success"] for r in records])), 4)
+                round(float(np.mean([r.snapshots[i].success for r in records])), 4)
                 for i in range(k)
             ],
             "success_std": [
-                round(float(np.std([r["snapshots"][i]["success"] for r in records])), 4)
-                for i in range(k)
+                round(float(np.std([r.snapshots[i].success for r in records])), 4) for i in range(k)
             ],
         }
         out[name] = series

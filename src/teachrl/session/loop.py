@@ -36,6 +36,9 @@ from teachrl.core.vocabulary import MeaningKind
 from teachrl.tasks.base import Outcome, OutcomeTracker, Task
 from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
 
+ASK_POLICIES = ("unseen", "unruled")
+"""Values of :attr:`LoopConfig.ask`."""
+
 
 @dataclass(frozen=True)
 class LoopConfig:
@@ -43,6 +46,10 @@ class LoopConfig:
 
     ask_when_unknown: bool = True
     """Ask the teacher what to do in an r-state never seen before."""
+    ask: str = "unseen"
+    """Which unseen r-states the robot asks about, standing still until the answer comes:
+    ``unseen`` (the paper: every one) or ``unruled`` (only those where no learned rule whose
+    preconditions were seen in training applies; elsewhere the rule is followed at once)."""
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
     """How qualifiers are credited to earlier steps."""
     persistent_feedback: bool = False
@@ -69,6 +76,8 @@ class LoopConfig:
     def __post_init__(self) -> None:
         if not 0 < self.speed <= 100:
             raise ValueError("speed must be in (0, 100]")
+        if self.ask not in ASK_POLICIES:
+            raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
 
 
 @dataclass
@@ -421,7 +430,9 @@ class TeachingSession:
                 [(commanded, 1.0)],
                 self.task.instantiate(commanded.atom, frame, self.rng),
             )
-        if not table.actions(s):
+        if not table.actions(s) and (
+            self.config.ask == "unseen" or not self.learner.knows(s, self._candidates(s))
+        ):
             asked = self._ask(s)
             if asked is not None:
                 return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
