@@ -64,9 +64,9 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int, str]) -> Run:
+def run_one(args: tuple[str, int, int, int, int, str, float]) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask = args
+    variant, seed, episodes, every, tasks, ask, margin = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
@@ -76,7 +76,7 @@ def run_one(args: tuple[str, int, int, int, int, str]) -> Run:
             seed=seed,
             teacher_options=options,
             snapshot_every=every,
-            loop=LoopConfig(ask=ask),
+            loop=LoopConfig(ask=ask, command_margin=margin),
         )
     )
     successes = [r.success for r in result.episodes]
@@ -112,9 +112,18 @@ def main() -> None:
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
     parser.add_argument("--ask", default="unseen", choices=ASK_POLICIES)
+    parser.add_argument("--command-margin", type=float, default=0.0)
     args = parser.parse_args()
     jobs = [
-        (variant, seed, args.episodes, args.snapshot_every, args.snapshot_tasks, args.ask)
+        (
+            variant,
+            seed,
+            args.episodes,
+            args.snapshot_every,
+            args.snapshot_tasks,
+            args.ask,
+            args.command_margin,
+        )
         for seed in range(args.seeds)
         for variant in VARIANTS
     ]

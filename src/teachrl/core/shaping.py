@@ -156,14 +156,36 @@ class Shaper:
         self.history.append(credit)
         return credit
 
-    def command(self, table: QTable, state: RState, action: RAction) -> Credit:
+    def command(self, table: QTable, state: RState, action: RAction, margin: float = 0.0) -> Credit:
         """Count a command as a demonstration of ``action`` in ``state``, undoably.
 
         The motion itself cannot be undone (the robot moved), and what it led to is experience
-        like any other; "undo" takes back that the person *showed* it.
+        like any other; "undo" takes back that the person *showed* it. With ``margin`` > 0 the
+        command is also taken as the person's preference: ``action``'s Q-value is raised to
+        ``margin`` above the best other r-action's in ``state`` (a large-margin step, as
+        learning from demonstrations with a margin does), so the greedy policy follows it until
+        experience says otherwise.
+
+        >>> from teachrl.core.relational import Atom, RAction, RState
+        >>> table, s = QTable(), RState.of([Atom("far")])
+        >>> up, down = RAction.parse("move(up)"), RAction.parse("move(down)")
+        >>> table.set(s, down, 5.0)
+        >>> shaper = Shaper()
+        >>> _ = shaper.command(table, s, up, margin=2.0)
+        >>> table.q(s, up)
+        7.0
+        >>> _ = shaper.undo(table); table.q(s, up)
+        0.0
         """
         table.add(state, action, shown=True)
         credit = Credit(self._next_id, 0.0, shown=[(state, action)])
+        if margin > 0:
+            others = [v for a, v in table.row(state).items() if a != action]
+            target = max(others, default=table.q(state, action)) + margin
+            delta = max(0.0, target - table.q(state, action))
+            if delta > 0:
+                table.set(state, action, table.q(state, action) + delta)
+                credit.changes.append((state, action, delta, 0.0))
         self._next_id += 1
         self.history.append(credit)
         return credit

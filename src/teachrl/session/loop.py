@@ -66,6 +66,10 @@ class LoopConfig:
     carrying the block, mostly a misheard word): it is counted as ``refused``, not executed."""
     max_persist: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
+    command_margin: float = 0.0
+    """0 (the paper): a command is executed and counted as demonstrated. Above 0 it is also
+    the teacher's preference: the commanded r-action's Q-value is raised to this much above
+    the best other in that r-state (undoably), so the policy itself follows it."""
     speed: float = 1.0
     """The robot clock: the fraction of the simulator's own speed at which the robot moves.
     Robot time is simulated motion time / ``speed`` plus every second the robot stands still
@@ -424,7 +428,7 @@ class TeachingSession:
         frame = self._frame
         if commanded is not None:
             if self.learn:
-                self.shaper.command(table, s, commanded)
+                self.shaper.command(table, s, commanded, self.config.command_margin)
             return (
                 "commanded",
                 [(commanded, 1.0)],
