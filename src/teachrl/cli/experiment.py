@@ -147,6 +147,12 @@ def paper_command(
         int, typer.Option(help="Held-out tasks each policy snapshot is scored on.")
     ] = SNAPSHOT_TASKS,
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
+    ask: Annotated[
+        str, typer.Option(help="Unseen r-states the robot asks about: unseen or unruled.")
+    ] = "unseen",
+    command_margin: Annotated[
+        float, typer.Option(help="A command's Q-value raised this much over the best other.")
+    ] = 0.0,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
     ),
@@ -176,6 +182,8 @@ def paper_command(
         snapshot_every=snapshot_every,
         snapshot_tasks=snapshot_tasks,
         demos=demos,
+        ask=ask,
+        command_margin=command_margin,
         simulation_seconds=simulation_seconds,
         test_episodes=test_episodes,
         teacher_options=parse_options(teacher_option),

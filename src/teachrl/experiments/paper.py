@@ -33,6 +33,7 @@ from teachrl.experiments.records import (
     SnapshotRecord,
     TestRecord,
 )
+from teachrl.session.loop import LoopConfig
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,11 @@ class PaperConfig:
     """Held-out tasks every snapshot is scored on (the same for all snapshots of a repetition)."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options of the simulated teacher in the feedback conditions."""
+    ask: str = "unseen"
+    """Which unseen r-states the robot asks its teacher about (:attr:`LoopConfig.ask`)."""
+    command_margin: float = 0.0
+    """How strongly a command is taken as the teacher's preference
+    (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, as in the paper)."""
     backend: str = "local"
     """Where repetitions run: ``local`` (a process pool) or ``ray`` (a Ray cluster)."""
     address: str | None = None
@@ -124,6 +130,7 @@ class PaperConfig:
             raise ValueError("episodes must be >= 1")
         if self.snapshot_every < 1 or self.snapshot_tasks < 1:
             raise ValueError("snapshot_every and snapshot_tasks must be >= 1")
+        self.loop_config()  # raises on a bad ask or command_margin
         if self.demos < 1:
             raise ValueError("demos must be >= 1")
         if self.simulation_seconds < 0:
@@ -143,6 +150,12 @@ class PaperConfig:
                 )
         if len(set(self.conditions)) != len(self.conditions):
             raise ValueError("conditions must not repeat")
+
+    def loop_config(self) -> LoopConfig:
+        """The teaching loop's settings every repetition learns with."""
+        if not 0 <= self.command_margin < float("inf"):
+            raise ValueError("command_margin must be a finite number >= 0")
+        return LoopConfig(ask=self.ask, command_margin=self.command_margin)
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the results (everything but where and how it runs, and how
@@ -211,6 +224,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
         simulation_seconds=config.simulation_seconds,
         simulation_clock="robot",  # wall-clock practice would make results depend on the machine
         snapshot_every=config.snapshot_every,
+        loop=config.loop_config(),
     )
     result = learn(learn_config)
     learn_wall = wallclock.perf_counter() - start
