@@ -27,7 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.blending import blend_weights, combine
+from teachrl.core.blending import blend_weights
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState, Transition
 from teachrl.core.rq import RQLearner
@@ -346,9 +346,7 @@ class TeachingSession:
         if len(weighted) == 1:
             return self.task.instantiate(weighted[0][0].atom, self._frame, self.rng)
         primitives = [self.task.instantiate(a.atom, self._frame, self.rng) for a, _ in weighted]
-        command = combine(primitives, [w for _, w in weighted])
-        command[3] = primitives[0][3]  # the gripper is never blended
-        return np.clip(command, -1.0, 1.0)
+        return self.task.blend(primitives, [w for _, w in weighted])
 
     def _commit(self, s2: RState, terminal: bool) -> None:
         """Close the r-step in progress: one r-transition per r-action, learned now."""

@@ -23,18 +23,18 @@ from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, Teaching
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackSource
 
-SIMULATOR = "kinematic"
-"""The environment used for demonstrations by the scripted demonstrator and for practice."""
-
-
 @dataclass(frozen=True)
 class LearnConfig:
     """What ``teachrl learn`` does."""
 
     task: str = "pickplace"
     """Task name (see ``teachrl.tasks.TASKS``)."""
-    env: str = "kinematic"
-    """Environment the robot learns on: ``kinematic`` or ``fetch``."""
+    env: str | None = None
+    """Environment the robot learns on (pick-and-place: ``kinematic`` or ``fetch``; navigation:
+    ``irsim`` or ``practice``); None: the task's default."""
+    task_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the task (navigation: ``{"rooms": "plain"}``); its demonstrations, practice
+    and robot environments all follow them."""
     condition: str = "hd-rl"
     """rl, hd-rl, hd-rl-fb, hd-s-rl or hd-s-rl-fb."""
     demos: int = 5
@@ -98,16 +98,15 @@ class LearnResult:
 def load_or_make_demonstrations(
     task: Task, count: int, rng: np.random.Generator, source: Path | None = None
 ) -> list[Trace]:
-    """Demonstrations from ``source`` (a dataset or CSV), or ``count`` scripted ones."""
+    """Demonstrations from ``source`` (a dataset or CSV), or ``count`` scripted ones (the task's
+    demonstrator, on its simulator)."""
     if source is not None:
         from teachrl.storage.demos import load_demonstrations
 
         return load_demonstrations(source)
-    from teachrl.tasks.pickplace.expert import demonstrate
-
-    env = make_env(task, SIMULATOR)
+    env = make_env(task, task.simulator)
     try:
-        return demonstrate(env, count, rng)
+        return task.demonstrate(env, count, rng)
     finally:
         env.close()
 
@@ -160,7 +159,7 @@ def learn(
     """
     start = wallclock.perf_counter()
     condition = get_condition(config.condition)
-    task = get_task(config.task)
+    task = get_task(config.task, **config.task_options)
     seeds = np.random.SeedSequence(config.seed).spawn(4)
     demo_rng, learn_rng, sim_rng, teacher_rng = (np.random.default_rng(s) for s in seeds)
     learner = RQLearner(config.rq)
@@ -184,7 +183,7 @@ def learn(
     env = make_env(task, config.env, **config.env_options)
     sim_session = None
     if condition.simulation:
-        sim_env = make_env(task, SIMULATOR)
+        sim_env = make_env(task, task.simulator)
         sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
     session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))

@@ -6,13 +6,16 @@ this protocol. Tasks are found by name in :data:`teachrl.tasks.TASKS`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 
+from teachrl.core.blending import combine
+from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame, PredicateSet
 from teachrl.core.relational import Atom, RAction, RState
 
@@ -55,6 +58,12 @@ class Task(Protocol):
     """The r-actions a teacher may command."""
     envs: Mapping[str, Callable[..., gym.Env[Any, Any]]]
     """Environment factories by name (``kinematic``, ``fetch``); the first is the cheap one."""
+    default_env: str
+    """The environment ``learn``, ``evaluate`` and ``teach`` use unless told otherwise."""
+    simulator: str
+    """The cheap environment: scripted demonstrations and interleaved practice run on it."""
+    vocabulary: Path | None
+    """The task's vocabulary file (None: the shipped one, the paper's Table 1)."""
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an environment observation."""
@@ -100,6 +109,37 @@ class Task(Protocol):
         """A compact text view of a frame (for the terminal)."""
         ...
 
+    def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
+        """The primitive command of several weighted r-actions taken at once (blending)."""
+        ...
+
+    def demonstrate(
+        self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
+    ) -> list[Trace]:
+        """``count`` demonstrations on ``env`` by the task's scripted (non-expert) demonstrator."""
+        ...
+
+    def draw(self, frame: Frame) -> np.ndarray:
+        """A picture (RGB ``uint8``, height x width x 3) of a frame, for videos."""
+        ...
+
+    def video_options(self, env: str) -> dict[str, Any]:
+        """Environment options that make ``env`` render pixels for a video ({} to draw frames)."""
+        ...
+
+    def encode_frame(self, frame: Frame) -> np.ndarray:
+        """A frame as a fixed-size vector, for storing demonstrations."""
+        ...
+
+    def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
+        """Inverse of :meth:`encode_frame` (ground truth a vector cannot hold may be absent)."""
+        ...
+
+    observation_size: int
+    """Numbers per encoded frame."""
+    action_size: int
+    """Numbers per primitive command."""
+
 
 class SuccessTracker:
     """The simplest outcome tracker: success or failed (no "incomplete")."""
@@ -126,6 +166,19 @@ class BaseTask:
     predicates: PredicateSet
     actions: tuple[RAction, ...] = ()
     envs: Mapping[str, Callable[..., gym.Env[Any, Any]]] = {}
+    vocabulary: Path | None = None
+    observation_size = 0
+    action_size = 0
+
+    @property
+    def default_env(self) -> str:
+        """By default the first environment."""
+        return next(iter(self.envs))
+
+    @property
+    def simulator(self) -> str:
+        """By default the first environment is the cheap one."""
+        return next(iter(self.envs))
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an observation: by default the observation is already a mapping."""
@@ -169,3 +222,27 @@ class BaseTask:
     def describe(self, frame: Frame) -> str:
         """The frame's readings, one line."""
         return ", ".join(f"{k}={v}" for k, v in frame.items())
+
+    def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
+        """The weighted sum of the commands, clipped to [-1, 1]."""
+        return np.clip(combine(primitives, weights), -1.0, 1.0)
+
+    def demonstrate(
+        self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
+    ) -> list[Trace]:
+        """A task without a scripted demonstrator is taught by people only."""
+        raise NotImplementedError(f"task {self.name} has no scripted demonstrator")
+
+    def draw(self, frame: Frame) -> np.ndarray:
+        """A task without a renderer cannot make videos."""
+        raise NotImplementedError(f"task {self.name} cannot draw its frames")
+
+    def video_options(self, env: str) -> dict[str, Any]:
+        """By default frames are drawn."""
+        return {}
+
+    def encode_frame(self, frame: Frame) -> np.ndarray:
+        raise NotImplementedError(f"task {self.name} cannot store its frames")
+
+    def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
+        raise NotImplementedError(f"task {self.name} cannot store its frames")

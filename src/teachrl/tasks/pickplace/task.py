@@ -2,18 +2,24 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from teachrl.core.blending import combine
+from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
 from teachrl.tasks.base import BaseTask, Outcome
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
-from teachrl.tasks.pickplace.frame import frame_from_observation
+from teachrl.tasks.pickplace.frame import (
+    OBSERVATION_SIZE,
+    frame_from_observation,
+    observation_from_frame,
+)
 
 
 def make_kinematic(**kwargs: Any) -> gym.Env[np.ndarray, np.ndarray]:
@@ -61,6 +67,9 @@ class PickPlaceTask(BaseTask):
         "fetch": make_fetch,
     }
 
+    observation_size = OBSERVATION_SIZE
+    action_size = 4
+
     def __init__(self, expert_strategy: str = "largest-first") -> None:
         self.expert_strategy = expert_strategy
 
@@ -87,6 +96,39 @@ class PickPlaceTask(BaseTask):
 
     def blend_group(self, action: RAction) -> str | None:
         return P.blend_group(action)
+
+    def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
+        """Moves combine; the gripper command is the best action's (it is never blended)."""
+        command = combine(primitives, weights)
+        command[3] = primitives[0][3]
+        return np.clip(command, -1.0, 1.0)
+
+    def demonstrate(
+        self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
+    ) -> list[Trace]:
+        from teachrl.tasks.pickplace.expert import demonstrate
+
+        return demonstrate(env, count, rng)
+
+    def draw(self, frame: Frame) -> np.ndarray:
+        from teachrl.tasks.pickplace.video import draw_frame
+
+        return draw_frame(frame)
+
+    def video_options(self, env: str) -> dict[str, Any]:
+        """Fetch renders itself offscreen (MuJoCo's GL back end, a closer camera)."""
+        if env != "fetch":
+            return {}
+        from teachrl.tasks.pickplace.video import FETCH_CAMERA, choose_gl_backend
+
+        choose_gl_backend()
+        return {"render_mode": "rgb_array", "default_camera_config": FETCH_CAMERA}
+
+    def encode_frame(self, frame: Frame) -> np.ndarray:
+        return observation_from_frame(dict(frame))
+
+    def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
+        return frame_from_observation(observation, time)
 
     def outcome_tracker(self) -> PickPlaceTracker:
         return PickPlaceTracker()

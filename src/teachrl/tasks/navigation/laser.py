@@ -1,0 +1,153 @@
+"""What a 2D laser scan says about the room: discontinuities, doors, place and obstacles.
+
+The paper's definition (section 3.1): "A discontinuity is defined as an abrupt variation in the
+measured distance of two consecutive laser readings. A door is detected if a right discontinuity
+(increased distance from two consecutive readings) is followed by a left discontinuity
+(decreased distance from two consecutive readings). The door's orientation angle and distance
+values are calculated by averaging the values of the right and left discontinuities angles and
+distances." Beams are read in order of increasing angle (from the robot's right to its left),
+so a door's right jamb is where the range jumps up and its left jamb where it drops.
+
+Two choices are ours: what "abrupt" means (:func:`discontinuities`: a jump larger than
+:data:`JUMP` plus :data:`JUMP_SLOPE` times the nearer range, because along a wall seen at a
+grazing angle consecutive readings part by more the farther they are), and which pairs are doors
+(:data:`DOOR_WIDTH`: the jambs' points must be a door's width apart, which rejects the gap
+behind a reflex corner or between two pieces of furniture far apart). Everything here reads the
+scan alone (ranges at angles relative to the heading), as on the real robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+JUMP = 0.4
+"""Least jump (m) between consecutive readings that counts as a discontinuity."""
+JUMP_SLOPE = 0.3
+"""Added to :data:`JUMP` per metre of the nearer reading (grazing walls part with range)."""
+DOOR_WIDTH = (0.55, 2.2)
+"""Distance (m) between a door's two jamb points: narrower or wider pairs are not doors."""
+
+
+@dataclass(frozen=True)
+class DetectedDoor:
+    """A door found in a scan, in the robot's frame (x forward, y left)."""
+
+    angle: float
+    """Mean of the two discontinuities' angles (rad, 0 ahead, positive to the left)."""
+    distance: float
+    """Mean of the two discontinuities' ranges (m)."""
+    right: tuple[float, float]
+    """The right jamb's point (x, y)."""
+    left: tuple[float, float]
+    """The left jamb's point (x, y)."""
+
+    @property
+    def width(self) -> float:
+        """Distance between the jambs (m)."""
+        return float(np.hypot(self.left[0] - self.right[0], self.left[1] - self.right[1]))
+
+    @property
+    def point(self) -> np.ndarray:
+        """The door as the paper places it: at its mean angle and distance."""
+        return self.distance * np.array([np.cos(self.angle), np.sin(self.angle)])
+
+
+def _cyclic(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A 360° scan whose last beam repeats the first is read without the repeat."""
+    span = float(angles[-1] - angles[0])
+    if len(angles) > 2 and abs(span - 2 * np.pi) < 1e-6:
+        return ranges[:-1], angles[:-1]
+    return ranges, angles
+
+
+def discontinuities(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices i where the step from beam i to beam i+1 is a right (jump up) or a left (drop)
+    discontinuity; a full circle wraps around.
+
+    >>> r = np.array([2.0, 2.0, 9.0, 9.0, 2.0, 2.0])
+    >>> [a.tolist() for a in discontinuities(r, np.linspace(-0.5, 0.5, 6))]
+    [[1], [3]]
+    """
+    given = len(ranges)
+    ranges, angles = _cyclic(np.asarray(ranges, float), np.asarray(angles, float))
+    full = len(ranges) != given
+    following = np.roll(ranges, -1)
+    step = following - ranges
+    threshold = JUMP + JUMP_SLOPE * np.minimum(ranges, following)
+    right, left = step > threshold, step < -threshold
+    if not full:  # no wrap from the last beam to the first
+        right[-1] = left[-1] = False
+    return np.flatnonzero(right), np.flatnonzero(left)
+
+
+def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
+    """Every door in a scan: a right discontinuity followed by a left one (no other
+    discontinuity between), its jambs a door's width apart.
+
+    >>> angles = np.radians(np.arange(-10, 11, 2.0))
+    >>> ranges = np.where(np.abs(angles) < 0.1, 20.0, 3.0)
+    >>> [round(d.distance, 2) for d in detect_doors(ranges, angles)]
+    [3.0]
+    """
+    full_ranges, full_angles = np.asarray(ranges, float), np.asarray(angles, float)
+    r, a = _cyclic(full_ranges, full_angles)
+    n = len(r)
+    rights, lefts = discontinuities(full_ranges, full_angles)
+    events = sorted([(int(i), "R") for i in rights] + [(int(i), "L") for i in lefts])
+    doors = []
+    for k, (j, kind) in enumerate(events):
+        if kind != "L":
+            continue
+        i, before = events[k - 1]  # the previous discontinuity (wrapping on a full circle)
+        if before != "R" or (k == 0 and len(r) == len(full_ranges)):
+            continue
+        jr, jl = i, (j + 1) % n  # the jambs: the near readings on either side of the gap
+        pr = r[jr] * np.array([np.cos(a[jr]), np.sin(a[jr])])
+        pl = r[jl] * np.array([np.cos(a[jl]), np.sin(a[jl])])
+        width = float(np.linalg.norm(pl - pr))
+        if not DOOR_WIDTH[0] <= width <= DOOR_WIDTH[1]:
+            continue
+        mean = np.arctan2(np.sin(a[jr]) + np.sin(a[jl]), np.cos(a[jr]) + np.cos(a[jl]))
+        doors.append(
+            DetectedDoor(
+                float(mean),
+                float((r[jr] + r[jl]) / 2),
+                (float(pr[0]), float(pr[1])),
+                (float(pl[0]), float(pl[1])),
+            )
+        )
+    return doors
+
+
+def open_fraction(ranges: np.ndarray, range_max: float) -> float:
+    """The share of beams that met nothing (out through a door, or outside)."""
+    r = np.asarray(ranges, float)
+    return float(np.mean(r >= range_max - 1e-3))
+
+
+def in_doorway(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> bool:
+    """Between two jambs: close returns on opposite sides with open space beside them."""
+    r, a = np.asarray(ranges, float), np.asarray(angles, float)
+    near = r < DOORWAY_REACH
+    if open_fraction(r, range_max) < 0.15 or near.sum() < 2:
+        return False
+    na = a[near]
+    spread = np.abs((na[:, None] - na[None, :] + np.pi) % (2 * np.pi) - np.pi)
+    return bool(spread.max() > np.radians(140))
+
+
+DOORWAY_REACH = 0.9
+"""Range (m) within which both jambs lie when the robot stands in a doorway."""
+OUTSIDE_OPEN = 0.45
+"""Share of open beams above which the robot is outside (out of the doorway)."""
+
+
+def place(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> str:
+    """``in-room``, ``in-doorway`` or ``outside``, from the scan alone."""
+    if in_doorway(ranges, angles, range_max):
+        return "in-doorway"
+    if open_fraction(ranges, range_max) > OUTSIDE_OPEN:
+        return "outside"
+    return "in-room"

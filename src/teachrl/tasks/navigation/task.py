@@ -1,0 +1,159 @@
+"""The room-exit task as one object the session can drive."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from teachrl.core.demos import Trace
+from teachrl.core.predicates import Frame
+from teachrl.core.relational import Atom, RAction, RState
+from teachrl.tasks.base import BaseTask
+from teachrl.tasks.navigation import predicates as P
+from teachrl.tasks.navigation.envs import ANGLES, BEAMS, room_of
+from teachrl.tasks.navigation.rooms import RoomSource
+
+
+class NavigationTask(BaseTask):
+    """Exit any room: a differential-drive robot with a 2D laser finds a door and drives out.
+
+    Args:
+        rooms: where the environments draw their rooms: a family (``plain``, ``furnished``,
+            ``l-shaped``, ``many-doors``), a room file (ir-sim world YAML with ``exits``) or a
+            room source; an environment's own ``rooms`` option overrides it.
+    """
+
+    name = "navigation"
+    predicates = P.PREDICATES
+    actions = P.ACTIONS
+    observation_size = BEAMS + 8
+    """ranges, odometry (3), pose (3), status (2)."""
+    action_size = 2
+
+    def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:
+        self.rooms = rooms
+        self.envs: Mapping[str, Callable[..., gym.Env[Any, Any]]] = {
+            "irsim": self._irsim,
+            "practice": self._practice,
+        }
+
+    @property
+    def default_env(self) -> str:
+        return "irsim"
+
+    @property
+    def simulator(self) -> str:
+        return "practice"
+
+    @property
+    def vocabulary(self) -> Path:  # type: ignore[override]
+        """The navigation vocabulary shipped beside this module."""
+        return Path(str(resources.files("teachrl.tasks.navigation") / "vocabulary.en.toml"))
+
+    def _irsim(self, **kwargs: Any) -> gym.Env[Any, Any]:
+        from teachrl.tasks.navigation.envs import make_irsim_env
+
+        kwargs.setdefault("rooms", self.rooms)
+        return make_irsim_env(**kwargs)
+
+    def _practice(self, **kwargs: Any) -> gym.Env[Any, Any]:
+        from teachrl.tasks.navigation.envs import make_practice_env
+
+        kwargs.setdefault("rooms", self.rooms)
+        kwargs.pop("laser_noise", None)
+        kwargs.pop("motion_noise", None)
+        return make_practice_env(**kwargs)
+
+    def frame(self, observation: Any, time: float) -> Frame:
+        return {
+            "ranges": np.asarray(observation["ranges"], dtype=float),
+            "angles": ANGLES,
+            "odometry": np.asarray(observation.get("odometry", observation["pose"]), dtype=float),
+            "pose": np.asarray(observation["pose"], dtype=float),
+            "status": np.asarray(observation["status"]),
+            "room": int(np.asarray(observation["room"]).ravel()[0]),
+            "time": time,
+        }
+
+    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
+        return P.abstract_action(frame, command)
+
+    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        return P.instantiate(atom, frame, rng)
+
+    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+        return P.task_reward(frame, next_frame)
+
+    def preconditions(self, atom: Atom, state: RState) -> RState:
+        return P.preconditions(atom, state)
+
+    def applicable(self, atom: Atom, state: RState) -> bool:
+        return P.applicable(atom, state)
+
+    def expert(self, frame: Frame) -> Atom:
+        from teachrl.tasks.navigation.expert import expert_action
+
+        return expert_action(frame)
+
+    def blend_group(self, action: RAction) -> str | None:
+        return P.blend_group(action)
+
+    def demonstrate(
+        self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
+    ) -> list[Trace]:
+        from teachrl.tasks.navigation.expert import demonstrate
+
+        return demonstrate(env, count, rng, self.frame)
+
+    def draw(self, frame: Frame) -> np.ndarray:
+        from teachrl.tasks.navigation.video import draw_frame
+
+        return draw_frame(frame)
+
+    def describe(self, frame: Frame) -> str:
+        x, y, th = np.asarray(frame["odometry"], dtype=float)
+        door = P.nearest_door(frame)
+        seen = (
+            "no door seen"
+            if door is None
+            else f"door {door.distance:.1f} m at {np.degrees(door.angle):+.0f}°"
+        )
+        return (
+            f"odometry ({x:.2f}, {y:.2f}) heading {np.degrees(th):+.0f}°  {seen}  "
+            f"ahead {P.path_distance(frame):.1f} m"
+        )
+
+    def encode_frame(self, frame: Frame) -> np.ndarray:
+        return np.concatenate(
+            [
+                np.asarray(frame["ranges"], dtype=float),
+                np.asarray(frame["odometry"], dtype=float),
+                np.asarray(frame["pose"], dtype=float),
+                np.asarray(frame["status"], dtype=float)[:2],
+            ]
+        )
+
+    def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
+        o = np.asarray(observation, dtype=float)
+        return {
+            "ranges": o[:BEAMS],
+            "angles": ANGLES,
+            "odometry": o[BEAMS : BEAMS + 3],
+            "pose": o[BEAMS + 3 : BEAMS + 6],
+            "status": o[BEAMS + 6 : BEAMS + 8].astype(np.int8),
+            "room": 0,
+            "time": time,
+        }
+
+
+def room_in(frame: Frame) -> Any:
+    """The room of a frame (its ground truth), or None when the frame was stored."""
+    try:
+        return room_of(frame["room"])
+    except KeyError:
+        return None
