@@ -47,16 +47,21 @@ V_MAX = 0.8
 """Linear speed (m/s) of a command of 1."""
 W_MAX = 1.5
 """Turning rate (rad/s) of a command of 1."""
-STEP_TIME = 0.1
-"""Robot seconds per step (ir-sim's step_time)."""
+SIM_STEP = 0.1
+"""ir-sim's step_time (s)."""
+SUBSTEPS = 3
+"""Simulator steps per environment step: the robot decides every 0.3 s, so that an exit takes
+some 40 decisions (at 0.1 s, 120: the discount would all but hide the goal)."""
+STEP_TIME = SIM_STEP * SUBSTEPS
+"""Robot seconds per environment step (the control period)."""
 LASER_STD = 0.03
 """Range noise (m, standard deviation) of the robot's laser."""
 LASER_ANGLE_STD = 0.003
 """Beam direction noise (rad) of the robot's laser."""
 MOTION_ALPHA = (0.05, 0.0, 0.0, 0.05)
 """ir-sim's velocity noise: linear and angular standard deviations per unit of command."""
-MAX_STEPS = 400
-"""Longest episode in steps (40 s of robot time)."""
+MAX_STEPS = 150
+"""Longest episode in steps (45 s of robot time)."""
 SUCCESS_REWARD, COLLISION_REWARD, STEP_REWARD = 100.0, -100.0, -1.0
 
 _ROOMS: OrderedDict[int, Room] = OrderedDict()
@@ -153,10 +158,12 @@ class PracticeRoomEnv(_RoomEnv):
     ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         assert self.room is not None
         v, w = command_velocity(action)
-        if not self._collided:
+        for _ in range(SUBSTEPS):
+            if self._collided:
+                break
             x, y, th = self._pose
             moved = np.array(
-                [x + v * np.cos(th) * STEP_TIME, y + v * np.sin(th) * STEP_TIME, th + w * STEP_TIME]
+                [x + v * np.cos(th) * SIM_STEP, y + v * np.sin(th) * SIM_STEP, th + w * SIM_STEP]
             )
             moved[2] = float(wrap_angle(moved[2]))
             if self.room.collides(moved[:2], ROBOT_RADIUS):
@@ -199,7 +206,7 @@ class IrSimRoomEnv(_RoomEnv):
             "vel_min": [-V_MAX, -W_MAX],
             "vel_max": [V_MAX, W_MAX],
             "acce": [1000.0, 1000.0],
-            "step_time": STEP_TIME,
+            "step_time": SIM_STEP,
             "sensors": [
                 {
                     "name": "lidar2d",
@@ -239,10 +246,11 @@ class IrSimRoomEnv(_RoomEnv):
     ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         v, w = command_velocity(action)
         self._action[0, 0], self._action[1, 0] = v, w
-        self._sim.step(self._action)
         robot = self._sim.robot
+        for _ in range(SUBSTEPS):
+            self._sim.step(self._action)
+            self._collided = self._collided or bool(robot.collision)
         self._pose = np.asarray(robot.state, dtype=float).ravel()[:3].copy()
-        self._collided = self._collided or bool(robot.collision)
         return self._observation(self._ranges()), 0.0, False, False, {}
 
     def _close_sim(self) -> None:
@@ -303,14 +311,15 @@ class Odometry(gym.ObservationWrapper[dict[str, np.ndarray], np.ndarray, dict[st
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         v, w = command_velocity(action)
-        x, y, th = self._odometry
-        self._odometry = np.array(
-            [
-                x + v * np.cos(th) * STEP_TIME,
-                y + v * np.sin(th) * STEP_TIME,
-                float(wrap_angle(th + w * STEP_TIME)),
-            ]
-        )
+        for _ in range(SUBSTEPS):
+            x, y, th = self._odometry
+            self._odometry = np.array(
+                [
+                    x + v * np.cos(th) * SIM_STEP,
+                    y + v * np.sin(th) * SIM_STEP,
+                    float(wrap_angle(th + w * SIM_STEP)),
+                ]
+            )
         return super().step(action)
 
     def observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

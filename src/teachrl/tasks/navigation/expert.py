@@ -181,7 +181,7 @@ class DemonstratorConfig:
     """Relative spread of a command's speeds around what the r-action would do."""
     strategies: tuple[str, ...] = STRATEGIES
     """Strategies to pick from, one per demonstration."""
-    max_steps: int = 400
+    max_steps: int = 150
     """Give up a demonstration after this many steps."""
     tries: int = 3
     """Attempts per demonstration before keeping a failed one."""

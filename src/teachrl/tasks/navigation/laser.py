@@ -42,6 +42,9 @@ class DetectedDoor:
     """The right jamb's point (x, y)."""
     left: tuple[float, float]
     """The left jamb's point (x, y)."""
+    depth: float = 0.0
+    """The longest reading through the gap (m): an exit opens onto space the laser does not
+    reach; an opening back into a room shows its far wall."""
 
     @property
     def width(self) -> float:
@@ -109,45 +112,63 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
         width = float(np.linalg.norm(pl - pr))
         if not DOOR_WIDTH[0] <= width <= DOOR_WIDTH[1]:
             continue
-        mean = np.arctan2(np.sin(a[jr]) + np.sin(a[jl]), np.cos(a[jr]) + np.cos(a[jl]))
+        # The mean of the two angles, taken along the gap (from the right jamb round to the left
+        # one): from inside a doorway the jambs are on opposite sides, and only the gap says
+        # whether the door is ahead or behind.
+        arc = (a[jl] - a[jr]) % (2 * np.pi)
+        mean = (a[jr] + arc / 2 + np.pi) % (2 * np.pi) - np.pi
         doors.append(
             DetectedDoor(
                 float(mean),
                 float((r[jr] + r[jl]) / 2),
                 (float(pr[0]), float(pr[1])),
                 (float(pl[0]), float(pl[1])),
+                float(np.max(r[np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n], initial=0.0)),
             )
         )
     return doors
 
 
-def open_fraction(ranges: np.ndarray, range_max: float) -> float:
-    """The share of beams that met nothing (out through a door, or outside)."""
-    r = np.asarray(ranges, float)
-    return float(np.mean(r >= range_max - 1e-3))
-
-
-def in_doorway(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> bool:
-    """Between two jambs: close returns on opposite sides with open space beside them."""
-    r, a = np.asarray(ranges, float), np.asarray(angles, float)
-    near = r < DOORWAY_REACH
-    if open_fraction(r, range_max) < 0.15 or near.sum() < 2:
-        return False
-    na = a[near]
-    spread = np.abs((na[:, None] - na[None, :] + np.pi) % (2 * np.pi) - np.pi)
-    return bool(spread.max() > np.radians(140))
+def open_arc(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> float:
+    """The widest run of consecutive beams that met nothing, as an angle (rad)."""
+    r, a = _cyclic(np.asarray(ranges, float), np.asarray(angles, float))
+    is_open = r >= range_max - 1e-3
+    if is_open.all():
+        return 2 * np.pi
+    start = int(np.argmin(is_open))  # a closed beam: runs do not wrap past it
+    run = best = 0
+    for o in np.roll(is_open, -start):
+        run = run + 1 if o else 0
+        best = max(best, run)
+    step = float(np.mean(np.diff(a))) if len(a) > 1 else 0.0
+    return best * step
 
 
 DOORWAY_REACH = 0.9
 """Range (m) within which both jambs lie when the robot stands in a doorway."""
-OUTSIDE_OPEN = 0.45
-"""Share of open beams above which the robot is outside (out of the doorway)."""
+OUTSIDE_ARC = np.radians(175)
+"""Past a door the room's wall hides less than half the view: the open arc exceeds this. From
+inside, a door never opens more than half the view."""
+DOORWAY_ARC = np.radians(100)
+"""Between the jambs the open arc is about half the view; in the room it is narrower."""
+
+
+def in_doorway(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> bool:
+    """Between two jambs: close returns on opposite sides, about half the view open between."""
+    r, a = np.asarray(ranges, float), np.asarray(angles, float)
+    if not DOORWAY_ARC <= open_arc(r, a, range_max) <= OUTSIDE_ARC:
+        return False
+    na = a[r < DOORWAY_REACH]
+    if len(na) < 2:
+        return False
+    spread = np.abs((na[:, None] - na[None, :] + np.pi) % (2 * np.pi) - np.pi)
+    return bool(spread.max() > np.radians(140))
 
 
 def place(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> str:
     """``in-room``, ``in-doorway`` or ``outside``, from the scan alone."""
+    if open_arc(ranges, angles, range_max) > OUTSIDE_ARC:
+        return "outside"
     if in_doorway(ranges, angles, range_max):
         return "in-doorway"
-    if open_fraction(ranges, range_max) > OUTSIDE_OPEN:
-        return "outside"
     return "in-room"

@@ -9,20 +9,24 @@ r-state reads, for instance::
 - ``doors_detected(Dir, Dist)``: the paper's door (a right discontinuity followed by a left one,
   at the mean of their angles and ranges; :func:`~teachrl.tasks.navigation.laser.detect_doors`),
   the nearest one when several are seen, so a room with three doors reads like a room with one.
-  ``Dir`` is ``front`` when driving straight on passes between its jambs with the robot's width
-  to spare (a door far away is "in front" only when aimed at closely, a near one more loosely,
-  which is what decides whether ``forward`` goes through), else ``left`` or ``right`` by the
-  sign of its angle, ``back`` beyond 120°. ``Dist`` is ``close`` within 1.5 m (the jambs are
-  near enough to touch: line up before going), ``far`` within 4 m, ``veryfar`` beyond (few
-  beams cross the gap there, the estimate is rough);
+  ``Dir`` says where to head to go through it. Standing in front of the door (within its
+  funnel), it is ``front`` when driving straight on passes between the jambs with the robot's
+  width to spare, else ``left`` or ``right`` by the door's mean angle (the paper's; a door
+  straight behind is ``left``, :func:`side`).
+  Seen from the side (outside the funnel), no straight drive passes a door: the direction is
+  that of the point :data:`APPROACH` in front of it (from the jambs' two points: the laser
+  alone), ``front`` within :data:`AIM`. There is no ``back``: behind the robot, either turn would do, and a
+  policy free to pick a different one in two neighbouring r-states turns back and forth. ``Dist`` is ``close`` within 2 m (the jambs are
+  near: a robot not lined up has to turn on the spot rather than on the way), else ``far``;
 - ``place(in-room | in-doorway | outside)``: from the share of beams that meet nothing and
   whether two jambs stand on opposite sides (:func:`~teachrl.tasks.navigation.laser.place`);
-- ``obstacle(Dir, close)``: something within reach ahead in the robot's path (front), or at
-  its side (left, right): what it needs to avoid walls and furniture.
+- ``obstacle(front, close)``: something within reach ahead in the robot's path: what it needs
+  to avoid walls and furniture (it turns on the spot, so nothing beside it matters).
 
 R-actions: ``forward``, ``turn(left)``, ``turn(right)``. Their magnitudes are qualitative, as
 pick-and-place's moves are: ``forward`` drives fast with the way ahead clear and slowly
-otherwise; a turn is ``slight`` towards a door within 35° of the heading and ``sharp`` otherwise;
+otherwise; a turn is ``slight`` when where the door says to head lies within 35° of the heading and
+``sharp`` otherwise;
 :func:`instantiate` draws (v, w) in the range of that magnitude.
 """
 
@@ -36,18 +40,23 @@ from teachrl.tasks.navigation.envs import ANGLES, RANGE_MAX, V_MAX, W_MAX
 from teachrl.tasks.navigation.laser import DetectedDoor, detect_doors, place
 from teachrl.tasks.navigation.rooms import ROBOT_RADIUS
 
-CLOSE, FAR = 1.5, 4.0
-"""Upper bounds (m) of a door's ``close`` and ``far``."""
-BACK = np.radians(120)
-"""A door farther round than this from the heading is ``back``."""
+CLOSE = 2.0
+"""Upper bound (m) of a door's ``close``; beyond it is ``far``."""
+FUNNEL_SLOPE = 0.4
+"""The funnel in front of a door: between its jambs (less the robot's half-width), widening by
+this much per metre in front of the door."""
+APPROACH = 0.9
+"""Outside the funnel the robot heads for the point this far (m) in front of the door."""
+AIM = np.radians(10)
+"""Heading error within which the approach point is ``front``."""
+BEHIND = np.radians(150)
+"""Bearings beyond this on the right count as ``left`` (see :func:`side`)."""
 PASS_MARGIN = 0.05
 """Room (m) to spare beside the robot between a door's jambs for the door to be ``front``."""
 AHEAD = 0.5
 """Reach (m) ahead within which something in the robot's path is ``obstacle(front, close)``."""
-BESIDE = 0.3
-"""Reach (m) within which something at the robot's side is ``obstacle(left|right, close)``."""
 SLIGHT = np.radians(35)
-"""A turn towards a door within this angle of the heading is slight."""
+"""A turn towards where the door says to head, within this angle of the heading, is slight."""
 CLEAR = 1.5
 """Free path (m) ahead above which ``forward`` drives fast."""
 SPEEDS = {"fast": (0.6, 0.8), "slow": (0.25, 0.4)}
@@ -77,32 +86,70 @@ def doors(frame: Frame) -> list[DetectedDoor]:
 
 
 def nearest_door(frame: Frame) -> DetectedDoor | None:
-    """The nearest door seen, if any."""
-    found = doors(frame)
-    return min(found, key=lambda d: d.distance) if found else None
+    """The door to head for: the nearest of those that open onto space the laser does not
+    reach (exits), if any. From a doorway, the room behind looks like a door too (between the
+    same jambs), but its far wall is in range: it is no way out."""
+    exits = [d for d in doors(frame) if d.depth >= RANGE_MAX - 1e-3]
+    return min(exits, key=lambda d: d.distance) if exits else None
+
+
+def side(angle: float) -> str:
+    """``left`` or ``right`` of a bearing: right only from 0 round to -150°, so that a door
+    straight behind is always ``left`` (the robot turning towards it keeps turning one way
+    instead of flipping as the door's bearing crosses 180°)."""
+    return "right" if -BEHIND < angle < 0 else "left"
 
 
 def passes(door: DetectedDoor, margin: float = PASS_MARGIN) -> bool:
     """Whether driving straight on passes between the door's jambs with ``margin`` to spare."""
     (xr, yr), (xl, yl) = door.right, door.left
-    if xr <= 0 and xl <= 0:
-        return False
+    if xr <= 0 and xl <= 0:  # past the jambs: straight on is out if it points into the gap
+        start = np.arctan2(yr, xr)
+        return bool((-start) % (2 * np.pi) < (np.arctan2(yl, xl) - start) % (2 * np.pi))
     need = ROBOT_RADIUS + margin
     return yr < -need and yl > need
 
 
+def in_funnel(door: DetectedDoor) -> bool:
+    """Whether the robot stands in front of the door, within the funnel from which a straight
+    drive can pass it (the door's jambs, seen from here, are a wide enough gap)."""
+    c, n = door_frame(door)
+    depth = float(-c @ n)
+    lateral = float(np.linalg.norm(-c - depth * n))
+    room = door.width / 2 - ROBOT_RADIUS - PASS_MARGIN  # beside the axis, still between jambs
+    return lateral <= max(room, 0.0) + FUNNEL_SLOPE * depth
+
+
+def door_frame(door: DetectedDoor) -> tuple[np.ndarray, np.ndarray]:
+    """The door's centre (between its jambs) and its unit normal towards the robot."""
+    right, left = np.asarray(door.right), np.asarray(door.left)
+    centre = (right + left) / 2
+    e = left - right
+    n = np.array([-e[1], e[0]]) / max(float(np.linalg.norm(e)), 1e-9)
+    return centre, (n if float(centre @ n) < 0 else -n)
+
+
+def door_target(door: DetectedDoor) -> np.ndarray:
+    """Where the robot heads for (its frame): the door's mean point from inside its funnel,
+    else the point :data:`APPROACH` in front of the door, from which it can line up."""
+    if in_funnel(door):
+        return door.point
+    centre, n = door_frame(door)
+    return np.asarray(centre + APPROACH * n)
+
+
 def door_direction(door: DetectedDoor) -> str:
-    """front, left, right or back (see the module docstring)."""
-    if abs(door.angle) > BACK:
-        return "back"
-    if passes(door):
-        return "front"
-    return "left" if door.angle > 0 else "right"
+    """front, left or right (see the module docstring)."""
+    if in_funnel(door):
+        return "front" if passes(door) else side(door.angle)
+    target = door_target(door)
+    angle = float(np.arctan2(target[1], target[0]))
+    return "front" if abs(angle) < AIM else side(angle)
 
 
 def door_distance(door: DetectedDoor) -> str:
-    """close, far or veryfar."""
-    return "close" if door.distance < CLOSE else "far" if door.distance < FAR else "veryfar"
+    """close or far."""
+    return "close" if door.distance < CLOSE else "far"
 
 
 @predicate("doors_detected", "Dir", "Dist")
@@ -118,7 +165,12 @@ def place_of(frame: Frame) -> list[tuple[str]]:
     return [(place(*scan(frame), RANGE_MAX),)]
 
 
-def path_distance(frame: Frame, width: float = ROBOT_RADIUS + 0.06) -> float:
+PATH_WIDTH = ROBOT_RADIUS + 0.03
+"""Half-width (m) of the robot's path ahead: narrower than a door's passing room
+(:data:`PASS_MARGIN`), so a door in front never blocks its own way."""
+
+
+def path_distance(frame: Frame, width: float = PATH_WIDTH) -> float:
     """How far (m) the robot can drive straight on before touching something."""
     r, a = scan(frame)
     x, y = r * np.cos(a), r * np.sin(a)
@@ -128,26 +180,22 @@ def path_distance(frame: Frame, width: float = ROBOT_RADIUS + 0.06) -> float:
 
 @predicate("obstacle", "Dir", "Dist")
 def obstacle(frame: Frame) -> list[tuple[str, str]]:
-    """Something within reach: ahead in the robot's path, or at its left or right."""
-    r, a = scan(frame)
-    found = []
-    if path_distance(frame) < AHEAD:
-        found.append(("front", "close"))
-    side = (np.abs(a) > np.radians(30)) & (np.abs(a) < np.radians(150)) & (r < BESIDE)
-    if np.any(side & (a > 0)):
-        found.append(("left", "close"))
-    if np.any(side & (a < 0)):
-        found.append(("right", "close"))
-    return found
+    """Something within reach ahead in the robot's path. Only ``front, close`` is ever said:
+    the robot turns on the spot, so nothing at its sides or farther ahead changes what it may
+    do (every further atom would split r-states without changing the right action)."""
+    return [("front", "close")] if path_distance(frame) < AHEAD else []
 
 
 PREDICATES = PredicateSet([doors_detected, place_of, obstacle])
 
 
 def turn_magnitude(frame: Frame) -> str:
-    """slight towards a door near the heading, else sharp."""
+    """slight when where the door says to head is near the heading, else sharp."""
     door = nearest_door(frame)
-    return "slight" if door is not None and abs(door.angle) < SLIGHT else "sharp"
+    if door is None:
+        return "sharp"
+    target = door_target(door)
+    return "slight" if abs(float(np.arctan2(target[1], target[0]))) < SLIGHT else "sharp"
 
 
 def speed_magnitude(frame: Frame) -> str:

@@ -39,6 +39,8 @@ from teachrl.tasks.navigation.geometry import (
 
 ROBOT_RADIUS = 0.12
 """Radius (m) of the robot's disc (a small differential-drive base, TurtleBot-sized)."""
+WALL_THICKNESS = 0.1
+"""Thickness (m) of every wall."""
 PAST_DOOR = 0.3
 """How far (m) beyond an exit the robot's centre must be to count as outside."""
 START_CLEARANCE = 0.5
@@ -83,9 +85,28 @@ class Room:
 
     @property
     def obstacles(self) -> np.ndarray:
-        """Every segment a laser beam or the robot can hit: walls and furniture sides."""
-        parts = [self.walls, *(polygon_segments(p) for p in self.furniture)]
-        return np.concatenate([p.reshape(-1, 2, 2) for p in parts], axis=0)
+        """Every segment a laser beam or the robot can hit: the sides of the walls (each
+        :data:`WALL_THICKNESS` thick about its line) and of the furniture."""
+        cached = getattr(self, "_obstacles", None)
+        if cached is None:
+            parts = [polygon_segments(p) for p in (*self.wall_polygons(), *self.furniture)]
+            cached = np.concatenate([p.reshape(-1, 2, 2) for p in parts], axis=0)
+            self._obstacles = cached
+        return cached
+
+    def wall_polygons(self) -> list[np.ndarray]:
+        """Each wall as a rectangle :data:`WALL_THICKNESS` thick about its line: a doorway is a
+        short passage between two jambs, as in a building (a wall of no thickness would let the
+        robot stand in its line and see along it)."""
+        polygons = []
+        for a, b in self.walls:
+            e = b - a
+            length = float(np.linalg.norm(e))
+            if length < 1e-9:
+                continue
+            n = np.array([-e[1], e[0]]) / length * WALL_THICKNESS / 2
+            polygons.append(np.array([a - n, b - n, b + n, a + n]))
+        return polygons
 
     @property
     def door_centres(self) -> np.ndarray:
@@ -359,10 +380,8 @@ def irsim_world(room: Room, config: dict[str, Any]) -> dict[str, Any]:
     # Vertices are in the obstacle's frame, placed at its state (ir-sim's default is [1, 1, 0]).
     at = {"state": [0.0, 0.0, 0.0], "kinematics": {"name": "static"}}
     obstacles: list[dict[str, Any]] = [
-        {"shape": {"name": "linestring", "vertices": seg.tolist()}, **at} for seg in room.walls
-    ]
-    obstacles += [
-        {"shape": {"name": "polygon", "vertices": poly.tolist()}, **at} for poly in room.furniture
+        {"shape": {"name": "polygon", "vertices": poly.tolist()}, **at}
+        for poly in (*room.wall_polygons(), *room.furniture)
     ]
     robot = dict(config)
     robot["state"] = [float(v) for v in room.start]
