@@ -544,12 +544,19 @@ class TeachingSession:
         )
 
     def run_episode(
-        self, seed: int | None = None, learn: bool = True, greedy: bool = False
+        self,
+        seed: int | None = None,
+        learn: bool = True,
+        greedy: bool = False,
+        pace: Callable[[TeachingSession], None] | None = None,
     ) -> EpisodeReport:
-        """Run one whole episode and return its report."""
+        """Run one whole episode and return its report; ``pace`` (e.g. a :class:`WallPacer`)
+        is called after every step, so live teaching can hold the robot to the wall clock."""
         self.begin(seed, learn=learn, greedy=greedy)
         while not self._done:
             self.step()
+            if pace is not None:
+                pace(self)
         if learn:
             self.end_episode()
         return self.report()
@@ -557,6 +564,44 @@ class TeachingSession:
     def end_episode(self) -> None:
         """Learning between episodes: replay this one, plan, decay exploration."""
         self.learner.end_episode(self._transitions, self._weights)
+
+
+class WallPacer:
+    """Holds a session's robot clock to the wall clock, for a person watching it live.
+
+    Called after every step, it sleeps until the wall clock has caught up with the robot time
+    gone by since the episode began (motion at the loop's speed, and waits). After falling
+    behind by more than ``slack`` seconds (a slow step, a blocked thread) it starts over from
+    now rather than rushing to catch up. :meth:`delay` gives the wait without sleeping, for a
+    caller that has other work to do meanwhile (the web console renders frames).
+    """
+
+    def __init__(self, slack: float = 0.5) -> None:
+        self.slack = slack
+        self._episode: int | None = None
+        self._base_wall = 0.0
+        self._base_time = 0.0
+
+    def rebase(self, session: TeachingSession) -> None:
+        """Count from now (a new episode, a pause, a speed change)."""
+        self._episode = session.episode
+        self._base_wall, self._base_time = wallclock.monotonic(), session.time
+
+    def delay(self, session: TeachingSession) -> float:
+        """Wall seconds until the wall clock reaches the session's robot time (0: go on)."""
+        if self._episode != session.episode:
+            self.rebase(session)
+        target = self._base_wall + (session.time - self._base_time)
+        now = wallclock.monotonic()
+        if now > target + self.slack:
+            self._base_wall, self._base_time = now, session.time
+            return 0.0
+        return max(0.0, target - now)
+
+    def __call__(self, session: TeachingSession) -> None:
+        wait = self.delay(session)
+        if wait > 0:
+            wallclock.sleep(wait)
 
 
 def _control_period(env: gym.Env[Any, Any]) -> float:

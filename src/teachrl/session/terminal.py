@@ -34,7 +34,13 @@ from teachrl.core.relational import Atom, RAction
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.vocabulary import MeaningKind, Vocabulary, VocabularyError
 from teachrl.errors import UserError
-from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
+from teachrl.session.loop import (
+    EpisodeReport,
+    LoopConfig,
+    StepReport,
+    TeachingSession,
+    WallPacer,
+)
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.keyboard import KeyboardTeacher
 from teachrl.teachers.protocol import (
@@ -377,17 +383,12 @@ def teach(
             for n in range(config.episodes):
                 session.begin(seed=int(task_rng.integers(2**31)))
                 view.begin(n, session)
-                base_wall, base_time = wallclock.monotonic(), 0.0
+                # The robot clock (motion at `speed`, and waits) paced to the wall clock.
+                pacer = WallPacer()
+                pacer.rebase(session)
                 while not session.done:
                     session.step()
-                    # Pace the robot clock (motion at `speed`, and waits) to the wall clock; after
-                    # falling behind (a slow step), start over.
-                    target = base_wall + (session.time - base_time)
-                    now = wallclock.monotonic()
-                    if now > target + 0.5:
-                        base_wall, base_time = now, session.time
-                    elif target > now:
-                        wallclock.sleep(target - now)
+                    pacer(session)
                 session.end_episode()
                 report = session.report()
                 reports.append(report)

@@ -211,6 +211,11 @@ class SessionRecorder:
         )
         self._conn.commit()
 
+    def flush(self) -> None:
+        """Commit what was written so far (a live display shows feedback as applied only once
+        it is on disk, so a killed process loses nothing a person saw applied)."""
+        self._conn.commit()
+
     def close(self) -> None:
         """Mark the session ended and close the database (idempotent)."""
         if self._closed:
