@@ -42,7 +42,16 @@ def user_errors(fn: F) -> F:
 
 
 # Sub-command groups register themselves on import; the list is the CLI's table of contents.
-_COMMAND_MODULES = ("learning", "demos", "policy", "teaching", "sessions", "hearing", "experiment")
+_COMMAND_MODULES = (
+    "learning",
+    "demos",
+    "policy",
+    "teaching",
+    "sessions",
+    "hearing",
+    "experiment",
+    "console",
+)
 
 
 def _load_commands() -> None:

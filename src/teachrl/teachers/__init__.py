@@ -1,4 +1,4 @@
-"""Teachers: every source of human input (simulated, keyboard, speech, web) behind one protocol.
+"""Teachers: every source of human input (simulated, keyboard, speech, console) behind one protocol.
 
 :data:`TEACHERS` maps a name to a factory ``(task, rng, options) -> FeedbackSource``.
 """
@@ -29,7 +29,17 @@ def _keyboard(task: Task, rng: np.random.Generator, options: dict[str, Any]) -> 
     return make_keyboard_teacher(task, rng, options)
 
 
-TEACHERS: dict[str, TeacherFactory] = {"simulated": _simulated, "keyboard": _keyboard}
+def _console(task: Task, rng: np.random.Generator, options: dict[str, Any]) -> FeedbackSource:
+    from teachrl.teachers.console import make_console_teacher
+
+    return make_console_teacher(task, rng, options)
+
+
+TEACHERS: dict[str, TeacherFactory] = {
+    "simulated": _simulated,
+    "keyboard": _keyboard,
+    "console": _console,
+}
 
 
 def make_teacher(

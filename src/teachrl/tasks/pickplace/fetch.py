@@ -316,9 +316,10 @@ def make_fetch_env(
         UserError: when the installed MuJoCo is too new for gymnasium-robotics.
     """
     if render_mode == "rgb_array":
-        from teachrl.tasks.pickplace.video import choose_gl_backend
+        from teachrl.tasks.pickplace.video import FETCH_CAMERA, choose_gl_backend
 
         choose_gl_backend()  # sets MUJOCO_GL only where the user has not
+        kwargs.setdefault("default_camera_config", FETCH_CAMERA)
     check_mujoco_version()
     # gymnasium-robotics prints a notice about its Adroit hand environments to stderr on
     # import; it has nothing to do with Fetch and would clutter every command's output.

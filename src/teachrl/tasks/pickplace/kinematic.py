@@ -53,7 +53,7 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
     robot seconds since reset).
     """
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 25}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 25}
     control_period = CONTROL_PERIOD
 
     def __init__(
@@ -63,6 +63,8 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         start_noise: float = 0.05,
         contacts: bool = True,
         render_mode: str | None = None,
+        width: int = 480,
+        height: int = 240,
     ) -> None:
         if not 0 <= slip < 1:
             raise ValueError(f"slip must be in [0, 1), got {slip}")
@@ -72,6 +74,9 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         self.contacts = contacts
         """The hand pushes the block instead of passing through it (see :meth:`_contact`)."""
         self.render_mode = render_mode
+        self.height = height
+        """With ``rgb_array``: the picture's height (a top view beside a side view, each square);
+        ``width`` is accepted for the same call as Fetch's, the picture being twice as wide."""
         low = np.concatenate(
             [P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, P.WORKSPACE_LOW - 0.5, [0.0]]
         )
@@ -199,7 +204,13 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
             return True
         return False
 
-    def render(self) -> str | None:
+    def render(self) -> str | np.ndarray | None:  # type: ignore[override]
+        if self.render_mode == "rgb_array":
+            # A drawing of the frame: this simulator has no pixels of its own.
+            from teachrl.tasks.pickplace.frame import frame_from_observation
+            from teachrl.tasks.pickplace.video import draw_frame
+
+            return draw_frame(frame_from_observation(self._obs()), self.height)
         if self.render_mode != "ansi":
             return None
         g, o, goal = self._g, self._o, self._goal

@@ -1,0 +1,85 @@
+"""``teachrl console``: the web teaching console (thin entry point).
+
+The work is in :mod:`teachrl.console`; this command only translates flags.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from teachrl.cli import app, user_errors
+from teachrl.errors import require
+from teachrl.teachers.protocol import TEACHING_SPEED
+
+
+@app.command("console")
+@user_errors
+def console_command(
+    task: Annotated[str, typer.Option(help="Task name.")] = "pickplace",
+    env: Annotated[str, typer.Option(help="Robot environment: kinematic or fetch.")] = "kinematic",
+    policy: Annotated[
+        Path | None, typer.Option(help="Start from this saved policy (JSON).")
+    ] = None,
+    condition: Annotated[
+        str,
+        typer.Option(
+            help="hd-rl-fb (demonstrations, then learning with your feedback), hd-s-rl-fb (and "
+            "practice in the simulator between episodes), rl-style conditions start knowing "
+            "nothing."
+        ),
+    ] = "hd-rl-fb",
+    demos: Annotated[int, typer.Option(help="Scripted demonstrations to start from.")] = 5,
+    demos_from: Annotated[
+        Path | None, typer.Option(help="A demonstration dataset to start from instead.")
+    ] = None,
+    host: Annotated[
+        str, typer.Option(help="Interface to listen on (127.0.0.1: this machine only).")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="TCP port.")] = 8765,
+    token: Annotated[
+        str | None, typer.Option(help="Session token (default: a random one, in the URL).")
+    ] = None,
+    no_browser: Annotated[
+        bool, typer.Option("--no-browser", help="Print the URL; do not open a browser.")
+    ] = False,
+    vocabulary: Annotated[
+        Path | None, typer.Option(help="Vocabulary file (TOML); default: the English one.")
+    ] = None,
+    speaker: Annotated[
+        Path | None,
+        typer.Option(help="Speaker profile for push-to-talk (created if missing)."),
+    ] = None,
+    store: Annotated[
+        Path | None, typer.Option(help="Session records database (default: user data dir).")
+    ] = None,
+    speed: Annotated[
+        float, typer.Option(help="The robot clock's speed (the teaching speed).")
+    ] = TEACHING_SPEED,
+    seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
+    ask_timeout: Annotated[
+        float, typer.Option(help="Seconds the robot waits for an answer when it asks.")
+    ] = 60.0,
+) -> None:
+    """Teach in the browser: watch the robot, click, type or speak, see it learn."""
+    require("fastapi", "web")
+    require("uvicorn", "web")
+    from teachrl.console.server import ServeConfig, serve
+    from teachrl.console.worker import ConsoleConfig
+
+    config = ConsoleConfig(
+        task=task,
+        env=env,
+        condition=condition,
+        policy=policy,
+        demos=demos,
+        demos_from=demos_from,
+        vocabulary=vocabulary,
+        store=store,
+        speed=speed,
+        seed=seed,
+        ask_timeout=ask_timeout,
+    )
+    serve(config, ServeConfig(host=host, port=port, token=token, speaker=speaker), not no_browser)

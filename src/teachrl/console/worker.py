@@ -1,0 +1,796 @@
+"""The console's worker: the one teaching loop, in its own thread, watched by the web server.
+
+:class:`ConsoleWorker` owns the robot (environment, learner, :class:`TeachingSession`, session
+record) and runs it in a thread of its own, so nothing a browser does (a slow tab, a dropped
+connection) slows the robot: the web server only queues feedback on the
+:class:`~teachrl.teachers.console.ConsoleTeacher` and asks the worker for work between steps
+(:meth:`ConsoleWorker.call`). The worker tells the world what happened through a
+:class:`~teachrl.console.hub.Hub` (JSON messages and pictures), which fans it out to every tab.
+
+The robot clock is the loop's (motion at the teaching speed, plus waits), held to the wall clock
+by a :class:`~teachrl.session.loop.WallPacer`; while paused the robot stands still for its
+teacher, and that is robot time (``add_wait(..., "pause")``). Feedback is committed to the SQLite
+record before the page is told it was applied.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import io
+import queue
+import threading
+import time as wallclock
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from teachrl.core.demos import Trace, tried_episodes
+from teachrl.core.relational import RAction, parse_atom
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.core.shaping import Credit
+from teachrl.core.vocabulary import MeaningKind, Vocabulary
+from teachrl.errors import UserError
+from teachrl.session.conditions import get_condition
+from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession, WallPacer
+from teachrl.session.training import SIMULATOR, load_or_make_demonstrations, practice
+from teachrl.tasks import Task, get_task, make_env
+from teachrl.teachers.console import ConsoleTeacher, Question
+from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackEvent, StepView
+
+T = TypeVar("T")
+
+TOP_RULES = 12
+"""Rules of the policy the page lists (best Q first)."""
+
+
+@dataclass(frozen=True)
+class ConsoleConfig:
+    """What ``teachrl console`` runs (shared by the CLI and the tests)."""
+
+    task: str = "pickplace"
+    """Task name."""
+    env: str = "kinematic"
+    """Robot environment: ``kinematic`` or ``fetch``."""
+    condition: str = "hd-rl-fb"
+    """Which of the paper's ingredients: demonstrations first (``hd-*``), practice in the
+    simulator between episodes (``*-s-*``); the console's feedback is always on."""
+    policy: Path | None = None
+    """Start from this saved policy instead of demonstrations."""
+    demos: int = 5
+    """Scripted demonstrations to start from (conditions with demonstrations, no policy)."""
+    demos_from: Path | None = None
+    """A saved demonstration dataset to start from instead of scripted ones."""
+    vocabulary: Path | None = None
+    """Vocabulary file (default: the shipped English one)."""
+    store: Path | None = None
+    """Session records database (default: the user's data directory)."""
+    speed: float = TEACHING_SPEED
+    """The robot clock's speed (the teaching speed); the page changes it per episode."""
+    seed: int = 0
+    """Seed of the tasks and of the robot's choices."""
+    ask_timeout: float = 60.0
+    """Wall seconds the robot waits for an answer when it asks."""
+    fps: float = 15.0
+    """Most pictures per second rendered for the live view."""
+    image_height: int = 240
+    """Height of the live view's pictures, in pixels."""
+    simulation_seconds: float = 4.0
+    """With simulation: practice per episode, in simulated robot seconds."""
+    start: bool = True
+    """Begin episodes at once (else wait for the page's start)."""
+    episodes: int | None = None
+    """Stop starting episodes after this many (None: until stopped)."""
+    demos_dir: Path | None = None
+    """Where demonstrations recorded at the console are saved (default: beside the store)."""
+    rq: RQConfig = RQConfig()
+    """rQ-learning hyper-parameters."""
+
+    def __post_init__(self) -> None:
+        get_condition(self.condition)
+        if not 0 < self.speed <= 100:
+            raise UserError("--speed must be in (0, 100] (the robot clock's speed)")
+        if self.ask_timeout <= 0:
+            raise UserError("--ask-timeout must be > 0")
+        if not 1 <= self.fps <= 60:
+            raise UserError("--fps must be between 1 and 60")
+        if not 64 <= self.image_height <= 1080:
+            raise UserError("the picture height must be between 64 and 1080 pixels")
+        if self.demos < 0:
+            raise UserError("--demos must be >= 0")
+        if self.episodes is not None and self.episodes < 1:
+            raise UserError("--episodes must be at least 1")
+
+
+def encode_jpeg(image: np.ndarray, quality: int = 80) -> bytes:
+    """An RGB picture as JPEG bytes (what the live view shows)."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8)).save(
+        buffer, format="JPEG", quality=quality
+    )
+    return buffer.getvalue()
+
+
+def event_outcomes(report: StepReport, learning: bool) -> list[dict[str, Any]]:
+    """What each feedback event of a step became: reward, command, refused, undone, stop.
+
+    The loop handles a step's events in order: each qualifier (while learning) makes one credit,
+    then each undo hands back the credit it cancelled, so the credits past the qualifiers' are
+    the undos', in order.
+    """
+    credits: list[Credit] = list(report.credits)
+    qualifiers = sum(
+        1
+        for e in report.events
+        if learning and e.meaning is not None and e.meaning.kind is MeaningKind.QUALIFIER
+    )
+    fresh, undone = credits[:qualifiers], credits[qualifiers:]
+    out = []
+    for event in report.events:
+        meaning = event.meaning
+        entry: dict[str, Any] = {
+            "id": event.extra.get("console_id"),
+            "text": event.text,
+            "input": event.extra.get("input", event.source),
+            "source": event.source,
+            "time": round(event.time, 3),
+            "confidence": round(event.confidence, 3),
+            "episode": report.episode,
+            "step": report.step,
+        }
+        if meaning is None:
+            entry.update(kind="unknown", outcome="unknown")
+        elif meaning.kind is MeaningKind.QUALIFIER:
+            credit = fresh.pop(0) if learning and fresh else None
+            entry.update(
+                kind="qualifier",
+                outcome="reward" if credit is not None else "ignored",
+                reward=round(credit.reward, 3) if credit is not None else 0.0,
+                credited=len(credit.changes) if credit is not None else 0,
+            )
+        elif meaning.kind is MeaningKind.COMMAND:
+            refused = any(event is r for r in report.refused)
+            entry.update(
+                kind="command",
+                outcome="refused" if refused else "command",
+                command=str(meaning.command),
+            )
+        elif meaning.control == "undo":
+            credit = undone.pop(0) if undone else None
+            entry.update(
+                kind="control",
+                outcome="undone" if credit is not None else "nothing to undo",
+                reward=round(-credit.reward, 3) if credit is not None else 0.0,
+            )
+        else:
+            entry.update(kind="control", outcome="stop")
+        out.append(entry)
+    return out
+
+
+class ConsoleWorker:
+    """The robot, its learning and its record, in a thread of its own.
+
+    Args:
+        config: what to run.
+        hub: where messages and pictures go (None: nowhere, for tests of the worker alone).
+        teacher: the console teacher (default: one over the configured vocabulary).
+        recorder: a ready session recorder (default: one on ``config.store``); False: none.
+    """
+
+    def __init__(
+        self,
+        config: ConsoleConfig,
+        hub: Any = None,
+        teacher: ConsoleTeacher | None = None,
+        recorder: Any = None,
+    ) -> None:
+        from teachrl.session.terminal import load_vocabulary_or_fail
+
+        self.config = config
+        self.hub = hub
+        self.task: Task = get_task(config.task)
+        if config.env not in self.task.envs:
+            raise UserError(
+                f"task {self.task.name} has no environment {config.env!r}; "
+                f"choose from {', '.join(self.task.envs)}"
+            )
+        self.condition = get_condition(config.condition)
+        self.vocabulary: Vocabulary = load_vocabulary_or_fail(config.vocabulary)
+        self.teacher = teacher or ConsoleTeacher(self.vocabulary, config.ask_timeout)
+        self.teacher.on_ask = self._on_ask
+        self.teacher.while_asking = self._service
+        self._recorder_arg = recorder
+        self.recorder: Any = None
+        seeds = np.random.SeedSequence(config.seed).spawn(4)
+        self._demo_rng, self._learn_rng, self._task_rng, self._sim_rng = (
+            np.random.default_rng(s) for s in seeds
+        )
+        self.learner = self._starting_learner()
+        self.session: TeachingSession | None = None
+        self.speed = config.speed
+        self.running = config.start
+        self.paused = False
+        self.mode = "learn"
+        """``learn`` (episodes with feedback) or ``demo`` (the person drives: a demonstration)."""
+        self.curve: list[dict[str, Any]] = []
+        self.robot_time = 0.0
+        """Robot seconds of every finished episode."""
+        self.last_step: dict[str, Any] = {}
+        self.demonstrations: list[Trace] = []
+        self.demo_steps = 0
+        self.session_id: int | None = None
+        self.error: str | None = None
+        self.frames = 0
+        """Pictures rendered so far."""
+        self._steps_wanted = 0
+        self._calls: queue.Queue[tuple[Callable[[], Any], concurrent.futures.Future[Any]]] = (
+            queue.Queue()
+        )
+        self._wake = threading.Event()
+        self._quit = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._dirty = True
+        self._next_frame = 0.0
+        self._ready = threading.Event()
+
+    # -- the starting policy ---------------------------------------------------------------
+    def _starting_learner(self) -> RQLearner:
+        config = self.config
+        if config.policy is not None:
+            from teachrl.storage.policies import load_policy
+
+            table, _ = load_policy(config.policy, self.task)
+            return RQLearner(config.rq, table)
+        learner = RQLearner(config.rq)
+        if self.condition.demonstrations and (config.demos or config.demos_from):
+            traces = load_or_make_demonstrations(
+                self.task, config.demos, self._demo_rng, config.demos_from
+            )
+            learner.seed(tried_episodes(traces, self.task, config.rq.gamma))
+        return learner
+
+    # -- life cycle (any thread) -----------------------------------------------------------
+    def start(self, timeout: float = 120.0) -> None:
+        """Start the worker thread; return once the robot is ready (its first picture).
+
+        Raises:
+            UserError: the environment or the record could not be opened.
+        """
+        self._thread = threading.Thread(target=self._main, name="teachrl-console", daemon=True)
+        self._thread.start()
+        self._ready.wait(timeout)
+        if self.error is not None:
+            raise UserError(self.error)
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """Stop the worker (the episode in progress is abandoned) and close the record."""
+        self._quit.set()
+        self._wake.set()
+        self.teacher.close()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def call(self, fn: Callable[[], T]) -> concurrent.futures.Future[T]:
+        """Run ``fn`` in the worker thread between steps; its result comes in the future."""
+        future: concurrent.futures.Future[T] = concurrent.futures.Future()
+        self._calls.put((fn, future))
+        self._wake.set()
+        return future
+
+    # -- controls (any thread; the worker acts on them at its next step) -------------------
+    def set_running(self, running: bool) -> None:
+        """Start (True) or stop (False) beginning new episodes."""
+        self.running = running
+        self._wake.set()
+
+    def set_paused(self, paused: bool) -> None:
+        """Pause (the robot stands still, robot time goes on) or resume."""
+        self.paused = paused
+        self._wake.set()
+
+    def step_once(self) -> None:
+        """While paused: let the robot take one step."""
+        self._steps_wanted += 1
+        self._wake.set()
+
+    def set_speed(self, speed: float) -> None:
+        """The robot clock's speed for the next episodes (an episode keeps its own).
+
+        Raises:
+            ValueError: outside (0, 100].
+        """
+        if not 0 < speed <= 100:
+            raise ValueError("speed must be in (0, 100]")
+        self.speed = float(speed)
+        self._publish({"type": "control", **self.controls()})
+
+    def controls(self) -> dict[str, Any]:
+        """The control state the page shows."""
+        return {
+            "running": self.running,
+            "paused": self.paused,
+            "speed": self.speed,
+            "mode": self.mode,
+        }
+
+    # -- what the page shows ---------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """The snapshot ``GET /api/state`` returns (safe from any thread)."""
+        session = self.session
+        done = [c["success"] for c in self.curve]
+        recent = done[-20:]
+        question = self.teacher.question
+        return {
+            "task": self.task.name,
+            "env": self.config.env,
+            "condition": self.condition.name,
+            "session_id": self.session_id,
+            "episode": session.episode if session is not None else -1,
+            "step": self.last_step.get("step", 0),
+            "rstate": self.last_step.get("rstate", ""),
+            "rule": self.last_step.get("rule", ""),
+            "how": self.last_step.get("how", ""),
+            "episode_time": self.last_step.get("time", 0.0),
+            "robot_time": round(self.robot_time + self.last_step.get("time", 0.0), 3),
+            "episodes": len(done),
+            "success_rate": float(np.mean(done)) if done else None,
+            "recent_success_rate": float(np.mean(recent)) if recent else None,
+            "question": _question_dict(question) if question is not None else None,
+            "demonstrations": len(self.demonstrations),
+            "demo_steps": self.demo_steps,
+            "frames": self.frames,
+            "frame": self.last_step.get("frame", {}),
+            "error": self.error,
+            **self.controls(),
+        }
+
+    def rules(self, count: int = TOP_RULES) -> list[dict[str, Any]]:
+        """The policy's best rules (worker thread only)."""
+        return [
+            {"rule": f"If {r.rstate} Then {r.raction}", "q": round(r.q, 3), "shown": r.shown}
+            for r in self.learner.table.rules()[:count]
+        ]
+
+    def policy_document(self) -> dict[str, Any]:
+        """The learned policy as the JSON document ``save_policy`` writes (worker thread only)."""
+        from teachrl.storage.policies import policy_document
+
+        meta = {
+            "condition": self.condition.name,
+            "env": self.config.env,
+            "seed": self.config.seed,
+            "episodes": len(self.curve),
+            "taught_from": "teachrl console",
+            "session": self.session_id,
+        }
+        return policy_document(self.learner.table, self.task, meta)
+
+    # -- the thread ------------------------------------------------------------------------
+    def _main(self) -> None:
+        try:
+            self._open()
+        except Exception as exc:  # reported to start(), which raises it as a UserError
+            self.error = str(exc)
+            self._ready.set()
+            return
+        try:
+            self._run()
+        except Exception as exc:  # kept for the page: a thread cannot raise to the server
+            self.error = f"the robot stopped: {type(exc).__name__}: {exc}"
+            self._publish({"type": "error", "message": self.error})
+            raise
+        finally:
+            self._close()
+
+    def _open(self) -> None:
+        config = self.config
+        self.env = make_env(
+            self.task,
+            config.env,
+            render_mode="rgb_array",
+            width=config.image_height * 4 // 3,
+            height=config.image_height,
+        )
+        loop = LoopConfig(speed=self.speed)
+        self.session = TeachingSession(
+            self.task, self.env, self.learner, self._learn_rng, self.teacher, loop, on_step=self._on_step
+        )
+        self.sim_session: TeachingSession | None = None
+        if self.condition.simulation:
+            self.sim_env = make_env(self.task, SIMULATOR)
+            self.sim_session = TeachingSession(
+                self.task, self.sim_env, self.learner, self._sim_rng, None, LoopConfig()
+            )
+        if self._recorder_arg is None:
+            from teachrl.storage.sessions import SessionRecorder
+
+            self.recorder = SessionRecorder(
+                config.store,
+                {
+                    "command": "console",
+                    "condition": config.condition,
+                    "env": config.env,
+                    "seed": config.seed,
+                    "speed": config.speed,
+                    "policy": str(config.policy) if config.policy else None,
+                    "demos": config.demos if config.policy is None else 0,
+                },
+            )
+        elif self._recorder_arg is not False:
+            self.recorder = self._recorder_arg
+        self.session_id = getattr(self.recorder, "session_id", None)
+        self.teacher.open()
+        self.session.begin(seed=self._next_seed())
+        self._render(force=True)
+        self._ready.set()
+
+    def _close(self) -> None:
+        self.teacher.close()
+        if self.recorder is not None and self._recorder_arg is None:
+            self.recorder.close()
+        self.env.close()
+        if self.sim_session is not None:
+            self.sim_env.close()
+
+    def _next_seed(self) -> int:
+        return int(self._task_rng.integers(2**31))
+
+    def _run(self) -> None:
+        assert self.session is not None
+        session = self.session
+        started = 0
+        first = True
+        while not self._quit.is_set():
+            self._service()
+            if self.mode == "demo":
+                self._demonstrate()
+                first = False
+                continue
+            if not self.running or (
+                self.config.episodes is not None and started >= self.config.episodes
+            ):
+                self._idle(0.05)
+                continue
+            session.config = replace(session.config, speed=self.speed)
+            if not first:
+                session.begin(seed=self._next_seed())
+            first = False
+            self._at_begin()
+            started += 1
+            self._publish({"type": "episode_start", "episode": session.episode, **self.controls()})
+            pacer = WallPacer()
+            pacer.rebase(session)
+            while not session.done and not self._quit.is_set() and self.mode == "learn":
+                self._hold(pacer)
+                if self._quit.is_set():
+                    return
+                session.step()
+                self._dirty = True
+                self._wait(pacer.delay(session))
+            if self._quit.is_set():
+                return
+            if not session.done:  # left for a demonstration: the episode is abandoned
+                continue
+            self._finish_episode()
+
+    def _at_begin(self) -> None:
+        assert self.session is not None
+        self.last_step = {
+            "episode": self.session.episode,
+            "step": 0,
+            "time": 0.0,
+            "rstate": str(self.session.rstate),
+            "next_rstate": str(self.session.rstate),
+            "rule": "",
+            "how": "",
+            "frame": _frame_numbers(self.session.frame),
+        }
+        self._dirty = True
+
+    def _finish_episode(self) -> None:
+        assert self.session is not None
+        session = self.session
+        session.end_episode()
+        report = session.report()
+        self.robot_time += report.robot_time
+        if self.recorder is not None:
+            self.recorder.on_episode(report)
+        point = _curve_point(report, self.robot_time)
+        self.curve.append(point)
+        if self.sim_session is not None and self.config.simulation_seconds > 0:
+            practice(self.sim_session, self.config.simulation_seconds)
+        self.last_step = {**self.last_step, "time": 0.0}
+        self._publish({"type": "episode", "point": point, "rules": self.rules()})
+
+    def _hold(self, pacer: WallPacer) -> None:
+        """While paused (and no single step asked for): stand still, counting robot time."""
+        assert self.session is not None
+        if not self.paused:
+            return
+        while self.paused and not self._quit.is_set() and self.mode == "learn":
+            if self._steps_wanted > 0:
+                self._steps_wanted -= 1
+                break
+            before = wallclock.monotonic()
+            self._idle(0.05)
+            self.session.add_wait(wallclock.monotonic() - before, "pause")
+        pacer.rebase(self.session)
+
+    def _idle(self, seconds: float) -> None:
+        """Wait for something to do (a control, a call), rendering if anything changed."""
+        self._wake.wait(seconds)
+        self._wake.clear()
+        self._service()
+        self._render()
+
+    def _wait(self, seconds: float) -> None:
+        """Wait ``seconds`` of wall time (the pacing), rendering pictures and serving calls."""
+        end = wallclock.monotonic() + seconds
+        while True:
+            self._service()
+            self._render()
+            left = end - wallclock.monotonic()
+            if left <= 0:
+                return
+            wallclock.sleep(min(left, max(self._next_frame - wallclock.monotonic(), 0.005)))
+
+    def _service(self) -> None:
+        """Run the calls the web server queued."""
+        while True:
+            try:
+                fn, future = self._calls.get_nowait()
+            except queue.Empty:
+                return
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(fn())
+            except BaseException as exc:
+                future.set_exception(exc)
+
+    def _render(self, force: bool = False) -> None:
+        """Render a picture when the robot moved and the frame rate allows."""
+        now = wallclock.monotonic()
+        if not force and (not self._dirty or now < self._next_frame):
+            return
+        image = self.env.render()
+        if not isinstance(image, np.ndarray):
+            return
+        self._dirty = False
+        self._next_frame = max(self._next_frame + 1.0 / self.config.fps, now)
+        self.frames += 1
+        if self.hub is not None:
+            self.hub.frame(encode_jpeg(image))
+
+    # -- observers (worker thread) ---------------------------------------------------------
+    def _on_step(self, report: StepReport) -> None:
+        rstate = str(report.next_rstate)
+        frame = self.session.frame if self.session is not None else {}
+        self.last_step = {
+            "episode": report.episode,
+            "step": report.step,
+            "time": round(report.time, 3),
+            "rstate": str(report.rstate),
+            "next_rstate": rstate,
+            "raction": str(report.raction) if report.raction is not None else "",
+            "rule": (
+                f"If {report.rstate} Then {report.raction}" if report.raction is not None else ""
+            ),
+            "how": report.how,
+            "reward_task": report.reward_task,
+            "reward_user": round(report.reward_user, 3),
+            "done": report.done,
+            "success": report.success,
+            "frame": _frame_numbers(frame),
+        }
+        applied = event_outcomes(report, self.session.learn if self.session else True)
+        if self.recorder is not None:
+            self.recorder.on_step(report)
+            if report.events:
+                self.recorder.flush()  # on disk before the page shows it as applied
+        self._publish({"type": "step", **self.last_step})
+        for entry in applied:
+            self._publish({"type": "applied", **entry})
+        if report.how == "asked" and report.raction is not None:
+            self._publish(
+                {
+                    "type": "applied",
+                    "id": None,
+                    "text": str(report.raction.atom),
+                    "input": "answer",
+                    "kind": "command",
+                    "outcome": "answer",
+                    "command": str(report.raction.atom),
+                    "episode": report.episode,
+                    "step": report.step,
+                    "time": round(report.time, 3),
+                }
+            )
+
+    def _on_ask(self, question: Question | None) -> None:
+        if question is None:
+            self._publish({"type": "question", "question": None})
+            return
+        self._render(force=True)
+        self._publish({"type": "question", "question": _question_dict(question)})
+
+    def _publish(self, message: dict[str, Any]) -> None:
+        if self.hub is not None:
+            self.hub.publish(message)
+
+    # -- demonstrations --------------------------------------------------------------------
+    def begin_demonstration(self) -> None:
+        """Switch to demonstrating: the episode in progress is left, the person drives."""
+        self.mode = "demo"
+        self._wake.set()
+
+    def end_demonstrations(self) -> None:
+        """Back to learning episodes (the demonstration in progress is discarded)."""
+        self.mode = "learn"
+        self._wake.set()
+
+    def _demonstrate(self) -> None:
+        """Record demonstrations while in ``demo`` mode: one command, one primitive step;
+        "stop" keeps the demonstration, "undo" discards it and starts again."""
+        task, env, rng = self.task, self.env, self._demo_rng
+        if self.session is not None:
+            self.teacher.poll(self.session.view())  # what was given before counts for nothing
+        obs, _ = env.reset(seed=self._next_seed())
+        frame = task.frame(obs, 0.0)
+        frames, times, actions = [frame], [0.0], []
+        period = self.session.control_period if self.session is not None else 0.04
+        self.demo_steps = 0
+        self._dirty = True
+        self._render(force=True)
+        self._publish({"type": "demo", "event": "begin", "count": len(self.demonstrations)})
+        self._publish_demo_step(frame, "")
+        while self.mode == "demo" and not self._quit.is_set():
+            t = len(actions) * period
+            view = StepView(-1, len(actions), t, frame, task.predicates.rstate(frame), None, 0.0)
+            events = self.teacher.poll(view)
+            if not events:
+                self._idle(0.02)
+                continue
+            for event in events:
+                meaning = event.meaning
+                if meaning is None:
+                    continue
+                if meaning.kind is MeaningKind.CONTROL:
+                    if meaning.control == "undo" or not actions:
+                        self._publish({"type": "demo", "event": "discarded"})
+                        return
+                    self._keep(Trace(frames, actions, times, {"success": False, "end": "stop"}))
+                    return
+                if meaning.kind is not MeaningKind.COMMAND or meaning.command is None:
+                    continue
+                command = task.instantiate(meaning.command, frame, rng)
+                obs, _, terminated, truncated, info = env.step(command.astype(np.float32))
+                frame = task.frame(obs, t + period)
+                frames.append(frame)
+                actions.append(command)
+                times.append(t + period)
+                self.demo_steps = len(actions)
+                self._dirty = True
+                self._publish_demo_step(frame, str(RAction(meaning.command)))
+                if terminated or truncated:
+                    success = bool(info.get("is_success", terminated))
+                    self._keep(Trace(frames, actions, times, {"success": success, "end": "ended"}))
+                    return
+                break  # one step per poll: the next command acts on the new frame
+
+    def _publish_demo_step(self, frame: Any, last: str) -> None:
+        rstate = str(self.task.predicates.rstate(frame))
+        self.last_step = {
+            **self.last_step,
+            "rstate": rstate,
+            "rule": "",
+            "how": "demonstrated",
+            "raction": last,
+            "frame": _frame_numbers(frame),
+        }
+        self._publish({"type": "demo", "event": "step", "steps": self.demo_steps, "rstate": rstate})
+
+    def _keep(self, trace: Trace) -> None:
+        self.demonstrations.append(trace)
+        self._publish(
+            {
+                "type": "demo",
+                "event": "kept",
+                "count": len(self.demonstrations),
+                "steps": len(trace),
+                "success": bool(trace.meta.get("success")),
+            }
+        )
+
+    def save_demonstrations(self, path: Path | None = None) -> Path:
+        """Save the demonstrations recorded here as a Minari dataset (worker thread only).
+
+        Raises:
+            UserError: none recorded yet, or the directory exists.
+        """
+        from teachrl.storage.demos import save_demonstrations
+
+        if not self.demonstrations:
+            raise UserError("no demonstrations recorded yet: record one first")
+        if path is None:
+            from teachrl.storage.sessions import default_store
+
+            store = self.config.store or default_store()
+            base = self.config.demos_dir or store.parent / "demos"
+            stamp = wallclock.strftime("%Y%m%d-%H%M%S")
+            path = base / f"console-{self.session_id or 0}-{stamp}-{len(self.demonstrations)}"
+        meta = {
+            "demonstrator": "console",
+            "seed": self.config.seed,
+            "count": len(self.demonstrations),
+            "session": self.session_id,
+        }
+        return save_demonstrations(
+            path, self.demonstrations, self.task.name, self.config.env, meta=meta
+        )
+
+    def learn_from_demonstrations(self) -> int:
+        """Seed the learner with the demonstrations recorded here (worker thread only); return
+        the transitions replayed.
+
+        Raises:
+            UserError: none recorded yet.
+        """
+        if not self.demonstrations:
+            raise UserError("no demonstrations recorded yet: record one first")
+        replayed = self.learner.seed(
+            tried_episodes(self.demonstrations, self.task, self.config.rq.gamma)
+        )
+        self._publish({"type": "episode", "point": None, "rules": self.rules()})
+        return replayed
+
+    # -- feedback (any thread) -------------------------------------------------------------
+    def answer(self, question_id: int, action: str) -> None:
+        """Answer the robot's question with the r-action written ``action`` (``move(up)``).
+
+        Raises:
+            ValueError: not an action, or not one of those offered.
+        """
+        self.teacher.answer(question_id, parse_atom(action))
+
+    def give(self, event: FeedbackEvent) -> None:
+        """Feedback built elsewhere, for the next step."""
+        if self.session is not None:
+            self.session.give(event)
+
+
+def _question_dict(question: Question) -> dict[str, Any]:
+    return {
+        "id": question.id,
+        "options": [str(a) for a in question.options],
+        "rstate": question.rstate,
+    }
+
+
+def _frame_numbers(frame: Any) -> dict[str, Any]:
+    """The frame's readings as JSON numbers (a scripted teacher reads them from the page)."""
+    out: dict[str, Any] = {}
+    for key, value in dict(frame).items():
+        array = np.asarray(value, dtype=float)
+        out[key] = [round(float(v), 5) for v in array.ravel()] if array.ndim else float(array)
+    return out
+
+
+def _curve_point(report: EpisodeReport, robot_time: float) -> dict[str, Any]:
+    return {
+        "episode": report.episode,
+        "success": bool(report.success),
+        "outcome": report.outcome,
+        "reward": round(report.reward, 3),
+        "steps": report.steps,
+        "episode_time": round(report.robot_time, 3),
+        "robot_time": round(robot_time, 3),
+        "interventions": report.interventions,
+        "stopped": report.stopped,
+    }
