@@ -16,6 +16,7 @@ record before the page is told it was applied.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import io
 import queue
 import threading
@@ -427,7 +428,9 @@ class ConsoleWorker:
         self.session_id = getattr(self.recorder, "session_id", None)
         self.teacher.open()
         self.session.begin(seed=self._next_seed())
+        self._at_begin()
         self._render(force=True)
+        self._publish({"type": "episode", "point": None, "rules": self.rules()})
         self._ready.set()
 
     def _close(self) -> None:
@@ -590,9 +593,20 @@ class ConsoleWorker:
             "frame": _frame_numbers(frame),
         }
         applied = event_outcomes(report, self.session.learn if self.session else True)
+        given = self.teacher.last_answer if report.how == "asked" else None
         if self.recorder is not None:
-            self.recorder.on_step(report)
-            if report.events:
+            recorded = report
+            if given is not None:  # the answer is feedback too: into the record with the step's
+                answer = FeedbackEvent(
+                    report.time,
+                    given.text,
+                    given.meaning,
+                    self.teacher.name,
+                    extra={"input": given.how, "console_id": given.id, "answer": True},
+                )
+                recorded = dataclasses.replace(report, events=[*report.events, answer])
+            self.recorder.on_step(recorded)
+            if recorded.events:
                 self.recorder.flush()  # on disk before the page shows it as applied
         self._publish({"type": "step", **self.last_step})
         for entry in applied:
@@ -601,9 +615,9 @@ class ConsoleWorker:
             self._publish(
                 {
                     "type": "applied",
-                    "id": None,
-                    "text": str(report.raction.atom),
-                    "input": "answer",
+                    "id": given.id if given is not None else None,
+                    "text": given.text if given is not None else str(report.raction.atom),
+                    "input": given.how if given is not None else "answer",
                     "kind": "command",
                     "outcome": "answer",
                     "command": str(report.raction.atom),
@@ -694,7 +708,16 @@ class ConsoleWorker:
             "raction": last,
             "frame": _frame_numbers(frame),
         }
-        self._publish({"type": "demo", "event": "step", "steps": self.demo_steps, "rstate": rstate})
+        self._publish(
+            {
+                "type": "demo",
+                "event": "step",
+                "steps": self.demo_steps,
+                "rstate": rstate,
+                "last": last,
+                "frame": self.last_step["frame"],
+            }
+        )
 
     def _keep(self, trace: Trace) -> None:
         self.demonstrations.append(trace)

@@ -99,6 +99,8 @@ class ConsoleTeacher(BaseFeedbackSource):
         self._closed = threading.Event()
         self.question: Question | None = None
         """The question the robot is waiting on, or None."""
+        self.last_answer: Given | None = None
+        """What answered the latest question (a click on an r-action, or a command given)."""
 
     # -- from the page (any thread) -------------------------------------------------------
     def meaning_of(self, text: str, how: str = "typed") -> Meaning:
@@ -191,6 +193,7 @@ class ConsoleTeacher(BaseFeedbackSource):
         """Wait for the page to choose among ``options``; None on timeout, "stop" or close.
 
         Other feedback given meanwhile is kept for the next poll."""
+        self.last_answer = None
         with self._lock:
             self.question = Question(
                 next(self._ids), list(options), str(view.rstate), wallclock.monotonic()
@@ -211,10 +214,12 @@ class ConsoleTeacher(BaseFeedbackSource):
                     continue
                 if given.answer is not None:
                     if given.answer in options:
+                        self.last_answer = given
                         return given.answer
                     continue
                 meaning = given.meaning
                 if meaning.kind is MeaningKind.COMMAND and meaning.command in options:
+                    self.last_answer = given
                     return meaning.command
                 self._held.append(given)
                 if meaning.kind is MeaningKind.CONTROL and meaning.control == "stop":

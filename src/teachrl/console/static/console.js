@@ -151,7 +151,13 @@ function showRules(rules) {
 
 function showDemo(m) {
   if (m.count !== undefined) $("demo-status").textContent = `${m.count} recorded`;
-  if (m.event === "step") $("demo-status").textContent = `demonstrating: ${m.steps} steps (stop keeps it, undo discards it)`;
+  if (m.event === "step") {
+    $("demo-status").textContent = `demonstrating: ${m.steps} steps (stop keeps it, undo discards it)`;
+    $("demo-status").dataset.steps = m.steps;
+    $("view").dataset.frame = JSON.stringify(m.frame);
+    $("rstate").textContent = m.rstate; $("rule").textContent = m.last ? `you: ${m.last}` : "-";
+  }
+  if (m.count !== undefined) $("demo-status").dataset.count = m.count;
   if (m.event === "kept") $("demo-status").textContent = `${m.count} recorded (last: ${m.steps} steps, ${m.success ? "success" : "not finished"})`;
   if (m.event === "save") $("demo-status").textContent = `saved ${m.count} to ${m.saved}`;
   if (m.event === "learn") $("demo-status").textContent = `learned from ${m.learned} (${m.transitions} transitions)`;
