@@ -22,8 +22,8 @@ import pytest
 pytest.importorskip("fastapi")
 pytest.importorskip("uvicorn")
 
-from teachrl.console.server import ConsoleServer, ServeConfig  # noqa: E402
-from teachrl.console.worker import ConsoleConfig  # noqa: E402
+from teachrl.console.server import ConsoleServer, ServeConfig
+from teachrl.console.worker import ConsoleConfig
 
 CHROMIUM = Path("/usr/bin/chromium")
 BROWSER_ARGS = [
@@ -131,5 +131,5 @@ def spoken_wav(text: str, path: Path) -> Path:
 
 @pytest.fixture
 def kit() -> Any:
-    """These helpers (served, events, launch, shot, spoken_wav) for the test modules."""
+    """These helpers (served, base_url, events, launch, shot, spoken_wav) for the tests."""
     return sys.modules[__name__]

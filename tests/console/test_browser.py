@@ -12,15 +12,13 @@ import pytest
 
 from teachrl.storage.demos import load_demonstrations
 
-
 pytest.importorskip("playwright")
 
 
 def _outcome(page: Any, given_text: str, timeout: float = 15_000) -> str:
     """Wait until the timeline shows what became of the newest entry saying ``given_text``."""
     selector = (
-        "#timeline li[data-outcome]:not([data-outcome='queued'])"
-        f":has-text(\"'{given_text}'\")"
+        f"#timeline li[data-outcome]:not([data-outcome='queued']):has-text(\"'{given_text}'\")"
     )
     page.wait_for_selector(selector, timeout=timeout)
     return str(page.locator(selector).first.get_attribute("data-outcome"))
@@ -132,7 +130,10 @@ def test_a_demonstration_recorded_and_learned_from(tmp_path: Path, browser: Any,
         shown = [
             e.shown
             for s in server.worker.learner.table.states()
-            for e in (server.worker.learner.table.entry(s, a) for a in server.worker.learner.table.actions(s))
+            for e in (
+                server.worker.learner.table.entry(s, a)
+                for a in server.worker.learner.table.actions(s)
+            )
             if e is not None
         ]
         assert sum(shown) >= 3
@@ -162,7 +163,9 @@ def test_push_to_talk_is_heard_and_applied(tmp_path: Path, playwright_sync: Any,
             page.wait_for_selector("#ptt.talking")
             time.sleep(1.9)  # the file is 1.8 s; the fake microphone loops it
             page.keyboard.up("`")
-            page.wait_for_selector("#heard li[data-accepted='1']:has-text('excellent')", timeout=30_000)
+            page.wait_for_selector(
+                "#heard li[data-accepted='1']:has-text('excellent')", timeout=30_000
+            )
             assert _outcome(page, "excellent", timeout=20_000) == "reward"
             spoken = [e for e in kit.events(server) if e["extra"]["input"] == "speech"]
             assert spoken and spoken[0]["phrase"] == "excellent" and spoken[0]["reward"] > 0

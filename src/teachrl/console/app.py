@@ -63,7 +63,7 @@ class BadMessage(ValueError):
     """A request or websocket message that is malformed (answered 400, or an error message)."""
 
 
-def _token_of(scope: Scope) -> str | None:
+def _token_of(scope: Any) -> str | None:
     for name, value in scope.get("headers", []):
         if name == b"authorization":
             text = value.decode("latin-1")
@@ -71,7 +71,7 @@ def _token_of(scope: Scope) -> str | None:
                 return text[7:].strip()
     query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
     tokens = query.get("token")
-    return tokens[0] if tokens else None
+    return str(tokens[0]) if tokens else None
 
 
 class TokenGuard:
@@ -118,7 +118,7 @@ def _object(raw: bytes | str) -> dict[str, Any]:
 
 def _field(data: dict[str, Any], name: str, kind: type | tuple[type, ...]) -> Any:
     value = data.get(name)
-    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+    if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
         names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
         raise BadMessage(f"{name!r} must be a {names}")
     return value

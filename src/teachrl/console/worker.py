@@ -22,7 +22,7 @@ import queue
 import threading
 import time as wallclock
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -86,7 +86,7 @@ class ConsoleConfig:
     """Stop starting episodes after this many (None: until stopped)."""
     demos_dir: Path | None = None
     """Where demonstrations recorded at the console are saved (default: beside the store)."""
-    rq: RQConfig = RQConfig()
+    rq: RQConfig = field(default_factory=RQConfig)
     """rQ-learning hyper-parameters."""
 
     def __post_init__(self) -> None:
@@ -400,7 +400,13 @@ class ConsoleWorker:
         )
         loop = LoopConfig(speed=self.speed)
         self.session = TeachingSession(
-            self.task, self.env, self.learner, self._learn_rng, self.teacher, loop, on_step=self._on_step
+            self.task,
+            self.env,
+            self.learner,
+            self._learn_rng,
+            self.teacher,
+            loop,
+            on_step=self._on_step,
         )
         self.sim_session: TeachingSession | None = None
         if self.condition.simulation:
@@ -657,7 +663,8 @@ class ConsoleWorker:
             self.teacher.poll(self.session.view())  # what was given before counts for nothing
         obs, _ = env.reset(seed=self._next_seed())
         frame = task.frame(obs, 0.0)
-        frames, times, actions = [frame], [0.0], []
+        frames, times = [frame], [0.0]
+        actions: list[np.ndarray] = []
         period = self.session.control_period if self.session is not None else 0.04
         self.demo_steps = 0
         self._dirty = True

@@ -204,7 +204,7 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
             return True
         return False
 
-    def render(self) -> str | np.ndarray | None:  # type: ignore[override]
+    def render(self) -> str | np.ndarray | None:
         if self.render_mode == "rgb_array":
             # A drawing of the frame: this simulator has no pixels of its own.
             from teachrl.tasks.pickplace.frame import frame_from_observation

@@ -1,0 +1,172 @@
+"""The console's JSON API and websocket, without a browser: tokens, validation, audio, tabs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+httpx = pytest.importorskip("httpx")
+ws_client = pytest.importorskip("websockets.sync.client")
+
+
+def _auth(server: Any) -> dict[str, str]:
+    return {"Authorization": f"Bearer {server.token}"}
+
+
+def test_every_route_needs_the_token(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path) as server:
+        base = kit.base_url(server)
+        for method, path in (
+            ("GET", "/"),
+            ("GET", "/static/console.js"),
+            ("GET", "/api/state"),
+            ("GET", "/api/policy"),
+            ("GET", "/api/sessions"),
+            ("POST", "/api/say"),
+            ("POST", "/api/control"),
+            ("POST", "/api/audio"),
+        ):
+            r = httpx.request(method, base + path, json={"text": "good"})
+            assert r.status_code == 401, path
+            assert "token" in r.json()["error"]
+            wrong = httpx.request(method, base + path, headers={"Authorization": "Bearer nope"})
+            assert wrong.status_code == 401, path
+        assert httpx.get(base + "/api/state", params={"token": server.token}).status_code == 200
+        assert httpx.get(base + "/api/state", headers=_auth(server)).status_code == 200
+        with pytest.raises(Exception) as refused:
+            ws_client.connect(base.replace("http", "ws") + "/ws", open_timeout=5)
+        assert "401" in str(refused.value)
+        time.sleep(0.3)
+        assert not kit.events(server)  # nothing was applied
+        # No CORS opening: another site's page gets no permission to read.
+        r = httpx.get(
+            base + "/api/state", headers={**_auth(server), "Origin": "http://evil.example"}
+        )
+        assert "access-control-allow-origin" not in r.headers
+
+
+def test_messages_are_validated(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path) as server:
+        base, auth = kit.base_url(server), _auth(server)
+        r = httpx.post(base + "/api/say", headers=auth, json={"text": "fly away"})
+        assert r.status_code == 400 and "'fly away' is not in the vocabulary" in r.json()["error"]
+        for body in (b"[1, 2]", b"not json", json.dumps({"text": 3}).encode()):
+            r = httpx.post(base + "/api/say", headers=auth, content=body)
+            assert r.status_code == 400, body
+        r = httpx.post(base + "/api/say", headers=auth, content=b'{"text": "' + b"a" * 9000 + b'"}')
+        assert r.status_code == 413
+        r = httpx.post(base + "/api/control", headers=auth, json={"action": "explode"})
+        assert r.status_code == 400
+        r = httpx.post(base + "/api/control", headers=auth, json={"action": "speed", "speed": 1e9})
+        assert r.status_code == 400
+        r = httpx.post(base + "/api/answer", headers=auth, json={"question": 99, "action": "x"})
+        assert r.status_code == 400
+        r = httpx.post(base + "/api/audio", headers=auth, content=b"RIFFnot a wav at all")
+        assert r.status_code == 400
+        # Bad websocket messages are errors to that client; the session goes on.
+        with ws_client.connect(base.replace("http", "ws") + f"/ws?token={server.token}") as ws:
+            hello = json.loads(ws.recv(timeout=10))
+            assert hello["type"] == "hello" and hello["vocabulary"]
+            ws.send("{not json")
+            ws.send(json.dumps({"type": "teleport"}))
+            ws.send(b"\x00\x01")  # audio outside push-to-talk
+            ws.send(json.dumps({"type": "say", "text": "good", "input": "button"}))
+            errors, queued = [], None
+            deadline = time.monotonic() + 10
+            while (len(errors) < 3 or queued is None) and time.monotonic() < deadline:
+                message = ws.recv(timeout=10)
+                if isinstance(message, bytes):
+                    continue
+                m = json.loads(message)
+                if m["type"] == "error":
+                    errors.append(m["message"])
+                elif m["type"] == "queued":
+                    queued = m
+            assert len(errors) == 3 and queued is not None and queued["text"] == "good"
+        r = httpx.get(base + "/api/state", headers=auth)
+        assert r.status_code == 200 and r.json()["error"] is None
+
+
+def test_the_api_teaches_and_reports(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path, ask_timeout=0.1) as server:
+        base, auth = kit.base_url(server), _auth(server)
+        r = httpx.post(base + "/api/say", headers=auth, json={"text": "Good!"})
+        assert r.status_code == 200 and r.json()["meaning"] == "qualifier +10"
+        deadline = time.monotonic() + 10
+        while not kit.events(server) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        (event,) = kit.events(server)
+        assert event["phrase"] == "good" and event["extra"]["input"] == "api"
+        r = httpx.post(base + "/api/control", headers=auth, json={"action": "pause"})
+        assert r.json()["paused"] is True
+        time.sleep(0.3)
+        paused_at = httpx.get(base + "/api/state", headers=auth).json()
+        time.sleep(0.6)
+        still = httpx.get(base + "/api/state", headers=auth).json()
+        assert still["step"] == paused_at["step"] and still["episode"] == paused_at["episode"]
+        httpx.post(base + "/api/control", headers=auth, json={"action": "step"})
+        time.sleep(0.5)
+        assert httpx.get(base + "/api/state", headers=auth).json()["step"] != still["step"]
+        assert server.worker.session is not None
+        assert server.worker.session.report().waits.get("pause", 0.0) >= 0.5  # robot time
+        httpx.post(base + "/api/control", headers=auth, json={"action": "resume"})
+        policy = httpx.get(base + "/api/policy", headers=auth)
+        assert policy.status_code == 200 and "attachment" in policy.headers["content-disposition"]
+        document = policy.json()
+        assert document["format"] == "teachrl-policy" and document["table"]["states"]
+        rules = httpx.get(base + "/api/rules", headers=auth).json()
+        assert rules and rules[0]["rule"].startswith("If ")
+        sessions = httpx.get(base + "/api/sessions", headers=auth).json()
+        assert sessions[0]["id"] == server.worker.session_id
+        detail = httpx.get(base + f"/api/sessions/{server.worker.session_id}", headers=auth)
+        assert detail.json()["events"][0]["text"] == "Good!"
+
+
+def test_a_recording_is_heard_as_teachrl_hear_does(tmp_path: Path, kit: Any) -> None:
+    pytest.importorskip("pocketsphinx")
+    wav = kit.spoken_wav("not like that", tmp_path / "not-like-that.wav")
+    with kit.served(tmp_path) as server:
+        base, auth = kit.base_url(server), _auth(server)
+        r = httpx.post(base + "/api/audio", headers=auth, content=wav.read_bytes(), timeout=60)
+        assert r.status_code == 200, r.text
+        heard = r.json()
+        for key in ("text", "kind", "reward", "confidence", "best", "nbest", "loudness"):
+            assert key in heard
+        assert heard["text"] == "not like that" and heard["reward"] < 0
+        assert heard["applied"] is not None
+        deadline = time.monotonic() + 10
+        while not kit.events(server) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert kit.events(server)[0]["extra"]["input"] == "speech"
+        # A hum is heard as nothing: reported (greyed on the page), not applied.
+        hum = tmp_path / "hum.wav"
+        subprocess.run(
+            [
+                "sox",
+                "-n",
+                "-r",
+                "16000",
+                "-c",
+                "1",
+                "-b",
+                "16",
+                str(hum),
+                "synth",
+                "1",
+                "sine",
+                "120",
+                "vol",
+                "0.05",
+            ],
+            check=True,
+        )
+        r = httpx.post(base + "/api/audio", headers=auth, content=hum.read_bytes(), timeout=60)
+        assert r.status_code == 200 and r.json()["text"] is None and r.json()["applied"] is None
+        too_big = b"RIFF" + b"\x00" * 4 + b"WAVE" + b"\x00" * (5 * 1024 * 1024)
+        r = httpx.post(base + "/api/audio", headers=auth, content=too_big, timeout=60)
+        assert r.status_code == 413
