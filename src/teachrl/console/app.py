@@ -64,9 +64,10 @@ class BadMessage(ValueError):
 
 
 def _token_of(scope: Any) -> str | None:
+    """The token a request carries: ``Authorization: Bearer T``, else ``?token=T``."""
     for name, value in scope.get("headers", []):
         if name == b"authorization":
-            text = value.decode("latin-1")
+            text = str(value.decode("latin-1"))
             if text.lower().startswith("bearer "):
                 return text[7:].strip()
     query = parse_qs(scope.get("query_string", b"").decode("latin-1"))

@@ -202,9 +202,11 @@ class ConsoleWorker:
             )
         self.condition = get_condition(config.condition)
         self.vocabulary: Vocabulary = load_vocabulary_or_fail(config.vocabulary)
+        self._wake = threading.Event()
         self.teacher = teacher or ConsoleTeacher(self.vocabulary, config.ask_timeout)
         self.teacher.on_ask = self._on_ask
         self.teacher.while_asking = self._service
+        self.teacher.on_given = self._wake.set
         self._recorder_arg = recorder
         self.recorder: Any = None
         seeds = np.random.SeedSequence(config.seed).spawn(4)
@@ -232,12 +234,14 @@ class ConsoleWorker:
         self._calls: queue.Queue[tuple[Callable[[], Any], concurrent.futures.Future[Any]]] = (
             queue.Queue()
         )
-        self._wake = threading.Event()
         self._quit = threading.Event()
         self._thread: threading.Thread | None = None
         self._dirty = True
         self._next_frame = 0.0
         self._ready = threading.Event()
+        self._captured: list[np.ndarray] = []
+        self._capture_every = 1
+        self._control_count = 0
 
     # -- the starting policy ---------------------------------------------------------------
     def _starting_learner(self) -> RQLearner:
@@ -398,6 +402,9 @@ class ConsoleWorker:
             width=config.image_height * 4 // 3,
             height=config.image_height,
         )
+        if self.env.has_wrapper_attr("on_control"):
+            # Pictures of every control step within a primitive, not only where it ends.
+            self.env.set_wrapper_attr("on_control", self._capture)
         loop = LoopConfig(speed=self.speed)
         self.session = TeachingSession(
             self.task,
@@ -475,13 +482,18 @@ class ConsoleWorker:
             self._publish({"type": "episode_start", "episode": session.episode, **self.controls()})
             pacer = WallPacer()
             pacer.rebase(session)
+            # Pictures a primitive may have: the frame rate over the robot clock's speed.
+            self._capture_every = max(
+                1, round(self.speed / self.config.fps / session.control_period + 0.49)
+            )
             while not session.done and not self._quit.is_set() and self.mode == "learn":
                 self._hold(pacer)
                 if self._quit.is_set():
                     return
+                self._captured, self._control_count = [], 0
                 session.step()
                 self._dirty = True
-                self._wait(pacer.delay(session))
+                self._play(self._captured, pacer.delay(session))
             if self._quit.is_set():
                 return
             if not session.done:  # left for a demonstration: the episode is abandoned
@@ -538,16 +550,47 @@ class ConsoleWorker:
         self._service()
         self._render()
 
-    def _wait(self, seconds: float) -> None:
-        """Wait ``seconds`` of wall time (the pacing), rendering pictures and serving calls."""
+    def _capture(self) -> None:
+        """After a control step inside a primitive: keep a picture, as the frame rate allows."""
+        self._control_count += 1
+        if self._control_count % self._capture_every == 0:
+            image = self.env.render()
+            if isinstance(image, np.ndarray):
+                self._captured.append(image)
+
+    def _play(self, images: list[np.ndarray], seconds: float) -> bool:
+        """Wait ``seconds`` (the pacing) showing a primitive's pictures spread over it, serving
+        calls; cut short when feedback arrives, so it is applied at once. True when cut short."""
+        start = wallclock.monotonic()
+        if images:
+            self._dirty = False  # the last picture is where the primitive ended
+        for n, image in enumerate(images):
+            if n and self._wait(start + seconds * n / len(images) - wallclock.monotonic()):
+                self._show(images[-1])
+                return True
+            self._show(image)
+        return self._wait(start + seconds - wallclock.monotonic())
+
+    def _wait(self, seconds: float) -> bool:
+        """Wait ``seconds`` of wall time, rendering pictures and serving calls; cut short (True)
+        when feedback is waiting."""
         end = wallclock.monotonic() + seconds
         while True:
             self._service()
             self._render()
+            if self.teacher.pending and not self.paused:
+                return True
             left = end - wallclock.monotonic()
             if left <= 0:
-                return
-            wallclock.sleep(min(left, max(self._next_frame - wallclock.monotonic(), 0.005)))
+                return False
+            self._wake.wait(min(left, max(self._next_frame - wallclock.monotonic(), 0.005)))
+            self._wake.clear()
+
+    def _show(self, image: np.ndarray) -> None:
+        self._next_frame = wallclock.monotonic() + 1.0 / self.config.fps
+        self.frames += 1
+        if self.hub is not None:
+            self.hub.frame(encode_jpeg(image))
 
     def _service(self) -> None:
         """Run the calls the web server queued."""
@@ -572,10 +615,7 @@ class ConsoleWorker:
         if not isinstance(image, np.ndarray):
             return
         self._dirty = False
-        self._next_frame = max(self._next_frame + 1.0 / self.config.fps, now)
-        self.frames += 1
-        if self.hub is not None:
-            self.hub.frame(encode_jpeg(image))
+        self._show(image)
 
     # -- observers (worker thread) ---------------------------------------------------------
     def _on_step(self, report: StepReport) -> None:

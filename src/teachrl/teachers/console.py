@@ -92,6 +92,8 @@ class ConsoleTeacher(BaseFeedbackSource):
         self.ask_timeout = ask_timeout
         self.on_ask = on_ask
         self.while_asking = while_asking
+        self.on_given: Callable[[], None] | None = None
+        """Called (from the giving thread) when feedback is queued, so the loop can wake."""
         self._queue: queue.Queue[Given] = queue.Queue()
         self._held: list[Given] = []
         self._ids = itertools.count(1)
@@ -144,8 +146,18 @@ class ConsoleTeacher(BaseFeedbackSource):
             float(intensity),
             dict(extra or {}),
         )
-        self._queue.put(given)
+        self._put(given)
         return given
+
+    @property
+    def pending(self) -> bool:
+        """Whether feedback is waiting for the loop's next poll."""
+        return not self._queue.empty()
+
+    def _put(self, given: Given) -> None:
+        self._queue.put(given)
+        if self.on_given is not None:
+            self.on_given()
 
     def answer(self, question_id: int, atom: Atom) -> Given:
         """Answer the robot's question ``question_id`` with the r-action ``atom``.
@@ -163,7 +175,7 @@ class ConsoleTeacher(BaseFeedbackSource):
         given = Given(
             next(self._ids), str(atom), meaning, "answer", wallclock.monotonic(), answer=atom
         )
-        self._queue.put(given)
+        self._put(given)
         return given
 
     # -- the protocol (the loop's worker) --------------------------------------------------

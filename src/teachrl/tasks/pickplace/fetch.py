@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -121,6 +122,9 @@ class PrimitiveExecutor(
         self._obs: dict[str, np.ndarray] = {}
         self._control_steps = 0
         self._command = np.zeros(4, dtype=np.float32)
+        self.on_control: Callable[[], None] | None = None
+        """Called after every control step within a primitive (a live view renders the arm
+        moving, not only where each primitive ends)."""
 
     @property
     def target(self) -> np.ndarray:
@@ -170,6 +174,8 @@ class PrimitiveExecutor(
         self._obs = obs
         self._control_steps += 1
         self._last_info = info
+        if self.on_control is not None:
+            self.on_control()
         if info.get("is_success"):
             return obs, True
         placed = np.all(np.abs(self._target - obs["observation"][0:3]) < POSITION_TOLERANCE)
