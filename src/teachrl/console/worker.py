@@ -540,6 +540,7 @@ class ConsoleWorker:
                 break
             before = wallclock.monotonic()
             self._idle(0.05)
+            self._take_feedback()  # judging what the robot did needs no motion
             self.session.add_wait(wallclock.monotonic() - before, "pause")
         pacer.rebase(self.session)
 
@@ -550,8 +551,15 @@ class ConsoleWorker:
         self._service()
         self._render()
 
+    def _take_feedback(self) -> None:
+        """Credit waiting qualifiers now (a command waits for the next step)."""
+        if self.teacher.pending and self.session is not None and self.mode == "learn":
+            self.session.feedback()
+
     def _capture(self) -> None:
-        """After a control step inside a primitive: keep a picture, as the frame rate allows."""
+        """After a control step inside a primitive: take waiting qualifiers (a Fetch primitive
+        lasts many control steps) and keep a picture, as the frame rate allows."""
+        self._take_feedback()
         self._control_count += 1
         if self._control_count % self._capture_every == 0:
             image = self.env.render()
@@ -578,8 +586,9 @@ class ConsoleWorker:
         while True:
             self._service()
             self._render()
-            if self.teacher.pending and not self.paused:
-                return True
+            self._take_feedback()
+            if self.session is not None and self.session.has_pending and not self.paused:
+                return True  # a command: act on it now
             left = end - wallclock.monotonic()
             if left <= 0:
                 return False
@@ -619,6 +628,11 @@ class ConsoleWorker:
 
     # -- observers (worker thread) ---------------------------------------------------------
     def _on_step(self, report: StepReport) -> None:
+        if report.how == "feedback":  # qualifiers between steps: no motion to show
+            self._record(report)
+            for entry in event_outcomes(report, self.session.learn if self.session else True):
+                self._publish({"type": "applied", **entry})
+            return
         rstate = str(report.next_rstate)
         frame = self.session.frame if self.session is not None else {}
         self.last_step = {
@@ -640,20 +654,17 @@ class ConsoleWorker:
         }
         applied = event_outcomes(report, self.session.learn if self.session else True)
         given = self.teacher.last_answer if report.how == "asked" else None
-        if self.recorder is not None:
-            recorded = report
-            if given is not None:  # the answer is feedback too: into the record with the step's
-                answer = FeedbackEvent(
-                    report.time,
-                    given.text,
-                    given.meaning,
-                    self.teacher.name,
-                    extra={"input": given.how, "console_id": given.id, "answer": True},
-                )
-                recorded = dataclasses.replace(report, events=[*report.events, answer])
-            self.recorder.on_step(recorded)
-            if recorded.events:
-                self.recorder.flush()  # on disk before the page shows it as applied
+        recorded = report
+        if given is not None:  # the answer is feedback too: into the record with the step's
+            answer = FeedbackEvent(
+                report.time,
+                given.text,
+                given.meaning,
+                self.teacher.name,
+                extra={"input": given.how, "console_id": given.id, "answer": True},
+            )
+            recorded = dataclasses.replace(report, events=[*report.events, answer])
+        self._record(recorded)
         self._publish({"type": "step", **self.last_step})
         for entry in applied:
             self._publish({"type": "applied", **entry})
@@ -672,6 +683,12 @@ class ConsoleWorker:
                     "time": round(report.time, 3),
                 }
             )
+
+    def _record(self, report: StepReport) -> None:
+        if self.recorder is not None:
+            self.recorder.on_step(report)
+            if report.events:
+                self.recorder.flush()  # on disk before the page shows it as applied
 
     def _on_ask(self, question: Question | None) -> None:
         if question is None:

@@ -81,7 +81,8 @@ class StepReport:
     rstate: RState
     raction: RAction | None
     how: str
-    """greedy, explore, blend, rule, commanded, asked, random, or stopped."""
+    """greedy, explore, blend, rule, commanded, asked, random, stopped, or feedback (qualifiers
+    taken between steps, no motion: :meth:`TeachingSession.feedback`)."""
     command: np.ndarray | None
     reward_task: float
     reward_user: float
@@ -266,6 +267,65 @@ class TeachingSession:
         """Hand feedback to the session from outside the teacher (e.g. a web request)."""
         self._pending.append(event)
 
+    @property
+    def has_pending(self) -> bool:
+        """Feedback (a command, a control word) waits for the next :meth:`step`."""
+        return bool(self._pending)
+
+    def feedback(self) -> StepReport | None:
+        """Take the teacher's qualifiers now, without waiting for the next step.
+
+        A qualifier judges what the robot already did and needs no motion, so a live interface
+        credits it at once rather than a primitive later. Commands and control words are kept
+        for the next :meth:`step`, which acts on them. Touching only the shaper, the counters
+        and the rewards, it may be called between steps or while a step is in progress (from
+        an observer of the environment's control steps). Returns what was taken as a report
+        with ``how == "feedback"`` and no motion, or None when there was nothing to take.
+        """
+        if self._done or self.teacher is None:
+            return None
+        polled = self.teacher.poll(self.view(self._last_action, self._last_reward))
+        now = [e for e in polled if e.meaning is None or e.meaning.kind is MeaningKind.QUALIFIER]
+        self._pending.extend(e for e in polled if not any(e is n for n in now))
+        if not now:
+            return None
+        credits: list[Credit] = []
+        user_reward = 0.0
+        for event in now:
+            if event.pause > 0:
+                self.add_wait(event.pause, "pause")
+            self._counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
+            if event.meaning is not None and self.learn:
+                credits.append(self._credit(event))
+                user_reward += credits[-1].reward
+        self._reward += user_reward
+        s = self._rstate
+        return self._emit(
+            StepReport(
+                episode=self.episode,
+                step=self._step,
+                time=self.time,
+                rstate=s,
+                raction=None,
+                how="feedback",
+                command=None,
+                reward_task=0.0,
+                reward_user=user_reward,
+                next_rstate=s,
+                done=False,
+                success=False,
+                events=now,
+                credits=credits,
+            )
+        )
+
+    def _credit(self, event: FeedbackEvent) -> Credit:
+        """A qualifier's reward, credited to the steps before it."""
+        assert event.meaning is not None
+        return self.shaper.apply(
+            self.learner.table, event.time, event.meaning.reward, event.intensity
+        )
+
     # -- one step --------------------------------------------------------------------------
     def step(self) -> StepReport:
         """Advance one step; call :meth:`begin` first and stop when :attr:`done`."""
@@ -297,9 +357,7 @@ class TeachingSession:
                     if undone is not None:
                         credits.append(undone)
             elif meaning.kind is MeaningKind.QUALIFIER and self.learn:
-                credit = self.shaper.apply(
-                    self.learner.table, event.time, meaning.reward, event.intensity
-                )
+                credit = self._credit(event)
                 credits.append(credit)
                 user_reward += credit.reward
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
