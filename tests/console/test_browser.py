@@ -194,3 +194,19 @@ def test_the_page_refuses_a_missing_token(tmp_path: Path, browser: Any, kit: Any
         )
         assert opened is False
         assert not kit.events(server)
+
+
+def test_fetch_is_watched_live(tmp_path: Path, browser: Any, kit: Any) -> None:
+    pytest.importorskip("gymnasium_robotics")
+    with kit.served(tmp_path, env="fetch", speed=1.0, ask_timeout=0.5) as server:
+        page = browser.new_page()
+        page.goto(server.url)
+        page.wait_for_function("Number(document.getElementById('view').dataset.frames) > 5")
+        size = page.evaluate(
+            "() => [document.getElementById('view').naturalWidth,"
+            " document.getElementById('view').naturalHeight]"
+        )
+        assert size == [320, 240]  # MuJoCo's offscreen picture of the arm
+        page.click("#qualifiers button[data-phrase='good']")
+        assert _outcome(page, "good") == "reward"
+        kit.shot(page, "console-fetch")

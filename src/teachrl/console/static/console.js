@@ -182,11 +182,11 @@ function addApplied(m) {
   if (!li) { li = document.createElement("li"); entry($("timeline"), li); }
   li.dataset.outcome = m.outcome; if (m.id != null) li.dataset.id = m.id;
   let what = m.outcome;
-  if (m.outcome === "reward") { what = `reward ${m.reward >= 0 ? "+" : ""}${m.reward} over ${m.credited} steps`; li.classList.toggle("negative", m.reward < 0); }
+  if (m.outcome === "reward") { what = `reward ${m.reward >= 0 ? "+" : ""}${m.reward.toFixed(1)} over ${m.credited} steps`; li.classList.toggle("negative", m.reward < 0); }
   if (m.outcome === "command") what = `command ${m.command}`;
   if (m.outcome === "answer") what = `answered ${m.command}`;
   if (m.outcome === "refused") what = `refused: ${m.command} cannot apply here`;
-  if (m.outcome === "undone") what = `undone (${m.reward >= 0 ? "+" : ""}${m.reward})`;
+  if (m.outcome === "undone") what = `undone (${m.reward >= 0 ? "+" : ""}${m.reward.toFixed(1)})`;
   li.textContent = `${m.episode + 1}:${m.step} '${m.text}' (${m.input}) → ${what}`;
 }
 
