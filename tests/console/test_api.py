@@ -170,3 +170,55 @@ def test_a_recording_is_heard_as_teachrl_hear_does(tmp_path: Path, kit: Any) -> 
         too_big = b"RIFF" + b"\x00" * 4 + b"WAVE" + b"\x00" * (5 * 1024 * 1024)
         r = httpx.post(base + "/api/audio", headers=auth, content=too_big, timeout=60)
         assert r.status_code == 413
+
+
+def test_the_command_serves_until_interrupted(tmp_path: Path) -> None:
+    import os
+    import signal
+    import sys
+
+    store = tmp_path / "s.sqlite"
+    process = subprocess.Popen(
+        [sys.executable, "-c", "from teachrl.cli import main; main()", "console",
+         "--no-browser", "--port", "0",
+         "--store", str(store), "--token", "a-test-token"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={
+            **os.environ,
+            "PYTHONPATH": str(Path(__file__).parents[2] / "src"),
+            "PYTHONUNBUFFERED": "1",
+        },
+    )  # fmt: skip
+    try:
+        assert process.stdout is not None
+        line = process.stdout.readline()
+        assert line.startswith("teachrl console: http://127.0.0.1:"), line
+        url = line.split(": ", 1)[1].strip()
+        assert url.endswith("/?token=a-test-token")
+        base = url.split("/?")[0]
+        state = httpx.get(base + "/api/state", headers={"Authorization": "Bearer a-test-token"})
+        assert state.status_code == 200 and state.json()["env"] == "kinematic"
+        assert httpx.get(base + "/api/state").status_code == 401
+    finally:
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+    assert process.returncode == 0, err
+    assert "session 1 recorded" in out
+
+
+def test_the_command_refuses_bad_flags_in_one_line(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from teachrl.cli import app
+
+    for flags, said in (
+        (["--port", "70000"], "--port 70000"),
+        (["--env", "moon"], "no environment 'moon'"),
+        (["--condition", "magic"], "unknown condition 'magic'"),
+        (["--token", "short"], "--token"),
+    ):
+        result = CliRunner().invoke(app, ["console", "--no-browser", *flags])
+        assert result.exit_code == 2, flags
+        assert said in result.output and result.output.count("\n") == 1
