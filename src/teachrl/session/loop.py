@@ -94,7 +94,8 @@ class StepReport:
     rstate: RState
     raction: RAction | None
     how: str
-    """greedy, explore, blend, rule, commanded, asked, random, or stopped."""
+    """greedy, explore, blend, rule, commanded, asked, random, stopped, or feedback (qualifiers
+    taken between steps, no motion: :meth:`TeachingSession.feedback`)."""
     command: np.ndarray | None
     reward_task: float
     reward_user: float
@@ -279,6 +280,65 @@ class TeachingSession:
         """Hand feedback to the session from outside the teacher (e.g. a web request)."""
         self._pending.append(event)
 
+    @property
+    def has_pending(self) -> bool:
+        """Feedback (a command, a control word) waits for the next :meth:`step`."""
+        return bool(self._pending)
+
+    def feedback(self) -> StepReport | None:
+        """Take the teacher's qualifiers now, without waiting for the next step.
+
+        A qualifier judges what the robot already did and needs no motion, so a live interface
+        credits it at once rather than a primitive later. Commands and control words are kept
+        for the next :meth:`step`, which acts on them. Touching only the shaper, the counters
+        and the rewards, it may be called between steps or while a step is in progress (from
+        an observer of the environment's control steps). Returns what was taken as a report
+        with ``how == "feedback"`` and no motion, or None when there was nothing to take.
+        """
+        if self._done or self.teacher is None:
+            return None
+        polled = self.teacher.poll(self.view(self._last_action, self._last_reward))
+        now = [e for e in polled if e.meaning is None or e.meaning.kind is MeaningKind.QUALIFIER]
+        self._pending.extend(e for e in polled if not any(e is n for n in now))
+        if not now:
+            return None
+        credits: list[Credit] = []
+        user_reward = 0.0
+        for event in now:
+            if event.pause > 0:
+                self.add_wait(event.pause, "pause")
+            self._counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
+            if event.meaning is not None and self.learn:
+                credits.append(self._credit(event))
+                user_reward += credits[-1].reward
+        self._reward += user_reward
+        s = self._rstate
+        return self._emit(
+            StepReport(
+                episode=self.episode,
+                step=self._step,
+                time=self.time,
+                rstate=s,
+                raction=None,
+                how="feedback",
+                command=None,
+                reward_task=0.0,
+                reward_user=user_reward,
+                next_rstate=s,
+                done=False,
+                success=False,
+                events=now,
+                credits=credits,
+            )
+        )
+
+    def _credit(self, event: FeedbackEvent) -> Credit:
+        """A qualifier's reward, credited to the steps before it."""
+        assert event.meaning is not None
+        return self.shaper.apply(
+            self.learner.table, event.time, event.meaning.reward, event.intensity
+        )
+
     # -- one step --------------------------------------------------------------------------
     def step(self) -> StepReport:
         """Advance one step; call :meth:`begin` first and stop when :attr:`done`."""
@@ -310,9 +370,7 @@ class TeachingSession:
                     if undone is not None:
                         credits.append(undone)
             elif meaning.kind is MeaningKind.QUALIFIER and self.learn:
-                credit = self.shaper.apply(
-                    self.learner.table, event.time, meaning.reward, event.intensity
-                )
+                credit = self._credit(event)
                 credits.append(credit)
                 user_reward += credit.reward
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
@@ -557,12 +615,19 @@ class TeachingSession:
         )
 
     def run_episode(
-        self, seed: int | None = None, learn: bool = True, greedy: bool = False
+        self,
+        seed: int | None = None,
+        learn: bool = True,
+        greedy: bool = False,
+        pace: Callable[[TeachingSession], None] | None = None,
     ) -> EpisodeReport:
-        """Run one whole episode and return its report."""
+        """Run one whole episode and return its report; ``pace`` (e.g. a :class:`WallPacer`)
+        is called after every step, so live teaching can hold the robot to the wall clock."""
         self.begin(seed, learn=learn, greedy=greedy)
         while not self._done:
             self.step()
+            if pace is not None:
+                pace(self)
         if learn:
             self.end_episode()
         return self.report()
@@ -570,6 +635,44 @@ class TeachingSession:
     def end_episode(self) -> None:
         """Learning between episodes: replay this one, plan, decay exploration."""
         self.learner.end_episode(self._transitions, self._weights)
+
+
+class WallPacer:
+    """Holds a session's robot clock to the wall clock, for a person watching it live.
+
+    Called after every step, it sleeps until the wall clock has caught up with the robot time
+    gone by since the episode began (motion at the loop's speed, and waits). After falling
+    behind by more than ``slack`` seconds (a slow step, a blocked thread) it starts over from
+    now rather than rushing to catch up. :meth:`delay` gives the wait without sleeping, for a
+    caller that has other work to do meanwhile (the web console renders frames).
+    """
+
+    def __init__(self, slack: float = 0.5) -> None:
+        self.slack = slack
+        self._episode: int | None = None
+        self._base_wall = 0.0
+        self._base_time = 0.0
+
+    def rebase(self, session: TeachingSession) -> None:
+        """Count from now (a new episode, a pause, a speed change)."""
+        self._episode = session.episode
+        self._base_wall, self._base_time = wallclock.monotonic(), session.time
+
+    def delay(self, session: TeachingSession) -> float:
+        """Wall seconds until the wall clock reaches the session's robot time (0: go on)."""
+        if self._episode != session.episode:
+            self.rebase(session)
+        target = self._base_wall + (session.time - self._base_time)
+        now = wallclock.monotonic()
+        if now > target + self.slack:
+            self._base_wall, self._base_time = now, session.time
+            return 0.0
+        return max(0.0, target - now)
+
+    def __call__(self, session: TeachingSession) -> None:
+        wait = self.delay(session)
+        if wait > 0:
+            wallclock.sleep(wait)
 
 
 def _control_period(env: gym.Env[Any, Any]) -> float:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -121,6 +122,9 @@ class PrimitiveExecutor(
         self._obs: dict[str, np.ndarray] = {}
         self._control_steps = 0
         self._command = np.zeros(4, dtype=np.float32)
+        self.on_control: Callable[[], None] | None = None
+        """Called after every control step within a primitive (a live view renders the arm
+        moving, not only where each primitive ends)."""
 
     @property
     def target(self) -> np.ndarray:
@@ -170,6 +174,8 @@ class PrimitiveExecutor(
         self._obs = obs
         self._control_steps += 1
         self._last_info = info
+        if self.on_control is not None:
+            self.on_control()
         if info.get("is_success"):
             return obs, True
         placed = np.all(np.abs(self._target - obs["observation"][0:3]) < POSITION_TOLERANCE)
@@ -316,9 +322,10 @@ def make_fetch_env(
         UserError: when the installed MuJoCo is too new for gymnasium-robotics.
     """
     if render_mode == "rgb_array":
-        from teachrl.tasks.pickplace.video import choose_gl_backend
+        from teachrl.tasks.pickplace.video import FETCH_CAMERA, choose_gl_backend
 
         choose_gl_backend()  # sets MUJOCO_GL only where the user has not
+        kwargs.setdefault("default_camera_config", FETCH_CAMERA)
     check_mujoco_version()
     # gymnasium-robotics prints a notice about its Adroit hand environments to stderr on
     # import; it has nothing to do with Fetch and would clutter every command's output.
