@@ -4,6 +4,7 @@ say what it means."""
 from __future__ import annotations
 
 import contextlib
+import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -62,10 +63,12 @@ def hear(
 ) -> None:
     """Print what was heard and what it means (reward, command or control).
 
-    A WAV FILE gives one result; ``--raw FILE|-`` and ``--mic`` cut a stream into utterances with
-    pocketsphinx's Endpointer and print a result as each one ends.
+    A WAV FILE gives one result (one per utterance, with its start, when it is longer than 5 s);
+    ``--raw FILE|-`` and ``--mic`` cut a stream into utterances with pocketsphinx's Endpointer
+    and print a result as each one ends.
     """
-    from teachrl.speech.recognizer import describe, make_recognizer, to_json
+    from teachrl.speech.audio import read_wav
+    from teachrl.speech.recognizer import LONG_RECORDING, describe, make_recognizer, to_json
 
     if raw and file is None:
         raise UserError("--raw needs a FILE, or - for standard input")
@@ -82,8 +85,21 @@ def hear(
         speaker=speaker,
     )
     if single:
-        result = recognizer.recognize_file(file)
-        typer.echo(to_json(result) if json_output else describe(result))
+        assert file is not None
+        audio = read_wav(file)
+        if audio.duration <= LONG_RECORDING:
+            result = recognizer.recognize(audio.samples, audio.rate)
+            typer.echo(to_json(result) if json_output else describe(result))
+            return
+        # A long recording is heard as a stream: a line per utterance, with where it starts.
+        heard = recognizer.recognize_recording(audio)
+        if not heard and not json_output:
+            typer.echo(f"(no speech found in {audio.duration:.1f} s of audio)")
+        for start, result in heard:
+            if json_output:
+                typer.echo(json.dumps({"start": round(start, 2), **result.to_dict()}))
+            else:
+                typer.echo(f"{start:7.2f} s  {describe(result)}")
         return
     from teachrl.speech.microphone import microphone_chunks, read_chunks, segment_utterances
 

@@ -67,10 +67,12 @@ def read_wav(path: str | Path) -> Audio:
     try:
         with wave.open(str(p), "rb") as w:
             channels, width, rate = w.getnchannels(), w.getsampwidth(), w.getframerate()
-            raw = w.readframes(w.getnframes())
+            claimed = w.getnframes()
+            raw = w.readframes(claimed)
+        _check_length(p, claimed, len(raw) // max(width * channels, 1))
     except wave.Error as exc:
         # The wave module refuses WAVE_FORMAT_EXTENSIBLE, which sox writes for > 16 bits.
-        parsed = _read_extensible(p.read_bytes()) if "65534" in str(exc) else None
+        parsed = _read_extensible(p, p.read_bytes()) if "65534" in str(exc) else None
         if parsed is None:
             raise UserError(
                 f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. "
@@ -87,18 +89,39 @@ def read_wav(path: str | Path) -> Audio:
     return Audio(frames.mean(axis=1).astype(np.float32), rate)
 
 
-def _read_extensible(data: bytes) -> tuple[int, int, int, bytes] | None:
-    """(channels, bytes per sample, rate, PCM) of an extensible-format integer PCM WAV, or None."""
+def _check_length(path: Path, claimed: int, held: int) -> None:
+    """Refuse a WAV whose header promises more frames than the file holds.
+
+    Such a file was cut short (a recorder killed mid-write, a partial copy): what is there may
+    be half a word, which the recognizer would hear, confidently, as another phrase.
+
+    Raises:
+        UserError: ``held`` < ``claimed``, naming both and how to repair the header.
+    """
+    if held < claimed:
+        raise UserError(
+            f"{path}: the WAV header promises {claimed} frames but the file holds {held} (it was "
+            f"cut short): record it again, or rewrite the header over what is there, e.g. "
+            f"sox --ignore-length '{path}' fixed.wav"
+        )
+
+
+def _read_extensible(path: Path, data: bytes) -> tuple[int, int, int, bytes] | None:
+    """(channels, bytes per sample, rate, PCM) of an extensible-format integer PCM WAV, or None.
+
+    Raises:
+        UserError: the data chunk is shorter than its header says (:func:`_check_length`).
+    """
     if data[:4] != b"RIFF" or data[8:12] != b"WAVE":
         return None
-    pos, fmt, pcm = 12, None, None
+    pos, fmt, pcm, claimed = 12, None, None, 0
     while pos + 8 <= len(data):
         cid, size = data[pos : pos + 4], int.from_bytes(data[pos + 4 : pos + 8], "little")
         body = data[pos + 8 : pos + 8 + size]
         if cid == b"fmt ":
             fmt = body
         elif cid == b"data":
-            pcm = body
+            pcm, claimed = body, size
         pos += 8 + size + size % 2
     if fmt is None or pcm is None or len(fmt) < 40:
         return None
@@ -108,6 +131,8 @@ def _read_extensible(data: bytes) -> tuple[int, int, int, bytes] | None:
     subformat = int.from_bytes(fmt[24:26], "little")
     if subformat != 1:  # only integer PCM (not float, not compressed)
         return None
+    frame = max(channels * (bits // 8), 1)
+    _check_length(path, claimed // frame, len(pcm) // frame)
     return channels, bits // 8, rate, pcm
 
 

@@ -6,6 +6,8 @@ be driven by a file or a test generator exactly as by a microphone.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import shutil
 import subprocess
 from collections.abc import Iterable, Iterator
@@ -20,14 +22,16 @@ CHUNK_BYTES = 3200
 
 def _sounddevice_chunks(rate: int) -> Iterator[bytes]:
     try:
-        sd = require("sounddevice", "speech")
+        with _quiet_stderr():  # importing initializes PortAudio, which probes ALSA
+            sd = require("sounddevice", "speech")
     except OSError as exc:  # the module imports but PortAudio is missing
         raise UserError(f"no audio library: {exc} (apt-get install libportaudio2)") from None
     try:
-        stream = sd.RawInputStream(  # type: ignore[attr-defined]
-            samplerate=rate, channels=1, dtype="int16", blocksize=CHUNK_BYTES // 2
-        )
-        stream.start()
+        with _quiet_stderr():
+            stream = sd.RawInputStream(  # type: ignore[attr-defined]
+                samplerate=rate, channels=1, dtype="int16", blocksize=CHUNK_BYTES // 2
+            )
+            stream.start()
     except Exception as exc:  # PortAudioError has no stable import path
         raise UserError(f"cannot open the microphone: {exc}") from None
     try:
@@ -46,13 +50,46 @@ def _sox_chunks(rate: int) -> Iterator[bytes]:
     try:
         first = proc.stdout.read(CHUNK_BYTES)
         if not first:
-            err = proc.stderr.read().decode().strip() if proc.stderr else ""
-            raise UserError(f"cannot open the microphone with sox rec: {err or 'no audio'}")
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            raise UserError(f"cannot open the microphone with sox rec: {audio_error(err)}")
         yield first
         yield from read_chunks(proc.stdout)
     finally:
         proc.terminate()
         proc.wait(timeout=2)
+
+
+def audio_error(stderr: str) -> str:
+    """The one line that says why an audio program failed, without ALSA's own chatter.
+
+    ALSA's library prints a line per configuration step it fails (eight on a machine with no
+    sound card) before the program's own message; only the program's message is kept.
+
+    >>> audio_error("ALSA lib pcm.c:2666:(snd_pcm_open_noupdate) Unknown PCM default\\n"
+    ...             "rec FAIL sox: Sorry, there is no default audio device configured\\n")
+    'rec FAIL sox: Sorry, there is no default audio device configured'
+    """
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    own = [line for line in lines if not line.startswith("ALSA lib")]
+    return (own or lines or ["no audio"])[-1]
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Standard error (file descriptor 2) sent to /dev/null for a while: PortAudio's ALSA
+    back end writes its failed configuration steps there from C, past Python's sys.stderr."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no file descriptor 2 to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def read_chunks(stream: IO[bytes]) -> Iterator[bytes]:
@@ -68,7 +105,8 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
         UserError: no microphone or no audio library (a one-line message).
     """
     try:
-        import sounddevice  # noqa: F401 - probing only
+        with _quiet_stderr():
+            import sounddevice  # noqa: F401 - probing only
     except (ImportError, OSError):
         if shutil.which("rec") is None:
             raise MissingExtraError("sounddevice", "speech") from None
@@ -159,7 +197,9 @@ def utterance_spans(
     history += buffer[: len(buffer) - len(buffer) % 2]
     end = origin + len(history) // 2
     if ep.in_speech:
-        ep.end_stream(buffer)
+        if buffer:  # a stream that ends on a frame boundary leaves nothing to flush (and the
+            # Endpointer's end_stream indexes an empty buffer out of bounds)
+            ep.end_stream(buffer)
         yield cut(round((ep.speech_start - context) * rate), end)
     elif pending is not None:
         yield cut(pending[0], min(end, pending[1]))

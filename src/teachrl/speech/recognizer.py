@@ -36,7 +36,7 @@ import json
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -46,7 +46,15 @@ import numpy as np
 from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError, require
 from teachrl.speech.adaptation import AdaptationConfig, SpeakerAdapter
-from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample, speech_bounds
+from teachrl.speech.audio import (
+    MODEL_RATE,
+    Audio,
+    float_to_pcm16,
+    pcm16_to_float,
+    read_wav,
+    resample,
+    speech_bounds,
+)
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
 from teachrl.speech.phonematch import phones_heard, phrase_distance
@@ -54,6 +62,14 @@ from teachrl.speech.sphinx import add_pronunciations, run_utterance
 
 #: pocketsphinx reports 100 feature frames per second.
 FRAMES_PER_SECOND = 100
+#: Recordings longer than this (seconds) are cut into utterances by the Endpointer instead of
+#: decoded as one (:meth:`Recognizer.recognize_recording`). One search over a whole recording
+#: costs more than its length and grows with its square (room noise: 2 s decoded in 0.25 s, 5 s
+#: in 1.3 s, 10 s in 4.8 s, 20 s in 20 s); a spoken command with the silences of a recording
+#: around it is well under 5 s.
+LONG_RECORDING = 5.0
+#: Bytes per chunk when a recording is fed to the Endpointer (0.1 s at 16 kHz).
+STREAM_CHUNK = 3200
 
 #: The n-best rescorer: a conditional logit over the complete phrases of the n-best list, fitted
 #: on the tuning corpus (``corpus.TUNING_VOICES``: 11 voices accent-disjoint from the held-out
@@ -602,13 +618,37 @@ class Recognizer:
         return self.recognize(pcm16_to_float(data), rate)
 
     def recognize_file(self, path: str | Path) -> Recognition:
-        """Recognize a WAV file at any common rate and channel count.
+        """Recognize a WAV file at any common rate and channel count, as one utterance.
 
         Raises:
             UserError: the file is missing or not a PCM WAV file.
         """
         audio = read_wav(path)
         return self.recognize(audio.samples, audio.rate)
+
+    def recognize_stream(
+        self, chunks: Iterable[bytes], rate: int = MODEL_RATE
+    ) -> Iterator[tuple[float, Recognition]]:
+        """The utterances of a 16-bit mono PCM stream, cut by the Endpointer
+        (``microphone.utterance_spans``), each with the second of the stream it starts at."""
+        from teachrl.speech.microphone import utterance_spans
+
+        for first, pcm in utterance_spans(chunks, rate):
+            yield first / rate, self.recognize_pcm(pcm, rate)
+
+    def recognize_recording(self, audio: Audio) -> list[tuple[float, Recognition]]:
+        """A recording's utterances, each with the second it starts at.
+
+        Up to :data:`LONG_RECORDING` seconds it is one utterance (decoded whole, as the
+        recognizer was tuned); a longer one is cut into utterances by the Endpointer, as a
+        stream is: decoding one search over a long stretch costs more than its length, growing
+        with the square of it (20 s of room noise took 20 s), while the stream path costs about
+        the same per minute however long the recording (``benchmarks/bench_long_audio.py``)."""
+        if audio.duration <= LONG_RECORDING:
+            return [(0.0, self.recognize(audio.samples, audio.rate))]
+        pcm = float_to_pcm16(resample(audio.samples, audio.rate, MODEL_RATE))
+        chunks = (pcm[i : i + STREAM_CHUNK] for i in range(0, len(pcm), STREAM_CHUNK))
+        return list(self.recognize_stream(chunks, MODEL_RATE))
 
 
 def make_recognizer(

@@ -1,0 +1,130 @@
+"""Bad and awkward audio input: streams cut mid-word, long recordings, truncated WAV files and a
+missing microphone each give a result or one line, never a traceback or a hang."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+from teachrl.speech.audio import float_to_pcm16, resample, write_wav
+from teachrl.speech.corpus import speech_stream, synthesize
+from teachrl.speech.microphone import audio_error, utterance_spans
+from teachrl.speech.recognizer import LONG_RECORDING, Recognizer
+
+
+def _stream(phrases: list[str], gap: float = 1.0) -> tuple[bytes, list[tuple[int, int]]]:
+    clips = [resample(synthesize(p).samples, 22050) for p in phrases]
+    x, spans = speech_stream(clips, 16000, np.random.default_rng(0), gap=gap)
+    return float_to_pcm16(x), spans
+
+
+@pytest.mark.parametrize("frames_past_start", [0, 1, 7])
+def test_a_stream_that_ends_inside_speech_on_a_frame_boundary(frames_past_start: int) -> None:
+    import pocketsphinx
+
+    pcm, spans = _stream(["move upwards"])
+    size = pocketsphinx.Endpointer().frame_bytes
+    # Cut 0.5 s into the word, exactly on a frame boundary: nothing is left to flush.
+    cut = 2 * (spans[0][0] + 8000) + frames_past_start * size
+    cut -= cut % size
+    cuts = list(utterance_spans([pcm[:cut]]))
+    assert len(cuts) == 1
+    first, audio = cuts[0]
+    assert first < spans[0][0] and first + len(audio) // 2 == cut // 2
+    result = CliRunner().invoke(app, ["hear", "--raw", "-", "--json"], input=pcm[:cut])
+    assert result.exit_code == 0, result.output
+    assert len(result.output.splitlines()) == 1
+
+
+def test_a_long_recording_is_heard_as_utterances(tmp_path: Path) -> None:
+    phrases = ["good", "move down", "terrible", "stop"]
+    pcm, spans = _stream(phrases, gap=2.0)
+    path = tmp_path / "long.wav"
+    path.write_bytes(b"")
+    x = np.frombuffer(pcm, "<i2").astype(np.float32) / 32768
+    write_wav(path, x, 16000)
+    assert len(x) / 16000 > LONG_RECORDING
+    result = CliRunner().invoke(app, ["hear", str(path), "--json"])
+    assert result.exit_code == 0, result.output
+    lines = [json.loads(line) for line in result.output.splitlines()]
+    assert [d["text"] for d in lines] == phrases
+    # Each line says where its utterance starts: just ahead of the clip.
+    for d, (a, _b) in zip(lines, spans, strict=True):
+        assert a / 16000 - 0.6 < d["start"] < a / 16000
+
+
+def test_long_silence_decodes_in_a_fraction_of_its_length(
+    tmp_path: Path, recognizer: Recognizer
+) -> None:
+    rng = np.random.default_rng(0)
+    for name, x in (
+        ("silence", np.zeros(60 * 16000, np.float32)),
+        ("room noise", rng.normal(0, 1e-3, 60 * 16000).astype(np.float32)),
+    ):
+        path = tmp_path / f"{name}.wav"
+        write_wav(path, x, 16000)
+        start = time.perf_counter()
+        result = CliRunner().invoke(app, ["hear", str(path)])
+        # One search over the whole minute took about 280 s; the stream path a second. The bound
+        # is loose because the machine is shared.
+        assert time.perf_counter() - start < 20, name
+        assert result.exit_code == 0 and "no speech found in 60.0 s" in result.output
+
+
+def test_a_short_recording_is_still_one_result(recognizer: Recognizer) -> None:
+    from teachrl.speech.audio import Audio
+
+    a = synthesize("move down")
+    [(start, res)] = recognizer.recognize_recording(Audio(a.samples, a.rate))
+    assert start == 0.0 and res.text == "move down"
+
+
+def _truncate(path: Path, keep: int) -> None:
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - keep])
+
+
+@pytest.mark.parametrize("sample_bits", [16, 24])
+def test_a_wav_cut_short_is_one_line(tmp_path: Path, sample_bits: int, sox_file) -> None:  # type: ignore[no-untyped-def]
+    src = tmp_path / "word.wav"
+    a = synthesize("terrible")
+    write_wav(src, a.samples, a.rate)
+    path = src if sample_bits == 16 else sox_file(src, "b24.wav", "-b", "24")
+    _truncate(path, 6000)
+    result = CliRunner().invoke(app, ["hear", str(path), "--json"])
+    assert result.exit_code == 2
+    assert result.output.startswith("error: ") and "cut short" in result.output
+    assert len(result.output.strip().splitlines()) == 1 and "Traceback" not in result.output
+
+
+def test_alsa_chatter_is_dropped_from_a_microphone_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    alsa = [
+        "ALSA lib confmisc.c:855:(parse_card) cannot find card '0'",
+        "ALSA lib conf.c:5180:(_snd_config_evaluate) function snd_func_card_inum returned error",
+        "ALSA lib pcm.c:2666:(snd_pcm_open_noupdate) Unknown PCM default",
+    ]
+    last = "rec FAIL sox: Sorry, there is no default audio device configured"
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    rec = bin_dir / "rec"
+    rec.write_text("#!/bin/sh\n" + "".join(f'echo "{line}" >&2\n' for line in [*alsa, last]))
+    rec.chmod(0o755)
+    monkeypatch.setitem(sys.modules, "sounddevice", None)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    result = CliRunner().invoke(app, ["hear", "--mic"])
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [
+        f"error: cannot open the microphone with sox rec: {last}"
+    ]
+    assert audio_error("\n".join(alsa)) == alsa[-1]  # nothing else said: ALSA's last line
+    assert audio_error("") == "no audio"
