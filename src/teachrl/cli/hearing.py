@@ -60,6 +60,24 @@ def hear(
             "up to date (created if missing)."
         ),
     ] = None,
+    enroll: Annotated[
+        bool,
+        typer.Option(
+            "--enroll",
+            help="Enrol a speaker into --speaker FILE: say each phrase when prompted (or give "
+            "--enroll-from DIR); the recognizer adapts to them and saves the profile.",
+        ),
+    ] = False,
+    enroll_from: Annotated[
+        Path | None,
+        typer.Option(
+            help="Enrol from recordings instead of the microphone: DIR/<phrase>/*.wav (words "
+            "joined by a space, - or _)."
+        ),
+    ] = None,
+    repeat: Annotated[
+        int, typer.Option(help="With --enroll on the microphone: times each phrase is asked.")
+    ] = 1,
 ) -> None:
     """Print what was heard and what it means (reward, command or control).
 
@@ -70,6 +88,9 @@ def hear(
     from teachrl.speech.audio import read_wav
     from teachrl.speech.recognizer import LONG_RECORDING, describe, make_recognizer, to_json
 
+    if enroll or enroll_from is not None:
+        _enroll(vocabulary, speaker, enroll_from, repeat, rate, adapt)
+        return
     if raw and file is None:
         raise UserError("--raw needs a FILE, or - for standard input")
     if mic == (file is not None):
@@ -119,3 +140,53 @@ def hear(
             for utterance in segment_utterances(chunks, rate):
                 result = recognizer.recognize_pcm(utterance, rate)
                 typer.echo(to_json(result) if json_output else describe(result))
+
+
+def _enroll(
+    vocabulary: Path | None,
+    speaker: Path | None,
+    enroll_from: Path | None,
+    repeat: int,
+    rate: int,
+    adapt: bool,
+) -> None:
+    """``teachrl hear --enroll --speaker FILE [--enroll-from DIR]``."""
+    from teachrl.speech.enrolment import enroll_live, enroll_recordings, phrase_files
+    from teachrl.speech.recognizer import make_recognizer
+
+    if speaker is None:
+        raise UserError("--enroll needs --speaker FILE: where to save the speaker profile")
+    if not adapt:
+        raise UserError("--enroll adapts to the speaker: drop --no-adapt")
+    if not 1 <= repeat <= 10:
+        raise UserError(f"--repeat must be between 1 and 10, not {repeat}")
+    if speaker.exists():
+        raise UserError(
+            f"{speaker} exists: enrolment makes a new profile (give another --speaker file, "
+            "or delete it)"
+        )
+    recognizer = make_recognizer(vocabulary, adapt=True, speaker=speaker)
+    if enroll_from is not None:
+        files = phrase_files(enroll_from, recognizer.vocabulary.phrases)
+        pairs = [(phrase, path) for phrase, paths in files.items() for path in paths]
+
+        def progress(phrase: str, ok: bool) -> None:
+            typer.echo(f"  {phrase!r}: {'learned' if ok else 'skipped (could not align)'}")
+
+        report = enroll_recordings(recognizer, pairs, progress)
+    else:
+        from teachrl.speech.microphone import microphone_chunks, segment_utterances
+
+        if rate not in (8000, 16000, 32000, 48000):
+            raise UserError(f"--rate {rate}: the microphone is read at 8, 16, 32 or 48 kHz")
+        utterances = segment_utterances(microphone_chunks(rate), rate)
+        typer.echo(f"Say each phrase when it is shown ({repeat} time(s) each); Ctrl-C stops.")
+
+        def prompt(phrase: str) -> None:
+            typer.echo(f"  say: {phrase}")
+
+        try:
+            report = enroll_live(recognizer, utterances, prompt, repeat, rate)
+        except KeyboardInterrupt:
+            raise UserError("enrolment interrupted: nothing was saved; run it again") from None
+    typer.echo(f"{report.describe()}; speaker profile saved to {speaker}")

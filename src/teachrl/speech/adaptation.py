@@ -456,6 +456,8 @@ class SpeakerAdapter:
             raise UserError(f"{self.config.profile}: {exc}") from None
         while self.statistics.utterances >= self._next and not self.settled:
             self._advance()
+        if not self.transforms and self.statistics.utterances:
+            self._advance()  # an enrolment's profile holds fewer than first_after utterances
         return self._write() if self.transforms else None
 
     def _advance(self) -> None:
@@ -486,6 +488,29 @@ class SpeakerAdapter:
         if self.statistics.utterances < self._next:
             return None
         self._advance()
+        if self.config.profile is not None:
+            save_speaker(self.config.profile, self.statistics.arrays())
+        return self._write()
+
+    def enroll(self, pcm: bytes, phrase: str) -> bool:
+        """Add an utterance known to be ``phrase`` (enrolment: the teacher was prompted for
+        it), whatever the recognizer would have heard; False where it could not be aligned.
+        Nothing is refitted until :meth:`fit`."""
+        aligned = self._aligner.align(pcm, phrase)
+        if aligned is None:
+            return False
+        self.statistics.add(*aligned)
+        return True
+
+    def fit(self) -> Path | None:
+        """Refit on everything observed (after an enrolment) and save the profile; the means
+        file for the decoders, or None when nothing was observed. Unsupervised adaptation goes
+        on from here on the usual schedule."""
+        if not self.statistics.utterances:
+            return None
+        self._advance()
+        while self.statistics.utterances >= self._next and not self.settled:
+            self._advance()
         if self.config.profile is not None:
             save_speaker(self.config.profile, self.statistics.arrays())
         return self._write()

@@ -36,7 +36,7 @@ import json
 import math
 import threading
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -101,6 +101,27 @@ RESCORE_DIST_PARTIAL = -0.191
 RESCORE_GRAMMAR_FLOOR = -6.0
 
 
+def _logit(p: float) -> float:
+    p = min(max(p, 1e-6), 1.0 - 1e-6)
+    return math.log(p / (1.0 - p))
+
+
+#: The features of the final confidence, each a function of a decode's ``evidence``
+#: (``Recognition.evidence``); their weights are ``RecognizerConfig.confidence_weights``.
+CONFIDENCE_FEATURES: dict[str, Callable[[Mapping[str, float]], float]] = {
+    "llr": lambda e: e["llr"],
+    "distance": lambda e: e["distance"],
+    "grammar": lambda e: _logit(e["grammar_confidence"]),
+    "margin": lambda e: min(max(e["margin"], -3.0), 3.0),
+    "candidates": lambda e: math.log(max(e["candidates"], 1.0)),
+    "heard_per_phone": lambda e: e["heard_phones"] / max(e["phones"], 1.0),
+    "frames_per_phone": lambda e: e["speech_frames"] / max(e["phones"], 1.0) / 10.0,
+    "partial": lambda e: e["partial"],
+    "phones": lambda e: e["phones"],
+    "rescored": lambda e: e["rescored"],
+}
+
+
 @dataclass(frozen=True)
 class RecognizerConfig:
     """How utterances are decoded and when a result is trusted."""
@@ -126,6 +147,9 @@ class RecognizerConfig:
     each voice left out in turn. Tuning voices at 0.5: 88.4% accepted and right, 3.3% accepted
     and wrong, 93.0% of out-of-vocabulary words rejected (86.6%, 5.0%, 75.7% with the earlier
     ratio-only confidence and phone loop)."""
+    confidence_weights: Mapping[str, float] | None = None
+    """Weights of :data:`CONFIDENCE_FEATURES` (and ``"offset"``) for the final confidence;
+    None: the two-term logistic above (which also gates the rescorer, whatever this is)."""
     silence_dbfs: float = -55.0
     """Input quieter than this holds no speech: confidence 0."""
     trim_silence: bool = True
@@ -217,6 +241,10 @@ class Recognition:
         phones_per_second: speaking rate of the recognized phrase (None when unknown).
         duration: length of the audio in seconds.
         decode_seconds: processing time, for the real-time factor.
+        evidence: what the confidence was computed from (``llr``: the per-frame log-likelihood
+            ratio of the phrase over the phone loop, x1000; ``distance``: the phone loop's match
+            distance to the phrase, per phone; ...), for calibrating it; empty when nothing was
+            decoded.
     """
 
     text: str | None
@@ -229,6 +257,7 @@ class Recognition:
     phones_per_second: float | None
     duration: float
     decode_seconds: float
+    evidence: Mapping[str, float] = field(default_factory=dict, compare=False)
 
     @property
     def kind(self) -> str:
@@ -415,16 +444,23 @@ class Recognizer:
             self._pronunciations[phrase], heard
         )
 
+    def _evidence(
+        self, phrase: str, score: float, phone_score: float, frames: int, distance: float
+    ) -> dict[str, float]:
+        """What the confidence in a phrase rests on: its path score against the phone loop's
+        (per 1000 frames, floored at -20) and how far the phone loop's phones are from its
+        pronunciation (per phone)."""
+        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
+        per_phone = distance / max(sum(self._phones[w] for w in phrase.split()), 1)
+        return {"llr": max(llr, -20.0), "distance": per_phone}
+
     def _confidence(
         self, phrase: str, score: float, phone_score: float, frames: int, distance: float
     ) -> float:
-        """The calibrated confidence in a phrase: its path score against the phone loop's, and
-        how far the phone loop's phones are from its pronunciation (per phone)."""
-        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
-        llr = max(llr, -20.0)
-        per_phone = distance / max(sum(self._phones[w] for w in phrase.split()), 1)
+        """The calibrated confidence in a phrase (:meth:`_evidence` through a logistic)."""
+        e = self._evidence(phrase, score, phone_score, frames, distance)
         cfg = self.config
-        z = cfg.confidence_slope * llr + cfg.confidence_distance * per_phone
+        z = cfg.confidence_slope * e["llr"] + cfg.confidence_distance * e["distance"]
         return 1.0 / (1.0 + math.exp(-min(max(z + cfg.confidence_offset, -500.0), 500.0)))
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
@@ -499,6 +535,44 @@ class Recognizer:
             x = x + rng.normal(0.0, 10 ** (self.config.dither_dbfs / 20), len(x))
         return (np.clip(x, -1.0, 32767 / 32768) * 32768).astype("<i2").tobytes()
 
+    def _decoded_pcm(self, x: np.ndarray) -> bytes:
+        """16 kHz float samples -> the PCM that is decoded: trimmed to the speech (unless
+        ``trim_silence`` is off), level-normalized and dithered (:meth:`prepare`)."""
+        if self.config.trim_silence:
+            first, end = speech_bounds(x, MODEL_RATE)
+            x = x[first:end]
+        return self.prepare(x)
+
+    def enroll(self, samples: np.ndarray, rate: int, phrase: str) -> bool:
+        """Learn the speaker from an utterance known to be ``phrase`` (supervised: the teacher
+        was prompted for it); call :meth:`finish_enrolment` after the last one. False where the
+        utterance could not be aligned to the phrase (too short, silent, another phrase).
+
+        Raises:
+            UserError: adaptation is off, or ``phrase`` is not in the vocabulary.
+        """
+        if self._adapter is None:
+            raise UserError("enrolment needs speaker adaptation: drop --no-adapt")
+        if phrase not in self.vocabulary.phrases:
+            raise UserError(f"{phrase!r} is not a phrase of the vocabulary")
+        x = resample(np.asarray(samples, dtype=np.float32), rate, MODEL_RATE)
+        if len(x) < MODEL_RATE // 10 or loudness_dbfs(x, MODEL_RATE) < self.config.silence_dbfs:
+            return False
+        with self._lock:
+            return self._adapter.enroll(self._decoded_pcm(x), phrase)
+
+    def finish_enrolment(self) -> bool:
+        """Fit the model to the enrolled utterances, rebuild the decoders on it and save the
+        speaker profile (``AdaptationConfig.profile``); False when nothing was enrolled."""
+        assert self._adapter is not None
+        with self._lock:
+            means = self._adapter.fit()
+            if means is None:
+                return False
+            self._means = means
+            self._build()
+            return True
+
     def recognize(self, samples: np.ndarray, rate: int = MODEL_RATE) -> Recognition:
         """Recognize one utterance given as float samples in [-1, 1] at ``rate``."""
         start = time.perf_counter()
@@ -507,13 +581,11 @@ class Recognizer:
         duration = len(x) / MODEL_RATE
         if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
             return self._result(None, 0.0, (), loud, None, duration, start)
-        if self.config.trim_silence:
-            first, end = speech_bounds(x, MODEL_RATE)
-            x = x[first:end]
-        pcm = self.prepare(x)
+        pcm = self._decoded_pcm(x)
         with self._lock:
             _, frames = self._decode(pcm, "phrase")
             best, score, scores = self._nbest(self._decoder)
+            best_path = best
             phrases = set(self.vocabulary.phrases)
             # Speech frames of the best path (its words, not silence): for the speaking rate.
             speech_frames = sum(
@@ -565,14 +637,35 @@ class Recognizer:
         if best in nbest:
             nbest.remove(best)
         nbest.insert(0, best)
-        confidence = self._confidence(best, score, phone_score, frames, distances[best])
-        if loud < self.config.silence_dbfs:
-            confidence = 0.0
         n_phones = sum(self._phones[w] for w in best.split())
         rate_pps = n_phones / (speech_frames / FRAMES_PER_SECOND) if speech_frames else None
+        evidence = {
+            **self._evidence(best, score, phone_score, frames, distances[best]),
+            "grammar_confidence": grammar_confidence,
+            "candidates": float(len(fused)),
+            "margin": fused[best] - max((v for p, v in fused.items() if p != best), default=-9.0),
+            "phones": float(n_phones),
+            "heard_phones": float(len(heard)),
+            "speech_frames": float(speech_frames),
+            "frames": float(frames),
+            "partial": float(best_path not in phrases),
+            "rescored": float(rescore),
+        }
+        weights = self.config.confidence_weights
+        if weights is None:
+            confidence = self._confidence(best, score, phone_score, frames, distances[best])
+        else:
+            z = weights.get("offset", 0.0) + sum(
+                weights.get(name, 0.0) * f(evidence) for name, f in CONFIDENCE_FEATURES.items()
+            )
+            confidence = 1.0 / (1.0 + math.exp(-min(max(z, -500.0), 500.0)))
+        if loud < self.config.silence_dbfs:
+            confidence = 0.0
         if self._adapter is not None:
             self._adapt(pcm, best, confidence)
-        return self._result(best, confidence, tuple(nbest), loud, rate_pps, duration, start)
+        return self._result(
+            best, confidence, tuple(nbest), loud, rate_pps, duration, start, evidence
+        )
 
     def _adapt(self, pcm: bytes, phrase: str, confidence: float) -> None:
         """Learn the speaker from an utterance confident enough to be trusted unlabelled."""
@@ -595,6 +688,7 @@ class Recognizer:
         rate_pps: float | None,
         duration: float,
         start: float,
+        evidence: Mapping[str, float] | None = None,
     ) -> Recognition:
         accepted = best is not None and confidence >= self.config.min_confidence
         meaning = self.vocabulary.lookup(best) if accepted and best else None
@@ -609,6 +703,7 @@ class Recognizer:
             phones_per_second=rate_pps,
             duration=duration,
             decode_seconds=time.perf_counter() - start,
+            evidence=evidence or {},
         )
 
     def recognize_pcm(self, data: bytes, rate: int = MODEL_RATE) -> Recognition:

@@ -1,0 +1,210 @@
+"""The recognizer on real people: ``shared/speech-real``, split by speaker (``speech.real``).
+
+Each clip is heard alone, with no enrolment, by the default recognizer (``teachrl hear FILE``).
+Prints, for one side of the split: per word and per source, the share accepted and right,
+accepted but wrong and rejected; the out-of-vocabulary words rejected (and what the others
+became); the real-time factor. ``--stages`` decodes the same clips with each recognition stage
+turned off or changed in turn (what docs/voice.md decides on); ``--enrolment`` measures what
+enrolment buys for the speakers with several clips.
+
+    .venv/bin/python benchmarks/bench_speech_real.py                  # held-out speakers
+    .venv/bin/python benchmarks/bench_speech_real.py --split tuning   # tuning speakers
+    .venv/bin/python benchmarks/bench_speech_real.py --split tuning --stages
+    .venv/bin/python benchmarks/bench_speech_real.py --cache /tmp/real.json  # reuse decodes
+
+Every run on the held-out speakers is a look at them: docs/voice.md counts each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import time
+from collections import defaultdict
+from collections.abc import Iterable, Mapping
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from teachrl.core.vocabulary import Vocabulary
+from teachrl.speech.real import RealClip, default_root, load_real, select
+from teachrl.speech.recognizer import Recognizer, RecognizerConfig
+from teachrl.storage.vocabulary import load_vocabulary
+
+#: Recognition stages measured on real speech (``--stages``): the default recognizer with one
+#: stage off or changed.
+STAGES: dict[str, dict[str, Any]] = {
+    "default": {},
+    "no noise floor (dither)": {"dither_dbfs": -math.inf},
+    "no silence trimming": {"trim_silence": False},
+    "no warped second decodes": {"warps": ()},
+    "no n-best rescoring (and no warps)": {"rescore": False, "warps": ()},
+    "no accent variants": {"phone_variants": ()},
+    "phone loop at lw 6.5 (the model's)": {"phone_loop_lw": 6.5},
+}
+
+
+def config_key(config: RecognizerConfig) -> str:
+    """A short key of a recognizer configuration, for the decode cache."""
+    return hashlib.sha256(repr(config).encode()).hexdigest()[:16]
+
+
+def decode(
+    recognizer: Recognizer, clips: Iterable[RealClip], cache: dict[str, Any]
+) -> list[dict[str, Any]]:
+    """Each clip heard alone: best phrase, accepted text, confidence, evidence and timings
+    (from ``cache`` when this configuration already heard that file)."""
+    key = config_key(recognizer.config)
+    out = []
+    for clip in clips:
+        k = f"{key}:{clip.path}"
+        if k not in cache:
+            r = recognizer.recognize_file(clip.path)
+            cache[k] = {
+                "best": r.best,
+                "text": r.text,
+                "confidence": r.confidence,
+                "evidence": dict(r.evidence),
+                "duration": r.duration,
+                "decode_s": r.decode_seconds,
+            }
+        out.append({**cache[k], "word": clip.text, "source": clip.source, "speaker": clip.speaker})
+    return out
+
+
+def in_vocabulary_counts(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Shares of in-vocabulary clips: best phrase right, accepted and right, accepted but wrong,
+    rejected."""
+    n = max(len(rows), 1)
+    return {
+        "n": len(rows),
+        "best": sum(r["best"] == r["word"] for r in rows) / n,
+        "accepted": sum(r["text"] == r["word"] for r in rows) / n,
+        "wrong": sum(r["text"] not in (None, r["word"]) for r in rows) / n,
+        "rejected": sum(r["text"] is None for r in rows) / n,
+    }
+
+
+def rtf(rows: list[dict[str, Any]]) -> float:
+    """Decode seconds per second of audio."""
+    return sum(r["decode_s"] for r in rows) / max(sum(r["duration"] for r in rows), 1e-9)
+
+
+def word_table(title: str, groups: Mapping[str, list[dict[str, Any]]]) -> Table:
+    """A row per group of in-vocabulary clips."""
+    table = Table(title=title)
+    table.add_column("")
+    for col in ("n", "best", "accepted and right", "accepted but wrong", "rejected", "RTF"):
+        table.add_column(col, justify="right")
+    for name, rows in groups.items():
+        c = in_vocabulary_counts(rows)
+        table.add_row(
+            name,
+            str(c["n"]),
+            *(f"{c[k]:.1%}" for k in ("best", "accepted", "wrong", "rejected")),
+            f"{rtf(rows):.3f}",
+            style="bold" if name == "overall" else None,
+        )
+    return table
+
+
+def oov_table(title: str, rows: list[dict[str, Any]], vocabulary: Vocabulary) -> Table:
+    """Out-of-vocabulary clips per source: rejected, and what the accepted ones became."""
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        groups[r["source"]].append(r)
+        groups["overall"].append(r)
+    table = Table(title=title)
+    table.add_column("source")
+    for col in ("n", "rejected", "-> reward", "-> command", "-> control", "RTF"):
+        table.add_column(col, justify="right")
+    for name, group in groups.items():
+        kinds = [vocabulary.lookup(r["text"]).kind.value for r in group if r["text"] is not None]
+        n = len(group)
+        table.add_row(
+            name,
+            str(n),
+            f"{sum(r['text'] is None for r in group) / n:.1%}",
+            *(f"{kinds.count(k) / n:.1%}" for k in ("qualifier", "command", "control")),
+            f"{rtf(group):.3f}",
+            style="bold" if name == "overall" else None,
+        )
+    return table
+
+
+def main() -> None:
+    """Decode the chosen side of the split and print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--split", choices=("held-out", "tuning"), default="held-out")
+    parser.add_argument("--root", type=Path, default=None, help="the speech-real directory")
+    parser.add_argument("--stages", action="store_true", help="each stage off in turn")
+    parser.add_argument("--cache", type=Path, default=None, help="a JSON file of decodes")
+    args = parser.parse_args()
+    root = args.root or default_root()
+    if root is None:
+        raise SystemExit("error: no shared/speech-real found: pass --root DIR")
+    vocab = load_vocabulary()
+    clips = load_real(root)
+    inside = select(clips, args.split, vocab.phrases, inside=True)
+    outside = select(clips, args.split, vocab.phrases, inside=False)
+    cache: dict[str, Any] = {}
+    if args.cache is not None and args.cache.is_file():
+        cache = json.loads(args.cache.read_text())
+    console = Console(width=120)
+    console.print(
+        f"{args.split} speakers: {len({c.speaker for c in inside + outside})}; "
+        f"{len(inside)} in-vocabulary clips, {len(outside)} out-of-vocabulary"
+    )
+    stages = STAGES if args.stages else {"default": {}}
+    summary: dict[str, list[str]] = {}
+    t0 = time.perf_counter()
+    for name, change in stages.items():
+        recognizer = Recognizer(vocab, replace(RecognizerConfig(adaptation=None), **change))
+        rows_in = decode(recognizer, inside, cache)
+        rows_out = decode(recognizer, outside, cache)
+        if args.cache is not None:
+            args.cache.write_text(json.dumps(cache))
+        c = in_vocabulary_counts(rows_in)
+        rejected = np.mean([r["text"] is None for r in rows_out])
+        summary[name] = [
+            *(f"{c[k]:.1%}" for k in ("best", "accepted", "wrong")),
+            f"{rejected:.1%}",
+            f"{rtf(rows_in + rows_out):.3f}",
+        ]
+        if name != "default":
+            continue
+        by_word: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        by_source: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for r in rows_in:
+            by_word[r["word"]].append(r)
+            by_source[r["source"]].append(r)
+        console.print(
+            word_table(
+                f"Real {args.split} speakers, in-vocabulary words, each clip alone",
+                {**dict(sorted(by_word.items())), "overall": rows_in},
+            )
+        )
+        console.print(word_table("The same per source", dict(by_source)))
+        console.print(oov_table(f"Out-of-vocabulary words ({args.split})", rows_out, vocab))
+    if args.stages:
+        table = Table(title=f"Recognition stages on real {args.split} speakers")
+        table.add_column("recognizer")
+        for col in ("best", "accepted and right", "accepted but wrong", "OOV rejected", "RTF"):
+            table.add_column(col, justify="right")
+        for name, cells in summary.items():
+            table.add_row(name, *cells)
+        console.print(table)
+    console.print(
+        f"({time.perf_counter() - t0:.0f} s) targets on held-out speakers: >= 90% accepted and "
+        "right, <= 3% accepted but wrong, >= 90% of out-of-vocabulary words rejected, RTF <= 0.1"
+    )
+
+
+if __name__ == "__main__":
+    main()
