@@ -33,7 +33,7 @@ from teachrl.speech.recognizer import CONFIDENCE_FEATURES, Recognizer, Recognize
 from teachrl.storage.vocabulary import load_vocabulary
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_speech_real import config_key, decode  # noqa: E402
+from bench_speech_real import config_key, decode
 
 #: Out-of-vocabulary phrases for the synthesized voices (none of bench_speech's).
 SYNTH_OOV = ("yes", "no", "okay", "go", "on", "off", "hello", "wait", "maybe", "three", "coffee")
@@ -99,9 +99,8 @@ def main() -> None:
             if k not in cache:
                 res = recognizer.recognize_file(item.path)
                 cache[k] = {"best": res.best, "evidence": dict(res.evidence)}
-            synth.append(
-                {**cache[k], "word": item.phrase, "inside": True, "group": item.voice, "real": False}
-            )
+            row = {**cache[k], "word": item.phrase, "inside": True, "group": item.voice}
+            synth.append({**row, "real": False})
         for voice in TUNING_VOICES:
             for text in SYNTH_OOV:
                 k = f"{key}:synth-oov:{voice}:{text}"
