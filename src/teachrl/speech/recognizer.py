@@ -36,7 +36,7 @@ import json
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -46,7 +46,15 @@ import numpy as np
 from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError, require
 from teachrl.speech.adaptation import AdaptationConfig, SpeakerAdapter
-from teachrl.speech.audio import MODEL_RATE, pcm16_to_float, read_wav, resample, speech_bounds
+from teachrl.speech.audio import (
+    MODEL_RATE,
+    Audio,
+    float_to_pcm16,
+    pcm16_to_float,
+    read_wav,
+    resample,
+    speech_bounds,
+)
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
 from teachrl.speech.phonematch import phones_heard, phrase_distance
@@ -54,6 +62,14 @@ from teachrl.speech.sphinx import add_pronunciations, run_utterance
 
 #: pocketsphinx reports 100 feature frames per second.
 FRAMES_PER_SECOND = 100
+#: Recordings longer than this (seconds) are cut into utterances by the Endpointer instead of
+#: decoded as one (:meth:`Recognizer.recognize_recording`). One search over a whole recording
+#: costs more than its length and grows with its square (room noise: 2 s decoded in 0.25 s, 5 s
+#: in 1.3 s, 10 s in 4.8 s, 20 s in 20 s); a spoken command with the silences of a recording
+#: around it is well under 5 s.
+LONG_RECORDING = 5.0
+#: Bytes per chunk when a recording is fed to the Endpointer (0.1 s at 16 kHz).
+STREAM_CHUNK = 3200
 
 #: The n-best rescorer: a conditional logit over the complete phrases of the n-best list, fitted
 #: on the tuning corpus (``corpus.TUNING_VOICES``: 11 voices accent-disjoint from the held-out
@@ -85,6 +101,27 @@ RESCORE_DIST_PARTIAL = -0.191
 RESCORE_GRAMMAR_FLOOR = -6.0
 
 
+def _logit(p: float) -> float:
+    p = min(max(p, 1e-6), 1.0 - 1e-6)
+    return math.log(p / (1.0 - p))
+
+
+#: The features of the final confidence, each a function of a decode's ``evidence``
+#: (``Recognition.evidence``); their weights are ``RecognizerConfig.confidence_weights``.
+CONFIDENCE_FEATURES: dict[str, Callable[[Mapping[str, float]], float]] = {
+    "llr": lambda e: e["llr"],
+    "distance": lambda e: e["distance"],
+    "grammar": lambda e: _logit(e["grammar_confidence"]),
+    "margin": lambda e: min(max(e["margin"], -3.0), 3.0),
+    "candidates": lambda e: math.log(max(e["candidates"], 1.0)),
+    "heard_per_phone": lambda e: e["heard_phones"] / max(e["phones"], 1.0),
+    "frames_per_phone": lambda e: e["speech_frames"] / max(e["phones"], 1.0) / 10.0,
+    "partial": lambda e: e["partial"],
+    "phones": lambda e: e["phones"],
+    "rescored": lambda e: e["rescored"],
+}
+
+
 @dataclass(frozen=True)
 class RecognizerConfig:
     """How utterances are decoded and when a result is trusted."""
@@ -110,6 +147,9 @@ class RecognizerConfig:
     each voice left out in turn. Tuning voices at 0.5: 88.4% accepted and right, 3.3% accepted
     and wrong, 93.0% of out-of-vocabulary words rejected (86.6%, 5.0%, 75.7% with the earlier
     ratio-only confidence and phone loop)."""
+    confidence_weights: Mapping[str, float] | None = None
+    """Weights of :data:`CONFIDENCE_FEATURES` (and ``"offset"``) for the final confidence;
+    None: the two-term logistic above (which also gates the rescorer, whatever this is)."""
     silence_dbfs: float = -55.0
     """Input quieter than this holds no speech: confidence 0."""
     trim_silence: bool = True
@@ -201,6 +241,10 @@ class Recognition:
         phones_per_second: speaking rate of the recognized phrase (None when unknown).
         duration: length of the audio in seconds.
         decode_seconds: processing time, for the real-time factor.
+        evidence: what the confidence was computed from (``llr``: the per-frame log-likelihood
+            ratio of the phrase over the phone loop, x1000; ``distance``: the phone loop's match
+            distance to the phrase, per phone; ...), for calibrating it; empty when nothing was
+            decoded.
     """
 
     text: str | None
@@ -213,6 +257,7 @@ class Recognition:
     phones_per_second: float | None
     duration: float
     decode_seconds: float
+    evidence: Mapping[str, float] = field(default_factory=dict, compare=False)
 
     @property
     def kind(self) -> str:
@@ -399,16 +444,23 @@ class Recognizer:
             self._pronunciations[phrase], heard
         )
 
+    def _evidence(
+        self, phrase: str, score: float, phone_score: float, frames: int, distance: float
+    ) -> dict[str, float]:
+        """What the confidence in a phrase rests on: its path score against the phone loop's
+        (per 1000 frames, floored at -20) and how far the phone loop's phones are from its
+        pronunciation (per phone)."""
+        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
+        per_phone = distance / max(sum(self._phones[w] for w in phrase.split()), 1)
+        return {"llr": max(llr, -20.0), "distance": per_phone}
+
     def _confidence(
         self, phrase: str, score: float, phone_score: float, frames: int, distance: float
     ) -> float:
-        """The calibrated confidence in a phrase: its path score against the phone loop's, and
-        how far the phone loop's phones are from its pronunciation (per phone)."""
-        llr = (_log_score(score) - _log_score(phone_score)) / max(frames, 1) * 1000.0
-        llr = max(llr, -20.0)
-        per_phone = distance / max(sum(self._phones[w] for w in phrase.split()), 1)
+        """The calibrated confidence in a phrase (:meth:`_evidence` through a logistic)."""
+        e = self._evidence(phrase, score, phone_score, frames, distance)
         cfg = self.config
-        z = cfg.confidence_slope * llr + cfg.confidence_distance * per_phone
+        z = cfg.confidence_slope * e["llr"] + cfg.confidence_distance * e["distance"]
         return 1.0 / (1.0 + math.exp(-min(max(z + cfg.confidence_offset, -500.0), 500.0)))
 
     def _decode(self, pcm: bytes, search: str) -> tuple[Any, int]:
@@ -483,6 +535,44 @@ class Recognizer:
             x = x + rng.normal(0.0, 10 ** (self.config.dither_dbfs / 20), len(x))
         return (np.clip(x, -1.0, 32767 / 32768) * 32768).astype("<i2").tobytes()
 
+    def _decoded_pcm(self, x: np.ndarray) -> bytes:
+        """16 kHz float samples -> the PCM that is decoded: trimmed to the speech (unless
+        ``trim_silence`` is off), level-normalized and dithered (:meth:`prepare`)."""
+        if self.config.trim_silence:
+            first, end = speech_bounds(x, MODEL_RATE)
+            x = x[first:end]
+        return self.prepare(x)
+
+    def enroll(self, samples: np.ndarray, rate: int, phrase: str) -> bool:
+        """Learn the speaker from an utterance known to be ``phrase`` (supervised: the teacher
+        was prompted for it); call :meth:`finish_enrolment` after the last one. False where the
+        utterance could not be aligned to the phrase (too short, silent, another phrase).
+
+        Raises:
+            UserError: adaptation is off, or ``phrase`` is not in the vocabulary.
+        """
+        if self._adapter is None:
+            raise UserError("enrolment needs speaker adaptation: drop --no-adapt")
+        if phrase not in self.vocabulary.phrases:
+            raise UserError(f"{phrase!r} is not a phrase of the vocabulary")
+        x = resample(np.asarray(samples, dtype=np.float32), rate, MODEL_RATE)
+        if len(x) < MODEL_RATE // 10 or loudness_dbfs(x, MODEL_RATE) < self.config.silence_dbfs:
+            return False
+        with self._lock:
+            return self._adapter.enroll(self._decoded_pcm(x), phrase)
+
+    def finish_enrolment(self) -> bool:
+        """Fit the model to the enrolled utterances, rebuild the decoders on it and save the
+        speaker profile (``AdaptationConfig.profile``); False when nothing was enrolled."""
+        assert self._adapter is not None
+        with self._lock:
+            means = self._adapter.fit()
+            if means is None:
+                return False
+            self._means = means
+            self._build()
+            return True
+
     def recognize(self, samples: np.ndarray, rate: int = MODEL_RATE) -> Recognition:
         """Recognize one utterance given as float samples in [-1, 1] at ``rate``."""
         start = time.perf_counter()
@@ -491,13 +581,11 @@ class Recognizer:
         duration = len(x) / MODEL_RATE
         if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
             return self._result(None, 0.0, (), loud, None, duration, start)
-        if self.config.trim_silence:
-            first, end = speech_bounds(x, MODEL_RATE)
-            x = x[first:end]
-        pcm = self.prepare(x)
+        pcm = self._decoded_pcm(x)
         with self._lock:
             _, frames = self._decode(pcm, "phrase")
             best, score, scores = self._nbest(self._decoder)
+            best_path = best
             phrases = set(self.vocabulary.phrases)
             # Speech frames of the best path (its words, not silence): for the speaking rate.
             speech_frames = sum(
@@ -549,14 +637,35 @@ class Recognizer:
         if best in nbest:
             nbest.remove(best)
         nbest.insert(0, best)
-        confidence = self._confidence(best, score, phone_score, frames, distances[best])
-        if loud < self.config.silence_dbfs:
-            confidence = 0.0
         n_phones = sum(self._phones[w] for w in best.split())
         rate_pps = n_phones / (speech_frames / FRAMES_PER_SECOND) if speech_frames else None
+        evidence = {
+            **self._evidence(best, score, phone_score, frames, distances[best]),
+            "grammar_confidence": grammar_confidence,
+            "candidates": float(len(fused)),
+            "margin": fused[best] - max((v for p, v in fused.items() if p != best), default=-9.0),
+            "phones": float(n_phones),
+            "heard_phones": float(len(heard)),
+            "speech_frames": float(speech_frames),
+            "frames": float(frames),
+            "partial": float(best_path not in phrases),
+            "rescored": float(rescore),
+        }
+        weights = self.config.confidence_weights
+        if weights is None:
+            confidence = self._confidence(best, score, phone_score, frames, distances[best])
+        else:
+            z = weights.get("offset", 0.0) + sum(
+                weights.get(name, 0.0) * f(evidence) for name, f in CONFIDENCE_FEATURES.items()
+            )
+            confidence = 1.0 / (1.0 + math.exp(-min(max(z, -500.0), 500.0)))
+        if loud < self.config.silence_dbfs:
+            confidence = 0.0
         if self._adapter is not None:
             self._adapt(pcm, best, confidence)
-        return self._result(best, confidence, tuple(nbest), loud, rate_pps, duration, start)
+        return self._result(
+            best, confidence, tuple(nbest), loud, rate_pps, duration, start, evidence
+        )
 
     def _adapt(self, pcm: bytes, phrase: str, confidence: float) -> None:
         """Learn the speaker from an utterance confident enough to be trusted unlabelled."""
@@ -579,6 +688,7 @@ class Recognizer:
         rate_pps: float | None,
         duration: float,
         start: float,
+        evidence: Mapping[str, float] | None = None,
     ) -> Recognition:
         accepted = best is not None and confidence >= self.config.min_confidence
         meaning = self.vocabulary.lookup(best) if accepted and best else None
@@ -593,6 +703,7 @@ class Recognizer:
             phones_per_second=rate_pps,
             duration=duration,
             decode_seconds=time.perf_counter() - start,
+            evidence=evidence or {},
         )
 
     def recognize_pcm(self, data: bytes, rate: int = MODEL_RATE) -> Recognition:
@@ -602,13 +713,37 @@ class Recognizer:
         return self.recognize(pcm16_to_float(data), rate)
 
     def recognize_file(self, path: str | Path) -> Recognition:
-        """Recognize a WAV file at any common rate and channel count.
+        """Recognize a WAV file at any common rate and channel count, as one utterance.
 
         Raises:
             UserError: the file is missing or not a PCM WAV file.
         """
         audio = read_wav(path)
         return self.recognize(audio.samples, audio.rate)
+
+    def recognize_stream(
+        self, chunks: Iterable[bytes], rate: int = MODEL_RATE
+    ) -> Iterator[tuple[float, Recognition]]:
+        """The utterances of a 16-bit mono PCM stream, cut by the Endpointer
+        (``microphone.utterance_spans``), each with the second of the stream it starts at."""
+        from teachrl.speech.microphone import utterance_spans
+
+        for first, pcm in utterance_spans(chunks, rate):
+            yield first / rate, self.recognize_pcm(pcm, rate)
+
+    def recognize_recording(self, audio: Audio) -> list[tuple[float, Recognition]]:
+        """A recording's utterances, each with the second it starts at.
+
+        Up to :data:`LONG_RECORDING` seconds it is one utterance (decoded whole, as the
+        recognizer was tuned); a longer one is cut into utterances by the Endpointer, as a
+        stream is: decoding one search over a long stretch costs more than its length, growing
+        with the square of it (20 s of room noise took 20 s), while the stream path costs about
+        the same per minute however long the recording (``benchmarks/bench_long_audio.py``)."""
+        if audio.duration <= LONG_RECORDING:
+            return [(0.0, self.recognize(audio.samples, audio.rate))]
+        pcm = float_to_pcm16(resample(audio.samples, audio.rate, MODEL_RATE))
+        chunks = (pcm[i : i + STREAM_CHUNK] for i in range(0, len(pcm), STREAM_CHUNK))
+        return list(self.recognize_stream(chunks, MODEL_RATE))
 
 
 def make_recognizer(
