@@ -17,6 +17,8 @@ import numpy as np
 
 from teachrl.core import Atom, PredicateSet, RAction, RQConfig, RQLearner, predicate
 from teachrl.session.loop import LoopConfig, TeachingSession
+from teachrl.session.training import LearnConfig, LearnResult, learn
+from teachrl.tasks import get_task, make_env, register_task
 from teachrl.tasks.base import BaseTask
 
 
@@ -99,10 +101,15 @@ class CorridorTask(BaseTask):
         return -1.0, False
 
 
+# --- registered like the shipped tasks: learn() and every command then accept it by name --------
+register_task("corridor", CorridorTask)
+
+
 def main(episodes: int = 300, seed: int = 0) -> float:
-    """Learn the corridor task with rQ-learning from scratch; return the greedy success rate."""
-    task = CorridorTask()
-    env = CorridorEnv()
+    """Learn the corridor task with rQ-learning from scratch, driving the teaching loop directly;
+    return the greedy success rate on 100 new corridors."""
+    task = get_task("corridor")
+    env = make_env(task, "sim")
     learner = RQLearner(RQConfig(epsilon=0.3, epsilon_decay=0.99))
     rng = np.random.default_rng(seed)
     session = TeachingSession(task, env, learner, rng, config=LoopConfig())
@@ -115,6 +122,11 @@ def main(episodes: int = 300, seed: int = 0) -> float:
         print(rule)
     print(f"greedy success on 100 new corridors: {wins}%")
     return wins / 100
+
+
+def learn_by_name(episodes: int = 20, seed: int = 0) -> LearnResult:
+    """The same task through ``learn()``, by its registered name (as ``teachrl learn --task``)."""
+    return learn(LearnConfig(task="corridor", condition="rl", episodes=episodes, seed=seed))
 
 
 if __name__ == "__main__":

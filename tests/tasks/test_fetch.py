@@ -32,7 +32,8 @@ from teachrl.tasks.pickplace.frame import (
     TABLE_HEIGHT,
     frame_from_observation,
 )
-from teachrl.tasks.pickplace.video import VideoRecorder, draw_frame
+from teachrl.session.video import VideoRecorder
+from teachrl.tasks.pickplace.video import draw_frame
 
 warnings.filterwarnings("ignore", module="gymnasium")
 
@@ -265,7 +266,7 @@ def test_fetch_video_and_short_learning_run(tmp_path: pytest.TempPathFactory) ->
     """A short hd-rl run on Fetch learns a policy that succeeds on Fetch; its video renders."""
     from teachrl.session.evaluation import EvaluateConfig, evaluate
     from teachrl.session.training import LearnConfig, learn
-    from teachrl.tasks.pickplace.video import record_evaluation
+    from teachrl.session.video import record_evaluation
 
     result = learn(LearnConfig(env="fetch", condition="hd-rl", demos=10, episodes=40, seed=1))
     assert result.episodes and all(r.steps >= 1 for r in result.episodes)

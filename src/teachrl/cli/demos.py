@@ -19,30 +19,43 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
 from teachrl.core.demos import Trace, tried_episode
 from teachrl.errors import UserError
-from teachrl.storage.demos import load_demonstrations, load_mocap_csv, save_demonstrations
+from teachrl.storage.demos import (
+    dataset_info,
+    load_demonstrations,
+    load_mocap_csv,
+    save_demonstrations,
+)
 from teachrl.tasks import Task, get_task, make_env
 
 demos_app = typer.Typer(help="Make, inspect and import demonstrations.", no_args_is_help=True)
 app.add_typer(demos_app, name="demos")
 
-TASK = "pickplace"
-"""The task the demonstration commands work on (the only one with a demonstrator so far)."""
+MOCAP_TASK = "pickplace"
+"""The task a motion-capture CSV demonstrates (a hand, an object and a goal)."""
 
 
-def make_demonstrations(count: int, seed: int, out: Path, env_name: str = "kinematic") -> Path:
-    """``count`` scripted demonstrations on ``env_name``, saved as a dataset in ``out``."""
-    from teachrl.tasks.pickplace.expert import demonstrate
-
+def make_demonstrations(
+    count: int,
+    seed: int,
+    out: Path,
+    env_name: str | None = None,
+    task_name: str = "pickplace",
+    rooms: str | None = None,
+) -> Path:
+    """``count`` scripted demonstrations of ``task_name`` on ``env_name`` (the task's simulator
+    when None), saved as a dataset in ``out``."""
     if count < 1:
         raise UserError(f"--count must be at least 1, not {count}")
     if out.exists():
         raise UserError(f"{out} already exists; choose another directory or remove it")
-    task = get_task(TASK)
+    task, _ = task_and_env(task_name, env_name, rooms)
+    env_name = env_name or task.simulator
     env = make_env(task, env_name)
     try:
-        traces = demonstrate(env, count, np.random.default_rng(seed))
+        traces = task.demonstrate(env, count, np.random.default_rng(seed))
     finally:
         env.close()
     meta = {"demonstrator": "scripted", "seed": seed, "count": count}
@@ -55,7 +68,12 @@ def import_mocap(csvs: list[Path], out: Path) -> Path:
         raise UserError(f"{out} already exists; choose another directory or remove it")
     traces = [load_mocap_csv(path) for path in csvs]
     meta = {"source": "mocap", "files": [p.name for p in csvs]}
-    return save_demonstrations(out, traces, TASK, "mocap", meta=meta)
+    return save_demonstrations(out, traces, MOCAP_TASK, "mocap", meta=meta)
+
+
+def dataset_task(path: Path) -> str | None:
+    """The task a dataset directory demonstrates (None for a CSV file)."""
+    return dataset_info(path).task if path.is_dir() else None
 
 
 def demonstration_table(traces: list[Trace], task: Task, title: str) -> Table:
@@ -88,9 +106,14 @@ def make_command(
     out: Annotated[Path, typer.Option("--out", "-o", help="Dataset directory to create.")],
     count: Annotated[int, typer.Option(help="Number of demonstrations.")] = 5,
     seed: Annotated[int, typer.Option(help="Seed of the demonstrator.")] = 0,
+    task: TaskOption = "pickplace",
+    env: Annotated[
+        str | None, typer.Option(help="Environment (default: the task's simulator).")
+    ] = None,
+    rooms: RoomsOption = None,
 ) -> None:
     """Record demonstrations by the scripted (noisy, non-expert) demonstrator."""
-    path = make_demonstrations(count, seed, out)
+    path = make_demonstrations(count, seed, out, env, task, rooms)
     typer.echo(f"{count} demonstrations saved to {path}")
 
 
@@ -101,15 +124,21 @@ def show_command(
     rules: Annotated[
         bool, typer.Option("--rules", help="Also print each r-state -> r-action pair.")
     ] = False,
+    task: Annotated[
+        str | None, typer.Option("--task", help="The demonstrations' task (default: the dataset's).")
+    ] = None,
 ) -> None:
     """Describe the demonstrations in a dataset or CSV."""
     traces = load_demonstrations(path)
-    task = get_task(TASK)
-    Console().print(demonstration_table(traces, task, str(path)))
+    stored = dataset_task(path)
+    if task is not None and stored is not None and task != stored:
+        raise UserError(f"{path} holds {stored} demonstrations, not {task}: drop --task")
+    task_obj = get_task(task or stored or MOCAP_TASK)
+    Console().print(demonstration_table(traces, task_obj, str(path)))
     if rules:
         for n, trace in enumerate(traces):
             typer.echo(f"\ndemonstration {n}:")
-            for t in tried_episode(trace, task):
+            for t in tried_episode(trace, task_obj):
                 typer.echo(f"  {t.rstate} -> {t.raction}  (r={t.reward:+.1f}, {t.steps} steps)")
 
 

@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.errors import UserError
 from teachrl.experiments.paper import (
     DEFAULT_CONDITIONS,
@@ -129,7 +130,12 @@ def parse_conditions(text: str) -> tuple[str, ...]:
 @experiment_app.command("paper")
 @user_errors
 def paper_command(
-    env: Annotated[str, typer.Option(help="Robot environment: fetch or kinematic.")] = "fetch",
+    task: TaskOption = "pickplace",
+    env: Annotated[
+        str | None,
+        typer.Option(help="Robot environment (pickplace: fetch or kinematic; navigation: irsim)."),
+    ] = None,
+    rooms: RoomsOption = None,
     reps: Annotated[int, typer.Option(help="Repetitions per condition.")] = 12,
     seed: Annotated[int, typer.Option(help="Seed of the whole experiment.")] = 0,
     out: Annotated[
@@ -162,8 +168,11 @@ def paper_command(
     """The paper's four conditions, repeated; writes Figure 5, Table 2, tests and results.json."""
     from teachrl.cli.learning import parse_options
 
+    built, env = task_and_env(task, env, rooms, robot=True)
     config = make_paper_config(
         out=out or default_out(),
+        task=task,
+        task_options=task_options(task, rooms),
         env=env,
         reps=reps,
         seed=seed,

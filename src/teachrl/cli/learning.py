@@ -22,6 +22,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.core.rq import RQConfig
 from teachrl.errors import UserError
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
@@ -204,7 +205,9 @@ def make_learn_config(**fields: Any) -> LearnConfig:
 @user_errors
 def learn_command(
     out: Annotated[Path, typer.Option("--out", "-o", help="Where to save the policy (JSON).")],
-    env: Annotated[str, typer.Option(help="Robot environment: kinematic or fetch.")] = "kinematic",
+    task: TaskOption = "pickplace",
+    env: EnvOption = None,
+    rooms: RoomsOption = None,
     condition: Annotated[
         str, typer.Option(help="rl, hd-rl, hd-rl-fb, hd-s-rl or hd-s-rl-fb.")
     ] = "hd-rl",
@@ -233,7 +236,10 @@ def learn_command(
     blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
 ) -> None:
     """Learn a task on a robot environment and save the policy."""
+    built, env = task_and_env(task, env, rooms)  # fail before any demonstration is made
     config = make_learn_config(
+        task=task,
+        task_options=task_options(task, rooms),
         env=env,
         condition=condition,
         demos=demos,
@@ -245,11 +251,6 @@ def learn_command(
         simulation_seconds=simulation_seconds,
         rq=dataclasses.replace(RQConfig(), blend=blend),
     )
-    task = get_task(config.task)
-    if env not in task.envs:  # fail before any demonstration is made
-        raise UserError(
-            f"task {task.name} has no environment {env!r}; choose from {', '.join(task.envs)}"
-        )
     console = Console(stderr=True)
     result = learn_with_progress(config, console, record=not no_record, store=store)
     Console().print(summary_table(result))
@@ -280,12 +281,8 @@ def evaluate_with_progress(
     with progress_bar(console, config.episodes, "evaluating") as advance:
         if video is None:
             return evaluate(table, task, config, on_episode=lambda r: advance(r.outcome))
-        try:
-            from teachrl.tasks.pickplace.video import record_evaluation
-        except ModuleNotFoundError as exc:
-            if exc.name != "teachrl.tasks.pickplace.video":
-                raise
-            raise UserError("video recording is not available in this teachrl") from None
+        from teachrl.session.video import record_evaluation
+
         return record_evaluation(table, task, config, video)
 
 
@@ -293,7 +290,11 @@ def evaluate_with_progress(
 @user_errors
 def evaluate_command(
     policy: Annotated[Path, typer.Option(help="The policy file (JSON) to evaluate.")],
-    env: Annotated[str, typer.Option(help="Environment: kinematic or fetch.")] = "kinematic",
+    task: Annotated[
+        str | None, typer.Option("--task", help="The policy's task (checked against the file).")
+    ] = None,
+    env: EnvOption = None,
+    rooms: RoomsOption = None,
     episodes: Annotated[int, typer.Option(help="Random tasks.")] = 100,
     seed: Annotated[int, typer.Option(help="Seed of the random tasks.")] = 0,
     as_json: Annotated[
@@ -304,17 +305,18 @@ def evaluate_command(
     ] = None,
 ) -> None:
     """Evaluate a saved policy on random tasks it never saw."""
-    task, table, _meta = load_policy_file(policy)
-    if env not in task.envs:
-        raise UserError(
-            f"task {task.name} has no environment {env!r}; choose from {', '.join(task.envs)}"
-        )
+    loaded, table, _meta = load_policy_file(policy)
+    if task is not None and task != loaded.name:
+        raise UserError(f"{policy} is a {loaded.name} policy, not {task}: drop --task or fix it")
+    built, env = task_and_env(loaded.name, env, rooms)
     try:
-        config = EvaluateConfig(env=env, episodes=episodes, seed=seed)
+        config = EvaluateConfig(
+            env=env, episodes=episodes, seed=seed, env_options=task_options(loaded.name, rooms)
+        )
     except ValueError as exc:
         raise UserError(str(exc)) from None
     # Progress goes to stderr so that --json leaves stdout to the one JSON object.
-    evaluation = evaluate_with_progress(table, task, config, Console(stderr=True), video)
+    evaluation = evaluate_with_progress(table, built, config, Console(stderr=True), video)
     if as_json:
         typer.echo(json.dumps(evaluation.to_dict()))
         return

@@ -34,9 +34,14 @@ def policy_rules(path: Path, top: int | None = None) -> tuple[dict[str, object],
 def show_command(
     file: Annotated[Path, typer.Argument(help="The policy file (JSON).")],
     top: Annotated[int | None, typer.Option(help="Show only the best N rules.")] = None,
+    task: Annotated[
+        str | None, typer.Option("--task", help="The policy's task (checked against the file).")
+    ] = None,
 ) -> None:
     """Print a policy as If-Then rules, best first."""
     meta, rules = policy_rules(file, top)
+    if task is not None and task != meta["task"]:
+        raise UserError(f"{file} is a {meta['task']} policy, not {task}: drop --task or fix it")
     described = ", ".join(
         f"{k} {meta[k]}" for k in ("task", "condition", "env", "episodes", "seed") if k in meta
     )

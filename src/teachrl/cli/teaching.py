@@ -21,13 +21,16 @@ from teachrl.session.terminal import (
     summary,
     teach,
 )
+from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.teachers.protocol import TEACHING_SPEED
 
 
 @app.command("teach")
 @user_errors
 def teach_command(
-    env: Annotated[str, typer.Option(help="Robot environment: kinematic or fetch.")] = "kinematic",
+    task: TaskOption = "pickplace",
+    env: EnvOption = None,
+    rooms: RoomsOption = None,
     policy: Annotated[
         Path | None, typer.Option(help="Start from this saved policy (JSON).")
     ] = None,
@@ -39,7 +42,7 @@ def teach_command(
     ] = None,
     episodes: Annotated[int, typer.Option(help="Episodes to teach.")] = 5,
     vocabulary: Annotated[
-        Path | None, typer.Option(help="Vocabulary file (TOML); default: the English one.")
+        Path | None, typer.Option(help="Vocabulary file (TOML); default: the task's English one.")
     ] = None,
     voice: Annotated[bool, typer.Option("--voice", help="Listen to the microphone too.")] = False,
     speaker: Annotated[
@@ -67,7 +70,10 @@ def teach_command(
     """Watch the robot learn and correct it live: keys, typed words or (--voice) speech."""
     if speaker is not None and not voice:
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
+    task_and_env(task, env, rooms)
     config = TeachConfig(
+        task=task,
+        task_options=task_options(task, rooms),
         env=env,
         episodes=episodes,
         policy=policy,
@@ -96,7 +102,9 @@ def teach_command(
 @user_errors
 def record_command(
     out: Annotated[Path, typer.Option("--out", "-o", help="Dataset directory to create.")],
-    env: Annotated[str, typer.Option(help="Environment: kinematic or fetch.")] = "kinematic",
+    task: TaskOption = "pickplace",
+    env: EnvOption = None,
+    rooms: RoomsOption = None,
     count: Annotated[int, typer.Option(help="Demonstrations to record.")] = 3,
     steps: Annotated[int | None, typer.Option(help="Longest demonstration, in steps.")] = None,
     vocabulary: Annotated[
@@ -105,8 +113,16 @@ def record_command(
     seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
 ) -> None:
     """Demonstrate the task yourself with keys (directions, grab, release); save a dataset."""
+    task_and_env(task, env, rooms)
     config = RecordConfig(
-        env=env, out=out, count=count, steps=steps, vocabulary=vocabulary, seed=seed
+        env=env,
+        task=task,
+        task_options=task_options(task, rooms),
+        out=out,
+        count=count,
+        steps=steps,
+        vocabulary=vocabulary,
+        seed=seed,
     )
     path, traces = record_demonstrations(config)
     if path is None:

@@ -75,7 +75,12 @@ class PaperConfig:
     out: Path = Path("runs/paper")
     """Directory of the experiment: ``reps/`` (one file per finished repetition) and the report."""
     env: str = "fetch"
-    """Environment the robot learns and is tested on: ``fetch`` (MuJoCo) or ``kinematic``."""
+    """Environment the robot learns and is tested on: ``fetch`` (MuJoCo) or ``kinematic``
+    (navigation: ``irsim`` or ``practice``)."""
+    task: str = "pickplace"
+    """The task (see ``teachrl.tasks.TASKS``)."""
+    task_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the task (navigation: ``{"rooms": "plain"}``), for learning and the test."""
     reps: int = 12
     """Repetitions of every condition (the paper: 12)."""
     seed: int = 0
@@ -198,6 +203,8 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
     arm = EXPERIMENT_CONDITIONS[condition]
     seed = repetition_seed(config.seed, rep)
     learn_config = LearnConfig(
+        task=config.task,
+        task_options=dict(config.task_options),
         env=config.env,
         condition=arm.base,
         demos=config.demos,
@@ -213,7 +220,12 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
     test = evaluate(
         result.learner.table,
         result.task,
-        EvaluateConfig(env=config.env, episodes=config.test_episodes, seed=seed),
+        EvaluateConfig(
+            env=config.env,
+            episodes=config.test_episodes,
+            seed=seed,
+            env_options=dict(config.task_options),
+        ),
     )
     meta = {"condition": condition, "rep": rep, "seed": seed, "env": config.env}
     return {

@@ -127,8 +127,9 @@ def prepare(config: PaperConfig) -> Backend:
             that holds an experiment with other settings.
     """
     backend = get_backend(config.backend)
-    if config.env not in _task_envs():
-        raise UserError(f"no environment {config.env!r}; choose from {', '.join(_task_envs())}")
+    envs = _task_envs(config.task)
+    if config.env not in envs:
+        raise UserError(f"no environment {config.env!r}; choose from {', '.join(envs)}")
     try:
         config.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -187,7 +188,7 @@ def _ordered(conditions: tuple[str, ...]) -> list[str]:
     return [name for name in EXPERIMENT_CONDITIONS if name in conditions]
 
 
-def _task_envs() -> list[str]:
+def _task_envs(task: str) -> list[str]:
     from teachrl.tasks import get_task
 
-    return list(get_task("pickplace").envs)
+    return list(get_task(task).envs)

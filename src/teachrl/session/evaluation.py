@@ -26,8 +26,8 @@ EVALUATION_TAG = 0xE7A1
 class EvaluateConfig:
     """What ``teachrl evaluate`` does."""
 
-    env: str = "kinematic"
-    """Environment to evaluate on: ``kinematic`` or ``fetch``."""
+    env: str | None = None
+    """Environment to evaluate on (None: the task's default)."""
     episodes: int = 100
     """Number of random tasks."""
     seed: int = 0

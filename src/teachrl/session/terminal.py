@@ -53,10 +53,12 @@ ASK_TEXT = "I don't know what to do here: which action?"
 class TeachConfig:
     """What ``teachrl teach`` does."""
 
-    env: str = "kinematic"
-    """Robot environment: ``kinematic`` or ``fetch``."""
+    env: str | None = None
+    """Robot environment (None: the task's default)."""
     task: str = "pickplace"
     """Task name."""
+    task_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the task (navigation: ``{"rooms": "plain"}``)."""
     episodes: int = 5
     """Episodes to teach."""
     policy: Path | None = None
@@ -67,7 +69,7 @@ class TeachConfig:
     out: Path | None = None
     """Where to save the table learned (JSON policy)."""
     vocabulary: Path | None = None
-    """A vocabulary file (default: the shipped English one)."""
+    """A vocabulary file (default: the task's own)."""
     voice: bool = False
     """Listen to the microphone too (the ``speech`` extra)."""
     speaker: Path | None = None
@@ -285,11 +287,9 @@ def starting_table(config: TeachConfig, task: Task, rng: np.random.Generator) ->
         return RQLearner(config.rq, table)
     learner = RQLearner(config.rq)
     if config.demos:
-        from teachrl.tasks.pickplace.expert import demonstrate
-
-        env = make_env(task, "kinematic")
+        env = make_env(task, task.simulator)
         try:
-            traces = demonstrate(env, config.demos, rng)
+            traces = task.demonstrate(env, config.demos, rng)
         finally:
             env.close()
         learner.seed(tried_episodes(traces, task, config.rq.gamma))
@@ -311,20 +311,21 @@ def teach(
         recorder: a ready session recorder instead of one built from ``config``.
     """
     console = console or Console()
-    task = get_task(config.task)
-    if config.env not in task.envs:
+    task = get_task(config.task, **config.task_options)
+    env_name = config.env or task.default_env
+    if env_name not in task.envs:
         raise UserError(
-            f"task {task.name} has no environment {config.env!r}; "
+            f"task {task.name} has no environment {env_name!r}; "
             f"choose from {', '.join(task.envs)}"
         )
     if config.out is not None and config.out.is_dir():
         raise UserError(f"--out {config.out} is a directory; give a file name")
-    vocabulary = load_vocabulary_or_fail(config.vocabulary)
+    vocabulary = load_vocabulary_or_fail(config.vocabulary or task.vocabulary)
     seeds = np.random.SeedSequence(config.seed).spawn(3)
     demo_rng, learn_rng, task_rng = (np.random.default_rng(s) for s in seeds)
     learner = starting_table(config, task, demo_rng)
     env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
-    env = make_env(task, config.env, **env_options)
+    env = make_env(task, env_name, **env_options)
 
     keyboard = KeyboardTeacher(vocabulary, time_scale=config.speed, ask_timeout=config.ask_timeout)
     view = TeachView(task, vocabulary, config.episodes, lambda: keyboard.typing)
@@ -349,7 +350,8 @@ def teach(
             {
                 "command": "teach",
                 "condition": "teach",
-                "env": config.env,
+                "task": task.name,
+                "env": env_name,
                 "seed": config.seed,
                 "episodes": config.episodes,
                 "speed": config.speed,
@@ -414,7 +416,7 @@ def teach(
 
         meta = {
             "condition": "teach",
-            "env": config.env,
+            "env": env_name,
             "seed": config.seed,
             "episodes": len(reports),
             "taught_from": str(config.policy) if config.policy else f"{config.demos} demos",
@@ -446,10 +448,12 @@ def summary(result: TeachResult) -> Table:
 class RecordConfig:
     """What ``teachrl demos record`` does."""
 
-    env: str = "kinematic"
-    """Environment to demonstrate on."""
+    env: str | None = None
+    """Environment to demonstrate on (None: the task's default)."""
     task: str = "pickplace"
     """Task name."""
+    task_options: dict[str, Any] = field(default_factory=dict)
+    """Options of the task (navigation: ``{"rooms": "plain"}``)."""
     out: Path = Path("demos")
     """Dataset directory to create."""
     count: int = 3
@@ -457,7 +461,7 @@ class RecordConfig:
     steps: int | None = None
     """Longest demonstration in steps (the environment's default when None)."""
     vocabulary: Path | None = None
-    """A vocabulary file (its command keys drive the gripper)."""
+    """A vocabulary file (its command keys drive the robot; default: the task's own)."""
     seed: int = 0
     """Seed of the tasks."""
 
@@ -531,16 +535,17 @@ def record_demonstrations(
     console = console or Console()
     if config.out.exists():
         raise UserError(f"{config.out} already exists; choose another directory or remove it")
-    task = get_task(config.task)
-    if config.env not in task.envs:
+    task = get_task(config.task, **config.task_options)
+    env_name = config.env or task.default_env
+    if env_name not in task.envs:
         raise UserError(
-            f"task {task.name} has no environment {config.env!r}; "
+            f"task {task.name} has no environment {env_name!r}; "
             f"choose from {', '.join(task.envs)}"
         )
-    vocabulary = load_vocabulary_or_fail(config.vocabulary)
+    vocabulary = load_vocabulary_or_fail(config.vocabulary or task.vocabulary)
     rng = np.random.default_rng(config.seed)
     env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
-    env = make_env(task, config.env, **env_options)
+    env = make_env(task, env_name, **env_options)
     period = _period(env)
     keyboard = keyboard or KeyboardTeacher(vocabulary)
     view = RecordView(task, vocabulary, config.count, lambda: keyboard.typing)
@@ -566,7 +571,7 @@ def record_demonstrations(
     if not traces:
         return None, []
     meta = {"demonstrator": "keyboard", "seed": config.seed, "count": len(traces)}
-    return save_demonstrations(config.out, traces, task.name, config.env, meta=meta), traces
+    return save_demonstrations(config.out, traces, task.name, env_name, meta=meta), traces
 
 
 def _period(env: Any) -> float:

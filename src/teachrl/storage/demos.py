@@ -73,33 +73,14 @@ class FrameCodec:
     """Numbers per primitive action."""
 
 
-def _pickplace_codec() -> FrameCodec:
-    from teachrl.tasks.pickplace.frame import (
-        OBSERVATION_SIZE,
-        frame_from_observation,
-        observation_from_frame,
-    )
-
-    return FrameCodec(
-        OBSERVATION_SIZE,
-        lambda f: observation_from_frame(dict(f)),
-        frame_from_observation,
-        4,
-    )
-
-
-CODECS: dict[str, Callable[[], FrameCodec]] = {"pickplace": _pickplace_codec}
-"""Frame codecs by task name."""
-
-
 def frame_codec(task_name: str) -> FrameCodec:
-    """The frame codec of ``task_name``."""
-    try:
-        return CODECS[task_name]()
-    except KeyError:
-        raise UserError(
-            f"no demonstration format for task {task_name!r}; known: {', '.join(CODECS)}"
-        ) from None
+    """The frame codec of ``task_name``: the task's own encoding of its frames."""
+    from teachrl.tasks import get_task
+
+    task = get_task(task_name)
+    if not task.observation_size:
+        raise UserError(f"no demonstration format for task {task_name!r}: it cannot store frames")
+    return FrameCodec(task.observation_size, task.encode_frame, task.decode_frame, task.action_size)
 
 
 # --------------------------------------------------------------------------------------------

@@ -60,6 +60,8 @@ class Task(Protocol):
     """Environment factories by name (``kinematic``, ``fetch``); the first is the cheap one."""
     default_env: str
     """The environment ``learn``, ``evaluate`` and ``teach`` use unless told otherwise."""
+    robot: str
+    """The environment that stands for the real robot (the paper's experiment runs on it)."""
     simulator: str
     """The cheap environment: scripted demonstrations and interleaved practice run on it."""
     vocabulary: Path | None
@@ -179,6 +181,11 @@ class BaseTask:
     def simulator(self) -> str:
         """By default the first environment is the cheap one."""
         return next(iter(self.envs))
+
+    @property
+    def robot(self) -> str:
+        """By default the last environment is the robot."""
+        return list(self.envs)[-1]
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an observation: by default the observation is already a mapping."""

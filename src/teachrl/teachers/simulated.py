@@ -165,7 +165,7 @@ class SimulatedTeacher(BaseFeedbackSource):
         if vocabulary is None:
             from teachrl.storage.vocabulary import load_vocabulary
 
-            vocabulary = load_vocabulary()
+            vocabulary = load_vocabulary(task.vocabulary)
         self.task = task
         self.rng = rng
         self.config = config or SimulatedTeacherConfig()

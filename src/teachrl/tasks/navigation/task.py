@@ -16,7 +16,7 @@ from teachrl.core.relational import Atom, RAction, RState
 from teachrl.tasks.base import BaseTask
 from teachrl.tasks.navigation import predicates as P
 from teachrl.tasks.navigation.envs import ANGLES, BEAMS, room_of
-from teachrl.tasks.navigation.rooms import RoomSource
+from teachrl.tasks.navigation.rooms import RoomSource, room_source
 
 
 class NavigationTask(BaseTask):
@@ -36,6 +36,8 @@ class NavigationTask(BaseTask):
     action_size = 2
 
     def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:
+        if not callable(rooms):
+            room_source(rooms)  # a bad family or room file fails now, in one line
         self.rooms = rooms
         self.envs: Mapping[str, Callable[..., gym.Env[Any, Any]]] = {
             "irsim": self._irsim,
@@ -49,6 +51,10 @@ class NavigationTask(BaseTask):
     @property
     def simulator(self) -> str:
         return "practice"
+
+    @property
+    def robot(self) -> str:
+        return "irsim"
 
     @property
     def vocabulary(self) -> Path:  # type: ignore[override]

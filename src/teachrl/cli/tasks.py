@@ -1,0 +1,56 @@
+"""The ``--task`` and ``--rooms`` options every task-aware command shares.
+
+``--task`` names a task in the registry (:data:`teachrl.tasks.TASKS`); each task has its own
+default ``--env`` (pick-and-place: ``kinematic``; navigation: ``irsim``). ``--rooms`` is the
+navigation task's: a room family (``plain``, ``furnished``, ``l-shaped``, ``many-doors``) or a
+room file (ir-sim world YAML with ``exits``; see ``docs/navigation.md``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import typer
+
+from teachrl.errors import UserError
+from teachrl.tasks import TASKS, Task, get_task
+
+TaskOption = Annotated[
+    str, typer.Option("--task", help=f"The task: {' or '.join(TASKS)}.")
+]
+EnvOption = Annotated[
+    str | None,
+    typer.Option(help="Environment (default: the task's; pickplace: kinematic, navigation: irsim)."),
+]
+RoomsOption = Annotated[
+    str | None,
+    typer.Option(
+        help="navigation: rooms to use, a family (plain, furnished, l-shaped, many-doors) or a "
+        "room file (.yaml)."
+    ),
+]
+
+
+def task_options(task: str, rooms: str | None) -> dict[str, Any]:
+    """The task's options from the flags (only a task with rooms takes ``--rooms``)."""
+    return {} if rooms is None else {"rooms": rooms}
+
+
+def task_and_env(
+    task: str, env: str | None, rooms: str | None, robot: bool = False
+) -> tuple[Task, str]:
+    """The task built from the flags (a bad ``--rooms`` fails here, in one line) and the
+    environment's name, checked: the task's default, or with ``robot`` the one that stands for
+    its real robot."""
+    try:
+        built = get_task(task, **task_options(task, rooms))
+    except UserError as exc:
+        if rooms is not None and "takes no option" in str(exc):
+            raise UserError(f"--rooms is not an option of task {task}") from None
+        raise
+    name = env or (built.robot if robot else built.default_env)
+    if name not in built.envs:
+        raise UserError(
+            f"task {built.name} has no environment {name!r}; choose from {', '.join(built.envs)}"
+        )
+    return built, name
