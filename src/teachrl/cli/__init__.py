@@ -8,8 +8,9 @@ directly. Errors a user can cause become a one-line message and exit code 2.
 from __future__ import annotations
 
 import functools
+import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 import typer
@@ -28,11 +29,15 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def user_errors(fn: F) -> F:
-    """Decorate a command so a :class:`UserError` prints one line and exits with code 2."""
+    """Decorate a command so a :class:`UserError` prints one line and exits with code 2; its
+    options are checked first by the one validation layer (:mod:`teachrl.cli.validate`)."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from teachrl.cli.validate import check_options
+
         try:
+            check_options(kwargs)
             return fn(*args, **kwargs)
         except UserError as exc:
             typer.secho(f"error: {exc}", err=True, fg="red")
@@ -59,11 +64,52 @@ def _load_commands() -> None:
 _load_commands()
 
 
-def main() -> None:
-    """Entry point: typer handles usage errors and exit codes; a stray :class:`UserError` (one
-    raised outside a ``user_errors`` command) still becomes a one-line message and exit 2."""
+def usage_error_line(exc: Any) -> str:
+    """A usage error of the parser (unknown option, missing value, ``--episodes ten``) as the one
+    ``error:`` line every other mistake gets, keeping the parser's closest-option suggestion."""
+    message = " ".join(str(exc.format_message()).split()).rstrip(".")
+    ctx = getattr(exc, "ctx", None)
+    where = f"{ctx.command_path}: " if ctx is not None else ""
+    hint = f"; see '{ctx.command_path} --help'" if ctx is not None else ""
+    return f"error: {where}{message}{hint}"
+
+
+def _interrupt_on_sigterm() -> None:
+    """SIGTERM (a scheduler, ``kill``) takes the same path as Ctrl-C: the commands that keep
+    work on an interrupt (``learn``, ``teach``) keep it on a SIGTERM too."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
     try:
-        app()
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (an embedding program): leave signals alone
+        pass
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point. Every mistake a user can make ends the same way: one ``error:`` line on
+    stderr and exit code 2, whether the parser finds it (an unknown option: typer's boxed panel
+    is replaced by the line, with its suggestion) or a command does (a :class:`UserError`).
+    Ctrl-C and SIGTERM exit with 130 after the command has said what it kept."""
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError
+
+    _interrupt_on_sigterm()
+    command = typer.main.get_command(app)
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        code = command.main(args=args, prog_name="teachrl", standalone_mode=False)
+    except NoArgsIsHelpError:  # the help was printed when the error was made
+        sys.exit(2)
+    except ClickException as exc:
+        typer.secho(usage_error_line(exc), err=True, fg="red")
+        sys.exit(2)
     except UserError as exc:
         typer.secho(f"error: {exc}", err=True, fg="red")
         sys.exit(2)
+    except (typer.Abort, KeyboardInterrupt):
+        typer.secho("error: interrupted", err=True, fg="red")
+        sys.exit(130)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    sys.exit(code if isinstance(code, int) else 0)

@@ -1,0 +1,169 @@
+"""The one validation layer for command-line options: no value reaches a library unchecked.
+
+Every command is decorated with :func:`teachrl.cli.user_errors`, which calls
+:func:`check_options` on the parsed options before the command runs. The rules are keyed by the
+option's name, so a new command with a ``--seed`` or ``--episodes`` gets them without a line of
+its own; every broken rule is a :class:`~teachrl.errors.UserError` (one ``error:`` line, exit 2).
+
+What a rule refuses is what would otherwise reach a library and fail there (numpy refuses a
+negative seed, SQLite an integer of 2^63 or more) or run for ever (``--episodes 10**12``,
+``--simulation-seconds inf``). Output paths and the terminal are checked by the commands that
+need them, before any work (:func:`check_output_file`, :func:`require_terminal`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from teachrl.errors import UserError
+
+INT_LIMIT = 2**63
+"""Integers must stay below this (SQLite's and numpy's 64-bit integers)."""
+MAX_EPISODES = 100_000
+"""More episodes than this in one command is a typo (the paper's runs take about a hundred)."""
+MAX_COUNT = 10_000
+"""Most demonstrations, repetitions or steps one command makes."""
+MAX_WORKERS = 256
+MAX_SECONDS = 24 * 3600.0
+"""Longest time a timing option may ask for (one day)."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """An inclusive range an option's number must lie in, and what the number is."""
+
+    low: float
+    high: float
+    what: str
+
+    def check(self, flag: str, value: Any) -> None:
+        """Raise a :class:`UserError` unless ``value`` (a number, or None) is in range."""
+        if value is None or isinstance(value, bool):
+            return
+        if isinstance(value, float) and not math.isfinite(value):
+            raise UserError(f"{flag} {value}: {self.what} must be a finite number")
+        if not self.low <= value <= self.high:
+            high = "2^63-1" if self.high == INT_LIMIT - 1 else f"{self.high:g}"
+            raise UserError(
+                f"{flag} {value}: {self.what} must be from {self.low:g} to {high}; give one in range"
+            )
+
+
+SEED = Range(0, INT_LIMIT - 1, "a seed")
+RULES: dict[str, Range] = {
+    "seed": SEED,
+    "session_id": Range(0, INT_LIMIT - 1, "a session id"),
+    "episodes": Range(0, MAX_EPISODES, "the number of episodes"),
+    "rl_episodes": Range(1, MAX_EPISODES, "the number of episodes"),
+    "test_episodes": Range(1, MAX_EPISODES, "the number of test episodes"),
+    "demos": Range(0, MAX_COUNT, "the number of demonstrations"),
+    "count": Range(1, MAX_COUNT, "the number of demonstrations"),
+    "reps": Range(1, MAX_COUNT, "the number of repetitions"),
+    "steps": Range(1, MAX_COUNT * 10, "the longest episode, in steps"),
+    "workers": Range(1, MAX_WORKERS, "the number of workers"),
+    "checkpoint_every": Range(1, MAX_EPISODES, "the checkpoint period, in episodes"),
+    "simulation_seconds": Range(0, 3600.0, "simulated practice per episode (seconds)"),
+    "ask_timeout": Range(0, MAX_SECONDS, "a timeout (seconds)"),
+}
+"""Rules by the option's Python name (``--rl-episodes`` is ``rl_episodes``)."""
+ANY_INT = Range(-(INT_LIMIT - 1), INT_LIMIT - 1, "an integer")
+ANY_FLOAT = Range(-math.inf, math.inf, "a number")
+
+
+def flag_of(name: str) -> str:
+    """The command-line spelling of an option's Python name."""
+    return "--" + name.replace("_", "-")
+
+
+def check_options(options: dict[str, Any]) -> None:
+    """Check every option a command was given against :data:`RULES` (and, for every number,
+    that it is finite and fits in 64 bits).
+
+    Raises:
+        UserError: naming the option, its value and the range it must be in.
+    """
+    for name, value in options.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        rule = RULES.get(name, ANY_INT if isinstance(value, int) else ANY_FLOAT)
+        rule.check(flag_of(name), value)
+
+
+def check_seed(value: int, flag: str = "--seed") -> int:
+    """``value`` if it is a seed numpy and SQLite accept (for seeds read from files, options)."""
+    SEED.check(flag, value)
+    return value
+
+
+def check_output_file(path: Path | None, flag: str = "--out") -> None:
+    """Refuse, before any work, an output file that could not be written afterwards.
+
+    An empty name, an existing directory, a device or other non-regular file, or a directory
+    that cannot be created or written to: learning for an hour and then failing to save is the
+    loss this prevents. A symbolic link to a regular file is written through (its target is
+    replaced, the link kept).
+
+    Raises:
+        UserError: naming the path and what to give instead.
+    """
+    if path is None:
+        return
+    if str(path).strip() == "" or str(path) == ".":
+        raise UserError(f"{flag}: an empty file name; give a file such as policy.json")
+    target = path.resolve() if path.is_symlink() else path
+    if target.is_dir():
+        raise UserError(f"{flag} {path}: is a directory; give a file name inside it")
+    if target.exists() and not target.is_file():
+        raise UserError(f"{flag} {path}: not a regular file (a device?); give a file name")
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: {parent} is not a directory; give another path")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: {parent} is not writable; give another path")
+    if target.exists() and not os.access(target, os.W_OK):
+        raise UserError(f"{flag} {path}: the file is not writable; give another path")
+
+
+def check_output_dir(path: Path, flag: str = "--out") -> None:
+    """Refuse an output directory whose place cannot be written (checked before the work).
+
+    Raises:
+        UserError: an empty name, a path under a file, or an unwritable parent.
+    """
+    if str(path).strip() == "":
+        raise UserError(f"{flag}: an empty directory name; give a directory to create")
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{flag} {path}: exists and is not a directory; give another path")
+    parent = path.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: {parent} is not a directory; give another path")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: {parent} is not writable; give another path")
+
+
+def require_terminal(what: str, isatty: Callable[[], bool] | None = None) -> None:
+    """Refuse to read keys from a stdin that is not a terminal (a pipe, a file, /dev/null):
+    the session would wait on every question in silence.
+
+    Raises:
+        UserError: saying that ``what`` needs a terminal.
+    """
+    try:
+        interactive = isatty() if isatty is not None else sys.stdin.isatty()
+    except (AttributeError, ValueError, OSError):
+        interactive = False
+    if not interactive:
+        raise UserError(
+            f"{what} reads your keys: stdin is not a terminal; run it in a terminal "
+            "(not through a pipe or a file)"
+        )
