@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 from teachrl.core.qtable import QTable
 from teachrl.errors import UserError
-from teachrl.storage.files import write_text_atomic
+from teachrl.storage.files import read_json, write_text_atomic
 from teachrl.tasks.base import Task
 
 FORMAT = "teachrl-policy"
@@ -85,23 +86,14 @@ def read_policy_document(path: str | Path) -> dict[str, Any]:
         UserError: missing or unreadable file, not JSON, not a policy, or a newer version.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such policy file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read the policy ({exc})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise UserError(
-            f"{path}: corrupt policy file (not JSON: {exc.msg} at line {exc.lineno})"
-        ) from None
+    doc = read_json(path, "policy file")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise UserError(f'{path}: not a teachrl policy file (no "format": "{FORMAT}")')
     version = doc.get("version")
     if not isinstance(version, int) or isinstance(version, bool):
         raise UserError(f"{path}: corrupt policy file (bad version {version!r})")
+    if version < 1:
+        raise UserError(f"{path}: corrupt policy file (version {version}; versions start at 1)")
     if version > VERSION:
         raise UserError(
             f"{path}: policy format version {version} is newer than this teachrl reads "
@@ -129,11 +121,34 @@ def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
     meta = doc.get("meta", {})
     try:
         table = QTable.from_dict(doc["table"])
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         raise UserError(f"{path}: corrupt policy table ({type(exc).__name__}: {exc})") from None
     if not isinstance(meta, dict):
         raise UserError(f"{path}: corrupt policy file (meta is not an object)")
+    check_table(table, task, path)
     return table, meta
+
+
+def check_table(table: QTable, task: Task, path: str | Path) -> None:
+    """Refuse a table a policy file should never hold: a Q-value that is not finite (NaN would
+    make every greedy choice arbitrary) or an r-action the task cannot execute.
+
+    Raises:
+        UserError: naming the file, the r-state and the r-action.
+    """
+    known = {a.atom.name for a in task.actions}
+    for rstate in table.states():
+        for raction, q in table.row(rstate).items():
+            if not math.isfinite(q):
+                raise UserError(
+                    f"{path}: corrupt policy table (Q = {q} for {raction} in {rstate}); "
+                    "learn the policy again"
+                )
+            if known and raction.atom.name not in known:
+                raise UserError(
+                    f"{path}: corrupt policy table (r-action {raction} is none of task "
+                    f"{task.name}'s: {', '.join(sorted(known))})"
+                )
 
 
 def load_policy_file(path: str | Path) -> tuple[Task, QTable, dict[str, Any]]:
