@@ -17,6 +17,7 @@ it or write another language without touching code.
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 from collections.abc import Iterator, Mapping
@@ -36,6 +37,8 @@ class MeaningKind(StrEnum):
 
 
 CONTROLS = ("stop", "undo")
+MAX_REWARD = 1e6
+"""A qualifier's reward beyond this (or NaN, or infinite) would swamp every Q-value."""
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,10 @@ def _entry(raw: Mapping[str, Any], where: str) -> Meaning:
         reward = raw.get("reward")
         if isinstance(reward, bool) or not isinstance(reward, (int, float)):
             raise VocabularyError(f"{where}: a qualifier needs a numeric 'reward'")
+        if not math.isfinite(reward) or abs(reward) > MAX_REWARD:
+            raise VocabularyError(
+                f"{where}: 'reward' must be a finite number within +-{MAX_REWARD:g}, not {reward}"
+            )
         return Meaning(normalize_phrase(phrase), kind, reward=float(reward), key=key)
     if kind is MeaningKind.COMMAND:
         command = raw.get("command")

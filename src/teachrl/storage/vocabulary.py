@@ -6,8 +6,15 @@ from importlib import resources
 from pathlib import Path
 
 from teachrl.core.vocabulary import Vocabulary, VocabularyError, parse_vocabulary
+from teachrl.errors import UserError
 
 DEFAULT_VOCABULARY = "vocabulary.en.toml"
+
+
+class VocabularyFileError(VocabularyError, UserError):
+    """A vocabulary file that cannot be used: still a :class:`VocabularyError` for the code that
+    catches those, and a :class:`UserError` so that wherever it is loaded from (``--vocabulary``,
+    ``--teacher-option vocabulary=FILE``) it is one ``error:`` line."""
 
 
 def default_vocabulary_text() -> str:
@@ -26,9 +33,13 @@ def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
     p = Path(path)
     try:
         text = p.read_text("utf-8")
+    except UnicodeDecodeError:
+        raise VocabularyFileError(f"{p}: not a vocabulary file (not UTF-8 text)") from None
     except OSError as exc:
-        raise VocabularyError(f"cannot read vocabulary {p}: {exc.strerror}") from None
+        raise VocabularyFileError(f"cannot read vocabulary {p}: {exc.strerror}") from None
     try:
         return parse_vocabulary(text)
     except VocabularyError as exc:
-        raise VocabularyError(f"{p}: {exc}") from None
+        raise VocabularyFileError(f"{p}: {exc}") from None
+    except RecursionError:
+        raise VocabularyFileError(f"{p}: not a vocabulary file (nested too deep)") from None
