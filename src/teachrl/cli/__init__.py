@@ -7,6 +7,7 @@ directly. Errors a user can cause become a one-line message and exit code 2.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import signal
 import sys
@@ -81,10 +82,9 @@ def _interrupt_on_sigterm() -> None:
     def handler(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
-    try:
+    # Not the main thread (an embedding program): signals are left alone.
+    with contextlib.suppress(ValueError):
         signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread (an embedding program): leave signals alone
-        pass
 
 
 def main(argv: Sequence[str] | None = None) -> None:

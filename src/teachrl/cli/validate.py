@@ -51,7 +51,8 @@ class Range:
         if not self.low <= value <= self.high:
             high = "2^63-1" if self.high == INT_LIMIT - 1 else f"{self.high:g}"
             raise UserError(
-                f"{flag} {value}: {self.what} must be from {self.low:g} to {high}; give one in range"
+                f"{flag} {value}: {self.what} must be from {self.low:g} to {high}; "
+                "give one in range"
             )
 
 

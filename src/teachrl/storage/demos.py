@@ -33,7 +33,6 @@ import json
 import math
 import os
 import re
-import secrets
 import shutil
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -46,6 +45,7 @@ import numpy as np
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.errors import UserError
+from teachrl.storage.files import staging_path, sweep_staging
 
 FORMAT_VERSION = 1
 """Version of teachrl's layout inside the Minari dataset (metadata key ``teachrl_format``)."""
@@ -194,10 +194,15 @@ def save_demonstrations(
     observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(codec.size,), dtype=np.float64)
     action_space = gym.spaces.Box(-1.0, 1.0, shape=(codec.action_size,), dtype=np.float64)
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Not mkdtemp: its directories are private (0700); mkdir lets the umask decide.
-    staging = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    staging.mkdir()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # What a killed save left beside its target (tens of MB each) goes before a new one.
+        sweep_staging(path.parent)
+        # Not mkdtemp: its directories are private (0700); mkdir lets the umask decide.
+        staging = staging_path(path)
+        staging.mkdir()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write the dataset ({exc.strerror or exc})") from None
     try:
         storage = MinariStorage.new(
             staging / DATA_DIR,
@@ -253,19 +258,47 @@ def _data_path(path: Path) -> Path:
 def _open_dataset(path: Path) -> tuple[Any, dict[str, Any]]:
     from minari import MinariDataset
 
+    from teachrl.storage.files import read_json
+
     data_path = _data_path(path)
+    # Minari reads metadata.json itself and fails on a hand-edited one with whatever error the
+    # first bad key gives; reading it first turns every such file into one line.
+    raw = read_json(data_path / "metadata.json", "demonstration dataset")
+    if not isinstance(raw, dict):
+        raise UserError(f"{path}: corrupt demonstration dataset (metadata.json is not an object)")
+    for key in ("total_episodes", "total_steps"):
+        value = raw.get(key)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            raise UserError(
+                f"{path}: corrupt demonstration dataset ({key} is {value!r}, not a count)"
+            )
     try:
         dataset = MinariDataset(data_path)
         metadata = dict(dataset.storage.metadata)
-    except (ValueError, KeyError, OSError, AssertionError, json.JSONDecodeError) as exc:
-        raise UserError(f"{path}: not a readable Minari dataset ({exc})") from None
+    except Exception as exc:
+        raise UserError(
+            f"{path}: not a readable Minari dataset ({type(exc).__name__}: {exc})".splitlines()[0]
+        ) from None
     version = metadata.get("teachrl_format", FORMAT_VERSION)
-    if not isinstance(version, int) or version > FORMAT_VERSION:
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise UserError(f"{path}: corrupt demonstration dataset (format version {version!r})")
+    if version > FORMAT_VERSION:
         raise UserError(
             f"{path}: demonstration format {version} is newer than this teachrl reads "
             f"({FORMAT_VERSION}); upgrade teachrl"
         )
     return dataset, metadata
+
+
+def _dataset_meta(path: Path, raw: Any, what: str) -> dict[str, Any]:
+    """The JSON object a dataset keeps as text (its own meta, an episode's meta)."""
+    from teachrl.storage.files import parse_json
+
+    text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else str(raw)
+    meta = parse_json(text, f"{path}: {what}", "demonstration dataset")
+    if not isinstance(meta, dict):
+        raise UserError(f"{path}: corrupt demonstration dataset ({what} is not an object)")
+    return meta
 
 
 def dataset_info(path: str | Path) -> DatasetInfo:
@@ -278,8 +311,35 @@ def dataset_info(path: str | Path) -> DatasetInfo:
         str(metadata.get("teachrl_env", "unknown")),
         int(dataset.total_episodes),
         int(dataset.total_steps),
-        json.loads(metadata.get("teachrl_meta", "{}")),
+        _dataset_meta(path, metadata.get("teachrl_meta", "{}"), "teachrl_meta"),
     )
+
+
+def check_episode(
+    where: str, observations: np.ndarray, actions: np.ndarray, times: np.ndarray, codec: FrameCodec
+) -> None:
+    """The rules every stored demonstration obeys, as the CSV reader applies them: one more
+    observation than actions, the task's widths, as many times as observations, finite numbers
+    and time that advances.
+
+    Raises:
+        UserError: naming the episode and the broken rule.
+    """
+    problem = None
+    if observations.ndim != 2 or observations.shape[1] != codec.size:
+        problem = f"observations of shape {observations.shape}, not (n, {codec.size})"
+    elif actions.ndim != 2 or actions.shape[1] != codec.action_size:
+        problem = f"actions of shape {actions.shape}, not (n, {codec.action_size})"
+    elif len(observations) != len(actions) + 1 or len(actions) == 0:
+        problem = f"{len(observations)} observations for {len(actions)} actions"
+    elif times.shape != (len(observations),):
+        problem = f"{times.size} times for {len(observations)} observations"
+    elif not (np.isfinite(observations).all() and np.isfinite(actions).all()):
+        problem = "observations or actions that are not finite numbers"
+    elif not np.isfinite(times).all() or (np.diff(times) <= 0).any():
+        problem = "times that are not finite or do not advance"
+    if problem is not None:
+        raise UserError(f"{where}: corrupt demonstration ({problem})")
 
 
 def _load_dataset(path: Path) -> list[Trace]:
@@ -290,22 +350,30 @@ def _load_dataset(path: Path) -> list[Trace]:
     try:
         episode_meta = list(dataset.storage.get_episode_metadata(range(n)))
         episodes = list(dataset.storage.get_episodes(range(n)))
-    except (KeyError, OSError, ValueError) as exc:
-        raise UserError(f"{path}: corrupt demonstration dataset ({exc})") from None
+    except Exception as exc:
+        message = f"{path}: corrupt demonstration dataset ({type(exc).__name__}: {exc})"
+        raise UserError(message.splitlines()[0]) from None
+    if len(episodes) != n or len(episode_meta) != n:
+        raise UserError(f"{path}: corrupt demonstration dataset (fewer episodes than {n})")
     traces = []
-    for episode, attrs in zip(episodes, episode_meta, strict=True):
-        observations = np.asarray(episode["observations"], dtype=np.float64)
-        actions = np.asarray(episode["actions"], dtype=np.float64)
-        infos = episode.get("infos") or {}
-        times = (
-            [float(t) for t in infos["time"]]
-            if "time" in infos
-            else [float(i) for i in range(len(observations))]
-        )
-        frames = [codec.decode(obs, t) for obs, t in zip(observations, times, strict=True)]
-        raw_meta = attrs.get(META_ATTR, "{}")
-        meta = json.loads(raw_meta.decode() if isinstance(raw_meta, bytes) else str(raw_meta))
-        traces.append(Trace(frames, [a.copy() for a in actions], times, meta))
+    for number, (episode, attrs) in enumerate(zip(episodes, episode_meta, strict=True)):
+        where = f"{path} episode {number}"
+        try:
+            observations = np.asarray(episode["observations"], dtype=np.float64)
+            actions = np.asarray(episode["actions"], dtype=np.float64)
+            infos = episode.get("infos") or {}
+            times = (
+                np.asarray(infos["time"], dtype=np.float64)
+                if "time" in infos
+                else np.arange(len(observations), dtype=np.float64)
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise UserError(f"{where}: corrupt demonstration ({exc})") from None
+        check_episode(where, observations, actions, times, codec)
+        time_list = [float(t) for t in times]
+        frames = [codec.decode(obs, t) for obs, t in zip(observations, time_list, strict=True)]
+        meta = _dataset_meta(path, attrs.get(META_ATTR, "{}"), f"episode {number} meta")
+        traces.append(Trace(frames, [a.copy() for a in actions], time_list, meta))
     return traces
 
 

@@ -162,7 +162,9 @@ def parse_json(text: str, where: str, what: str = "file") -> Any:
     naming ``where``: broken JSON, JSON nested deeper than :data:`MAX_JSON_DEPTH`, or numbers
     Python cannot hold."""
     if len(text) > 1000 and not _depth_ok(text):
-        raise UserError(f"{where}: corrupt {what} (JSON nested deeper than {MAX_JSON_DEPTH} levels)")
+        raise UserError(
+            f"{where}: corrupt {what} (JSON nested deeper than {MAX_JSON_DEPTH} levels)"
+        )
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -170,7 +172,9 @@ def parse_json(text: str, where: str, what: str = "file") -> Any:
             f"{where}: corrupt {what} (not JSON: {exc.msg} at line {exc.lineno})"
         ) from None
     except (RecursionError, ValueError) as exc:
-        raise UserError(f"{where}: corrupt {what} (unreadable JSON: {type(exc).__name__})") from None
+        raise UserError(
+            f"{where}: corrupt {what} (unreadable JSON: {type(exc).__name__})"
+        ) from None
 
 
 def read_json(path: str | Path, what: str = "file") -> Any:
