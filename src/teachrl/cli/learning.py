@@ -22,7 +22,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
-from teachrl.core.rq import RQConfig
+from teachrl.cli.validate import check_output_file, require_terminal
+from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import EpisodeReport
@@ -117,13 +118,20 @@ def open_recorder(record: bool, store: Path | None, meta: dict[str, Any]) -> Any
 
 
 def learn_with_progress(
-    config: LearnConfig, console: Console, record: bool = False, store: Path | None = None
+    config: LearnConfig,
+    console: Console,
+    record: bool = False,
+    store: Path | None = None,
+    learner: RQLearner | None = None,
+    after_episode: Callable[[EpisodeReport], None] | None = None,
 ) -> LearnResult:
     """:func:`learn` with a progress bar on ``console``, recording the session if ``record``
-    (to ``store``, or the default session store)."""
+    (to ``store``, or the default session store), training ``learner`` when given and calling
+    ``after_episode`` once each episode is recorded (checkpoints)."""
     moving = MovingSuccess()
     meta = {"command": "learn", **_jsonable(dataclasses.asdict(config))}
     recorder = open_recorder(record, store, meta)
+    finished = False
     try:
         with progress_bar(console, config.episodes, f"learning ({config.condition})") as advance:
 
@@ -131,16 +139,21 @@ def learn_with_progress(
                 rate = moving.add(report.success)
                 if recorder is not None:
                     recorder.on_episode(report)
+                if after_episode is not None:
+                    after_episode(report)
                 advance(f"success {rate:.0%} (last {SUCCESS_WINDOW})")
 
-            return learn(
+            result = learn(
                 config,
                 on_episode=on_episode,
                 on_step=recorder.on_step if recorder is not None else None,
+                learner=learner,
             )
+            finished = True
+            return result
     finally:
         if recorder is not None:
-            recorder.close()
+            recorder.close(interrupted=not finished)
 
 
 def _jsonable(value: Any) -> Any:
@@ -190,6 +203,83 @@ def policy_meta(config: LearnConfig, result: LearnResult) -> dict[str, Any]:
     }
 
 
+CHECKPOINT_EVERY = 10
+"""Episodes between two saves of the policy learned so far (``learn --checkpoint-every``)."""
+
+
+class Checkpoints:
+    """The policy learned so far, kept in the ``--out`` file while ``learn`` runs: every
+    ``every`` episodes and on an interrupt, marked ``complete: false`` with the episodes done,
+    so ``learn --resume`` continues from it.
+
+    Args:
+        out: the policy file.
+        config: the whole run's config (its ``episodes`` is the total, resumed or not).
+        learner: the learner being trained.
+        every: episodes between saves.
+        done: episodes already done before this invocation (resumed).
+    """
+
+    def __init__(
+        self, out: Path, config: LearnConfig, learner: RQLearner, every: int, done: int = 0
+    ) -> None:
+        self.out, self.config, self.learner, self.every = out, config, learner, every
+        self.done = done
+        self.saved_at = done
+        self.task = get_task(config.task)
+
+    def after_episode(self, report: EpisodeReport) -> None:
+        """Count the episode; save when the period is reached."""
+        self.done += 1
+        if self.done - self.saved_at >= self.every:
+            self.save()
+
+    def save(self) -> Path:
+        """Write the policy so far (atomically) and return its path."""
+        meta = {
+            "condition": self.config.condition,
+            "env": self.config.env,
+            "seed": self.config.seed,
+            "episodes": self.config.episodes,
+            "episodes_done": self.done,
+            "complete": False,
+            "teacher": self.config.teacher,
+        }
+        self.saved_at = self.done
+        return save_policy(self.out, self.learner.table, self.task, meta)
+
+
+def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int]:
+    """The learner and episodes done of the checkpoint in ``out`` (``learn --resume``).
+
+    Raises:
+        UserError: no checkpoint there, one of another run (condition, env, seed), or a
+            finished one.
+    """
+    from teachrl.storage.policies import load_policy
+
+    if not out.exists():
+        raise UserError(f"--resume: {out} does not exist; run learn without --resume first")
+    table, meta = load_policy(out, get_task(config.task))
+    if meta.get("complete", True) is not False:
+        raise UserError(f"--resume: {out} holds a finished policy; nothing to resume")
+    for key in ("condition", "env", "seed"):
+        if meta.get(key) != getattr(config, key):
+            raise UserError(
+                f"--resume: {out} was learned with --{key} {meta.get(key)}, not "
+                f"{getattr(config, key)}; resume with the same options"
+            )
+    done = meta.get("episodes_done")
+    if not isinstance(done, int) or isinstance(done, bool) or done < 0:
+        raise UserError(f"--resume: {out} has no valid episodes_done; run learn again")
+    if done >= config.episodes:
+        raise UserError(
+            f"--resume: {out} already has {done} of --episodes {config.episodes}; "
+            "give more --episodes"
+        )
+    return RQLearner(config.rq, table), done
+
+
 # Flag values are checked by the configs, not by click, so that every bad value a user can type
 # reads the same way: one line "error: ..." and exit code 2.
 def make_learn_config(**fields: Any) -> LearnConfig:
@@ -231,8 +321,18 @@ def learn_command(
         float, typer.Option(help="Simulated practice per episode (robot seconds).")
     ] = 4.0,
     blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume", help="Continue the interrupted run whose policy so far is in --out."
+        ),
+    ] = False,
+    checkpoint_every: Annotated[
+        int, typer.Option(help="Save the policy so far to --out every this many episodes.")
+    ] = CHECKPOINT_EVERY,
 ) -> None:
-    """Learn a task on a robot environment and save the policy."""
+    """Learn a task on a robot environment and save the policy (kept as it goes: Ctrl-C or
+    SIGTERM saves what was learned, and --resume continues it)."""
     config = make_learn_config(
         env=env,
         condition=condition,
@@ -250,10 +350,35 @@ def learn_command(
         raise UserError(
             f"task {task.name} has no environment {env!r}; choose from {', '.join(task.envs)}"
         )
+    check_output_file(out)
+    if config.teacher == "keyboard":
+        require_terminal("learn --teacher keyboard")
+    learner, done = resume_point(out, config) if resume else (RQLearner(config.rq), 0)
+    checkpoints = Checkpoints(out, config, learner, checkpoint_every, done)
     console = Console(stderr=True)
-    result = learn_with_progress(config, console, record=not no_record, store=store)
+    try:
+        result = learn_with_progress(
+            dataclasses.replace(config, episodes=config.episodes - done),
+            console,
+            record=not no_record,
+            store=store,
+            learner=learner,
+            after_episode=checkpoints.after_episode,
+        )
+    except (KeyboardInterrupt, UserError) as exc:
+        checkpoints.save()
+        kept = (
+            f"the policy after {checkpoints.done} of {config.episodes} episodes is saved to "
+            f"{out}; continue with the same command and --resume"
+        )
+        if isinstance(exc, UserError):
+            raise UserError(f"{exc}; {kept}") from None
+        typer.secho(f"interrupted: {kept}", err=True, fg="yellow")
+        raise typer.Exit(130) from None
     Console().print(summary_table(result))
-    path = save_policy(out, result.learner.table, result.task, policy_meta(config, result))
+    meta = policy_meta(config, result)
+    meta.update(episodes_done=config.episodes, complete=True)
+    path = save_policy(out, result.learner.table, result.task, meta)
     typer.echo(f"policy saved to {path}")
 
 

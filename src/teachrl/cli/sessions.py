@@ -41,6 +41,7 @@ def sessions_table(rows: list[dict[str, Any]], title: str) -> Table:
         "episodes",
         "success",
         "events",
+        "status",
     ):
         table.add_column(column)
     for r in rows:
@@ -55,6 +56,7 @@ def sessions_table(rows: list[dict[str, Any]], title: str) -> Table:
             str(r["episodes"]),
             success,
             str(r["events"]),
+            str(r.get("status", "-")),
         )
     return table
 

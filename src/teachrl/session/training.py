@@ -148,6 +148,7 @@ def learn(
     demonstrations: Sequence[Trace] | None = None,
     on_step: Callable[[StepReport], None] | None = None,
     teacher: FeedbackSource | None = None,
+    learner: RQLearner | None = None,
 ) -> LearnResult:
     """Learn ``config.task`` under ``config.condition``; see :class:`LearnConfig`.
 
@@ -157,15 +158,19 @@ def learn(
         demonstrations: traces to use instead of loading or making them.
         on_step: called after every step of a real episode (session records, live views).
         teacher: a ready teacher (keyboard, speech) instead of one built from ``config.teacher``.
+        learner: the learner to train (the caller keeps it, to save what was learned if the run
+            is interrupted); one whose table is not empty (a resumed policy) already holds its
+            demonstrations and is not seeded with them again.
     """
     start = wallclock.perf_counter()
     condition = get_condition(config.condition)
     task = get_task(config.task)
     seeds = np.random.SeedSequence(config.seed).spawn(4)
     demo_rng, learn_rng, sim_rng, teacher_rng = (np.random.default_rng(s) for s in seeds)
-    learner = RQLearner(config.rq)
+    resumed = learner is not None and len(learner.table) > 0
+    learner = learner if learner is not None else RQLearner(config.rq)
     traces: list[Trace] = []
-    if condition.demonstrations:
+    if condition.demonstrations and not resumed:
         traces = (
             list(demonstrations)
             if demonstrations is not None

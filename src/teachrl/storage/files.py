@@ -32,7 +32,8 @@ def staging_path(path: Path) -> Path:
     return path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this machine (this process counts as alive)."""
     if pid == os.getpid():
         return True
     try:
@@ -55,7 +56,7 @@ def sweep_staging(directory: str | Path) -> list[Path]:
         return removed
     for entry in entries:
         match = STAGING.match(entry.name)
-        if match is None or _alive(int(match.group(1))):
+        if match is None or process_alive(int(match.group(1))):
             continue
         with contextlib.suppress(OSError):
             if entry.is_dir() and not entry.is_symlink():

@@ -13,17 +13,23 @@ The database (stdlib :mod:`sqlite3`, WAL mode, so a reader never blocks the writ
 - ``credits``: the steps a qualifier was credited to, with their weights and Q changes (an undo
   event points at the event it cancelled).
 
-Rows are committed once per episode, so a killed process loses at most the episode in progress.
+Rows are committed after every step that brought feedback and after every episode, so a killed
+process loses no event it had shown and no episode it had finished. A session that did not end
+normally (Ctrl-C, SIGTERM, kill -9) is listed as interrupted. A database locked by another
+program is waited for (see :data:`LOCK_PATIENCE`), not a reason to lose a learning run.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import json
+import os
 import sqlite3
+import time as wallclock
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, TypeVar
 
 from teachrl.core.shaping import Credit
 from teachrl.core.vocabulary import MeaningKind
@@ -33,6 +39,36 @@ from teachrl.teachers.protocol import FeedbackEvent
 
 SCHEMA_VERSION = 1
 """Stored in ``PRAGMA user_version``; a newer database is refused."""
+LOCK_PATIENCE = 600.0
+"""Seconds a write waits, in all, for a database another program holds locked."""
+
+T = TypeVar("T")
+
+
+def retry_locked(write: Callable[[], T], patience: float | None = None) -> T:
+    """Run ``write`` (which ends in a commit) until the database is not locked by another
+    program; SQLite's own busy timeout covers short locks, this the long ones.
+
+    Raises:
+        UserError: still locked after ``patience`` seconds (default :data:`LOCK_PATIENCE`).
+    """
+    limit = LOCK_PATIENCE if patience is None else patience
+    start = wallclock.monotonic()
+    delay = 0.05
+    while True:
+        try:
+            return write()
+        except sqlite3.OperationalError as exc:
+            text = str(exc)
+            if "locked" not in text and "busy" not in text:
+                raise
+            if wallclock.monotonic() - start > limit:
+                raise UserError(
+                    f"session records locked by another program for {limit:.0f} s; "
+                    "close it and run again"
+                ) from None
+            wallclock.sleep(delay)
+            delay = min(delay * 2, 1.0)
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -110,7 +146,7 @@ def connect(path: str | Path, create: bool = True) -> sqlite3.Connection:
     try:
         if create:
             path.parent.mkdir(parents=True, exist_ok=True)
-        conn = sqlite3.connect(path, timeout=30.0)
+        conn = sqlite3.connect(path, timeout=5.0)
         conn.row_factory = sqlite3.Row
         version = conn.execute("PRAGMA user_version").fetchone()[0]
         if version > SCHEMA_VERSION:
@@ -119,10 +155,17 @@ def connect(path: str | Path, create: bool = True) -> sqlite3.Connection:
                 f"{path}: session records of a newer teachrl (schema {version}); upgrade teachrl"
             )
         if create:
-            conn.execute("PRAGMA journal_mode=WAL")
-            conn.executescript(_SCHEMA)
-            conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
-            conn.commit()
+
+            def initialize() -> None:
+                conn.execute("PRAGMA journal_mode=WAL")
+                conn.executescript(_SCHEMA)
+                conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+                conn.commit()
+
+            retry_locked(initialize)
+            # WAL with NORMAL keeps every commit through a killed process (not a power cut),
+            # and makes a commit per feedback event cheap.
+            conn.execute("PRAGMA synchronous=NORMAL")
         else:
             conn.execute("SELECT 1 FROM sessions LIMIT 1")
     except sqlite3.DatabaseError as exc:
@@ -151,23 +194,28 @@ class SessionRecorder:
 
     def __init__(self, path: str | Path | None = None, meta: dict[str, Any] | None = None) -> None:
         self.path = Path(path) if path is not None else default_store()
-        meta = dict(meta or {})
+        meta = {**dict(meta or {}), "pid": os.getpid()}
         self._conn = connect(self.path)
         seed = meta.get("seed")
-        cursor = self._conn.execute(
-            "INSERT INTO sessions (started, command, condition, env, seed, meta)"
-            " VALUES (?, ?, ?, ?, ?, ?)",
-            (
-                _now(),
-                meta.get("command"),
-                meta.get("condition"),
-                meta.get("env"),
-                int(seed) if isinstance(seed, int) else None,
-                _json(meta),
-            ),
+        row = (
+            _now(),
+            meta.get("command"),
+            meta.get("condition"),
+            meta.get("env"),
+            int(seed) if isinstance(seed, int) and 0 <= seed < 2**63 else None,
+            _json(meta),
         )
-        self._conn.commit()
-        self.session_id = int(cursor.lastrowid or 0)
+
+        def insert() -> int:
+            cursor = self._conn.execute(
+                "INSERT INTO sessions (started, command, condition, env, seed, meta)"
+                " VALUES (?, ?, ?, ?, ?, ?)",
+                row,
+            )
+            self._conn.commit()
+            return int(cursor.lastrowid or 0)
+
+        self.session_id = retry_locked(insert)
         self._closed = False
         self._episode = -1
         self._step_at: dict[float, int] = {}
@@ -184,12 +232,34 @@ class SessionRecorder:
             self._step_at = {}
         self._step_at[round(report.time, 6)] = report.step
         credits = list(report.credits)
-        for event in report.events:
-            credit = self._credit_for(event, credits)
-            self._write_event(report, event, credit)
+        if not report.events:
+            return
+        state = (self._newest_credit, dict(self._event_of_credit), self.events)
+
+        def write() -> None:
+            # A retry after a lock starts the step again from the state before it.
+            self._newest_credit, self._event_of_credit, self.events = (
+                state[0],
+                dict(state[1]),
+                state[2],
+            )
+            pending = list(credits)
+            try:
+                for event in report.events:
+                    credit = self._credit_for(event, pending)
+                    self._write_event(report, event, credit)
+                self._conn.commit()  # an event shown to the teacher is on disk
+            except sqlite3.OperationalError:
+                self._conn.rollback()
+                raise
+
+        retry_locked(write)
 
     def on_episode(self, report: EpisodeReport) -> None:
-        """Write the episode's summary and commit everything since the last episode."""
+        """Write the episode's summary and commit it."""
+        retry_locked(lambda: self._write_episode(report))
+
+    def _write_episode(self, report: EpisodeReport) -> None:
         self._conn.execute(
             "INSERT OR REPLACE INTO episodes (session_id, episode, steps, robot_time, wall_time,"
             " reward, task_reward, success, outcome, stopped, interventions, new_states)"
@@ -211,14 +281,25 @@ class SessionRecorder:
         )
         self._conn.commit()
 
-    def close(self) -> None:
-        """Mark the session ended and close the database (idempotent)."""
+    def close(self, interrupted: bool = False) -> None:
+        """Mark the session ended (``interrupted``: by Ctrl-C, SIGTERM or an error) and close
+        the database (idempotent)."""
         if self._closed:
             return
         self._closed = True
-        self._conn.execute("UPDATE sessions SET ended = ? WHERE id = ?", (_now(), self.session_id))
-        self._conn.commit()
-        self._conn.close()
+
+        def end() -> None:
+            self._conn.execute(
+                "UPDATE sessions SET ended = ?,"
+                " meta = json_set(meta, '$.status', ?) WHERE id = ?",
+                (_now(), "interrupted" if interrupted else "finished", self.session_id),
+            )
+            self._conn.commit()
+
+        try:
+            retry_locked(end)
+        finally:
+            self._conn.close()
 
     def __enter__(self) -> SessionRecorder:
         return self
@@ -229,7 +310,7 @@ class SessionRecorder:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        self.close(interrupted=exc_type is not None)
 
     # -- internals -------------------------------------------------------------------------
     def _credit_for(self, event: FeedbackEvent, credits: list[Credit]) -> Credit | None:
@@ -317,12 +398,37 @@ def list_sessions(path: str | Path | None = None) -> list[dict[str, Any]]:
             "SELECT s.id, s.started, s.ended, s.command, s.condition, s.env, s.seed,"
             " (SELECT COUNT(*) FROM episodes e WHERE e.session_id = s.id) AS episodes,"
             " (SELECT AVG(success) FROM episodes e WHERE e.session_id = s.id) AS success,"
-            " (SELECT COUNT(*) FROM events v WHERE v.session_id = s.id) AS events"
+            " (SELECT COUNT(*) FROM events v WHERE v.session_id = s.id) AS events,"
+            " s.meta AS meta"
             " FROM sessions s ORDER BY s.id DESC"
         ).fetchall()
     finally:
         conn.close()
-    return [dict(r) for r in rows]
+    sessions = []
+    for r in rows:
+        d = dict(r)
+        d["status"] = session_status(d["ended"], d.pop("meta"))
+        sessions.append(d)
+    return sessions
+
+
+def session_status(ended: str | None, meta_text: str | None) -> str:
+    """``finished``, ``interrupted`` (Ctrl-C, SIGTERM, an error, or a process that died) or
+    ``running`` (not ended, and the process that records it is alive)."""
+    from teachrl.storage.files import process_alive
+
+    try:
+        meta = json.loads(meta_text or "{}")
+    except ValueError:
+        meta = {}
+    if not isinstance(meta, dict):
+        meta = {}
+    if ended is not None:
+        return "interrupted" if meta.get("status") == "interrupted" else "finished"
+    pid = meta.get("pid")
+    if isinstance(pid, int) and pid > 0 and process_alive(pid):
+        return "running"
+    return "interrupted"
 
 
 def load_session(session_id: int, path: str | Path | None = None) -> dict[str, Any]:
@@ -337,6 +443,7 @@ def load_session(session_id: int, path: str | Path | None = None) -> dict[str, A
         if row is None:
             raise UserError(f"no session {session_id} in {path or default_store()}")
         session = dict(row)
+        session["status"] = session_status(session["ended"], session["meta"])
         session["meta"] = json.loads(session["meta"] or "{}")
         episodes = []
         for e in conn.execute(
