@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.validate import check_output_dir
 from teachrl.core.demos import Trace, tried_episode
 from teachrl.errors import UserError
 from teachrl.storage.demos import load_demonstrations, load_mocap_csv, save_demonstrations
@@ -37,6 +38,7 @@ def make_demonstrations(count: int, seed: int, out: Path, env_name: str = "kinem
 
     if count < 1:
         raise UserError(f"--count must be at least 1, not {count}")
+    check_output_dir(out)
     if out.exists():
         raise UserError(f"{out} already exists; choose another directory or remove it")
     task = get_task(TASK)
@@ -51,6 +53,7 @@ def make_demonstrations(count: int, seed: int, out: Path, env_name: str = "kinem
 
 def import_mocap(csvs: list[Path], out: Path) -> Path:
     """Motion-capture CSV files (one demonstration each) saved as a dataset in ``out``."""
+    check_output_dir(out)
     if out.exists():
         raise UserError(f"{out} already exists; choose another directory or remove it")
     traces = [load_mocap_csv(path) for path in csvs]

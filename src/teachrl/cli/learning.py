@@ -429,6 +429,7 @@ def evaluate_command(
     ] = None,
 ) -> None:
     """Evaluate a saved policy on random tasks it never saw."""
+    check_output_file(video, "--video")
     task, table, _meta = load_policy_file(policy)
     if env not in task.envs:
         raise UserError(

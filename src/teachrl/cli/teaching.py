@@ -13,6 +13,7 @@ from rich.console import Console
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.cli.validate import check_output_dir, check_output_file, require_terminal
 from teachrl.errors import UserError
 from teachrl.session.terminal import (
     RecordConfig,
@@ -63,10 +64,23 @@ def teach_command(
     ask_timeout: Annotated[
         float, typer.Option(help="Seconds to wait for an answer when the robot asks.")
     ] = 60.0,
+    resume: Annotated[
+        bool,
+        typer.Option("--resume", help="Start from the policy in --out (saved after each episode)."),
+    ] = False,
 ) -> None:
-    """Watch the robot learn and correct it live: keys, typed words or (--voice) speech."""
+    """Watch the robot learn and correct it live: keys, typed words or (--voice) speech.
+    With --out, the policy is saved after every episode and on Ctrl-C; --resume goes on."""
     if speaker is not None and not voice:
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
+    check_output_file(out)
+    if resume:
+        if out is None or not out.exists():
+            raise UserError("--resume continues the policy in --out: give an existing --out file")
+        if policy is not None:
+            raise UserError("--resume starts from --out: drop --policy")
+        policy = out
+    require_terminal("teach")
     config = TeachConfig(
         env=env,
         episodes=episodes,
@@ -84,12 +98,21 @@ def teach_command(
         ask_timeout=ask_timeout,
     )
     result = teach(config)
+    if result.interrupted and result.saved is not None:
+        typer.secho(
+            f"interrupted: the policy after {len(result.episodes)} episode(s) is saved to "
+            f"{result.saved}; continue with the same command and --resume",
+            err=True,
+            fg="yellow",
+        )
     console = Console()
     console.print(summary(result))
     if result.session_id is not None:
         typer.echo(f"session {result.session_id} recorded")
     if result.saved is not None:
         typer.echo(f"policy saved to {result.saved}")
+    if result.interrupted:
+        raise typer.Exit(130)
 
 
 @demos_app.command("record")
@@ -105,6 +128,8 @@ def record_command(
     seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
 ) -> None:
     """Demonstrate the task yourself with keys (directions, grab, release); save a dataset."""
+    check_output_dir(out)
+    require_terminal("demos record")
     config = RecordConfig(
         env=env, out=out, count=count, steps=steps, vocabulary=vocabulary, seed=seed
     )

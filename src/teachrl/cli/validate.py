@@ -122,15 +122,30 @@ def check_output_file(path: Path | None, flag: str = "--out") -> None:
         raise UserError(f"{flag} {path}: is a directory; give a file name inside it")
     if target.exists() and not target.is_file():
         raise UserError(f"{flag} {path}: not a regular file (a device?); give a file name")
-    parent = target.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{flag} {path}: {parent} is not a directory; give another path")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{flag} {path}: {parent} is not writable; give another path")
     if target.exists() and not os.access(target, os.W_OK):
         raise UserError(f"{flag} {path}: the file is not writable; give another path")
+    probe_directory(target.parent, f"{flag} {path}")
+
+
+def probe_directory(directory: Path, what: str) -> None:
+    """Make ``directory`` (the output goes there anyway) and write and remove a scratch file in
+    it: the one test of writability that a root user, a read-only mount or ``/proc`` cannot
+    fool.
+
+    Raises:
+        UserError: the directory cannot be made or written.
+    """
+    from teachrl.storage.files import staging_path
+
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = staging_path(directory / "probe")
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        os.unlink(probe)
+    except OSError as exc:
+        raise UserError(
+            f"{what}: cannot write in {directory} ({exc.strerror or exc}); give another path"
+        ) from None
 
 
 def check_output_dir(path: Path, flag: str = "--out") -> None:
@@ -139,17 +154,11 @@ def check_output_dir(path: Path, flag: str = "--out") -> None:
     Raises:
         UserError: an empty name, a path under a file, or an unwritable parent.
     """
-    if str(path).strip() == "":
+    if str(path).strip() in ("", "."):
         raise UserError(f"{flag}: an empty directory name; give a directory to create")
     if path.exists() and not path.is_dir():
         raise UserError(f"{flag} {path}: exists and is not a directory; give another path")
-    parent = path.absolute().parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{flag} {path}: {parent} is not a directory; give another path")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{flag} {path}: {parent} is not writable; give another path")
+    probe_directory(path.absolute().parent, f"{flag} {path}")
 
 
 def require_terminal(what: str, isatty: Callable[[], bool] | None = None) -> None:

@@ -370,7 +370,7 @@ def teach(
 
     session = TeachingSession(task, env, learner, learn_rng, watched, loop, on_step=on_step)
     reports: list[EpisodeReport] = []
-    interrupted = False
+    interrupted = completed = False
     try:
         watched.open()
         with live:
@@ -393,6 +393,8 @@ def teach(
                 view.results.append(report)
                 if recorder is not None:
                     recorder.on_episode(report)
+                if config.out is not None:  # a checkpoint: a dying session keeps its episodes
+                    _save_taught(config, learner.table, task, len(reports))
                 view.status = (
                     f"episode {n + 1}: {report.outcome}"
                     + (" (stopped)" if report.stopped else "")
@@ -400,6 +402,7 @@ def teach(
                 )
                 live.refresh()
                 wallclock.sleep(min(1.0, 0.25 / config.speed))
+        completed = True
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -407,20 +410,25 @@ def teach(
         env.close()
         session_id = getattr(recorder, "session_id", None)
         if own_recorder and recorder is not None:
-            recorder.close()
+            recorder.close(interrupted=interrupted or not completed)
     saved = None
     if config.out is not None:
-        from teachrl.storage.policies import save_policy
-
-        meta = {
-            "condition": "teach",
-            "env": config.env,
-            "seed": config.seed,
-            "episodes": len(reports),
-            "taught_from": str(config.policy) if config.policy else f"{config.demos} demos",
-        }
-        saved = save_policy(config.out, learner.table, task, meta)
+        saved = _save_taught(config, learner.table, task, len(reports))
     return TeachResult(learner.table, task, reports, saved, session_id, interrupted)
+
+
+def _save_taught(config: TeachConfig, table: Any, task: Task, episodes: int) -> Path:
+    """Save the policy taught so far to ``config.out`` (after every episode and at the end)."""
+    from teachrl.storage.policies import save_policy
+
+    meta = {
+        "condition": "teach",
+        "env": config.env,
+        "seed": config.seed,
+        "episodes": episodes,
+        "taught_from": str(config.policy) if config.policy else f"{config.demos} demos",
+    }
+    return save_policy(config.out, table, task, meta)
 
 
 def summary(result: TeachResult) -> Table:

@@ -70,6 +70,7 @@ def retry_locked(write: Callable[[], T], patience: float | None = None) -> T:
             wallclock.sleep(delay)
             delay = min(delay * 2, 1.0)
 
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -290,8 +291,7 @@ class SessionRecorder:
 
         def end() -> None:
             self._conn.execute(
-                "UPDATE sessions SET ended = ?,"
-                " meta = json_set(meta, '$.status', ?) WHERE id = ?",
+                "UPDATE sessions SET ended = ?, meta = json_set(meta, '$.status', ?) WHERE id = ?",
                 (_now(), "interrupted" if interrupted else "finished", self.session_id),
             )
             self._conn.commit()
