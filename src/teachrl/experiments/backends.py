@@ -12,11 +12,13 @@ same seeds give the same results whichever backend runs them.
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
 from teachrl.errors import UserError, require
+from teachrl.experiments.lifeline import die_with_parent
 from teachrl.experiments.paper import PaperConfig, run_repetition
 
 Job = tuple[str, int]
@@ -38,7 +40,10 @@ def run_local(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
         return
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(
-        max_workers=min(config.workers, len(jobs)), mp_context=context
+        max_workers=min(config.workers, len(jobs)),
+        mp_context=context,
+        initializer=die_with_parent,  # a kill -9 of this process must not leave them waiting
+        initargs=(os.getpid(),),
     ) as pool:
         pending: dict[Future[dict[str, Any]], Job] = {
             pool.submit(run_repetition, config, condition, rep): (condition, rep)

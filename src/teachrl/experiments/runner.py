@@ -24,7 +24,7 @@ from teachrl.experiments.paper import (
     PaperConfig,
     repetition_name,
 )
-from teachrl.storage.files import write_json_atomic
+from teachrl.storage.files import DirectoryLock, read_json, write_json_atomic
 
 EXPERIMENT_FILE = "experiment.json"
 """The settings of the experiment in its directory."""
@@ -69,10 +69,7 @@ def check_experiment(config: PaperConfig) -> None:
     path = config.out / EXPERIMENT_FILE
     identity = config.identity()
     if path.exists():
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))["identity"]
-        except (OSError, ValueError, KeyError) as exc:
-            raise UserError(f"{path}: not an experiment file ({exc})") from None
+        stored = read_experiment(path)["identity"]
         for key in sorted(set(identity) | set(stored)):
             if identity.get(key) != stored.get(key):
                 raise UserError(
@@ -86,12 +83,38 @@ def check_experiment(config: PaperConfig) -> None:
     )
 
 
+def read_experiment(path: Path) -> dict[str, Any]:
+    """``experiment.json``, checked: an object with an ``identity`` object and a list of
+    ``sessions`` with their wall times (a hand-edited file is one line, not a TypeError).
+
+    Raises:
+        UserError: naming the file and what is wrong.
+    """
+    document = read_json(path, "experiment file")
+    sessions = document.get("sessions", []) if isinstance(document, dict) else None
+    if (
+        not isinstance(document, dict)
+        or not isinstance(document.get("identity"), dict)
+        or not isinstance(sessions, list)
+        or not all(
+            isinstance(s, dict)
+            and isinstance(s.get("wall_s"), (int, float))
+            and not isinstance(s.get("wall_s"), bool)
+            for s in sessions
+        )
+    ):
+        raise UserError(
+            f"{path}: not an experiment file (edited by hand?); restore it, or give another --out"
+        )
+    return document
+
+
 def record_session(config: PaperConfig, ran: int, wall: float) -> float:
     """Add this invocation's wall time to ``experiment.json``; return the experiment's total
     wall time over every invocation that ran repetitions (so a resumed experiment, or a report
     written again, still reports how long the experiment took)."""
     path = config.out / EXPERIMENT_FILE
-    document = json.loads(path.read_text(encoding="utf-8"))
+    document = read_experiment(path)
     sessions = document.setdefault("sessions", [])
     if ran:
         sessions.append(
@@ -129,12 +152,27 @@ def prepare(config: PaperConfig) -> Backend:
     backend = get_backend(config.backend)
     if config.env not in _task_envs():
         raise UserError(f"no environment {config.env!r}; choose from {', '.join(_task_envs())}")
+    check_teacher_options(config)  # before experiment.json: a refused run records nothing
     try:
         config.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{config.out}: cannot create ({exc.strerror or exc})") from None
+    DirectoryLock(config.out, "experiment").acquire()  # two runs into one --out would collide
     check_experiment(config)
     return backend
+
+
+def check_teacher_options(config: PaperConfig) -> None:
+    """Build the simulated teacher once, so that a bad ``--teacher-option`` is refused before
+    anything is written (and not in a worker, after ``experiment.json`` records the run)."""
+    import numpy as np
+
+    from teachrl.tasks import get_task
+    from teachrl.teachers import make_teacher
+
+    make_teacher(
+        "simulated", get_task("pickplace"), np.random.default_rng(0), config.teacher_options
+    )
 
 
 def run_experiment(
