@@ -22,7 +22,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
-from teachrl.cli.validate import check_output_file, require_terminal
+from teachrl.cli.validate import check_number, check_output_file, require_terminal
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
@@ -48,8 +48,9 @@ def parse_options(items: list[str] | None) -> dict[str, Any]:
             raise UserError(f"option {item!r} is not key=value")
         try:
             options[key.strip()] = json.loads(value)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             options[key.strip()] = value
+        check_number(f"option {key.strip()}", options[key.strip()])  # NaN, inf, 2^63: no
     return options
 
 
@@ -249,6 +250,19 @@ class Checkpoints:
         return save_policy(self.out, self.learner.table, self.task, meta)
 
 
+def check_teacher(config: LearnConfig) -> None:
+    """Build the run's teacher once, so a bad ``--teacher-option`` (a vocabulary file that does
+    not load, an unknown key) is refused before any demonstration is made."""
+    import numpy as np
+
+    from teachrl.session.conditions import get_condition
+    from teachrl.teachers import make_teacher
+
+    name = config.teacher or ("simulated" if get_condition(config.condition).feedback else None)
+    if name is not None and name != "keyboard":  # the keyboard needs the terminal: not now
+        make_teacher(name, get_task(config.task), np.random.default_rng(0), config.teacher_options)
+
+
 def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int]:
     """The learner and episodes done of the checkpoint in ``out`` (``learn --resume``).
 
@@ -353,6 +367,7 @@ def learn_command(
     check_output_file(out)
     if config.teacher == "keyboard":
         require_terminal("learn --teacher keyboard")
+    check_teacher(config)
     learner, done = resume_point(out, config) if resume else (RQLearner(config.rq), 0)
     checkpoints = Checkpoints(out, config, learner, checkpoint_every, done)
     console = Console(stderr=True)
@@ -366,6 +381,8 @@ def learn_command(
             after_episode=checkpoints.after_episode,
         )
     except (KeyboardInterrupt, UserError) as exc:
+        if checkpoints.done == done:  # nothing learned: leave --out as it was
+            raise
         checkpoints.save()
         kept = (
             f"the policy after {checkpoints.done} of {config.episodes} episodes is saved to "

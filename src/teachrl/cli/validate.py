@@ -71,6 +71,8 @@ RULES: dict[str, Range] = {
     "checkpoint_every": Range(1, MAX_EPISODES, "the checkpoint period, in episodes"),
     "simulation_seconds": Range(0, 3600.0, "simulated practice per episode (seconds)"),
     "ask_timeout": Range(0, MAX_SECONDS, "a timeout (seconds)"),
+    "rate": Range(1000, 384_000, "a sample rate (Hz)"),
+    "top": Range(1, INT_LIMIT - 1, "the number of rules"),
 }
 """Rules by the option's Python name (``--rl-episodes`` is ``rl_episodes``)."""
 ANY_INT = Range(-(INT_LIMIT - 1), INT_LIMIT - 1, "an integer")
@@ -78,8 +80,8 @@ ANY_FLOAT = Range(-math.inf, math.inf, "a number")
 
 
 def flag_of(name: str) -> str:
-    """The command-line spelling of an option's Python name."""
-    return "--" + name.replace("_", "-")
+    """The command-line spelling of an option's Python name (``ID`` for a session id)."""
+    return "ID" if name == "session_id" else "--" + name.replace("_", "-")
 
 
 def check_options(options: dict[str, Any]) -> None:
@@ -96,10 +98,11 @@ def check_options(options: dict[str, Any]) -> None:
         rule.check(flag_of(name), value)
 
 
-def check_seed(value: int, flag: str = "--seed") -> int:
-    """``value`` if it is a seed numpy and SQLite accept (for seeds read from files, options)."""
-    SEED.check(flag, value)
-    return value
+def check_number(what: str, value: Any) -> None:
+    """Refuse a number that is not finite or does not fit in 64 bits (other values pass)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    (ANY_INT if isinstance(value, int) else ANY_FLOAT).check(what, value)
 
 
 def check_output_file(path: Path | None, flag: str = "--out") -> None:
