@@ -92,11 +92,19 @@ def main(argv: Sequence[str] | None = None) -> None:
     stderr and exit code 2, whether the parser finds it (an unknown option: typer's boxed panel
     is replaced by the line, with its suggestion) or a command does (a :class:`UserError`).
     Ctrl-C and SIGTERM exit with 130 after the command has said what it kept."""
+    previous = signal.getsignal(signal.SIGTERM)
+    _interrupt_on_sigterm()
+    try:
+        _run(list(sys.argv[1:] if argv is None else argv))
+    finally:
+        with contextlib.suppress(ValueError, TypeError):
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args: list[str]) -> None:
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
 
-    _interrupt_on_sigterm()
     command = typer.main.get_command(app)
-    args = list(sys.argv[1:] if argv is None else argv)
     try:
         code = command.main(args=args, prog_name="teachrl", standalone_mode=False)
     except NoArgsIsHelpError:  # the help was printed when the error was made

@@ -1,0 +1,608 @@
+"""The bad-input suite: every class of mistake a user can make ends in one ``error:`` line.
+
+Each case runs the real entry point (:func:`teachrl.cli.main`, what the ``teachrl`` script
+calls) on a broken value, file, path or stdin, and asserts exit code 2, exactly one line on
+stderr starting with ``error:``, no traceback, and that every file that existed before the
+command (policies, datasets, session records, experiment directories) is byte for byte the
+same after it. The classes are those of issue 17; ``benchmarks/probe_bad_inputs.py`` probes
+the same classes with other examples.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sqlite3
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from teachrl.cli import main
+from teachrl.storage.demos import save_demonstrations
+from teachrl.tasks import get_task, make_env
+
+EXAMPLE = Path(str(resources.files("teachrl") / "data" / "example_mocap.csv"))
+
+
+@pytest.fixture(autouse=True)
+def user_dirs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default session store lives in tmp_path, and stdin is not a terminal."""
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("COLUMNS", "200")
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Good files to break: a policy, a dataset, a session store."""
+    root = tmp_path_factory.mktemp("world")
+    policy = root / "policy.json"
+    with pytest.raises(SystemExit) as done:
+        main(["learn", "--episodes", "2", "--demos", "1", "--out", str(policy), "--no-record"])
+    assert done.value.code == 0
+    from teachrl.tasks.pickplace.expert import demonstrate
+
+    env = make_env(get_task("pickplace"), "kinematic")
+    traces = demonstrate(env, 2, np.random.default_rng(3))
+    env.close()
+    dataset = save_demonstrations(root / "dataset", traces, "pickplace")
+    store = root / "sessions.sqlite"
+    with pytest.raises(SystemExit):
+        main(
+            [
+                "learn",
+                "--episodes",
+                "1",
+                "--demos",
+                "1",
+                "--out",
+                str(root / "p2.json"),
+                "--store",
+                str(store),
+            ]
+        )
+    return {"root": root, "policy": policy, "dataset": dataset, "store": store}
+
+
+def snapshot(*roots: Path) -> dict[str, str]:
+    """Every file under ``roots`` with the hash of its bytes."""
+    files = {}
+    for root in roots:
+        for path in sorted(root.rglob("*")):
+            # SQLite's side files and an experiment's (empty) lock file come and go.
+            if path.is_file() and not path.name.endswith(("-wal", "-shm", ".lock")):
+                files[str(path)] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return files
+
+
+def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """Run ``teachrl ARGS`` in this process; its exit code and stderr."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    code = exit_info.value.code
+    return (code if isinstance(code, int) else 1), capsys.readouterr().err
+
+
+def assert_one_line_error(code: int, err: str, message: str) -> None:
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert code == 2, err
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: "), err
+    assert "Traceback" not in err and "╭" not in err
+    assert message in lines[0], lines[0]
+
+
+# -- how to break each kind of file ---------------------------------------------------------
+
+
+def edited_policy(world: dict[str, Path], tmp: Path, change: Callable[[dict], None]) -> Path:
+    doc = json.loads(world["policy"].read_text())
+    change(doc)
+    path = tmp / "edited.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def first_action(doc: dict) -> dict:
+    return next(a for s in doc["table"]["states"] for a in s["actions"])
+
+
+def copied_dataset(world: dict[str, Path], tmp: Path) -> Path:
+    import shutil
+
+    path = tmp / "copy"
+    shutil.copytree(world["dataset"], path)
+    return path
+
+
+def edit_metadata(path: Path, change: Callable[[dict], object]) -> Path:
+    meta_path = path / "data" / "metadata.json"
+    meta = json.loads(meta_path.read_text())
+    new = change(meta)
+    meta_path.write_text(json.dumps(meta if new is None else new))
+    return path
+
+
+def edit_episode(path: Path, change: Callable[[h5py.Group], None]) -> Path:
+    with h5py.File(path / "data" / "main_data.hdf5", "r+") as f:
+        change(f["episode_0"])
+    return path
+
+
+def replace_dataset(group: h5py.Group, name: str, values: np.ndarray) -> None:
+    del group[name]
+    group.create_dataset(name, data=values)
+
+
+def flip_bytes(path: Path) -> Path:
+    data_file = path / "data" / "main_data.hdf5"
+    data = bytearray(data_file.read_bytes())
+    for i in range(0, len(data), 97):
+        data[i] ^= 0xFF
+    data_file.write_bytes(bytes(data))
+    return path
+
+
+def vocabulary(tmp: Path, text: str | bytes) -> Path:
+    path = tmp / "vocab.toml"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return path
+
+
+QUALIFIER = '[[entry]]\nphrase = "good"\nkind = "qualifier"\nreward = {}\n'
+
+# Each case: (name, a function (world, tmp) -> argv, words the error line must hold).
+Case = tuple[str, Callable[[dict[str, Path], Path], list[str]], str]
+CASES: list[Case] = [
+    # -- values that would reach a library unchecked
+    (
+        "negative seed, learn",
+        lambda w, t: ["learn", "--out", f"{t}/p.json", "--seed", "-1"],
+        "--seed -1",
+    ),
+    (
+        "negative seed, demos make",
+        lambda w, t: ["demos", "make", "--out", f"{t}/d", "--seed", "-7"],
+        "--seed -7",
+    ),
+    (
+        "seed 2^63, evaluate",
+        lambda w, t: ["evaluate", "--policy", str(w["policy"]), "--seed", str(2**63)],
+        "2^63-1",
+    ),
+    (
+        "seed 2^64, experiment",
+        lambda w, t: ["experiment", "paper", "--out", f"{t}/x", "--seed", str(2**64)],
+        "--seed",
+    ),
+    (
+        "session id 2^63",
+        lambda w, t: ["sessions", "show", str(2**63), "--store", str(w["store"])],
+        "session id",
+    ),
+    (
+        "absurd episodes, evaluate",
+        lambda w, t: ["evaluate", "--policy", str(w["policy"]), "--episodes", str(10**12)],
+        "--episodes",
+    ),
+    (
+        "absurd episodes, learn",
+        lambda w, t: ["learn", "--out", f"{t}/p.json", "--episodes", str(10**9)],
+        "--episodes",
+    ),
+    (
+        "absurd count, demos make",
+        lambda w, t: ["demos", "make", "--out", f"{t}/d", "--count", str(10**8)],
+        "--count",
+    ),
+    (
+        "simulation seconds nan",
+        lambda w, t: ["learn", "--out", f"{t}/p.json", "--simulation-seconds", "nan"],
+        "finite",
+    ),
+    (
+        "simulation seconds inf",
+        lambda w, t: ["experiment", "paper", "--out", f"{t}/x", "--simulation-seconds", "inf"],
+        "finite",
+    ),
+    (
+        "teacher option NaN",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher-option",
+            "rate=NaN",
+        ],
+        "finite",
+    ),
+    # -- files whose contents are not what they claim
+    (
+        "vocabulary not UTF-8",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher-option",
+            f"vocabulary={vocabulary(t, bytes([0xFF, 0xFE, 0x00, 0x81]) * 20)}",
+        ],
+        "not UTF-8",
+    ),
+    (
+        "vocabulary reward nan",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-s-rl-fb",
+            "--teacher-option",
+            f"vocabulary={vocabulary(t, QUALIFIER.format('nan'))}",
+        ],
+        "finite",
+    ),
+    (
+        "vocabulary reward -inf",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher-option",
+            f"vocabulary={vocabulary(t, QUALIFIER.format('-inf'))}",
+        ],
+        "finite",
+    ),
+    (
+        "policy version 0",
+        lambda w, t: [
+            "evaluate",
+            "--policy",
+            str(edited_policy(w, t, lambda d: d.update(version=0))),
+        ],
+        "version 0",
+    ),
+    (
+        "policy version -5",
+        lambda w, t: ["policy", "show", str(edited_policy(w, t, lambda d: d.update(version=-5)))],
+        "version -5",
+    ),
+    (
+        "policy NaN Q",
+        lambda w, t: [
+            "evaluate",
+            "--policy",
+            str(edited_policy(w, t, lambda d: first_action(d).update(q=float("nan")))),
+        ],
+        "Q = nan",
+    ),
+    (
+        "policy unknown r-action",
+        lambda w, t: [
+            "policy",
+            "show",
+            str(edited_policy(w, t, lambda d: first_action(d).update(raction="fly(away)"))),
+        ],
+        "fly(away)",
+    ),
+    (
+        "policy 100,000 deep",
+        lambda w, t: ["evaluate", "--policy", str(vocabulary(t, "[" * 100_000 + "]" * 100_000))],
+        "deeper",
+    ),
+    (
+        "policy not UTF-8",
+        lambda w, t: ["policy", "show", str(vocabulary(t, b"\xff\xfe{\x00"))],
+        "not UTF-8",
+    ),
+    (
+        "dataset metadata a list",
+        lambda w, t: ["demos", "show", str(edit_metadata(copied_dataset(w, t), lambda m: [m]))],
+        "not an object",
+    ),
+    (
+        "dataset negative episodes",
+        lambda w, t: [
+            "demos",
+            "show",
+            str(edit_metadata(copied_dataset(w, t), lambda m: m.update(total_episodes=-3))),
+        ],
+        "total_episodes",
+    ),
+    (
+        "dataset broken episode meta",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--demos-from",
+            str(
+                edit_episode(
+                    copied_dataset(w, t), lambda g: g.attrs.modify("teachrl_meta", '{"strategy": ')
+                )
+            ),
+        ],
+        "episode 0 meta",
+    ),
+    (
+        "dataset observations too narrow",
+        lambda w, t: [
+            "demos",
+            "show",
+            str(
+                edit_episode(
+                    copied_dataset(w, t),
+                    lambda g: replace_dataset(
+                        g, "observations", np.asarray(g["observations"])[:, :7]
+                    ),
+                )
+            ),
+        ],
+        "observations of shape",
+    ),
+    (
+        "dataset actions too wide",
+        lambda w, t: [
+            "demos",
+            "show",
+            str(
+                edit_episode(
+                    copied_dataset(w, t),
+                    lambda g: replace_dataset(
+                        g, "actions", np.hstack([np.asarray(g["actions"])] * 2)
+                    ),
+                )
+            ),
+        ],
+        "actions of shape",
+    ),
+    (
+        "dataset times shorter than observations",
+        lambda w, t: [
+            "demos",
+            "show",
+            str(
+                edit_episode(
+                    copied_dataset(w, t),
+                    lambda g: replace_dataset(
+                        g["infos"], "time", np.asarray(g["infos"]["time"])[:-4]
+                    ),
+                )
+            ),
+        ],
+        "times",
+    ),
+    (
+        "dataset NaN observation",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--demos-from",
+            str(
+                edit_episode(
+                    copied_dataset(w, t), lambda g: g["observations"].__setitem__((3, 2), np.nan)
+                )
+            ),
+        ],
+        "not finite",
+    ),
+    (
+        "dataset flipped bytes",
+        lambda w, t: ["demos", "show", str(flip_bytes(copied_dataset(w, t)))],
+        "dataset",
+    ),
+    (
+        "experiment.json edited by hand",
+        lambda w, t: [
+            "experiment",
+            "paper",
+            "--env",
+            "kinematic",
+            "--out",
+            str(_experiment_dir(t, {"identity": ["seed", 0], "sessions": "many"})),
+        ],
+        "not an experiment file",
+    ),
+    (
+        "experiment.json 100,000 deep",
+        lambda w, t: [
+            "experiment",
+            "paper",
+            "--env",
+            "kinematic",
+            "--out",
+            str(_experiment_dir(t, "[" * 100_000)),
+        ],
+        "experiment file",
+    ),
+    # -- output paths, checked before the work
+    ("--out an existing directory", lambda w, t: ["learn", "--out", str(t)], "is a directory"),
+    ("--out empty", lambda w, t: ["learn", "--out", ""], "empty file name"),
+    ("--out a device", lambda w, t: ["learn", "--out", "/dev/full"], "not a regular file"),
+    (
+        "--out under a file",
+        lambda w, t: ["learn", "--out", f"{w['policy']}/p.json"],
+        "cannot write",
+    ),
+    (
+        "--out symlink to a device",
+        lambda w, t: ["learn", "--out", str(_link(t, "/dev/null"))],
+        "not a regular file",
+    ),
+    (
+        "--video a directory",
+        lambda w, t: ["evaluate", "--policy", str(w["policy"]), "--video", str(t)],
+        "directory",
+    ),
+    ("demos make --out empty", lambda w, t: ["demos", "make", "--out", ""], "empty directory"),
+    (
+        "demos import --out under a file",
+        lambda w, t: ["demos", "import", str(EXAMPLE), "--out", f"{w['policy']}/d"],
+        "cannot write",
+    ),
+    ("teach --out a device", lambda w, t: ["teach", "--out", "/dev/zero"], "not a regular file"),
+    # -- usage errors: one line, the parser's suggestion kept
+    (
+        "unknown option",
+        lambda w, t: ["learn", "--episdoes", "3", "--out", f"{t}/p.json"],
+        "Possible options: --episodes",
+    ),
+    ("unknown command", lambda w, t: ["evalute"], "Did you mean 'evaluate'"),
+    ("missing required option", lambda w, t: ["evaluate"], "Missing option '--policy'"),
+    (
+        "not a number",
+        lambda w, t: ["learn", "--out", f"{t}/p.json", "--episodes", "ten"],
+        "--episodes",
+    ),
+    (
+        "float for an int",
+        lambda w, t: ["demos", "make", "--out", f"{t}/d", "--count", "2.5"],
+        "--count",
+    ),
+    # -- a stdin that is not a terminal
+    ("teach without a terminal", lambda w, t: ["teach", "--episodes", "1"], "not a terminal"),
+    (
+        "demos record without a terminal",
+        lambda w, t: ["demos", "record", "--out", f"{t}/d"],
+        "not a terminal",
+    ),
+    (
+        "learn --teacher keyboard without a terminal",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher",
+            "keyboard",
+        ],
+        "not a terminal",
+    ),
+]
+
+
+def _experiment_dir(tmp: Path, document: object) -> Path:
+    out = tmp / "exp"
+    out.mkdir()
+    text = document if isinstance(document, str) else json.dumps(document)
+    (out / "experiment.json").write_text(text)
+    return out
+
+
+def _link(tmp: Path, target: str) -> Path:
+    link = tmp / "link.json"
+    link.symlink_to(target)
+    return link
+
+
+@pytest.mark.parametrize(("name", "make", "message"), CASES, ids=[c[0] for c in CASES])
+def test_a_bad_input_is_one_error_line_and_changes_nothing(
+    world: dict[str, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    name: str,
+    make: Callable[[dict[str, Path], Path], list[str]],
+    message: str,
+) -> None:
+    case_dir = tmp_path / "case"
+    case_dir.mkdir()
+    args = make(world, case_dir)
+    monkeypatch.chdir(case_dir)
+    before = snapshot(world["root"], case_dir)
+    code, err = run(args, capsys)
+    assert_one_line_error(code, err, message)
+    assert snapshot(world["root"], case_dir) == before
+
+
+def test_every_issue_class_has_several_examples() -> None:
+    """The suite keeps at least three examples of each class of the issue."""
+    classes = {
+        "values": ("seed", "episodes", "count", "seconds", "option", "session id"),
+        "files": ("vocabulary", "policy", "dataset", "experiment.json"),
+        "paths": ("--out", "--video"),
+        "usage": ("unknown", "missing", "number", "float"),
+        "stdin": ("terminal",),
+    }
+    for words in classes.values():
+        assert sum(any(w in name for w in words) for name, _, _ in CASES) >= 3, words
+
+
+def test_a_refused_experiment_writes_no_experiment_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A bad teacher option is refused before experiment.json exists, so the corrected run
+    is not refused for 'other settings'."""
+    out = tmp_path / "exp"
+    args = ["experiment", "paper", "--env", "kinematic", "--out", str(out)]
+    code, err = run([*args, "--teacher-option", "misrecognition=2"], capsys)
+    assert_one_line_error(code, err, "misrecognition")
+    assert not (out / "experiment.json").exists()
+    code, err = run([*args, "--teacher-option", "bogus=1"], capsys)
+    assert_one_line_error(code, err, "unknown option 'bogus'")
+    assert not (out / "experiment.json").exists()
+
+
+def test_two_experiments_into_one_out_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A directory another run holds (its lock) is refused on one line; its files untouched."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "exp"
+    out.mkdir()
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\n"
+            "from teachrl.storage.files import DirectoryLock\n"
+            f"DirectoryLock({str(out)!r}).acquire()\n"
+            "print('locked', flush=True)\n"
+            "time.sleep(30)\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        before = snapshot(out)
+        code, err = run(["experiment", "paper", "--env", "kinematic", "--out", str(out)], capsys)
+        assert_one_line_error(code, err, "another experiment is running there")
+        assert snapshot(out) == before
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_the_store_stays_readable_after_each_failure(world: dict[str, Path]) -> None:
+    """The session store used by the cases is still a consistent database."""
+    conn = sqlite3.connect(world["store"])
+    try:
+        assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    finally:
+        conn.close()
+
+
+def test_atomic_writes_go_through_a_symlink(tmp_path: Path) -> None:
+    from teachrl.storage.files import write_text_atomic
+
+    target = tmp_path / "real.json"
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    write_text_atomic(link, "new")
+    assert link.is_symlink() and target.read_text() == "new\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.json", "real.json"]
