@@ -104,6 +104,7 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     path = regular_target(given)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        sweep_staging(path.parent)  # what a killed writer left here goes first
         # Not mkstemp: its files are private (0600); os.open lets the umask decide, as for any file.
         tmp = staging_path(path)
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
