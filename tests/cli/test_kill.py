@@ -1,0 +1,186 @@
+"""Signals and deaths: Ctrl-C and SIGTERM keep the work, kill -9 loses nothing acknowledged.
+
+The kill -9 runs use ``benchmarks/kill_runs.py`` (a few kills of each command here; the
+benchmark does 20 of each); the rest signal ``learn`` and lock its store from outside.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import random
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _kill_runs() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("kill_runs", ROOT / "benchmarks" / "kill_runs.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["kill_runs"] = module  # its dataclasses look themselves up there
+    spec.loader.exec_module(module)
+    return module
+
+
+kill_runs = _kill_runs()
+TEACHRL = kill_runs.PYTHON
+
+
+@pytest.mark.parametrize("command", list(kill_runs.KILLS))
+def test_kill_9_at_random_points_loses_nothing(command: str, tmp_path: Path) -> None:
+    tally = kill_runs.Tally(command)
+    rng = random.Random(f"{command}-17")
+    for _ in range(2):
+        kill_runs.KILLS[command](tally, tmp_path, rng)
+    assert (tally.kills, tally.orphans, tally.leftovers, tally.lost) == (2, 0, 0, 0), tally.notes
+
+
+def test_a_save_killed_half_way_is_cleaned_by_the_next_run(tmp_path: Path) -> None:
+    """A ``demos make`` killed inside its save leaves a staging directory; the next one
+    beside it removes it (and keeps the staging of a live process)."""
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            # The dataset is staged and about to be renamed into place when it dies.
+            "import os, time\n"
+            "def stuck(source, target):\n"
+            "    print('saving', flush=True)\n"
+            "    time.sleep(60)\n"
+            "os.replace = stuck\n"
+            "from teachrl.cli import main\n"
+            f"main(['demos', 'make', '--count', '2', '--out', {str(tmp_path / 'a')!r}])\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert holder.stdout is not None and holder.stdout.readline().strip() == "saving"
+    holder.kill()
+    holder.wait()
+    left = kill_runs.staging_left(tmp_path)
+    assert len(left) == 1 and left[0].is_dir()
+    live = tmp_path / f".b.{os.getpid()}.0123abcd.tmp"  # this process is alive: kept
+    live.mkdir()
+    result = subprocess.run(
+        [*TEACHRL, "demos", "make", "--count", "1", "--out", str(tmp_path / "b")],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stderr
+    assert kill_runs.staging_left(tmp_path) == [live]
+
+
+def _learn(tmp_path: Path, *extra: str) -> list[str]:
+    return [
+        *TEACHRL,
+        "learn",
+        "--out",
+        str(tmp_path / "p.json"),
+        "--store",
+        str(tmp_path / "s.sqlite"),
+        "--demos",
+        "1",
+        "--condition",
+        "hd-s-rl-fb",
+        "--simulation-seconds",
+        "1",
+        "--checkpoint-every",
+        "2",
+        *extra,
+    ]
+
+
+def _wait_for(path: Path, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        assert time.monotonic() < deadline, f"{path} never appeared"
+        time.sleep(0.05)
+
+
+def _meta(path: Path) -> dict[str, object]:
+    meta: dict[str, object] = json.loads(path.read_text())["meta"]
+    return meta
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_learn_keeps_its_policy_and_resumes(tmp_path: Path, signum: int) -> None:
+    out = tmp_path / "p.json"
+    process = subprocess.Popen(
+        _learn(tmp_path, "--episodes", "100000"), stderr=subprocess.PIPE, text=True
+    )
+    _wait_for(out)
+    time.sleep(0.5)
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    (line,) = err.strip().splitlines()
+    assert line.startswith("interrupted: the policy after") and "--resume" in line
+    done = _meta(out)["episodes_done"]
+    assert isinstance(done, int) and done >= 2 and _meta(out)["complete"] is False
+    assert f"after {done} of 100000 episodes" in line
+
+    listed = subprocess.run(
+        [*TEACHRL, "sessions", "list", "--json", "--store", str(tmp_path / "s.sqlite")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    (session,) = json.loads(listed.stdout)
+    assert session["status"] == "interrupted" and session["episodes"] >= done
+
+    resumed = subprocess.run(
+        _learn(tmp_path, "--episodes", str(done + 3), "--resume"), capture_output=True, text=True
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    assert _meta(out)["complete"] is True and _meta(out)["episodes_done"] == done + 3
+    listed = subprocess.run(
+        [*TEACHRL, "sessions", "list", "--json", "--store", str(tmp_path / "s.sqlite")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    newest, _ = json.loads(listed.stdout)
+    assert (newest["status"], newest["episodes"]) == ("finished", 3)
+
+
+def test_a_store_locked_by_another_program_is_waited_for(tmp_path: Path) -> None:
+    """Another program holds the store's write lock longer than SQLite's busy timeout: learn
+    waits for it and records everything, instead of dying with what it learned."""
+    store = tmp_path / "s.sqlite"
+    first = subprocess.run(_learn(tmp_path, "--episodes", "1"), capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    (tmp_path / "p.json").unlink()
+    locker = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sqlite3, sys, time\n"
+            f"c = sqlite3.connect({str(store)!r}, isolation_level=None)\n"
+            "c.execute('BEGIN EXCLUSIVE')\n"
+            "print('locked', flush=True)\n"
+            "time.sleep(7)\n"
+            "c.execute('COMMIT')\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert locker.stdout is not None and locker.stdout.readline().strip() == "locked"
+    result = subprocess.run(_learn(tmp_path, "--episodes", "4"), capture_output=True, text=True)
+    locker.wait()
+    assert result.returncode == 0, result.stderr
+    conn = sqlite3.connect(store)
+    try:
+        counts = conn.execute("SELECT session_id, COUNT(*) FROM episodes GROUP BY 1").fetchall()
+    finally:
+        conn.close()
+    assert counts == [(1, 1), (2, 4)]
