@@ -310,6 +310,15 @@ CASES: list[Case] = [
         "not an object",
     ),
     (
+        "dataset meta a list",
+        lambda w, t: [
+            "demos",
+            "show",
+            str(edit_metadata(copied_dataset(w, t), lambda m: m.update(teachrl_meta="[1]"))),
+        ],
+        "teachrl_meta is not an object",
+    ),
+    (
         "dataset negative episodes",
         lambda w, t: [
             "demos",

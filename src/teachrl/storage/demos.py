@@ -344,6 +344,7 @@ def check_episode(
 
 def _load_dataset(path: Path) -> list[Trace]:
     dataset, metadata = _open_dataset(path)
+    _dataset_meta(path, metadata.get("teachrl_meta", "{}"), "teachrl_meta")  # whole, or refused
     task_name = str(metadata.get("teachrl_task", "pickplace"))
     codec = frame_codec(task_name)
     n = int(dataset.total_episodes)
