@@ -28,7 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -155,6 +155,9 @@ def db_counts(store: Path) -> tuple[str, dict[int, int], dict[int, int]]:
     conn = sqlite3.connect(store)
     try:
         check = conn.execute("PRAGMA integrity_check").fetchone()[0]
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+        if "episodes" not in tables:  # killed before its schema was committed
+            return check, {}, {}
         episodes = dict(conn.execute("SELECT session_id, COUNT(*) FROM episodes GROUP BY 1"))
         events = dict(conn.execute("SELECT session_id, COUNT(*) FROM events GROUP BY 1"))
     finally:
@@ -310,10 +313,10 @@ KILLS: dict[str, Callable[[Tally, Path, random.Random], None]] = {
 }
 
 
-def run(times: int, seed: int, only: list[str] | None = None) -> list[Tally]:
-    """``times`` kills of each command (or of those in ``only``); one tally each."""
+def run(times: int, seed: int, only: list[str] | None = None) -> Iterator[Tally]:
+    """``times`` kills of each command (or of those in ``only``); one tally each, yielded as
+    each command is done."""
     rng = random.Random(seed)
-    tallies = []
     for name, kill in KILLS.items():
         if only and name not in only:
             continue
@@ -321,8 +324,7 @@ def run(times: int, seed: int, only: list[str] | None = None) -> list[Tally]:
         with tempfile.TemporaryDirectory(prefix="teachrl-kill-") as tmp:
             for _ in range(times):
                 kill(tally, Path(tmp), rng)
-        tallies.append(tally)
-    return tallies
+        yield tally
 
 
 def main() -> None:
