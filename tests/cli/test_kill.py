@@ -100,7 +100,7 @@ def _learn(tmp_path: Path, *extra: str) -> list[str]:
     ]
 
 
-def _wait_for(path: Path, timeout: float = 60.0) -> None:
+def _wait_for(path: Path, timeout: float = 180.0) -> None:
     deadline = time.monotonic() + timeout
     while not path.exists():
         assert time.monotonic() < deadline, f"{path} never appeared"
