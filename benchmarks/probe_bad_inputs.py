@@ -143,11 +143,12 @@ def swap(group: h5py.Group, name: str, values: np.ndarray) -> None:
     group.create_dataset(name, data=values)
 
 
-def experiment(root: Path, text: str | bytes) -> str:
+def resume_experiment(root: Path, text: str | bytes) -> list[str]:
+    """``experiment paper`` resuming a directory whose ``experiment.json`` holds ``text``."""
     out = root / "exp"
     out.mkdir(exist_ok=True)
     write(out, "experiment.json", text)
-    return str(out)
+    return ["experiment", "paper", "--env", "kinematic", "--out", str(out)]
 
 
 VOCAB = '[[entry]]\nphrase = "fine"\nkind = "qualifier"\nreward = {}\n'
@@ -351,31 +352,17 @@ PROBES: list[Probe] = [
     Probe(
         "file",
         "experiment.json a list",
-        lambda r: ["experiment", "paper", "--env", "kinematic", "--out", experiment(r, "[1, 2]")],
+        lambda r: resume_experiment(r, "[1, 2]"),
     ),
     Probe(
         "file",
         "experiment.json wall_s text",
-        lambda r: [
-            "experiment",
-            "paper",
-            "--env",
-            "kinematic",
-            "--out",
-            experiment(r, json.dumps({"identity": {}, "sessions": [{"wall_s": "x"}]})),
-        ],
+        lambda r: resume_experiment(r, json.dumps({"identity": {}, "sessions": [{"wall_s": "x"}]})),
     ),
     Probe(
         "file",
         "experiment.json binary",
-        lambda r: [
-            "experiment",
-            "paper",
-            "--env",
-            "kinematic",
-            "--out",
-            experiment(r, b"\x89PNG\r\n\x1a\n\x00\x00"),
-        ],
+        lambda r: resume_experiment(r, b"\x89PNG\r\n\x1a\n\x00\x00"),
     ),
     Probe(
         "file",
