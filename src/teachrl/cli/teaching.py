@@ -98,13 +98,14 @@ def teach_command(
         ask_timeout=ask_timeout,
     )
     result = teach(config)
-    if result.interrupted and result.saved is not None:
-        typer.secho(
-            f"interrupted: the policy after {len(result.episodes)} episode(s) is saved to "
-            f"{result.saved}; continue with the same command and --resume",
-            err=True,
-            fg="yellow",
+    if result.interrupted:
+        kept = (
+            f"the policy after {len(result.episodes)} episode(s) is saved to {result.saved}; "
+            "continue with the same command and --resume"
+            if result.saved is not None
+            else "no policy saved (give --out to keep one)"
         )
+        typer.secho(f"interrupted: {kept}", err=True, fg="yellow")
     console = Console()
     console.print(summary(result))
     if result.session_id is not None:
