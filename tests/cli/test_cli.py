@@ -163,7 +163,7 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
         (["demos", "show", "{bad}"], "demo.csv line 12: time goes backwards (0.01 after 0.20)"),
         (["demos", "import", "{bad}", "--out", "{tmp}/d"], "demo.csv line 12"),
         (["demos", "make", "--count", "0", "--out", "{tmp}/d"], "--count 0: the number"),
-        (["demos", "make", "--out", "{policy}"], "already exists"),
+        (["demos", "make", "--out", "{policy}"], "exists and is not a directory"),
         (["policy", "show", "{policy}", "--top", "0"], "--top must be at least 1"),
         (["policy", "show", "{bad}"], "corrupt policy file"),
     ],
