@@ -134,9 +134,7 @@ def load_record(path: Path) -> dict[str, Any] | None:
     """A finished repetition's record, or None when there is none (or it cannot be read)."""
     try:
         record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError):
-        return None
-    if not isinstance(record, dict):  # a hand-edited file is run again, not a TypeError
+    except (OSError, ValueError):
         return None
     return record if "episodes" in record and "test" in record else None
 
