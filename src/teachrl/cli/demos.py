@@ -20,6 +20,7 @@ from rich.table import Table
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
+from teachrl.cli.validate import check_output_dir
 from teachrl.core.demos import Trace, tried_episode
 from teachrl.errors import UserError
 from teachrl.storage.demos import (
@@ -49,6 +50,7 @@ def make_demonstrations(
     when None), saved as a dataset in ``out``."""
     if count < 1:
         raise UserError(f"--count must be at least 1, not {count}")
+    check_output_dir(out)
     if out.exists():
         raise UserError(f"{out} already exists; choose another directory or remove it")
     task, _ = task_and_env(task_name, env_name, rooms)
@@ -64,6 +66,7 @@ def make_demonstrations(
 
 def import_mocap(csvs: list[Path], out: Path) -> Path:
     """Motion-capture CSV files (one demonstration each) saved as a dataset in ``out``."""
+    check_output_dir(out)
     if out.exists():
         raise UserError(f"{out} already exists; choose another directory or remove it")
     traces = [load_mocap_csv(path) for path in csvs]
@@ -125,7 +128,8 @@ def show_command(
         bool, typer.Option("--rules", help="Also print each r-state -> r-action pair.")
     ] = False,
     task: Annotated[
-        str | None, typer.Option("--task", help="The demonstrations' task (default: the dataset's).")
+        str | None,
+        typer.Option("--task", help="The demonstrations' task (default: the dataset's)."),
     ] = None,
 ) -> None:
     """Describe the demonstrations in a dataset or CSV."""

@@ -13,6 +13,7 @@ from rich.console import Console
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.cli.validate import check_output_dir, check_output_file, require_terminal
 from teachrl.errors import UserError
 from teachrl.session.terminal import (
     RecordConfig,
@@ -66,11 +67,24 @@ def teach_command(
     ask_timeout: Annotated[
         float, typer.Option(help="Seconds to wait for an answer when the robot asks.")
     ] = 60.0,
+    resume: Annotated[
+        bool,
+        typer.Option("--resume", help="Start from the policy in --out (saved after each episode)."),
+    ] = False,
 ) -> None:
-    """Watch the robot learn and correct it live: keys, typed words or (--voice) speech."""
+    """Watch the robot learn and correct it live: keys, typed words or (--voice) speech.
+    With --out, the policy is saved after every episode and on Ctrl-C; --resume goes on."""
     if speaker is not None and not voice:
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
     task_and_env(task, env, rooms)
+    check_output_file(out)
+    if resume:
+        if out is None or not out.exists():
+            raise UserError("--resume continues the policy in --out: give an existing --out file")
+        if policy is not None:
+            raise UserError("--resume starts from --out: drop --policy")
+        policy = out
+    require_terminal("teach")
     config = TeachConfig(
         task=task,
         task_options=task_options(task, rooms),
@@ -90,12 +104,22 @@ def teach_command(
         ask_timeout=ask_timeout,
     )
     result = teach(config)
+    if result.interrupted:
+        kept = (
+            f"the policy after {len(result.episodes)} episode(s) is saved to {result.saved}; "
+            "continue with the same command and --resume"
+            if result.saved is not None
+            else "no policy saved (give --out to keep one)"
+        )
+        typer.secho(f"interrupted: {kept}", err=True, fg="yellow")
     console = Console()
     console.print(summary(result))
     if result.session_id is not None:
         typer.echo(f"session {result.session_id} recorded")
     if result.saved is not None:
         typer.echo(f"policy saved to {result.saved}")
+    if result.interrupted:
+        raise typer.Exit(130)
 
 
 @demos_app.command("record")
@@ -114,6 +138,8 @@ def record_command(
 ) -> None:
     """Demonstrate the task yourself with keys (directions, grab, release); save a dataset."""
     task_and_env(task, env, rooms)
+    check_output_dir(out)
+    require_terminal("demos record")
     config = RecordConfig(
         env=env,
         task=task,

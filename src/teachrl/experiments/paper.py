@@ -238,7 +238,12 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
     snapshots = score_snapshots(
         result.snapshots,
         result.task,
-        EvaluateConfig(env=config.env, episodes=config.snapshot_tasks, seed=seed),
+        EvaluateConfig(
+            env=config.env,
+            episodes=config.snapshot_tasks,
+            seed=seed,
+            env_options=dict(config.task_options),
+        ),
     )
     test = evaluate(
         result.learner.table,

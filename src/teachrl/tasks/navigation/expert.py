@@ -132,7 +132,9 @@ def best_heading(room: Room, pose: np.ndarray, scan: tuple[np.ndarray, np.ndarra
     p = np.asarray(pose[:2], dtype=float)
     d = np.stack([np.cos(_HEADINGS), np.sin(_HEADINGS)], axis=1)
     halfway = route.costs(p + d * LOOKAHEAD / 2)
-    ahead = np.where(np.isfinite(halfway) & _clear(pose, scan), route.costs(p + d * LOOKAHEAD), np.inf)
+    ahead = np.where(
+        np.isfinite(halfway) & _clear(pose, scan), route.costs(p + d * LOOKAHEAD), np.inf
+    )
     best = int(np.argmin(ahead))
     return float(_HEADINGS[best]) if np.isfinite(ahead[best]) else None
 
