@@ -22,7 +22,11 @@ system:
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
+	# The peers extra needs torch: the CPU build, pinned before pip could resolve a CUDA one.
+	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -e '.[all]'
+	# rl-zoo3's hyper-parameter files only; its dependencies would downgrade pillow and dateutil.
+	$(BIN)/pip install -q --no-deps rl-zoo3==2.9.2
 	touch $(STAMP)
 
 venv: system $(STAMP)

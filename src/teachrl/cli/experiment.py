@@ -184,3 +184,63 @@ def paper_command(
         f"{result.ran} repetitions run, {len(result.records) - result.ran} resumed; "
         f"report in {config.out / 'report.md'}"
     )
+
+
+@experiment_app.command("peers")
+@user_errors
+def peers_command(
+    env: Annotated[
+        str, typer.Option(help="Robot environment (one with a standard env).")
+    ] = "fetch",
+    seed: Annotated[int, typer.Option(help="Seed of the whole comparison.")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Experiment directory (resumed if it exists); default runs/peers-DATE."),
+    ] = None,
+    budget_steps: Annotated[
+        int | None,
+        typer.Option(help="Env steps per RL peer and DAgger (default 10,000: about an hour)."),
+    ] = None,
+    reps: Annotated[int, typer.Option(help="Repetitions (seeds) per method.")] = 1,
+    methods: Annotated[str | None, typer.Option(help="Comma-separated methods to run.")] = None,
+    workers: Annotated[int, typer.Option(help="Runs at once (one core each).")] = 2,
+    quick: Annotated[
+        bool, typer.Option(help="A tiny run that checks the report's shape (not results).")
+    ] = False,
+) -> None:
+    """TQC/SAC+HER, BC and DAgger beside teachrl on the same held-out tasks and robot clock."""
+    from teachrl.experiments import peers
+
+    fields: dict[str, Any] = {"quick": quick, "workers": workers, "reps": reps, "seed": seed}
+    fields.update(env=env, out=out or default_out("peers"))
+    if quick:
+        fields.update(budget_steps=200, test_episodes=3, teachrl_episodes=2)
+    if budget_steps is not None:
+        fields["budget_steps"] = budget_steps
+    if methods:
+        fields["methods"] = tuple(m.strip() for m in methods.split(",") if m.strip())
+    try:
+        config = peers.PeersConfig(**fields)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    peers.prepare(config)
+    jobs = peers.jobs_of(config)
+    progress = Progress(
+        TextColumn("[bold]methods"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    )
+    with progress:
+        task_id = progress.add_task("methods", total=len(jobs), info="")
+        for done, (method, rep) in enumerate(peers.run_jobs(config), 1):
+            progress.update(task_id, completed=done, info=f"{method} #{rep} done")
+    results = peers.write_report(config)
+    typer.echo(peers.table_md(results))
+    typer.echo(peers.targets_md(results))
+    typer.echo(f"report in {config.out / 'report.md'}")

@@ -35,6 +35,23 @@ class Outcome:
         return "failed"
 
 
+@dataclass(frozen=True)
+class Benchmark:
+    """The standard environment a robot environment wraps: what off-the-shelf RL trains on.
+
+    ``teachrl experiment peers`` trains library baselines (TQC, SAC with hindsight replay) on it,
+    with the RL Zoo's hyper-parameters for ``zoo_id``; its reset seeds pose the same tasks as the
+    robot environment's.
+    """
+
+    env_id: str
+    """The gymnasium id (``FetchPickAndPlace-v4``)."""
+    zoo_id: str
+    """The name the RL Zoo's hyper-parameter files give it (``FetchPickAndPlace-v1``)."""
+    make: Callable[..., gym.Env[Any, Any]]
+    """Builds it (goal-conditioned dictionary observations, the env's own actions and limit)."""
+
+
 class OutcomeTracker(Protocol):
     """Watches the frames of one episode to classify its outcome."""
 
@@ -126,6 +143,8 @@ class BaseTask:
     predicates: PredicateSet
     actions: tuple[RAction, ...] = ()
     envs: Mapping[str, Callable[..., gym.Env[Any, Any]]] = {}
+    benchmarks: Mapping[str, Benchmark] = {}
+    """The standard environment behind each robot environment, where there is one."""
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an observation: by default the observation is already a mapping."""

@@ -38,6 +38,8 @@ from teachrl.tasks.pickplace.frame import GRIPPER_HOME, OBSERVATION_SIZE, frame_
 
 FETCH_ID = "FetchPickAndPlace-v4"
 """The gymnasium-robotics environment the adapter wraps."""
+ZOO_ID = "FetchPickAndPlace-v1"
+"""The name the RL Zoo's hyper-parameter files give it."""
 MUJOCO_BREAKING = (3, 12)
 """First MuJoCo release that gymnasium-robotics 1.4.2 does not work with (``set_joint_qpos``
 compares an enum with a numpy integer; fixed upstream in Gymnasium-Robotics PR #330, unreleased)."""
@@ -295,6 +297,20 @@ class FetchPickAndPlace(
         super().__init__(env)
         self.max_episode_steps = max_episode_steps
         self.control_period = float(env.unwrapped.dt)  # type: ignore[attr-defined]
+
+
+def make_goal_env(**kwargs: Any) -> gym.Env[Any, Any]:
+    """FetchPickAndPlace-v4 itself, without the adapter: what off-the-shelf RL trains on.
+
+    Goal-conditioned dictionary observations, Fetch's own 4-number actions (one per 40 ms control
+    period) and its 50-step limit. A reset with seed ``s`` places the block and the goal where
+    the adapter's reset with ``s`` does (the adapter also moves the gripper to a random start).
+    """
+    check_mujoco_version()
+    with contextlib.redirect_stderr(io.StringIO()):
+        robotics: Any = require("gymnasium_robotics", "robotics")
+    gym.register_envs(robotics)
+    return gym.make(FETCH_ID, **kwargs)
 
 
 def make_fetch_env(

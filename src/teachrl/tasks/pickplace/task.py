@@ -10,7 +10,7 @@ import numpy as np
 
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.tasks.base import BaseTask, Outcome
+from teachrl.tasks.base import BaseTask, Benchmark, Outcome
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.frame import frame_from_observation
@@ -28,6 +28,13 @@ def make_fetch(**kwargs: Any) -> gym.Env[np.ndarray, np.ndarray]:
     from teachrl.tasks.pickplace.fetch import make_fetch_env
 
     return make_fetch_env(**kwargs)
+
+
+def make_goal_fetch(**kwargs: Any) -> gym.Env[Any, Any]:
+    """FetchPickAndPlace-v4 itself (no adapter), for the library baselines."""
+    from teachrl.tasks.pickplace.fetch import make_goal_env
+
+    return make_goal_env(**kwargs)
 
 
 class PickPlaceTracker:
@@ -60,6 +67,10 @@ class PickPlaceTask(BaseTask):
         "kinematic": make_kinematic,
         "fetch": make_fetch,
     }
+    benchmarks: Mapping[str, Benchmark] = {
+        "fetch": Benchmark("FetchPickAndPlace-v4", "FetchPickAndPlace-v1", make_goal_fetch),
+    }
+    """The standard environment behind each robot environment (``teachrl experiment peers``)."""
 
     def __init__(self, expert_strategy: str = "largest-first") -> None:
         self.expert_strategy = expert_strategy

@@ -1,0 +1,843 @@
+"""teachrl side by side with what a user would pick instead, on the same robot and tasks.
+
+``teachrl experiment peers`` trains, per repetition (one seed):
+
+- **TQC+HER** and **SAC+HER** (Stable-Baselines3, sb3-contrib) on the task's standard
+  environment itself (:attr:`teachrl.tasks.base.Benchmark`: ``FetchPickAndPlace-v4``), with the
+  RL Zoo's published hyper-parameters read from the installed ``rl-zoo3`` package;
+- **BC** and **DAgger** from the same noisy demonstrations teachrl gets, on the robot adapter's
+  raw observation (no relational abstraction); DAgger's expert is the task's scripted expert;
+- teachrl's **hd-rl** and **hd-s-rl-fb**, through the paper experiment's own
+  :func:`~teachrl.experiments.paper.run_repetition`.
+
+Every method is evaluated at checkpoints along its robot time, with no teacher and a
+deterministic policy, on the same held-out tasks (the reset seeds of
+:func:`teachrl.session.evaluation.evaluation_seeds` for the repetition's seed, which pose the
+same block and goal on the standard environment and on the adapter). Each checkpoint is written
+atomically to ``DIR/checkpoints/<method>-<rep>/<index>.json`` the moment it is measured, with the
+model state it continues from (``state/``), so a killed run resumes where it stopped. The report
+(``report.md``, ``figure.png``, ``results.json``) is rewritten from the files after every
+checkpoint, so it is current even for a run that was stopped.
+
+The peers are an optional extra (``teachrl[peers]``), imported only inside their adapters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import time as wallclock
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachrl.errors import UserError, require
+from teachrl.experiments.paper import DEFAULT_EPISODES, _plain, code_version, repetition_seed
+from teachrl.storage.files import write_bytes_atomic, write_json_atomic, write_text_atomic
+
+
+@dataclass(frozen=True)
+class Method:
+    """One arm of the comparison."""
+
+    name: str
+    label: str
+    kind: str
+    """``sb3`` (off-policy RL with hindsight replay), ``bc``, ``dagger`` or ``teachrl``."""
+    algorithm: str = ""
+    """The sb3 algorithm (``tqc``, ``sac``) or the teachrl condition."""
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("tqc-her", "TQC + HER", "sb3", "tqc"),
+        Method("sac-her", "SAC + HER", "sb3", "sac"),
+        Method("bc", "BC", "bc"),
+        Method("dagger", "DAgger (expert labels)", "dagger"),
+        Method("hd-rl", "teachrl HD + RL", "teachrl", "hd-rl"),
+        Method("hd-s-rl-fb", "teachrl HD + S + RL + FB", "teachrl", "hd-s-rl-fb"),
+    )
+}
+"""Every method, by name, in the report's order."""
+
+DEFAULT_BUDGET_STEPS = 10_000
+"""Environment steps per RL peer and repetition: TQC+HER and SAC+HER each run about 4 steps a
+second on one core here, so both take about 45 minutes side by side on 2 cores; the other
+methods add a few minutes."""
+ZOO_ALGORITHM_FILES = {"tqc": "tqc", "sac": "tqc"}
+"""Which rl-zoo3 hyper-parameter file each sb3 algorithm reads: the Zoo publishes no SAC entry for
+Fetch pick-and-place (its ``sac.yml`` has only FetchReach), so SAC takes TQC's (the same
+off-policy settings; TQC adds truncated distributional critics)."""
+ENTRY_KEYS_NOT_FOR_THE_CONSTRUCTOR = ("n_timesteps", "policy", "normalize", "env_wrapper")
+BC_EPOCHS = 200
+"""Epochs of behaviour cloning on the demonstrations (5 demonstrations are a few hundred pairs:
+200 epochs bring the training loss to its floor)."""
+BC_NET = (32, 32)
+"""imitation's BC default policy (``FeedForward32Policy``): an MLP of two 32-unit layers."""
+BC_BATCH = 32
+BC_ENT_WEIGHT = 1e-3
+BC_LR = 1e-3
+DAGGER_RAMPDOWN = 15
+"""imitation's ``LinearBetaSchedule`` default: the expert drives with probability
+``1 - round / 15``, and never from round 15 on."""
+DAGGER_MIN_EPISODES = 3
+DAGGER_MIN_STEPS = 500
+"""imitation's ``SimpleDAggerTrainer`` defaults: each round collects at least 3 episodes and 500
+steps."""
+DAGGER_EPOCHS = 4
+"""imitation's ``DAggerTrainer`` default: BC epochs on the aggregate after each round."""
+TEACHRL_CHECKPOINTS = (1, 2, 3, 5, 8, 12, 18, 27, 40, 60, 90, 150)
+"""Real episodes after which teachrl's policy is tested (each is one paper repetition of that
+length: the paper experiment tests only the final policy)."""
+
+
+@dataclass(frozen=True)
+class PeersConfig:
+    """What ``teachrl experiment peers`` does."""
+
+    out: Path = Path("runs/peers")
+    env: str = "fetch"
+    """The robot environment (its task must have a :attr:`~teachrl.tasks.base.Benchmark`)."""
+    seed: int = 0
+    reps: int = 1
+    budget_steps: int = DEFAULT_BUDGET_STEPS
+    """Environment steps per RL peer (control periods), and robot primitives for DAgger."""
+    methods: tuple[str, ...] = tuple(METHODS)
+    test_episodes: int = 100
+    demos: int = 5
+    teachrl_episodes: int = DEFAULT_EPISODES
+    """Real episodes of teachrl's longest checkpoint (the paper experiment's default)."""
+    quick: bool = False
+    """A tiny run that checks the report's shape: small networks and batches, few tests. Its
+    numbers are not results."""
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        if self.reps < 1 or self.workers < 1:
+            raise ValueError("reps and workers must be >= 1")
+        if self.budget_steps < 100:
+            raise ValueError("budget-steps must be >= 100")
+        if self.test_episodes < 1 or self.demos < 1 or self.teachrl_episodes < 1:
+            raise ValueError("test episodes, demos and teachrl episodes must be >= 1")
+        for name in self.methods:
+            if name not in METHODS:
+                raise UserError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+        if not self.methods or len(set(self.methods)) != len(self.methods):
+            raise ValueError("methods must be given once each")
+
+    def identity(self) -> dict[str, Any]:
+        """The settings that decide the results (a resumed run must agree on them)."""
+        skip = {"out", "workers", "reps", "methods"}
+        return {
+            f.name: _plain(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if f.name not in skip
+        }
+
+
+def checkpoint_steps(budget: int, first: int = 500) -> list[int]:
+    """Environment steps at which an RL peer is tested: doubling from ``first``, and the budget.
+
+    >>> checkpoint_steps(5000)
+    [500, 1000, 2000, 4000, 5000]
+    """
+    steps, s = [], min(first, budget)
+    while s < budget:
+        steps.append(s)
+        s *= 2
+    return [*steps, budget]
+
+
+# --------------------------------------------------------------------------- checkpoint files
+
+
+def run_dir(out: Path, method: str, rep: int) -> Path:
+    """Where one (method, repetition)'s checkpoints and state are kept."""
+    return out / "checkpoints" / f"{method}-{rep:02d}"
+
+
+def load_checkpoints(directory: Path) -> list[dict[str, Any]]:
+    """The checkpoints measured so far, in order."""
+    if not directory.is_dir():
+        return []
+    points = []
+    for path in sorted(directory.glob("[0-9]*.json")):
+        try:
+            points.append(json.loads(path.read_text(encoding="utf-8")))
+        except (OSError, ValueError):
+            continue  # written atomically: only a foreign file can be unreadable
+    return sorted(points, key=lambda p: int(p["index"]))
+
+
+class Recorder:
+    """Keeps one run's clock across resumes and writes each checkpoint as it is measured."""
+
+    def __init__(self, config: PeersConfig, method: str, rep: int) -> None:
+        self.config = config
+        self.method = method
+        self.rep = rep
+        self.dir = run_dir(config.out, method, rep)
+        self.done = load_checkpoints(self.dir)
+        last = self.done[-1] if self.done else {}
+        self._wall0 = float(last.get("wall_time", 0.0))
+        self._cpu0 = float(last.get("cpu_time", 0.0))
+        self._start = wallclock.perf_counter()
+        self._cpu = wallclock.process_time()
+
+    def restart(self) -> None:
+        """Forget the checkpoints measured so far: the run starts again from nothing."""
+        for path in self.dir.glob("[0-9]*.json"):
+            path.unlink()
+        self.done.clear()
+
+    @property
+    def state_dir(self) -> Path:
+        return self.dir / "state"
+
+    def clock(self) -> tuple[float, float]:
+        """Wall and CPU seconds this run has cost, over every resume."""
+        return (
+            self._wall0 + wallclock.perf_counter() - self._start,
+            self._cpu0 + wallclock.process_time() - self._cpu,
+        )
+
+    def record(self, steps: int, robot_time: float, success: float, **extra: Any) -> None:
+        """Write the next checkpoint (and rewrite the report)."""
+        wall, cpu = self.clock()
+        point = {
+            "method": self.method,
+            "rep": self.rep,
+            "index": len(self.done),
+            "steps": int(steps),
+            "robot_time": float(robot_time),
+            "success": float(success),
+            "wall_time": wall,
+            "cpu_time": cpu,
+            **extra,
+        }
+        write_json_atomic(self.dir / f"{len(self.done):04d}.json", point)
+        self.done.append(point)
+        write_report(self.config)
+
+
+# --------------------------------------------------------------------------- shared pieces
+
+
+def held_out_seeds(config: PeersConfig, rep: int) -> list[int]:
+    """The reset seeds of the held-out tasks every method is tested on: those the paper
+    experiment's test of repetition ``rep`` uses."""
+    from teachrl.session.evaluation import evaluation_seeds
+
+    return evaluation_seeds(repetition_seed(config.seed, rep), config.test_episodes)
+
+
+def demonstrations_of(config: PeersConfig, rep: int) -> tuple[Any, list[Any]]:
+    """The task and the demonstrations teachrl's runs of repetition ``rep`` get: the same call of
+    :func:`~teachrl.session.training.learn`, with no episodes."""
+    from teachrl.session.training import LearnConfig, learn
+
+    learned = learn(
+        LearnConfig(
+            env="kinematic",
+            condition="hd-rl",
+            demos=config.demos,
+            episodes=0,
+            seed=repetition_seed(config.seed, rep),
+        )
+    )
+    return learned.task, learned.demonstrations
+
+
+def frame_vector(frame: dict[str, Any]) -> np.ndarray:
+    """A frame's readings as one flat vector (its raw observation, without the time)."""
+    return np.concatenate(
+        [np.ravel(np.asarray(v, dtype=float)) for k, v in frame.items() if k != "time"]
+    )
+
+
+def benchmark_of(config: PeersConfig) -> Any:
+    """The standard environment behind ``config.env``, or a user error."""
+    from teachrl.session.training import LearnConfig
+    from teachrl.tasks import get_task
+
+    task = get_task(LearnConfig().task)
+    try:
+        return task.benchmarks[config.env]
+    except (AttributeError, KeyError):
+        raise UserError(
+            f"environment {config.env!r} has no standard environment for the RL peers; "
+            f"choose from {', '.join(getattr(task, 'benchmarks', {})) or 'none'}"
+        ) from None
+
+
+def _torch_single_thread() -> Any:
+    torch: Any = require("torch", "peers")
+    torch.set_num_threads(1)  # one core per run: the machine is shared, runs go side by side
+    return torch
+
+
+# --------------------------------------------------------------------------- TQC / SAC + HER
+
+
+def zoo_entry(algorithm: str, env_id: str) -> dict[str, Any]:
+    """The RL Zoo's hyper-parameters for ``env_id``, read from the installed ``rl-zoo3``'s
+    ``hyperparams/<file>.yml`` (without importing rl-zoo3, whose own imports are heavy)."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    yaml: Any = require("yaml", "peers")
+    name = ZOO_ALGORITHM_FILES[algorithm]
+    try:
+        path = Path(str(distribution("rl-zoo3").locate_file(f"rl_zoo3/hyperparams/{name}.yml")))
+    except PackageNotFoundError:
+        raise UserError(
+            "rl-zoo3 is not installed (its hyper-parameter files are read): "
+            "pip install --no-deps rl-zoo3"
+        ) from None
+    entries = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if env_id not in entries:
+        raise UserError(f"{path} has no entry for {env_id}")
+    return dict(entries[env_id])
+
+
+def zoo_kwargs(entry: dict[str, Any], budget: int, quick: bool) -> dict[str, Any]:
+    """Constructor arguments from a Zoo entry, the way the Zoo turns them into arguments.
+
+    The Zoo writes ``policy_kwargs`` and ``replay_buffer_kwargs`` as Python expressions
+    (``dict(net_arch=[512, 512, 512], n_critics=2)``) and ``eval``s them; here they are evaluated
+    with nothing but ``dict`` in scope. ``buffer_size`` is capped at the budget: a buffer that
+    never fills holds the same transitions, and a checkpoint of it stays small.
+    """
+    sb3: Any = require("stable_baselines3", "peers")
+    kwargs: dict[str, Any] = {}
+    for key, value in entry.items():
+        if key in ENTRY_KEYS_NOT_FOR_THE_CONSTRUCTOR:
+            continue
+        if key.endswith("_kwargs") and isinstance(value, str):
+            value = eval(value, {"__builtins__": {}}, {"dict": dict})  # the Zoo's own format
+        if key == "replay_buffer_class":
+            value = getattr(sb3, value)
+        kwargs[key] = value
+    if entry.get("normalize"):
+        raise UserError("the Zoo entry normalises observations, which this runner does not do")
+    kwargs["buffer_size"] = min(int(kwargs.get("buffer_size", budget)), budget)
+    if quick:  # shape only: small enough for the test suite
+        kwargs["batch_size"] = 32
+        kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "net_arch": [32, 32]}
+        kwargs["learning_starts"] = 50
+    return kwargs
+
+
+def goal_success(predict: Callable[[Any], np.ndarray], env: Any, seeds: Sequence[int]) -> float:
+    """Share of tasks (reset seeds) on the standard environment in which the policy brings the
+    block within the env's threshold of the goal at some step (the adapter's success ends the
+    episode there)."""
+    wins = 0
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        while True:
+            obs, _, terminated, truncated, info = env.step(predict(obs))
+            if info.get("is_success"):
+                wins += 1
+                break
+            if terminated or truncated:
+                break
+    return wins / len(seeds)
+
+
+def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
+    """TQC or SAC with hindsight replay on the standard environment, tested at doubling steps."""
+    _torch_single_thread()
+    sb3: Any = require("stable_baselines3", "peers")
+    contrib: Any = require("sb3_contrib", "peers")
+    benchmark = benchmark_of(config)
+    recorder = Recorder(config, method.name, rep)
+    targets = checkpoint_steps(config.budget_steps, 100 if config.quick else 500)
+    if len(recorder.done) >= len(targets):
+        return
+    entry = zoo_entry(method.algorithm, benchmark.zoo_id)
+    cls = contrib.TQC if method.algorithm == "tqc" else sb3.SAC
+    env = benchmark.make()
+    test_env = benchmark.make()
+    dt = float(env.unwrapped.dt)
+    model_path, buffer_path = recorder.state_dir / "model.zip", recorder.state_dir / "buffer.pkl"
+    if model_path.exists() and buffer_path.exists():  # saved before its test was written
+        model = cls.load(model_path, env=env, device="cpu")
+        model.load_replay_buffer(buffer_path)
+    else:
+        recorder.restart()  # no state to continue from: start the run again
+        model = cls(
+            entry["policy"],
+            env,
+            seed=repetition_seed(config.seed, rep) % 2**31,
+            device="cpu",
+            verbose=0,
+            **zoo_kwargs(entry, config.budget_steps, config.quick),
+        )
+    seeds = held_out_seeds(config, rep)
+    for target in targets[len(recorder.done) :]:
+        if target > model.num_timesteps:
+            model.learn(target - model.num_timesteps, reset_num_timesteps=False)
+            for path, save in ((model_path, model.save), (buffer_path, model.save_replay_buffer)):
+                data = io.BytesIO()
+                save(data)
+                write_bytes_atomic(path, data.getvalue())
+        success = goal_success(lambda o: model.predict(o, deterministic=True)[0], test_env, seeds)
+        recorder.record(model.num_timesteps, model.num_timesteps * dt, success)
+    env.close()
+    test_env.close()
+
+
+# --------------------------------------------------------------------------- BC / DAgger
+
+
+class ClonedPolicy:
+    """Behaviour cloning as the ``imitation`` library does it, on Stable-Baselines3's policy.
+
+    imitation (1.0.1, the last release) pins gymnasium 0.29 and Stable-Baselines3 2.2, so it
+    cannot be installed beside teachrl; this is its ``BC`` with its defaults: an
+    ``ActorCriticPolicy`` of two 32-unit layers, the loss ``-log π(a|s) - 0.001·entropy``, Adam at
+    0.001, batches of 32, and the mean action at test time.
+    """
+
+    def __init__(self, obs_size: int, act_size: int, seed: int) -> None:
+        torch = _torch_single_thread()
+        require("stable_baselines3", "peers")
+        from gymnasium import spaces
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        torch.manual_seed(seed)
+        self.torch = torch
+        self.rng = np.random.default_rng(seed)
+        self.policy = ActorCriticPolicy(
+            spaces.Box(-np.inf, np.inf, (obs_size,), np.float32),
+            spaces.Box(-1.0, 1.0, (act_size,), np.float32),
+            lr_schedule=lambda _: BC_LR,
+            net_arch=list(BC_NET),
+        )
+
+    def train(self, obs: np.ndarray, acts: np.ndarray, epochs: int) -> float:
+        """``epochs`` passes over (obs, acts); returns the last batch's loss."""
+        torch = self.torch
+        o = torch.as_tensor(obs, dtype=torch.float32)
+        a = torch.as_tensor(np.clip(acts, -1, 1), dtype=torch.float32)
+        loss_value = float("nan")
+        self.policy.set_training_mode(True)
+        for _ in range(epochs):
+            order = self.rng.permutation(len(o))
+            for i in range(0, len(o), BC_BATCH):
+                batch = torch.as_tensor(order[i : i + BC_BATCH])
+                _, log_prob, entropy = self.policy.evaluate_actions(o[batch], a[batch])
+                loss = -log_prob.mean() - BC_ENT_WEIGHT * entropy.mean()
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                self.policy.optimizer.step()
+                loss_value = float(loss.detach())
+        self.policy.set_training_mode(False)
+        return loss_value
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.policy.predict(obs.astype(np.float32), deterministic=True)
+        return np.asarray(action, dtype=float)
+
+
+def robot_success(
+    act: Callable[[np.ndarray], np.ndarray], task: Any, env: Any, seeds: Sequence[int]
+) -> float:
+    """Share of held-out tasks the policy completes on the robot adapter."""
+    wins = 0
+    for seed in seeds:
+        obs, info = env.reset(seed=int(seed))
+        while True:
+            obs, _, terminated, truncated, info = env.step(
+                act(frame_vector(task.frame(obs, 0.0))).astype(np.float32)
+            )
+            if terminated or truncated:
+                wins += bool(info.get("is_success"))
+                break
+    return wins / len(seeds)
+
+
+def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
+    """BC from the demonstrations and, for DAgger, rounds of expert-labelled robot episodes."""
+    from teachrl.tasks import make_env
+
+    recorder = Recorder(config, method.name, rep)
+    if recorder.done and (method.kind == "bc" or recorder.done[-1]["steps"] >= config.budget_steps):
+        return  # finished before
+    rounds_to_test = set(checkpoint_steps(10**9, 1)) | {0}
+    task, traces = demonstrations_of(config, rep)
+    demo_time = float(sum(t.duration for t in traces))
+    obs = [frame_vector(f) for t in traces for f in t.frames[:-1]]
+    acts = [np.asarray(a, dtype=float) for t in traces for a in t.actions]
+    seed = repetition_seed(config.seed, rep) % 2**31
+    policy = ClonedPolicy(len(obs[0]), len(acts[0]), seed)
+    epochs = 5 if config.quick else BC_EPOCHS
+    policy.train(np.array(obs), np.array(acts), epochs)
+    env = make_env(task, config.env)
+    seeds = held_out_seeds(config, rep)
+    steps, robot_time, round_ = 0, demo_time, 0
+    # An unfinished run is cheap next to the RL peers: it is redone from the start, identically.
+    recorder.restart()
+    extra = {"demo_time": demo_time, "demonstration_pairs": len(obs)}
+    recorder.record(0, robot_time, robot_success(policy.act, task, env, seeds), round=0, **extra)
+    if method.kind == "bc":
+        env.close()
+        return
+    rng = np.random.default_rng(seed)
+    min_steps = 50 if config.quick else DAGGER_MIN_STEPS
+    while steps < config.budget_steps:
+        round_ += 1
+        beta = min(1.0, max(0.0, (DAGGER_RAMPDOWN - round_) / DAGGER_RAMPDOWN))
+        collected = episodes = 0
+        while (episodes < DAGGER_MIN_EPISODES or collected < min_steps) and (
+            steps + collected < config.budget_steps
+        ):
+            o, info = env.reset(seed=int(rng.integers(2**31)))
+            while True:
+                frame = task.frame(o, 0.0)
+                label = task.instantiate(task.expert(frame), frame, rng)
+                obs.append(frame_vector(frame))
+                acts.append(np.asarray(label, dtype=float))
+                command = label if rng.random() < beta else policy.act(obs[-1])
+                o, _, terminated, truncated, info = env.step(np.asarray(command, np.float32))
+                collected += 1
+                if terminated or truncated:
+                    break
+            robot_time += float(info.get("robot_time", 0.0))
+            episodes += 1
+        steps += collected
+        policy.train(np.array(obs), np.array(acts), DAGGER_EPOCHS)
+        if round_ in rounds_to_test or steps >= config.budget_steps:
+            success = robot_success(policy.act, task, env, seeds)
+            recorder.record(steps, robot_time, success, round=round_, beta=beta, **extra)
+    env.close()
+
+
+# --------------------------------------------------------------------------- teachrl
+
+
+def teachrl_checkpoints(config: PeersConfig) -> list[int]:
+    """Episode counts at which teachrl is tested."""
+    if config.quick:
+        return sorted({1, min(2, config.teachrl_episodes)})
+    points = [k for k in TEACHRL_CHECKPOINTS if k < config.teachrl_episodes]
+    return [*points, config.teachrl_episodes]
+
+
+def robot_time_of(record: dict[str, Any]) -> float:
+    """The robot time a paper repetition cost: its demonstrations and its real episodes (the
+    paper experiment's clock: ``robot_time`` of every episode). Simulated practice runs on
+    another machine and is reported beside it, not in it, as the peers' training is."""
+    return float(record["demo_time"]) + sum(float(e["robot_time"]) for e in record["episodes"])
+
+
+def run_teachrl(config: PeersConfig, method: Method, rep: int) -> None:
+    """teachrl under a paper condition: one paper repetition per checkpoint length."""
+    from teachrl.experiments.paper import PaperConfig, run_repetition
+
+    recorder = Recorder(config, method.name, rep)
+    for episodes in teachrl_checkpoints(config)[len(recorder.done) :]:
+        paper = PaperConfig(
+            env=config.env,
+            reps=rep + 1,
+            seed=config.seed,
+            conditions=(method.algorithm,),
+            episodes=episodes,
+            demos=config.demos,
+            test_episodes=config.test_episodes,
+            workers=1,
+        )
+        record = run_repetition(paper, method.algorithm, rep)
+        recorder.record(
+            sum(int(e["steps"]) for e in record["episodes"]),
+            robot_time_of(record),
+            record["test"]["success"],
+            episodes=episodes,
+            demo_time=record["demo_time"],
+            simulation_time=record["simulation_time"],
+            simulation_wall=record["simulation_wall"],
+        )
+
+
+RUNNERS: dict[str, Callable[[PeersConfig, Method, int], None]] = {
+    "sb3": run_sb3,
+    "bc": run_cloning,
+    "dagger": run_cloning,
+    "teachrl": run_teachrl,
+}
+
+
+def run_job(config: PeersConfig, method: str, rep: int) -> tuple[str, int]:
+    """Run (or resume) one method's repetition to the end of its checkpoints."""
+    m = METHODS[method]
+    RUNNERS[m.kind](config, m, rep)
+    return method, rep
+
+
+# --------------------------------------------------------------------------- the experiment
+
+
+def prepare(config: PeersConfig) -> None:
+    """Check the extras and record (or compare) the experiment's settings in its directory."""
+    if any(METHODS[m].kind != "teachrl" for m in config.methods):
+        for module in ("torch", "stable_baselines3", "sb3_contrib", "yaml"):
+            require(module, "peers")
+        benchmark = benchmark_of(config)
+        zoo_entry("tqc", benchmark.zoo_id)
+    path = config.out / "experiment.json"
+    identity = config.identity()
+    if path.exists():
+        try:
+            stored = json.loads(path.read_text(encoding="utf-8"))["identity"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise UserError(f"{path}: not a peers experiment file ({exc})") from None
+        for key in sorted(set(identity) | set(stored)):
+            if identity.get(key) != stored.get(key):
+                raise UserError(
+                    f"{config.out} holds a peers experiment with {key}={stored.get(key)!r}, not "
+                    f"{identity.get(key)!r}: use the same settings to resume it, or another --out"
+                )
+    else:
+        write_json_atomic(path, {"identity": identity, "code": code_version()})
+
+
+JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "hd-rl", "bc", "dagger", "sac-her")
+"""The order jobs are started in: TQC+HER (the long one the targets are on) first, the short ones
+on the other worker, then SAC+HER, so a run stopped at its deadline has every method but the
+last one's tail."""
+
+
+def jobs_of(config: PeersConfig) -> list[tuple[str, int]]:
+    """Every (method, rep), repetition by repetition, in :data:`JOB_ORDER`."""
+    order = sorted(config.methods, key=JOB_ORDER.index)
+    return [(m, rep) for rep in range(config.reps) for m in order]
+
+
+def run_jobs(config: PeersConfig) -> Iterator[tuple[str, int]]:
+    """Run every job on ``config.workers`` spawned processes; yield each as it finishes."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    jobs = jobs_of(config)
+    if config.workers == 1 or len(jobs) == 1:
+        for method, rep in jobs:
+            yield run_job(config, method, rep)
+        return
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(min(config.workers, len(jobs)), mp_context=context) as pool:
+        pending = {pool.submit(run_job, config, m, r) for m, r in jobs}
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield future.result()
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def run_peers(config: PeersConfig) -> dict[str, Any]:
+    """Run (or resume) the whole comparison and write its report; return ``results.json``."""
+    prepare(config)
+    for _ in run_jobs(config):
+        pass
+    return write_report(config)
+
+
+# --------------------------------------------------------------------------- the report
+
+
+def first_reaching(points: Sequence[dict[str, Any]], level: float) -> dict[str, Any] | None:
+    """The first checkpoint at or above ``level`` success."""
+    return next((p for p in points if p["success"] >= level - 1e-12), None)
+
+
+def summarize(config: PeersConfig) -> dict[str, Any]:
+    """``results.json``: every method's checkpoints (mean over repetitions) and its milestones."""
+    methods: dict[str, Any] = {}
+    for name in config.methods:
+        runs = [load_checkpoints(run_dir(config.out, name, rep)) for rep in range(config.reps)]
+        runs = [r for r in runs if r]
+        if not runs:
+            continue
+        n = min(len(r) for r in runs)  # checkpoints every repetition has reached
+        curve = [
+            {
+                key: float(np.mean([r[i][key] for r in runs]))
+                for key in ("steps", "robot_time", "success", "wall_time", "cpu_time")
+            }
+            for i in range(n)
+        ]
+        last = curve[-1]
+        entry: dict[str, Any] = {
+            "label": METHODS[name].label,
+            "repetitions": len(runs),
+            "curve": curve,
+            "final": last,
+            "wall_time": float(sum(r[-1]["wall_time"] for r in runs)),
+            "cpu_time": float(sum(r[-1]["cpu_time"] for r in runs)),
+        }
+        for level in (0.5, 0.95):
+            hit = first_reaching(curve, level)
+            entry[f"to_{round(level * 100)}"] = (
+                {"steps": hit["steps"], "robot_time": hit["robot_time"]} if hit else None
+            )
+        methods[name] = entry
+    return {"config": config.identity(), "methods": methods, "targets": targets(methods)}
+
+
+def success_at(curve: Sequence[dict[str, Any]], robot_time: float) -> float | None:
+    """Success of the last checkpoint at or before ``robot_time`` (None: none so early)."""
+    before = [p for p in curve if p["robot_time"] <= robot_time + 1e-9]
+    return before[-1]["success"] if before else None
+
+
+def targets(methods: dict[str, Any]) -> dict[str, Any]:
+    """The issue's targets: teachrl's full system against TQC+HER at 95%, and BC and DAgger at
+    teachrl's robot time."""
+    out: dict[str, Any] = {}
+    full, tqc = methods.get("hd-s-rl-fb"), methods.get("tqc-her")
+    if full and full["to_95"]:
+        t = full["to_95"]["robot_time"]
+        out["teachrl_robot_time_to_95"] = t
+        if tqc:
+            if tqc["to_95"]:
+                ratio = tqc["to_95"]["robot_time"] / t
+                out["tqc_over_teachrl"] = ratio
+                out["met"] = ratio >= 100
+            else:
+                reached = tqc["final"]["robot_time"]
+                out["tqc_robot_time_reached"] = reached
+                out["tqc_success_at_end"] = tqc["final"]["success"]
+                out["tqc_success_at_100x"] = (
+                    success_at(tqc["curve"], 100 * t) if reached >= 100 * t else None
+                )
+                if out["tqc_success_at_100x"] is not None:
+                    out["met"] = out["tqc_success_at_100x"] < 0.95
+                else:
+                    out["met"] = None  # the budget did not reach 100x teachrl's robot time
+        for name in ("bc", "dagger"):
+            if name in methods:
+                out[f"{name}_success_at_teachrl_95"] = success_at(methods[name]["curve"], t)
+    return out
+
+
+def _time(seconds: float) -> str:
+    return f"{seconds:,.1f} s" if seconds < 3600 else f"{seconds / 3600:,.2f} h"
+
+
+def table_md(results: dict[str, Any]) -> str:
+    """The milestones table (Markdown)."""
+    rows = [
+        "| method | robot time to 50% | steps to 50% | robot time to 95% | steps to 95% "
+        "| last checkpoint (steps, robot time, success) | wall time | CPU time |",
+        "|---|---:|---:|---:|---:|---|---:|---:|",
+    ]
+    for entry in results["methods"].values():
+        last = entry["final"]
+        cells = []
+        for level in ("to_50", "to_95"):
+            hit = entry[level]
+            if hit:
+                cells += [_time(hit["robot_time"]), f"{hit['steps']:,.0f}"]
+            else:
+                cells += [f"not reached within {last['steps']:,.0f} steps", "–"]
+        rows.append(
+            f"| {entry['label']} | {' | '.join(cells)} | {last['steps']:,.0f}, "
+            f"{_time(last['robot_time'])}, {last['success']:.0%} | {_time(entry['wall_time'])} "
+            f"| {_time(entry['cpu_time'])} |"
+        )
+    return "\n".join(rows)
+
+
+def targets_md(results: dict[str, Any]) -> str:
+    """The targets in words."""
+    t = results["targets"]
+    if "teachrl_robot_time_to_95" not in t:
+        return "- teachrl HD + S + RL + FB has not reached 95% yet: no target can be judged."
+    base = t["teachrl_robot_time_to_95"]
+    lines = [f"- teachrl HD + S + RL + FB reaches 95% at {_time(base)} of robot time."]
+    if "tqc_over_teachrl" in t:
+        verdict = "met" if t["met"] else "NOT met"
+        lines.append(f"- TQC + HER reaches 95% with x{t['tqc_over_teachrl']:.0f} that: {verdict}.")
+    elif "tqc_robot_time_reached" in t:
+        reached = t["tqc_robot_time_reached"]
+        if t.get("tqc_success_at_100x") is not None:
+            verdict = "met" if t["met"] else "NOT met"
+            lines.append(
+                f"- TQC + HER at 100x that ({_time(100 * base)}): "
+                f"{t['tqc_success_at_100x']:.0%} success: {verdict}."
+            )
+        else:
+            lines.append(
+                f"- TQC + HER did not reach 95% within its budget ({_time(reached)} of robot "
+                f"time, x{reached / base:.1f} teachrl's; {t['tqc_success_at_end']:.0%} success "
+                "there): the budget does not reach 100x, so the target is not judged here."
+            )
+    for name, label in (("bc", "BC"), ("dagger", "DAgger")):
+        key = f"{name}_success_at_teachrl_95"
+        if key in t:
+            value = t[key]
+            shown = "no checkpoint that early" if value is None else f"{value:.0%} success"
+            lines.append(f"- {label} at teachrl's robot time to 95%: {shown}.")
+    return "\n".join(lines)
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    """Success against robot time (log scale), one line per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for entry in results["methods"].values():
+        curve = entry["curve"]
+        ax.plot(
+            [max(p["robot_time"], 0.1) for p in curve],
+            [100 * p["success"] for p in curve],
+            marker="o",
+            markersize=3,
+            label=entry["label"],
+        )
+    ax.set_xscale("log")
+    ax.set_xlabel("robot time (s, log scale)")
+    ax.set_ylabel("success on held-out tasks (%)")
+    ax.set_ylim(-2, 102)
+    ax.axhline(95, color="grey", lw=0.8, ls="--")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("teachrl and its peers on Fetch pick-and-place")
+    fig.tight_layout()
+    data = io.BytesIO()
+    fig.savefig(data, format="png", dpi=110)
+    plt.close(fig)
+    write_bytes_atomic(path, data.getvalue())
+
+
+def write_report(config: PeersConfig) -> dict[str, Any]:
+    """Rewrite ``results.json``, ``figure.png`` and ``report.md`` from the checkpoint files."""
+    results = summarize(config)
+    write_json_atomic(config.out / "results.json", results)
+    if results["methods"]:
+        plot(results, config.out / "figure.png")
+    text = "\n\n".join(
+        [
+            "# teachrl and its peers on Fetch pick-and-place",
+            f"Seed {config.seed}, {config.reps} repetition(s), {config.test_episodes} held-out "
+            f"tasks per checkpoint, budget {config.budget_steps:,} steps per RL peer"
+            + (" (--quick: not results)" if config.quick else "")
+            + ".",
+            "![success against robot time](figure.png)",
+            table_md(results),
+            "## Targets",
+            targets_md(results),
+        ]
+    )
+    write_text_atomic(config.out / "report.md", text)
+    return results

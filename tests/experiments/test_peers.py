@@ -1,0 +1,168 @@
+"""``teachrl experiment peers``: the report's shape on a tiny budget, resuming, and the targets."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+from teachrl.errors import MissingExtraError
+from teachrl.experiments import peers
+from teachrl.experiments.peers import METHODS, PeersConfig
+
+runner = CliRunner()
+needs_peers = pytest.mark.skipif(
+    any(
+        __import__("importlib").util.find_spec(m) is None
+        for m in ("sb3_contrib", "torch", "gymnasium_robotics")
+    ),
+    reason="the peers extra (teachrl[peers]) or gymnasium-robotics is not installed",
+)
+
+
+def quick(out: Path, *extra: str) -> Any:
+    """``teachrl experiment peers --quick`` on one worker (the suite runs tests side by side)."""
+    return runner.invoke(
+        app, ["experiment", "peers", "--quick", "--workers", "1", "--out", str(out), *extra]
+    )
+
+
+@needs_peers
+def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "peers"
+    result = quick(out, "--seed", "3")
+    assert result.exit_code == 0, result.output
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["methods"]) == list(METHODS)
+    for name, entry in results["methods"].items():
+        curve = entry["curve"]
+        assert curve, name
+        times = [p["robot_time"] for p in curve]
+        assert times == sorted(times) and times[0] >= 0, name
+        assert all(0 <= p["success"] <= 1 for p in curve), name
+        assert entry["wall_time"] > 0 and entry["cpu_time"] > 0, name
+        assert {"to_50", "to_95"} <= set(entry)
+    # The RL peers were tested at the budget, on Fetch's own clock (40 ms per step).
+    for name in ("tqc-her", "sac-her"):
+        last = results["methods"][name]["final"]
+        assert last["steps"] == 200 and last["robot_time"] == pytest.approx(200 * 0.04)
+    # BC costs only the demonstrations' time; DAgger adds its robot episodes.
+    bc, dagger = results["methods"]["bc"]["curve"], results["methods"]["dagger"]["curve"]
+    assert len(bc) == 1 and bc[0]["steps"] == 0 and bc[0]["robot_time"] > 0
+    assert dagger[0]["robot_time"] == pytest.approx(bc[0]["robot_time"])
+    assert dagger[-1]["steps"] >= 200 and dagger[-1]["robot_time"] > dagger[0]["robot_time"]
+    report = (out / "report.md").read_text()
+    assert "robot time to 95%" in report and "## Targets" in report
+    assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
+    for label in ("TQC + HER", "teachrl HD + S + RL + FB"):
+        assert label in result.output
+
+    # Killed after TQC's model was saved but before its test was written: the rerun tests the
+    # saved model without learning more, and nothing else runs again.
+    last = sorted((out / "checkpoints" / "tqc-her-00").glob("0*.json"))[-1]
+    last.unlink()
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "checkpoints").rglob("0*.json")}
+    again = quick(out, "--seed", "3")
+    assert again.exit_code == 0, again.output
+    assert json.loads(last.read_text())["steps"] == 200
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())
+
+    other = quick(out, "--seed", "4")
+    assert other.exit_code == 2 and "seed=3, not 4" in other.output
+
+
+@needs_peers
+def test_every_method_is_tested_on_the_same_tasks() -> None:
+    """The standard env's reset with a held-out seed poses the adapter's block and goal."""
+    from teachrl.session.training import LearnConfig
+    from teachrl.tasks import get_task, make_env
+
+    config = PeersConfig(out=Path("unused"), test_episodes=4)
+    seeds = peers.held_out_seeds(config, 0)
+    task = get_task(LearnConfig().task)
+    standard, robot = peers.benchmark_of(config).make(), make_env(task, "fetch")
+    try:
+        for seed in seeds:
+            goal_obs, _ = standard.reset(seed=seed)
+            frame = task.frame(robot.reset(seed=seed)[0], 0.0)
+            np.testing.assert_allclose(goal_obs["achieved_goal"], frame["object"], atol=1e-6)
+            np.testing.assert_allclose(goal_obs["desired_goal"], frame["goal"], atol=1e-9)
+    finally:
+        standard.close()
+        robot.close()
+
+
+@needs_peers
+def test_the_zoo_settings_are_read_from_rl_zoo3() -> None:
+    from importlib.metadata import distribution
+
+    import yaml
+
+    entry = peers.zoo_entry("tqc", "FetchPickAndPlace-v1")
+    path = distribution("rl-zoo3").locate_file("rl_zoo3/hyperparams/tqc.yml")
+    assert entry == yaml.safe_load(Path(str(path)).read_text())["FetchPickAndPlace-v1"]
+    kwargs = peers.zoo_kwargs(entry, budget=5000, quick=False)
+    assert kwargs["replay_buffer_class"].__name__ == "HerReplayBuffer"
+    assert isinstance(kwargs["policy_kwargs"], dict)
+    assert isinstance(kwargs["replay_buffer_kwargs"], dict)
+    assert kwargs["buffer_size"] == 5000  # capped: a buffer that never fills holds the same
+    assert not set(peers.ENTRY_KEYS_NOT_FOR_THE_CONSTRUCTOR) & set(kwargs)
+
+
+def test_a_missing_extra_names_it(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # import fails
+    with pytest.raises(MissingExtraError, match=r"teachrl\[peers\]"):
+        peers.prepare(PeersConfig(out=tmp_path / "x", methods=("tqc-her",)))
+    result = runner.invoke(app, ["experiment", "peers", "--out", str(tmp_path / "y")])
+    assert result.exit_code == 2 and "teachrl[peers]" in result.output
+
+
+def curve(*points: tuple[float, float]) -> list[dict[str, float]]:
+    return [{"robot_time": t, "success": s, "steps": t / 0.04} for t, s in points]
+
+
+def entry(points: list[dict[str, float]]) -> dict[str, Any]:
+    hits = {
+        f"to_{round(100 * level)}": peers.first_reaching(points, level) for level in (0.5, 0.95)
+    }
+    return {"curve": points, "final": points[-1], **hits}
+
+
+def test_the_targets_follow_the_issue() -> None:
+    teach = entry(curve((5, 0.6), (20, 0.96)))
+    # TQC reaches 95% at 150x teachrl's robot time: met.
+    methods = {"hd-s-rl-fb": teach, "tqc-her": entry(curve((100, 0.0), (3000, 0.97)))}
+    t = peers.targets(methods)
+    assert t["tqc_over_teachrl"] == pytest.approx(150) and t["met"] is True
+    # It reaches 95% at 50x: not met.
+    methods["tqc-her"] = entry(curve((100, 0.1), (1000, 0.99)))
+    assert peers.targets(methods)["met"] is False
+    # Never reaches it, but was measured beyond 100x (2000 s) at 40%: met.
+    methods["tqc-her"] = entry(curve((1900, 0.4), (2500, 0.5)))
+    t = peers.targets(methods)
+    assert t["tqc_success_at_100x"] == pytest.approx(0.4) and t["met"] is True
+    # A budget that stops short of 100x cannot judge it.
+    methods["tqc-her"] = entry(curve((400, 0.05)))
+    assert peers.targets(methods)["met"] is None
+    assert "not judged" in peers.targets_md({"targets": peers.targets(methods)})
+    # BC and DAgger are read at teachrl's robot time to 95%.
+    methods["bc"] = entry(curve((5, 0.02)))
+    methods["dagger"] = entry(curve((5, 0.02), (15, 0.3), (60, 0.8)))
+    t = peers.targets(methods)
+    assert t["bc_success_at_teachrl_95"] == pytest.approx(0.02)
+    assert t["dagger_success_at_teachrl_95"] == pytest.approx(0.3)
+
+
+def test_bad_settings_are_one_line_errors(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["experiment", "peers", "--out", str(tmp_path), "--methods", "ppo"])
+    assert result.exit_code == 2 and "unknown method 'ppo'" in result.output
+    result = runner.invoke(
+        app, ["experiment", "peers", "--out", str(tmp_path), "--budget-steps", "3"]
+    )
+    assert result.exit_code == 2 and "budget-steps must be >= 100" in result.output
