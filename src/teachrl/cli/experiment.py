@@ -207,11 +207,15 @@ def peers_command(
     quick: Annotated[
         bool, typer.Option(help="A tiny run that checks the report's shape (not results).")
     ] = False,
+    device: Annotated[
+        str, typer.Option(help="Where TQC/SAC's networks run: cpu, cuda or auto.")
+    ] = "cpu",
 ) -> None:
     """TQC/SAC+HER, BC and DAgger beside teachrl on the same held-out tasks and robot clock."""
     from teachrl.experiments import peers
 
     fields: dict[str, Any] = {"quick": quick, "workers": workers, "reps": reps, "seed": seed}
+    fields["device"] = device
     fields.update(env=env, out=out or default_out("peers"))
     if quick:
         fields.update(budget_steps=200, test_episodes=3, teachrl_episodes=2)

@@ -116,6 +116,8 @@ class PeersConfig:
     """A tiny run that checks the report's shape: small networks and batches, few tests. Its
     numbers are not results."""
     workers: int = 2
+    device: str = "cpu"
+    """Where the RL peers' networks run (``cpu``, ``cuda``, ``auto``); BC and DAgger use the CPU."""
 
     def __post_init__(self) -> None:
         if self.reps < 1 or self.workers < 1:
@@ -132,7 +134,7 @@ class PeersConfig:
 
     def identity(self) -> dict[str, Any]:
         """The settings that decide the results (a resumed run must agree on them)."""
-        skip = {"out", "workers", "reps", "methods"}
+        skip = {"out", "workers", "reps", "methods", "device"}
         return {
             f.name: _plain(getattr(self, f.name))
             for f in dataclasses.fields(self)
@@ -266,13 +268,13 @@ def benchmark_of(config: PeersConfig) -> Any:
     from teachrl.tasks import get_task
 
     task = get_task(LearnConfig().task)
-    try:
-        return task.benchmarks[config.env]
-    except (AttributeError, KeyError):
+    benchmarks: dict[str, Any] = dict(getattr(task, "benchmarks", {}))
+    if config.env not in benchmarks:
         raise UserError(
             f"environment {config.env!r} has no standard environment for the RL peers; "
-            f"choose from {', '.join(getattr(task, 'benchmarks', {})) or 'none'}"
-        ) from None
+            f"choose from {', '.join(benchmarks) or 'none'}"
+        )
+    return benchmarks[config.env]
 
 
 def _torch_single_thread() -> Any:
@@ -366,7 +368,7 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
     dt = float(env.unwrapped.dt)
     model_path, buffer_path = recorder.state_dir / "model.zip", recorder.state_dir / "buffer.pkl"
     if model_path.exists() and buffer_path.exists():  # saved before its test was written
-        model = cls.load(model_path, env=env, device="cpu")
+        model = cls.load(model_path, env=env, device=config.device)
         model.load_replay_buffer(buffer_path)
     else:
         recorder.restart()  # no state to continue from: start the run again
@@ -374,7 +376,7 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
             entry["policy"],
             env,
             seed=repetition_seed(config.seed, rep) % 2**31,
-            device="cpu",
+            device=config.device,
             verbose=0,
             **zoo_kwargs(entry, config.budget_steps, config.quick),
         )
@@ -432,7 +434,7 @@ class ClonedPolicy:
             for i in range(0, len(o), BC_BATCH):
                 batch = torch.as_tensor(order[i : i + BC_BATCH])
                 _, log_prob, entropy = self.policy.evaluate_actions(o[batch], a[batch])
-                loss = -log_prob.mean() - BC_ENT_WEIGHT * entropy.mean()
+                loss = -log_prob.mean() - BC_ENT_WEIGHT * entropy.mean()  # type: ignore[union-attr]
                 self.policy.optimizer.zero_grad()
                 loss.backward()
                 self.policy.optimizer.step()
