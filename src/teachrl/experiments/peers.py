@@ -220,6 +220,7 @@ class Recorder:
             "success": float(success),
             "wall_time": wall,
             "cpu_time": cpu,
+            "code": code_version(),  # which commit measured it: a run may span several
             **extra,
         }
         write_json_atomic(self.dir / f"{len(self.done):04d}.json", point)
@@ -591,21 +592,10 @@ def prepare(config: PeersConfig) -> None:
             require(module, "peers")
         benchmark = benchmark_of(config)
         zoo_entry("tqc", benchmark.zoo_id)
-    path = config.out / "experiment.json"
-    identity = config.identity()
-    if path.exists():
-        try:
-            stored = json.loads(path.read_text(encoding="utf-8"))["identity"]
-        except (OSError, ValueError, KeyError) as exc:
-            raise UserError(f"{path}: not a peers experiment file ({exc})") from None
-        for key in sorted(set(identity) | set(stored)):
-            if identity.get(key) != stored.get(key):
-                raise UserError(
-                    f"{config.out} holds a peers experiment with {key}={stored.get(key)!r}, not "
-                    f"{identity.get(key)!r}: use the same settings to resume it, or another --out"
-                )
-    else:
-        write_json_atomic(path, {"identity": identity, "code": code_version()})
+    from teachrl.experiments.runner import check_experiment
+
+    # The paper experiment's check: it needs only ``out`` and ``identity()``.
+    check_experiment(config)  # type: ignore[arg-type]
 
 
 JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "hd-rl", "bc", "dagger", "sac-her")
