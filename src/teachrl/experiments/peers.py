@@ -786,6 +786,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogFormatter
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for entry in results["methods"].values():
@@ -798,6 +799,8 @@ def plot(results: dict[str, Any], path: Path) -> None:
             label=entry["label"],
         )
     ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))  # plain numbers, when few
     ax.set_xlabel("robot time (s, log scale)")
     ax.set_ylabel("success on held-out tasks (%)")
     ax.set_ylim(-2, 102)
