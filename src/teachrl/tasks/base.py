@@ -38,6 +38,23 @@ class Outcome:
         return "failed"
 
 
+@dataclass(frozen=True)
+class Benchmark:
+    """The standard environment a robot environment wraps: what off-the-shelf RL trains on.
+
+    ``teachrl experiment peers`` trains library baselines (TQC, SAC with hindsight replay) on it,
+    with the RL Zoo's hyper-parameters for ``zoo_id``; its reset seeds pose the same tasks as the
+    robot environment's.
+    """
+
+    env_id: str
+    """The gymnasium id (``FetchPickAndPlace-v4``)."""
+    zoo_id: str
+    """The name the RL Zoo's hyper-parameter files give it (``FetchPickAndPlace-v1``)."""
+    make: Callable[..., gym.Env[Any, Any]]
+    """Builds it (goal-conditioned dictionary observations, the env's own actions and limit)."""
+
+
 class OutcomeTracker(Protocol):
     """Watches the frames of one episode to classify its outcome."""
 
@@ -171,6 +188,8 @@ class BaseTask:
     vocabulary: Path | None = None
     observation_size = 0
     action_size = 0
+    benchmarks: Mapping[str, Benchmark] = {}
+    """The standard environment behind each robot environment, where there is one."""
 
     @property
     def default_env(self) -> str:

@@ -12,7 +12,7 @@ from teachrl.core.blending import combine
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.tasks.base import BaseTask, Outcome
+from teachrl.tasks.base import BaseTask, Benchmark, Outcome
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.frame import (
@@ -34,6 +34,13 @@ def make_fetch(**kwargs: Any) -> gym.Env[np.ndarray, np.ndarray]:
     from teachrl.tasks.pickplace.fetch import make_fetch_env
 
     return make_fetch_env(**kwargs)
+
+
+def make_goal_fetch(**kwargs: Any) -> gym.Env[Any, Any]:
+    """FetchPickAndPlace-v4 itself (no adapter), for the library baselines."""
+    from teachrl.tasks.pickplace.fetch import make_goal_env
+
+    return make_goal_env(**kwargs)
 
 
 class PickPlaceTracker:
@@ -66,6 +73,10 @@ class PickPlaceTask(BaseTask):
         "kinematic": make_kinematic,
         "fetch": make_fetch,
     }
+    benchmarks: Mapping[str, Benchmark] = {
+        "fetch": Benchmark("FetchPickAndPlace-v4", "FetchPickAndPlace-v1", make_goal_fetch),
+    }
+    """The standard environment behind each robot environment (``teachrl experiment peers``)."""
 
     observation_size = OBSERVATION_SIZE
     action_size = 4
