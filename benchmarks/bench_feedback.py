@@ -111,8 +111,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=250)
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
-    parser.add_argument("--ask", default="unseen", choices=ASK_POLICIES)
-    parser.add_argument("--command-margin", type=float, default=0.0)
+    # The experiment's settings (PaperConfig); --ask unseen --command-margin 0 is the paper's.
+    parser.add_argument("--ask", default="unruled", choices=ASK_POLICIES)
+    parser.add_argument("--command-margin", type=float, default=5.0)
     args = parser.parse_args()
     jobs = [
         (

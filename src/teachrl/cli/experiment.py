@@ -148,11 +148,12 @@ def paper_command(
     ] = SNAPSHOT_TASKS,
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
     ask: Annotated[
-        str, typer.Option(help="Unseen r-states the robot asks about: unseen or unruled.")
-    ] = "unseen",
+        str, typer.Option(help="Unseen r-states the robot asks about: unruled or unseen (paper).")
+    ] = "unruled",
     command_margin: Annotated[
-        float, typer.Option(help="A command's Q-value raised this much over the best other.")
-    ] = 0.0,
+        float,
+        typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
+    ] = 5.0,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
     ),

@@ -111,11 +111,13 @@ class PaperConfig:
     """Held-out tasks every snapshot is scored on (the same for all snapshots of a repetition)."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options of the simulated teacher in the feedback conditions."""
-    ask: str = "unseen"
-    """Which unseen r-states the robot asks its teacher about (:attr:`LoopConfig.ask`)."""
-    command_margin: float = 0.0
+    ask: str = "unruled"
+    """Which unseen r-states the robot asks its teacher about (:attr:`LoopConfig.ask`): only
+    those no learned rule covers (``unseen``: every one, the paper's; each answer costs the
+    robot a person's decision time on the robot clock)."""
+    command_margin: float = 5.0
     """How strongly a command is taken as the teacher's preference
-    (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, as in the paper)."""
+    (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, the paper's)."""
     backend: str = "local"
     """Where repetitions run: ``local`` (a process pool) or ``ray`` (a Ray cluster)."""
     address: str | None = None

@@ -55,9 +55,8 @@ class LoopConfig:
     persistent_feedback: bool = False
     """Off (the paper): a qualifier is a shaping reward "used at that instance", changing the
     Q-values it is credited to. On: it also joins the learner's model of R(s, a), so planning keeps
-    it (diluted by later visits) - how persistent praise can create a new goal, but also how a
-    misrecognized "goal" lingers (measured: 20% misrecognition costs ~6 points of final success
-    when on, ~2 when off)."""
+    it (diluted by later visits): how persistent praise can create a new goal, but also how a
+    misrecognized "goal" lingers (``docs/learning.md`` has the figures)."""
     persist: bool = True
     """An r-action lasts until the r-state changes (it stands for every movement of its kind
     under its preconditions); off, every primitive step is a decision."""
