@@ -37,7 +37,8 @@ def plot_figure5(curves: dict[str, Any], path: Path) -> Path:
         (line,) = policy.plot(t, mean, marker=".", label=EXPERIMENT_CONDITIONS[name].label)
         policy.fill_between(t, mean - std, mean + std, color=line.get_color(), alpha=0.15)
     policy.axhline(0.95, color="grey", linestyle=":", linewidth=1)
-    policy.set_xscale("symlog", linthresh=10.0)
+    policy.set_xscale("symlog", linthresh=10.0)  # the first snapshot is at 0 s
+    policy.set_xlim(left=0.0)
     policy.set_xlabel("robot time before the snapshot (s, waits included)")
     policy.set_ylabel("policy success, held-out")
     policy.set_title("Policy snapshots, greedy, no teacher (mean ± std over repetitions)")
