@@ -27,22 +27,12 @@ from typing import Any
 
 import numpy as np
 
+from teachrl.console.browser import launch_chromium
 from teachrl.console.server import ConsoleServer, ServeConfig
 from teachrl.console.worker import ConsoleConfig
 from teachrl.session.evaluation import EvaluateConfig, evaluate
 from teachrl.storage.policies import load_policy_file
 from teachrl.teachers.protocol import TEACHING_SPEED
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 # Clicks a qualifier and resolves with the milliseconds until its timeline entry shows the
 # loop's outcome; null when the robot asked meanwhile (feedback then waits for the answer).
@@ -77,13 +67,7 @@ AUTO_ANSWER_JS = """() => {
 
 
 def _launch(playwright: Any, profile: Path) -> Any:
-    return playwright.chromium.launch_persistent_context(
-        str(profile),
-        executable_path=CHROMIUM,
-        headless=True,
-        args=ARGS,
-        viewport={"width": 1400, "height": 950},
-    )
+    return launch_chromium(playwright, profile)
 
 
 def _server(tmp: Path, **options: Any) -> ConsoleServer:

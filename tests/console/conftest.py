@@ -22,19 +22,10 @@ import pytest
 pytest.importorskip("fastapi")
 pytest.importorskip("uvicorn")
 
+from teachrl.console.browser import CHROMIUM, launch_chromium
 from teachrl.console.server import ConsoleServer, ServeConfig
 from teachrl.console.worker import ConsoleConfig
 
-CHROMIUM = Path("/usr/bin/chromium")
-BROWSER_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 SCREENSHOTS = os.environ.get("TEACHRL_SCREENSHOTS")
 """A directory to keep the page's screenshots in (docs/console.md shows them)."""
 
@@ -100,13 +91,7 @@ def browser(playwright_sync: Any, tmp_path: Path) -> Iterator[Any]:
 
 def launch(playwright: Any, profile: Path, extra: list[str] | None = None) -> Any:
     """Debian's chromium, headless, with a fresh user-data-dir."""
-    return playwright.chromium.launch_persistent_context(
-        str(profile),
-        executable_path=str(CHROMIUM),
-        headless=True,
-        args=BROWSER_ARGS + list(extra or []),
-        viewport={"width": 1400, "height": 950},
-    )
+    return launch_chromium(playwright, profile, extra)
 
 
 def shot(page: Any, name: str) -> None:

@@ -322,25 +322,20 @@ def create_app(console: Console, token: str) -> Any:
     async def vocabulary() -> Any:
         return console.vocabulary()
 
-    @app.post("/api/say")
-    @guarded
-    async def say(request: Request) -> Any:
-        return console.say(_object(await body_of(request, MAX_JSON_BYTES)))
+    def json_route(path: str, handler: Callable[[dict[str, Any]], Any]) -> None:
+        """``POST path`` with a JSON object body, answered with what ``handler`` returns."""
 
-    @app.post("/api/answer")
-    @guarded
-    async def answer(request: Request) -> Any:
-        return console.answer(_object(await body_of(request, MAX_JSON_BYTES)))
+        @guarded
+        async def endpoint(request: Request) -> Any:
+            result = handler(_object(await body_of(request, MAX_JSON_BYTES)))
+            return await result if asyncio.iscoroutine(result) else result
 
-    @app.post("/api/control")
-    @guarded
-    async def control(request: Request) -> Any:
-        return console.control(_object(await body_of(request, MAX_JSON_BYTES)))
+        app.post(path, name=path)(endpoint)
 
-    @app.post("/api/demos")
-    @guarded
-    async def demos(request: Request) -> Any:
-        return await console.demos(_object(await body_of(request, MAX_JSON_BYTES)))
+    json_route("/api/say", console.say)
+    json_route("/api/answer", console.answer)
+    json_route("/api/control", console.control)
+    json_route("/api/demos", console.demos)
 
     @app.post("/api/audio")
     @guarded

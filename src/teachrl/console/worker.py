@@ -36,6 +36,7 @@ from teachrl.core.vocabulary import MeaningKind, Vocabulary
 from teachrl.errors import UserError
 from teachrl.session.conditions import get_condition
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession, WallPacer
+from teachrl.session.teleoperation import Teleoperation
 from teachrl.session.training import SIMULATOR, load_or_make_demonstrations, practice
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.console import ConsoleTeacher, Question
@@ -715,23 +716,20 @@ class ConsoleWorker:
     def _demonstrate(self) -> None:
         """Record demonstrations while in ``demo`` mode: one command, one primitive step;
         "stop" keeps the demonstration, "undo" discards it and starts again."""
-        task, env, rng = self.task, self.env, self._demo_rng
         if self.session is not None:
             self.teacher.poll(self.session.view())  # what was given before counts for nothing
-        obs, _ = env.reset(seed=self._next_seed())
-        frame = task.frame(obs, 0.0)
-        frames, times = [frame], [0.0]
-        actions: list[np.ndarray] = []
         period = self.session.control_period if self.session is not None else 0.04
+        demo = Teleoperation(self.task, self.env, self._demo_rng, self._next_seed(), period)
         self.demo_steps = 0
         self._dirty = True
         self._render(force=True)
         self._publish({"type": "demo", "event": "begin", "count": len(self.demonstrations)})
-        self._publish_demo_step(frame, "")
+        self._publish_demo_step(demo.frame, "")
         while self.mode == "demo" and not self._quit.is_set():
-            t = len(actions) * period
-            view = StepView(-1, len(actions), t, frame, task.predicates.rstate(frame), None, 0.0)
-            events = self.teacher.poll(view)
+            rstate = self.task.predicates.rstate(demo.frame)
+            events = self.teacher.poll(
+                StepView(-1, demo.steps, demo.time, demo.frame, rstate, None, 0.0)
+            )
             if not events:
                 self._idle(0.02)
                 continue
@@ -740,25 +738,19 @@ class ConsoleWorker:
                 if meaning is None:
                     continue
                 if meaning.kind is MeaningKind.CONTROL:
-                    if meaning.control == "undo" or not actions:
+                    if meaning.control == "undo" or not demo.steps:
                         self._publish({"type": "demo", "event": "discarded"})
-                        return
-                    self._keep(Trace(frames, actions, times, {"success": False, "end": "stop"}))
+                    else:
+                        self._keep(demo.trace("stopped"))
                     return
                 if meaning.kind is not MeaningKind.COMMAND or meaning.command is None:
                     continue
-                command = task.instantiate(meaning.command, frame, rng)
-                obs, _, terminated, truncated, info = env.step(command.astype(np.float32))
-                frame = task.frame(obs, t + period)
-                frames.append(frame)
-                actions.append(command)
-                times.append(t + period)
-                self.demo_steps = len(actions)
+                ended = demo.step(meaning.command)
+                self.demo_steps = demo.steps
                 self._dirty = True
-                self._publish_demo_step(frame, str(RAction(meaning.command)))
-                if terminated or truncated:
-                    success = bool(info.get("is_success", terminated))
-                    self._keep(Trace(frames, actions, times, {"success": success, "end": "ended"}))
+                self._publish_demo_step(demo.frame, str(RAction(meaning.command)))
+                if ended:
+                    self._keep(demo.trace("ended"))
                     return
                 break  # one step per poll: the next command acts on the new frame
 

@@ -41,6 +41,7 @@ from teachrl.session.loop import (
     TeachingSession,
     WallPacer,
 )
+from teachrl.session.teleoperation import Teleoperation
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.keyboard import KeyboardTeacher
 from teachrl.teachers.protocol import (
@@ -589,18 +590,15 @@ def _one_demonstration(
     period: float,
 ) -> Trace | None:
     """One demonstration driven by keys; None when the person undid it."""
-    obs, _ = env.reset(seed=int(rng.integers(2**31)))
-    frame = task.frame(obs, 0.0)
-    frames, times = [frame], [0.0]
-    actions: list[np.ndarray] = []
-    success = False
+    demo = Teleoperation(task, env, rng, int(rng.integers(2**31)), period)
     view.steps, view.last = 0, ""
-    view.frame_text = task.describe(frame)
-    view.rstate = str(task.predicates.rstate(frame))
+    view.frame_text = task.describe(demo.frame)
+    view.rstate = str(task.predicates.rstate(demo.frame))
     while True:
-        t = len(actions) * period
-        rstate = task.predicates.rstate(frame)
-        events = keyboard.poll(StepView(view.index, len(actions), t, frame, rstate, None, 0.0))
+        rstate = task.predicates.rstate(demo.frame)
+        events = keyboard.poll(
+            StepView(view.index, demo.steps, demo.time, demo.frame, rstate, None, 0.0)
+        )
         if not events:
             wallclock.sleep(0.02)
             continue
@@ -612,26 +610,13 @@ def _one_demonstration(
                 if meaning.control == "undo":
                     view.status = "demonstration discarded; starting again"
                     return None
-                return _trace(frames, actions, times, success, "stopped")
+                return demo.trace("stopped")
             if meaning.kind is not MeaningKind.COMMAND or meaning.command is None:
                 continue
-            command = task.instantiate(meaning.command, frame, rng)
-            obs, _, terminated, truncated, info = env.step(command.astype(np.float32))
-            t = len(actions) * period + period
-            frame = task.frame(obs, t)
-            frames.append(frame)
-            actions.append(command)
-            times.append(t)
-            view.steps = len(actions)
+            ended = demo.step(meaning.command)
+            view.steps = demo.steps
             view.last = str(RAction(meaning.command))
-            view.frame_text = task.describe(frame)
-            view.rstate = str(task.predicates.rstate(frame))
-            if terminated or truncated:
-                success = bool(info.get("is_success", terminated))
-                return _trace(frames, actions, times, success, "ended")
-
-
-def _trace(
-    frames: list[Any], actions: list[np.ndarray], times: list[float], success: bool, how: str
-) -> Trace:
-    return Trace(list(frames), list(actions), list(times), meta={"success": success, "end": how})
+            view.frame_text = task.describe(demo.frame)
+            view.rstate = str(task.predicates.rstate(demo.frame))
+            if ended:
+                return demo.trace("ended")

@@ -1,0 +1,71 @@
+"""Demonstrating by teleoperation: a person's commands, one primitive step each, kept as a trace.
+
+Both ``teachrl demos record`` (keys in a terminal) and the web console (buttons and keys) drive
+the robot this way: each command r-action is instantiated in the current frame and stepped, and
+the frames, primitive actions and times make a :class:`~teachrl.core.demos.Trace`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from teachrl.core.demos import Trace
+from teachrl.core.predicates import Frame
+from teachrl.core.relational import Atom
+from teachrl.tasks.base import Task
+
+
+class Teleoperation:
+    """One demonstration in progress on ``env`` (reset here with ``seed``).
+
+    Args:
+        task: the task (instantiates commands, reads frames).
+        env: the environment demonstrated on.
+        rng: for instantiating r-actions into primitives.
+        seed: the reset seed of the task demonstrated.
+        period: robot seconds per primitive step (the trace's timestamps).
+    """
+
+    def __init__(
+        self, task: Task, env: Any, rng: np.random.Generator, seed: int, period: float
+    ) -> None:
+        self.task, self.env, self.rng, self.period = task, env, rng, period
+        obs, _ = env.reset(seed=seed)
+        self.frame: Frame = task.frame(obs, 0.0)
+        self.frames: list[Frame] = [self.frame]
+        self.times: list[float] = [0.0]
+        self.actions: list[np.ndarray] = []
+        self.ended = False
+        """The episode ended (success, failure or the step limit)."""
+        self.success = False
+
+    @property
+    def steps(self) -> int:
+        """Primitive steps so far."""
+        return len(self.actions)
+
+    @property
+    def time(self) -> float:
+        """Robot seconds so far."""
+        return self.steps * self.period
+
+    def step(self, atom: Atom) -> bool:
+        """Execute the command ``atom`` as one primitive step; True when the episode ended."""
+        command = self.task.instantiate(atom, self.frame, self.rng)
+        obs, _, terminated, truncated, info = self.env.step(command.astype(np.float32))
+        t = self.time + self.period
+        self.frame = self.task.frame(obs, t)
+        self.frames.append(self.frame)
+        self.actions.append(command)
+        self.times.append(t)
+        if terminated or truncated:
+            self.ended = True
+            self.success = bool(info.get("is_success", terminated))
+        return self.ended
+
+    def trace(self, end: str) -> Trace:
+        """The demonstration so far; ``end`` says how it ended (``ended``, ``stopped``)."""
+        meta = {"success": self.success, "end": end}
+        return Trace(list(self.frames), list(self.actions), list(self.times), meta=meta)
