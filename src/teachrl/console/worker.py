@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from teachrl.core.demos import Trace, tried_episodes
-from teachrl.core.relational import RAction, parse_atom
+from teachrl.core.relational import parse_atom
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.shaping import Credit
 from teachrl.core.vocabulary import MeaningKind, Vocabulary
@@ -734,22 +734,19 @@ class ConsoleWorker:
                 self._idle(0.02)
                 continue
             for event in events:
-                meaning = event.meaning
-                if meaning is None:
-                    continue
-                if meaning.kind is MeaningKind.CONTROL:
-                    if meaning.control == "undo" or not demo.steps:
+                what = demo.take(event)
+                if what in ("stop", "undo"):
+                    if what == "undo" or not demo.steps:
                         self._publish({"type": "demo", "event": "discarded"})
                     else:
                         self._keep(demo.trace("stopped"))
                     return
-                if meaning.kind is not MeaningKind.COMMAND or meaning.command is None:
+                if what is None or event.meaning is None:
                     continue
-                ended = demo.step(meaning.command)
                 self.demo_steps = demo.steps
                 self._dirty = True
-                self._publish_demo_step(demo.frame, str(RAction(meaning.command)))
-                if ended:
+                self._publish_demo_step(demo.frame, str(event.meaning.command))
+                if what == "ended":
                     self._keep(demo.trace("ended"))
                     return
                 break  # one step per poll: the next command acts on the new frame

@@ -14,7 +14,9 @@ import numpy as np
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
+from teachrl.core.vocabulary import MeaningKind
 from teachrl.tasks.base import Task
+from teachrl.teachers.protocol import FeedbackEvent
 
 
 class Teleoperation:
@@ -64,6 +66,21 @@ class Teleoperation:
             self.ended = True
             self.success = bool(info.get("is_success", terminated))
         return self.ended
+
+    def take(self, event: FeedbackEvent) -> str | None:
+        """Act on one piece of feedback: a command is one step.
+
+        Returns ``"step"``, ``"ended"`` (the step ended the episode), ``"stop"`` or ``"undo"``
+        (the person's control words, for the caller to act on), or None for anything else (an
+        unknown phrase, a qualifier)."""
+        meaning = event.meaning
+        if meaning is None:
+            return None
+        if meaning.kind is MeaningKind.CONTROL:
+            return meaning.control
+        if meaning.kind is not MeaningKind.COMMAND or meaning.command is None:
+            return None
+        return "ended" if self.step(meaning.command) else "step"
 
     def trace(self, end: str) -> Trace:
         """The demonstration so far; ``end`` says how it ended (``ended``, ``stopped``)."""

@@ -603,20 +603,17 @@ def _one_demonstration(
             wallclock.sleep(0.02)
             continue
         for event in events:
-            meaning = event.meaning
-            if meaning is None:
-                continue
-            if meaning.kind is MeaningKind.CONTROL:
-                if meaning.control == "undo":
-                    view.status = "demonstration discarded; starting again"
-                    return None
+            what = demo.take(event)
+            if what == "undo":
+                view.status = "demonstration discarded; starting again"
+                return None
+            if what == "stop":
                 return demo.trace("stopped")
-            if meaning.kind is not MeaningKind.COMMAND or meaning.command is None:
+            if what is None or event.meaning is None:
                 continue
-            ended = demo.step(meaning.command)
             view.steps = demo.steps
-            view.last = str(RAction(meaning.command))
+            view.last = str(RAction(event.meaning.command)) if event.meaning.command else ""
             view.frame_text = task.describe(demo.frame)
             view.rstate = str(task.predicates.rstate(demo.frame))
-            if ended:
+            if what == "ended":
                 return demo.trace("ended")
