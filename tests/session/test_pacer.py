@@ -42,3 +42,31 @@ def test_waits_count_and_falling_behind_starts_over() -> None:
     assert pacer.delay(session) == 0.0
     session.step()
     assert 0.0 < pacer.delay(session) <= 0.04 + 1e-6
+
+
+def test_qualifiers_are_taken_between_steps_and_commands_wait() -> None:
+    from teachrl.storage.vocabulary import load_vocabulary
+    from teachrl.teachers.console import ConsoleTeacher
+
+    task = get_task("pickplace")
+    teacher = ConsoleTeacher(load_vocabulary(), ask_timeout=0.01)
+    env = make_env(task, "kinematic", max_episode_steps=30)
+    session = TeachingSession(task, env, RQLearner(), np.random.default_rng(0), teacher)
+    session.begin(seed=4)
+    for _ in range(3):
+        session.step()
+    steps, table = session.report().steps, session.learner.table
+    before = {(s, a): table.q(s, a) for s in table.states() for a in table.actions(s)}
+    assert session.feedback() is None  # nothing given
+    teacher.say("excellent", "button")
+    report = session.feedback()
+    assert report is not None and report.how == "feedback" and report.raction is None
+    assert report.credits and report.reward_user > 0
+    assert session.report().steps == steps  # no motion
+    after = {k: table.q(*k) for k in before}
+    assert after != before  # credited to the steps before it
+    teacher.say("up", "button")
+    assert session.feedback() is None and session.has_pending
+    following = session.step()
+    assert following.how == "commanded" or following.refused  # acted on at the next step
+    assert [e.text for e in following.events] == ["up"] and not session.has_pending
