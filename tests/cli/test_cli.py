@@ -164,7 +164,7 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
         (["demos", "import", "{bad}", "--out", "{tmp}/d"], "demo.csv line 12"),
         (["demos", "make", "--count", "0", "--out", "{tmp}/d"], "--count 0: the number"),
         (["demos", "make", "--out", "{policy}"], "exists and is not a directory"),
-        (["policy", "show", "{policy}", "--top", "0"], "--top must be at least 1"),
+        (["policy", "show", "{policy}", "--top", "0"], "--top 0: the number of rules"),
         (["policy", "show", "{bad}"], "corrupt policy file"),
     ],
 )
