@@ -21,6 +21,7 @@ from teachrl.experiments.paper import (
     repetition_seed,
     run_repetition,
 )
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import jobs_of, repetition_path, run_experiment
 
 
@@ -33,17 +34,22 @@ def test_repetitions_are_independent_and_paired():
 
 def test_a_repetition_records_every_episode_and_its_test(tiny):
     record = run_repetition(tiny, "hd-s-rl-fb", 1)
-    assert len(record["episodes"]) == tiny.episodes
-    episode = record["episodes"][0]
-    for key in ("reward", "task_reward", "robot_time", "steps", "success", "outcome"):
-        assert key in episode
-    assert record["seed"] == repetition_seed(tiny.seed, 1)
-    assert record["test"]["episodes"] == tiny.test_episodes
-    assert record["demonstrations"] == tiny.demos and record["demo_time"] > 0
-    assert record["simulation_time"] >= tiny.simulation_seconds * tiny.episodes
+    assert len(record.episodes) == tiny.episodes
+    assert all(e.robot_time > e.waiting_time >= 0 for e in record.episodes)
+    assert record.seed == repetition_seed(tiny.seed, 1)
+    assert record.test.episodes == tiny.test_episodes
+    assert record.demonstrations == tiny.demos and record.demo_time > 0
+    assert record.simulation_time >= tiny.simulation_seconds * tiny.episodes
+    # A snapshot before the first episode and every `snapshot_every` after, on the clock.
+    assert [s.episode for s in record.snapshots] == list(range(0, tiny.episodes + 1, 2))
+    assert record.snapshots[-1].robot_time == pytest.approx(
+        sum(e.robot_time for e in record.episodes)
+    )
     # The simulated teacher spoke in a feedback condition, and it is counted by kind.
-    said = sum(sum(e["interventions"].values()) for e in record["episodes"])
+    said = sum(sum(e.interventions.values()) for e in record.episodes)
     assert said > 0
+    # What goes to disk reads back the same.
+    assert RepetitionRecord.from_dict(json.loads(json.dumps(record.to_dict()))) == record
     # Same config, same record (but for the wall clock).
     assert deterministic_part(run_repetition(tiny, "hd-s-rl-fb", 1)) == deterministic_part(record)
 
@@ -123,10 +129,11 @@ def _wait_for(predicate, timeout: float) -> bool:
 def test_a_killed_experiment_resumes_without_redoing_or_losing_repetitions(tmp_path, make_config):
     out = tmp_path / "exp"
     # One worker, slow enough repetitions that the kill lands mid-experiment.
-    config = make_config(out, reps=4, episodes=15, rl_episodes=15, workers=2)
+    config = make_config(out, reps=4, episodes=15, workers=2)
     args = [
         "experiment", "paper", "--env", "kinematic", "--reps", "4", "--seed", "7",
-        "--out", str(out), "--episodes", "15", "--rl-episodes", "15", "--demos", "2",
+        "--out", str(out), "--episodes", "15", "--snapshot-every", "2", "--snapshot-tasks", "3",
+        "--demos", "2",
         "--conditions", "rl,hd-s-rl,hd-s-rl-fb", "--simulation-seconds", "2",
         "--test-episodes", "5", "--workers", "1",
     ]  # fmt: skip
@@ -154,14 +161,15 @@ def test_a_killed_experiment_resumes_without_redoing_or_losing_repetitions(tmp_p
     assert len(after) == total
     for name, content in before.items():
         assert after[name] == content  # finished repetitions were not redone
-    assert all(r["rep"] < 4 for r in resumed.records) and len(resumed.records) == total
+    assert all(r.rep < 4 for r in resumed.records) and len(resumed.records) == total
 
 
 def test_the_cli_runs_a_tiny_experiment_and_reports_user_errors_in_one_line(tmp_path):
     runner = CliRunner()
     out = tmp_path / "cli"
     base = ["experiment", "paper", "--env", "kinematic", "--out", str(out), "--reps", "1",
-            "--episodes", "3", "--rl-episodes", "3", "--demos", "1", "--test-episodes", "2",
+            "--episodes", "3", "--snapshot-every", "1", "--snapshot-tasks", "2", "--demos", "1",
+            "--test-episodes", "2",
             "--conditions", "rl,hd-rl", "--workers", "1"]  # fmt: skip
     result = runner.invoke(app, base)
     assert result.exit_code == 0, result.output
@@ -185,4 +193,12 @@ def test_run_main_runs_a_given_experiment_and_says_where_the_report_is(
     console = Console(file=None, width=200)
     results = run_main(console, config)
     assert set(results["conditions"]) == set(config.conditions)
-    assert "report.md" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"report: {config.out / 'report.md'}" in printed
+    on_disk = json.loads((config.out / "results.json").read_text())
+    # The table printed is the one on disk: each condition's robot time and test success.
+    for c in on_disk["conditions"].values():
+        row = next(line for line in printed.splitlines() if line.strip().startswith(c["label"]))
+        bound = "≥ " if c["lower_bound"] else ""
+        assert f"{bound}{c['total_robot_time_s']:,.1f}" in row
+        assert f"{c['test']['success']:.1%}" in row

@@ -18,13 +18,14 @@ from rich.table import Table
 
 from teachrl.cli import app, user_errors
 from teachrl.errors import UserError
+from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
 from teachrl.experiments.paper import (
     DEFAULT_CONDITIONS,
     DEFAULT_EPISODES,
-    DEFAULT_RL_EPISODES,
     EXPERIMENT_CONDITIONS,
     PaperConfig,
 )
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import ExperimentResult, prepare, run_experiment
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
@@ -70,10 +71,10 @@ def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult
     with progress:
         task_id = progress.add_task("repetitions", total=total, info="")
 
-        def on_repetition(record: dict[str, Any], done: int, _total: int) -> None:
+        def on_repetition(record: RepetitionRecord, done: int, _total: int) -> None:
             info = (
-                f"{record['condition']} #{record['rep']}: "
-                f"test {record['test']['success']:.0%}, {record['wall_time']:.0f} s"
+                f"{record.condition} #{record.rep}: "
+                f"test {record.test.success:.0%}, {record.wall_time:.0f} s"
             )
             progress.update(task_id, completed=done, info=info)
 
@@ -137,12 +138,21 @@ def paper_command(
         typer.Option(help="Experiment directory (resumed if it exists); default runs/paper-DATE."),
     ] = None,
     episodes: Annotated[
-        int, typer.Option(help="Real episodes per repetition of the other conditions.")
+        int, typer.Option(help="Real episodes per repetition (the same for every condition).")
     ] = DEFAULT_EPISODES,
-    rl_episodes: Annotated[
-        int, typer.Option(help="Real episodes per repetition of RL alone (no demos, no feedback).")
-    ] = DEFAULT_RL_EPISODES,
+    snapshot_every: Annotated[
+        int, typer.Option(help="Real episodes between the policy snapshots that judge convergence.")
+    ] = SNAPSHOT_EVERY,
+    snapshot_tasks: Annotated[
+        int, typer.Option(help="Held-out tasks each policy snapshot is scored on.")
+    ] = SNAPSHOT_TASKS,
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
+    ask: Annotated[
+        str, typer.Option(help="Unseen r-states the robot asks about: unseen or unruled.")
+    ] = "unseen",
+    command_margin: Annotated[
+        float, typer.Option(help="A command's Q-value raised this much over the best other.")
+    ] = 0.0,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
     ),
@@ -169,8 +179,11 @@ def paper_command(
         seed=seed,
         conditions=parse_conditions(conditions),
         episodes=episodes,
-        rl_episodes=rl_episodes,
+        snapshot_every=snapshot_every,
+        snapshot_tasks=snapshot_tasks,
         demos=demos,
+        ask=ask,
+        command_margin=command_margin,
         simulation_seconds=simulation_seconds,
         test_episodes=test_episodes,
         teacher_options=parse_options(teacher_option),

@@ -43,7 +43,7 @@ class RQConfig:
     epsilon: float = 0.1
     """Probability of a random known r-action instead of the greedy one (epsilon-greedy)."""
     epsilon_decay: float = 0.97
-    """Multiplier applied to epsilon after every real episode; feedback makes it fade faster."""
+    """Multiplier applied to epsilon after every real episode."""
     epsilon_min: float = 0.01
     """Floor of the decayed epsilon."""
     explore_new: float = 0.02
@@ -195,6 +195,12 @@ class RQLearner:
             if not self.table.entry(state, a).suggested  # type: ignore[union-attr]
         }
         return {a: v for a, v in atoms.rank(state, candidates) if a not in tried}
+
+    def knows(self, state: RState, candidates: Sequence[RAction]) -> bool:
+        """True when a learned rule whose preconditions were all seen in training applies to
+        one of ``candidates`` in ``state``: the robot need not ask what to do there."""
+        atoms = self.atoms
+        return atoms is not None and any(atoms.known(a) and atoms.supported(a) for a in candidates)
 
     def learn(self, t: Transition, weight: float = 1.0) -> float:
         """Learn from one experienced r-transition: the Q update, and the model when planning."""

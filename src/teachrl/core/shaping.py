@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from teachrl.core.model import RelationalModel
 from teachrl.core.qtable import QTable
@@ -27,8 +27,8 @@ from teachrl.core.relational import RAction, RState
 
 @dataclass(frozen=True)
 class ShapingConfig:
-    """How a qualifier's reward is spread over the steps before it (seconds of the person's time
-    at real-time speed; :meth:`at_speed` for a slowed-down robot)."""
+    """How a qualifier's reward is spread over the steps before it, in seconds of the person's
+    time, which is the robot clock's (:attr:`teachrl.session.loop.LoopConfig.speed`)."""
 
     min_delay: float = 0.2
     """Seconds: steps more recent than this are too recent to have been judged."""
@@ -40,23 +40,6 @@ class ShapingConfig:
     """Shape of the gamma kernel (2 gives a skewed bump; larger is narrower)."""
     intensity_bounds: tuple[float, float] = (0.5, 2.0)
     """Loud or urgent feedback scales its reward by its intensity, clamped to these bounds."""
-
-    def at_speed(self, speed: float) -> ShapingConfig:
-        """This window in robot seconds when the robot runs at ``speed`` x real time.
-
-        The delays above are a person's reaction times, in their (wall) seconds; at a quarter
-        of real time, 0.8 s of reaction is 0.2 s of robot time, so the window shrinks with the
-        speed.
-
-        >>> ShapingConfig().at_speed(0.25).peak
-        0.2
-        """
-        return replace(
-            self,
-            min_delay=self.min_delay * speed,
-            max_delay=self.max_delay * speed,
-            peak=self.peak * speed,
-        )
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_delay < self.max_delay:
@@ -173,14 +156,36 @@ class Shaper:
         self.history.append(credit)
         return credit
 
-    def command(self, table: QTable, state: RState, action: RAction) -> Credit:
+    def command(self, table: QTable, state: RState, action: RAction, margin: float = 0.0) -> Credit:
         """Count a command as a demonstration of ``action`` in ``state``, undoably.
 
         The motion itself cannot be undone (the robot moved), and what it led to is experience
-        like any other; "undo" takes back that the person *showed* it.
+        like any other; "undo" takes back that the person *showed* it. With ``margin`` > 0 the
+        command is also taken as the person's preference: ``action``'s Q-value is raised to
+        ``margin`` above the best other r-action's in ``state`` (a large-margin step, as
+        learning from demonstrations with a margin does), so the greedy policy follows it until
+        experience says otherwise.
+
+        >>> from teachrl.core.relational import Atom, RAction, RState
+        >>> table, s = QTable(), RState.of([Atom("far")])
+        >>> up, down = RAction.parse("move(up)"), RAction.parse("move(down)")
+        >>> table.set(s, down, 5.0)
+        >>> shaper = Shaper()
+        >>> _ = shaper.command(table, s, up, margin=2.0)
+        >>> table.q(s, up)
+        7.0
+        >>> _ = shaper.undo(table); table.q(s, up)
+        0.0
         """
         table.add(state, action, shown=True)
         credit = Credit(self._next_id, 0.0, shown=[(state, action)])
+        if margin > 0:
+            others = [v for a, v in table.row(state).items() if a != action]
+            target = max(others, default=table.q(state, action)) + margin
+            delta = max(0.0, target - table.q(state, action))
+            if delta > 0:
+                table.set(state, action, table.q(state, action) + delta)
+                credit.changes.append((state, action, delta, 0.0))
         self._next_id += 1
         self.history.append(credit)
         return credit

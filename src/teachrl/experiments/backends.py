@@ -20,10 +20,11 @@ from typing import Any
 from teachrl.errors import UserError, require
 from teachrl.experiments.lifeline import die_with_parent
 from teachrl.experiments.paper import PaperConfig, run_repetition
+from teachrl.experiments.records import RepetitionRecord
 
 Job = tuple[str, int]
 """One repetition to run: (condition, rep)."""
-Done = tuple[str, int, dict[str, Any]]
+Done = tuple[str, int, RepetitionRecord]
 """One finished repetition: (condition, rep, record)."""
 Backend = Callable[[PaperConfig, Sequence[Job]], Iterator[Done]]
 
@@ -45,7 +46,7 @@ def run_local(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
         initializer=die_with_parent,  # a kill -9 of this process must not leave them waiting
         initargs=(os.getpid(),),
     ) as pool:
-        pending: dict[Future[dict[str, Any]], Job] = {
+        pending: dict[Future[RepetitionRecord], Job] = {
             pool.submit(run_repetition, config, condition, rep): (condition, rep)
             for condition, rep in jobs
         }

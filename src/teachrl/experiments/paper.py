@@ -1,8 +1,11 @@
 """The paper's experiment (section 4): four conditions, repeated, each final policy tested.
 
-A *repetition* is one learning run (:func:`teachrl.session.training.learn`) under one condition
-followed by one evaluation (:func:`teachrl.session.evaluation.evaluate`) of its final greedy
-policy on ``test_episodes`` random tasks drawn from a seed stream that training never uses.
+A *repetition* is one learning run (:func:`teachrl.session.training.learn`) under one condition,
+the scores of its policy snapshots on held-out tasks (:func:`teachrl.session.evaluation
+.score_snapshots`, which decide its convergence: :mod:`teachrl.experiments.metrics`), and one
+evaluation (:func:`teachrl.session.evaluation.evaluate`) of its final greedy policy on
+``test_episodes`` random tasks; both task sets come from seed streams that training never uses.
+Every condition runs the same number of real episodes, timed on the one robot clock.
 :func:`run_repetition` does one and returns a JSON-ready record of every episode; the runner
 (:mod:`teachrl.experiments.runner`) schedules them on a backend and keeps them on disk, and the
 report (:mod:`teachrl.experiments.report`) turns the records into Figure 5, Table 2 and the rest.
@@ -23,6 +26,14 @@ from typing import Any
 import numpy as np
 
 from teachrl.errors import UserError
+from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS, THRESHOLD
+from teachrl.experiments.records import (
+    EpisodeRecord,
+    RepetitionRecord,
+    SnapshotRecord,
+    TestRecord,
+)
+from teachrl.session.loop import LoopConfig
 
 
 @dataclass(frozen=True)
@@ -61,11 +72,10 @@ PAPER_CONDITIONS = ("rl", "hd-rl", "hd-s-rl", "hd-s-rl-fb")
 DEFAULT_CONDITIONS = (*PAPER_CONDITIONS, "rl-fb")
 """What ``teachrl experiment paper`` runs: the four, and RL + FB for the intervention analysis."""
 
-DEFAULT_EPISODES = 150
-"""Real episodes per repetition of a condition with demonstrations."""
-DEFAULT_RL_EPISODES = 400
-"""Real episodes per repetition of RL alone (no demonstrations, no feedback): RL from scratch
-needs more to converge (the paper's RL took 4.5 h against 1 h with everything)."""
+DEFAULT_EPISODES = 200
+"""Real episodes per repetition, the same for every condition: convergence ("every later
+snapshot reaches the threshold") then means the same for all, and RL from scratch has room to
+converge."""
 
 
 @dataclass(frozen=True)
@@ -84,10 +94,7 @@ class PaperConfig:
     conditions: tuple[str, ...] = DEFAULT_CONDITIONS
     """Conditions to run (names in :data:`EXPERIMENT_CONDITIONS`)."""
     episodes: int = DEFAULT_EPISODES
-    """Real episodes per repetition of a condition with demonstrations."""
-    rl_episodes: int = DEFAULT_RL_EPISODES
-    """Real episodes per repetition of a condition with neither demonstrations nor feedback
-    (RL alone)."""
+    """Real episodes per repetition of every condition."""
     demos: int = 5
     """Scripted (noisy, non-expert) demonstrations per repetition."""
     simulation_seconds: float = 4.0
@@ -95,11 +102,20 @@ class PaperConfig:
     test_episodes: int = 100
     """Random tasks each final policy is tested on (the paper: 100)."""
     window: int = 20
-    """Episodes in the moving success rate that defines convergence."""
-    threshold: float = 0.95
-    """Moving success rate that must hold to the end of the run for convergence."""
+    """Episodes in the moving success rate of the training curves (not convergence)."""
+    threshold: float = THRESHOLD
+    """Success on held-out tasks that every later policy snapshot must reach for convergence."""
+    snapshot_every: int = SNAPSHOT_EVERY
+    """Real episodes between policy snapshots."""
+    snapshot_tasks: int = SNAPSHOT_TASKS
+    """Held-out tasks every snapshot is scored on (the same for all snapshots of a repetition)."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options of the simulated teacher in the feedback conditions."""
+    ask: str = "unseen"
+    """Which unseen r-states the robot asks its teacher about (:attr:`LoopConfig.ask`)."""
+    command_margin: float = 0.0
+    """How strongly a command is taken as the teacher's preference
+    (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, as in the paper)."""
     backend: str = "local"
     """Where repetitions run: ``local`` (a process pool) or ``ray`` (a Ray cluster)."""
     address: str | None = None
@@ -110,8 +126,11 @@ class PaperConfig:
     def __post_init__(self) -> None:
         if self.reps < 1:
             raise ValueError("reps must be >= 1")
-        if self.episodes < 1 or self.rl_episodes < 1:
+        if self.episodes < 1:
             raise ValueError("episodes must be >= 1")
+        if self.snapshot_every < 1 or self.snapshot_tasks < 1:
+            raise ValueError("snapshot_every and snapshot_tasks must be >= 1")
+        self.loop_config()  # raises on a bad ask or command_margin
         if self.demos < 1:
             raise ValueError("demos must be >= 1")
         if self.simulation_seconds < 0:
@@ -132,15 +151,11 @@ class PaperConfig:
         if len(set(self.conditions)) != len(self.conditions):
             raise ValueError("conditions must not repeat")
 
-    def episodes_of(self, condition: str) -> int:
-        """Real episodes per repetition of ``condition``: ``rl_episodes`` for RL alone (no
-        demonstrations, no teacher), ``episodes`` for every condition with some help."""
-        from teachrl.session.conditions import get_condition
-
-        arm = EXPERIMENT_CONDITIONS[condition]
-        base = get_condition(arm.base)
-        helped = base.demonstrations or base.feedback or arm.teacher is not None
-        return self.episodes if helped else self.rl_episodes
+    def loop_config(self) -> LoopConfig:
+        """The teaching loop's settings every repetition learns with."""
+        if not 0 <= self.command_margin < float("inf"):
+            raise ValueError("command_margin must be a finite number >= 0")
+        return LoopConfig(ask=self.ask, command_margin=self.command_margin)
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the results (everything but where and how it runs, and how
@@ -181,15 +196,16 @@ def repetition_name(condition: str, rep: int) -> str:
     return f"{condition}-{rep:02d}"
 
 
-def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, Any]:
+def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionRecord:
     """Learn under ``condition`` with repetition ``rep``'s seed, then test the final policy.
 
     Returns the repetition's record: every real episode's accumulated reward, task reward, robot
-    time, wall time, steps, outcome and interventions by kind; the demonstration and simulation
-    times; the test (success / incomplete / failed on ``config.test_episodes`` unseen tasks);
-    and the final policy. Everything but the wall times is a function of the config alone.
+    time (waits included), wall time, steps, outcome and interventions by kind; the policy
+    snapshots' scores; the demonstration and simulation times; the test (success / incomplete /
+    failed on ``config.test_episodes`` unseen tasks); and the final policy. Everything but the
+    wall times is a function of the config alone.
     """
-    from teachrl.session.evaluation import EvaluateConfig, evaluate
+    from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
     from teachrl.session.training import LearnConfig, learn
     from teachrl.storage.policies import policy_document
 
@@ -201,53 +217,49 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> dict[str, A
         env=config.env,
         condition=arm.base,
         demos=config.demos,
-        episodes=config.episodes_of(condition),
+        episodes=config.episodes,
         seed=seed,
         teacher=arm.teacher,
         teacher_options=dict(config.teacher_options),
         simulation_seconds=config.simulation_seconds,
         simulation_clock="robot",  # wall-clock practice would make results depend on the machine
+        snapshot_every=config.snapshot_every,
+        loop=config.loop_config(),
     )
     result = learn(learn_config)
     learn_wall = wallclock.perf_counter() - start
+    snapshots = score_snapshots(
+        result.snapshots,
+        result.task,
+        EvaluateConfig(env=config.env, episodes=config.snapshot_tasks, seed=seed),
+    )
     test = evaluate(
         result.learner.table,
         result.task,
         EvaluateConfig(env=config.env, episodes=config.test_episodes, seed=seed),
     )
     meta = {"condition": condition, "rep": rep, "seed": seed, "env": config.env}
-    return {
-        "condition": condition,
-        "rep": rep,
-        "seed": seed,
-        "env": config.env,
-        "episodes": [
-            {
-                "reward": e.reward,
-                "task_reward": e.task_reward,
-                "robot_time": e.robot_time,
-                "wall_time": e.wall_time,
-                "steps": e.steps,
-                "success": e.success,
-                "outcome": e.outcome,
-                "interventions": dict(sorted(e.interventions.items())),
-            }
-            for e in result.episodes
-        ],
-        "demonstrations": len(result.demonstrations),
-        "demo_time": result.demo_time,
-        "simulation_time": result.simulation_time,
-        "simulation_wall": result.simulation_wall,
-        "simulation_episodes": result.simulation_episodes,
-        "rstates": len(result.learner.table),
-        "test": test.to_dict(),
-        "learn_wall": learn_wall,
-        "wall_time": wallclock.perf_counter() - start,
+    return RepetitionRecord(
+        condition=condition,
+        rep=rep,
+        seed=seed,
+        env=config.env,
+        episodes=[EpisodeRecord.of(e) for e in result.episodes],
+        demonstrations=len(result.demonstrations),
+        demo_time=result.demo_time,
+        simulation_time=result.simulation_time,
+        simulation_wall=result.simulation_wall,
+        simulation_episodes=result.simulation_episodes,
+        snapshots=[SnapshotRecord.from_dict(s) for s in snapshots],
+        rstates=len(result.learner.table),
+        test=TestRecord.from_dict(test.to_dict()),
+        learn_wall=learn_wall,
+        wall_time=wallclock.perf_counter() - start,
         # CPU seconds too: on a shared machine the wall time says more about the neighbours.
-        "cpu_time": wallclock.process_time() - cpu,
-        "code": code_version(),
-        "policy": policy_document(result.learner.table, result.task, meta),
-    }
+        cpu_time=wallclock.process_time() - cpu,
+        code=code_version(),
+        policy=policy_document(result.learner.table, result.task, meta),
+    )
 
 
 def code_version() -> dict[str, Any]:
@@ -277,10 +289,10 @@ WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall", "cpu_time", "code")
 """Fields of a record that depend on the machine (and checkout), not the seed."""
 
 
-def deterministic_part(record: dict[str, Any]) -> dict[str, Any]:
+def deterministic_part(record: RepetitionRecord) -> dict[str, Any]:
     """A record without its wall times and dates: what must agree between two runs of it."""
-    out = {k: v for k, v in record.items() if k not in WALL_FIELDS}
-    out["episodes"] = [{k: v for k, v in e.items() if k != "wall_time"} for e in record["episodes"]]
+    out = {k: v for k, v in record.to_dict().items() if k not in WALL_FIELDS}
+    out["episodes"] = [{k: v for k, v in e.items() if k != "wall_time"} for e in out["episodes"]]
     if "policy" in out:
         policy = dict(out["policy"])
         policy["meta"] = {k: v for k, v in policy["meta"].items() if k not in ("date",)}

@@ -36,6 +36,9 @@ from teachrl.core.vocabulary import MeaningKind
 from teachrl.tasks.base import Outcome, OutcomeTracker, Task
 from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
 
+ASK_POLICIES = ("unseen", "unruled")
+"""Values of :attr:`LoopConfig.ask`."""
+
 
 @dataclass(frozen=True)
 class LoopConfig:
@@ -43,6 +46,10 @@ class LoopConfig:
 
     ask_when_unknown: bool = True
     """Ask the teacher what to do in an r-state never seen before."""
+    ask: str = "unseen"
+    """Which unseen r-states the robot asks about, standing still until the answer comes:
+    ``unseen`` (the paper: every one) or ``unruled`` (only those where no learned rule whose
+    preconditions were seen in training applies; elsewhere the rule is followed at once)."""
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
     """How qualifiers are credited to earlier steps."""
     persistent_feedback: bool = False
@@ -59,6 +66,22 @@ class LoopConfig:
     carrying the block, mostly a misheard word): it is counted as ``refused``, not executed."""
     max_persist: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
+    command_margin: float = 0.0
+    """0 (the paper): a command is executed and counted as demonstrated. Above 0 it is also
+    the teacher's preference: the commanded r-action's Q-value is raised to this much above
+    the best other in that r-state (undoably), so the policy itself follows it."""
+    speed: float = 1.0
+    """The robot clock: the fraction of the simulator's own speed at which the robot moves.
+    Robot time is simulated motion time / ``speed`` plus every second the robot stands still
+    for its teacher (:meth:`TeachingSession.add_wait`). Learning on the robot uses
+    :data:`~teachrl.teachers.protocol.TEACHING_SPEED` for every condition, with or without a
+    teacher, so that all conditions are timed on one clock; practice in the simulator keeps 1."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.speed <= 100:
+            raise ValueError("speed must be in (0, 100]")
+        if self.ask not in ASK_POLICIES:
+            raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
 
 
 @dataclass
@@ -92,6 +115,7 @@ class EpisodeReport:
     episode: int
     steps: int
     robot_time: float
+    """Seconds on the robot clock: motion at the loop's speed plus waiting."""
     wall_time: float
     reward: float
     """Accumulated reward (task plus user)."""
@@ -103,6 +127,10 @@ class EpisodeReport:
     interventions: dict[str, int]
     """Feedback events by kind (command, qualifier, control, unknown) and times asked."""
     new_states: int
+    waiting_time: float = 0.0
+    """Robot seconds the robot stood still for its teacher (answers, pauses); in ``robot_time``."""
+    waits: dict[str, float] = field(default_factory=dict)
+    """``waiting_time`` by reason (``answer``: a question in an unseen r-state; ``pause``)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -159,6 +187,7 @@ class TeachingSession:
         self._current: list[tuple[RAction, float]] = []
         self._origin = RState(())
         self._robot_time: float | None = None
+        self._waits: Counter[str] = Counter()
         self._candidate_cache: dict[RState, list[RAction]] = {}
         self._how = ""
         self._acc_reward = 0.0
@@ -168,12 +197,35 @@ class TeachingSession:
 
     # -- episode control -------------------------------------------------------------------
     @property
-    def time(self) -> float:
-        """Robot time (s) since the episode began: the env's ``info["robot_time"]`` when it
-        reports one (a step may take several control periods), else steps x control period."""
+    def motion_time(self) -> float:
+        """Simulated seconds of motion since the episode began: the env's
+        ``info["robot_time"]`` when it reports one (a step may take several control periods),
+        else steps x control period."""
         if self._robot_time is not None:
             return self._robot_time
         return self._step * self.control_period
+
+    @property
+    def time(self) -> float:
+        """Robot time (s) since the episode began, on the robot clock: motion at the loop's
+        ``speed`` plus the seconds the robot stood still for its teacher. Teachers, credit
+        windows and reports all read this one clock."""
+        return self.motion_time / self.config.speed + self.waiting_time
+
+    @property
+    def waiting_time(self) -> float:
+        """Robot seconds this episode has stood still for the teacher."""
+        return float(sum(self._waits.values()))
+
+    def add_wait(self, seconds: float, reason: str) -> None:
+        """The robot stood still ``seconds`` for its teacher (an answer, a pause): robot time.
+
+        Raises:
+            ValueError: for a negative or non-finite wait.
+        """
+        if not (seconds >= 0 and seconds < float("inf")):
+            raise ValueError(f"a wait must be a finite number of seconds >= 0, not {seconds}")
+        self._waits[reason] += float(seconds)
 
     @property
     def done(self) -> bool:
@@ -198,7 +250,8 @@ class TeachingSession:
         self._frame = self.task.frame(obs, 0.0)
         self._rstate = self.task.predicates.rstate(self._frame)
         self._step = 0
-        self._robot_time: float | None = None
+        self._robot_time = None
+        self._waits = Counter()
         self._done = False
         self._tracker = self.task.outcome_tracker()
         self._tracker.observe(self._frame)
@@ -242,6 +295,8 @@ class TeachingSession:
         commanded: RAction | None = None
         user_reward = 0.0
         for event in events:
+            if event.pause > 0:
+                self.add_wait(event.pause, "pause")
             meaning = event.meaning
             if meaning is None:
                 self._counts["unknown"] += 1
@@ -373,13 +428,15 @@ class TeachingSession:
         frame = self._frame
         if commanded is not None:
             if self.learn:
-                self.shaper.command(table, s, commanded)
+                self.shaper.command(table, s, commanded, self.config.command_margin)
             return (
                 "commanded",
                 [(commanded, 1.0)],
                 self.task.instantiate(commanded.atom, frame, self.rng),
             )
-        if not table.actions(s):
+        if not table.actions(s) and (
+            self.config.ask == "unseen" or not self.learner.knows(s, self._candidates(s))
+        ):
             asked = self._ask(s)
             if asked is not None:
                 return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
@@ -424,7 +481,15 @@ class TeachingSession:
         self._counts["asked"] += 1
         # Only applicable r-actions are offered: a misheard answer ("release" for "left") that the
         # task says cannot apply here is no answer, rather than a dropped block.
+        # The robot stands still until the answer comes: a person's real wait, measured, unless
+        # the teacher states how long its answer took (a simulated person answers at once).
+        asked_at = wallclock.perf_counter()
         atom = self.teacher.ask(self.view(), [a.atom for a in self._candidates(s)])
+        latency = getattr(self.teacher, "last_latency", None)
+        self.add_wait(
+            float(latency) if latency is not None else wallclock.perf_counter() - asked_at,
+            "answer",
+        )
         if atom is None:
             return None
         action = self._raction(atom, s)
@@ -489,6 +554,8 @@ class TeachingSession:
             stopped=self._stopped,
             interventions=dict(self._counts),
             new_states=self._new_states,
+            waiting_time=self.waiting_time,
+            waits=dict(self._waits),
         )
 
     def run_episode(
