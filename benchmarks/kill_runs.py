@@ -256,8 +256,6 @@ def kill_experiment(tally: Tally, work: Path, rng: random.Random) -> None:
         "2",
         "--episodes",
         "4",
-        "--rl-episodes",
-        "6",
         "--demos",
         "1",
         "--test-episodes",
