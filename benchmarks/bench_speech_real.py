@@ -138,6 +138,45 @@ def oov_table(title: str, rows: list[dict[str, Any]], vocabulary: Vocabulary) ->
     return table
 
 
+def enrolment_rows(
+    vocabulary: Vocabulary, clips: list[RealClip], min_clips: int = 6
+) -> list[dict[str, Any]]:
+    """For each speaker with at least ``min_clips`` in-vocabulary clips: enrol on half of them
+    (every other clip in file order), hear the other half, then the other way round; the
+    recognizer adapts as the default does (supervised on the enrolment, then unsupervised)."""
+    from teachrl.speech.audio import read_wav
+
+    by_speaker: dict[str, list[RealClip]] = defaultdict(list)
+    for clip in clips:
+        by_speaker[clip.speaker].append(clip)
+    recognizer = Recognizer(vocabulary)
+    out = []
+    for speaker, group in sorted(by_speaker.items()):
+        if len(group) < min_clips:
+            continue
+        group = sorted(group, key=lambda c: str(c.path))
+        for half in (0, 1):
+            enrol, test = group[half::2], group[1 - half :: 2]
+            recognizer.reset_speaker()
+            for clip in enrol:
+                audio = read_wav(clip.path)
+                recognizer.enroll(audio.samples, audio.rate, clip.text)
+            recognizer.finish_enrolment()
+            for clip in test:
+                r = recognizer.recognize_file(clip.path)
+                out.append(
+                    {
+                        "best": r.best,
+                        "text": r.text,
+                        "word": clip.text,
+                        "speaker": speaker,
+                        "duration": r.duration,
+                        "decode_s": r.decode_seconds,
+                    }
+                )
+    return out
+
+
 def main() -> None:
     """Decode the chosen side of the split and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -145,6 +184,9 @@ def main() -> None:
     parser.add_argument("--root", type=Path, default=None, help="the speech-real directory")
     parser.add_argument("--stages", action="store_true", help="each stage off in turn")
     parser.add_argument("--cache", type=Path, default=None, help="a JSON file of decodes")
+    parser.add_argument(
+        "--enrolment", action="store_true", help="what enrolment buys (speakers with 6+ clips)"
+    )
     args = parser.parse_args()
     root = args.root or default_root()
     if root is None:
@@ -192,6 +234,20 @@ def main() -> None:
         )
         console.print(word_table("The same per source", dict(by_source)))
         console.print(oov_table(f"Out-of-vocabulary words ({args.split})", rows_out, vocab))
+    if args.enrolment:
+        after = enrolment_rows(vocab, inside)
+        speakers = {r["speaker"] for r in after}
+        base = RecognizerConfig(adaptation=None)
+        before = decode(
+            Recognizer(vocab, base), [c for c in inside if c.speaker in speakers], cache
+        )
+        console.print(
+            word_table(
+                f"Enrolment: {len(speakers)} {args.split} speakers with 6+ in-vocabulary clips, "
+                "enrolled on half of their clips, heard on the other half (and back)",
+                {"no enrolment, each clip alone": before, "after enrolment": after},
+            )
+        )
     if args.stages:
         table = Table(title=f"Recognition stages on real {args.split} speakers")
         table.add_column("recognizer")

@@ -11,14 +11,13 @@ the fold that is scored on them).
     .venv/bin/python benchmarks/calibrate_confidence.py --cache /tmp/real.json
 
 It reads the decodes ``bench_speech_real.py --split tuning --cache FILE`` left in the cache, and
-decodes the synthesized tuning voices (160 wpm, clean and 20 dB noise) into the same cache.
+decodes the synthesized tuning voices (160 wpm, clean) into the same cache.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -93,12 +92,16 @@ def main() -> None:
     synth: list[dict[str, Any]] = []
     key = config_key(recognizer.config)
     with tempfile.TemporaryDirectory() as tmp:
-        items = build_corpus(vocab.phrases, TUNING_VOICES, (160,), tmp, snrs=(None, 20.0))
+        items = build_corpus(vocab.phrases, TUNING_VOICES, (160,), tmp)
         for item in items:
             k = f"{key}:synth:{item.voice}:{item.speed}:{item.snr_db}:{item.phrase}"
             if k not in cache:
                 res = recognizer.recognize_file(item.path)
-                cache[k] = {"best": res.best, "evidence": dict(res.evidence)}
+                cache[k] = {
+                    "best": res.best,
+                    "evidence": dict(res.evidence),
+                    "confidence": res.confidence,
+                }
             row = {**cache[k], "word": item.phrase, "inside": True, "group": item.voice}
             synth.append({**row, "real": False})
         for voice in TUNING_VOICES:
@@ -107,35 +110,47 @@ def main() -> None:
                 if k not in cache:
                     a = synthesize(text, voice, 150)
                     res = recognizer.recognize(a.samples, a.rate)
-                    cache[k] = {"best": res.best, "evidence": dict(res.evidence)}
+                    cache[k] = {
+                        "best": res.best,
+                        "evidence": dict(res.evidence),
+                        "confidence": res.confidence,
+                    }
                 synth.append(
                     {**cache[k], "word": text, "inside": False, "group": voice, "real": False}
                 )
     args.cache.write_text(json.dumps(cache))
-    rows = [r for r in real + synth if r["evidence"]]  # no evidence: nothing decoded (rejected)
-    x = feature_matrix(rows)
+    rows = real + synth
+    has = np.array([bool(r["evidence"]) for r in rows])  # none: nothing decoded, or a filler won
+    fitted = [r for r in rows if r["evidence"]]
+    x = feature_matrix(fitted)
     mean, std = x.mean(axis=0), x.std(axis=0) + 1e-9
     z = (x - mean) / std
-    y = np.array([r["inside"] and r["best"] == r["word"] for r in rows], dtype=float)
-    w = np.array([1.0 if r["inside"] else args.oov_weight for r in rows])
+    y = np.array([r["inside"] and r["best"] == r["word"] for r in fitted], dtype=float)
+    w = np.array([1.0 if r["inside"] else args.oov_weight for r in fitted])
     groups = sorted({r["group"] for r in rows})
     fold = {g: i % 5 for i, g in enumerate(groups)}
-    folds = np.array([fold[r["group"]] for r in rows])
-    conf = np.zeros(len(rows))
+    folds = np.array([fold[r["group"]] for r in fitted])
+    cv = np.zeros(len(fitted))
     for f in range(5):
         beta = fit_logistic(z[folds != f], y[folds != f], w[folds != f], args.l2)
-        conf[folds == f] = 1 / (
-            1 + np.exp(-(np.c_[z[folds == f], np.ones((folds == f).sum())] @ beta))
-        )
-    is_real = np.array([r in real for r in rows])  # identity: the same dicts
-    for t in (0.3, 0.4, 0.5, 0.6, 0.7, 0.8):
-        fr = figures([r for r, m in zip(rows, is_real, strict=True) if m], conf[is_real], t)
-        fs = figures([r for r, m in zip(rows, is_real, strict=True) if not m], conf[~is_real], t)
-        print(
-            f"t={t:.1f} real: right {fr['accepted']:.1%} wrong {fr['wrong']:.1%} "
-            f"oov rejected {fr['oov_rejected']:.1%} | synthesized: right {fs['accepted']:.1%} "
-            f"wrong {fs['wrong']:.1%} oov rejected {fs['oov_rejected']:.1%}"
-        )
+        held = folds == f
+        cv[held] = 1 / (1 + np.exp(-(np.c_[z[held], np.ones(held.sum())] @ beta)))
+    conf = np.zeros(len(rows))
+    conf[has] = cv
+    shipped = np.array([r["confidence"] for r in rows])
+    is_real = np.array([r["real"] for r in rows])
+    for name, c, thresholds in (
+        ("shipped confidence", shipped, (0.5,)),
+        ("refitted (folds by speaker/voice)", conf, (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)),
+    ):
+        for t in thresholds:
+            fr = figures([r for r in rows if r["real"]], c[is_real], t)
+            fs = figures([r for r in rows if not r["real"]], c[~is_real], t)
+            print(
+                f"{name} at {t:.1f}: real: right {fr['accepted']:.1%} wrong {fr['wrong']:.1%} "
+                f"oov rejected {fr['oov_rejected']:.1%} | synthesized: right {fs['accepted']:.1%} "
+                f"wrong {fs['wrong']:.1%} oov rejected {fs['oov_rejected']:.1%}"
+            )
     beta = fit_logistic(z, y, w, args.l2)
     weights = beta[:-1] / std
     offset = beta[-1] - float(np.sum(beta[:-1] * mean / std))
@@ -143,10 +158,7 @@ def main() -> None:
     for name, v in zip(CONFIDENCE_FEATURES, weights, strict=True):
         print(f"    {name!r}: {v:.4f},")
     print(f"offset: {offset:.4f}")
-    print(
-        f"(real rows {int(is_real.sum())}, synthesized rows {int((~is_real).sum())}; "
-        f"logit {math.log(1):.0f})"
-    )
+    print(f"(real rows {int(is_real.sum())}, synthesized rows {int((~is_real).sum())})")
 
 
 if __name__ == "__main__":

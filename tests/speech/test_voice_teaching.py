@@ -121,3 +121,22 @@ def test_mild_noise_is_still_recognized(vocabulary: Vocabulary, snr: float) -> N
     phrases = ["goal", "excellent", "move forward", "turn to your left", "open the hand", "undo"]
     right = [channel.hear(p, "en-us", 160, snr).text == p for p in phrases]
     assert np.mean(right) >= 0.8, right
+
+
+def test_speech_channel_speaks_with_real_held_out_voices(vocabulary: Vocabulary) -> None:
+    from teachrl.speech.real import default_root, speaker_split
+
+    if default_root() is None:
+        pytest.skip("shared/speech-real is not beside the repository")
+    channel = SpeechChannel(vocabulary, ChannelConfig(voices=("en-us",), speeds=(160,)))
+    assert set(channel.real) == {"up", "down", "left", "right", "stop", "forward", "backward"}
+    rng = np.random.default_rng(0)
+    heard = channel.transmit("up", rng)
+    assert heard.voice.startswith("real:") and heard.speed == 0
+    assert speaker_split(heard.voice.split(":", 1)[1]) == "held-out"
+    # The qualifiers have no recordings: synthesized.
+    assert channel.transmit("excellent", rng).voice == "en-us"
+    off = SpeechChannel(
+        vocabulary, ChannelConfig(voices=("en-us",), speeds=(160,), real_voices=False)
+    )
+    assert off.real == {} and off.transmit("up", rng).voice == "en-us"

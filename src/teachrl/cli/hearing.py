@@ -89,7 +89,9 @@ def hear(
     from teachrl.speech.recognizer import LONG_RECORDING, describe, make_recognizer, to_json
 
     if enroll or enroll_from is not None:
-        _enroll(vocabulary, speaker, enroll_from, repeat, rate, adapt)
+        if not adapt:
+            raise UserError("--enroll adapts to the speaker: drop --no-adapt")
+        enroll_speaker(vocabulary, speaker, enroll_from, repeat, rate)
         return
     if raw and file is None:
         raise UserError("--raw needs a FILE, or - for standard input")
@@ -142,22 +144,20 @@ def hear(
                 typer.echo(to_json(result) if json_output else describe(result))
 
 
-def _enroll(
+def enroll_speaker(
     vocabulary: Path | None,
     speaker: Path | None,
-    enroll_from: Path | None,
-    repeat: int,
-    rate: int,
-    adapt: bool,
+    enroll_from: Path | None = None,
+    repeat: int = 1,
+    rate: int = 16000,
 ) -> None:
-    """``teachrl hear --enroll --speaker FILE [--enroll-from DIR]``."""
+    """``teachrl hear --enroll --speaker FILE [--enroll-from DIR]`` (and ``teach --voice
+    --enroll``): make a speaker profile from prompted (or recorded) phrases."""
     from teachrl.speech.enrolment import enroll_live, enroll_recordings, phrase_files
     from teachrl.speech.recognizer import make_recognizer
 
     if speaker is None:
         raise UserError("--enroll needs --speaker FILE: where to save the speaker profile")
-    if not adapt:
-        raise UserError("--enroll adapts to the speaker: drop --no-adapt")
     if not 1 <= repeat <= 10:
         raise UserError(f"--repeat must be between 1 and 10, not {repeat}")
     if speaker.exists():

@@ -49,6 +49,12 @@ def teach_command(
             "and keep it up to date (created if missing)."
         ),
     ] = None,
+    enroll: Annotated[
+        bool,
+        typer.Option(
+            "--enroll", help="With --voice --speaker NEW_FILE: say each phrase when prompted first."
+        ),
+    ] = False,
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
     ] = None,
@@ -67,6 +73,10 @@ def teach_command(
     """Watch the robot learn and correct it live: keys, typed words or (--voice) speech."""
     if speaker is not None and not voice:
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
+    if enroll:  # as `teachrl hear --enroll --speaker FILE`, then teach adapted to it
+        from teachrl.cli.hearing import enroll_speaker
+
+        enroll_speaker(vocabulary, speaker if voice else None)
     config = TeachConfig(
         env=env,
         episodes=episodes,

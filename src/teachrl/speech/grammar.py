@@ -35,7 +35,7 @@ def missing_words(words: Iterable[str], lookup: Callable[[str], str | None]) -> 
     return [w for w in words if not lookup(w)]
 
 
-def jsgf_grammar(vocabulary: Vocabulary, name: str = "teach") -> str:
+def jsgf_grammar(vocabulary: Vocabulary, name: str = "teach", fillers: Iterable[str] = ()) -> str:
     """JSGF text whose public rule accepts exactly one vocabulary phrase.
 
     >>> from teachrl.core.vocabulary import Vocabulary, Meaning, MeaningKind
@@ -43,6 +43,11 @@ def jsgf_grammar(vocabulary: Vocabulary, name: str = "teach") -> str:
     ...                 Meaning("move up", MeaningKind.COMMAND)])
     >>> print(jsgf_grammar(v).splitlines()[-1])
     public <phrase> = good | move up;
+    >>> print(jsgf_grammar(v, fillers=["yes", "good"]).splitlines()[-1])
+    public <phrase> = good | move up | yes;
     """
-    alternatives = " | ".join(vocabulary.phrases)
+    phrases = list(vocabulary.phrases)
+    # Filler words compete with the phrases in the same search (a garbage model of words a
+    # teacher says that mean nothing here); the recognizer rejects an utterance they win.
+    alternatives = " | ".join(phrases + [f for f in fillers if f not in phrases])
     return f"#JSGF V1.0;\ngrammar {name};\npublic <phrase> = {alternatives};"

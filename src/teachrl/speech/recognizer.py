@@ -87,16 +87,20 @@ STREAM_CHUNK = 3200
 #: choice as one decode's terms). The grammar's choice stands when its confidence is at least
 #: RESCORE_KEEP_CONFIDENCE, a guard for clear speech the phone loop mishears. Tuning voices, each
 #: left out in turn (phone costs fixed): grammar alone 89.3%; one decode 93.55% at 0.995; with the
-#: warped decodes 93.84% (second decodes on 48% of the utterances).
+#: warped decodes 93.84% (second decodes on 48% of the utterances). Refitted with the filler
+#: words on the real tuning speakers and the synthesized tuning voices (160 wpm, clean) together,
+#: each half of the weight (``benchmarks/refit_rescorer.py``; folds by speaker or voice): real
+#: 66.4% -> 71.4% best phrase, synthesized 91.5% -> 91.5% (the espeak-only weights were 0.368,
+#: 0.332, 0.150, 0.431, -0.311, -0.191: real speech trusts the phone loop's distance less).
 RESCORE_KEEP_CONFIDENCE = 0.995
 RESCORE_AGAIN_BELOW = 0.97
 RESCORE_WARPS = (0.9, 1.1)
-RESCORE_BEST = 0.368
-RESCORE_FIRST = 0.332
-RESCORE_GRAMMAR = 0.150
-RESCORE_ABSENT = 0.431
-RESCORE_DIST = -0.311
-RESCORE_DIST_PARTIAL = -0.191
+RESCORE_BEST = 0.18
+RESCORE_FIRST = 0.455
+RESCORE_GRAMMAR = 0.254
+RESCORE_ABSENT = 0.558
+RESCORE_DIST = -0.167
+RESCORE_DIST_PARTIAL = -0.116
 #: The floor of the grammar-score term (a phrase far down the n-best list loses no more).
 RESCORE_GRAMMAR_FLOOR = -6.0
 
@@ -119,7 +123,26 @@ CONFIDENCE_FEATURES: dict[str, Callable[[Mapping[str, float]], float]] = {
     "partial": lambda e: e["partial"],
     "phones": lambda e: e["phones"],
     "rescored": lambda e: e["rescored"],
+    "filler_gap": lambda e: e.get("filler_gap", RESCORE_GRAMMAR_FLOOR),
+    "filler_won": lambda e: e.get("filler_won", 0.0),
 }
+
+
+#: Filler words (``RecognizerConfig.fillers``): common words a teacher says while teaching that
+#: mean nothing to the robot, searched alongside the phrases; when one wins, the utterance is
+#: rejected. Chosen on the real tuning speakers (``speech.real``; in-vocabulary best phrase /
+#: out-of-vocabulary words rejected): none 72.8% / 56.9%; 19 conversational words 64.0% / 87.8%
+#: (85% of the out-of-vocabulary words *not* in the list rejected as well: the fillers are a
+#: garbage model, not a list); with the digits 62.9% / 90.3%. "so", "now", "thanks" and "wait"
+#: were dropped: on the tuning speakers each took as many in-vocabulary words as it caught
+#: words outside; "oh" too, which took 13 of the 52 real "up"s (and 3 of the 11 synthesized
+#: tuning voices' "up"s). Those figures are for a filler's win rejecting outright; now it
+#: enters the calibrated confidence instead, so that the best phrase is still reported.
+FILLERS = (
+    "yes", "no", "okay", "go", "on", "off", "well", "yeah", "hey", "hi", "hello",
+    "please", "sure", "alright",
+    "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "zero", "ten",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -147,6 +170,12 @@ class RecognizerConfig:
     each voice left out in turn. Tuning voices at 0.5: 88.4% accepted and right, 3.3% accepted
     and wrong, 93.0% of out-of-vocabulary words rejected (86.6%, 5.0%, 75.7% with the earlier
     ratio-only confidence and phone loop)."""
+    fillers: tuple[str, ...] = FILLERS
+    """Words outside the vocabulary that compete with its phrases in the grammar search (a
+    garbage model of what a teacher says that means nothing here: "yes", "okay", ...,
+    :data:`FILLERS`). When a filler wins, the best phrase of the n-best list is still the
+    hypothesis, but the confidence (``confidence_weights``: the filler's win and its margin
+    are features) rejects it; with no phrase in the list, it is rejected outright."""
     confidence_weights: Mapping[str, float] | None = None
     """Weights of :data:`CONFIDENCE_FEATURES` (and ``"offset"``) for the final confidence;
     None: the two-term logistic above (which also gates the rescorer, whatever this is)."""
@@ -192,6 +221,18 @@ class RecognizerConfig:
     rescore: bool = True
     """Choose among the n-best phrases with the learned rescorer (``RESCORE_*``, when the
     phone-match weight is 0); False keeps the grammar's best path or first complete phrase."""
+    rescore_weights: tuple[float, float, float, float, float, float] = (
+        RESCORE_BEST,
+        RESCORE_FIRST,
+        RESCORE_GRAMMAR,
+        RESCORE_ABSENT,
+        RESCORE_DIST,
+        RESCORE_DIST_PARTIAL,
+    )
+    """The rescorer's weights (``RESCORE_*``: best path, first complete phrase, path score,
+    absent, phone-loop distance, distance when the best path is partial)."""
+    rescore_keep_confidence: float = RESCORE_KEEP_CONFIDENCE
+    """The grammar's choice stands, unrescored, when its confidence is at least this."""
     warps: tuple[float, ...] = RESCORE_WARPS
     """Frequency warps (pocketsphinx ``warp_params``, inverse linear) of the second grammar
     decodes that the rescorer pools when the grammar is unsure; () decodes once. Tuning voices,
@@ -319,10 +360,15 @@ class Recognizer:
         self._ps = ps
         self._options = {"wbeam": self.config.wbeam, **dict(self.config.decoder_options)}
         self._means: Path | None = None  # the speaker-adapted means, once fitted
+        self._filler_score: float | None = None  # the last n-best list's best filler path
+        self.last_rescored: tuple[list[tuple[str, dict[str, float]]], dict[str, float]] | None
+        self.last_rescored = None
         self._build()
         missing = missing_words(vocabulary.words, self._decoder.lookup_word)
         if missing:
             raise UnknownWordError(missing)
+        if unknown := missing_words(self.config.fillers, self._decoder.lookup_word):
+            raise ValueError(f"filler words without a pronunciation: {unknown}")
         self._phones = {w: len(self._decoder.lookup_word(w).split()) for w in vocabulary.words}
         self._pronunciations = {
             p: [
@@ -349,7 +395,7 @@ class Recognizer:
         if missing_words(self.vocabulary.words, self._decoder.lookup_word):
             return  # __init__ reports them
         self._add_variants()
-        self._decoder.add_jsgf_string("phrase", jsgf_grammar(self.vocabulary))
+        self._decoder.add_jsgf_string("phrase", self._grammar())
         # A search reads the language-model weight when it is added, so the phone loop gets its
         # own (lighter) weight and the grammar keeps the model's.
         grammar_lw = self._decoder.config["lw"]
@@ -368,11 +414,19 @@ class Recognizer:
         adapted = {"mean": str(self._means), "dict": str(self._adapter.dictionary)}
         return {**self._options, **adapted}
 
+    def _grammar(self) -> str:
+        """The JSGF grammar: the vocabulary's phrases and the filler words."""
+        return jsgf_grammar(self.vocabulary, fillers=self.config.fillers)
+
     def _dictionary(self) -> list[tuple[str, str]]:
-        """Every (dictionary name, phones) of the vocabulary's words, accent variants included."""
+        """Every (dictionary name, phones) of the vocabulary's words, accent variants included,
+        and of the filler words."""
+        words = list(self.vocabulary.words) + [
+            f for f in self.config.fillers if f not in self.vocabulary.words
+        ]
         return [
             (word if n == 1 else f"{word}({n})", " ".join(pron))
-            for word in self.vocabulary.words
+            for word in words
             for n, pron in enumerate(self._word_pronunciations(word), 1)
         ]
 
@@ -402,7 +456,7 @@ class Recognizer:
             # Front-end settings take effect only through reinit_feat (not Decoder(...)).
             d.config["warp_params"] = f"{warp:g}"
             d.reinit_feat()
-            d.add_jsgf_string("phrase", jsgf_grammar(self.vocabulary))
+            d.add_jsgf_string("phrase", self._grammar())
             d.activate_search("phrase")
             self._warped_decoders[warp] = d
         return self._warped_decoders[warp]
@@ -470,19 +524,24 @@ class Recognizer:
 
     def _nbest(self, decoder: Any) -> tuple[str, float, dict[str, float]]:
         """A decoder's last best path (cleaned), its score and the complete phrases of its n-best
-        list with their path scores, best first."""
+        list with their path scores, best first (the best filler's score, if any, is kept in
+        ``_filler_score``)."""
         hyp = decoder.hyp()
         best = _clean(hyp.hypstr) if hyp is not None else ""
         score = hyp.score if hyp is not None else 0.0
         phrases = set(self.vocabulary.phrases)
         scores: dict[str, float] = {}
+        fillers = set(self.config.fillers)
+        self._filler_score = score if best in fillers else None
         if self.config.nbest:
-            for n in decoder.nbest():
+            for n in decoder.nbest() or ():  # None when the search found no path
                 if n is None or len(scores) >= self.config.nbest:
                     break
                 text = _clean(n.hypstr)
                 if text in phrases and text not in scores:
                     scores[text] = n.score
+                elif text in fillers and self._filler_score is None:
+                    self._filler_score = n.score
         if best in phrases and best not in scores:
             scores[best] = score
         return best, score, scores
@@ -503,9 +562,10 @@ class Recognizer:
         """The rescorer's score of every candidate phrase, summed over the decodes."""
         candidates = list(dict.fromkeys(p for _, scores in decodes for p in scores))
         fused = dict.fromkeys(candidates, 0.0)
+        w_best, w_first, w_grammar, w_absent, w_dist, w_partial = self.config.rescore_weights
         for best, scores in decodes:
             complete = best in scores
-            weight = RESCORE_DIST if complete else RESCORE_DIST_PARTIAL
+            weight = w_dist if complete else w_partial
             first = next(iter(scores), None)
             top = max((_log_score(v) for v in scores.values()), default=0.0)
             for p in candidates:
@@ -515,10 +575,10 @@ class Recognizer:
                     else RESCORE_GRAMMAR_FLOOR
                 )
                 fused[p] += (
-                    RESCORE_BEST * (complete and p == best)
-                    + RESCORE_FIRST * (p == first)
-                    + RESCORE_GRAMMAR * grammar
-                    + RESCORE_ABSENT * (p not in scores)
+                    w_best * (complete and p == best)
+                    + w_first * (p == first)
+                    + w_grammar * grammar
+                    + w_absent * (p not in scores)
                     + weight * distances[p]
                 )
         return fused
@@ -576,6 +636,7 @@ class Recognizer:
     def recognize(self, samples: np.ndarray, rate: int = MODEL_RATE) -> Recognition:
         """Recognize one utterance given as float samples in [-1, 1] at ``rate``."""
         start = time.perf_counter()
+        self.last_rescored = None
         x = resample(np.asarray(samples, dtype=np.float32), rate, MODEL_RATE)
         loud = loudness_dbfs(x, MODEL_RATE)
         duration = len(x) / MODEL_RATE
@@ -585,7 +646,9 @@ class Recognizer:
         with self._lock:
             _, frames = self._decode(pcm, "phrase")
             best, score, scores = self._nbest(self._decoder)
-            best_path = best
+            best_path, filler_score = best, self._filler_score
+            if best in self.config.fillers and not scores:  # a filler alone: nothing meant
+                return self._result(best, 0.0, (), loud, None, duration, start)
             phrases = set(self.vocabulary.phrases)
             # Speech frames of the best path (its words, not silence): for the speaking rate.
             speech_frames = sum(
@@ -608,7 +671,7 @@ class Recognizer:
                 frames,
                 distances[grammar_choice],
             )
-            sure = grammar_confidence >= RESCORE_KEEP_CONFIDENCE
+            sure = grammar_confidence >= self.config.rescore_keep_confidence
             rescore = not self.config.phone_match_weight and self.config.rescore and not sure
             decodes = [(best, scores)]
             if rescore and grammar_confidence < self.config.decode_again_below:
@@ -617,6 +680,8 @@ class Recognizer:
                     for p in more:
                         if p not in distances:
                             distances[p] = phrase_distance(self._pronunciations[p], heard)
+        # What the rescorer saw, for refitting its weights (benchmarks/calibrate_*.py).
+        self.last_rescored = (decodes, distances) if rescore else None
         if rescore:
             fused = self._rescored(decodes, distances)
         elif not self.config.phone_match_weight:
@@ -649,8 +714,12 @@ class Recognizer:
             "speech_frames": float(speech_frames),
             "frames": float(frames),
             "partial": float(best_path not in phrases),
+            "filler_won": float(best_path in self.config.fillers),
             "rescored": float(rescore),
         }
+        if filler_score is not None:
+            gap = 10.0 * (_log_score(filler_score) - max(_log_score(v) for v in scores.values()))
+            evidence["filler_gap"] = min(max(gap, RESCORE_GRAMMAR_FLOOR), -RESCORE_GRAMMAR_FLOOR)
         weights = self.config.confidence_weights
         if weights is None:
             confidence = self._confidence(best, score, phone_score, frames, distances[best])
