@@ -13,6 +13,14 @@ from teachrl.speech.real import RealClip, default_root, load_real, select, speak
 from teachrl.speech.recognizer import Recognizer
 
 ROOT = default_root()
+#: On the 20 clips below: the best phrase right at least this often, at most this many accepted
+#: wrong (the tuning speakers as a whole, each clip alone: about 63% best phrase, 11% accepted
+#: but wrong with the filler words; ``bench_speech_real.py --split tuning``).
+BEST_AT_LEAST = 0.5
+WRONG_AT_MOST = 3
+#: Out-of-vocabulary clips below that may become a reward, command or control (the tuning
+#: speakers: about 10% with the filler words, 43% without).
+OOV_TAKEN_AT_MOST = 0.3
 pytestmark = pytest.mark.skipif(ROOT is None, reason="shared/speech-real is not beside the repo")
 
 

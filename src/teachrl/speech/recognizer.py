@@ -723,6 +723,8 @@ class Recognizer:
         weights = self.config.confidence_weights
         if weights is None:
             confidence = self._confidence(best, score, phone_score, frames, distances[best])
+            if best_path in self.config.fillers:
+                confidence = 0.0  # uncalibrated for fillers: a filler's win rejects outright
         else:
             z = weights.get("offset", 0.0) + sum(
                 weights.get(name, 0.0) * f(evidence) for name, f in CONFIDENCE_FEATURES.items()
