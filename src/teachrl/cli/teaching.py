@@ -53,6 +53,12 @@ def teach_command(
             "and keep it up to date (created if missing)."
         ),
     ] = None,
+    enroll: Annotated[
+        bool,
+        typer.Option(
+            "--enroll", help="With --voice --speaker NEW_FILE: say each phrase when prompted first."
+        ),
+    ] = False,
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
     ] = None,
@@ -85,6 +91,10 @@ def teach_command(
             raise UserError("--resume starts from --out: drop --policy")
         policy = out
     require_terminal("teach")
+    if enroll:  # as `teachrl hear --enroll --speaker FILE`, then teach adapted to it
+        from teachrl.cli.hearing import enroll_speaker
+
+        enroll_speaker(vocabulary, speaker if voice else None)
     config = TeachConfig(
         task=task,
         task_options=task_options(task, rooms),
