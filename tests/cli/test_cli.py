@@ -140,7 +140,7 @@ def _bad_csv(tmp_path: Path) -> Path:
 
 def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
     doc = json.loads(policy.read_text())
-    doc["task"] = "navigation"
+    doc["task"] = "juggling"
     path = tmp_path / "nav.json"
     path.write_text(json.dumps(doc))
     return path
@@ -153,7 +153,7 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
         (["policy", "show", "{tmp}/missing.json"], "no such policy file"),
         (["evaluate", "--policy", "{policy}", "--env", "moon"], "no environment 'moon'"),
         (["evaluate", "--policy", "{policy}", "--episodes", "0"], "episodes must be >= 1"),
-        (["evaluate", "--policy", "{nav}"], "a policy for task 'navigation'"),
+        (["evaluate", "--policy", "{nav}"], "a policy for task 'juggling'"),
         (["learn", "--out", "{tmp}/p.json", "--env", "moon"], "no environment 'moon'"),
         (["learn", "--out", "{tmp}/p.json", "--condition", "magic"], "unknown condition 'magic'"),
         (["learn", "--out", "{tmp}/p.json", "--episodes", "-1"], "must be >= 0"),
