@@ -12,7 +12,8 @@ Two choices are ours: what "abrupt" means (:func:`discontinuities`: a jump large
 :data:`JUMP` plus :data:`JUMP_SLOPE` times the nearer range, because along a wall seen at a
 grazing angle consecutive readings part by more the farther they are), and which pairs are doors
 (:data:`DOOR_WIDTH`: the jambs' points must be a door's width apart, which rejects the gap
-behind a reflex corner or between two pieces of furniture far apart). Everything here reads the
+behind a reflex corner or between two pieces of furniture far apart; :data:`DOOR_DEPTH`: the
+gap must open well beyond its jambs, which rejects the gap between furniture and the wall). Everything here reads the
 scan alone (ranges at angles relative to the heading), as on the real robot.
 """
 
@@ -28,6 +29,9 @@ JUMP_SLOPE = 0.3
 """Added to :data:`JUMP` per metre of the nearer reading (grazing walls part with range)."""
 DOOR_WIDTH = (0.55, 2.2)
 """Distance (m) between a door's two jamb points: narrower or wider pairs are not doors."""
+DOOR_DEPTH = 1.5
+"""How far (m) beyond its jambs a door's gap must reach: a door opens onto the space past the
+wall, a gap between two pieces of furniture onto the wall just behind them."""
 
 
 @dataclass(frozen=True)
@@ -112,6 +116,10 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
         width = float(np.linalg.norm(pl - pr))
         if not DOOR_WIDTH[0] <= width <= DOOR_WIDTH[1]:
             continue
+        gap = r[np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n]
+        depth = float(np.max(gap, initial=0.0))
+        if depth < max(r[jr], r[jl]) + DOOR_DEPTH:
+            continue
         # The mean of the two angles, taken along the gap (from the right jamb round to the left
         # one): from inside a doorway the jambs are on opposite sides, and only the gap says
         # whether the door is ahead or behind.
@@ -123,7 +131,7 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
                 float((r[jr] + r[jl]) / 2),
                 (float(pr[0]), float(pr[1])),
                 (float(pl[0]), float(pl[1])),
-                float(np.max(r[np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n], initial=0.0)),
+                depth,
             )
         )
     return doors

@@ -1,0 +1,214 @@
+"""Room-exit benchmarks: the paper's door detector, the wrapper's cost, and what hd-rl and rl learn.
+
+Prints three tables:
+
+1. ``doors_detected`` against the generator's ground truth: random poses in random rooms of every
+   family, noisy scans (ir-sim's laser model: range noise 0.03 m, beam direction 0.003 rad), doors
+   within 5 m. A true door is *visible* when both its jambs are in line of sight and its gap spans
+   at least 3 beams; a detection is right when its mean point lies within 0.6 m of a true door's
+   centre.
+2. The wrapper's overhead: seconds per step of ir-sim's own ``step`` (the three simulator steps of
+   one decision, with the scan read) against our whole wrapped environment, same actions.
+3. hd-rl from noisy demonstrations and rl from scratch, trained in plain rooms on the ir-sim robot,
+   tested greedily on unseen rooms of every family (evaluation seeds, never used in training).
+
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_navigation.py            # all three
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_navigation.py --only doors --scans 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from teachrl.tasks.navigation.envs import (
+    ANGLES,
+    LASER_ANGLE_STD,
+    LASER_STD,
+    RANGE_MAX,
+    SUBSTEPS,
+    make_irsim_env,
+)
+from teachrl.tasks.navigation.geometry import cast_rays, clearance, inside_polygon
+from teachrl.tasks.navigation.laser import detect_doors
+from teachrl.tasks.navigation.rooms import FAMILIES, generate_room
+
+MATCH = 0.6
+"""Metres between a detection's mean point and a true door's centre for a match."""
+WITHIN = 5.0
+"""Doors this close (m) are scored."""
+
+
+def noisy_scan(room, pose: np.ndarray, rng: np.random.Generator) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """A scan as ir-sim's noisy lidar would take it (our ray caster, the same noise model)."""
+    angles = ANGLES + pose[2] + rng.normal(0, LASER_ANGLE_STD, len(ANGLES))
+    ranges = cast_rays(pose[:2], angles, room.obstacles, RANGE_MAX)
+    hit = ranges < RANGE_MAX
+    ranges[hit] += rng.normal(0, LASER_STD, int(hit.sum()))
+    return np.clip(ranges, 0, RANGE_MAX)
+
+
+def visible_doors(room, pose: np.ndarray) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
+    """The centres of the doors within WITHIN whose jambs are both in sight and whose gap spans
+    at least three beams."""
+    found = []
+    p = pose[:2]
+    for a, b in room.exits:
+        centre = (a + b) / 2
+        if np.linalg.norm(centre - p) > WITHIN:
+            continue
+        ok = True
+        for q in (a + 0.1 * (b - a), b - 0.1 * (b - a), centre):
+            d = q - p
+            dist = float(np.linalg.norm(d))
+            hit = cast_rays(p, np.array([np.arctan2(d[1], d[0])]), room.obstacles, dist)[0]
+            ok &= hit >= dist - 0.05
+        span = abs(np.arctan2(*(b - p)[::-1]) - np.arctan2(*(a - p)[::-1]))
+        span = min(span, 2 * np.pi - span)
+        if ok and span >= 3 * (ANGLES[1] - ANGLES[0]):
+            found.append(centre)
+    return found
+
+
+def bench_doors(scans: int, seed: int) -> None:
+    """Precision and recall of the door detector on noisy scans, by family: every door-shaped
+    gap (:func:`detect_doors`), and the exits among them (gaps onto space the laser does not
+    reach), which are what ``doors_detected`` reports."""
+    for exits in (False, True):
+        _bench_doors(scans, seed, exits)
+
+
+def _bench_doors(scans: int, seed: int, exits: bool) -> None:
+    rng = np.random.default_rng(seed)
+    what = "exits (doors_detected)" if exits else "all door-shaped gaps (detect_doors)"
+    print(f"\n{what} vs ground truth: {scans} noisy scans per family, doors within {WITHIN} m")
+    print(f"{'family':<12} {'true doors':>10} {'detections':>10} {'precision':>10} {'recall':>8}")
+    for family in FAMILIES:
+        tp_d = fp = tp_t = fn = 0
+        for _ in range(scans):
+            room = generate_room(family, rng)
+            low, high = room.bounds()
+            while True:  # a random pose inside, clear of everything
+                p = rng.uniform(low, high)
+                if (room.outline is None or inside_polygon(p, room.outline)) and clearance(
+                    p, room.obstacles
+                ) > 0.3 and not any(inside_polygon(p, f) for f in room.furniture):
+                    break
+            pose = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi)])
+            ranges = noisy_scan(room, pose, rng)
+            c, s = np.cos(pose[2]), np.sin(pose[2])
+            detections = [
+                np.array([c * d.point[0] - s * d.point[1], s * d.point[0] + c * d.point[1]])
+                + pose[:2]
+                for d in detect_doors(ranges, ANGLES)
+                if d.distance <= WITHIN and (not exits or d.depth >= RANGE_MAX - 1e-3)
+            ]
+            centres = room.door_centres
+            for q in detections:
+                if np.min(np.linalg.norm(centres - q, axis=1)) <= MATCH:
+                    tp_d += 1
+                else:
+                    fp += 1
+            for t in visible_doors(room, pose):
+                if any(np.linalg.norm(q - t) <= MATCH for q in detections):
+                    tp_t += 1
+                else:
+                    fn += 1
+        precision = tp_d / max(tp_d + fp, 1)
+        recall = tp_t / max(tp_t + fn, 1)
+        print(f"{family:<12} {tp_t + fn:>10} {tp_d + fp:>10} {precision:>10.1%} {recall:>8.1%}")
+
+
+def bench_overhead(steps: int, seed: int) -> None:
+    """ir-sim's own step against the whole wrapped environment, on the same commands."""
+    env = make_irsim_env("plain")
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, size=(steps, 2)).astype(np.float32)
+    actions[:, 0] = np.abs(actions[:, 0]) * 0.5
+    sim_time = wrapped_time = 0.0
+    env.reset(seed=seed)
+    base = env.unwrapped
+    for i in range(steps):
+        # ir-sim alone: the same three simulator steps and the scan read, straight on its API.
+        sim = base._sim  # type: ignore[attr-defined]
+        command = np.array([[actions[i, 0] * 0.8], [actions[i, 1] * 1.5]])
+        t = time.perf_counter()
+        for _ in range(SUBSTEPS):
+            sim.step(command)
+        sim.get_lidar_scan()
+        sim_time += time.perf_counter() - t
+        t = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(actions[i])
+        wrapped_time += time.perf_counter() - t
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    print(f"\nwrapper overhead over {steps} decisions ({SUBSTEPS} ir-sim steps each):")
+    print(f"  ir-sim alone   {1e3 * sim_time / steps:.3f} ms per decision")
+    print(f"  wrapped env    {1e3 * wrapped_time / steps:.3f} ms per decision")
+    print(f"  overhead       {wrapped_time / sim_time - 1:+.1%}")
+
+
+def bench_learning(
+    episodes: int, test: int, seed: int, env: str, demos: int, conditions: list[str]
+) -> None:
+    """hd-rl and rl trained in plain rooms, tested on every family."""
+    from teachrl.session.evaluation import EvaluateConfig, evaluate
+    from teachrl.session.training import LearnConfig, learn
+
+    print(f"\nlearning in plain rooms on {env}, {episodes} episodes; {test} unseen test rooms each")
+    print(f"{'condition':<8} {'family':<12} {'success':>8} {'collisions':>10} {'timeouts':>9}")
+    for condition in conditions:
+        start = time.perf_counter()
+        result = learn(
+            LearnConfig(
+                task="navigation",
+                env=env,
+                condition=condition,
+                demos=demos,
+                episodes=episodes,
+                seed=seed,
+                task_options={"rooms": "plain"},
+            )
+        )
+        for family in FAMILIES:
+            ev = evaluate(
+                result.learner.table,
+                result.task,
+                EvaluateConfig(env=env, episodes=test, seed=seed, env_options={"rooms": family}),
+            )
+            collided = sum(r.task_reward <= -100 and not r.success and r.steps < 150 for r in ev.reports)
+            timeouts = sum(not r.success for r in ev.reports) - collided
+            print(
+                f"{condition:<8} {family:<12} {ev.success:>8.0%} {collided / test:>10.0%} "
+                f"{timeouts / test:>9.0%}"
+            )
+        print(f"  ({condition}: {time.perf_counter() - start:.0f} s)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=("doors", "overhead", "learning"))
+    parser.add_argument("--scans", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--test", type=int, default=100)
+    parser.add_argument("--demos", type=int, default=5)
+    parser.add_argument("--env", default="irsim")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--conditions", default="hd-rl,rl")
+    args = parser.parse_args()
+    if args.only in (None, "doors"):
+        bench_doors(args.scans, args.seed)
+    if args.only in (None, "overhead"):
+        bench_overhead(args.steps, args.seed)
+    if args.only in (None, "learning"):
+        bench_learning(
+            args.episodes, args.test, args.seed, args.env, args.demos, args.conditions.split(",")
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,185 @@
+"""The room-exit task: its environments' contract, the room generator and files, the laser
+predicates on hand-made scans, the expert, and a learning run on a fixed seed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from teachrl.core.relational import Atom
+from teachrl.errors import UserError
+from teachrl.tasks import get_task, make_env
+from teachrl.tasks.navigation import predicates as P
+from teachrl.tasks.navigation.envs import ANGLES, RANGE_MAX, PracticeRoomEnv
+from teachrl.tasks.navigation.expert import expert_action
+from teachrl.tasks.navigation.laser import detect_doors, discontinuities, place
+from teachrl.tasks.navigation.rooms import (
+    FAMILIES,
+    NOT_FACING,
+    ROBOT_RADIUS,
+    generate_room,
+    load_room_file,
+)
+
+EXAMPLE_ROOM = Path(__file__).parents[2] / "examples" / "rooms" / "lab.yaml"
+
+
+@pytest.mark.parametrize("name", ["practice", "irsim"])
+def test_environments_pass_check_env(name: str) -> None:
+    env = make_env(get_task("navigation", rooms="furnished"), name)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    env.close()
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_generated_rooms_are_valid(family: str) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        room = generate_room(family, rng)
+        doors = len(room.exits)
+        assert doors == 1 if family != "many-doors" else 2 <= doors <= 3
+        widths = np.linalg.norm(room.exits[:, 1] - room.exits[:, 0], axis=1)
+        assert np.all((widths >= 0.8 - 1e-9) & (widths <= 1.5 + 1e-9))
+        assert not room.collides(room.start[:2], ROBOT_RADIUS)
+        assert not room.outside(room.start[:2])
+        for centre, normal in zip(room.door_centres, room.normals, strict=True):
+            assert room.outside(centre + normal * 0.5) and not room.outside(centre - normal * 0.5)
+            bearing = np.arctan2(*(centre - room.start[:2])[::-1])
+            off = abs((room.start[2] - bearing + np.pi) % (2 * np.pi) - np.pi)
+            assert off >= NOT_FACING - 1e-9  # the start never faces a door
+        if family == "furnished":
+            assert 2 <= len(room.furniture) <= 6
+            for poly in room.furniture:  # never near a door
+                assert np.min(np.linalg.norm(poly[:, None] - room.door_centres, axis=2)) > 1.5
+
+
+def test_rooms_are_seeded() -> None:
+    a = generate_room("l-shaped", np.random.default_rng(7))
+    b = generate_room("l-shaped", np.random.default_rng(7))
+    assert np.array_equal(a.walls, b.walls) and np.array_equal(a.start, b.start)
+
+
+def _scan(segments: list[tuple[tuple[float, float], tuple[float, float]]]) -> np.ndarray:
+    from teachrl.tasks.navigation.geometry import cast_rays
+
+    return cast_rays(np.zeros(2), ANGLES, np.asarray(segments, float), RANGE_MAX)
+
+
+def test_a_door_is_a_right_then_a_left_discontinuity() -> None:
+    # A wall 3 m ahead with a 1 m gap straight ahead, closed around: one door, ahead, at 3 m.
+    walls = [((3, -5), (3, -0.5)), ((3, 0.5), (3, 5)), ((-3, -5), (3, -5)), ((-3, 5), (3, 5))]
+    walls.append(((-3, -5), (-3, 5)))
+    ranges = _scan(walls)
+    rights, lefts = discontinuities(ranges, ANGLES)
+    assert len(rights) == 1 and len(lefts) == 1 and rights[0] < lefts[0]
+    (door,) = detect_doors(ranges, ANGLES)
+    assert abs(door.angle) < np.radians(3) and abs(door.distance - 3.0) < 0.1
+    assert abs(door.width - 1.0) < 0.2
+    frame = {"ranges": ranges, "angles": ANGLES}
+    assert P.PREDICATES.rstate(frame).atoms == (
+        Atom("doors_detected", ("front", "far")),
+        Atom("place", ("in-room",)),
+    )
+
+
+def test_door_to_the_right_and_close() -> None:
+    # The same room turned: the gap 1.2 m to the robot's right.
+    walls = [((-0.5, -1.2), (-5, -1.2)), ((0.5, -1.2), (5, -1.2)), ((-5, 4), (5, 4))]
+    walls += [((-5, -1.2), (-5, 4)), ((5, -1.2), (5, 4))]
+    state = P.PREDICATES.rstate({"ranges": _scan(walls), "angles": ANGLES})
+    assert Atom("doors_detected", ("right", "close")) in state
+
+
+def test_no_door_in_a_closed_room_and_a_gap_between_furniture_is_no_door() -> None:
+    box = [((-4, -4), (4, -4)), ((4, -4), (4, 4)), ((4, 4), (-4, 4)), ((-4, 4), (-4, -4))]
+    assert detect_doors(_scan(box), ANGLES) == []
+    # Two crates 3.5 m ahead with a 1 m gap between them, the wall 0.5 m behind: not a door.
+    crates = [((3.5, -2), (3.5, -0.5)), ((3.5, 0.5), (3.5, 2))]
+    assert detect_doors(_scan(box + crates), ANGLES) == []
+
+
+def test_obstacle_ahead_forbids_forward() -> None:
+    wall = [((0.4, -3), (0.4, 3)), ((-3, -3), (0.4, -3)), ((-3, 3), (0.4, 3)), ((-3, -3), (-3, 3))]
+    state = P.PREDICATES.rstate({"ranges": _scan(wall), "angles": ANGLES})
+    assert Atom("obstacle", ("front", "close")) in state
+    assert not P.applicable(P.FORWARD.atom, state)
+    assert P.applicable(P.TURN_LEFT.atom, state)
+
+
+def test_place_outside_and_in_room() -> None:
+    behind = [((-0.5, -5), (-0.5, 5))]  # past a door: only the room's wall behind
+    assert place(_scan(behind), ANGLES, RANGE_MAX) == "outside"
+    box = [((-4, -4), (4, -4)), ((4, -4), (4, 4)), ((4, 4), (-4, 4)), ((-4, 4), (-4, -4))]
+    assert place(_scan(box), ANGLES, RANGE_MAX) == "in-room"
+
+
+def test_instantiate_samples_in_the_magnitude_ranges() -> None:
+    rng = np.random.default_rng(0)
+    open_floor = {"ranges": np.full(len(ANGLES), RANGE_MAX), "angles": ANGLES}
+    for _ in range(20):
+        v, w = P.instantiate(P.FORWARD.atom, open_floor, rng)
+        assert 0.6 / 0.8 <= v <= 1.0 and abs(w) < 0.05
+        v, w = P.instantiate(P.TURN_LEFT.atom, open_floor, rng)
+        assert v == 0 and 1.0 / 1.5 <= w <= 1.0  # no door seen: a sharp turn
+        assert P.abstract_action(open_floor, P.instantiate(P.TURN_RIGHT.atom, open_floor, rng)) == (
+            P.TURN_RIGHT.atom
+        )
+
+
+def test_expert_exits_every_family_in_the_practice_simulator() -> None:
+    task = get_task("navigation")
+    rng = np.random.default_rng(0)
+    for family in FAMILIES:
+        env = PracticeRoomEnv(family)
+        from teachrl.tasks.navigation.envs import wrap
+
+        env = wrap(env)
+        wins = 0
+        for seed in range(5):
+            obs, _ = env.reset(seed=seed)
+            frame = task.frame(obs, 0.0)
+            while True:
+                command = task.instantiate(expert_action(frame), frame, rng)
+                obs, _, terminated, truncated, info = env.step(command.astype(np.float32))
+                frame = task.frame(obs, 0.0)
+                if terminated or truncated:
+                    wins += bool(info["is_success"])
+                    break
+        assert wins == 5, family
+
+
+def test_room_file_loads_and_bad_files_are_one_line_errors(tmp_path: Path) -> None:
+    room = load_room_file(EXAMPLE_ROOM)
+    assert len(room.exits) >= 1 and not room.collides(room.start[:2], ROBOT_RADIUS)
+    text = EXAMPLE_ROOM.read_text()
+    no_door = tmp_path / "closed.yaml"
+    no_door.write_text(text.split("exits:")[0])
+    with pytest.raises(UserError, match="no door"):
+        load_room_file(no_door)
+    in_wall = tmp_path / "wall.yaml"
+    in_wall.write_text(text.replace("state: [2.0, 2.0, 0.0]", "state: [0.0, 2.0, 0.0]"))
+    with pytest.raises(UserError, match="inside a wall"):
+        load_room_file(in_wall)
+    with pytest.raises(UserError, match="neither a family"):
+        get_task("navigation", rooms="castle")
+
+
+def test_hd_rl_learns_to_exit_plain_rooms_on_a_fixed_seed() -> None:
+    """hd-rl from 5 noisy demonstrations, 60 episodes in the practice simulator: the greedy
+    policy exits most unseen plain rooms (the benchmark measures the full run on ir-sim)."""
+    from teachrl.session.evaluation import EvaluateConfig, evaluate
+    from teachrl.session.training import LearnConfig, learn
+
+    result = learn(
+        LearnConfig(
+            task="navigation", env="practice", condition="hd-rl", episodes=60, seed=0,
+            task_options={"rooms": "plain"},
+        )
+    )
+    test = evaluate(result.learner.table, result.task, EvaluateConfig(env="practice", episodes=30))
+    assert test.success >= 0.8
