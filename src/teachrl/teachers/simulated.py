@@ -342,5 +342,5 @@ def make_simulated_teacher(
 
     options = dict(options)
     path = options.pop("vocabulary", None)
-    vocabulary = load_vocabulary(path)
+    vocabulary = load_vocabulary(path or task.vocabulary)
     return SimulatedTeacher(task, rng, SimulatedTeacherConfig.from_options(options), vocabulary)

@@ -1,0 +1,81 @@
+"""The navigation task through the command line, on tiny budgets: learn, evaluate (with a video
+and a person's room file), demos make / show, policy show, experiment paper; bad rooms fail in
+one line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from teachrl.cli import app
+
+runner = CliRunner()
+ROOM = Path(__file__).parents[2] / "examples" / "rooms" / "lab.yaml"
+
+
+@pytest.fixture(autouse=True)
+def user_dirs(tmp_path, monkeypatch):  # type: ignore[no-untyped-def]
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+
+
+def invoke(*args: str | Path):  # type: ignore[no-untyped-def]
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_learn_evaluate_video_and_show(tmp_path: Path) -> None:
+    policy = tmp_path / "nav.json"
+    result = invoke(
+        "learn", "--task", "navigation", "--env", "practice", "--rooms", "plain",
+        "--episodes", "3", "--demos", "2", "--no-record", "--out", policy,
+    )
+    assert result.exit_code == 0, result.output
+    assert json.loads(policy.read_text())["task"] == "navigation"
+    video = tmp_path / "out.gif"
+    result = invoke(
+        "evaluate", "--policy", policy, "--task", "navigation", "--env", "irsim",
+        "--rooms", ROOM, "--episodes", "1", "--video", video, "--json",
+    )
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout.strip().splitlines()[-1])["episodes"] == 1
+    assert video.stat().st_size > 1000
+    result = invoke("policy", "show", policy, "--task", "navigation")
+    assert result.exit_code == 0 and "doors_detected" in result.output
+
+
+def test_demos_make_and_show(tmp_path: Path) -> None:
+    out = tmp_path / "demos"
+    result = invoke("demos", "make", "--task", "navigation", "--count", "2", "--out", out)
+    assert result.exit_code == 0, result.output
+    result = invoke("demos", "show", out, "--rules")
+    assert result.exit_code == 0, result.output
+    assert "turn(" in result.output or "forward" in result.output
+
+
+def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
+    out = tmp_path / "paper"
+    result = invoke(
+        "experiment", "paper", "--task", "navigation", "--env", "practice", "--reps", "1",
+        "--episodes", "2", "--rl-episodes", "2", "--demos", "1", "--test-episodes", "2",
+        "--simulation-seconds", "1", "--workers", "1", "--conditions", "rl,hd-s-rl-fb",
+        "--out", out,
+    )
+    assert result.exit_code == 0, result.output
+    assert (out / "report.md").exists() and (out / "results.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["learn", "--task", "navigation", "--rooms", "castle", "--out", "x.json"], "castle"),
+        (["learn", "--task", "pickplace", "--rooms", "plain", "--out", "x.json"], "--rooms"),
+        (["learn", "--task", "navigation", "--env", "kinematic", "--out", "x.json"], "irsim"),
+    ],
+)
+def test_bad_task_flags_are_one_line_errors(args: list[str], message: str) -> None:
+    result = invoke(*args)
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], lines
