@@ -92,9 +92,11 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
             low, high = room.bounds()
             while True:  # a random pose inside, clear of everything
                 p = rng.uniform(low, high)
-                if (room.outline is None or inside_polygon(p, room.outline)) and clearance(
-                    p, room.obstacles
-                ) > 0.3 and not any(inside_polygon(p, f) for f in room.furniture):
+                if (
+                    (room.outline is None or inside_polygon(p, room.outline))
+                    and clearance(p, room.obstacles) > 0.3
+                    and not any(inside_polygon(p, f) for f in room.furniture)
+                ):
                     break
             pose = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi)])
             ranges = noisy_scan(room, pose, rng)
@@ -179,7 +181,9 @@ def bench_learning(
                 result.task,
                 EvaluateConfig(env=env, episodes=test, seed=seed, env_options={"rooms": family}),
             )
-            collided = sum(r.task_reward <= -100 and not r.success and r.steps < 150 for r in ev.reports)
+            collided = sum(
+                r.task_reward <= -100 and not r.success and r.steps < 150 for r in ev.reports
+            )
             timeouts = sum(not r.success for r in ev.reports) - collided
             print(
                 f"{condition:<8} {family:<12} {ev.success:>8.0%} {collided / test:>10.0%} "

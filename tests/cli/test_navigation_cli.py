@@ -28,15 +28,39 @@ def invoke(*args: str | Path):  # type: ignore[no-untyped-def]
 def test_learn_evaluate_video_and_show(tmp_path: Path) -> None:
     policy = tmp_path / "nav.json"
     result = invoke(
-        "learn", "--task", "navigation", "--env", "practice", "--rooms", "plain",
-        "--episodes", "3", "--demos", "2", "--no-record", "--out", policy,
+        "learn",
+        "--task",
+        "navigation",
+        "--env",
+        "practice",
+        "--rooms",
+        "plain",
+        "--episodes",
+        "3",
+        "--demos",
+        "2",
+        "--no-record",
+        "--out",
+        policy,
     )
     assert result.exit_code == 0, result.output
     assert json.loads(policy.read_text())["task"] == "navigation"
     video = tmp_path / "out.gif"
     result = invoke(
-        "evaluate", "--policy", policy, "--task", "navigation", "--env", "irsim",
-        "--rooms", ROOM, "--episodes", "1", "--video", video, "--json",
+        "evaluate",
+        "--policy",
+        policy,
+        "--task",
+        "navigation",
+        "--env",
+        "irsim",
+        "--rooms",
+        ROOM,
+        "--episodes",
+        "1",
+        "--video",
+        video,
+        "--json",
     )
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout.strip().splitlines()[-1])["episodes"] == 1
@@ -57,10 +81,30 @@ def test_demos_make_and_show(tmp_path: Path) -> None:
 def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
     out = tmp_path / "paper"
     result = invoke(
-        "experiment", "paper", "--task", "navigation", "--env", "practice", "--reps", "1",
-        "--episodes", "2", "--rl-episodes", "2", "--demos", "1", "--test-episodes", "2",
-        "--simulation-seconds", "1", "--workers", "1", "--conditions", "rl,hd-s-rl-fb",
-        "--out", out,
+        "experiment",
+        "paper",
+        "--task",
+        "navigation",
+        "--env",
+        "practice",
+        "--reps",
+        "1",
+        "--episodes",
+        "2",
+        "--rl-episodes",
+        "2",
+        "--demos",
+        "1",
+        "--test-episodes",
+        "2",
+        "--simulation-seconds",
+        "1",
+        "--workers",
+        "1",
+        "--conditions",
+        "rl,hd-s-rl-fb",
+        "--out",
+        out,
     )
     assert result.exit_code == 0, result.output
     assert (out / "report.md").exists() and (out / "results.json").exists()

@@ -19,6 +19,7 @@ from gymnasium.utils.env_checker import check_env
 
 from teachrl.errors import UserError
 from teachrl.session.loop import _control_period
+from teachrl.session.video import VideoRecorder
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.fetch import (
@@ -32,7 +33,6 @@ from teachrl.tasks.pickplace.frame import (
     TABLE_HEIGHT,
     frame_from_observation,
 )
-from teachrl.session.video import VideoRecorder
 from teachrl.tasks.pickplace.video import draw_frame
 
 warnings.filterwarnings("ignore", module="gymnasium")

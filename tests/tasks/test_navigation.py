@@ -177,7 +177,11 @@ def test_hd_rl_learns_to_exit_plain_rooms_on_a_fixed_seed() -> None:
 
     result = learn(
         LearnConfig(
-            task="navigation", env="practice", condition="hd-rl", episodes=60, seed=0,
+            task="navigation",
+            env="practice",
+            condition="hd-rl",
+            episodes=60,
+            seed=0,
             task_options={"rooms": "plain"},
         )
     )

@@ -125,7 +125,8 @@ def show_command(
         bool, typer.Option("--rules", help="Also print each r-state -> r-action pair.")
     ] = False,
     task: Annotated[
-        str | None, typer.Option("--task", help="The demonstrations' task (default: the dataset's).")
+        str | None,
+        typer.Option("--task", help="The demonstrations' task (default: the dataset's)."),
     ] = None,
 ) -> None:
     """Describe the demonstrations in a dataset or CSV."""

@@ -168,7 +168,7 @@ def paper_command(
     """The paper's four conditions, repeated; writes Figure 5, Table 2, tests and results.json."""
     from teachrl.cli.learning import parse_options
 
-    built, env = task_and_env(task, env, rooms, robot=True)
+    _, env = task_and_env(task, env, rooms, robot=True)
     config = make_paper_config(
         out=out or default_out(),
         task=task,

@@ -29,7 +29,6 @@ from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import EpisodeReport
 from teachrl.session.training import LearnConfig, LearnResult, learn
 from teachrl.storage.policies import load_policy_file, save_policy
-from teachrl.tasks import get_task
 
 SUCCESS_WINDOW = 20
 """Episodes in the moving success rate shown while learning."""
@@ -236,7 +235,7 @@ def learn_command(
     blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
 ) -> None:
     """Learn a task on a robot environment and save the policy."""
-    built, env = task_and_env(task, env, rooms)  # fail before any demonstration is made
+    _, env = task_and_env(task, env, rooms)  # fail before any demonstration is made
     config = make_learn_config(
         task=task,
         task_options=task_options(task, rooms),

@@ -15,12 +15,12 @@ import typer
 from teachrl.errors import UserError
 from teachrl.tasks import TASKS, Task, get_task
 
-TaskOption = Annotated[
-    str, typer.Option("--task", help=f"The task: {' or '.join(TASKS)}.")
-]
+TaskOption = Annotated[str, typer.Option("--task", help=f"The task: {' or '.join(TASKS)}.")]
 EnvOption = Annotated[
     str | None,
-    typer.Option(help="Environment (default: the task's; pickplace: kinematic, navigation: irsim)."),
+    typer.Option(
+        help="Environment (default: the task's; pickplace: kinematic, navigation: irsim)."
+    ),
 ]
 RoomsOption = Annotated[
     str | None,

@@ -13,6 +13,7 @@ from rich.console import Console
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.errors import UserError
 from teachrl.session.terminal import (
     RecordConfig,
@@ -21,7 +22,6 @@ from teachrl.session.terminal import (
     summary,
     teach,
 )
-from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.teachers.protocol import TEACHING_SPEED
 
 

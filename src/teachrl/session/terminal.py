@@ -315,8 +315,7 @@ def teach(
     env_name = config.env or task.default_env
     if env_name not in task.envs:
         raise UserError(
-            f"task {task.name} has no environment {env_name!r}; "
-            f"choose from {', '.join(task.envs)}"
+            f"task {task.name} has no environment {env_name!r}; choose from {', '.join(task.envs)}"
         )
     if config.out is not None and config.out.is_dir():
         raise UserError(f"--out {config.out} is a directory; give a file name")
@@ -539,8 +538,7 @@ def record_demonstrations(
     env_name = config.env or task.default_env
     if env_name not in task.envs:
         raise UserError(
-            f"task {task.name} has no environment {env_name!r}; "
-            f"choose from {', '.join(task.envs)}"
+            f"task {task.name} has no environment {env_name!r}; choose from {', '.join(task.envs)}"
         )
     vocabulary = load_vocabulary_or_fail(config.vocabulary or task.vocabulary)
     rng = np.random.default_rng(config.seed)

@@ -23,6 +23,7 @@ from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, Teaching
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackSource
 
+
 @dataclass(frozen=True)
 class LearnConfig:
     """What ``teachrl learn`` does."""

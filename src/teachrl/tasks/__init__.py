@@ -53,9 +53,7 @@ def get_task(name: str, **options: Any) -> Task:
     try:
         return factory(**options)
     except TypeError:
-        raise UserError(
-            f"task {name} takes no option {', '.join(options)}"
-        ) from None
+        raise UserError(f"task {name} takes no option {', '.join(options)}") from None
 
 
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:

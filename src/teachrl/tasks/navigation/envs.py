@@ -326,7 +326,9 @@ class Odometry(gym.ObservationWrapper[dict[str, np.ndarray], np.ndarray, dict[st
         return {**observation, "odometry": self._odometry.copy()}
 
 
-class RoomExitOutcome(gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], np.ndarray]):
+class RoomExitOutcome(
+    gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], np.ndarray]
+):
     """R_task, the end of an episode and ``is_success``: out of the room wins, a touch loses."""
 
     def step(
@@ -339,7 +341,9 @@ class RoomExitOutcome(gym.Wrapper[dict[str, np.ndarray], np.ndarray, dict[str, n
         return obs, reward, outside or collided, truncated, info
 
 
-def wrap(env: _RoomEnv, max_episode_steps: int = MAX_STEPS) -> gym.Env[dict[str, np.ndarray], np.ndarray]:
+def wrap(
+    env: _RoomEnv, max_episode_steps: int = MAX_STEPS
+) -> gym.Env[dict[str, np.ndarray], np.ndarray]:
     """A base with odometry, the task's outcome and a time limit."""
     return gym.wrappers.TimeLimit(RoomExitOutcome(Odometry(env)), max_episode_steps)
 

@@ -25,7 +25,7 @@ from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
 from teachrl.tasks.navigation import predicates as P
 from teachrl.tasks.navigation.envs import STEP_TIME, room_of
-from teachrl.tasks.navigation.geometry import point_segment_distance, wrap_angle
+from teachrl.tasks.navigation.geometry import wrap_angle
 from teachrl.tasks.navigation.rooms import PAST_DOOR, ROBOT_RADIUS, Room
 
 CELL = 0.1
@@ -132,7 +132,9 @@ def best_heading(room: Room, pose: np.ndarray, scan: tuple[np.ndarray, np.ndarra
     p = np.asarray(pose[:2], dtype=float)
     d = np.stack([np.cos(_HEADINGS), np.sin(_HEADINGS)], axis=1)
     halfway = route.costs(p + d * LOOKAHEAD / 2)
-    ahead = np.where(np.isfinite(halfway) & _clear(pose, scan), route.costs(p + d * LOOKAHEAD), np.inf)
+    ahead = np.where(
+        np.isfinite(halfway) & _clear(pose, scan), route.costs(p + d * LOOKAHEAD), np.inf
+    )
     best = int(np.argmin(ahead))
     return float(_HEADINGS[best]) if np.isfinite(ahead[best]) else None
 

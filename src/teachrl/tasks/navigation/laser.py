@@ -13,8 +13,9 @@ Two choices are ours: what "abrupt" means (:func:`discontinuities`: a jump large
 grazing angle consecutive readings part by more the farther they are), and which pairs are doors
 (:data:`DOOR_WIDTH`: the jambs' points must be a door's width apart, which rejects the gap
 behind a reflex corner or between two pieces of furniture far apart; :data:`DOOR_DEPTH`: the
-gap must open well beyond its jambs, which rejects the gap between furniture and the wall). Everything here reads the
-scan alone (ranges at angles relative to the heading), as on the real robot.
+gap must open well beyond its jambs, which rejects the gap between furniture and the wall).
+Everything here reads the scan alone (ranges at angles relative to the heading), as on the real
+robot.
 """
 
 from __future__ import annotations

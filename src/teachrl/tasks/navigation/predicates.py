@@ -15,9 +15,10 @@ r-state reads, for instance::
   straight behind is ``left``, :func:`side`).
   Seen from the side (outside the funnel), no straight drive passes a door: the direction is
   that of the point :data:`APPROACH` in front of it (from the jambs' two points: the laser
-  alone), ``front`` within :data:`AIM`. There is no ``back``: behind the robot, either turn would do, and a
-  policy free to pick a different one in two neighbouring r-states turns back and forth. ``Dist`` is ``close`` within 2 m (the jambs are
-  near: a robot not lined up has to turn on the spot rather than on the way), else ``far``;
+  alone), ``front`` within :data:`AIM`. There is no ``back``: behind the robot, either turn
+  would do, and a policy free to pick a different one in two neighbouring r-states turns back
+  and forth. ``Dist`` is ``close`` within 2 m (the jambs are near: a robot not lined up has to
+  turn on the spot rather than on the way), else ``far``;
 - ``place(in-room | in-doorway | outside)``: from the share of beams that meet nothing and
   whether two jambs stand on opposite sides (:func:`~teachrl.tasks.navigation.laser.place`);
 - ``obstacle(front, close)``: something within reach ahead in the robot's path: what it needs

@@ -229,9 +229,11 @@ def _furniture(
         if np.min(np.linalg.norm(centres - centre, axis=1)) < 1.8 + float(size.max()):
             continue
         sides = polygon_segments(poly)
-        gaps = [clearance(p, walls) for p in poly] + [
-            clearance(p, polygon_segments(q)) for q in pieces for p in poly
-        ] + [clearance(p, sides) for q in pieces for p in q]
+        gaps = (
+            [clearance(p, walls) for p in poly]
+            + [clearance(p, polygon_segments(q)) for q in pieces for p in poly]
+            + [clearance(p, sides) for q in pieces for p in q]
+        )
         if min(gaps) < 0.6:
             continue
         pieces.append(poly)

@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 from teachrl.core.predicates import Frame
+from teachrl.errors import UserError
 from teachrl.tasks.pickplace import predicates as P
 
 GL_BACKENDS = ("egl", "osmesa")
