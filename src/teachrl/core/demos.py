@@ -8,7 +8,7 @@ rQ-learning.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -115,3 +115,24 @@ def shown_pairs(episodes: Sequence[Sequence[Transition]]) -> dict[RState, set[RA
         for t in ep:
             shown.setdefault(t.rstate, set()).add(t.raction)
     return shown
+
+
+def demonstrations(
+    once: Callable[[str], tuple[Trace, bool]],
+    count: int,
+    strategies: Sequence[str],
+    tries: int,
+    rng: np.random.Generator,
+) -> list[Trace]:
+    """``count`` demonstrations by a scripted demonstrator: each draws a strategy at random and
+    is tried up to ``tries`` times (``once(strategy)`` -> (trace, succeeded)); the last try is
+    kept even when it failed, as a person's failed demonstration would be."""
+    traces = []
+    for _ in range(count):
+        strategy = strategies[int(rng.integers(len(strategies)))]
+        for attempt in range(tries):
+            trace, ok = once(strategy)
+            if ok or attempt == tries - 1:
+                traces.append(trace)
+                break
+    return traces

@@ -20,7 +20,7 @@ from weakref import WeakKeyDictionary
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demos import Trace
+from teachrl.core.demos import Trace, demonstrations
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
 from teachrl.tasks.navigation import predicates as P
@@ -249,12 +249,10 @@ def demonstrate(
 ) -> list[Trace]:
     """``count`` demonstrations by the scripted non-expert, each with a strategy drawn at random."""
     config = config or DemonstratorConfig()
-    traces = []
-    for _ in range(count):
-        strategy = config.strategies[int(rng.integers(len(config.strategies)))]
-        for attempt in range(config.tries):
-            trace, ok = demonstrate_once(env, frame_of, rng, config, strategy)
-            if ok or attempt == config.tries - 1:
-                traces.append(trace)
-                break
-    return traces
+    return demonstrations(
+        lambda strategy: demonstrate_once(env, frame_of, rng, config, strategy),
+        count,
+        config.strategies,
+        config.tries,
+        rng,
+    )

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demos import Trace
+from teachrl.core.demos import Trace, demonstrations
 from teachrl.core.relational import Atom
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.frame import frame_from_observation
@@ -139,12 +139,10 @@ def demonstrate(
 ) -> list[Trace]:
     """``count`` demonstrations by the scripted non-expert, each with a strategy drawn at random."""
     config = config or DemonstratorConfig()
-    traces = []
-    for _ in range(count):
-        strategy = config.strategies[int(rng.integers(len(config.strategies)))]
-        for attempt in range(config.tries):
-            trace, ok = demonstrate_once(env, rng, config, strategy)
-            if ok or attempt == config.tries - 1:
-                traces.append(trace)
-                break
-    return traces
+    return demonstrations(
+        lambda strategy: demonstrate_once(env, rng, config, strategy),
+        count,
+        config.strategies,
+        config.tries,
+        rng,
+    )
