@@ -30,7 +30,6 @@ from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import EpisodeReport
 from teachrl.session.training import LearnConfig, LearnResult, learn
 from teachrl.storage.policies import load_policy_file, save_policy
-from teachrl.tasks import get_task
 
 SUCCESS_WINDOW = 20
 """Episodes in the moving success rate shown while learning."""
@@ -355,7 +354,7 @@ def learn_command(
 ) -> None:
     """Learn a task on a robot environment and save the policy (kept as it goes: Ctrl-C or
     SIGTERM saves what was learned, and --resume continues it)."""
-    built, env = task_and_env(task, env, rooms)  # fail before any demonstration is made
+    _, env = task_and_env(task, env, rooms)  # fail before any demonstration is made
     config = make_learn_config(
         task=task,
         task_options=task_options(task, rooms),
