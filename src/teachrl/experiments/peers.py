@@ -598,10 +598,10 @@ def prepare(config: PeersConfig) -> None:
     check_experiment(config)  # type: ignore[arg-type]
 
 
-JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "hd-rl", "bc", "dagger", "sac-her")
-"""The order jobs are started in: TQC+HER (the long one the targets are on) first, the short ones
-on the other worker, then SAC+HER, so a run stopped at its deadline has every method but the
-last one's tail."""
+JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "sac-her")
+"""The order jobs are started in: TQC+HER (the long one the targets are on) first, the shorter
+ones on the other worker, those the targets name first, then SAC+HER, so a run stopped at a
+deadline has what the targets need."""
 
 
 def jobs_of(config: PeersConfig) -> list[tuple[str, int]]:
