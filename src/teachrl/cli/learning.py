@@ -30,6 +30,7 @@ from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import EpisodeReport
 from teachrl.session.training import LearnConfig, LearnResult, learn
 from teachrl.storage.policies import load_policy_file, save_policy
+from teachrl.tasks import get_task
 
 SUCCESS_WINDOW = 20
 """Episodes in the moving success rate shown while learning."""

@@ -13,8 +13,8 @@ from rich.console import Console
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
-from teachrl.cli.validate import check_output_dir, check_output_file, require_terminal
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
+from teachrl.cli.validate import check_output_dir, check_output_file, require_terminal
 from teachrl.errors import UserError
 from teachrl.session.terminal import (
     RecordConfig,

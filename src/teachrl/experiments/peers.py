@@ -37,6 +37,7 @@ import numpy as np
 
 from teachrl.errors import UserError, require
 from teachrl.experiments.paper import DEFAULT_EPISODES, _plain, code_version, repetition_seed
+from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import write_bytes_atomic, write_json_atomic, write_text_atomic
 
 
@@ -532,11 +533,12 @@ def teachrl_checkpoints(config: PeersConfig) -> list[int]:
     return [*points, config.teachrl_episodes]
 
 
-def robot_time_of(record: dict[str, Any]) -> float:
+def robot_time_of(record: RepetitionRecord) -> float:
     """The robot time a paper repetition cost: its demonstrations and its real episodes (the
-    paper experiment's clock: ``robot_time`` of every episode). Simulated practice runs on
-    another machine and is reported beside it, not in it, as the peers' training is."""
-    return float(record["demo_time"]) + sum(float(e["robot_time"]) for e in record["episodes"])
+    paper experiment's one robot clock: ``robot_time`` of every episode, the robot's waits for
+    its teacher included). Simulated practice runs on another machine and is reported beside
+    it, not in it, as the peers' training is."""
+    return record.demo_time + sum(e.robot_time for e in record.episodes)
 
 
 def run_teachrl(config: PeersConfig, method: Method, rep: int) -> None:
@@ -554,16 +556,19 @@ def run_teachrl(config: PeersConfig, method: Method, rep: int) -> None:
             demos=config.demos,
             test_episodes=config.test_episodes,
             workers=1,
+            # The peers compare final policies only: the snapshots' scoring is not needed.
+            snapshot_every=max(episodes, 1),
+            snapshot_tasks=1,
         )
         record = run_repetition(paper, method.algorithm, rep)
         recorder.record(
-            sum(int(e["steps"]) for e in record["episodes"]),
+            sum(e.steps for e in record.episodes),
             robot_time_of(record),
-            record["test"]["success"],
+            record.test.success,
             episodes=episodes,
-            demo_time=record["demo_time"],
-            simulation_time=record["simulation_time"],
-            simulation_wall=record["simulation_wall"],
+            demo_time=record.demo_time,
+            simulation_time=record.simulation_time,
+            simulation_wall=record.simulation_wall,
         )
 
 
