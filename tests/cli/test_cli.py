@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from teachrl.cli import app
-from teachrl.cli.learning import parse_options
+from teachrl.cli.validate import parse_options
 from teachrl.errors import UserError
 from teachrl.storage.demos import load_demonstrations
 from teachrl.storage.policies import load_policy

@@ -187,7 +187,7 @@ def test_run_main_runs_a_given_experiment_and_says_where_the_report_is(
 ):
     from rich.console import Console
 
-    from teachrl.cli.learning import run_main
+    from teachrl.cli.experiment import run_main
 
     config: PaperConfig = make_config(tmp_path / "main", reps=1, workers=1)
     console = Console(file=None, width=200)

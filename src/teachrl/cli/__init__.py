@@ -64,11 +64,7 @@ def _load_commands() -> None:
     import importlib
 
     for name in _COMMAND_MODULES:
-        try:
-            importlib.import_module(f"teachrl.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"teachrl.cli.{name}":
-                raise
+        importlib.import_module(f"teachrl.cli.{name}")
 
 
 _load_commands()

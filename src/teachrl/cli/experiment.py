@@ -18,6 +18,7 @@ from rich.table import Table
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env, task_options
+from teachrl.cli.validate import parse_options
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
 from teachrl.experiments.paper import (
@@ -177,8 +178,6 @@ def paper_command(
     ] = None,
 ) -> None:
     """The paper's four conditions, repeated; writes Figure 5, Table 2, tests and results.json."""
-    from teachrl.cli.learning import parse_options
-
     _, env = task_and_env(task, env, rooms, robot=True)
     config = make_paper_config(
         out=out or default_out(),
@@ -271,3 +270,30 @@ def peers_command(
     typer.echo(peers.table_md(results))
     typer.echo(peers.targets_md(results))
     typer.echo(f"report in {config.out / 'report.md'}")
+
+
+def run_main(console: Console | None = None, config: Any | None = None) -> dict[str, Any]:
+    """The main job of ``make run``: a short version of the paper's experiment on Fetch.
+
+    The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 3 repetitions
+    each with fewer episodes than the full experiment (a few minutes on 2 cores), into
+    ``runs/run-<date>`` (resumed if it exists); prints the summary and where the report is.
+    Returns ``results.json``'s content. ``config`` (a
+    :class:`~teachrl.experiments.paper.PaperConfig`) replaces the short version.
+    """
+    from teachrl.experiments.paper import PaperConfig
+
+    console = console or Console()
+    if config is None:
+        config = PaperConfig(out=default_out("run"), env="fetch", reps=3, episodes=80)
+    result = run_with_progress(config, Console(stderr=True))
+    console.print(results_table(result.results))
+    console.print(f"report: {config.out / 'report.md'} (figure5.png, table2.md, results.json)")
+    return result.results
+
+
+@app.command("run")
+@user_errors
+def run_command() -> None:
+    """The main job (make run): a short version of the paper's experiment on Fetch."""
+    run_main()

@@ -23,9 +23,10 @@ from rich.table import Table
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
-from teachrl.cli.validate import check_number, check_output_file, require_terminal
+from teachrl.cli.validate import check_output_file, parse_options, require_terminal
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
+from teachrl.experiments.metrics import moving_success
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import EpisodeReport
 from teachrl.session.training import LearnConfig, LearnResult, learn
@@ -36,29 +37,12 @@ SUCCESS_WINDOW = 20
 """Episodes in the moving success rate shown while learning."""
 
 
-def parse_options(items: list[str] | None) -> dict[str, Any]:
-    """``key=value`` strings as a dict; values are JSON when they parse (numbers, booleans).
-
-    >>> parse_options(["misrecognition=0.4", "speech=true", "name=bob"])
-    {'misrecognition': 0.4, 'speech': True, 'name': 'bob'}
-    """
-    options: dict[str, Any] = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise UserError(f"option {item!r} is not key=value")
-        try:
-            options[key.strip()] = json.loads(value)
-        except (json.JSONDecodeError, RecursionError):
-            options[key.strip()] = value
-        check_number(f"option {key.strip()}", options[key.strip()])  # NaN, inf, 2^63: no
-    return options
-
-
 class MovingSuccess:
-    """The success rate of the last ``window`` episodes."""
+    """The training episodes' moving success for a progress bar: the metrics' definition
+    (:func:`teachrl.experiments.metrics.moving_success`), kept as episodes come."""
 
     def __init__(self, window: int = SUCCESS_WINDOW) -> None:
+        self.window = window
         self._recent: deque[bool] = deque(maxlen=window)
 
     def add(self, success: bool) -> float:
@@ -69,7 +53,7 @@ class MovingSuccess:
     @property
     def rate(self) -> float:
         """The current rate (0 before any episode)."""
-        return sum(self._recent) / len(self._recent) if self._recent else 0.0
+        return moving_success(list(self._recent), self.window)[-1] if self._recent else 0.0
 
 
 @contextmanager
@@ -99,23 +83,11 @@ def open_recorder(record: bool, store: Path | None, meta: dict[str, Any]) -> Any
     Sessions are recorded by default, to ``store`` or else to the session store's default place
     (:func:`teachrl.storage.sessions.default_store`).
 
-    HOOK: :class:`teachrl.storage.sessions.SessionRecorder` (``on_step``, ``on_episode``,
-    ``close``) is written separately. Where it is missing, recording by default is skipped,
-    and an explicit ``--store`` is refused rather than silently not recorded.
     """
     if not record:
         return None
-    try:
-        from teachrl.storage.sessions import SessionRecorder
-    except ModuleNotFoundError as exc:
-        if exc.name != "teachrl.storage.sessions":
-            raise
-        if store is None:
-            return None
-        raise UserError(
-            "session records are not available in this teachrl (no teachrl.storage.sessions); "
-            "run without --store"
-        ) from None
+    from teachrl.storage.sessions import SessionRecorder
+
     return SessionRecorder(store, meta)
 
 
@@ -471,31 +443,3 @@ def evaluate_command(
     Console().print(evaluation_table(evaluation, f"{policy.name} on {env}"))
     if video is not None:
         typer.echo(f"video saved to {video}")
-
-
-def run_main(console: Console | None = None, config: Any | None = None) -> dict[str, Any]:
-    """The main job of ``make run``: a short version of the paper's experiment on Fetch.
-
-    The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 3 repetitions
-    each with fewer episodes than the full experiment (a few minutes on 2 cores), into
-    ``runs/run-<date>`` (resumed if it exists); prints the summary and where the report is.
-    Returns ``results.json``'s content. ``config`` (a
-    :class:`~teachrl.experiments.paper.PaperConfig`) replaces the short version.
-    """
-    from teachrl.cli.experiment import default_out, results_table, run_with_progress
-    from teachrl.experiments.paper import PaperConfig
-
-    console = console or Console()
-    if config is None:
-        config = PaperConfig(out=default_out("run"), env="fetch", reps=3, episodes=80)
-    result = run_with_progress(config, Console(stderr=True))
-    console.print(results_table(result.results))
-    console.print(f"report: {config.out / 'report.md'} (figure5.png, table2.md, results.json)")
-    return result.results
-
-
-@app.command("run")
-@user_errors
-def run_command() -> None:
-    """The main job (make run): a short version of the paper's experiment on Fetch."""
-    run_main()

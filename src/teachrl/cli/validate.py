@@ -13,6 +13,7 @@ need them, before any work (:func:`check_output_file`, :func:`require_terminal`)
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -180,3 +181,22 @@ def require_terminal(what: str, isatty: Callable[[], bool] | None = None) -> Non
             f"{what} reads your keys: stdin is not a terminal; run it in a terminal "
             "(not through a pipe or a file)"
         )
+
+
+def parse_options(items: list[str] | None) -> dict[str, Any]:
+    """``key=value`` strings as a dict; values are JSON when they parse (numbers, booleans).
+
+    >>> parse_options(["misrecognition=0.4", "speech=true", "name=bob"])
+    {'misrecognition': 0.4, 'speech': True, 'name': 'bob'}
+    """
+    options: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"option {item!r} is not key=value")
+        try:
+            options[key.strip()] = json.loads(value)
+        except (json.JSONDecodeError, RecursionError):
+            options[key.strip()] = value
+        check_number(f"option {key.strip()}", options[key.strip()])  # NaN, inf, 2^63: no
+    return options

@@ -37,7 +37,7 @@ from teachrl.errors import UserError
 from teachrl.session.conditions import get_condition
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession, WallPacer
 from teachrl.session.teleoperation import Teleoperation
-from teachrl.session.training import SIMULATOR, load_or_make_demonstrations, practice
+from teachrl.session.training import load_or_make_demonstrations, practice
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.console import ConsoleTeacher, Question
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackEvent, StepView
@@ -418,7 +418,7 @@ class ConsoleWorker:
         )
         self.sim_session: TeachingSession | None = None
         if self.condition.simulation:
-            self.sim_env = make_env(self.task, SIMULATOR)
+            self.sim_env = make_env(self.task, self.task.simulator)
             self.sim_session = TeachingSession(
                 self.task, self.sim_env, self.learner, self._sim_rng, None, LoopConfig()
             )

@@ -209,15 +209,6 @@ class RecognizerConfig:
     1.5 it hears 6.4 and the phrase with the nearest phone match is the right one far more often
     (on the tuning voices at 160 wpm: 70% -> 83%; rescored, each voice left out of the costs and
     the weights in turn, 90.3% -> 93.0%; lw 1 and 3 were worse, 0.5 and 12 much worse)."""
-    phone_match_weight: float = 0.0
-    """Weight of the phone-loop match (``phonematch``) against the grammar's n-best path scores
-    (100 x log score) when choosing the phrase; 0 (default) keeps the grammar's choice. Measured
-    on the tuning voices: weight 2 lifts 91.7% to 92.6% (90.2% -> 91.8% before the UH/AA variants,
-    leaving each voice out of the phone costs in turn) but turns clear en-us "move upwards" into
-    "move backwards" (a one-point grammar margin loses to the phone loop's K), so it is off."""
-    phone_match_always: bool = True
-    """With a phone-match weight: fuse on every utterance (92.6% on the tuning voices), or, when
-    False, only when the grammar's best path stopped inside a phrase (91.1%)."""
     rescore: bool = True
     """Choose among the n-best phrases with the learned rescorer (``RESCORE_*``, when the
     phone-match weight is 0); False keeps the grammar's best path or first complete phrase."""
@@ -240,8 +231,6 @@ class RecognizerConfig:
     decode_again_below: float = RESCORE_AGAIN_BELOW
     """Decode again with ``warps`` when the grammar's confidence is below this (0.97: 48% of the
     tuning utterances, RTF +0.02; the grammar search costs a quarter of the phone loop)."""
-    fusion_floor: float = -80.0
-    """The grammar score of a phrase absent from the n-best list, for the fusion."""
     decoder_options: Mapping[str, Any] = field(default_factory=dict)
     """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
@@ -486,18 +475,6 @@ class Recognizer:
             n += 1
         return out
 
-    def _fused_score(
-        self, phrase: str, scores: Mapping[str, float], heard: tuple[str, ...]
-    ) -> float:
-        """The grammar path score of a phrase fused with how well the phone loop matches it."""
-        cfg = self.config
-        grammar = 100.0 * _log_score(scores[phrase]) if phrase in scores else cfg.fusion_floor
-        if not cfg.phone_match_weight:
-            return grammar
-        return grammar - cfg.phone_match_weight * phrase_distance(
-            self._pronunciations[phrase], heard
-        )
-
     def _evidence(
         self, phrase: str, score: float, phone_score: float, frames: int, distance: float
     ) -> dict[str, float]:
@@ -672,7 +649,7 @@ class Recognizer:
                 distances[grammar_choice],
             )
             sure = grammar_confidence >= self.config.rescore_keep_confidence
-            rescore = not self.config.phone_match_weight and self.config.rescore and not sure
+            rescore = self.config.rescore and not sure
             decodes = [(best, scores)]
             if rescore and grammar_confidence < self.config.decode_again_below:
                 decodes += self._warped(pcm)
@@ -684,16 +661,11 @@ class Recognizer:
         self.last_rescored = (decodes, distances) if rescore else None
         if rescore:
             fused = self._rescored(decodes, distances)
-        elif not self.config.phone_match_weight:
+        else:
             # The grammar's best path, or the first complete phrase of the n-best list.
             fused = {p: -i for i, p in enumerate(scores)}
             if best in phrases:
                 fused[best] = 1
-        elif best in phrases and not self.config.phone_match_always:
-            fused = {p: 100.0 * _log_score(v) for p, v in scores.items()}
-            fused[best] = math.inf  # the grammar's complete best path stands
-        else:
-            fused = {p: self._fused_score(p, scores, heard) for p in scores}
         best = max(fused, key=lambda p: fused[p])
         # A phrase only the warped decodes found has no path score of the first decode: the
         # confidence then takes the lowest of its list.

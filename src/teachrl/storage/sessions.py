@@ -29,13 +29,11 @@ import time as wallclock
 from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 from teachrl.core.shaping import Credit
-from teachrl.core.vocabulary import MeaningKind
+from teachrl.core.vocabulary import Meaning, MeaningKind
 from teachrl.errors import UserError
-from teachrl.session.loop import EpisodeReport, StepReport
-from teachrl.teachers.protocol import FeedbackEvent
 
 SCHEMA_VERSION = 1
 """Stored in ``PRAGMA user_version``; a newer database is refused."""
@@ -184,6 +182,45 @@ def _json(value: Any) -> str:
     return json.dumps(value, default=str, ensure_ascii=False, sort_keys=True)
 
 
+class RecordedEvent(Protocol):
+    """What a feedback event must have to be recorded (the teachers' ``FeedbackEvent``)."""
+
+    time: float
+    text: str
+    meaning: Meaning | None
+    source: str
+    confidence: float
+    intensity: float
+    extra: dict[str, Any]
+
+
+class RecordedStep(Protocol):
+    """What a step's report must have to be recorded (the loop's ``StepReport``)."""
+
+    episode: int
+    step: int
+    time: float
+    events: list[Any]
+    credits: list[Credit]
+    refused: list[Any]
+
+
+class RecordedEpisode(Protocol):
+    """What an episode's report must have to be recorded (the loop's ``EpisodeReport``)."""
+
+    episode: int
+    steps: int
+    robot_time: float
+    wall_time: float
+    reward: float
+    task_reward: float
+    success: bool
+    outcome: str
+    stopped: bool
+    interventions: dict[str, int]
+    new_states: int
+
+
 class SessionRecorder:
     """Writes one session to a database as the loop steps: ``on_step``, ``on_episode``, ``close``.
 
@@ -226,7 +263,7 @@ class SessionRecorder:
         """Feedback events written so far."""
 
     # -- observers -------------------------------------------------------------------------
-    def on_step(self, report: StepReport) -> None:
+    def on_step(self, report: RecordedStep) -> None:
         """Write the step's feedback events and what they were credited to."""
         if report.episode != self._episode:
             self._episode = report.episode
@@ -256,11 +293,11 @@ class SessionRecorder:
 
         retry_locked(write)
 
-    def on_episode(self, report: EpisodeReport) -> None:
+    def on_episode(self, report: RecordedEpisode) -> None:
         """Write the episode's summary and commit it."""
         retry_locked(lambda: self._write_episode(report))
 
-    def _write_episode(self, report: EpisodeReport) -> None:
+    def _write_episode(self, report: RecordedEpisode) -> None:
         self._conn.execute(
             "INSERT OR REPLACE INTO episodes (session_id, episode, steps, robot_time, wall_time,"
             " reward, task_reward, success, outcome, stopped, interventions, new_states)"
@@ -318,7 +355,7 @@ class SessionRecorder:
         self.close(interrupted=exc_type is not None)
 
     # -- internals -------------------------------------------------------------------------
-    def _credit_for(self, event: FeedbackEvent, credits: list[Credit]) -> Credit | None:
+    def _credit_for(self, event: RecordedEvent, credits: list[Credit]) -> Credit | None:
         """The credit the loop made for ``event``: the loop handles a step's events in order, a
         qualifier making a new credit and an undo returning an older one."""
         meaning = event.meaning
@@ -333,7 +370,9 @@ class SessionRecorder:
             return credits.pop(0)
         return None
 
-    def _write_event(self, report: StepReport, event: FeedbackEvent, credit: Credit | None) -> None:
+    def _write_event(
+        self, report: RecordedStep, event: RecordedEvent, credit: Credit | None
+    ) -> None:
         meaning = event.meaning
         undo = (
             meaning is not None

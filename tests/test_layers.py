@@ -1,0 +1,86 @@
+"""The house rules, checked: imports run downwards only, and no file outside a task names it."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "src" / "teachrl"
+LAYERS = (
+    "core",
+    "tasks",
+    "storage",
+    "speech",
+    "teachers",
+    "session",
+    "experiments",
+    "console",
+    "cli",
+)
+"""Bottom up: a module may import from its own layer and those before it (docs/architecture.md)."""
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        else:
+            continue
+        found += [(node.lineno, n) for n in names if n == "teachrl" or n.startswith("teachrl.")]
+    return found
+
+
+def _modules() -> list[tuple[str, Path]]:
+    out = []
+    for path in sorted(ROOT.rglob("*.py")):
+        parts = path.relative_to(ROOT).parts
+        if len(parts) > 1 and parts[0] in LAYERS:
+            out.append((parts[0], path))
+    return out
+
+
+def test_every_layer_is_known() -> None:
+    packages = {p.name for p in ROOT.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert packages - {"data"} <= set(LAYERS)
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_imports_run_downwards_only(layer: str) -> None:
+    rank = {name: i for i, name in enumerate(LAYERS)}
+    upward = []
+    for own, path in _modules():
+        if own != layer:
+            continue
+        for line, name in _imports(path):
+            target = name.split(".")[1] if "." in name else None
+            if target in rank and rank[target] > rank[layer]:
+                upward.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
+    assert not upward, "\n".join(upward)
+
+
+KNOWN = {
+    Path("storage/demos.py"): "pickplace",
+}
+"""Departures still to mend, each stated in docs/architecture.md: the motion-capture CSV reader
+converts tracked hand, object and goal positions into pick-and-place frames."""
+
+
+def test_no_file_outside_a_task_names_it() -> None:
+    tasks = {p.name for p in (ROOT / "tasks").iterdir() if (p / "__init__.py").exists()}
+    named = []
+    for _layer, path in _modules():
+        rel = path.relative_to(ROOT)
+        if rel == Path("tasks/__init__.py"):  # the task registry lists them
+            continue
+        for line, name in _imports(path):
+            parts = name.split(".")
+            inside = rel.parts[:2] == ("tasks", parts[2]) if len(parts) > 2 else True
+            names_a_task = len(parts) > 2 and parts[1] == "tasks" and parts[2] in tasks
+            if names_a_task and not inside and KNOWN.get(rel) != parts[2]:
+                named.append(f"{rel}:{line} imports {name}")
+    assert not named, "\n".join(named)
