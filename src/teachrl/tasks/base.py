@@ -272,3 +272,31 @@ class BaseTask:
 
     def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
         raise NotImplementedError(f"task {self.name} cannot store its frames")
+
+
+class RulesTask(BaseTask):
+    """A task whose action rules live in one module, ``rules``: its ``abstract_action``,
+    ``instantiate``, ``task_reward``, ``preconditions`` and ``applicable`` functions are the
+    task's methods (both built-in tasks keep their predicates and rules in ``predicates.py``)."""
+
+    rules: Any = None
+    """The module (or object) with the five functions."""
+
+    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
+        result: Atom | None = self.rules.abstract_action(frame, command)
+        return result
+
+    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
+        result: np.ndarray = self.rules.instantiate(atom, frame, rng)
+        return result
+
+    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+        result: tuple[float, bool] = self.rules.task_reward(frame, next_frame)
+        return result
+
+    def preconditions(self, atom: Atom, state: RState) -> RState:
+        result: RState = self.rules.preconditions(atom, state)
+        return result
+
+    def applicable(self, atom: Atom, state: RState) -> bool:
+        return bool(self.rules.applicable(atom, state))

@@ -13,13 +13,13 @@ import numpy as np
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.tasks.base import BaseTask
+from teachrl.tasks.base import RulesTask
 from teachrl.tasks.navigation import predicates as P
 from teachrl.tasks.navigation.envs import ANGLES, BEAMS, room_of
 from teachrl.tasks.navigation.rooms import RoomSource, room_source
 
 
-class NavigationTask(BaseTask):
+class NavigationTask(RulesTask):
     """Exit any room: a differential-drive robot with a 2D laser finds a door and drives out.
 
     Args:
@@ -27,6 +27,8 @@ class NavigationTask(BaseTask):
             ``l-shaped``, ``many-doors``), a room file (ir-sim world YAML with ``exits``) or a
             room source; an environment's own ``rooms`` option overrides it.
     """
+
+    rules = P
 
     name = "navigation"
     predicates = P.PREDICATES
@@ -85,21 +87,6 @@ class NavigationTask(BaseTask):
             "room": int(np.asarray(observation["room"]).ravel()[0]),
             "time": time,
         }
-
-    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
-        return P.abstract_action(frame, command)
-
-    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
-        return P.instantiate(atom, frame, rng)
-
-    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
-        return P.task_reward(frame, next_frame)
-
-    def preconditions(self, atom: Atom, state: RState) -> RState:
-        return P.preconditions(atom, state)
-
-    def applicable(self, atom: Atom, state: RState) -> bool:
-        return P.applicable(atom, state)
 
     def expert(self, frame: Frame) -> Atom:
         from teachrl.tasks.navigation.expert import expert_action

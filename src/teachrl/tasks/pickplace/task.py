@@ -12,7 +12,7 @@ from teachrl.core.blending import combine
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.tasks.base import BaseTask, Benchmark, Outcome
+from teachrl.tasks.base import RulesTask, Benchmark, Outcome
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.frame import (
@@ -63,8 +63,10 @@ class PickPlaceTracker:
         return Outcome(success, self.reached_object or success, self.reached_goal or success)
 
 
-class PickPlaceTask(BaseTask):
+class PickPlaceTask(RulesTask):
     """Pick a block from a random place and put it at a random reachable goal."""
+
+    rules = P
 
     name = "pickplace"
     predicates = P.PREDICATES
@@ -86,21 +88,6 @@ class PickPlaceTask(BaseTask):
 
     def frame(self, observation: Any, time: float) -> Frame:
         return frame_from_observation(observation, time)
-
-    def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
-        return P.abstract_action(frame, command)
-
-    def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
-        return P.instantiate(atom, frame, rng)
-
-    def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
-        return P.task_reward(frame, next_frame)
-
-    def preconditions(self, atom: Atom, state: RState) -> RState:
-        return P.preconditions(atom, state)
-
-    def applicable(self, atom: Atom, state: RState) -> bool:
-        return P.applicable(atom, state)
 
     def expert(self, frame: Frame) -> Atom:
         return expert_action(dict(frame), self.expert_strategy)
