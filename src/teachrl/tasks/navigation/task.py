@@ -12,7 +12,7 @@ import numpy as np
 
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
-from teachrl.core.relational import Atom, RAction, RState
+from teachrl.core.relational import Atom, RAction
 from teachrl.tasks.base import RulesTask
 from teachrl.tasks.navigation import predicates as P
 from teachrl.tasks.navigation.envs import ANGLES, BEAMS, room_of

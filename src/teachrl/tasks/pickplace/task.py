@@ -11,8 +11,8 @@ import numpy as np
 from teachrl.core.blending import combine
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
-from teachrl.core.relational import Atom, RAction, RState
-from teachrl.tasks.base import RulesTask, Benchmark, Outcome
+from teachrl.core.relational import Atom, RAction
+from teachrl.tasks.base import Benchmark, Outcome, RulesTask
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.frame import (
