@@ -15,6 +15,7 @@ from teachrl.cli import app
 from teachrl.errors import MissingExtraError
 from teachrl.experiments import peers
 from teachrl.experiments.peers import METHODS, PeersConfig
+from teachrl.teachers.protocol import TEACHING_SPEED
 
 runner = CliRunner()
 needs_peers = pytest.mark.skipif(
@@ -48,10 +49,12 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
         assert all(0 <= p["success"] <= 1 for p in curve), name
         assert entry["wall_time"] > 0 and entry["cpu_time"] > 0, name
         assert {"to_50", "to_95"} <= set(entry)
-    # The RL peers were tested at the budget, on Fetch's own clock (40 ms per step).
+    # The RL peers were tested at the budget, on the one robot clock: Fetch's 40 ms steps at
+    # the teaching speed, as teachrl's.
     for name in ("tqc-her", "sac-her"):
         last = results["methods"][name]["final"]
-        assert last["steps"] == 200 and last["robot_time"] == pytest.approx(200 * 0.04)
+        assert last["steps"] == 200
+        assert last["robot_time"] == pytest.approx(200 * 0.04 / TEACHING_SPEED)
     # BC costs only the demonstrations' time; DAgger adds its robot episodes.
     bc, dagger = results["methods"]["bc"]["curve"], results["methods"]["dagger"]["curve"]
     assert len(bc) == 1 and bc[0]["steps"] == 0 and bc[0]["robot_time"] > 0

@@ -39,6 +39,7 @@ from teachrl.errors import UserError, require
 from teachrl.experiments.paper import DEFAULT_EPISODES, _plain, code_version, repetition_seed
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import write_bytes_atomic, write_json_atomic, write_text_atomic
+from teachrl.teachers.protocol import TEACHING_SPEED
 
 
 @dataclass(frozen=True)
@@ -391,7 +392,7 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
                 save(data)
                 write_bytes_atomic(path, data.getvalue())
         success = goal_success(lambda o: model.predict(o, deterministic=True)[0], test_env, seeds)
-        recorder.record(model.num_timesteps, model.num_timesteps * dt, success)
+        recorder.record(model.num_timesteps, on_robot_clock(model.num_timesteps * dt), success)
     env.close()
     test_env.close()
 
@@ -512,7 +513,7 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
                 collected += 1
                 if terminated or truncated:
                     break
-            robot_time += float(info.get("robot_time", 0.0))
+            robot_time += on_robot_clock(float(info.get("robot_time", 0.0)))
             episodes += 1
         steps += collected
         policy.train(np.array(obs), np.array(acts), DAGGER_EPOCHS)
@@ -531,6 +532,13 @@ def teachrl_checkpoints(config: PeersConfig) -> list[int]:
         return sorted({1, min(2, config.teachrl_episodes)})
     points = [k for k in TEACHRL_CHECKPOINTS if k < config.teachrl_episodes]
     return [*points, config.teachrl_episodes]
+
+
+def on_robot_clock(motion: float) -> float:
+    """Seconds of a peer's simulated motion on the one robot clock that teachrl's records use
+    (:attr:`teachrl.session.loop.LoopConfig.speed`): every method's robot moves at the teaching
+    speed, so that robot times compare."""
+    return motion / TEACHING_SPEED
 
 
 def robot_time_of(record: RepetitionRecord) -> float:
