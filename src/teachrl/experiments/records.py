@@ -53,8 +53,22 @@ def _from(cls: type, data: Mapping[str, Any], optional: Mapping[str, Any] = {}) 
     return cls(**values)
 
 
+class _Plain:
+    """A flat record: read back from its JSON object with every field checked, and written as
+    one (the dataclass's fields are the JSON keys)."""
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Any:
+        """Read back :meth:`to_dict` (checked)."""
+        return _from(cls, data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+
 @dataclass(frozen=True)
-class EpisodeRecord:
+class EpisodeRecord(_Plain):
     """One real episode of a repetition."""
 
     reward: float
@@ -93,13 +107,9 @@ class EpisodeRecord:
             raise RecordError("field 'interventions' must count events in whole numbers")
         return record
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready, the keys as in ``reps/*.json``."""
-        return dataclasses.asdict(self)
-
 
 @dataclass(frozen=True)
-class SnapshotRecord:
+class SnapshotRecord(_Plain):
     """One policy snapshot, scored greedily with no teacher on held-out tasks."""
 
     episode: int
@@ -110,19 +120,9 @@ class SnapshotRecord:
     incomplete: float
     failed: float
 
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> SnapshotRecord:
-        """Read back :meth:`to_dict` (checked)."""
-        record: SnapshotRecord = _from(cls, data)
-        return record
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready."""
-        return dataclasses.asdict(self)
-
 
 @dataclass(frozen=True)
-class TestRecord:
+class TestRecord(_Plain):
     """The final policy's test on unseen tasks (:meth:`Evaluation.to_dict`)."""
 
     __test__ = False  # not a pytest class
@@ -133,16 +133,6 @@ class TestRecord:
     failed: float
     mean_steps: float
     mean_robot_time: float
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> TestRecord:
-        """Read back :meth:`to_dict` (checked)."""
-        record: TestRecord = _from(cls, data)
-        return record
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready."""
-        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
