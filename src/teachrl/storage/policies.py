@@ -114,8 +114,9 @@ def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
         raise UserError(f"{path}: a policy for task {doc.get('task')!r}, not {task.name!r}")
     predicates = doc.get("predicates")
     if predicates != list(task.predicates.names):
+        named = predicates if isinstance(predicates, list) else [predicates]
         raise UserError(
-            f"{path}: learned with other predicates ({', '.join(map(str, predicates or []))}) "
+            f"{path}: learned with other predicates ({', '.join(map(str, named))}) "
             f"than task {task.name} has now ({', '.join(task.predicates.names)})"
         )
     meta = doc.get("meta", {})
