@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -136,3 +136,35 @@ def demonstrations(
                 traces.append(trace)
                 break
     return traces
+
+
+@dataclass(frozen=True)
+class DemonstratorConfig:
+    """How a scripted non-expert demonstrates: the settings every task's noisy demonstrator
+    shares. A task subclasses it to name its strategies (``known``) and its own defaults."""
+
+    known: ClassVar[tuple[str, ...]] = ()
+    """The task's demonstration strategies."""
+
+    mistake: float = 0.12
+    """Probability that a step takes a random r-action instead of the right one."""
+    hesitation: float = 0.05
+    """Probability that a step holds still (a frame with no motion)."""
+    magnitude_noise: float = 0.35
+    """Relative spread of a command's size around what the r-action would do."""
+    strategies: tuple[str, ...] = ()
+    """Strategies to pick from, one per demonstration (empty: all of ``known``)."""
+    max_steps: int = 150
+    """Give up a demonstration after this many steps."""
+    tries: int = 3
+    """Attempts per demonstration before keeping a failed one."""
+
+    def __post_init__(self) -> None:
+        for name in ("mistake", "hesitation"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"{name} must be in [0, 1)")
+        if not self.strategies:
+            object.__setattr__(self, "strategies", self.known)
+        bad = set(self.strategies) - set(self.known)
+        if bad or not self.strategies:
+            raise ValueError(f"strategies must be among {self.known}, got {self.strategies}")

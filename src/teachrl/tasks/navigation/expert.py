@@ -20,6 +20,7 @@ from weakref import WeakKeyDictionary
 import gymnasium as gym
 import numpy as np
 
+from teachrl.core.demos import DemonstratorConfig as NoisyDemonstratorConfig
 from teachrl.core.demos import Trace, demonstrations
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
@@ -172,29 +173,14 @@ def expert_action(frame: Frame, tolerance: float = TOLERANCE["direct"]) -> Atom:
 
 # -- the non-expert demonstrator ---------------------------------------------------------------
 @dataclass(frozen=True)
-class DemonstratorConfig:
-    """How a scripted non-expert demonstrates."""
+class DemonstratorConfig(NoisyDemonstratorConfig):
+    """How a scripted non-expert demonstrates leaving a room."""
 
+    known = STRATEGIES
     mistake: float = 0.08
     """Probability that a step takes a random r-action instead of the right one."""
-    hesitation: float = 0.05
-    """Probability that a step stands still."""
     magnitude_noise: float = 0.3
     """Relative spread of a command's speeds around what the r-action would do."""
-    strategies: tuple[str, ...] = STRATEGIES
-    """Strategies to pick from, one per demonstration."""
-    max_steps: int = 150
-    """Give up a demonstration after this many steps."""
-    tries: int = 3
-    """Attempts per demonstration before keeping a failed one."""
-
-    def __post_init__(self) -> None:
-        for name in ("mistake", "hesitation"):
-            if not 0 <= getattr(self, name) < 1:
-                raise ValueError(f"{name} must be in [0, 1)")
-        bad = set(self.strategies) - set(STRATEGIES)
-        if bad or not self.strategies:
-            raise ValueError(f"strategies must be among {STRATEGIES}, got {self.strategies}")
 
 
 def demonstrate_once(

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from teachrl.core.demos import DemonstratorConfig as NoisyDemonstratorConfig
 from teachrl.core.demos import Trace, demonstrations
 from teachrl.core.relational import Atom
 from teachrl.tasks.pickplace import predicates as P
@@ -64,31 +65,12 @@ def expert_action(frame: dict[str, object], strategy: str = "largest-first") -> 
 
 
 @dataclass(frozen=True)
-class DemonstratorConfig:
-    """How a scripted non-expert demonstrates."""
+class DemonstratorConfig(NoisyDemonstratorConfig):
+    """How a scripted non-expert demonstrates pick-and-place (a hand that moves off-axis)."""
 
-    mistake: float = 0.12
-    """Probability that a step moves in a random direction instead of the right one."""
-    hesitation: float = 0.05
-    """Probability that a step holds still (a frame with no motion)."""
-    magnitude_noise: float = 0.35
-    """Relative spread of a move's length around what the r-action would do."""
+    known = STRATEGIES
     jitter: float = 0.25
     """Off-axis motion, relative to the main motion: hands do not move along one axis."""
-    strategies: tuple[str, ...] = STRATEGIES
-    """Strategies to pick from, one per demonstration."""
-    max_steps: int = 150
-    """Give up a demonstration after this many steps."""
-    tries: int = 3
-    """Attempts per demonstration before keeping a failed one."""
-
-    def __post_init__(self) -> None:
-        for name in ("mistake", "hesitation"):
-            if not 0 <= getattr(self, name) < 1:
-                raise ValueError(f"{name} must be in [0, 1)")
-        bad = set(self.strategies) - set(STRATEGIES)
-        if bad or not self.strategies:
-            raise ValueError(f"strategies must be among {STRATEGIES}, got {self.strategies}")
 
 
 def demonstrate_once(
