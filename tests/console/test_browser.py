@@ -161,7 +161,9 @@ def test_push_to_talk_is_heard_and_applied(tmp_path: Path, playwright_sync: Any,
             page.locator("body").focus()
             page.keyboard.down("`")  # hold to talk
             page.wait_for_selector("#ptt.talking")
-            time.sleep(1.9)  # the file is 1.8 s; the fake microphone loops it
+            # The file is 1.8 s and the fake microphone loops it from wherever capture began:
+            # hold for two loops, so that one whole "excellent" lies inside what was sent.
+            time.sleep(3.8)
             page.keyboard.up("`")
             page.wait_for_selector(
                 "#heard li[data-accepted='1']:has-text('excellent')", timeout=30_000
