@@ -63,13 +63,6 @@ def test_imports_run_downwards_only(layer: str) -> None:
     assert not upward, "\n".join(upward)
 
 
-KNOWN = {
-    Path("storage/demos.py"): "pickplace",
-}
-"""Departures still to mend, each stated in docs/architecture.md: the motion-capture CSV reader
-converts tracked hand, object and goal positions into pick-and-place frames."""
-
-
 def test_no_file_outside_a_task_names_it() -> None:
     tasks = {p.name for p in (ROOT / "tasks").iterdir() if (p / "__init__.py").exists()}
     named = []
@@ -81,6 +74,6 @@ def test_no_file_outside_a_task_names_it() -> None:
             parts = name.split(".")
             inside = rel.parts[:2] == ("tasks", parts[2]) if len(parts) > 2 else True
             names_a_task = len(parts) > 2 and parts[1] == "tasks" and parts[2] in tasks
-            if names_a_task and not inside and KNOWN.get(rel) != parts[2]:
+            if names_a_task and not inside:
                 named.append(f"{rel}:{line} imports {name}")
     assert not named, "\n".join(named)

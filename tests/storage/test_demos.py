@@ -14,7 +14,6 @@ from teachrl.errors import UserError
 from teachrl.storage.demos import (
     DemonstrationRecorder,
     dataset_info,
-    infer_grip,
     load_demonstrations,
     load_mocap_csv,
     save_demonstrations,
@@ -22,6 +21,7 @@ from teachrl.storage.demos import (
 )
 from teachrl.tasks import get_task, make_env
 from teachrl.tasks.pickplace.expert import demonstrate
+from teachrl.tasks.pickplace.mocap import infer_grip
 
 EXAMPLE = Path(str(resources.files("teachrl") / "data" / "example_mocap.csv"))
 HEADER = "time,hand_x,hand_y,hand_z,object_x,object_y,object_z,goal_x,goal_y,goal_z,grip"
@@ -305,3 +305,8 @@ def test_a_relative_dataset_path_works(tmp_path, monkeypatch):
     traces = demonstrate(make_env(get_task("pickplace"), "kinematic"), 2, np.random.default_rng(0))
     save_demonstrations("demos", traces, "pickplace")
     assert len(load_demonstrations("demos")) == 2
+
+
+def test_a_task_without_a_motion_capture_format_is_refused_on_one_line():
+    with pytest.raises(UserError, match="navigation.*no motion-capture format"):
+        load_mocap_csv(EXAMPLE, "navigation")

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import RAction, RState, parse_atom
 from teachrl.errors import UserError
-from teachrl.storage.demos import REQUIRED_COLUMNS, load_mocap_csv
+from teachrl.storage.demos import load_mocap_csv, mocap_columns
 from teachrl.storage.policies import load_policy, save_policy
 from teachrl.storage.vocabulary import default_vocabulary_text, load_vocabulary
 from teachrl.tasks import get_task
@@ -106,7 +106,7 @@ def test_any_bytes_as_csv_are_refused_on_one_line(tmp_path: Path, data: bytes) -
     )
 )
 def test_a_well_formed_csv_loads_every_frame(tmp_path: Path, steps: list[list[float]]) -> None:
-    rows = [",".join(REQUIRED_COLUMNS)]
+    rows = [",".join(mocap_columns("pickplace")[0])]
     rows += [",".join([f"{0.04 * i:.2f}", *map(repr, row)]) for i, row in enumerate(steps)]
     path = tmp_path / "good.csv"
     path.write_text("\n".join(rows))

@@ -34,8 +34,6 @@ from teachrl.tasks import Task, get_task, make_env
 demos_app = typer.Typer(help="Make, inspect and import demonstrations.", no_args_is_help=True)
 app.add_typer(demos_app, name="demos")
 
-MOCAP_TASK = "pickplace"
-"""The task a motion-capture CSV demonstrates (a hand, an object and a goal)."""
 
 
 def make_demonstrations(
@@ -64,14 +62,15 @@ def make_demonstrations(
     return save_demonstrations(out, traces, task.name, env_name, meta=meta)
 
 
-def import_mocap(csvs: list[Path], out: Path) -> Path:
-    """Motion-capture CSV files (one demonstration each) saved as a dataset in ``out``."""
+def import_mocap(csvs: list[Path], out: Path, task_name: str = "pickplace") -> Path:
+    """Motion-capture CSV files (one demonstration each) of ``task_name`` saved as a dataset in
+    ``out``."""
     check_output_dir(out)
     if out.exists():
         raise UserError(f"{out} already exists; choose another directory or remove it")
-    traces = [load_mocap_csv(path) for path in csvs]
+    traces = [load_mocap_csv(path, task_name) for path in csvs]
     meta = {"source": "mocap", "files": [p.name for p in csvs]}
-    return save_demonstrations(out, traces, MOCAP_TASK, "mocap", meta=meta)
+    return save_demonstrations(out, traces, task_name, "mocap", meta=meta)
 
 
 def dataset_task(path: Path) -> str | None:
@@ -133,11 +132,11 @@ def show_command(
     ] = None,
 ) -> None:
     """Describe the demonstrations in a dataset or CSV."""
-    traces = load_demonstrations(path)
     stored = dataset_task(path)
     if task is not None and stored is not None and task != stored:
         raise UserError(f"{path} holds {stored} demonstrations, not {task}: drop --task")
-    task_obj = get_task(task or stored or MOCAP_TASK)
+    task_obj = get_task(task or stored or "pickplace")
+    traces = load_demonstrations(path, task_obj.name)
     Console().print(demonstration_table(traces, task_obj, str(path)))
     if rules:
         for n, trace in enumerate(traces):
@@ -151,7 +150,8 @@ def show_command(
 def import_command(
     csv: Annotated[list[Path], typer.Argument(help="Motion-capture CSV file(s).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Dataset directory to create.")],
+    task: TaskOption = "pickplace",
 ) -> None:
     """Import motion-capture CSV files (one demonstration each) into a dataset."""
-    path = import_mocap(csv, out)
+    path = import_mocap(csv, out, task)
     typer.echo(f"{len(csv)} demonstration(s) saved to {path}")

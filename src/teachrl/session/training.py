@@ -136,7 +136,7 @@ def load_or_make_demonstrations(
     if source is not None:
         from teachrl.storage.demos import load_demonstrations
 
-        return load_demonstrations(source)
+        return load_demonstrations(source, task.name)
     env = make_env(task, task.simulator)
     try:
         return task.demonstrate(env, count, rng)

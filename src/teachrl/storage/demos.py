@@ -13,12 +13,14 @@ Minari's path-based storage API (``MinariStorage.new(data_path, ...)``), never t
 - ``infos/time``: the timestamp of every frame;
 - the episode attribute ``teachrl_meta``: the trace's meta (strategy, success, source, ...) as JSON.
 
-:func:`load_demonstrations` also reads a *motion-capture CSV* exported by a hand tracker
-(Kinect-style): one row per frame with ``time`` (seconds), the hand ``hand_x, hand_y, hand_z``,
-the object ``object_x, object_y, object_z``, the goal marker ``goal_x, goal_y, goal_z`` and an
-optional ``grip`` (1: the hand is closed). Positions are metres **in the robot's frame** (x
-forward, y left, z up; the same world frame as Fetch), the hand position being the grasp point;
-convert tracker coordinates before importing. Lines starting with ``#`` are comments.
+:func:`load_demonstrations` also reads a *motion-capture CSV* exported by a tracker: one row per
+frame with ``time`` (seconds), three columns for each point the task tracks and the task's
+optional 0/1 columns (pick-and-place, :mod:`teachrl.tasks.pickplace.mocap`: the hand
+``hand_x, hand_y, hand_z``, the object ``object_x, ...``, the goal marker ``goal_x, ...`` and an
+optional ``grip``, 1 when the hand is closed). Positions are metres **in the robot's frame** (x
+forward, y left, z up; the same world frame as Fetch); convert tracker coordinates before
+importing. Lines starting with ``#`` are comments. This module reads and checks the file; the
+task (``Task.from_mocap``) turns its columns into frames and commands.
 
 :class:`DemonstrationRecorder` wraps an environment so that stepping it records the
 demonstration (recording is a side effect of stepping, as with Minari's ``DataCollector``, which
@@ -359,8 +361,9 @@ def _load_dataset(path: Path) -> list[Trace]:
     return traces
 
 
-def load_demonstrations(path: str | Path) -> list[Trace]:
-    """The demonstrations in ``path``: a dataset directory or a motion-capture CSV file.
+def load_demonstrations(path: str | Path, task_name: str = "pickplace") -> list[Trace]:
+    """The demonstrations in ``path``: a dataset directory or a motion-capture CSV file (of
+    ``task_name``; a dataset names its own task).
 
     Raises:
         UserError: when the path does not exist, is not a dataset, or is a bad CSV (the message
@@ -371,31 +374,46 @@ def load_demonstrations(path: str | Path) -> list[Trace]:
         return _load_dataset(path)
     if not path.exists():
         raise UserError(f"{path}: no such file or directory")
-    return [load_mocap_csv(path)]
+    return [load_mocap_csv(path, task_name)]
 
 
 # --------------------------------------------------------------------------------------------
-# Motion-capture CSV.
+# Motion-capture CSV: read here, turned into the task's frames by the task (``Task.from_mocap``).
 
-POSITION_COLUMNS = tuple(f"{part}_{axis}" for part in ("hand", "object", "goal") for axis in "xyz")
-REQUIRED_COLUMNS = ("time", *POSITION_COLUMNS)
 MIN_FRAMES = 3
 """Fewer frames than this is no demonstration (and most likely a truncated export)."""
-MOTION_SCALE = 0.05
-"""A command's dx = hand displacement / 0.05 m (one Fetch step), clipped to [-1, 1]."""
-FINGERS_OPEN = 0.1
-FINGERS_HOLDING = 0.05
-FINGERS_CLOSED = 0.0
-"""Synthesized finger openings (m): open, closed on the object, closed on nothing."""
-NEAR = 0.03
-"""Per-axis hand-object distance (m) within which a closed hand holds the object."""
-MOVED = 0.01
-"""The object counts as displaced when it is this far (m) from where it rested."""
-STILL = 0.002
-"""Tracker noise (m): an object this close to where it rests has not moved."""
 
 
-def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
+@dataclass(frozen=True)
+class MocapTable:
+    """The columns of a motion-capture CSV: what a task's ``from_mocap`` turns into a trace."""
+
+    times: np.ndarray
+    """Seconds, increasing, one per frame."""
+    points: dict[str, np.ndarray]
+    """Each tracked point's positions (n x 3, metres in the robot's frame)."""
+    flags: dict[str, np.ndarray]
+    """The optional 0/1 columns present in the file (n booleans each)."""
+
+
+def mocap_columns(task_name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The required and the optional columns of ``task_name``'s motion-capture CSV."""
+    from teachrl.tasks import get_task
+
+    task = get_task(task_name)
+    if not task.mocap_points:
+        raise UserError(f"task {task_name!r} has no motion-capture format; record demos instead")
+    points = tuple(f"{point}_{axis}" for point in task.mocap_points for axis in "xyz")
+    return ("time", *points), tuple(task.mocap_flags)
+
+
+def _optional(columns: tuple[str, ...]) -> str:
+    return f", optional {', '.join(columns)}" if columns else ""
+
+
+def _read_rows(
+    path: Path, required: tuple[str, ...], optional: tuple[str, ...]
+) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """The header and the data rows of a CSV with their line numbers (comments skipped)."""
     name = path.name
     try:
@@ -420,26 +438,29 @@ def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
         for number, line in lines
     ]
     header_line, header = rows[0]
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    missing = [c for c in required if c not in header]
     if missing:
         raise UserError(
             f"{name} line {header_line}: missing column(s) {', '.join(missing)} "
-            f"(need {', '.join(REQUIRED_COLUMNS)}, optional grip)"
+            f"(need {', '.join(required)}{_optional(optional)})"
         )
     return header, rows[1:]
 
 
-def _parse_table(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Times, positions (n x 9: hand, object, goal) and the grip column (or None) of a CSV."""
+def _parse_table(path: Path, points: tuple[str, ...], flags: tuple[str, ...]) -> MocapTable:
+    """The times, tracked points and 0/1 flag columns of a motion-capture CSV."""
     name = path.name
-    header, rows = _read_rows(path)
+    position_columns = tuple(f"{point}_{axis}" for point in points for axis in "xyz")
+    header, rows = _read_rows(path, ("time", *position_columns), flags)
     index = {c: header.index(c) for c in header}
-    has_grip = "grip" in index
+    present = [flag for flag in flags if flag in index]
     if len(rows) < MIN_FRAMES:
         raise UserError(
             f"{name}: only {len(rows)} frame(s); a demonstration needs at least {MIN_FRAMES}"
         )
-    times, positions, grips = [], [], []
+    times: list[float] = []
+    positions: list[list[float]] = []
+    values: dict[str, list[bool]] = {flag: [] for flag in present}
     for number, cells in rows:
         if len(cells) != len(header):
             raise UserError(f"{name} line {number}: {len(cells)} values for {len(header)} columns")
@@ -461,115 +482,39 @@ def _parse_table(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]
             what = "goes backwards" if t < times[-1] else "does not advance"
             raise UserError(f"{name} line {number}: time {what} ({t:.2f} after {times[-1]:.2f})")
         times.append(t)
-        positions.append([number_of(c) for c in POSITION_COLUMNS])
-        if has_grip:
-            g = number_of("grip")
-            if g not in (0.0, 1.0):
+        positions.append([number_of(c) for c in position_columns])
+        for flag in present:
+            value = number_of(flag)
+            if value not in (0.0, 1.0):
                 raise UserError(
-                    f"{name} line {number}: grip must be 0 or 1, not {cells[index['grip']]!r}"
+                    f"{name} line {number}: {flag} must be 0 or 1, not {cells[index[flag]]!r}"
                 )
-            grips.append(g == 1.0)
-    return (
+            values[flag].append(value == 1.0)
+    table = np.asarray(positions)
+    return MocapTable(
         np.asarray(times),
-        np.asarray(positions),
-        np.asarray(grips, dtype=bool) if has_grip else None,
+        {point: table[:, 3 * k : 3 * k + 3] for k, point in enumerate(points)},
+        {flag: np.asarray(v, dtype=bool) for flag, v in values.items()},
     )
 
 
-def infer_grip(hand: np.ndarray, obj: np.ndarray) -> np.ndarray:
-    """When the hand is closed, for a file without a ``grip`` column.
-
-    The hand holds the object while the object, near the hand, is away from where it rested
-    before and after the carry; it closes one frame before the object starts moving (the grasp)
-    and opens one frame after it settles (the release). An object that never moves was never
-    grasped.
-    """
-    n = len(hand)
-    closed = np.zeros(n, dtype=bool)
-    start, end = obj[0], obj[-1]
-    if np.linalg.norm(end - start) < 2 * MOVED:
-        return closed
-    near = np.all(np.abs(obj - hand) < NEAR, axis=1)
-    away = (np.linalg.norm(obj - start, axis=1) > MOVED) & (
-        np.linalg.norm(obj - end, axis=1) > MOVED
-    )
-    carry = np.flatnonzero(near & away)
-    if carry.size == 0:
-        return closed
-    first, last = int(carry[0]), int(carry[-1])
-    # Walk back over the frames where the object was already leaving its rest, then one more:
-    # the frame where the hand closed on the resting object. Likewise after the carry.
-    while first > 0 and near[first - 1] and np.linalg.norm(obj[first - 1] - start) > STILL:
-        first -= 1
-    if first > 0 and near[first - 1]:
-        first -= 1
-    while last < n - 1 and near[last + 1] and np.linalg.norm(obj[last + 1] - end) > STILL:
-        last += 1
-    closed[first : last + 1] = True
-    return closed
-
-
-def mocap_trace(
-    times: np.ndarray,
-    hand: np.ndarray,
-    obj: np.ndarray,
-    goal: np.ndarray,
-    grip: np.ndarray | None = None,
-    meta: dict[str, Any] | None = None,
-) -> Trace:
-    """A pick-and-place trace from tracked hand, object and goal positions (robot frame, m).
-
-    The command of frame i is the hand's displacement to frame i+1 divided by 0.05 m (clipped to
-    [-1, 1]) and the gripper state of frame i+1 (closed: -1, open: +1), so a closing hand reads
-    as ``grasp`` and an opening one as ``release``. The finger opening of each frame is
-    synthesized (open 0.1 m, holding 0.05 m, closed on nothing 0) so the gripper predicates hold
-    as on the robot.
-    """
-    from teachrl.tasks.pickplace import predicates as P
-
-    closed = infer_grip(hand, obj) if grip is None else np.asarray(grip, dtype=bool)
-    near = np.all(np.abs(obj - hand) < NEAR, axis=1)
-    fingers = np.where(closed, np.where(near, FINGERS_HOLDING, FINGERS_CLOSED), FINGERS_OPEN)
-    frames: list[Frame] = [
-        {
-            "gripper": hand[i].copy(),
-            "object": obj[i].copy(),
-            "goal": goal[i].copy(),
-            "fingers": float(fingers[i]),
-            "time": float(times[i]),
-        }
-        for i in range(len(times))
-    ]
-    actions = []
-    for i in range(len(times) - 1):
-        command = np.empty(4)
-        command[:3] = np.clip((hand[i + 1] - hand[i]) / MOTION_SCALE, -1.0, 1.0)
-        command[3] = -1.0 if closed[i + 1] else 1.0
-        actions.append(command)
-    success = any(P.delivered(f) for f in frames)
-    info = {"strategy": "human", "success": bool(success), "source": "mocap"}
-    info.update(meta or {})
-    return Trace(frames, actions, [float(t) for t in times], info)
-
-
-def load_mocap_csv(path: str | Path) -> Trace:
-    """One demonstration from a motion-capture CSV (see the module docstring for the columns).
+def load_mocap_csv(path: str | Path, task_name: str = "pickplace") -> Trace:
+    """One demonstration of ``task_name`` from a motion-capture CSV: a ``time`` column, three
+    columns per tracked point of the task (pick-and-place: ``hand_x`` ... ``goal_z``) and its
+    optional 0/1 columns (``grip``); the task turns them into frames.
 
     Raises:
         UserError: naming the file and the line, for missing columns, values that are not
             finite numbers, time that does not advance, too few frames, or a file that is not
-            a readable CSV.
+            a readable CSV; or naming a task without a motion-capture format.
     """
+    from teachrl.tasks import get_task
+
+    task = get_task(task_name)
+    mocap_columns(task_name)  # refuses a task without the format
     path = Path(path).absolute()  # Minari doubles a relative data path
-    times, positions, grip = _parse_table(path)
-    return mocap_trace(
-        times,
-        positions[:, 0:3],
-        positions[:, 3:6],
-        positions[:, 6:9],
-        grip,
-        meta={"file": path.name, "grip": "recorded" if grip is not None else "inferred"},
-    )
+    table = _parse_table(path, tuple(task.mocap_points), tuple(task.mocap_flags))
+    return task.from_mocap(table.times, table.points, table.flags, {"file": path.name})
 
 
 # --------------------------------------------------------------------------------------------

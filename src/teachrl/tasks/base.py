@@ -159,6 +159,21 @@ class Task(Protocol):
     action_size: int
     """Numbers per primitive command."""
 
+    mocap_points: tuple[str, ...]
+    """The points a motion-capture CSV tracks for this task (three columns each); () for none."""
+    mocap_flags: tuple[str, ...]
+    """The optional 0/1 columns of its motion-capture CSV."""
+
+    def from_mocap(
+        self,
+        times: np.ndarray,
+        points: Mapping[str, np.ndarray],
+        flags: Mapping[str, np.ndarray],
+        meta: dict[str, Any],
+    ) -> Trace:
+        """A demonstration from tracked positions (n x 3 per point) and the flags present."""
+        ...
+
 
 class SuccessTracker:
     """The simplest outcome tracker: success or failed (no "incomplete")."""
@@ -272,6 +287,19 @@ class BaseTask:
 
     def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
         raise NotImplementedError(f"task {self.name} cannot store its frames")
+
+    mocap_points: tuple[str, ...] = ()
+    mocap_flags: tuple[str, ...] = ()
+
+    def from_mocap(
+        self,
+        times: np.ndarray,
+        points: Mapping[str, np.ndarray],
+        flags: Mapping[str, np.ndarray],
+        meta: dict[str, Any],
+    ) -> Trace:
+        """A task without ``mocap_points`` is not demonstrated by motion capture."""
+        raise NotImplementedError(f"task {self.name} has no motion-capture format")
 
 
 class RulesTask(BaseTask):

@@ -13,6 +13,7 @@ from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction
 from teachrl.tasks.base import Benchmark, Outcome, RulesTask
+from teachrl.tasks.pickplace import mocap
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.frame import (
@@ -127,6 +128,19 @@ class PickPlaceTask(RulesTask):
 
     def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
         return frame_from_observation(observation, time)
+
+    mocap_points = mocap.POINTS
+    mocap_flags = mocap.FLAGS
+
+    def from_mocap(
+        self,
+        times: np.ndarray,
+        points: Mapping[str, np.ndarray],
+        flags: Mapping[str, np.ndarray],
+        meta: dict[str, Any],
+    ) -> Trace:
+        """A person's hand, the object and the goal, tracked: see :mod:`.mocap`."""
+        return mocap.mocap_trace(times, points, flags, meta)
 
     def outcome_tracker(self) -> PickPlaceTracker:
         return PickPlaceTracker()
