@@ -308,5 +308,5 @@ def test_a_relative_dataset_path_works(tmp_path, monkeypatch):
 
 
 def test_a_task_without_a_motion_capture_format_is_refused_on_one_line():
-    with pytest.raises(UserError, match="navigation.*no motion-capture format"):
+    with pytest.raises(UserError, match=r"navigation.*no motion-capture format"):
         load_mocap_csv(EXAMPLE, "navigation")

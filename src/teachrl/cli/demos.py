@@ -35,7 +35,6 @@ demos_app = typer.Typer(help="Make, inspect and import demonstrations.", no_args
 app.add_typer(demos_app, name="demos")
 
 
-
 def make_demonstrations(
     count: int,
     seed: int,
