@@ -290,7 +290,7 @@ def learn_command(
     env: EnvOption = None,
     rooms: RoomsOption = None,
     condition: Annotated[
-        str, typer.Option(help="rl, hd-rl, hd-rl-fb, hd-s-rl or hd-s-rl-fb.")
+        str, typer.Option(help="rl, hd-rl, hd-rl-fb, hd-s-rl, hd-s-rl-fb or rl-fb.")
     ] = "hd-rl",
     demos: Annotated[int, typer.Option(help="Scripted demonstrations.")] = 5,
     episodes: Annotated[int, typer.Option(help="Real episodes.")] = 100,

@@ -33,44 +33,20 @@ from teachrl.experiments.records import (
     SnapshotRecord,
     TestRecord,
 )
+from teachrl.session.conditions import CONDITIONS, Condition
 from teachrl.session.loop import LoopConfig
-
-
-@dataclass(frozen=True)
-class ExperimentCondition:
-    """One arm of the experiment: a learning condition, and the teacher it learns with."""
-
-    name: str
-    """Name used in files and ``results.json``."""
-    base: str
-    """The learning condition (:data:`teachrl.session.conditions.CONDITIONS`)."""
-    label: str
-    """How figures and tables name it (the paper's Figure 5 labels)."""
-    teacher: str | None = None
-    """A teacher on a condition that has none of its own (``rl-fb``)."""
-    analysis_only: bool = False
-    """Used only for the intervention analysis, not in Figure 5 or Table 2."""
-
-
-EXPERIMENT_CONDITIONS: dict[str, ExperimentCondition] = {
-    c.name: c
-    for c in (
-        ExperimentCondition("rl", "rl", "RL"),
-        ExperimentCondition("hd-rl", "hd-rl", "HD + RL"),
-        ExperimentCondition("hd-s-rl", "hd-s-rl", "HD + S + RL"),
-        ExperimentCondition("hd-s-rl-fb", "hd-s-rl-fb", "HD + S + RL + FB"),
-        # RL with the user's feedback but no demonstrations: the paper's "interventions with and
-        # without demonstrations" compares feedback runs that differ only in the demonstrations.
-        ExperimentCondition("rl-fb", "rl", "RL + FB", teacher="simulated", analysis_only=True),
-        ExperimentCondition("hd-rl-fb", "hd-rl-fb", "HD + RL + FB", analysis_only=True),
-    )
-}
-"""Every condition the experiment can run, by name."""
 
 PAPER_CONDITIONS = ("rl", "hd-rl", "hd-s-rl", "hd-s-rl-fb")
 """The paper's four conditions, in Figure 5's order."""
+ANALYSIS_CONDITIONS = ("rl-fb", "hd-rl-fb")
+"""Conditions run only for the intervention analysis (not in Figure 5 or Table 2)."""
 DEFAULT_CONDITIONS = (*PAPER_CONDITIONS, "rl-fb")
 """What ``teachrl experiment paper`` runs: the four, and RL + FB for the intervention analysis."""
+EXPERIMENT_CONDITIONS: dict[str, Condition] = {
+    name: CONDITIONS[name] for name in (*PAPER_CONDITIONS, *ANALYSIS_CONDITIONS)
+}
+"""Every condition the experiment can run, in the order its reports list them (the conditions
+themselves are :data:`teachrl.session.conditions.CONDITIONS`)."""
 
 DEFAULT_EPISODES = 200
 """Real episodes per repetition, the same for every condition: convergence ("every later
@@ -218,17 +194,15 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
 
     start = wallclock.perf_counter()
     cpu = wallclock.process_time()
-    arm = EXPERIMENT_CONDITIONS[condition]
     seed = repetition_seed(config.seed, rep)
     learn_config = LearnConfig(
         task=config.task,
         task_options=dict(config.task_options),
         env=config.env,
-        condition=arm.base,
+        condition=condition,
         demos=config.demos,
         episodes=config.episodes,
         seed=seed,
-        teacher=arm.teacher,
         teacher_options=dict(config.teacher_options),
         simulation_seconds=config.simulation_seconds,
         simulation_clock="robot",  # wall-clock practice would make results depend on the machine

@@ -9,7 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.experiments.paper import EXPERIMENT_CONDITIONS, PAPER_CONDITIONS, PaperConfig
+from teachrl.experiments.paper import (
+    ANALYSIS_CONDITIONS,
+    EXPERIMENT_CONDITIONS,
+    PAPER_CONDITIONS,
+    PaperConfig,
+)
 from teachrl.experiments.summary import PAPER, SMOOTHING
 
 
@@ -27,7 +32,7 @@ def plot_figure5(curves: dict[str, Any], path: Path) -> Path:
     top = fig.add_subplot(3, 1, 2)
     bottom = fig.add_subplot(3, 1, 3, sharex=top)
     for name in EXPERIMENT_CONDITIONS:
-        if name not in curves or EXPERIMENT_CONDITIONS[name].analysis_only:
+        if name not in curves or name in ANALYSIS_CONDITIONS:
             continue
         snaps = curves[name].get("snapshots")
         if not snaps:
@@ -45,7 +50,7 @@ def plot_figure5(curves: dict[str, Any], path: Path) -> Path:
     policy.legend(loc="lower right")
     policy.grid(alpha=0.3)
     for name in EXPERIMENT_CONDITIONS:
-        if name not in curves or EXPERIMENT_CONDITIONS[name].analysis_only:
+        if name not in curves or name in ANALYSIS_CONDITIONS:
             continue
         label = EXPERIMENT_CONDITIONS[name].label
         for ax, key in ((top, "reward"), (bottom, "robot_time")):

@@ -56,7 +56,7 @@ def jobs_of(config: PaperConfig) -> list[Job]:
     from teachrl.session.conditions import get_condition
 
     def helped(name: str) -> bool:
-        return get_condition(EXPERIMENT_CONDITIONS[name].base).demonstrations
+        return get_condition(name).demonstrations
 
     order = sorted(config.conditions, key=helped)
     return [(condition, rep) for rep in range(config.reps) for condition in order]

@@ -4,7 +4,13 @@
 - ``hd-rl``: human demonstrations, then RL;
 - ``hd-rl-fb``: demonstrations, then RL with the user's feedback;
 - ``hd-s-rl``: demonstrations, then RL interleaved with simulation;
-- ``hd-s-rl-fb``: the same with the user's feedback (the paper's HD+S+RL+FB).
+- ``hd-s-rl-fb``: the same with the user's feedback (the paper's HD+S+RL+FB);
+- ``rl-fb``: RL with the user's feedback but no demonstrations (the paper's "interventions with
+  and without demonstrations" compares it with ``hd-rl-fb``).
+
+This is the one table of conditions: ``teachrl learn``, the console and the paper experiment
+(:mod:`teachrl.experiments.paper`, which only chooses which of them to run and in what order)
+all read it.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ CONDITIONS: dict[str, Condition] = {
         Condition("hd-rl-fb", True, False, True, "HD + RL + FB"),
         Condition("hd-s-rl", True, True, False, "HD + S + RL"),
         Condition("hd-s-rl-fb", True, True, True, "HD + S + RL + FB"),
+        Condition("rl-fb", False, False, True, "RL + FB"),
     )
 }
 
