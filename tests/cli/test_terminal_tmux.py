@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from teachrl.session.terminal import ASK_TEXT
+from teachrl.session.panels import ASK_TEXT
 from teachrl.storage.sessions import list_sessions, load_session
 
 pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")

@@ -1,6 +1,7 @@
 """``teachrl teach`` and ``teachrl demos record``: teaching from a terminal (thin entry points).
 
-The work is in :mod:`teachrl.session.terminal`; these commands only translate flags.
+The work is in :mod:`teachrl.session.terminal` and :mod:`teachrl.session.recording`; these
+commands only translate flags.
 """
 
 from __future__ import annotations
@@ -16,13 +17,9 @@ from teachrl.cli.demos import demos_app
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import check_output_dir, check_output_file, require_terminal
 from teachrl.errors import UserError
-from teachrl.session.terminal import (
-    RecordConfig,
-    TeachConfig,
-    record_demonstrations,
-    summary,
-    teach,
-)
+from teachrl.session.panels import summary
+from teachrl.session.recording import RecordConfig, record_demonstrations
+from teachrl.session.terminal import TeachConfig, teach
 from teachrl.teachers.protocol import TEACHING_SPEED
 
 
@@ -123,7 +120,7 @@ def teach_command(
         )
         typer.secho(f"interrupted: {kept}", err=True, fg="yellow")
     console = Console()
-    console.print(summary(result))
+    console.print(summary(result.episodes))
     if result.session_id is not None:
         typer.echo(f"session {result.session_id} recorded")
     if result.saved is not None:

@@ -37,7 +37,7 @@ from teachrl.errors import UserError
 from teachrl.session.conditions import get_condition
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession, WallPacer
 from teachrl.session.teleoperation import Teleoperation
-from teachrl.session.training import load_or_make_demonstrations, practice
+from teachrl.session.training import practice, starting_learner
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.console import ConsoleTeacher, Question
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackEvent, StepView
@@ -191,7 +191,7 @@ class ConsoleWorker:
         teacher: ConsoleTeacher | None = None,
         recorder: Any = None,
     ) -> None:
-        from teachrl.session.terminal import load_vocabulary_or_fail
+        from teachrl.storage.vocabulary import load_vocabulary
 
         self.config = config
         self.hub = hub
@@ -202,7 +202,7 @@ class ConsoleWorker:
                 f"choose from {', '.join(self.task.envs)}"
             )
         self.condition = get_condition(config.condition)
-        self.vocabulary: Vocabulary = load_vocabulary_or_fail(config.vocabulary)
+        self.vocabulary: Vocabulary = load_vocabulary(config.vocabulary)
         self._wake = threading.Event()
         self.teacher = teacher or ConsoleTeacher(self.vocabulary, config.ask_timeout)
         self.teacher.on_ask = self._on_ask
@@ -247,18 +247,15 @@ class ConsoleWorker:
     # -- the starting policy ---------------------------------------------------------------
     def _starting_learner(self) -> RQLearner:
         config = self.config
-        if config.policy is not None:
-            from teachrl.storage.policies import load_policy
-
-            table, _ = load_policy(config.policy, self.task)
-            return RQLearner(config.rq, table)
-        learner = RQLearner(config.rq)
-        if self.condition.demonstrations and (config.demos or config.demos_from):
-            traces = load_or_make_demonstrations(
-                self.task, config.demos, self._demo_rng, config.demos_from
-            )
-            learner.seed(tried_episodes(traces, self.task, config.rq.gamma))
-        return learner
+        demonstrated = self.condition.demonstrations
+        return starting_learner(
+            self.task,
+            config.rq,
+            self._demo_rng,
+            config.policy,
+            config.demos if demonstrated else 0,
+            config.demos_from if demonstrated else None,
+        )
 
     # -- life cycle (any thread) -----------------------------------------------------------
     def start(self, timeout: float = 120.0) -> None:

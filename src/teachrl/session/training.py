@@ -144,6 +144,28 @@ def load_or_make_demonstrations(
         env.close()
 
 
+def starting_learner(
+    task: Task,
+    rq: RQConfig,
+    rng: np.random.Generator,
+    policy: Path | None = None,
+    demos: int = 0,
+    demos_from: Path | None = None,
+) -> RQLearner:
+    """The robot's knowledge before a live session: a saved ``policy``, else a table seeded from
+    demonstrations (``demos_from``, or ``demos`` scripted ones), else nothing."""
+    if policy is not None:
+        from teachrl.storage.policies import load_policy
+
+        table, _ = load_policy(policy, task)
+        return RQLearner(rq, table)
+    learner = RQLearner(rq)
+    if demos or demos_from is not None:
+        traces = load_or_make_demonstrations(task, demos, rng, demos_from)
+        learner.seed(tried_episodes(traces, task, rq.gamma))
+    return learner
+
+
 def make_teacher(
     name: str, task: Task, rng: np.random.Generator, options: dict[str, Any]
 ) -> FeedbackSource:
