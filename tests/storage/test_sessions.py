@@ -181,3 +181,52 @@ def test_sessions_cli_lists_and_shows(tmp_path: Path) -> None:
     assert table.exit_code == 0 and "excellent" in table.output
     missing = runner.invoke(app, ["sessions", "show", "99", "--store", str(db)])
     assert missing.exit_code == 2 and "no session 99" in missing.output
+
+
+class Pausing(Scripted):
+    """Says "stop" at step 5 with a 1.5 s pause the robot stands still for."""
+
+    def poll(self, view: StepView) -> list[FeedbackEvent]:
+        if view.step != 5:
+            return []
+        return [FeedbackEvent(view.time, "good", VOCAB.lookup("good"), self.name, pause=1.5)]
+
+
+def test_the_robot_time_spent_waiting_is_recorded_per_episode(tmp_path: Path) -> None:
+    db = tmp_path / "w.sqlite"
+    with SessionRecorder(db, {"command": "test"}) as recorder:
+        s = TeachingSession(
+            TASK,
+            make_env(TASK, "kinematic", max_episode_steps=20),
+            RQLearner(RQConfig()),
+            np.random.default_rng(0),
+            Pausing({}),
+        )
+        report = s.run_episode(seed=3)
+        recorder.on_episode(report)
+    (summary,) = list_sessions(db)
+    (episode,) = load_session(summary["id"], db)["episodes"]
+    # the pause, plus the wall time of any answer the robot waited for (milliseconds here)
+    assert report.waiting_time == pytest.approx(1.5, abs=0.05)
+    assert episode["waiting_time"] == pytest.approx(report.waiting_time)
+    assert episode["robot_time"] == pytest.approx(report.robot_time)
+
+
+def test_a_schema_1_database_is_upgraded_in_place_and_keeps_its_records(tmp_path: Path) -> None:
+    db = tmp_path / "old.sqlite"
+    record(db, {}, episodes=1)
+    conn = sqlite3.connect(db)
+    # Rebuild the episodes table as schema 1 had it: no waiting_time.
+    conn.executescript(
+        "CREATE TABLE e1 AS SELECT session_id, episode, steps, robot_time, wall_time, reward,"
+        " task_reward, success, outcome, stopped, interventions, new_states FROM episodes;"
+        "DROP TABLE episodes; ALTER TABLE e1 RENAME TO episodes; PRAGMA user_version=1;"
+    )
+    conn.close()
+    record(db, {}, episodes=1)  # opening it upgrades it, and the new session is recorded
+    first, second = sorted(list_sessions(db), key=lambda s: s["id"])
+    old = load_session(first["id"], db)["episodes"][0]
+    assert old["waiting_time"] == 0.0 and old["steps"] > 0
+    assert len(load_session(second["id"], db)["episodes"]) == 1
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("PRAGMA user_version").fetchone()[0] == 2

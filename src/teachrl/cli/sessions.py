@@ -64,7 +64,15 @@ def sessions_table(rows: list[dict[str, Any]], title: str) -> Table:
 def session_tables(session: dict[str, Any]) -> list[Table]:
     """A session's episodes and its feedback events, as tables."""
     episodes = Table(title=f"session {session['id']}: episodes")
-    for column in ("episode", "outcome", "steps", "robot s", "reward", "interventions"):
+    for column in (
+        "episode",
+        "outcome",
+        "steps",
+        "robot s",
+        "waiting s",
+        "reward",
+        "interventions",
+    ):
         episodes.add_column(column)
     for e in session["episodes"]:
         kinds = ", ".join(f"{k} {v}" for k, v in sorted(e["interventions"].items())) or "-"
@@ -73,6 +81,7 @@ def session_tables(session: dict[str, Any]) -> list[Table]:
             e["outcome"] + (" (stopped)" if e["stopped"] else ""),
             str(e["steps"]),
             f"{e['robot_time']:.2f}",
+            f"{e.get('waiting_time', 0.0):.2f}",
             f"{e['reward']:+.1f}",
             kinds,
         )

@@ -35,8 +35,9 @@ from teachrl.core.shaping import Credit
 from teachrl.core.vocabulary import Meaning, MeaningKind
 from teachrl.errors import UserError
 
-SCHEMA_VERSION = 1
-"""Stored in ``PRAGMA user_version``; a newer database is refused."""
+SCHEMA_VERSION = 2
+"""Stored in ``PRAGMA user_version``; a newer database is refused, an older one upgraded in place
+(2: ``episodes.waiting_time``, the robot time spent standing still for the teacher)."""
 LOCK_PATIENCE = 600.0
 """Seconds a write waits, in all, for a database another program holds locked."""
 
@@ -93,6 +94,7 @@ CREATE TABLE IF NOT EXISTS episodes (
     stopped INTEGER NOT NULL,
     interventions TEXT NOT NULL,
     new_states INTEGER NOT NULL,
+    waiting_time REAL NOT NULL DEFAULT 0,
     PRIMARY KEY (session_id, episode)
 );
 CREATE TABLE IF NOT EXISTS events (
@@ -124,6 +126,13 @@ CREATE TABLE IF NOT EXISTS credits (
 CREATE INDEX IF NOT EXISTS events_by_session ON events(session_id, episode);
 CREATE INDEX IF NOT EXISTS credits_by_event ON credits(event_id);
 """
+
+
+def _upgrade(conn: sqlite3.Connection) -> None:
+    """Add what a database of an older schema lacks (its records stay as they are)."""
+    columns = {row[1] for row in conn.execute("PRAGMA table_info(episodes)")}
+    if "waiting_time" not in columns:  # schema 1
+        conn.execute("ALTER TABLE episodes ADD COLUMN waiting_time REAL NOT NULL DEFAULT 0")
 
 
 def default_store() -> Path:
@@ -158,6 +167,7 @@ def connect(path: str | Path, create: bool = True) -> sqlite3.Connection:
             def initialize() -> None:
                 conn.execute("PRAGMA journal_mode=WAL")
                 conn.executescript(_SCHEMA)
+                _upgrade(conn)
                 conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
                 conn.commit()
 
@@ -219,6 +229,7 @@ class RecordedEpisode(Protocol):
     stopped: bool
     interventions: dict[str, int]
     new_states: int
+    waiting_time: float
 
 
 class SessionRecorder:
@@ -300,8 +311,8 @@ class SessionRecorder:
     def _write_episode(self, report: RecordedEpisode) -> None:
         self._conn.execute(
             "INSERT OR REPLACE INTO episodes (session_id, episode, steps, robot_time, wall_time,"
-            " reward, task_reward, success, outcome, stopped, interventions, new_states)"
-            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " reward, task_reward, success, outcome, stopped, interventions, new_states,"
+            " waiting_time) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 self.session_id,
                 report.episode,
@@ -315,6 +326,7 @@ class SessionRecorder:
                 int(report.stopped),
                 _json(report.interventions),
                 report.new_states,
+                report.waiting_time,
             ),
         )
         self._conn.commit()
