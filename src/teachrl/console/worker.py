@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import io
 import queue
 import threading
 import time as wallclock
@@ -28,6 +27,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from teachrl.console.pictures import FrameRenderer
 from teachrl.core.demos import Trace, tried_episodes
 from teachrl.core.relational import parse_atom
 from teachrl.core.rq import RQConfig, RQLearner
@@ -39,6 +39,7 @@ from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, Teaching
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.session.training import practice, starting_learner
 from teachrl.tasks import Task, get_task, make_env
+from teachrl.tasks.base import DrawnView, LiveView
 from teachrl.teachers.console import ConsoleTeacher, Question
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackEvent, StepView
 
@@ -104,17 +105,6 @@ class ConsoleConfig:
             raise UserError("--demos must be >= 0")
         if self.episodes is not None and self.episodes < 1:
             raise UserError("--episodes must be at least 1")
-
-
-def encode_jpeg(image: np.ndarray, quality: int = 80) -> bytes:
-    """An RGB picture as JPEG bytes (what the live view shows)."""
-    from PIL import Image
-
-    buffer = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8)).save(
-        buffer, format="JPEG", quality=quality
-    )
-    return buffer.getvalue()
 
 
 def event_outcomes(report: StepReport, learning: bool) -> list[dict[str, Any]]:
@@ -229,8 +219,6 @@ class ConsoleWorker:
         self.demo_steps = 0
         self.session_id: int | None = None
         self.error: str | None = None
-        self.frames = 0
-        """Pictures rendered so far."""
         self._steps_wanted = 0
         self._calls: queue.Queue[tuple[Callable[[], Any], concurrent.futures.Future[Any]]] = (
             queue.Queue()
@@ -238,11 +226,16 @@ class ConsoleWorker:
         self._quit = threading.Event()
         self._thread: threading.Thread | None = None
         self._dirty = True
-        self._next_frame = 0.0
         self._ready = threading.Event()
-        self._captured: list[np.ndarray] = []
-        self._capture_every = 1
-        self._control_count = 0
+        self._captured: list[Any] = []
+        """States the live view captured while the robot moved within the step in progress."""
+        self._demo: Teleoperation | None = None
+        self.pictures: FrameRenderer | None = None
+
+    @property
+    def frames(self) -> int:
+        """Pictures rendered so far."""
+        return self.pictures.rendered if self.pictures is not None else 0
 
     # -- the starting policy ---------------------------------------------------------------
     def _starting_learner(self) -> RQLearner:
@@ -393,16 +386,17 @@ class ConsoleWorker:
 
     def _open(self) -> None:
         config = self.config
-        self.env = make_env(
-            self.task,
-            config.env,
-            render_mode="rgb_array",
-            width=config.image_height * 4 // 3,
-            height=config.image_height,
-        )
+        self.env = make_env(self.task, config.env, **self.task.video_options(config.env))
         if self.env.has_wrapper_attr("on_control"):
-            # Pictures of every control step within a primitive, not only where it ends.
-            self.env.set_wrapper_attr("on_control", self._capture)
+            # Feedback taken between the control steps of a primitive, not only where it ends.
+            self.env.set_wrapper_attr("on_control", self._take_feedback)
+        live = getattr(self.task, "live_view", None)
+        view: LiveView = (
+            live(self.env, config.image_height) if live is not None else DrawnView(self.task.draw)
+        )
+        view.on_motion(self._captured.append)
+        self.view = view
+        self.pictures = FrameRenderer(view, config.fps, self._frame, self._view_failed).start()
         loop = LoopConfig(speed=self.speed)
         self.session = TeachingSession(
             self.task,
@@ -446,6 +440,8 @@ class ConsoleWorker:
 
     def _close(self) -> None:
         self.teacher.close()
+        if self.pictures is not None:
+            self.pictures.stop()
         if self.recorder is not None and self._recorder_arg is None:
             self.recorder.close()
         self.env.close()
@@ -480,18 +476,14 @@ class ConsoleWorker:
             self._publish({"type": "episode_start", "episode": session.episode, **self.controls()})
             pacer = WallPacer()
             pacer.rebase(session)
-            # Pictures a primitive may have: the frame rate over the robot clock's speed.
-            self._capture_every = max(
-                1, round(self.speed / self.config.fps / session.control_period + 0.49)
-            )
             while not session.done and not self._quit.is_set() and self.mode == "learn":
                 self._hold(pacer)
                 if self._quit.is_set():
                     return
-                self._captured, self._control_count = [], 0
+                self._captured.clear()
                 session.step()
                 self._dirty = True
-                self._play(self._captured, pacer.delay(session))
+                self._play(pacer.delay(session))
             if self._quit.is_set():
                 return
             if not session.done:  # left for a demonstration: the episode is abandoned
@@ -554,32 +546,24 @@ class ConsoleWorker:
         if self.teacher.pending and self.session is not None and self.mode == "learn":
             self.session.feedback()
 
-    def _capture(self) -> None:
-        """After a control step inside a primitive: take waiting qualifiers (a Fetch primitive
-        lasts many control steps) and keep a picture, as the frame rate allows."""
-        self._take_feedback()
-        self._control_count += 1
-        if self._control_count % self._capture_every == 0:
-            image = self.env.render()
-            if isinstance(image, np.ndarray):
-                self._captured.append(image)
-
-    def _play(self, images: list[np.ndarray], seconds: float) -> bool:
-        """Wait ``seconds`` (the pacing) showing a primitive's pictures spread over it, serving
-        calls; cut short when feedback arrives, so it is applied at once. True when cut short."""
-        start = wallclock.monotonic()
-        if images:
-            self._dirty = False  # the last picture is where the primitive ended
-        for n, image in enumerate(images):
-            if n and self._wait(start + seconds * n / len(images) - wallclock.monotonic()):
-                self._show(images[-1])
-                return True
-            self._show(image)
-        return self._wait(start + seconds - wallclock.monotonic())
+    def _play(self, seconds: float) -> bool:
+        """Wait ``seconds`` (the pacing) while the live view shows the step's motion spread over
+        them, serving calls; cut short when feedback arrives, so it is applied at once (the view
+        then jumps to where the step ended). True when cut short."""
+        moved = list(self._captured)
+        self._captured.clear()
+        if moved and self.pictures is not None:
+            self._dirty = False  # the last state is where the step ended
+            self.pictures.play(moved, seconds)
+        if self._wait(seconds):
+            if moved and self.pictures is not None:
+                self.pictures.show(moved[-1])
+            return True
+        return False
 
     def _wait(self, seconds: float) -> bool:
-        """Wait ``seconds`` of wall time, rendering pictures and serving calls; cut short (True)
-        when feedback is waiting."""
+        """Wait ``seconds`` of wall time, serving calls and taking qualifiers the moment they
+        arrive; cut short (True) when a command is waiting."""
         end = wallclock.monotonic() + seconds
         while True:
             self._service()
@@ -590,14 +574,8 @@ class ConsoleWorker:
             left = end - wallclock.monotonic()
             if left <= 0:
                 return False
-            self._wake.wait(min(left, max(self._next_frame - wallclock.monotonic(), 0.005)))
+            self._wake.wait(left)
             self._wake.clear()
-
-    def _show(self, image: np.ndarray) -> None:
-        self._next_frame = wallclock.monotonic() + 1.0 / self.config.fps
-        self.frames += 1
-        if self.hub is not None:
-            self.hub.frame(encode_jpeg(image))
 
     def _service(self) -> None:
         """Run the calls the web server queued."""
@@ -614,15 +592,25 @@ class ConsoleWorker:
                 future.set_exception(exc)
 
     def _render(self, force: bool = False) -> None:
-        """Render a picture when the robot moved and the frame rate allows."""
-        now = wallclock.monotonic()
-        if not force and (not self._dirty or now < self._next_frame):
-            return
-        image = self.env.render()
-        if not isinstance(image, np.ndarray):
+        """Have the live view show the robot now, when it moved (or ``force``)."""
+        if self.pictures is None or not (force or self._dirty):
             return
         self._dirty = False
-        self._show(image)
+        if self._demo is not None:
+            frame = self._demo.frame
+        else:
+            assert self.session is not None
+            frame = self.session.frame
+        self._captured.clear()
+        self.pictures.show(self.view.capture(frame))
+
+    def _frame(self, jpeg: bytes) -> None:
+        """A picture from the renderer's thread, for every tab."""
+        if self.hub is not None:
+            self.hub.frame(jpeg)
+
+    def _view_failed(self, message: str) -> None:
+        self._publish({"type": "error", "message": message})
 
     # -- observers (worker thread) ---------------------------------------------------------
     def _on_step(self, report: StepReport) -> None:
@@ -717,6 +705,14 @@ class ConsoleWorker:
             self.teacher.poll(self.session.view())  # what was given before counts for nothing
         period = self.session.control_period if self.session is not None else 0.04
         demo = Teleoperation(self.task, self.env, self._demo_rng, self._next_seed(), period)
+        self._demo = demo
+        try:
+            self._drive(demo)
+        finally:
+            self._demo = None
+
+    def _drive(self, demo: Teleoperation) -> None:
+        """One demonstration, driven by the person's commands (see :meth:`_demonstrate`)."""
         self.demo_steps = 0
         self._dirty = True
         self._render(force=True)
@@ -847,9 +843,12 @@ def _question_dict(question: Question) -> dict[str, Any]:
 
 
 def _frame_numbers(frame: Any) -> dict[str, Any]:
-    """The frame's readings as JSON numbers (a scripted teacher reads them from the page)."""
+    """The frame's readings as JSON numbers (a scripted teacher reads them from the page);
+    what a task caches in its frames (keys starting with ``_``) is left out."""
     out: dict[str, Any] = {}
     for key, value in dict(frame).items():
+        if key.startswith("_"):
+            continue
         array = np.asarray(value, dtype=float)
         out[key] = [round(float(v), 5) for v in array.ravel()] if array.ndim else float(array)
     return out

@@ -55,6 +55,56 @@ class Benchmark:
     """Builds it (goal-conditioned dictionary observations, the env's own actions and limit)."""
 
 
+class LiveView(Protocol):
+    """Pictures of a running environment for a live view (the web console), rendered off the
+    teaching loop's thread so that drawing never slows the robot or delays its feedback.
+
+    The loop's thread calls :meth:`capture` (cheap: a copy of what a picture needs); a render
+    thread of the viewer's own calls :meth:`render` on those copies and, at the end,
+    :meth:`close`. A view whose environment moves within one step (Fetch: a primitive lasts
+    several control steps of many physics sub-steps) calls the callback given to
+    :meth:`on_motion` with a fresh capture each time it moved, so the view shows the motion and
+    not only where each step ends.
+    """
+
+    def capture(self, frame: Frame) -> Any:
+        """A copy of the state ``frame`` stands for, for :meth:`render` (loop's thread)."""
+        ...
+
+    def render(self, state: Any) -> np.ndarray:
+        """An RGB ``uint8`` picture (height x width x 3) of a captured state (render thread)."""
+        ...
+
+    def on_motion(self, callback: Callable[[Any], None] | None) -> None:
+        """Have ``callback(capture)`` called whenever the environment moved within a step."""
+        ...
+
+    def close(self) -> None:
+        """Free what :meth:`render` holds (render thread)."""
+        ...
+
+
+class DrawnView:
+    """The live view of an environment with no pixels of its own: the task's drawing of each
+    frame (``draw``, what its videos show)."""
+
+    def __init__(self, draw: Callable[[Frame], np.ndarray]) -> None:
+        self.draw = draw
+
+    def capture(self, frame: Frame) -> Frame:
+        """The frame, its arrays copied (an environment may reuse its buffers)."""
+        return {k: np.array(v) if isinstance(v, np.ndarray) else v for k, v in frame.items()}
+
+    def render(self, state: Frame) -> np.ndarray:
+        return self.draw(state)
+
+    def on_motion(self, callback: Callable[[Any], None] | None) -> None:
+        """A drawn environment is seen only between steps."""
+
+    def close(self) -> None:
+        """Nothing to free."""
+
+
 class OutcomeTracker(Protocol):
     """Watches the frames of one episode to classify its outcome."""
 
@@ -144,6 +194,11 @@ class Task(Protocol):
 
     def video_options(self, env: str) -> dict[str, Any]:
         """Environment options that make ``env`` render pixels for a video ({} to draw frames)."""
+        ...
+
+    def live_view(self, env: gym.Env[Any, Any], height: int) -> LiveView:
+        """The live view of ``env`` (made with :meth:`video_options`), pictures about
+        ``height`` pixels high (a drawing may keep its own size)."""
         ...
 
     def encode_frame(self, frame: Frame) -> np.ndarray:
@@ -281,6 +336,10 @@ class BaseTask:
     def video_options(self, env: str) -> dict[str, Any]:
         """By default frames are drawn."""
         return {}
+
+    def live_view(self, env: gym.Env[Any, Any], height: int) -> LiveView:
+        """By default the live view draws the frames (:meth:`draw`)."""
+        return DrawnView(self.draw)
 
     def encode_frame(self, frame: Frame) -> np.ndarray:
         raise NotImplementedError(f"task {self.name} cannot store its frames")

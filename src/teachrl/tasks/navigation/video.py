@@ -15,6 +15,8 @@ from teachrl.tasks.navigation.rooms import ROBOT_RADIUS
 SIZE = 360
 """Picture height and width in pixels."""
 _FIGURE: dict[str, Any] = {}
+_GREY = np.array([0.5, 0.5, 0.5, 1.0])
+_RED = np.array([1.0, 0.0, 0.0, 1.0])
 
 
 def draw_frame(frame: Frame, size: int = SIZE) -> np.ndarray:
@@ -25,6 +27,7 @@ def draw_frame(frame: Frame, size: int = SIZE) -> np.ndarray:
 
     matplotlib.use("Agg", force=False)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
     figure = _FIGURE.get("figure")
@@ -55,8 +58,11 @@ def draw_frame(frame: Frame, size: int = SIZE) -> np.ndarray:
     c, s = np.cos(a + pose[2]), np.sin(a + pose[2])
     hits = r < RANGE_MAX - 1e-3
     shown = np.minimum(r, 4.0)  # misses drawn short so the room stays in view
-    for hit, x, y in zip(hits, pose[0] + shown * c, pose[1] + shown * s, strict=True):
-        ax.plot([pose[0], x], [pose[1], y], color="grey" if hit else "red", lw=0.4, alpha=0.5)
+    ends = np.stack([pose[0] + shown * c, pose[1] + shown * s], axis=1)
+    beams = np.stack([np.broadcast_to(pose[:2], ends.shape), ends], axis=1)
+    colours = np.where(hits[:, None], _GREY, _RED)
+    # One collection for all beams: drawn as one artist, a live view can afford it per frame.
+    ax.add_collection(LineCollection(list(beams), colors=colours, linewidths=0.4, alpha=0.5))
     ax.add_patch(_disc(pose[:2], ROBOT_RADIUS))
     ax.plot(
         [pose[0], pose[0] + 0.4 * np.cos(pose[2])],

@@ -58,6 +58,10 @@ BOUNDS_MARGIN = 0.003
 carries the gripper out of it; whether a move is refused is still decided on the exact volume."""
 START_STEPS = 10
 """Most (uncounted) control steps used at reset to bring the arm to its random start."""
+VIEWS_PER_CONTROL = 4
+"""With an ``on_view`` observer: how many times it is called within one control step, between
+equal slices of MuJoCo's sub-steps (a live view then has 4 x 25 states per robot second to show,
+not 25: at the teaching speed 0.25 that is 25 per wall second rather than 6.25)."""
 
 
 def check_mujoco_version(version: str | None = None) -> None:
@@ -125,8 +129,14 @@ class PrimitiveExecutor(
         self._control_steps = 0
         self._command = np.zeros(4, dtype=np.float32)
         self.on_control: Callable[[], None] | None = None
-        """Called after every control step within a primitive (a live view renders the arm
-        moving, not only where each primitive ends)."""
+        """Called after every control step within a primitive (a live interface takes feedback
+        between them, not only where each primitive ends)."""
+        self.on_view: Callable[[], None] | None = None
+        """Called ``VIEWS_PER_CONTROL`` times within every control step, between slices of its
+        physics sub-steps (a live view shows the arm moving). The slices add up to exactly the
+        sub-steps Fetch takes without an observer."""
+        physics: Any = base
+        physics._mujoco_step = self._mujoco_step  # this instance's physics, sliced for views
 
     @property
     def target(self) -> np.ndarray:
@@ -165,6 +175,22 @@ class PrimitiveExecutor(
             base.goal = np.asarray(options["goal"], dtype=float).copy()
         base._mujoco.mj_forward(base.model, base.data)
         return dict(base._get_obs())
+
+    def _mujoco_step(self, action: np.ndarray) -> None:
+        """Fetch's physics for one control step (``MujocoRobotEnv._mujoco_step``): its
+        ``n_substeps`` MuJoCo steps, in ``VIEWS_PER_CONTROL`` slices when a view watches."""
+        base: Any = self.env.unwrapped
+        total = int(base.n_substeps)
+        if self.on_view is None:
+            base._mujoco.mj_step(base.model, base.data, nstep=total)
+            return
+        done = 0
+        for k in range(1, VIEWS_PER_CONTROL + 1):
+            upto = round(total * k / VIEWS_PER_CONTROL)
+            if upto > done:
+                base._mujoco.mj_step(base.model, base.data, nstep=upto - done)
+                done = upto
+                self.on_view()
 
     def _control(self, grip: float) -> tuple[dict[str, np.ndarray], bool]:
         """One Fetch control step towards the set-point; True when the primitive is done."""

@@ -12,7 +12,7 @@ from teachrl.core.blending import combine
 from teachrl.core.demos import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction
-from teachrl.tasks.base import Benchmark, Outcome, RulesTask
+from teachrl.tasks.base import Benchmark, DrawnView, LiveView, Outcome, RulesTask
 from teachrl.tasks.pickplace import mocap
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
@@ -122,6 +122,17 @@ class PickPlaceTask(RulesTask):
 
         choose_gl_backend()
         return {"render_mode": "rgb_array", "default_camera_config": FETCH_CAMERA}
+
+    def live_view(self, env: gym.Env[Any, Any], height: int) -> LiveView:
+        """Fetch: MuJoCo's offscreen render, from copies of its state; the kinematic simulator:
+        its frames drawn, ``height`` pixels high."""
+        if env.render_mode == "rgb_array" and env.has_wrapper_attr("on_view"):
+            from teachrl.tasks.pickplace.video import FetchView
+
+            return FetchView(env, height)
+        from teachrl.tasks.pickplace.video import draw_frame
+
+        return DrawnView(lambda frame: draw_frame(frame, height))
 
     def encode_frame(self, frame: Frame) -> np.ndarray:
         return observation_from_frame(dict(frame))

@@ -12,6 +12,9 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -65,6 +68,93 @@ def choose_gl_backend() -> str:
         "MuJoCo cannot render offscreen here: install libegl1 (MUJOCO_GL=egl) or libosmesa6 "
         "(MUJOCO_GL=osmesa), e.g. apt-get install libegl1 libosmesa6"
     )
+
+
+# -- Fetch's live view (the web console) -----------------------------------------------------
+@dataclass(frozen=True)
+class FetchState:
+    """What a picture of Fetch needs: the joints, the mocap target and the goal (copies)."""
+
+    qpos: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+    goal: np.ndarray
+
+
+class FetchView:
+    """Fetch's live view: MuJoCo's offscreen render of captured states, in the caller's thread.
+
+    :meth:`capture` copies the simulation's state (a few hundred numbers); :meth:`render` poses
+    a model and data of the view's own and renders them with the camera ``evaluate --video``
+    uses (:data:`FETCH_CAMERA`, gymnasium's renderer), so rendering can run in a thread of its own while the physics
+    goes on. The OpenGL context is made by the first :meth:`render`, in the thread that renders,
+    and freed by :meth:`close` there. Within a primitive the view is told of every slice of
+    sub-steps (``PrimitiveExecutor.on_view``).
+
+    Args:
+        env: the Fetch environment (``make_fetch_env``).
+        height: picture height in pixels; the width is 4/3 of it.
+    """
+
+    def __init__(self, env: Any, height: int) -> None:
+        import mujoco
+
+        choose_gl_backend()
+        self._mujoco = mujoco
+        self._env = env
+        self._base: Any = env.unwrapped
+        self.height = int(height)
+        self.width = int(height) * 4 // 3
+        self._model = _copy_model(self._base.model)
+        self._model.vis.global_.offwidth = max(self._model.vis.global_.offwidth, self.width)
+        self._model.vis.global_.offheight = max(self._model.vis.global_.offheight, self.height)
+        self._data = mujoco.MjData(self._model)
+        self._target = mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_SITE, "target0")
+        self._renderer: Any = None
+    def capture(self, frame: Any = None) -> FetchState:
+        """The simulation's state now (``frame`` is not needed: the physics has more)."""
+        data = self._base.data
+        return FetchState(
+            data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy(), self._base.goal.copy()
+        )
+
+    def render(self, state: FetchState) -> np.ndarray:
+        mujoco, model, data = self._mujoco, self._model, self._data
+        if self._renderer is None:
+            # Gymnasium's renderer, as Fetch's own render uses: it picks the OpenGL back end from
+            # MUJOCO_GL when it is made (mujoco.Renderer fixes it when mujoco is imported).
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(
+                model, data, FETCH_CAMERA, width=self.width, height=self.height
+            )
+        data.qpos[:] = state.qpos
+        data.mocap_pos[:] = state.mocap_pos
+        data.mocap_quat[:] = state.mocap_quat
+        mujoco.mj_forward(model, data)
+        # The goal marker, placed as Fetch's own render callback places it.
+        offset = data.site_xpos[0] - model.site_pos[0]
+        model.site_pos[self._target] = state.goal - offset
+        mujoco.mj_kinematics(model, data)
+        image: np.ndarray = self._renderer.render("rgb_array")
+        return image
+
+    def on_motion(self, callback: Callable[[Any], None] | None) -> None:
+        """Have ``callback(capture)`` called within every control step (between sub-steps)."""
+        self._env.set_wrapper_attr(
+            "on_view", None if callback is None else (lambda: callback(self.capture()))
+        )
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _copy_model(model: Any) -> Any:
+    import copy
+
+    return copy.deepcopy(model)
 
 
 # -- drawing a frame (for environments that render no pixels) -------------------------------
