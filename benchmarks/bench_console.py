@@ -5,19 +5,22 @@ Prints three figures, each measured in this run:
 1. click to reward applied: the wall time from a click on a qualifier button to the page being
    told the loop applied it (credited in the Q-table and committed to the SQLite record), p50 and
    p95 over ``--clicks`` clicks at the teaching speed (target p95 <= 100 ms);
-2. pictures per second in each of 3 tabs while the robot learns on Fetch (target >= 10);
+2. pictures per second in each of 3 tabs while the robot learns on Fetch (target >= 10), over
+   the window and over the part of it the robot moved (``navigation``: the same for the
+   navigation task's top view);
 3. a scripted browser teacher (Playwright, clicks only) teaching hd-rl-fb on the kinematic
    simulator, then the downloaded policy's success on 100 unseen tasks (evaluation seeds, never
    used in training; target >= 95%).
 
     python benchmarks/bench_console.py            # all three
-    python benchmarks/bench_console.py --only latency,frames
+    python benchmarks/bench_console.py --only latency,frames,navigation
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -56,13 +59,16 @@ CLICK_JS = """(phrase) => new Promise((done) => {
   setTimeout(() => finish(null), 10000);
 })"""
 
-# Answers any question with its first option, so a benchmark never stalls on one.
+# Answers any question with its first option, so a benchmark never stalls on one (also one that
+# was open before this ran).
 AUTO_ANSWER_JS = """() => {
-  const box = document.getElementById("question");
-  new MutationObserver(() => {
+  let last = null;
+  setInterval(() => {
+    const box = document.getElementById("question");
     const b = box.querySelector("#options button");
-    if (!box.hidden && b) setTimeout(() => b.click(), 50);
-  }).observe(box, { subtree: true, childList: true, attributes: true });
+    if (box.hidden || !b || b === last) return;
+    last = b; b.click();
+  }, 50);
 }"""
 
 
@@ -108,10 +114,22 @@ def latency(playwright: Any, tmp: Path, clicks: int, env: str) -> dict[str, Any]
     }
 
 
-def frames(playwright: Any, tmp: Path, seconds: float, speed: float, tabs: int) -> dict[str, Any]:
-    """Pictures per second received by each of ``tabs`` tabs while the robot learns on Fetch."""
-    server = _server(tmp / f"frames-{speed}", env="fetch", speed=speed, ask_timeout=5.0)
-    context = _launch(playwright, tmp / f"profile-frames-{speed}")
+def frames(
+    playwright: Any,
+    tmp: Path,
+    seconds: float,
+    speed: float,
+    tabs: int,
+    env: str = "fetch",
+    task: str = "pickplace",
+) -> dict[str, Any]:
+    """Pictures per second received by each of ``tabs`` tabs while the robot learns on ``env``:
+    over the whole window, and over the part of it the robot moved (not standing still for an
+    answer: there is nothing new to show then)."""
+    server = _server(
+        tmp / f"frames-{env}-{speed}", task=task, env=env, speed=speed, ask_timeout=5.0
+    )
+    context = _launch(playwright, tmp / f"profile-frames-{env}-{speed}")
     try:
         pages = []
         for n in range(tabs):
@@ -123,33 +141,38 @@ def frames(playwright: Any, tmp: Path, seconds: float, speed: float, tabs: int) 
             pages.append(page)
         time.sleep(2.0)
         count = "() => Number(document.getElementById('view').dataset.frames || 0)"
-        rendered0, asked0 = server.worker.frames, _asking_time(server)
+        worker = server.worker
+        pictures = worker.pictures
+        assert pictures is not None
+        rendered0, asked0 = worker.frames, worker.waited("answer")
+        busy0 = pictures.render_seconds
         start = [p.evaluate(count) for p in pages]
         t0 = time.monotonic()
         time.sleep(seconds)
         elapsed = time.monotonic() - t0
         end = [p.evaluate(count) for p in pages]
-        rendered = server.worker.frames - rendered0
-        asking = _asking_time(server) - asked0
-        episodes = server.worker.state()["episodes"]
+        rendered = worker.frames - rendered0
+        busy = pictures.render_seconds - busy0
+        # Robot seconds standing still are wall seconds (the robot clock counts waits 1:1).
+        asking = min(worker.waited("answer") - asked0, elapsed)
+        episodes = worker.state()["episodes"]
     finally:
         context.close()
         server.stop()
     per_tab = [(b - a) / elapsed for a, b in zip(start, end, strict=True)]
+    moving = max(elapsed - asking, 1e-9)
     return {
+        "env": env,
         "speed": speed,
         "tabs": tabs,
         "seconds": round(elapsed, 1),
         "per_tab_fps": [round(f, 1) for f in per_tab],
+        "per_tab_fps_moving": [round((b - a) / moving, 1) for a, b in zip(start, end, strict=True)],
         "rendered_fps": round(rendered / elapsed, 1),
+        "ms_per_picture": round(1000 * busy / max(rendered, 1), 1),
         "asking_seconds": round(asking, 1),
         "episodes_finished": episodes,
     }
-
-
-def _asking_time(server: ConsoleServer) -> float:
-    session = server.worker.session
-    return 0.0 if session is None else float(session.report().waits.get("answer", 0.0))
 
 
 def scripted_teacher(
@@ -241,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clicks", type=int, default=60)
     parser.add_argument("--seconds", type=float, default=15.0, help="frames: measuring window")
     parser.add_argument("--tabs", type=int, default=3)
+    parser.add_argument("--speeds", default=f"{TEACHING_SPEED},0.5,1.0", help="frames: speeds")
     parser.add_argument("--episodes", type=int, default=40, help="teacher: episodes taught")
     parser.add_argument("--teacher-speed", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
@@ -248,7 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     wanted = set(args.only.split(","))
     from playwright.sync_api import sync_playwright
 
-    results: dict[str, Any] = {}
+    results: dict[str, Any] = {"load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
+    print(f"load average {os.getloadavg()} on {os.cpu_count()} CPUs", flush=True)
     with tempfile.TemporaryDirectory() as tmp_name, sync_playwright() as playwright:
         tmp = Path(tmp_name)
         if "latency" in wanted:
@@ -263,16 +288,28 @@ def main(argv: list[str] | None = None) -> int:
                     flush=True,
                 )
         if "frames" in wanted:
-            for speed in (TEACHING_SPEED, 0.5, 1.0):
+            for speed in [float(v) for v in args.speeds.split(",")]:
                 r = frames(playwright, tmp, args.seconds, speed, args.tabs)
                 results[f"frames_{speed}"] = r
                 print(
                     f"Fetch pictures/s at speed {speed} with {r['tabs']} tabs: per tab "
-                    f"{r['per_tab_fps']} (rendered {r['rendered_fps']}/s, "
-                    f"{r['asking_seconds']} s of it waiting for answers, "
-                    f"{r['episodes_finished']} episodes)  target >= 10",
+                    f"{r['per_tab_fps']} over {r['seconds']} s, {r['per_tab_fps_moving']} while "
+                    f"the robot moved ({r['asking_seconds']} s of it waiting for answers); "
+                    f"rendered {r['rendered_fps']}/s at {r['ms_per_picture']} ms each, "
+                    f"{r['episodes_finished']} episodes  target >= 10",
                     flush=True,
                 )
+        if "navigation" in wanted:
+            r = frames(
+                playwright, tmp, args.seconds, TEACHING_SPEED, args.tabs, "irsim", "navigation"
+            )
+            results["frames_navigation"] = r
+            print(
+                f"navigation top view pictures/s at speed {TEACHING_SPEED} with {r['tabs']} tabs: "
+                f"per tab {r['per_tab_fps']} ({r['per_tab_fps_moving']} while moving); rendered "
+                f"{r['rendered_fps']}/s at {r['ms_per_picture']} ms each",
+                flush=True,
+            )
         if "teacher" in wanted:
             r = scripted_teacher(playwright, tmp, args.episodes, args.teacher_speed, args.seed)
             results["teacher"] = r

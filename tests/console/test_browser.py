@@ -212,3 +212,22 @@ def test_fetch_is_watched_live(tmp_path: Path, browser: Any, kit: Any) -> None:
         page.click("#qualifiers button[data-phrase='good']")
         assert _outcome(page, "good") == "reward"
         kit.shot(page, "console-fetch")
+
+
+def test_navigation_top_view_is_watched_live(tmp_path: Path, browser: Any, kit: Any) -> None:
+    pytest.importorskip("irsim")
+    with kit.served(tmp_path, task="navigation", demos=1, ask_timeout=0.3) as server:
+        assert server.worker.env_name == "irsim"  # the task's own robot environment
+        page = browser.new_page()
+        page.goto(server.url)
+        # The navigation vocabulary's buttons, and pictures that keep coming while it drives.
+        page.wait_for_selector("#commands button")
+        page.wait_for_function("Number(document.getElementById('view').dataset.frames) > 2")
+        size = page.evaluate(
+            "() => [document.getElementById('view').naturalWidth,"
+            " document.getElementById('view').naturalHeight]"
+        )
+        assert size == [360, 360]  # the task's top view, as its videos show it
+        state = page.evaluate("() => JSON.parse(document.getElementById('view').dataset.frame)")
+        assert len(state["ranges"]) == 181 and "_doors" not in state
+        kit.shot(page, "console-navigation")

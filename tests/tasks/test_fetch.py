@@ -283,3 +283,69 @@ def test_fetch_video_and_short_learning_run(tmp_path: pytest.TempPathFactory) ->
         episodes=1,
     )
     assert video.episodes == 1 and path.stat().st_size > 1000
+
+
+def test_views_between_sub_steps_leave_the_physics_as_it_was() -> None:
+    from teachrl.tasks.pickplace.fetch import VIEWS_PER_CONTROL
+
+    def run(watch: bool) -> tuple[np.ndarray, int, int]:
+        e = make_fetch_env()
+        e.reset(seed=5)
+        seen: list[float] = []
+        if watch:
+            base = e.unwrapped
+            e.set_wrapper_attr("on_view", lambda: seen.append(float(base.data.time)))  # type: ignore[attr-defined]
+        controls = 0
+        for i in range(5):
+            grip = -1.0 if i >= 3 else 1.0
+            obs, *_, info = e.step(np.array([0.5, 0.3, -0.2, grip], dtype=np.float32))
+            controls += int(info["control_steps"])
+        e.close()
+        assert seen == sorted(seen) and len(set(seen)) == len(seen)  # each view a new moment
+        return obs, len(seen), controls
+
+    plain, _, _ = run(False)
+    watched, views, controls = run(True)
+    np.testing.assert_array_equal(plain, watched)  # the same sub-steps, only sliced
+    assert views == VIEWS_PER_CONTROL * controls
+
+
+def test_live_view_renders_in_another_thread_what_fetch_renders() -> None:
+    import threading
+
+    from teachrl.tasks import get_task, make_env
+
+    task = get_task("pickplace")
+    try:
+        options = task.video_options("fetch")
+    except UserError as exc:
+        pytest.skip(str(exc))
+    e = make_env(task, "fetch", **options, width=160, height=120)
+    e.reset(seed=3)
+    for _ in range(2):
+        e.step(np.array([0.6, -0.4, 0.2, 1.0], dtype=np.float32))
+    view = task.live_view(e, 120)
+    captured: list[object] = []
+    view.on_motion(captured.append)
+    state = view.capture({})
+    e.step(np.array([-0.6, 0.4, 0.0, -1.0], dtype=np.float32))  # moves on after the capture
+    assert len(captured) >= 4  # the motion within the primitive, seen between sub-steps
+    pictures: list[np.ndarray] = []
+
+    def render() -> None:
+        pictures.append(view.render(state))
+        view.close()
+
+    thread = threading.Thread(target=render)
+    thread.start()
+    thread.join(60)
+    e.close()
+    assert pictures and pictures[0].shape == (120, 160, 3)
+    # The captured state, not where the arm is now: compare with Fetch's own picture of it.
+    fresh = make_env(task, "fetch", **options, width=160, height=120)
+    fresh.reset(seed=3)
+    for _ in range(2):
+        fresh.step(np.array([0.6, -0.4, 0.2, 1.0], dtype=np.float32))
+    expected = fresh.render()
+    fresh.close()
+    assert np.abs(pictures[0].astype(int) - expected).mean() < 1.0

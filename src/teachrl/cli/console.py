@@ -18,8 +18,14 @@ from teachrl.teachers.protocol import TEACHING_SPEED
 @app.command("console")
 @user_errors
 def console_command(
-    task: Annotated[str, typer.Option(help="Task name.")] = "pickplace",
-    env: Annotated[str, typer.Option(help="Robot environment: kinematic or fetch.")] = "kinematic",
+    task: Annotated[str, typer.Option(help="Task name: pickplace or navigation.")] = "pickplace",
+    env: Annotated[
+        str | None,
+        typer.Option(
+            help="The task's environment (pickplace: kinematic or fetch; navigation: irsim or "
+            "practice); default: the task's."
+        ),
+    ] = None,
     policy: Annotated[
         Path | None, typer.Option(help="Start from this saved policy (JSON).")
     ] = None,
@@ -46,7 +52,8 @@ def console_command(
         bool, typer.Option("--no-browser", help="Print the URL; do not open a browser.")
     ] = False,
     vocabulary: Annotated[
-        Path | None, typer.Option(help="Vocabulary file (TOML); default: the English one.")
+        Path | None,
+        typer.Option(help="Vocabulary file (TOML); default: the task's, else the English one."),
     ] = None,
     speaker: Annotated[
         Path | None,

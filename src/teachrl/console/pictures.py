@@ -23,6 +23,8 @@ import numpy as np
 
 from teachrl.tasks.base import LiveView
 
+QUEUE = 2000
+"""Most states waiting to be shown (the oldest go first beyond it)."""
 JPEG_QUALITY = 80
 """JPEG quality of the pictures (a 320x240 Fetch picture is about 9 KB)."""
 
@@ -65,7 +67,7 @@ class FrameRenderer:
         self.render_seconds = 0.0
         """Wall seconds spent rendering and encoding them."""
         self.error: str | None = None
-        self._due: deque[tuple[float, Any]] = deque()
+        self._due: deque[tuple[float, Any]] = deque(maxlen=QUEUE)
         self._cond = threading.Condition()
         self._quit = False
         self._next = 0.0
@@ -89,7 +91,7 @@ class FrameRenderer:
     def play(self, states: Sequence[Any], seconds: float) -> None:
         """Show ``states`` (a motion's states, evenly spaced in time) over the next ``seconds``
         of wall time: state ``n`` of ``N`` at ``(n + 1) / N`` of it, the last at the end."""
-        if not states:
+        if not states or self.error is not None:
             return
         now = wallclock.monotonic()
         step = max(seconds, 0.0) / len(states)
@@ -99,6 +101,8 @@ class FrameRenderer:
 
     def show(self, state: Any) -> None:
         """Show ``state`` as soon as the frame rate allows, dropping anything still to come."""
+        if self.error is not None:
+            return
         with self._cond:
             self._due.clear()
             self._due.append((wallclock.monotonic(), state))

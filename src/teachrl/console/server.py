@@ -62,7 +62,7 @@ class ConsoleServer:
         self.hub = Hub()
         self.worker = ConsoleWorker(config, self.hub, recorder=recorder)
         self.hearing = ConsoleHearing(
-            config.vocabulary, self.serve_config.speaker, self.serve_config.min_confidence
+            self.worker.vocabulary_path, self.serve_config.speaker, self.serve_config.min_confidence
         )
         self.console = Console(self.worker, self.hub, self.hearing)
         self.app = create_app(self.console, self.token)

@@ -55,8 +55,9 @@ class ConsoleConfig:
 
     task: str = "pickplace"
     """Task name."""
-    env: str = "kinematic"
-    """Robot environment: ``kinematic`` or ``fetch``."""
+    env: str | None = None
+    """The task's environment (pick-and-place: ``kinematic`` or ``fetch``; navigation:
+    ``irsim`` or ``practice``); None: the task's default."""
     condition: str = "hd-rl-fb"
     """Which of the paper's ingredients: demonstrations first (``hd-*``), practice in the
     simulator between episodes (``*-s-*``); the console's feedback is always on."""
@@ -67,7 +68,7 @@ class ConsoleConfig:
     demos_from: Path | None = None
     """A saved demonstration dataset to start from instead of scripted ones."""
     vocabulary: Path | None = None
-    """Vocabulary file (default: the shipped English one)."""
+    """Vocabulary file (default: the task's own, else the shipped English one)."""
     store: Path | None = None
     """Session records database (default: the user's data directory)."""
     speed: float = TEACHING_SPEED
@@ -186,13 +187,17 @@ class ConsoleWorker:
         self.config = config
         self.hub = hub
         self.task: Task = get_task(config.task)
-        if config.env not in self.task.envs:
+        self.env_name: str = config.env or self.task.default_env
+        """The environment the robot runs in."""
+        if self.env_name not in self.task.envs:
             raise UserError(
-                f"task {self.task.name} has no environment {config.env!r}; "
+                f"task {self.task.name} has no environment {self.env_name!r}; "
                 f"choose from {', '.join(self.task.envs)}"
             )
         self.condition = get_condition(config.condition)
-        self.vocabulary: Vocabulary = load_vocabulary(config.vocabulary)
+        self.vocabulary_path: Path | None = config.vocabulary or self.task.vocabulary
+        """The vocabulary file (None: the shipped English one)."""
+        self.vocabulary: Vocabulary = load_vocabulary(self.vocabulary_path)
         self._wake = threading.Event()
         self.teacher = teacher or ConsoleTeacher(self.vocabulary, config.ask_timeout)
         self.teacher.on_ask = self._on_ask
@@ -214,6 +219,10 @@ class ConsoleWorker:
         self.curve: list[dict[str, Any]] = []
         self.robot_time = 0.0
         """Robot seconds of every finished episode."""
+        self._waits: dict[str, float] = {}
+        """Robot seconds every finished episode stood still for its teacher, by reason."""
+        self._counted = -1
+        """The last episode counted in ``_waits``."""
         self.last_step: dict[str, Any] = {}
         self.demonstrations: list[Trace] = []
         self.demo_steps = 0
@@ -315,6 +324,15 @@ class ConsoleWorker:
             "mode": self.mode,
         }
 
+    def waited(self, reason: str) -> float:
+        """Robot seconds the robot has stood still for its teacher so far (``answer``:
+        waiting for answers; ``pause``: paused), this episode included."""
+        session = self.session
+        now = 0.0
+        if session is not None and session.episode != self._counted:
+            now = session.report().waits.get(reason, 0.0)
+        return self._waits.get(reason, 0.0) + float(now)
+
     # -- what the page shows ---------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """The snapshot ``GET /api/state`` returns (safe from any thread)."""
@@ -324,7 +342,7 @@ class ConsoleWorker:
         question = self.teacher.question
         return {
             "task": self.task.name,
-            "env": self.config.env,
+            "env": self.env_name,
             "condition": self.condition.name,
             "session_id": self.session_id,
             "episode": session.episode if session is not None else -1,
@@ -359,7 +377,7 @@ class ConsoleWorker:
 
         meta = {
             "condition": self.condition.name,
-            "env": self.config.env,
+            "env": self.env_name,
             "seed": self.config.seed,
             "episodes": len(self.curve),
             "taught_from": "teachrl console",
@@ -386,7 +404,8 @@ class ConsoleWorker:
 
     def _open(self) -> None:
         config = self.config
-        self.env = make_env(self.task, config.env, **self.task.video_options(config.env))
+        name = self.env_name
+        self.env = make_env(self.task, name, **self.task.video_options(name))
         if self.env.has_wrapper_attr("on_control"):
             # Feedback taken between the control steps of a primitive, not only where it ends.
             self.env.set_wrapper_attr("on_control", self._take_feedback)
@@ -421,7 +440,7 @@ class ConsoleWorker:
                 {
                     "command": "console",
                     "condition": config.condition,
-                    "env": config.env,
+                    "env": self.env_name,
                     "seed": config.seed,
                     "speed": config.speed,
                     "policy": str(config.policy) if config.policy else None,
@@ -510,6 +529,9 @@ class ConsoleWorker:
         session.end_episode()
         report = session.report()
         self.robot_time += report.robot_time
+        for reason, seconds in report.waits.items():
+            self._waits[reason] = self._waits.get(reason, 0.0) + seconds
+        self._counted = session.episode
         if self.recorder is not None:
             self.recorder.on_episode(report)
         point = _curve_point(report, self.robot_time)
@@ -801,7 +823,7 @@ class ConsoleWorker:
             "session": self.session_id,
         }
         return save_demonstrations(
-            path, self.demonstrations, self.task.name, self.config.env, meta=meta
+            path, self.demonstrations, self.task.name, self.env_name, meta=meta
         )
 
     def learn_from_demonstrations(self) -> int:

@@ -85,11 +85,11 @@ class FetchView:
     """Fetch's live view: MuJoCo's offscreen render of captured states, in the caller's thread.
 
     :meth:`capture` copies the simulation's state (a few hundred numbers); :meth:`render` poses
-    a model and data of the view's own and renders them with the camera ``evaluate --video``
-    uses (:data:`FETCH_CAMERA`, gymnasium's renderer), so rendering can run in a thread of its own while the physics
-    goes on. The OpenGL context is made by the first :meth:`render`, in the thread that renders,
-    and freed by :meth:`close` there. Within a primitive the view is told of every slice of
-    sub-steps (``PrimitiveExecutor.on_view``).
+    a model and data of the view's own and renders them as ``evaluate --video`` does
+    (gymnasium's renderer, :data:`FETCH_CAMERA`), so rendering can run in a thread of its own
+    while the physics goes on. The OpenGL context is made by the first :meth:`render`, in the
+    thread that renders, and freed by :meth:`close` there. Within a primitive the view is told
+    of every slice of sub-steps (``PrimitiveExecutor.on_view``).
 
     Args:
         env: the Fetch environment (``make_fetch_env``).
@@ -111,6 +111,7 @@ class FetchView:
         self._data = mujoco.MjData(self._model)
         self._target = mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_SITE, "target0")
         self._renderer: Any = None
+
     def capture(self, frame: Any = None) -> FetchState:
         """The simulation's state now (``frame`` is not needed: the physics has more)."""
         data = self._base.data
