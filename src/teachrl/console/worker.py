@@ -5,7 +5,10 @@ record) and runs it in a thread of its own, so nothing a browser does (a slow ta
 connection) slows the robot: the web server only queues feedback on the
 :class:`~teachrl.teachers.console.ConsoleTeacher` and asks the worker for work between steps
 (:meth:`ConsoleWorker.call`). The worker tells the world what happened through a
-:class:`~teachrl.console.hub.Hub` (JSON messages and pictures), which fans it out to every tab.
+:class:`~teachrl.console.hub.Hub` (JSON messages), which fans it out to every tab. It never
+renders: it hands copies of the robot's state (the task's live view captures them) to a
+:class:`~teachrl.console.pictures.FrameRenderer`, whose thread renders the pictures and gives
+them to the hub.
 
 The robot clock is the loop's (motion at the teaching speed, plus waits), held to the wall clock
 by a :class:`~teachrl.session.loop.WallPacer`; while paused the robot stands still for its
@@ -80,7 +83,8 @@ class ConsoleConfig:
     fps: float = 15.0
     """Most pictures per second rendered for the live view."""
     image_height: int = 240
-    """Height of the live view's pictures, in pixels."""
+    """Height of the live view's pictures, in pixels (a task's drawing may keep its own size:
+    the navigation top view is 360 x 360)."""
     simulation_seconds: float = 4.0
     """With simulation: practice per episode, in simulated robot seconds."""
     start: bool = True
