@@ -108,6 +108,12 @@ def main() -> None:
     """Run the benchmark and print its tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=12)
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="seeds are first-seed .. first-seed + seeds - 1 (settings are tuned from 100 on)",
+    )
     parser.add_argument("--episodes", type=int, default=250)
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
@@ -115,6 +121,7 @@ def main() -> None:
     parser.add_argument("--ask", default="unruled", choices=ASK_POLICIES)
     parser.add_argument("--command-margin", type=float, default=5.0)
     args = parser.parse_args()
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     jobs = [
         (
             variant,
@@ -125,7 +132,7 @@ def main() -> None:
             args.ask,
             args.command_margin,
         )
-        for seed in range(args.seeds)
+        for seed in seeds
         for variant in VARIANTS
     ]
     start = time.perf_counter()
@@ -144,13 +151,13 @@ def main() -> None:
     for v in VARIANTS:
         per_seed.add_column(v, justify="right")
     per_seed.add_column("final (hd-rl / fb / fb 40%)", justify="right")
-    for seed in range(args.seeds):
+    for i, seed in enumerate(seeds):
         cells = []
         for v in VARIANTS:
-            r = by[v][seed]
+            r = by[v][i]
             conv = str(r.to_target) if r.to_target is not None else f">{args.episodes}"
             cells.append(f"{conv} ({r.robot_time:.0f})")
-        cells.append(" / ".join(f"{by[v][seed].final_success:.0%}" for v in VARIANTS))
+        cells.append(" / ".join(f"{by[v][i].final_success:.0%}" for v in VARIANTS))
         per_seed.add_row(str(seed), *cells)
     console.print(per_seed)
 
