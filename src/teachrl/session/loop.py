@@ -137,6 +137,60 @@ class EpisodeReport:
         return dict(self.__dict__)
 
 
+@dataclass
+class EpisodeState:
+    """What :class:`TeachingSession` knows of the episode in progress; a new one each episode."""
+
+    frame: Frame = field(default_factory=dict)
+    """The current frame."""
+    rstate: RState = field(default_factory=lambda: RState(()))
+    """The current r-state."""
+    step: int = 0
+    """Primitive steps taken."""
+    done: bool = False
+    """The episode has ended."""
+    tracker: OutcomeTracker | None = None
+    """Classifies the episode's outcome."""
+    counts: Counter[str] = field(default_factory=Counter)
+    """Feedback events by kind, and times asked."""
+    reward: float = 0.0
+    """Reward so far, task plus user."""
+    task_reward: float = 0.0
+    """Task reward so far."""
+    success: bool = False
+    """The task is achieved."""
+    stopped: bool = False
+    """The teacher said stop."""
+    new_states: int = 0
+    """R-states first met in this episode."""
+    start_wall: float = 0.0
+    """perf_counter() at the start (for wall time)."""
+    pending: list[FeedbackEvent] = field(default_factory=list)
+    """Events given, not yet taken."""
+    transitions: list[Transition] = field(default_factory=list)
+    """The r-steps, for replay."""
+    weights: list[float] = field(default_factory=list)
+    """Each r-step's replay weight."""
+    current: list[tuple[RAction, float]] = field(default_factory=list)
+    """The r-step in progress: its (weighted) r-actions."""
+    origin: RState = field(default_factory=lambda: RState(()))
+    """The r-state the r-step in progress began in."""
+    robot_time: float | None = None
+    """The env's own motion clock, when it reports one."""
+    waits: Counter[str] = field(default_factory=Counter)
+    """Seconds stood still for the teacher, by reason."""
+    how: str = ""
+    """How the r-step in progress was chosen."""
+    acc_reward: float = 0.0
+    """Discounted reward of the r-step in progress."""
+    acc_steps: int = 0
+    """Primitive steps of the r-step in progress."""
+    last_action: RAction | None = None
+    """The r-action of the last step (what the teacher judges)."""
+    last_reward: float = 0.0
+    """Its task reward."""
+
+
 class TeachingSession:
     """Runs episodes of ``task`` on ``env`` with ``learner``, optionally with a teacher."""
 
@@ -168,32 +222,9 @@ class TeachingSession:
         self.episode = -1
         self.learn = True
         self.greedy = False
-        self._frame: Frame = {}
-        self._rstate = RState(())
-        self._step = 0
-        self._done = True
-        self._tracker: OutcomeTracker | None = None
-        self._counts: Counter[str] = Counter()
-        self._reward = 0.0
-        self._task_reward = 0.0
-        self._success = False
-        self._stopped = False
-        self._new_states = 0
-        self._start_wall = 0.0
-        self._pending: list[FeedbackEvent] = []
-        self._transitions: list[Transition] = []
-        self._weights: list[float] = []
-        # The r-step in progress: its origin r-state, its (weighted) r-actions and how it goes.
-        self._current: list[tuple[RAction, float]] = []
-        self._origin = RState(())
-        self._robot_time: float | None = None
-        self._waits: Counter[str] = Counter()
+        self._ep = EpisodeState(done=True)
+        """The episode in progress (or the last one): a new :class:`EpisodeState` each episode."""
         self._candidate_cache: dict[RState, list[RAction]] = {}
-        self._how = ""
-        self._acc_reward = 0.0
-        self._acc_steps = 0
-        self._last_action: RAction | None = None
-        self._last_reward = 0.0
 
     # -- episode control -------------------------------------------------------------------
     @property
@@ -201,9 +232,9 @@ class TeachingSession:
         """Simulated seconds of motion since the episode began: the env's
         ``info["robot_time"]`` when it reports one (a step may take several control periods),
         else steps x control period."""
-        if self._robot_time is not None:
-            return self._robot_time
-        return self._step * self.control_period
+        if self._ep.robot_time is not None:
+            return self._ep.robot_time
+        return self._ep.step * self.control_period
 
     @property
     def time(self) -> float:
@@ -215,7 +246,7 @@ class TeachingSession:
     @property
     def waiting_time(self) -> float:
         """Robot seconds this episode has stood still for the teacher."""
-        return float(sum(self._waits.values()))
+        return float(sum(self._ep.waits.values()))
 
     def add_wait(self, seconds: float, reason: str) -> None:
         """The robot stood still ``seconds`` for its teacher (an answer, a pause): robot time.
@@ -225,64 +256,59 @@ class TeachingSession:
         """
         if not (seconds >= 0 and seconds < float("inf")):
             raise ValueError(f"a wait must be a finite number of seconds >= 0, not {seconds}")
-        self._waits[reason] += float(seconds)
+        self._ep.waits[reason] += float(seconds)
 
     @property
     def done(self) -> bool:
         """True once the episode has ended."""
-        return self._done
+        return self._ep.done
 
     @property
     def rstate(self) -> RState:
         """The current r-state."""
-        return self._rstate
+        return self._ep.rstate
 
     @property
     def frame(self) -> Frame:
         """The current frame."""
-        return self._frame
+        return self._ep.frame
 
     def begin(self, seed: int | None = None, learn: bool = True, greedy: bool = False) -> None:
         """Start an episode (a random task from ``seed``)."""
         self.episode += 1
         self.learn, self.greedy = learn, greedy
         obs, _ = self.env.reset(seed=seed if seed is not None else int(self.rng.integers(2**31)))
-        self._frame = self.task.frame(obs, 0.0)
-        self._rstate = self.task.predicates.rstate(self._frame)
-        self._step = 0
-        self._robot_time = None
-        self._waits = Counter()
-        self._done = False
-        self._tracker = self.task.outcome_tracker()
-        self._tracker.observe(self._frame)
-        self._counts = Counter()
-        self._reward = self._task_reward = 0.0
-        self._success = self._stopped = False
-        self._new_states = 0
-        self._start_wall = wallclock.perf_counter()
-        self._pending = []
-        self._transitions = []
-        self._weights = []
-        self._current = []
-        self._acc_reward = 0.0
-        self._acc_steps = 0
-        self._last_action, self._last_reward = None, 0.0
+        frame = self.task.frame(obs, 0.0)
+        tracker = self.task.outcome_tracker()
+        tracker.observe(frame)
+        self._ep = EpisodeState(
+            frame=frame,
+            rstate=self.task.predicates.rstate(frame),
+            tracker=tracker,
+            start_wall=wallclock.perf_counter(),
+        )
         self.shaper.new_episode()
 
     def view(self, raction: RAction | None = None, reward: float = 0.0) -> StepView:
         """What the teacher sees now."""
         return StepView(
-            self.episode, self._step, self.time, self._frame, self._rstate, raction, reward
+            self.episode,
+            self._ep.step,
+            self.time,
+            self._ep.frame,
+            self._ep.rstate,
+            raction,
+            reward,
         )
 
     def give(self, event: FeedbackEvent) -> None:
         """Hand feedback to the session from outside the teacher (e.g. a web request)."""
-        self._pending.append(event)
+        self._ep.pending.append(event)
 
     @property
     def has_pending(self) -> bool:
         """Feedback (a command, a control word) waits for the next :meth:`step`."""
-        return bool(self._pending)
+        return bool(self._ep.pending)
 
     def feedback(self) -> StepReport | None:
         """Take the teacher's qualifiers now, without waiting for the next step.
@@ -294,11 +320,11 @@ class TeachingSession:
         an observer of the environment's control steps). Returns what was taken as a report
         with ``how == "feedback"`` and no motion, or None when there was nothing to take.
         """
-        if self._done or self.teacher is None:
+        if self._ep.done or self.teacher is None:
             return None
-        polled = self.teacher.poll(self.view(self._last_action, self._last_reward))
+        polled = self.teacher.poll(self.view(self._ep.last_action, self._ep.last_reward))
         now = [e for e in polled if e.meaning is None or e.meaning.kind is MeaningKind.QUALIFIER]
-        self._pending.extend(e for e in polled if not any(e is n for n in now))
+        self._ep.pending.extend(e for e in polled if not any(e is n for n in now))
         if not now:
             return None
         credits: list[Credit] = []
@@ -306,16 +332,16 @@ class TeachingSession:
         for event in now:
             if event.pause > 0:
                 self.add_wait(event.pause, "pause")
-            self._counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
+            self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
             if event.meaning is not None and self.learn:
                 credits.append(self._credit(event))
                 user_reward += credits[-1].reward
-        self._reward += user_reward
-        s = self._rstate
+        self._ep.reward += user_reward
+        s = self._ep.rstate
         return self._emit(
             StepReport(
                 episode=self.episode,
-                step=self._step,
+                step=self._ep.step,
                 time=self.time,
                 rstate=s,
                 raction=None,
@@ -341,14 +367,14 @@ class TeachingSession:
     # -- one step --------------------------------------------------------------------------
     def step(self) -> StepReport:
         """Advance one step; call :meth:`begin` first and stop when :attr:`done`."""
-        if self._done:
+        if self._ep.done:
             raise RuntimeError("the episode is over; call begin() for another")
-        s = self._rstate
-        events = list(self._pending)
-        self._pending = []
+        s = self._ep.rstate
+        events = list(self._ep.pending)
+        self._ep.pending = []
         if self.teacher is not None:
             # The teacher sees the r-action the robot just took and its reward, so it can judge it.
-            events.extend(self.teacher.poll(self.view(self._last_action, self._last_reward)))
+            events.extend(self.teacher.poll(self.view(self._ep.last_action, self._ep.last_reward)))
         credits: list[Credit] = []
         refused: list[FeedbackEvent] = []
         commanded: RAction | None = None
@@ -358,12 +384,12 @@ class TeachingSession:
                 self.add_wait(event.pause, "pause")
             meaning = event.meaning
             if meaning is None:
-                self._counts["unknown"] += 1
+                self._ep.counts["unknown"] += 1
                 continue
-            self._counts[meaning.kind.value] += 1
+            self._ep.counts[meaning.kind.value] += 1
             if meaning.kind is MeaningKind.CONTROL:
                 if meaning.control == "stop":
-                    self._stopped = True
+                    self._ep.stopped = True
                 elif meaning.control == "undo":
                     undone = self.shaper.undo(self.learner.table)
                     if undone is not None:
@@ -374,61 +400,61 @@ class TeachingSession:
                 user_reward += credit.reward
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
                 if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
-                    self._counts["refused"] += 1
+                    self._ep.counts["refused"] += 1
                     refused.append(event)
                     continue
                 commanded = self._raction(meaning.command, s)
-        if self._stopped:
+        if self._ep.stopped:
             self._commit(s, terminal=False)
             return self._emit(self._finish_stopped(s, events, credits, user_reward))
 
-        origin = self._origin if self._current else s
+        origin = self._ep.origin if self._ep.current else s
         if commanded is not None or not self._continues(s):
             self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
-            self._how, self._current, command = self._decide(s, commanded)
-            origin = self._origin = s
+            self._ep.how, self._ep.current, command = self._decide(s, commanded)
+            origin = self._ep.origin = s
         else:
-            command = self._instantiate(self._current)
-        acting = self._current[0][0]
+            command = self._instantiate(self._ep.current)
+        acting = self._ep.current[0][0]
         obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
-        self._step += 1
+        self._ep.step += 1
         if "robot_time" in info:
-            self._robot_time = float(info["robot_time"])
+            self._ep.robot_time = float(info["robot_time"])
         next_frame = self.task.frame(obs, self.time)
         s2 = self.task.predicates.rstate(next_frame)
         success = bool(info.get("is_success", terminated))
         if self.learn:
             if s2 not in self.learner.table:
-                self._new_states += 1
+                self._ep.new_states += 1
                 self.learner.table.add_state(s2)
-            for action, _ in self._current:
+            for action, _ in self._ep.current:
                 self.shaper.record_step(self.time, origin, action)
-        self._acc_reward += self.learner.config.gamma**self._acc_steps * float(reward)
-        self._acc_steps += 1
-        self._done = bool(terminated or truncated)
+        self._ep.acc_reward += self.learner.config.gamma**self._ep.acc_steps * float(reward)
+        self._ep.acc_steps += 1
+        self._ep.done = bool(terminated or truncated)
         blocked = bool(info.get("out_of_bounds", False))
-        if self._done or s2 != origin or blocked or not self._persistent():
+        if self._ep.done or s2 != origin or blocked or not self._persistent():
             self._commit(s2, terminal=bool(terminated))
-        if self._tracker is not None:
-            self._tracker.observe(next_frame)
-        self._frame, self._rstate = next_frame, s2
-        self._reward += reward + user_reward
-        self._task_reward += reward
-        self._success = success
-        self._last_action, self._last_reward = acting, float(reward)
+        if self._ep.tracker is not None:
+            self._ep.tracker.observe(next_frame)
+        self._ep.frame, self._ep.rstate = next_frame, s2
+        self._ep.reward += reward + user_reward
+        self._ep.task_reward += reward
+        self._ep.success = success
+        self._ep.last_action, self._ep.last_reward = acting, float(reward)
         return self._emit(
             StepReport(
                 self.episode,
-                self._step,
+                self._ep.step,
                 self.time,
                 s,
                 acting,
-                self._how,
+                self._ep.how,
                 command,
                 float(reward),
                 user_reward,
                 s2,
-                self._done,
+                self._ep.done,
                 success,
                 events,
                 credits,
@@ -446,41 +472,46 @@ class TeachingSession:
         """Whether the r-step in progress may go on (moves persist; gripper actions do not)."""
         return (
             self.config.persist
-            and len(self._current) > 0
-            and all(self.task.blend_group(a) is not None for a, _ in self._current)
-            and self._acc_steps < self.config.max_persist
+            and len(self._ep.current) > 0
+            and all(self.task.blend_group(a) is not None for a, _ in self._ep.current)
+            and self._ep.acc_steps < self.config.max_persist
         )
 
     def _continues(self, s: RState) -> bool:
-        return bool(self._current) and s == self._origin and self._persistent()
+        return bool(self._ep.current) and s == self._ep.origin and self._persistent()
 
     def _instantiate(self, weighted: list[tuple[RAction, float]]) -> np.ndarray:
         if len(weighted) == 1:
-            return self.task.instantiate(weighted[0][0].atom, self._frame, self.rng)
-        primitives = [self.task.instantiate(a.atom, self._frame, self.rng) for a, _ in weighted]
+            return self.task.instantiate(weighted[0][0].atom, self._ep.frame, self.rng)
+        primitives = [self.task.instantiate(a.atom, self._ep.frame, self.rng) for a, _ in weighted]
         return self.task.blend(primitives, [w for _, w in weighted])
 
     def _commit(self, s2: RState, terminal: bool) -> None:
         """Close the r-step in progress: one r-transition per r-action, learned now."""
-        if not self._current or self._acc_steps == 0:
-            self._current, self._acc_reward, self._acc_steps = [], 0.0, 0
+        if not self._ep.current or self._ep.acc_steps == 0:
+            self._ep.current, self._ep.acc_reward, self._ep.acc_steps = [], 0.0, 0
             return
         if self.learn:
-            for action, w in self._current:
+            for action, w in self._ep.current:
                 t = Transition(
-                    self._origin, action, self._acc_reward, s2, terminal, self._acc_steps
+                    self._ep.origin,
+                    action,
+                    self._ep.acc_reward,
+                    s2,
+                    terminal,
+                    self._ep.acc_steps,
                 )
                 self.learner.learn(t, w)
-                self._transitions.append(t)
-                self._weights.append(w)
-        self._current, self._acc_reward, self._acc_steps = [], 0.0, 0
+                self._ep.transitions.append(t)
+                self._ep.weights.append(w)
+        self._ep.current, self._ep.acc_reward, self._ep.acc_steps = [], 0.0, 0
 
     def _decide(
         self, s: RState, commanded: RAction | None
     ) -> tuple[str, list[tuple[RAction, float]], np.ndarray]:
         """Which r-action(s) to take in ``s`` and the primitive command that does it."""
         table = self.learner.table
-        frame = self._frame
+        frame = self._ep.frame
         if commanded is not None:
             if self.learn:
                 self.shaper.command(table, s, commanded, self.config.command_margin)
@@ -533,7 +564,7 @@ class TeachingSession:
     def _ask(self, s: RState) -> RAction | None:
         if self.teacher is None or not self.config.ask_when_unknown:
             return None
-        self._counts["asked"] += 1
+        self._ep.counts["asked"] += 1
         # Only applicable r-actions are offered: a misheard answer ("release" for "left") that the
         # task says cannot apply here is no answer, rather than a dropped block.
         # The robot stands still until the answer comes: a person's real wait, measured, unless
@@ -570,11 +601,11 @@ class TeachingSession:
     def _finish_stopped(
         self, s: RState, events: list[FeedbackEvent], credits: list[Credit], user_reward: float
     ) -> StepReport:
-        self._done = True
-        self._reward += user_reward
+        self._ep.done = True
+        self._ep.reward += user_reward
         return StepReport(
             self.episode,
-            self._step,
+            self._ep.step,
             self.time,
             s,
             None,
@@ -593,24 +624,24 @@ class TeachingSession:
     def report(self) -> EpisodeReport:
         """The report of the current (or just finished) episode."""
         outcome: Outcome = (
-            self._tracker.outcome(self._success)
-            if self._tracker is not None
-            else Outcome(self._success, False, False)
+            self._ep.tracker.outcome(self._ep.success)
+            if self._ep.tracker is not None
+            else Outcome(self._ep.success, False, False)
         )
         return EpisodeReport(
             episode=self.episode,
-            steps=self._step,
+            steps=self._ep.step,
             robot_time=self.time,
-            wall_time=wallclock.perf_counter() - self._start_wall,
-            reward=self._reward,
-            task_reward=self._task_reward,
-            success=self._success,
+            wall_time=wallclock.perf_counter() - self._ep.start_wall,
+            reward=self._ep.reward,
+            task_reward=self._ep.task_reward,
+            success=self._ep.success,
             outcome=outcome.category,
-            stopped=self._stopped,
-            interventions=dict(self._counts),
-            new_states=self._new_states,
+            stopped=self._ep.stopped,
+            interventions=dict(self._ep.counts),
+            new_states=self._ep.new_states,
             waiting_time=self.waiting_time,
-            waits=dict(self._waits),
+            waits=dict(self._ep.waits),
         )
 
     def run_episode(
@@ -623,7 +654,7 @@ class TeachingSession:
         """Run one whole episode and return its report; ``pace`` (e.g. a :class:`WallPacer`)
         is called after every step, so live teaching can hold the robot to the wall clock."""
         self.begin(seed, learn=learn, greedy=greedy)
-        while not self._done:
+        while not self._ep.done:
             self.step()
             if pace is not None:
                 pace(self)
@@ -633,7 +664,7 @@ class TeachingSession:
 
     def end_episode(self) -> None:
         """Learning between episodes: replay this one, plan, decay exploration."""
-        self.learner.end_episode(self._transitions, self._weights)
+        self.learner.end_episode(self._ep.transitions, self._ep.weights)
 
 
 class WallPacer:
