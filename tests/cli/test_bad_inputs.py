@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from teachrl.cli import main
-from teachrl.storage.demos import save_demonstrations
+from teachrl.storage.datasets import save_demonstrations
 from teachrl.tasks import get_task, make_env
 
 EXAMPLE = Path(str(resources.files("teachrl") / "data" / "example_mocap.csv"))

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from teachrl.cli import app
 from teachrl.cli.validate import parse_options
 from teachrl.errors import UserError
-from teachrl.storage.demos import load_demonstrations
+from teachrl.storage.datasets import load_demonstrations
 from teachrl.storage.policies import load_policy
 from teachrl.tasks import get_task
 

@@ -107,7 +107,7 @@ def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Pat
 
 
 def test_demos_record_saves_what_the_keys_did(terminal: Terminal, tmp_path: Path) -> None:
-    from teachrl.storage.demos import load_demonstrations
+    from teachrl.storage.datasets import load_demonstrations
 
     out = tmp_path / "mine"
     terminal.start(f"demos record --out {out} --count 1 --steps 50")

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from teachrl.storage.demos import load_demonstrations
+from teachrl.storage.datasets import load_demonstrations
 
 pytest.importorskip("playwright")
 

@@ -37,7 +37,7 @@ def test_seeding_enters_shown_pairs_and_replays_them_as_tried_episodes() -> None
         )
     )
     episode = [Transition(A, GO, -1.0, B, False), Transition(B, GO, 100.0, C, True)]
-    assert learner.seed([episode]) == 2
+    assert learner.seed_from_demonstrations([episode]) == 2
     # backward replay: Q(B,go) = 100 first, then Q(A,go) = -1 + 0.9 * 100
     assert learner.table.q(B, GO) == pytest.approx(100.0)
     assert learner.table.q(A, GO) == pytest.approx(89.0)
@@ -49,7 +49,7 @@ def test_planning_agrees_with_value_iteration_on_the_empirical_model() -> None:
     learner = RQLearner(RQConfig(gamma=0.9, demo_replays=0, seed_sweeps=200, generalize=False))
     # From A, "go" reaches the goal half of the time and stays in A otherwise.
     ep = [Transition(A, GO, -1.0, A, False), Transition(A, GO, 100.0, B, True)]
-    learner.seed([ep])
+    learner.seed_from_demonstrations([ep])
     # Q = 0.5 * 100 + 0.5 * (-1 + 0.9 Q)  =>  Q = 49.5 / 0.55
     assert learner.table.q(A, GO) == pytest.approx(49.5 / 0.55, rel=1e-4)
 

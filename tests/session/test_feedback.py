@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from teachrl.core.demos import tried_episodes
+from teachrl.core.demonstrations import tried_episodes
 from teachrl.core.relational import Atom, RAction, RState
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.shaping import Shaper, ShapingConfig, credit_weights
@@ -53,7 +53,7 @@ def seeded_learner(seed: int = 0, **rq: object) -> RQLearner:
     traces = demonstrate(env, 3, np.random.default_rng(seed))
     env.close()
     learner = RQLearner(RQConfig(**rq))  # type: ignore[arg-type]
-    learner.seed(tried_episodes(traces, TASK))
+    learner.seed_from_demonstrations(tried_episodes(traces, TASK))
     return learner
 
 

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import RAction, RState, parse_atom
 from teachrl.errors import UserError
-from teachrl.storage.demos import load_mocap_csv, mocap_columns
+from teachrl.storage.datasets import load_mocap_csv, mocap_columns
 from teachrl.storage.policies import load_policy, save_policy
 from teachrl.storage.vocabulary import default_vocabulary_text, load_vocabulary
 from teachrl.tasks import get_task

@@ -21,9 +21,9 @@ from rich.table import Table
 from teachrl.cli import app, user_errors
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
 from teachrl.cli.validate import check_output_dir
-from teachrl.core.demos import Trace, tried_episode
+from teachrl.core.demonstrations import Trace, tried_episode
 from teachrl.errors import UserError
-from teachrl.storage.demos import (
+from teachrl.storage.datasets import (
     dataset_info,
     load_demonstrations,
     load_mocap_csv,

@@ -31,7 +31,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from teachrl.console.pictures import FrameRenderer
-from teachrl.core.demos import Trace, tried_episodes
+from teachrl.core.demonstrations import Trace, tried_episodes
 from teachrl.core.relational import parse_atom
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.shaping import Credit
@@ -809,7 +809,7 @@ class ConsoleWorker:
         Raises:
             UserError: none recorded yet, or the directory exists.
         """
-        from teachrl.storage.demos import save_demonstrations
+        from teachrl.storage.datasets import save_demonstrations
 
         if not self.demonstrations:
             raise UserError("no demonstrations recorded yet: record one first")
@@ -839,7 +839,7 @@ class ConsoleWorker:
         """
         if not self.demonstrations:
             raise UserError("no demonstrations recorded yet: record one first")
-        replayed = self.learner.seed(
+        replayed = self.learner.seed_from_demonstrations(
             tried_episodes(self.demonstrations, self.task, self.config.rq.gamma)
         )
         self._publish({"type": "episode", "point": None, "rules": self.rules()})

@@ -217,7 +217,7 @@ class RQLearner:
             fit = self.atoms.fit if self.atoms is not None else None
             self.model.sweep(self.table, self.config.gamma, n, self.config.planning_rate, fit)
 
-    def seed(self, episodes: Iterable[Sequence[Transition]]) -> int:
+    def seed_from_demonstrations(self, episodes: Iterable[Sequence[Transition]]) -> int:
         """Seed the table from demonstrations; return the number of transitions replayed.
 
         Every (r-state, r-action) pair people showed enters the table (counted as shown), so the

@@ -57,13 +57,13 @@ class LoopConfig:
     Q-values it is credited to. On: it also joins the learner's model of R(s, a), so planning keeps
     it (diluted by later visits): how persistent praise can create a new goal, but also how a
     misrecognized "goal" lingers (``docs/learning.md`` has the figures)."""
-    persist: bool = True
+    raction_lasts: bool = True
     """An r-action lasts until the r-state changes (it stands for every movement of its kind
     under its preconditions); off, every primitive step is a decision."""
     refuse_inapplicable: bool = True
     """Refuse a command the task says cannot apply in the current r-state ("release" while
     carrying the block, mostly a misheard word): it is counted as ``refused``, not executed."""
-    max_persist: int = 5
+    max_raction_steps: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
     command_margin: float = 0.0
     """0 (the paper): a command is executed and counted as demonstrated. Above 0 it is also
@@ -471,10 +471,10 @@ class TeachingSession:
     def _persistent(self) -> bool:
         """Whether the r-step in progress may go on (moves persist; gripper actions do not)."""
         return (
-            self.config.persist
+            self.config.raction_lasts
             and len(self._ep.current) > 0
             and all(self.task.blend_group(a) is not None for a, _ in self._ep.current)
-            and self._ep.acc_steps < self.config.max_persist
+            and self._ep.acc_steps < self.config.max_raction_steps
         )
 
     def _continues(self, s: RState) -> bool:

@@ -16,7 +16,7 @@ import numpy as np
 from rich.console import Console
 from rich.live import Live
 
-from teachrl.core.demos import Trace
+from teachrl.core.demonstrations import Trace
 from teachrl.core.relational import RAction
 from teachrl.errors import UserError
 from teachrl.session.panels import RecordView
@@ -64,7 +64,7 @@ def record_demonstrations(
     r-action in the current frame. "stop" ends a demonstration early, "undo" starts it again.
     Returns the dataset directory (None when nothing was recorded) and the traces.
     """
-    from teachrl.storage.demos import save_demonstrations
+    from teachrl.storage.datasets import save_demonstrations
 
     console = console or Console()
     if config.out.exists():

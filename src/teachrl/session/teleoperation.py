@@ -2,7 +2,7 @@
 
 Both ``teachrl demos record`` (keys in a terminal) and the web console (buttons and keys) drive
 the robot this way: each command r-action is instantiated in the current frame and stepped, and
-the frames, primitive actions and times make a :class:`~teachrl.core.demos.Trace`.
+the frames, primitive actions and times make a :class:`~teachrl.core.demonstrations.Trace`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.core.demos import Trace
+from teachrl.core.demonstrations import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
 from teachrl.core.vocabulary import MeaningKind

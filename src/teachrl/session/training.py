@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.core.demos import Trace, tried_episodes
+from teachrl.core.demonstrations import Trace, tried_episodes
 from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.session.conditions import Condition, get_condition
@@ -134,7 +134,7 @@ def load_or_make_demonstrations(
     """Demonstrations from ``source`` (a dataset or CSV), or ``count`` scripted ones (the task's
     demonstrator, on its simulator)."""
     if source is not None:
-        from teachrl.storage.demos import load_demonstrations
+        from teachrl.storage.datasets import load_demonstrations
 
         return load_demonstrations(source, task.name)
     env = make_env(task, task.simulator)
@@ -162,7 +162,7 @@ def starting_learner(
     learner = RQLearner(rq)
     if demos or demos_from is not None:
         traces = load_or_make_demonstrations(task, demos, rng, demos_from)
-        learner.seed(tried_episodes(traces, task, rq.gamma))
+        learner.seed_from_demonstrations(tried_episodes(traces, task, rq.gamma))
     return learner
 
 
@@ -230,7 +230,7 @@ def learn(
             if demonstrations is not None
             else load_or_make_demonstrations(task, config.demos, demo_rng, config.demos_from)
         )
-        learner.seed(tried_episodes(traces, task, config.rq.gamma))
+        learner.seed_from_demonstrations(tried_episodes(traces, task, config.rq.gamma))
     teacher_name = config.teacher or ("simulated" if condition.feedback else None)
     if teacher is None and teacher_name:
         teacher = make_teacher(teacher_name, task, teacher_rng, dict(config.teacher_options))

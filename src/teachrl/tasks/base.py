@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.blending import combine
-from teachrl.core.demos import Trace
+from teachrl.core.demonstrations import Trace
 from teachrl.core.predicates import Frame, PredicateSet
 from teachrl.core.relational import Atom, RAction, RState
 

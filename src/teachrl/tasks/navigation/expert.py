@@ -20,8 +20,8 @@ from weakref import WeakKeyDictionary
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demos import DemonstratorConfig as NoisyDemonstratorConfig
-from teachrl.core.demos import Trace, demonstrations
+from teachrl.core.demonstrations import DemonstratorConfig as NoisyDemonstratorConfig
+from teachrl.core.demonstrations import Trace, demonstrations
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
 from teachrl.tasks.navigation import predicates as P

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demos import DemonstratorConfig as NoisyDemonstratorConfig
-from teachrl.core.demos import Trace, demonstrations
+from teachrl.core.demonstrations import DemonstratorConfig as NoisyDemonstratorConfig
+from teachrl.core.demonstrations import Trace, demonstrations
 from teachrl.core.relational import Atom
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.frame import frame_from_observation

@@ -2,7 +2,7 @@
 
 A hand tracker (Kinect-style) follows the person's hand (the grasp point), the object and the
 goal marker, in metres in the robot's frame (x forward, y left, z up; Fetch's world frame), with an
-optional ``grip`` flag (1: the hand is closed). ``storage/demos.py`` reads the CSV; this module
+optional ``grip`` flag (1: the hand is closed). ``storage/datasets.py`` reads the CSV; this module
 turns its columns into the task's frames and primitive commands, so the robot learns from them
 as from its own demonstrations.
 """
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.core.demos import Trace
+from teachrl.core.demonstrations import Trace
 from teachrl.core.predicates import Frame
 from teachrl.tasks.pickplace import predicates as P
 

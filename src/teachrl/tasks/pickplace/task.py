@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.blending import combine
-from teachrl.core.demos import Trace
+from teachrl.core.demonstrations import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction
 from teachrl.tasks.base import Benchmark, DrawnView, LiveView, Outcome, RulesTask

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from teachrl.core.demos import Trace, tried_episodes
+from teachrl.core.demonstrations import Trace, tried_episodes
 from teachrl.errors import UserError
-from teachrl.storage.demos import (
+from teachrl.storage.datasets import (
     DemonstrationRecorder,
     dataset_info,
     load_demonstrations,

@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 
-from teachrl.core.demos import Trace, shown_pairs, tried_episode
+from teachrl.core.demonstrations import Trace, shown_pairs, tried_episode
 from teachrl.tasks import get_task
 from teachrl.tasks.pickplace.frame import TABLE_HEIGHT
 

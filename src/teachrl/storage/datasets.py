@@ -44,7 +44,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demos import Trace
+from teachrl.core.demonstrations import Trace
 from teachrl.core.predicates import Frame
 from teachrl.errors import UserError
 from teachrl.storage.files import staging_path, sweep_staging
