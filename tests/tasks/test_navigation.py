@@ -3,6 +3,7 @@ predicates on hand-made scans, the expert, and a learning run on a fixed seed.""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +85,54 @@ def test_a_door_is_a_right_then_a_left_discontinuity() -> None:
     assert P.PREDICATES.rstate(frame).atoms == (
         Atom("doors_detected", ("front", "far")),
         Atom("place", ("in-room",)),
+        Atom("way", ("front",)),
     )
+
+
+def test_a_door_half_hidden_by_furniture_is_glimpsed_and_the_way_goes_round() -> None:
+    # A door 4 m ahead; a box 1.5 m ahead hides its left half: no door-shaped gap (one jamb is
+    # the box's corner, far from the other), but beams escape through it: a glimpse, ahead,
+    # as near as the box that hides it.
+    walls = [((4, -5), (4, -0.5)), ((4, 0.5), (4, 5)), ((-3, -5), (4, -5)), ((-3, 5), (4, 5))]
+    walls += [((-3, -5), (-3, 5)), ((1.5, 0.0), (1.5, 2.0)), ((1.5, 2.0), (2.5, 2.0))]
+    walls += [((2.5, 2.0), (2.5, 0.0)), ((2.5, 0.0), (1.5, 0.0))]
+    frame = {"ranges": _scan(walls), "angles": ANGLES}
+    assert P.nearest_door(frame) is None and P.glimpse(frame) is not None
+    state = P.PREDICATES.rstate(frame)
+    assert Atom("doors_detected", ("front", "close")) in state
+    assert Atom("way", ("front",)) in state
+
+
+def test_the_way_round_a_corner_when_no_exit_is_in_sight() -> None:
+    # An L: the robot (facing +x) at the bottom of its vertical arm, the other arm (and its
+    # door) to the upper right, behind the reflex corner at (1, 3), ahead on the left: no exit
+    # in sight; the way is to just beside the corner, on its open side, from where the robot
+    # sees round it.
+    outline = [(-1, -1), (1, -1), (1, 3), (6, 3), (6, 5), (-1, 5), (-1, -1)]
+    walls = list(itertools.pairwise(outline))
+    frame = {"ranges": _scan(walls), "angles": ANGLES}
+    assert P.nearest_door(frame) is None and P.glimpse(frame) is None
+    target = P.frontier(frame)
+    assert target is not None and target[0] < 1.0
+    assert abs(np.hypot(target[0] - 1.0, target[1] - 3.0) - P.FRONTIER_SIDE) < 0.2
+    state = P.PREDICATES.rstate(frame)
+    assert not any(a.name == "doors_detected" for a in state)
+    assert Atom("way", ("left",)) in state
+    # In a plain closed box every discontinuity is a wall seen edge-on: no way at all.
+    box = [((-4, -4), (4, -4)), ((4, -4), (4, 4)), ((4, 4), (-4, 4)), ((-4, 4), (-4, -4))]
+    assert P.frontier({"ranges": _scan(box), "angles": ANGLES}) is None
+
+
+def test_the_way_goes_round_what_blocks_the_straight_line() -> None:
+    # A post 1 m ahead, 0.4 m wide, in a closed room; heading for a point 3 m ahead, the way is
+    # the clear heading nearest it, past the post's edge; with the post gone, straight on.
+    box = [((-4, -4), (4, -4)), ((4, -4), (4, 4)), ((4, 4), (-4, 4)), ((-4, 4), (-4, -4))]
+    post = [((1.0, -0.2), (1.0, 0.2)), ((1.0, 0.2), (1.3, 0.2)), ((1.3, 0.2), (1.3, -0.2))]
+    frame = {"ranges": _scan(box + post), "angles": ANGLES}
+    turned = P.detour(frame, np.array([3.0, 0.0]))
+    assert turned is not None and np.radians(10) < abs(turned) < np.radians(45)
+    assert P.head_direction(frame, np.array([3.0, 0.0])) in ("left", "right")
+    assert P.detour({"ranges": _scan(box), "angles": ANGLES}, np.array([3.0, 0.0])) is None
 
 
 def test_door_to_the_right_and_close() -> None:

@@ -38,7 +38,7 @@ import numpy as np
 from teachrl.core.predicates import Frame, PredicateSet, predicate
 from teachrl.core.relational import Atom, RAction, RState
 from teachrl.tasks.navigation.envs import ANGLES, RANGE_MAX, V_MAX, W_MAX
-from teachrl.tasks.navigation.laser import DetectedDoor, detect_doors, place
+from teachrl.tasks.navigation.laser import DetectedDoor, detect_doors, discontinuities, place
 from teachrl.tasks.navigation.rooms import ROBOT_RADIUS
 
 CLOSE = 2.0
@@ -139,12 +139,21 @@ def door_target(door: DetectedDoor) -> np.ndarray:
     return np.asarray(centre + APPROACH * n)
 
 
-def door_direction(door: DetectedDoor) -> str:
-    """front, left or right (see the module docstring)."""
+def door_direction(door: DetectedDoor, frame: Frame | None = None) -> str:
+    """front, left or right (see the module docstring); with the frame's scan, round what
+    blocks the straight way to the door (:func:`detour`)."""
+    target = door_target(door)
+    if frame is not None:
+        turned = detour(frame, target)
+        if turned is not None:
+            return direction_of(turned)
     if in_funnel(door):
         return "front" if passes(door) else side(door.angle)
-    target = door_target(door)
-    angle = float(np.arctan2(target[1], target[0]))
+    return direction_of(float(np.arctan2(target[1], target[0])))
+
+
+def direction_of(angle: float) -> str:
+    """front within :data:`AIM` of the heading, else the side (:func:`side`)."""
     return "front" if abs(angle) < AIM else side(angle)
 
 
@@ -157,7 +166,12 @@ def door_distance(door: DetectedDoor) -> str:
 def doors_detected(frame: Frame) -> list[tuple[str, str]]:
     """The nearest door seen: its qualitative direction and distance."""
     door = nearest_door(frame)
-    return [] if door is None else [(door_direction(door), door_distance(door))]
+    if door is not None:
+        return [(door_direction(door, frame), door_distance(door))]
+    seen = glimpse(frame)
+    if seen is None:
+        return []
+    return [(head_direction(frame, seen), "close" if np.hypot(*seen) < CLOSE else "far")]
 
 
 @predicate("place", "Where")
@@ -179,6 +193,156 @@ def path_distance(frame: Frame, width: float = PATH_WIDTH) -> float:
     return float(x[in_path].min()) if in_path.any() else RANGE_MAX
 
 
+LOOK = 1.2
+"""How far (m) a heading must be clear, at most, for the robot to take it round what blocks the
+straight way to where it heads (:func:`detour`)."""
+_HEADINGS = ANGLES[:-1]
+"""Candidate headings (the beams' directions, the repeated last one left out)."""
+
+
+def clear_reach(frame: Frame, width: float = PATH_WIDTH) -> np.ndarray:
+    """For each of :data:`_HEADINGS`, how far (m) the robot could drive that way before touching
+    something the laser sees (cached in the frame)."""
+    cached = frame.get("_reach") if isinstance(frame, dict) else None
+    if cached is not None:
+        return np.asarray(cached)
+    r, a = scan(frame)
+    x, y = r * np.cos(a), r * np.sin(a)
+    c, s = np.cos(_HEADINGS)[:, None], np.sin(_HEADINGS)[:, None]
+    along, across = x * c + y * s, np.abs(-x * s + y * c)
+    blocking = (along > 0) & (across < width)
+    reach = np.where(blocking, along, RANGE_MAX).min(axis=1)
+    if isinstance(frame, dict):
+        frame["_reach"] = reach
+    return np.asarray(reach)
+
+
+def detour(frame: Frame, target: np.ndarray) -> float | None:
+    """The heading (rad) to take towards ``target`` (robot frame) when something the laser sees
+    blocks the straight way to it: the clear heading nearest the target's bearing, clear for
+    :data:`LOOK` or as far as the target. None when the straight way is clear (or none is)."""
+    distance = float(np.hypot(target[0], target[1]))
+    bearing = float(np.arctan2(target[1], target[0]))
+    need = min(distance, LOOK)
+    reach = clear_reach(frame)
+    k = int(np.argmin(np.abs(wrap(_HEADINGS - bearing))))
+    if reach[k] >= need:
+        return None
+    ok = np.flatnonzero(reach >= need)
+    if not len(ok):
+        return None
+    best = ok[int(np.argmin(np.abs(wrap(_HEADINGS[ok] - bearing))))]
+    return float(_HEADINGS[best])
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi)."""
+    return np.asarray((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+GLIMPSE_BEAMS = 1
+"""Least run of beams that meet nothing for a glimpse of an exit (:func:`glimpse`)."""
+EDGE_OFF_LINE = 0.3
+"""How far (m) off the line of the near readings the far reading of a discontinuity must lie
+for the near one to be an occluding edge rather than a wall seen at a grazing angle."""
+FRONTIER_SIDE = 0.5
+"""How far (m) beside an occluding edge the robot heads to see behind it (:func:`frontier`)."""
+
+
+def glimpse(frame: Frame) -> np.ndarray | None:
+    """A glimpse of a way out that is no whole door: beams that meet nothing (in a closed room
+    only an exit lets a beam out) between occluders that are no door's jambs (a piece of
+    furniture hides part of the door). The point (robot frame) at the middle of the widest such
+    run, as near as its nearer occluder; None when every beam meets something."""
+    r, a = scan(frame)
+    r, a = r[:-1], a[:-1]  # the last beam repeats the first
+    is_open = r >= RANGE_MAX - 1e-3
+    if not is_open.any() or is_open.all():
+        return None
+    start = int(np.argmin(is_open))
+    best: tuple[int, int] | None = None
+    run_start, n = -1, len(r)
+    for step in range(n + 1):
+        k = (start + step) % n
+        if step < n and is_open[k]:
+            if run_start < 0:
+                run_start = step
+        elif run_start >= 0:
+            if best is None or step - run_start > best[1] - best[0]:
+                best = (run_start, step)
+            run_start = -1
+    if best is None or best[1] - best[0] < GLIMPSE_BEAMS:
+        return None
+    first, last = (start + best[0]) % n, (start + best[1] - 1) % n
+    middle = float(a[first] + wrap(np.asarray(a[last] - a[first])) / 2)
+    near = float(min(r[(first - 1) % n], r[(last + 1) % n]))
+    return near * np.array([np.cos(middle), np.sin(middle)])
+
+
+def frontier(frame: Frame) -> np.ndarray | None:
+    """Where to look behind what hides part of the room, when no exit is in sight: the
+    discontinuity (:func:`~teachrl.tasks.navigation.laser.discontinuities`) with the largest
+    jump, its near (occluding) edge, and the point :data:`FRONTIER_SIDE` beside it on the hidden
+    side (robot frame); None when the scan has no discontinuity (the whole room is in view)."""
+    r, a = scan(frame)
+    rights, lefts = discontinuities(r, a)
+    if not len(rights) and not len(lefts):
+        return None
+    n = len(r) - 1 if abs(float(a[-1] - a[0]) - 2 * np.pi) < 1e-6 else len(r)
+    best: tuple[float, float, float] | None = None  # jump, edge angle, side angle
+    x, y = r * np.cos(a), r * np.sin(a)
+    for i, sign in [(int(i), 1.0) for i in rights] + [(int(i), -1.0) for i in lefts]:
+        j = (i + 1) % n
+        near, far = (i, j) if sign > 0 else (j, i)  # hidden beyond the edge, towards ``far``
+        jump = float(r[far] - r[near])
+        # A wall seen at a grazing angle parts its consecutive readings too, but the far one
+        # lies on the line of the near ones: no edge hides anything there.
+        before = (near - int(sign)) % n
+        e = np.array([x[near] - x[before], y[near] - y[before]])
+        d = np.array([x[far] - x[near], y[far] - y[near]])
+        off_line = abs(float(e[0] * d[1] - e[1] * d[0])) / max(float(np.hypot(*e)), 1e-9)
+        if off_line < EDGE_OFF_LINE:
+            continue
+        if best is None or jump > best[0]:
+            offset = float(np.arctan2(FRONTIER_SIDE, max(float(r[near]), 1e-3)))
+            best = (jump, float(r[near]), float(a[near]) + sign * offset)
+    if best is None:
+        return None
+    _, distance, angle = best
+    return distance * np.array([np.cos(angle), np.sin(angle)])
+
+
+def way_target(frame: Frame) -> np.ndarray | None:
+    """Where the robot heads (robot frame): through the nearest exit seen (:func:`door_target`),
+    else towards a glimpse of one (:func:`glimpse`), else round the edge that hides most of the
+    room (:func:`frontier`); None when there is nowhere to head."""
+    door = nearest_door(frame)
+    if door is not None:
+        return door_target(door)
+    seen = glimpse(frame)
+    return seen if seen is not None else frontier(frame)
+
+
+@predicate("way", "Dir")
+def way(frame: Frame) -> list[tuple[str]]:
+    """Which way the robot heads to leave the room: where the door says (as in
+    ``doors_detected``), else towards a glimpse of an exit, else to look behind what hides part
+    of the room; round what blocks the straight way (:func:`detour`)."""
+    door = nearest_door(frame)
+    if door is not None:
+        return [(door_direction(door, frame),)]
+    target = way_target(frame)
+    return [] if target is None else [(head_direction(frame, target),)]
+
+
+def head_direction(frame: Frame, target: np.ndarray) -> str:
+    """front, left or right: the way to ``target`` (robot frame), round what blocks it."""
+    turned = detour(frame, target)
+    if turned is None:
+        turned = float(np.arctan2(target[1], target[0]))
+    return direction_of(turned)
+
+
 @predicate("obstacle", "Dir", "Dist")
 def obstacle(frame: Frame) -> list[tuple[str, str]]:
     """Something within reach ahead in the robot's path. Only ``front, close`` is ever said:
@@ -187,16 +351,17 @@ def obstacle(frame: Frame) -> list[tuple[str, str]]:
     return [("front", "close")] if path_distance(frame) < AHEAD else []
 
 
-PREDICATES = PredicateSet([doors_detected, place_of, obstacle])
+PREDICATES = PredicateSet([doors_detected, way, place_of, obstacle])
 
 
 def turn_magnitude(frame: Frame) -> str:
     """slight when where the door says to head is near the heading, else sharp."""
-    door = nearest_door(frame)
-    if door is None:
+    target = way_target(frame)
+    if target is None:
         return "sharp"
-    target = door_target(door)
-    return "slight" if abs(float(np.arctan2(target[1], target[0]))) < SLIGHT else "sharp"
+    turned = detour(frame, target)
+    angle = float(np.arctan2(target[1], target[0])) if turned is None else turned
+    return "slight" if abs(angle) < SLIGHT else "sharp"
 
 
 def speed_magnitude(frame: Frame) -> str:
