@@ -193,7 +193,7 @@ def path_distance(frame: Frame, width: float = PATH_WIDTH) -> float:
     return float(x[in_path].min()) if in_path.any() else RANGE_MAX
 
 
-LOOK = 1.2
+LOOK = 2.0
 """How far (m) a heading must be clear, at most, for the robot to take it round what blocks the
 straight way to where it heads (:func:`detour`)."""
 _HEADINGS = ANGLES[:-1]
@@ -320,7 +320,19 @@ def way_target(frame: Frame) -> np.ndarray | None:
     if door is not None:
         return door_target(door)
     seen = glimpse(frame)
-    return seen if seen is not None else frontier(frame)
+    if seen is None:
+        seen = frontier(frame)
+    if seen is None and place(*scan(frame), RANGE_MAX) == "in-room":
+        seen = open_space(frame)
+    return seen
+
+
+def open_space(frame: Frame) -> np.ndarray:
+    """The farthest the robot could drive (robot frame): where to look from when nothing in
+    view hides an exit (the door is edge-on, in a wall beside the robot)."""
+    reach = clear_reach(frame)
+    k = int(np.argmax(reach))
+    return float(reach[k]) * np.array([np.cos(_HEADINGS[k]), np.sin(_HEADINGS[k])])
 
 
 @predicate("way", "Dir")
