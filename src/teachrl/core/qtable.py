@@ -171,9 +171,13 @@ class QTable:
         action, entry = max(items, key=lambda kv: kv[1].q)
         return action, entry.q
 
-    def experienced(self, state: RState) -> bool:
-        """True when some action of ``state`` has real experience (not only suggestions)."""
-        return any(not e.suggested for e in self._cells.get(state, {}).values())
+    def experienced(self, state: RState, among: Collection[Atom] | None = None) -> bool:
+        """True when some action of ``state`` has real experience (not only suggestions); with
+        ``among``, some action whose atom is one of those (the ones that can apply now)."""
+        return any(
+            not e.suggested and (among is None or a.atom in among)
+            for a, e in self._cells.get(state, {}).items()
+        )
 
     def rules(self) -> list[Rule]:
         """The greedy rule of every r-state with experience, best first (what the learned policy

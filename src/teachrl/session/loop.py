@@ -498,7 +498,9 @@ class TeachingSession:
         if self.learn:  # every applicable r-action not tried here joins, valued by generalization
             for candidate, value in self.learner.suggest(s, self._candidates(s)).items():
                 table.add_suggested(s, candidate, value)
-        elif not table.experienced(s):  # evaluating a new instance: act on what generalizes
+        elif not table.experienced(s, {c.atom for c in self._candidates(s)}):
+            # Evaluating a new instance, or one where nothing tried can apply (a demonstrator
+            # drove into what is ahead): act on what generalizes.
             ranked = self.learner.suggest(s, self._candidates(s))
             if ranked:
                 best = max(ranked, key=lambda a: ranked[a])

@@ -146,15 +146,23 @@ def door_direction(door: DetectedDoor, frame: Frame | None = None) -> str:
     if frame is not None:
         turned = detour(frame, target)
         if turned is not None:
-            return direction_of(turned)
+            return direction_of(turned, frame)
     if in_funnel(door):
-        return "front" if passes(door) else side(door.angle)
-    return direction_of(float(np.arctan2(target[1], target[0])))
+        if not passes(door):
+            return side(door.angle)
+        return direction_of(0.0, frame, door.angle)
+    return direction_of(float(np.arctan2(target[1], target[0])), frame)
 
 
-def direction_of(angle: float) -> str:
-    """front within :data:`AIM` of the heading, else the side (:func:`side`)."""
-    return "front" if abs(angle) < AIM else side(angle)
+def direction_of(angle: float, frame: Frame | None = None, aside: float | None = None) -> str:
+    """front within :data:`AIM` of the heading, else the side (:func:`side`). Never front with
+    something right ahead (``obstacle(front, close)``): then the side of ``aside`` (default
+    ``angle``), so that the way never points where ``forward`` cannot go."""
+    if abs(angle) >= AIM:
+        return side(angle)
+    if frame is not None and path_distance(frame) < AHEAD:
+        return side(angle if aside is None else aside)
+    return "front"
 
 
 def door_distance(door: DetectedDoor) -> str:
@@ -352,7 +360,7 @@ def head_direction(frame: Frame, target: np.ndarray) -> str:
     turned = detour(frame, target)
     if turned is None:
         turned = float(np.arctan2(target[1], target[0]))
-    return direction_of(turned)
+    return direction_of(turned, frame)
 
 
 @predicate("obstacle", "Dir", "Dist")
