@@ -14,6 +14,13 @@ Prints three tables:
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_navigation.py            # all three
     PYTHONPATH=src .venv/bin/python benchmarks/bench_navigation.py --only doors --scans 1000
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_navigation.py --only learning --reps 5 \
+        --env practice
+
+In the door table, recall(a) is the recall on the doors whose beam through the centre meets
+nothing beyond (they open onto open space), walled(b) the doors found / visible among the others
+(an L's door in a wall of its cut-away corner opens onto the room's own other wing: no jump in
+range to speak of, so no discontinuity pair).
 """
 
 from __future__ import annotations
@@ -84,9 +91,13 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
     rng = np.random.default_rng(seed)
     what = "exits (doors_detected)" if exits else "all door-shaped gaps (detect_doors)"
     print(f"\n{what} vs ground truth: {scans} noisy scans per family, doors within {WITHIN} m")
-    print(f"{'family':<12} {'true doors':>10} {'detections':>10} {'precision':>10} {'recall':>8}")
+    print(
+        f"{'family':<12} {'true doors':>10} {'detections':>10} {'precision':>10} {'recall':>8} "
+        f"{'recall(a)':>10} {'walled(b)':>9}"
+    )
     for family in FAMILIES:
         tp_d = fp = tp_t = fn = 0
+        walled = [0, 0]  # visible doors that open onto the room's own walls, and those found
         for _ in range(scans):
             room = generate_room(family, rng)
             low, high = room.bounds()
@@ -114,13 +125,29 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
                 else:
                     fp += 1
             for t in visible_doors(room, pose):
-                if any(np.linalg.norm(q - t) <= MATCH for q in detections):
-                    tp_t += 1
-                else:
-                    fn += 1
+                found = any(np.linalg.norm(q - t) <= MATCH for q in detections)
+                tp_t += found
+                fn += not found
+                if not opens_onto_open_space(room, pose, t):
+                    walled[0] += 1
+                    walled[1] += found
         precision = tp_d / max(tp_d + fp, 1)
         recall = tp_t / max(tp_t + fn, 1)
-        print(f"{family:<12} {tp_t + fn:>10} {tp_d + fp:>10} {precision:>10.1%} {recall:>8.1%}")
+        open_total, open_found = tp_t + fn - walled[0], tp_t - walled[1]
+        print(
+            f"{family:<12} {tp_t + fn:>10} {tp_d + fp:>10} {precision:>10.1%} {recall:>8.1%} "
+            f"{open_found / max(open_total, 1):>10.1%} {walled[1]:>5}/{walled[0]}"
+        )
+
+
+def opens_onto_open_space(room, pose: np.ndarray, centre: np.ndarray) -> bool:  # type: ignore[no-untyped-def]
+    """Whether the beam from ``pose`` through a door's centre meets nothing beyond it (an L's
+    door in one of the walls of its cut-away corner opens onto the room's own other wing)."""
+    d = centre - pose[:2]
+    return bool(
+        cast_rays(pose[:2], np.array([np.arctan2(d[1], d[0])]), room.obstacles, RANGE_MAX)[0]
+        >= RANGE_MAX - 1e-3
+    )
 
 
 def bench_overhead(steps: int, seed: int) -> None:
@@ -154,41 +181,72 @@ def bench_overhead(steps: int, seed: int) -> None:
 
 
 def bench_learning(
-    episodes: int, test: int, seed: int, env: str, demos: int, conditions: list[str]
+    episodes: int,
+    test: int,
+    seed: int,
+    env: str,
+    demos: int,
+    conditions: list[str],
+    reps: int = 1,
+    test_env: str | None = None,
 ) -> None:
-    """hd-rl and rl trained in plain rooms, tested on every family."""
+    """hd-rl and rl trained in plain rooms, tested on every family; with ``reps`` > 1, one run
+    per training seed ``seed``, ``seed + 1``, ..., each tested on its own unseen rooms (the
+    evaluation stream of its seed), and the mean over runs."""
     from teachrl.session.evaluation import EvaluateConfig, evaluate
     from teachrl.session.training import LearnConfig, learn
 
-    print(f"\nlearning in plain rooms on {env}, {episodes} episodes; {test} unseen test rooms each")
-    print(f"{'condition':<8} {'family':<12} {'success':>8} {'collisions':>10} {'timeouts':>9}")
+    tested_on = test_env or env
+    print(
+        f"\nlearning in plain rooms on {env}, {episodes} episodes, training seeds {seed}.."
+        f"{seed + reps - 1}; tested on {tested_on}, {test} unseen rooms per family and run"
+    )
+    print(
+        f"{'condition':<8} {'seed':>4} {'family':<12} {'success':>8} {'collisions':>10} "
+        f"{'timeouts':>9}"
+    )
     for condition in conditions:
         start = time.perf_counter()
-        result = learn(
-            LearnConfig(
-                task="navigation",
-                env=env,
-                condition=condition,
-                demos=demos,
-                episodes=episodes,
-                seed=seed,
-                task_options={"rooms": "plain"},
+        totals = {f: [0, 0, 0] for f in FAMILIES}
+        for run_seed in range(seed, seed + reps):
+            result = learn(
+                LearnConfig(
+                    task="navigation",
+                    env=env,
+                    condition=condition,
+                    demos=demos,
+                    episodes=episodes,
+                    seed=run_seed,
+                    task_options={"rooms": "plain"},
+                )
             )
-        )
-        for family in FAMILIES:
-            ev = evaluate(
-                result.learner.table,
-                result.task,
-                EvaluateConfig(env=env, episodes=test, seed=seed, env_options={"rooms": family}),
-            )
-            collided = sum(
-                r.task_reward <= -100 and not r.success and r.steps < 150 for r in ev.reports
-            )
-            timeouts = sum(not r.success for r in ev.reports) - collided
-            print(
-                f"{condition:<8} {family:<12} {ev.success:>8.0%} {collided / test:>10.0%} "
-                f"{timeouts / test:>9.0%}"
-            )
+            for family in FAMILIES:
+                ev = evaluate(
+                    result.learner.table,
+                    result.task,
+                    EvaluateConfig(
+                        env=tested_on, episodes=test, seed=run_seed, env_options={"rooms": family}
+                    ),
+                )
+                success = sum(r.success for r in ev.reports)
+                collided = sum(
+                    r.task_reward <= -100 and not r.success and r.steps < 150 for r in ev.reports
+                )
+                timeouts = test - success - collided
+                for k, v in enumerate((success, collided, timeouts)):
+                    totals[family][k] += v
+                print(
+                    f"{condition:<8} {run_seed:>4} {family:<12} {success / test:>8.0%} "
+                    f"{collided / test:>10.0%} {timeouts / test:>9.0%}",
+                    flush=True,
+                )
+        if reps > 1:
+            n = reps * test
+            for family, (success, collided, timeouts) in totals.items():
+                print(
+                    f"{condition:<8} {'all':>4} {family:<12} {success / n:>8.1%} "
+                    f"{collided / n:>10.1%} {timeouts / n:>9.1%}   ({n} episodes)"
+                )
         print(f"  ({condition}: {time.perf_counter() - start:.0f} s)")
 
 
@@ -203,6 +261,8 @@ def main() -> None:
     parser.add_argument("--env", default="irsim")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--conditions", default="hd-rl,rl")
+    parser.add_argument("--reps", type=int, default=1, help="training seeds (one run each)")
+    parser.add_argument("--test-env", default=None, help="test on this env (default: --env)")
     args = parser.parse_args()
     if args.only in (None, "doors"):
         bench_doors(args.scans, args.seed)
@@ -210,7 +270,14 @@ def main() -> None:
         bench_overhead(args.steps, args.seed)
     if args.only in (None, "learning"):
         bench_learning(
-            args.episodes, args.test, args.seed, args.env, args.demos, args.conditions.split(",")
+            args.episodes,
+            args.test,
+            args.seed,
+            args.env,
+            args.demos,
+            args.conditions.split(","),
+            args.reps,
+            args.test_env,
         )
 
 
