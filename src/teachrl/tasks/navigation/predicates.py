@@ -4,7 +4,7 @@ A frame holds the scan (``ranges`` at ``angles`` relative to the heading), the `
 for reward, success and the expert only, the ground truth (``pose``, ``room``, ``status``). The
 r-state reads, for instance::
 
-    doors_detected(right, close) ∧ place(in-room)
+    doors_detected(right, close) ∧ place(in-room) ∧ way(right)
 
 - ``doors_detected(Dir, Dist)``: the paper's door (a right discontinuity followed by a left one,
   at the mean of their angles and ranges; :func:`~teachrl.tasks.navigation.laser.detect_doors`),
@@ -18,7 +18,18 @@ r-state reads, for instance::
   alone), ``front`` within :data:`AIM`. There is no ``back``: behind the robot, either turn
   would do, and a policy free to pick a different one in two neighbouring r-states turns back
   and forth. ``Dist`` is ``close`` within 2 m (the jambs are near: a robot not lined up has to
-  turn on the spot rather than on the way), else ``far``;
+  turn on the spot rather than on the way), else ``far``. Where something the laser sees
+  blocks the straight way to where the door says to head, ``Dir`` is that of the clear heading
+  nearest it (:func:`detour`). An exit partly hidden (a piece of furniture is one of the
+  discontinuities, so the pair is no door's width apart, but beams escape between them) is a
+  door too, at the middle of the escaping beams (:func:`glimpse`): it is still a right
+  discontinuity followed by a left one, onto space no beam reaches;
+- ``way(Dir)``: which way the robot heads to leave: ``doors_detected``'s direction when a door
+  is seen; with none in sight, round the occluding edge that hides most of the room
+  (:func:`frontier`: an L's corner, a piece of furniture), else into the most open space
+  (:func:`open_space`). In plain rooms it says what ``doors_detected`` says, so the rules
+  learned there (``way(left)``: turn left) are the generalization model's to apply where no
+  door is in sight;
 - ``place(in-room | in-doorway | outside)``: from the share of beams that meet nothing and
   whether two jambs stand on opposite sides (:func:`~teachrl.tasks.navigation.laser.place`);
 - ``obstacle(front, close)``: something within reach ahead in the robot's path: what it needs
@@ -26,8 +37,8 @@ r-state reads, for instance::
 
 R-actions: ``forward``, ``turn(left)``, ``turn(right)``. Their magnitudes are qualitative, as
 pick-and-place's moves are: ``forward`` drives fast with the way ahead clear and slowly
-otherwise; a turn is ``slight`` when where the door says to head lies within 35° of the heading and
-``sharp`` otherwise;
+otherwise; a turn is ``slight`` when where the way says to head lies within 35° of the heading
+and ``sharp`` otherwise;
 :func:`instantiate` draws (v, w) in the range of that magnitude.
 """
 
