@@ -22,6 +22,7 @@ cuts, trimmed to the speech by the recognizer, without and with speaker adaptati
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from collections import defaultdict
@@ -263,6 +264,9 @@ def main() -> None:
     console = Console(width=120)
     # Each utterance on its own: no speaker adaptation (the sessions section adapts).
     recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None))
+    # pocketsphinx alone (no keyword classifier), decoded only where the classifier had a say
+    # (elsewhere the default's result is pocketsphinx's own).
+    alone = Recognizer(vocab, RecognizerConfig(adaptation=None, keywords=False))
     baseline = plain_jsgf_decoder(vocab)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -279,9 +283,14 @@ def main() -> None:
             audio_s += res.duration
             decode_s += res.decode_seconds
             plain = plain_decode(baseline, audio.samples, audio.rate)
+            changed = res.evidence.get("keyword_changed", 0.0) > 0
+            own = alone.recognize(audio.samples, audio.rate) if changed else res
             for key in (item.voice, f"noise {item.snr_db or 'clean'}", "overall"):
                 s = stats[key]
                 tally(s, res, item.phrase)
+                s["alone_best"].append(own.best == item.phrase)
+                s["alone_accepted"].append(own.text == item.phrase)
+                s["keyword"].append(changed)
                 s["plain"].append(plain == item.phrase)
                 s["audio_s"].append(res.duration)
                 s["decode_s"].append(res.decode_seconds)
@@ -311,7 +320,12 @@ def main() -> None:
             "alone",
             "voice / condition",
             stats,
-            {"plain JSGF": lambda s: f"{np.mean(s['plain']):.1%}"},
+            {
+                "plain JSGF": lambda s: f"{np.mean(s['plain']):.1%}",
+                "no keywords: best": lambda s: f"{np.mean(s['alone_best']):.1%}",
+                "no keywords: accepted": lambda s: f"{np.mean(s['alone_accepted']):.1%}",
+                "classifier had a say": lambda s: f"{np.mean(s['keyword']):.1%}",
+            },
         )
     )
     console.print(
@@ -348,6 +362,8 @@ def main() -> None:
                 ("best", "accepted", "wrong"),
             )
         )
+    load = os.getloadavg()
+    console.print(f"machine load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 m)")
     console.print(
         f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
         f"({decode_s:.1f} s for {audio_s:.1f} s of audio) each utterance alone; "
@@ -358,7 +374,8 @@ def main() -> None:
         "best = the tuned recognizer's phrase is right; accepted = right and above the "
         f"confidence threshold {recognizer.config.min_confidence}; accepted wrong = a wrong phrase "
         "got through (would become a wrong reward or action); plain JSGF = the baseline grammar "
-        "at default settings."
+        "at default settings; no keywords = pocketsphinx alone (the keyword classifier off), "
+        "decoded again where the classifier had a say."
     )
 
 

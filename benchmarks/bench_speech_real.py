@@ -10,6 +10,7 @@ enrolment buys for the speakers with several clips.
     .venv/bin/python benchmarks/bench_speech_real.py                  # held-out speakers
     .venv/bin/python benchmarks/bench_speech_real.py --split tuning   # tuning speakers
     .venv/bin/python benchmarks/bench_speech_real.py --split tuning --stages
+    .venv/bin/python benchmarks/bench_speech_real.py --baseline   # and pocketsphinx alone
     .venv/bin/python benchmarks/bench_speech_real.py --cache /tmp/real.json  # reuse decodes
 
 Every run on the held-out speakers is a look at them: docs/voice.md counts each.
@@ -21,6 +22,7 @@ import argparse
 import hashlib
 import json
 import math
+import os
 import time
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
@@ -41,6 +43,7 @@ from teachrl.storage.vocabulary import load_vocabulary
 #: stage off or changed.
 STAGES: dict[str, dict[str, Any]] = {
     "default": {},
+    "no keyword classifier (pocketsphinx alone)": {"keywords": False},
     "no noise floor (dither)": {"dither_dbfs": -math.inf},
     "no silence trimming": {"trim_silence": False},
     "no warped second decodes": {"warps": ()},
@@ -183,6 +186,11 @@ def main() -> None:
     parser.add_argument("--split", choices=("held-out", "tuning"), default="held-out")
     parser.add_argument("--root", type=Path, default=None, help="the speech-real directory")
     parser.add_argument("--stages", action="store_true", help="each stage off in turn")
+    parser.add_argument(
+        "--baseline",
+        action="store_true",
+        help="also pocketsphinx alone (the keyword classifier off), in the same run",
+    )
     parser.add_argument("--cache", type=Path, default=None, help="a JSON file of decodes")
     parser.add_argument(
         "--enrolment", action="store_true", help="what enrolment buys (speakers with 6+ clips)"
@@ -204,6 +212,8 @@ def main() -> None:
         f"{len(inside)} in-vocabulary clips, {len(outside)} out-of-vocabulary"
     )
     stages = STAGES if args.stages else {"default": {}}
+    if args.baseline and not args.stages:
+        stages = {k: STAGES[k] for k in ("default", "no keyword classifier (pocketsphinx alone)")}
     summary: dict[str, list[str]] = {}
     t0 = time.perf_counter()
     for name, change in stages.items():
@@ -248,7 +258,7 @@ def main() -> None:
                 {"no enrolment, each clip alone": before, "after enrolment": after},
             )
         )
-    if args.stages:
+    if len(stages) > 1:
         table = Table(title=f"Recognition stages on real {args.split} speakers")
         table.add_column("recognizer")
         for col in ("best", "accepted and right", "accepted but wrong", "OOV rejected", "RTF"):
@@ -256,6 +266,11 @@ def main() -> None:
         for name, cells in summary.items():
             table.add_row(name, *cells)
         console.print(table)
+    load = os.getloadavg()
+    console.print(
+        f"machine load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) on "
+        f"{os.cpu_count()} cores: the real-time factors are for that load"
+    )
     console.print(
         f"({time.perf_counter() - t0:.0f} s) targets on held-out speakers: >= 90% accepted and "
         "right, <= 3% accepted but wrong, >= 90% of out-of-vocabulary words rejected, RTF <= 0.1"

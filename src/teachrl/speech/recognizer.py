@@ -1,7 +1,14 @@
 """Recognize one utterance of the teaching vocabulary with pocketsphinx, with a confidence.
 
-How it decodes (each step was measured on a tuning corpus of espeak-ng voices; see
-``benchmarks/bench_speech.py`` and docs/voice.md):
+How it decodes (each step was measured on a tuning corpus of espeak-ng voices, the keyword
+classifier on real tuning speakers; see ``benchmarks/bench_speech.py``,
+``benchmarks/bench_speech_real.py`` and docs/voice.md):
+
+0. The keyword classifier (``keywords``: a small CNN trained on real people saying the isolated
+   command words up, down, left, right, stop, forward, backward) hears the utterance first. When
+   it is sure of one of its words, that is the result and pocketsphinx is not run; later, it
+   can veto pocketsphinx's choice of one of its words, or confirm it (``RecognizerConfig
+   .keyword_*``). Other phrases are pocketsphinx's alone.
 
 1. Resample to 16 kHz (FFT, no aliasing), mix down, scale the peak to a fixed level and add a
    faint noise floor ("dither", -60 dBFS). Synthesized speech has perfectly silent stretches whose
@@ -56,6 +63,7 @@ from teachrl.speech.audio import (
     speech_bounds,
 )
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
+from teachrl.speech.keywords import OTHER, KeywordModel, load_model
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
 from teachrl.speech.phonematch import phones_heard, phrase_distance
 from teachrl.speech.sphinx import add_pronunciations, run_utterance
@@ -235,6 +243,27 @@ class RecognizerConfig:
     """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
     """How loudness and speaking rate become an intensity factor."""
+    keywords: bool = True
+    """Hear the isolated words that real people recorded (up, down, left, right, stop, forward,
+    backward) with the keyword classifier as well (``keywords``: a small CNN trained on the real
+    tuning speakers, ``data/keywords.npz``): when it is sure of one of its words
+    (``keyword_accept``), that word is the result and pocketsphinx is not run; otherwise it may
+    reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
+    ``keyword_disagree``). Phrases it does not know, and speech longer than ``keywords.MAX_SPEECH``, are
+    pocketsphinx's alone."""
+    keyword_accept: float = 0.5
+    """The classifier's probability of its word at which that word is the result. This and the
+    three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
+    by a classifier trained without them (``benchmarks/calibrate_keywords.py``, docs/voice.md)."""
+    keyword_reject: float = 0.9
+    """The classifier's probability of ``keywords.OTHER`` at which pocketsphinx's choice of one
+    of the classifier's words is rejected."""
+    keyword_agree: float = 0.2
+    """The classifier's probability of pocketsphinx's choice, when it is also the classifier's
+    own first choice, at which that choice is accepted whatever pocketsphinx's confidence."""
+    keyword_disagree: float = 0.3
+    """The classifier's probability of its first choice at which pocketsphinx's choice of
+    another phrase is rejected (the best phrase is still reported)."""
     adaptation: AdaptationConfig | None = field(default_factory=AdaptationConfig)
     """Speaker adaptation (``adaptation``): after enough accepted utterances, fit the acoustic
     model to the speaker, unsupervised; None decodes every utterance with the model as shipped."""
@@ -254,6 +283,14 @@ class RecognizerConfig:
             raise ValueError("confidence_slope must be positive")
         if self.phone_loop_lw <= 0:
             raise ValueError("phone_loop_lw must be positive")
+        keyword_thresholds = (
+            self.keyword_accept,
+            self.keyword_reject,
+            self.keyword_agree,
+            self.keyword_disagree,
+        )
+        if any(t < 0.0 for t in keyword_thresholds):
+            raise ValueError("the keyword_* thresholds must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -366,6 +403,16 @@ class Recognizer:
             ]
             for p in vocabulary.phrases
         }
+        self._keywords: KeywordModel | None = None
+        if self.config.keywords:
+            self._keywords = load_model()
+        # The classifier's words that are phrases of this vocabulary (a vocabulary without them
+        # is pocketsphinx's alone).
+        self._keyword_words = (
+            tuple(w for w in self._keywords.words if w in vocabulary.phrases)
+            if self._keywords is not None
+            else ()
+        )
         self._adapter: SpeakerAdapter | None = None
         if self.config.adaptation is not None:
             self._adapter = SpeakerAdapter(ps, self._dictionary(), self.config.adaptation)
@@ -619,6 +666,11 @@ class Recognizer:
         duration = len(x) / MODEL_RATE
         if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
             return self._result(None, 0.0, (), loud, None, duration, start)
+        keyword = self._keyword_probabilities(x)
+        if keyword is not None and loud >= self.config.silence_dbfs:
+            word = max(self._keyword_words, key=lambda w: keyword[w])
+            if keyword[word] >= self.config.keyword_accept:
+                return self._keyword_result(x, word, keyword, loud, duration, start)
         pcm = self._decoded_pcm(x)
         with self._lock:
             _, frames = self._decode(pcm, "phrase")
@@ -702,6 +754,8 @@ class Recognizer:
                 weights.get(name, 0.0) * f(evidence) for name, f in CONFIDENCE_FEATURES.items()
             )
             confidence = 1.0 / (1.0 + math.exp(-min(max(z, -500.0), 500.0)))
+        if keyword is not None:
+            confidence = self._keyword_check(best, confidence, keyword, evidence)
         if loud < self.config.silence_dbfs:
             confidence = 0.0
         if self._adapter is not None:
@@ -709,6 +763,62 @@ class Recognizer:
         return self._result(
             best, confidence, tuple(nbest), loud, rate_pps, duration, start, evidence
         )
+
+    def _keyword_probabilities(self, x: np.ndarray) -> dict[str, float] | None:
+        """The keyword classifier's probabilities for 16 kHz audio (None: no classifier, none
+        of its words in the vocabulary, or not an isolated word)."""
+        if self._keywords is None or not self._keyword_words:
+            return None
+        return self._keywords.probabilities(x)
+
+    def _keyword_check(
+        self,
+        best: str,
+        confidence: float,
+        keyword: Mapping[str, float],
+        evidence: dict[str, float],
+    ) -> float:
+        """pocketsphinx's confidence in ``best`` once the keyword classifier (not sure enough of
+        a word to decide alone) has had its say: 0 when it is sure the utterance is none of its
+        words and pocketsphinx chose one of them (``keyword_reject``), or when it prefers
+        another of its words (``keyword_disagree``); at least the acceptance threshold when its
+        own first choice is pocketsphinx's (``keyword_agree``)."""
+        cfg = self.config
+        top = max(self._keyword_words, key=lambda w: keyword[w])
+        evidence["keyword"] = keyword[top]
+        evidence["keyword_other"] = keyword[OTHER]
+        before = confidence
+        if best in self._keyword_words and keyword[OTHER] >= cfg.keyword_reject:
+            confidence = 0.0
+        elif top == best and keyword[best] >= cfg.keyword_agree:
+            confidence = max(confidence, keyword[best], cfg.min_confidence)
+        elif top != best and keyword[top] >= cfg.keyword_disagree:
+            confidence = 0.0
+        accepted = confidence >= cfg.min_confidence
+        evidence["keyword_changed"] = float(accepted != (before >= cfg.min_confidence))
+        return confidence
+
+    def _keyword_result(
+        self,
+        x: np.ndarray,
+        word: str,
+        keyword: Mapping[str, float],
+        loud: float,
+        duration: float,
+        start: float,
+    ) -> Recognition:
+        """The result when the keyword classifier is sure of ``word`` (pocketsphinx not run;
+        the speaking rate from the stretch of speech)."""
+        first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
+        seconds = (end - first) / MODEL_RATE
+        rate_pps = self._phones[word] / seconds if seconds > 0 else None
+        confidence = keyword[word]
+        if self._adapter is not None:
+            self._adapt(self._decoded_pcm(x), word, confidence)
+        nbest = (word, *(w for w in sorted(self._keyword_words, key=lambda w: -keyword[w])
+                         if w != word))  # fmt: skip
+        evidence = {"keyword": confidence, "keyword_other": keyword[OTHER], "keyword_changed": 1.0}
+        return self._result(word, confidence, nbest, loud, rate_pps, duration, start, evidence)
 
     def _adapt(self, pcm: bytes, phrase: str, confidence: float) -> None:
         """Learn the speaker from an utterance confident enough to be trusted unlabelled."""

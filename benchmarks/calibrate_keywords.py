@@ -1,0 +1,155 @@
+"""Choose the keyword classifier's thresholds (``RecognizerConfig.keyword_accept`` and
+``keyword_reject``) on the real tuning speakers and the synthesized tuning voices.
+
+Each tuning utterance is decoded once by pocketsphinx alone (the recognizer with ``keywords``
+off) and heard by the keyword model of the training fold that did *not* see its speaker or voice
+(``train_keywords.py --folds 3 --fold-dir DIR``), so the classifier's probabilities are what it
+gives a new speaker. Then every pair of thresholds is simulated and its figures printed: real
+in-vocabulary words accepted and right / accepted but wrong, real out-of-vocabulary words
+rejected; the same on the synthesized tuning voices (160 wpm, clean: every phrase, and words
+outside the vocabulary).
+
+    .venv/bin/python benchmarks/calibrate_keywords.py --folds /tmp/kw_folds --cache /tmp/kwcal.json
+
+With only some folds' models in ``--folds``, only the utterances those folds left out are used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachrl.speech.audio import MODEL_RATE, read_wav, resample
+from teachrl.speech.corpus import TUNING_VOICES, build_corpus
+from teachrl.speech.keywords import OTHER, load_model
+from teachrl.speech.real import default_root, load_real
+from teachrl.speech.recognizer import Recognizer, RecognizerConfig
+from teachrl.storage.vocabulary import load_vocabulary
+
+#: Words outside the vocabulary said by the synthesized tuning voices (calibrate_confidence's).
+SYNTH_OOV = ("yes", "no", "okay", "go", "on", "off", "hello", "wait", "maybe", "three", "coffee")
+
+
+def fold_of(group: str, folds: int) -> int:
+    """The training fold that left ``group`` (a speaker or a voice) out."""
+    import hashlib
+
+    return hashlib.sha256(group.encode()).digest()[0] % folds
+
+
+def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Every tuning utterance: truth, pocketsphinx's result, the out-of-fold probabilities."""
+    vocab = load_vocabulary()
+    cache: dict[str, Any] = json.loads(args.cache.read_text()) if args.cache.is_file() else {}
+    recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None, keywords=False))
+    # Fold k's model left out the speakers and voices of fold k (of ``--of``); an utterance
+    # whose fold's model is missing is not used.
+    models = [load_model(args.folds / f"fold{k}.npz") for k in range(args.of)]
+    root = args.root or default_root()
+    items: list[tuple[str, Path, str | None, str, bool]] = []  # key, path, truth, group, real
+    for clip in load_real(root):
+        if clip.split == "tuning":
+            truth = clip.text if clip.text in vocab.phrases else None
+            items.append((str(clip.path), clip.path, truth, clip.speaker, True))
+    tmp = Path(tempfile.mkdtemp(prefix="kwcal"))
+    for it in build_corpus(vocab.phrases, TUNING_VOICES, (160,), tmp):
+        items.append((f"synth:{it.voice}:{it.phrase}", it.path, it.phrase, it.voice, False))
+    for it in build_corpus(SYNTH_OOV, TUNING_VOICES, (160,), tmp):
+        items.append((f"synth-oov:{it.voice}:{it.phrase}", it.path, None, it.voice, False))
+    out = []
+    for key, path, truth, group, real in items:
+        model = models[fold_of(group, args.of)]
+        if model is None:
+            continue
+        if key not in cache:
+            r = recognizer.recognize_file(path)
+            cache[key] = {"best": r.best, "text": r.text, "confidence": r.confidence}
+        audio = read_wav(path)
+        probs = model.probabilities(resample(audio.samples, audio.rate, MODEL_RATE))
+        out.append({**cache[key], "truth": truth, "real": real, "probs": probs})
+    args.cache.write_text(json.dumps(cache))
+    return out
+
+
+def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | None:
+    """What the recognizer with the classifier accepts for one utterance (None: rejected), at
+    thresholds ``t`` = (accept, reject, agree, disagree)."""
+    accept, reject, agree, disagree = t
+    probs = row["probs"]
+    if probs is not None:
+        word = max(words, key=lambda w: probs[w])
+        if probs[word] >= accept:
+            return word
+        if row["best"] in words and probs[OTHER] >= reject:
+            return None
+        if row["best"] == word and probs[word] >= agree:
+            return word
+        if row["best"] != word and probs[word] >= disagree:
+            return None
+    return row["text"]  # type: ignore[no-any-return]
+
+
+def figures(rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str]) -> list[float]:
+    """Real right, wrong, OOV rejected; synthesized right, wrong, OOV rejected."""
+    out = []
+    for real in (True, False):
+        inside = [r for r in rows if r["real"] == real and r["truth"] is not None]
+        outside = [r for r in rows if r["real"] == real and r["truth"] is None]
+        said = [(decide(r, t, words), r["truth"]) for r in inside]
+        out += [
+            float(np.mean([s == t for s, t in said])),
+            float(np.mean([s not in (None, t) for s, t in said])),
+            float(np.mean([decide(r, t, words) is None for r in outside])),
+        ]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folds", type=Path, required=True, help="train_keywords.py --fold-dir")
+    parser.add_argument("--cache", type=Path, required=True, help="a JSON file of decodes")
+    parser.add_argument("--root", type=Path, default=None)
+    parser.add_argument("--of", type=int, default=3, help="train_keywords.py --folds")
+    parser.add_argument("--top", type=int, default=20, help="how many choices to print")
+    parser.add_argument("--all", action="store_true", help="print the whole grid")
+    args = parser.parse_args()
+    data = rows(args)
+    model = next(m for m in map(load_model, sorted(args.folds.glob("fold*.npz"))) if m)
+    words = set(model.words)
+    real = [r for r in data if r["real"]]
+    print(
+        f"{len(real)} real tuning clips ({sum(r['truth'] is None for r in real)} outside the "
+        f"vocabulary), {len(data) - len(real)} synthesized, each heard by a fold that left it out"
+    )
+    print(
+        "accept reject agree disagree | real: right wrong OOV-rejected | "
+        "synthesized: right wrong OOV-rejected"
+    )
+    print("pocketsphinx alone |", " ".join(f"{v:.1%}" for v in figures(data, (2, 2, 2, 2), words)))
+    grid = itertools.product(
+        (0.4, 0.45, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9),
+        (0.5, 0.6, 0.7, 0.8, 0.9, 2.0),
+        (0.2, 0.3, 0.4, 2.0),
+        (0.3, 0.4, 0.5, 2.0),
+    )
+    table = [(t, figures(data, t, words)) for t in grid]
+    # The choice: most real words accepted and right with at most 3% accepted wrong and at
+    # least 90% of the real out-of-vocabulary words rejected, the synthesized words no worse
+    # than pocketsphinx alone.
+    alone = figures(data, (2, 2, 2, 2), words)
+    ok = [(t, f) for t, f in table if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]]
+    for t, f in sorted(ok, key=lambda tf: -tf[1][0])[: args.top]:
+        print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
+    if args.all:
+        for t, f in table:
+            print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
+
+
+if __name__ == "__main__":
+    main()

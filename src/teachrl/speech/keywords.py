@@ -1,0 +1,181 @@
+"""A small keyword classifier for isolated words, trained on real people (``shared/speech-real``).
+
+pocketsphinx's generic acoustic model hears short isolated words from ordinary microphones
+badly (on the real tuning speakers its best phrase was right 73% of the time, and its confidence
+accepted barely half of the right ones). The real recordings are many people saying exactly the
+isolated command words of the vocabulary (up, down, left, right, stop, forward, backward), so a
+discriminative model of those words, trained on the *tuning* speakers, is a second opinion the
+generic model lacks. It is a small convolutional network over a log-mel spectrogram of the
+utterance's one-second stretch of speech, with one output per word it knows and one for
+anything else (``OTHER``: out-of-vocabulary words, and the vocabulary's other phrases).
+
+The recognizer (``recognizer.Recognizer``) uses it where it has real evidence: when it is sure
+of one of its words, that word is the result (and pocketsphinx is not run); otherwise it can
+reject pocketsphinx's choice (the classifier is sure the utterance is none of its words, or
+prefers another of them) or confirm it (both choose the same word). Everything else
+(multi-word phrases, the qualifiers, speech longer than :data:`MAX_SPEECH` seconds) is
+pocketsphinx's as before.
+
+The weights (``data/keywords.npz``, about 90 KB) are produced by
+``benchmarks/train_keywords.py`` (torch, CPU, seeded; the command and its training time are in
+docs/voice.md); inference here is plain numpy, so recognizing needs no torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachrl.speech.audio import MODEL_RATE, speech_bounds
+
+#: The output for anything that is none of the classifier's words.
+OTHER = "_other_"
+#: Feature frames per second, frame length and FFT size (16 kHz samples).
+HOP = 160
+WINDOW = 400
+N_FFT = 512
+#: Mel bands and their range (Hz).
+N_MELS = 40
+F_MIN, F_MAX = 60.0, 7600.0
+#: The classifier hears this many seconds, centred on the speech.
+SPAN = 1.0
+#: Speech (from ``audio.speech_bounds``, lead and trail removed) longer than this is not an
+#: isolated word: the classifier abstains.
+MAX_SPEECH = 1.3
+#: Default weights.
+WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "keywords.npz"
+
+
+@cache
+def _mel_filters() -> np.ndarray:
+    """Triangular mel filters, shape (N_MELS, N_FFT // 2 + 1)."""
+
+    def mel(f: np.ndarray | float) -> np.ndarray:
+        return 2595.0 * np.log10(1.0 + np.asarray(f) / 700.0)
+
+    def hz(m: np.ndarray) -> np.ndarray:
+        return 700.0 * (10 ** (m / 2595.0) - 1.0)
+
+    edges = hz(np.linspace(mel(F_MIN), mel(F_MAX), N_MELS + 2))
+    freqs = np.fft.rfftfreq(N_FFT, 1.0 / MODEL_RATE)
+    lo, mid, hi = edges[:-2, None], edges[1:-1, None], edges[2:, None]
+    up = (freqs[None, :] - lo) / (mid - lo)
+    down = (hi - freqs[None, :]) / (hi - mid)
+    filters: np.ndarray = np.maximum(0.0, np.minimum(up, down))
+    return filters
+
+
+def centre_span(x: np.ndarray) -> np.ndarray | None:
+    """The :data:`SPAN` seconds of 16 kHz audio centred on its speech (zero-padded), or None when
+    the speech is longer than :data:`MAX_SPEECH` (not an isolated word)."""
+    x = np.asarray(x, dtype=np.float32)
+    if len(x) == 0:
+        return None
+    first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
+    if (end - first) / MODEL_RATE > MAX_SPEECH:
+        return None
+    n = round(SPAN * MODEL_RATE)
+    start = (first + end) // 2 - n // 2
+    out = np.zeros(n, np.float32)
+    lo, hi = max(start, 0), min(start + n, len(x))
+    out[lo - start : hi - start] = x[lo:hi]
+    return out
+
+
+def log_mel(span: np.ndarray) -> np.ndarray:
+    """The classifier's input: a (N_MELS, frames) log-mel spectrogram of a span, normalized to
+    zero mean and unit variance (so level and a constant channel gain do not matter)."""
+    x = np.asarray(span, dtype=np.float64)
+    x = np.append(x[0], x[1:] - 0.97 * x[:-1])  # pre-emphasis
+    frames = 1 + (len(x) - WINDOW) // HOP
+    idx = np.arange(WINDOW)[None, :] + HOP * np.arange(frames)[:, None]
+    spec = np.abs(np.fft.rfft(x[idx] * np.hanning(WINDOW), N_FFT)) ** 2
+    feats = np.log(spec @ _mel_filters().T + 1e-10).T
+    feats = np.maximum(feats, feats.max() - 18.0)  # an 80 dB floor: silence is not information
+    normed: np.ndarray = ((feats - feats.mean()) / (feats.std() + 1e-6)).astype(np.float32)
+    return normed
+
+
+def _conv3(x: np.ndarray, w: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A 3x3 convolution with zero padding 1: x (C, H, W), w (O, C, 3, 3) -> (O, H, W)."""
+    c, h, wd = x.shape
+    p = np.pad(x, ((0, 0), (1, 1), (1, 1)))
+    cols = np.empty((c, 3, 3, h, wd), np.float32)
+    for i in range(3):
+        for j in range(3):
+            cols[:, i, j] = p[:, i : i + h, j : j + wd]
+    out: np.ndarray = w.reshape(w.shape[0], -1) @ cols.reshape(c * 9, h * wd) + b[:, None]
+    return out.reshape(w.shape[0], h, wd)
+
+
+def _pool2(x: np.ndarray) -> np.ndarray:
+    """2x2 max pooling (odd edges dropped)."""
+    c, h, w = x.shape
+    x = x[:, : h // 2 * 2, : w // 2 * 2]
+    pooled: np.ndarray = x.reshape(c, h // 2, 2, w // 2, 2).max(axis=(2, 4))
+    return pooled
+
+
+@dataclass(frozen=True)
+class KeywordModel:
+    """The trained classifier: its words (:data:`OTHER` last) and its layers' weights
+    (batch normalization folded into the convolutions)."""
+
+    classes: tuple[str, ...]
+    convs: tuple[tuple[np.ndarray, np.ndarray], ...]
+    head: tuple[np.ndarray, np.ndarray]
+
+    @property
+    def words(self) -> tuple[str, ...]:
+        """The words it knows (every class but :data:`OTHER`)."""
+        return tuple(c for c in self.classes if c != OTHER)
+
+    def logits(self, feats: np.ndarray) -> np.ndarray:
+        """Class scores of one (N_MELS, frames) input."""
+        x = feats[None].astype(np.float32)
+        for k, (w, b) in enumerate(self.convs):
+            x = np.maximum(_conv3(x, w, b), 0.0)
+            if k < len(self.convs) - 1:
+                x = _pool2(x)
+        pooled = np.concatenate([x.mean(axis=(1, 2)), x.max(axis=(1, 2))])
+        w, b = self.head
+        return np.asarray(w @ pooled + b, dtype=np.float64)
+
+    def probabilities(self, samples: np.ndarray) -> dict[str, float] | None:
+        """Each class's probability for 16 kHz audio of one utterance, or None when it is not
+        an isolated word (speech longer than :data:`MAX_SPEECH`)."""
+        span = centre_span(samples)
+        if span is None or not np.any(span):
+            return None
+        z = self.logits(log_mel(span))
+        p = np.exp(z - z.max())
+        p /= p.sum()
+        return dict(zip(self.classes, (float(v) for v in p), strict=True))
+
+    def save(self, path: str | Path) -> None:
+        """Write the weights (float32) and the class list to an ``.npz`` file."""
+        arrays: dict[str, Any] = {"classes": np.array(self.classes)}
+        for k, (w, b) in enumerate(self.convs):
+            arrays[f"conv{k}_w"] = w.astype(np.float32)
+            arrays[f"conv{k}_b"] = b.astype(np.float32)
+        arrays["head_w"] = self.head[0].astype(np.float32)
+        arrays["head_b"] = self.head[1].astype(np.float32)
+        np.savez_compressed(path, **arrays)
+
+
+def load_model(path: str | Path = WEIGHTS) -> KeywordModel | None:
+    """The classifier saved at ``path``; None when there is no such file."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with np.load(path) as z:
+        n = sum(1 for k in z.files if k.startswith("conv") and k.endswith("_w"))
+        return KeywordModel(
+            classes=tuple(str(c) for c in z["classes"]),
+            convs=tuple((z[f"conv{k}_w"], z[f"conv{k}_b"]) for k in range(n)),
+            head=(z["head_w"], z["head_b"]),
+        )
