@@ -81,7 +81,8 @@ def main() -> None:
     args = parser.parse_args()
     vocab = load_vocabulary()
     cache: dict[str, Any] = json.loads(args.cache.read_text()) if args.cache.is_file() else {}
-    recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None))
+    # pocketsphinx's own confidence: the keyword classifier off (it would skip or override it).
+    recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None, keywords=False))
     root = default_root()
     assert root is not None
     clips = load_real(root)

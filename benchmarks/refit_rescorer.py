@@ -100,7 +100,8 @@ def main() -> None:
     parser.add_argument("--clean", action="store_true", help="synthesized: clean audio only")
     args = parser.parse_args()
     vocab = load_vocabulary()
-    config = RecognizerConfig(adaptation=None)
+    # pocketsphinx's own stages: the keyword classifier off (it would skip them).
+    config = RecognizerConfig(adaptation=None, keywords=False)
     drop = {tuple(v.split(":")) for v in args.drop_variant}
     config = replace(
         config, phone_variants=tuple(v for v in config.phone_variants if v not in drop)

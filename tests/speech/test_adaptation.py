@@ -125,9 +125,13 @@ def test_the_transform_fits_the_speaker_on_speech_it_did_not_see(
 def test_a_session_adapts_then_settles_and_forgets_on_reset(
     vocabulary: Vocabulary, speaker: list[CorpusItem]
 ) -> None:
-    config = RecognizerConfig(adaptation=AdaptationConfig(first_after=10, last_after=40))
+    # pocketsphinx's adaptation: the keyword classifier off (it hears the isolated words right
+    # unadapted, leaving adaptation nothing to gain on them).
+    config = RecognizerConfig(
+        adaptation=AdaptationConfig(first_after=10, last_after=40), keywords=False
+    )
     session = Recognizer(vocabulary, config)
-    plain = Recognizer(vocabulary, RecognizerConfig(adaptation=None))
+    plain = Recognizer(vocabulary, RecognizerConfig(adaptation=None, keywords=False))
     seen = [i for i in speaker if i.speed != 190]
     unseen = [i for i in speaker if i.speed == 190]
     counts = []

@@ -71,9 +71,11 @@ def test_enrolment_moves_the_model_toward_the_speaker(
     from teachrl.speech.enrolment import enroll_recordings, phrase_files
 
     files = [(p, f) for p, fs in phrase_files(speaker_dir, vocabulary.phrases).items() for f in fs]
-    shipped = Recognizer(vocabulary, RecognizerConfig(adaptation=None))
+    # pocketsphinx's model: the keyword classifier off (trained on this tuning speaker's clips,
+    # it hears them all right already).
+    shipped = Recognizer(vocabulary, RecognizerConfig(adaptation=None, keywords=False))
     before = np.mean([shipped.recognize_file(f).best == p for p, f in files])
-    enrolled = Recognizer(vocabulary)
+    enrolled = Recognizer(vocabulary, RecognizerConfig(keywords=False))
     report = enroll_recordings(enrolled, files)
     assert report.utterances >= len(files) - 2 and enrolled.adapted >= 1
     after = np.mean([enrolled.recognize_file(f).best == p for p, f in files])

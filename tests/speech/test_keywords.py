@@ -1,0 +1,104 @@
+"""The keyword classifier (``speech.keywords``): its shipped weights, its input, and how the
+recognizer uses it on real clips of held-out speakers (never trained or tuned on)."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
+from teachrl.speech.audio import MODEL_RATE, read_wav, resample
+from teachrl.speech.corpus import CorpusItem
+from teachrl.speech.keywords import MAX_SPEECH, OTHER, WEIGHTS, centre_span, load_model
+from teachrl.speech.real import RealClip, default_root, load_real
+from teachrl.speech.recognizer import Recognizer, RecognizerConfig
+
+ROOT = default_root()
+
+
+@pytest.fixture(scope="module")
+def held_out() -> dict[str, list[RealClip]]:
+    """The first held-out clips of each word, in index order."""
+    if ROOT is None:
+        pytest.skip("shared/speech-real is not beside the repo")
+    out: dict[str, list[RealClip]] = defaultdict(list)
+    for c in load_real(ROOT):
+        if c.split == "held-out":
+            out[c.text].append(c)
+    return out
+
+
+def test_the_shipped_weights_are_small_and_know_the_real_words() -> None:
+    model = load_model()
+    assert model is not None, f"{WEIGHTS} is missing: run benchmarks/train_keywords.py"
+    assert WEIGHTS.stat().st_size < 300_000
+    assert set(model.words) == {"up", "down", "left", "right", "stop", "forward", "backward"}
+    assert model.classes[-1] == OTHER
+    rng = np.random.default_rng(0)
+    x = np.r_[np.zeros(4000), 0.3 * rng.normal(size=6000), np.zeros(6000)].astype(np.float32)
+    p = model.probabilities(x)
+    assert p is not None and abs(sum(p.values()) - 1.0) < 1e-6
+    assert model.probabilities(np.zeros(16000, np.float32)) is None  # nothing to hear
+
+
+def test_long_speech_is_not_an_isolated_word() -> None:
+    rng = np.random.default_rng(1)
+    long = 0.3 * rng.normal(size=round((MAX_SPEECH + 0.3) * MODEL_RATE))
+    assert centre_span(long) is None
+    short = np.r_[np.zeros(3000), 0.3 * rng.normal(size=8000), np.zeros(12000)]
+    span = centre_span(short)
+    assert span is not None and len(span) == MODEL_RATE
+    loud = np.nonzero(np.abs(span) > 0)[0]
+    assert abs((loud[0] + loud[-1]) / 2 - MODEL_RATE / 2) < 400  # the speech is centred
+
+
+def test_held_out_speakers_words_accepted_and_stray_words_rejected(
+    held_out: dict[str, list[RealClip]], recognizer: Recognizer
+) -> None:
+    model = load_model()
+    assert model is not None
+    inside = [c for w in ("up", "down", "left", "right", "stop") for c in held_out[w][:3]]
+    outside = [c for w in ("yes", "no", "go", "on", "off") for c in held_out[w][:3]]
+    top = []
+    for c in inside + outside:
+        a = read_wav(c.path)
+        p = model.probabilities(resample(a.samples, a.rate, MODEL_RATE))
+        assert p is not None
+        top.append((c.text, max(p, key=lambda k: p[k])))
+    right = sum(t == (w if w in model.words else OTHER) for w, t in top)
+    assert right >= 0.75 * len(top), top
+    heard = [(c.text, recognizer.recognize_file(c.path)) for c in inside]
+    accepted = [(w, r.text) for w, r in heard if r.text == w]
+    wrong = [(w, r.text) for w, r in heard if r.text not in (None, w)]
+    assert len(accepted) >= 0.7 * len(inside), [(w, r.text) for w, r in heard]
+    assert len(wrong) <= 2, wrong
+    # Held-out speakers as a whole: 85% accepted and right, 2% wrong, 12% of stray words taken
+    # (bench_speech_real.py).
+    taken = [(c.text, r.text) for c in outside if (r := recognizer.recognize_file(c.path)).text]
+    assert len(taken) <= 4, taken
+
+
+def test_the_classifier_decides_only_its_words_and_phrases_stay_pocketsphinxs(
+    held_out: dict[str, list[RealClip]],
+    recognizer: Recognizer,
+    corpus: list[CorpusItem],
+    vocabulary: Vocabulary,
+) -> None:
+    heard = [(c, recognizer.recognize_file(c.path)) for c in held_out["stop"][:5]]
+    # The classifier alone decided (pocketsphinx not run: no likelihood ratio) for most of them.
+    alone = [c for c, r in heard if r.text == "stop" and "llr" not in r.evidence]
+    assert len(alone) >= 3, [(r.text, dict(r.evidence)) for _, r in heard]
+    clip = alone[0]
+    plain = Recognizer(vocabulary, replace(recognizer.config, keywords=False))
+    assert "keyword" not in plain.recognize_file(clip.path).evidence
+    phrases = [it for it in corpus if it.phrase in ("move down", "turn to your left", "goal")]
+    for it in phrases:
+        r = recognizer.recognize_file(it.path)
+        assert r.best == it.phrase, (it.phrase, r.best)
+    # A vocabulary without the classifier's words is pocketsphinx's alone.
+    other = Vocabulary([Meaning("good", MeaningKind.QUALIFIER, 10.0)])
+    alone = Recognizer(other, RecognizerConfig(adaptation=None))
+    assert "keyword" not in alone.recognize_file(clip.path).evidence
