@@ -249,8 +249,8 @@ class RecognizerConfig:
     tuning speakers, ``data/keywords.npz``): when it is sure of one of its words
     (``keyword_accept``), that word is the result and pocketsphinx is not run; otherwise it may
     reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
-    ``keyword_disagree``). Phrases it does not know, and speech longer than ``keywords.MAX_SPEECH``, are
-    pocketsphinx's alone."""
+    ``keyword_disagree``). Phrases it does not know, and speech longer than
+    ``keywords.MAX_SPEECH``, are pocketsphinx's alone."""
     keyword_accept: float = 0.5
     """The classifier's probability of its word at which that word is the result. This and the
     three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
