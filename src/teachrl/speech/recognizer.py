@@ -1,8 +1,8 @@
 """Recognize one utterance of the teaching vocabulary with pocketsphinx, with a confidence.
 
-How it decodes (each step was measured on a tuning corpus of espeak-ng voices, the keyword
-classifier on real tuning speakers; see ``benchmarks/bench_speech.py``,
-``benchmarks/bench_speech_real.py`` and docs/voice.md):
+How it decodes (each step was chosen on a tuning corpus of espeak-ng voices, the keyword
+classifier on real tuning speakers; what each step measured is in docs/voice.md, "How the
+recognizer's settings were chosen"):
 
 0. The keyword classifier (``keywords``: a small CNN trained on real people saying the isolated
    command words up, down, left, right, stop, forward, backward) hears the utterance first. When
@@ -11,10 +11,9 @@ classifier on real tuning speakers; see ``benchmarks/bench_speech.py``,
    .keyword_*``). Other phrases are pocketsphinx's alone.
 
 1. Resample to 16 kHz (FFT, no aliasing), mix down, scale the peak to a fixed level and add a
-   faint noise floor ("dither", -60 dBFS). Synthesized speech has perfectly silent stretches whose
-   log energies wreck the cepstral features; the noise floor alone lifted a plain grammar from
-   62% to 92% on the tuning voices. Before that, cut excess silence, to 0.04 s ahead of the
-   speech and 0.4 s after (``audio.speech_bounds``): the shape of the recordings it was tuned
+   faint noise floor ("dither", -60 dBFS): synthesized speech has perfectly silent stretches whose
+   log energies wreck the cepstral features. Before that, cut excess silence, to 0.04 s ahead of
+   the speech and 0.4 s after (``audio.speech_bounds``): the shape of the recordings it was tuned
    on; a recording with long silences, or an utterance cut from a stream, is heard worse
    otherwise.
 2. Search a JSGF grammar generated from the vocabulary, with a wider word beam (1e-48).
@@ -166,7 +165,7 @@ class RecognizerConfig:
     dither_dbfs: float = -60.0
     """The faint noise floor added before decoding (None-like: -inf disables it)."""
     wbeam: float = 1e-48
-    """pocketsphinx word-exit beam; wider than the default 7e-29, measured +0.9 points."""
+    """pocketsphinx word-exit beam, wider than the default 7e-29 (docs/voice.md)."""
     confidence_slope: float = 2.042
     """Logistic slope on the phrase-vs-phone-loop log-likelihood ratio (per 1000 frames)."""
     confidence_distance: float = -1.721
@@ -175,9 +174,7 @@ class RecognizerConfig:
     confidence_offset: float = 6.708
     """Logistic offset; with the slopes, fitted on the tuning corpus: right in-vocabulary results
     against wrong ones and out-of-vocabulary words (16 words, none of the benchmark's, weighted 3x),
-    each voice left out in turn. Tuning voices at 0.5: 88.4% accepted and right, 3.3% accepted
-    and wrong, 93.0% of out-of-vocabulary words rejected (86.6%, 5.0%, 75.7% with the earlier
-    ratio-only confidence and phone loop)."""
+    each voice left out in turn."""
     fillers: tuple[str, ...] = FILLERS
     """Words outside the vocabulary that compete with its phrases in the grammar search (a
     garbage model of what a teacher says that means nothing here: "yes", "okay", ...,
@@ -192,9 +189,8 @@ class RecognizerConfig:
     trim_silence: bool = True
     """Cut excess silence: keep 0.04 s ahead of the speech and 0.4 s after it, where more than
     0.3 s would go (``audio.speech_bounds``), the shape of the recordings the recognizer was
-    tuned on. A recording with 0.5 s of room noise ahead and 1 s after is recognized 92.1% right
-    instead of 88.8% on the tuning voices, 89.2% instead of 82.6% on the held-out ones
-    (``bench_speech.py --padded``); tight recordings are left as they are."""
+    tuned on, so a recording with room noise around the words is heard as a tight one
+    (``bench_speech.py --padded`` measures it); tight recordings are left as they are."""
     extra_pronunciations: Mapping[str, str] = field(default_factory=dict)
     """Pronunciations (CMU phones) for words the dictionary lacks, e.g. {"robo": "R OW B OW"}."""
     phone_variants: tuple[tuple[str, str], ...] = (
@@ -206,17 +202,11 @@ class RecognizerConfig:
     """Phone substitutions that add accent pronunciations of vocabulary words (British "bad" has
     an open, central vowel that the US model hears as AH; the model hears the espeak-ng vowels of
     "good" and "not" as OW; non-rhotic accents say "backwards" with a schwa, B AE K W AH D Z);
-    each (from, to) adds a variant. Measured on the first six tuning voices: AE->AH +0.4 points,
-    then UH->OW +1.0 ("good" no longer heard as "goal"), then AA->OW +0.3; AE->EH +0, IH->IY +0.
-    On the 11 accent-disjoint tuning voices: ER->AH +0.5 for the grammar alone, +0.1 rescored.
-    AE->AA (measured on an earlier, leaky set of 18 voices: +0.8) turns a US "move upwards" at
-    8 kHz or 44.1 kHz stereo into "move backwards", so it is not used."""
+    each (from, to) adds a variant (which ones, and why not AE->AA: docs/voice.md)."""
     phone_loop_lw: float = 1.5
-    """Language-model weight of the phone loop (the grammar keeps the model's 6.5). The phone
-    bigram at 6.5 makes the loop hear too few phones (4.8 per utterance: "down" as "OW IY"); at
-    1.5 it hears 6.4 and the phrase with the nearest phone match is the right one far more often
-    (on the tuning voices at 160 wpm: 70% -> 83%; rescored, each voice left out of the costs and
-    the weights in turn, 90.3% -> 93.0%; lw 1 and 3 were worse, 0.5 and 12 much worse)."""
+    """Language-model weight of the phone loop (the grammar keeps the model's 6.5): at 6.5 the
+    phone bigram makes the loop hear too few phones ("down" as "OW IY"), so its match distance
+    tells phrases apart less well (docs/voice.md)."""
     rescore: bool = True
     """Choose among the n-best phrases with the learned rescorer (``RESCORE_*``, when the
     phone-match weight is 0); False keeps the grammar's best path or first complete phrase."""
@@ -234,11 +224,11 @@ class RecognizerConfig:
     """The grammar's choice stands, unrescored, when its confidence is at least this."""
     warps: tuple[float, ...] = RESCORE_WARPS
     """Frequency warps (pocketsphinx ``warp_params``, inverse linear) of the second grammar
-    decodes that the rescorer pools when the grammar is unsure; () decodes once. Tuning voices,
-    each left out: one decode 93.55%, warps 0.9 alone 93.7%, 0.9 and 1.1 93.84%."""
+    decodes that the rescorer pools when the grammar is unsure (speaker normalization); ()
+    decodes once."""
     decode_again_below: float = RESCORE_AGAIN_BELOW
-    """Decode again with ``warps`` when the grammar's confidence is below this (0.97: 48% of the
-    tuning utterances, RTF +0.02; the grammar search costs a quarter of the phone loop)."""
+    """Decode again with ``warps`` when the grammar's confidence is below this (the grammar
+    search costs a quarter of the phone loop, so the second decodes are cheap)."""
     decoder_options: Mapping[str, Any] = field(default_factory=dict)
     """Any further pocketsphinx options (e.g. {"beam": 1e-60}), for experiments."""
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
