@@ -48,6 +48,21 @@ class Trace:
         return float(self.times[-1] - self.times[0]) if self.times else 0.0
 
 
+@dataclass(frozen=True)
+class TrackedMotion:
+    """A person's demonstration as a tracker recorded it (motion capture), before a task turns it
+    into a :class:`Trace` (``Task.from_mocap``)."""
+
+    times: np.ndarray
+    """Seconds, increasing, one per frame."""
+    points: dict[str, np.ndarray]
+    """Each tracked point's positions (n x 3, metres in the robot's frame)."""
+    flags: dict[str, np.ndarray]
+    """The optional 0/1 columns present in the recording (n booleans each)."""
+    meta: dict[str, Any] = field(default_factory=dict)
+    """Where it came from (the file's name, ...), kept in the trace's meta."""
+
+
 class Abstraction(Protocol):
     """What a task provides to abstract frames and commands (its user-defined predicates)."""
 

@@ -37,14 +37,14 @@ import os
 import re
 import shutil
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demonstrations import Trace
+from teachrl.core.demonstrations import Trace, TrackedMotion
 from teachrl.core.predicates import Frame
 from teachrl.errors import UserError
 from teachrl.storage.files import staging_path, sweep_staging
@@ -384,18 +384,6 @@ MIN_FRAMES = 3
 """Fewer frames than this is no demonstration (and most likely a truncated export)."""
 
 
-@dataclass(frozen=True)
-class MocapTable:
-    """The columns of a motion-capture CSV: what a task's ``from_mocap`` turns into a trace."""
-
-    times: np.ndarray
-    """Seconds, increasing, one per frame."""
-    points: dict[str, np.ndarray]
-    """Each tracked point's positions (n x 3, metres in the robot's frame)."""
-    flags: dict[str, np.ndarray]
-    """The optional 0/1 columns present in the file (n booleans each)."""
-
-
 def mocap_columns(task_name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The required and the optional columns of ``task_name``'s motion-capture CSV."""
     from teachrl.tasks import get_task
@@ -447,7 +435,7 @@ def _read_rows(
     return header, rows[1:]
 
 
-def _parse_table(path: Path, points: tuple[str, ...], flags: tuple[str, ...]) -> MocapTable:
+def _parse_table(path: Path, points: tuple[str, ...], flags: tuple[str, ...]) -> TrackedMotion:
     """The times, tracked points and 0/1 flag columns of a motion-capture CSV."""
     name = path.name
     position_columns = tuple(f"{point}_{axis}" for point in points for axis in "xyz")
@@ -491,7 +479,7 @@ def _parse_table(path: Path, points: tuple[str, ...], flags: tuple[str, ...]) ->
                 )
             values[flag].append(value == 1.0)
     table = np.asarray(positions)
-    return MocapTable(
+    return TrackedMotion(
         np.asarray(times),
         {point: table[:, 3 * k : 3 * k + 3] for k, point in enumerate(points)},
         {flag: np.asarray(v, dtype=bool) for flag, v in values.items()},
@@ -513,8 +501,8 @@ def load_mocap_csv(path: str | Path, task_name: str = "pickplace") -> Trace:
     task = get_task(task_name)
     mocap_columns(task_name)  # refuses a task without the format
     path = Path(path).absolute()  # Minari doubles a relative data path
-    table = _parse_table(path, tuple(task.mocap_points), tuple(task.mocap_flags))
-    return task.from_mocap(table.times, table.points, table.flags, {"file": path.name})
+    motion = _parse_table(path, tuple(task.mocap_points), tuple(task.mocap_flags))
+    return task.from_mocap(replace(motion, meta={"file": path.name}))
 
 
 # --------------------------------------------------------------------------------------------

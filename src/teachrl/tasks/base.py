@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.blending import combine
-from teachrl.core.demonstrations import Trace
+from teachrl.core.demonstrations import Trace, TrackedMotion
 from teachrl.core.predicates import Frame, PredicateSet
 from teachrl.core.relational import Atom, RAction, RState
 
@@ -219,14 +219,8 @@ class Task(Protocol):
     mocap_flags: tuple[str, ...]
     """The optional 0/1 columns of its motion-capture CSV."""
 
-    def from_mocap(
-        self,
-        times: np.ndarray,
-        points: Mapping[str, np.ndarray],
-        flags: Mapping[str, np.ndarray],
-        meta: dict[str, Any],
-    ) -> Trace:
-        """A demonstration from tracked positions (n x 3 per point) and the flags present."""
+    def from_mocap(self, motion: TrackedMotion) -> Trace:
+        """A demonstration from a person's tracked motion (:attr:`mocap_points`)."""
         ...
 
 
@@ -350,13 +344,7 @@ class BaseTask:
     mocap_points: tuple[str, ...] = ()
     mocap_flags: tuple[str, ...] = ()
 
-    def from_mocap(
-        self,
-        times: np.ndarray,
-        points: Mapping[str, np.ndarray],
-        flags: Mapping[str, np.ndarray],
-        meta: dict[str, Any],
-    ) -> Trace:
+    def from_mocap(self, motion: TrackedMotion) -> Trace:
         """A task without ``mocap_points`` is not demonstrated by motion capture."""
         raise NotImplementedError(f"task {self.name} has no motion-capture format")
 

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.blending import combine
-from teachrl.core.demonstrations import Trace
+from teachrl.core.demonstrations import Trace, TrackedMotion
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction
 from teachrl.tasks.base import Benchmark, DrawnView, LiveView, Outcome, RulesTask
@@ -143,15 +143,9 @@ class PickPlaceTask(RulesTask):
     mocap_points = mocap.POINTS
     mocap_flags = mocap.FLAGS
 
-    def from_mocap(
-        self,
-        times: np.ndarray,
-        points: Mapping[str, np.ndarray],
-        flags: Mapping[str, np.ndarray],
-        meta: dict[str, Any],
-    ) -> Trace:
+    def from_mocap(self, motion: TrackedMotion) -> Trace:
         """A person's hand, the object and the goal, tracked: see :mod:`.mocap`."""
-        return mocap.mocap_trace(times, points, flags, meta)
+        return mocap.mocap_trace(motion.times, motion.points, motion.flags, motion.meta)
 
     def outcome_tracker(self) -> PickPlaceTracker:
         return PickPlaceTracker()
