@@ -42,3 +42,39 @@ def test_local_pool_and_ray_give_the_same_results(local_ray, make_config, tmp_pa
         a, b = local.results["conditions"][key], ray.results["conditions"][key]
         assert a["total_robot_time_s"] == b["total_robot_time_s"]
         assert a["test"] == b["test"]
+
+
+def test_a_killed_worker_is_a_one_line_error_and_running_again_finishes(make_config, tmp_path):
+    """A worker killed from outside (the OOM killer, a stray kill) ends the run with a one-line
+    error saying to run again, not a BrokenProcessPool traceback; running again finishes it."""
+    import multiprocessing
+    import os
+    import signal
+    import threading
+    import time
+
+    config = make_config(tmp_path / "exp", episodes=40)
+    outcome: dict[str, object] = {}
+
+    def run() -> None:
+        try:
+            run_experiment(config, report=False)
+        except UserError as exc:
+            outcome["error"] = str(exc)
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    deadline = time.monotonic() + 60
+    while not multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # let the workers take their first jobs
+    victim = multiprocessing.active_children()[0]
+    assert victim.pid is not None
+    os.kill(victim.pid, signal.SIGKILL)
+    thread.join(120)
+    assert "died" in str(outcome.get("error")) and "run the same command again" in str(
+        outcome["error"]
+    )
+    assert "\n" not in str(outcome["error"])
+    again = run_experiment(config, report=False)
+    assert len(again.records) == 6  # running again finishes it (resuming what was done)

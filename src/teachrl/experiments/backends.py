@@ -15,6 +15,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from teachrl.errors import UserError, require
@@ -55,7 +56,14 @@ def run_local(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in finished:
                     condition, rep = pending.pop(future)
-                    yield condition, rep, future.result()
+                    try:
+                        record = future.result()
+                    except BrokenProcessPool:
+                        raise UserError(
+                            f"the worker running {condition} repetition {rep} died (killed, or "
+                            "out of memory); run the same command again to resume"
+                        ) from None
+                    yield condition, rep, record
         finally:
             # A consumer that stops early (an error, Ctrl-C) must not wait for the whole queue.
             for future in pending:
