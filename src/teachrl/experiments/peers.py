@@ -627,6 +627,7 @@ def run_jobs(config: PeersConfig) -> Iterator[tuple[str, int]]:
     """Run every job on ``config.workers`` spawned processes; yield each as it finishes."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     jobs = jobs_of(config)
     if config.workers == 1 or len(jobs) == 1:
@@ -640,7 +641,13 @@ def run_jobs(config: PeersConfig) -> Iterator[tuple[str, int]]:
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    yield future.result()
+                    try:
+                        yield future.result()
+                    except BrokenProcessPool:
+                        raise UserError(
+                            "a peers worker died (killed, or out of memory); run the same "
+                            "command again to resume"
+                        ) from None
         finally:
             for future in pending:
                 future.cancel()
