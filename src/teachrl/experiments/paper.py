@@ -211,26 +211,15 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
     )
     result = learn(learn_config)
     learn_wall = wallclock.perf_counter() - start
-    snapshots = score_snapshots(
-        result.snapshots,
-        result.task,
-        EvaluateConfig(
-            env=config.env,
-            episodes=config.snapshot_tasks,
-            seed=seed,
-            env_options=dict(config.task_options),
-        ),
-    )
-    test = evaluate(
-        result.learner.table,
-        result.task,
-        EvaluateConfig(
-            env=config.env,
-            episodes=config.test_episodes,
-            seed=seed,
-            env_options=dict(config.task_options),
-        ),
-    )
+
+    def held_out(episodes: int) -> EvaluateConfig:
+        """``episodes`` tasks of the repetition's evaluation stream, which training never draws."""
+        return EvaluateConfig(
+            env=config.env, episodes=episodes, seed=seed, env_options=dict(config.task_options)
+        )
+
+    snapshots = score_snapshots(result.snapshots, result.task, held_out(config.snapshot_tasks))
+    test = evaluate(result.learner.table, result.task, held_out(config.test_episodes))
     meta = {"condition": condition, "rep": rep, "seed": seed, "env": config.env}
     return RepetitionRecord(
         condition=condition,

@@ -384,15 +384,24 @@ MIN_FRAMES = 3
 """Fewer frames than this is no demonstration (and most likely a truncated export)."""
 
 
-def mocap_columns(task_name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The required and the optional columns of ``task_name``'s motion-capture CSV."""
+def _point_columns(points: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(f"{point}_{axis}" for point in points for axis in "xyz")
+
+
+def _mocap_task(task_name: str) -> Any:
+    """The task, refused in one line when it has no motion-capture format."""
     from teachrl.tasks import get_task
 
     task = get_task(task_name)
     if not task.mocap_points:
         raise UserError(f"task {task_name!r} has no motion-capture format; record demos instead")
-    points = tuple(f"{point}_{axis}" for point in task.mocap_points for axis in "xyz")
-    return ("time", *points), tuple(task.mocap_flags)
+    return task
+
+
+def mocap_columns(task_name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The required and the optional columns of ``task_name``'s motion-capture CSV."""
+    task = _mocap_task(task_name)
+    return ("time", *_point_columns(tuple(task.mocap_points))), tuple(task.mocap_flags)
 
 
 def _optional(columns: tuple[str, ...]) -> str:
@@ -438,7 +447,7 @@ def _read_rows(
 def _parse_table(path: Path, points: tuple[str, ...], flags: tuple[str, ...]) -> TrackedMotion:
     """The times, tracked points and 0/1 flag columns of a motion-capture CSV."""
     name = path.name
-    position_columns = tuple(f"{point}_{axis}" for point in points for axis in "xyz")
+    position_columns = _point_columns(points)
     header, rows = _read_rows(path, ("time", *position_columns), flags)
     index = {c: header.index(c) for c in header}
     present = [flag for flag in flags if flag in index]
@@ -496,10 +505,7 @@ def load_mocap_csv(path: str | Path, task_name: str = "pickplace") -> Trace:
             finite numbers, time that does not advance, too few frames, or a file that is not
             a readable CSV; or naming a task without a motion-capture format.
     """
-    from teachrl.tasks import get_task
-
-    task = get_task(task_name)
-    mocap_columns(task_name)  # refuses a task without the format
+    task = _mocap_task(task_name)
     path = Path(path).absolute()  # Minari doubles a relative data path
     motion = _parse_table(path, tuple(task.mocap_points), tuple(task.mocap_flags))
     return task.from_mocap(replace(motion, meta={"file": path.name}))
