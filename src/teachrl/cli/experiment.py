@@ -251,8 +251,6 @@ def peers_command(
         raise UserError(str(exc)) from None
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    peers.prepare(config)
-    jobs = peers.jobs_of(config)
     progress = Progress(
         TextColumn("[bold]methods"),
         BarColumn(),
@@ -263,10 +261,12 @@ def peers_command(
         transient=True,
     )
     with progress:
-        task_id = progress.add_task("methods", total=len(jobs), info="")
-        for done, (method, rep) in enumerate(peers.run_jobs(config), 1):
-            progress.update(task_id, completed=done, info=f"{method} #{rep} done")
-    results = peers.write_report(config)
+        task_id = progress.add_task("methods", total=None, info="")
+
+        def on_job(done: int, total: int, method: str, rep: int) -> None:
+            progress.update(task_id, completed=done, total=total, info=f"{method} #{rep} done")
+
+        results = peers.run_peers(config, on_job)
     typer.echo(peers.table_md(results))
     typer.echo(peers.targets_md(results))
     typer.echo(f"report in {config.out / 'report.md'}")

@@ -653,11 +653,16 @@ def run_jobs(config: PeersConfig) -> Iterator[tuple[str, int]]:
                 future.cancel()
 
 
-def run_peers(config: PeersConfig) -> dict[str, Any]:
-    """Run (or resume) the whole comparison and write its report; return ``results.json``."""
+def run_peers(
+    config: PeersConfig, on_job: Callable[[int, int, str, int], None] | None = None
+) -> dict[str, Any]:
+    """Run (or resume) the whole comparison and write its report; return ``results.json``.
+    ``on_job(done, total, method, rep)`` is called as each job finishes (a progress bar)."""
     prepare(config)
-    for _ in run_jobs(config):
-        pass
+    total = len(jobs_of(config))
+    for done, (method, rep) in enumerate(run_jobs(config), 1):
+        if on_job is not None:
+            on_job(done, total, method, rep)
     return write_report(config)
 
 

@@ -171,11 +171,6 @@ def resample(samples: np.ndarray, rate: int, target: int = MODEL_RATE) -> np.nda
     return y[:n_out].astype(np.float32)
 
 
-def to_model_rate(audio: Audio) -> np.ndarray:
-    """The signal resampled to the acoustic model's 16 kHz."""
-    return resample(audio.samples, audio.rate, MODEL_RATE)
-
-
 def write_wav(path: str | Path, samples: np.ndarray, rate: int, channels: int = 1) -> None:
     """Write 16-bit PCM WAV (mono samples are duplicated when ``channels`` > 1); for corpora."""
     data = np.repeat(samples[:, None], channels, axis=1).reshape(-1)

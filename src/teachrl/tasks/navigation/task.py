@@ -15,7 +15,7 @@ from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction
 from teachrl.tasks.base import RulesTask
 from teachrl.tasks.navigation import predicates as P
-from teachrl.tasks.navigation.envs import ANGLES, BEAMS, room_of
+from teachrl.tasks.navigation.envs import ANGLES, BEAMS
 from teachrl.tasks.navigation.rooms import RoomSource, room_source
 
 
@@ -142,11 +142,3 @@ class NavigationTask(RulesTask):
             "room": 0,
             "time": time,
         }
-
-
-def room_in(frame: Frame) -> Any:
-    """The room of a frame (its ground truth), or None when the frame was stored."""
-    try:
-        return room_of(frame["room"])
-    except KeyError:
-        return None
