@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -176,7 +177,12 @@ def frames(
 
 
 def scripted_teacher(
-    playwright: Any, tmp: Path, episodes: int, speed: float, seed: int
+    playwright: Any,
+    tmp: Path,
+    episodes: int,
+    speed: float,
+    seed: int,
+    keep: Path | None = None,
 ) -> dict[str, Any]:
     """A scripted person at the page: reads the robot's frame from it and clicks the expert's
     command when the robot's last r-action was not the expert's, "good" now and then when it
@@ -234,6 +240,9 @@ def scripted_teacher(
             page.click("#download")
         policy = tmp / "taught.json"
         download.value.save_as(policy)
+        if keep is not None:
+            keep.mkdir(parents=True, exist_ok=True)
+            shutil.copy(policy, keep / f"taught-seed{seed}-{time.strftime('%H%M%S')}.json")
         curve = list(server.worker.curve)
     finally:
         context.close()
@@ -250,6 +259,9 @@ def scripted_teacher(
         "unseen_success": result.success,
         "unseen_incomplete": result.incomplete,
         "unseen_failed": result.failed,
+        "per_episode": [
+            {"success": c["success"], "interventions": c["interventions"]} for c in curve
+        ],
     }
 
 
@@ -268,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=40, help="teacher: episodes taught")
     parser.add_argument("--teacher-speed", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--keep", type=Path, help="teacher: keep the downloaded policy here")
     args = parser.parse_args(argv)
     wanted = set(args.only.split(","))
     from playwright.sync_api import sync_playwright
@@ -311,7 +324,9 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
         if "teacher" in wanted:
-            r = scripted_teacher(playwright, tmp, args.episodes, args.teacher_speed, args.seed)
+            r = scripted_teacher(
+                playwright, tmp, args.episodes, args.teacher_speed, args.seed, args.keep
+            )
             results["teacher"] = r
             print(
                 f"scripted browser teacher, hd-rl-fb on kinematic: {r['episodes_taught']} "

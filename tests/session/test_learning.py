@@ -69,3 +69,24 @@ def test_evaluation_tasks_never_overlap_training_tasks(monkeypatch: pytest.Monke
         assert not set(evaluation_seeds(seed, 100)) & set(
             evaluation_seeds(seed, 100, SNAPSHOT_STREAM)
         )
+
+
+def test_greedy_policy_gives_up_a_generalized_rule_that_gets_it_nowhere() -> None:
+    """After 20 episodes many test r-states were never tried and the greedy policy acts on the
+    generalized rule there; where its best r-action leaves the hand standing (resting on the
+    block, pushing against the workspace's edge) or brings it back, the next one is taken
+    (``LoopConfig.rule_escape``) instead of repeating it until the time limit."""
+    result = learn(LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=1))
+    scores = {
+        escape: evaluate(
+            result.learner.table,
+            result.task,
+            EvaluateConfig(episodes=100, seed=31, rule_escape=escape),
+            stream=7,
+        )
+        for escape in (False, True)
+    }
+    stuck = [r for r in scores[False].reports if r.outcome != "success" and r.steps >= 100]
+    assert stuck, "the rule never got the greedy policy stuck: the test shows nothing"
+    assert scores[True].success >= scores[False].success + 0.1
+    assert scores[True].success >= 0.95

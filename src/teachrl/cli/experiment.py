@@ -161,6 +161,10 @@ def paper_command(
         float,
         typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
     ] = 5.0,
+    rule_escape: Annotated[
+        bool,
+        typer.Option(help="Tests give up a generalized rule that gets the robot nowhere."),
+    ] = True,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
     ),
@@ -193,6 +197,7 @@ def paper_command(
         demos=demos,
         ask=ask,
         command_margin=command_margin,
+        rule_escape=rule_escape,
         simulation_seconds=simulation_seconds,
         test_episodes=test_episodes,
         teacher_options=parse_options(teacher_option),

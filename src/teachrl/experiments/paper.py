@@ -99,6 +99,9 @@ class PaperConfig:
     command_margin: float = 5.0
     """How strongly a command is taken as the teacher's preference
     (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, the paper's)."""
+    rule_escape: bool = True
+    """In the held-out evaluations, a generalized rule that gets the robot nowhere is given up
+    for the next (:attr:`LoopConfig.rule_escape`; off: repeated until the time limit)."""
     backend: str = "local"
     """Where repetitions run: ``local`` (a process pool) or ``ray`` (a Ray cluster)."""
     address: str | None = None
@@ -138,7 +141,9 @@ class PaperConfig:
         """The teaching loop's settings every repetition learns with."""
         if not 0 <= self.command_margin < float("inf"):
             raise ValueError("command_margin must be a finite number >= 0")
-        return LoopConfig(ask=self.ask, command_margin=self.command_margin)
+        return LoopConfig(
+            ask=self.ask, command_margin=self.command_margin, rule_escape=self.rule_escape
+        )
 
     def identity(self) -> dict[str, Any]:
         """The fields that decide the results (everything but where and how it runs, and how
@@ -215,7 +220,11 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
     def held_out(episodes: int) -> EvaluateConfig:
         """``episodes`` tasks of the repetition's evaluation stream, which training never draws."""
         return EvaluateConfig(
-            env=config.env, episodes=episodes, seed=seed, env_options=dict(config.task_options)
+            env=config.env,
+            episodes=episodes,
+            seed=seed,
+            env_options=dict(config.task_options),
+            rule_escape=config.rule_escape,
         )
 
     snapshots = score_snapshots(result.snapshots, result.task, held_out(config.snapshot_tasks))

@@ -35,6 +35,8 @@ class EvaluateConfig:
     """Seed of the random tasks (drawn from the evaluation stream)."""
     env_options: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments for the environment."""
+    rule_escape: bool = True
+    """Give up a generalized rule that gets the robot nowhere (:attr:`LoopConfig.rule_escape`)."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -93,7 +95,14 @@ def evaluate(
         env = make_env(task, config.env, **config.env_options)
     learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0), table)
     rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, config.seed, 1]))
-    session = TeachingSession(task, env, learner, rng, None, LoopConfig(ask_when_unknown=False))
+    session = TeachingSession(
+        task,
+        env,
+        learner,
+        rng,
+        None,
+        LoopConfig(ask_when_unknown=False, rule_escape=config.rule_escape),
+    )
     reports = []
     try:
         for seed in evaluation_seeds(config.seed, config.episodes, stream):

@@ -63,6 +63,10 @@ class LoopConfig:
     refuse_inapplicable: bool = True
     """Refuse a command the task says cannot apply in the current r-state ("release" while
     carrying the block, mostly a misheard word): it is counted as ``refused``, not executed."""
+    rule_escape: bool = True
+    """Where the greedy policy acts on the generalized rule (an r-state it never tried), the
+    rule's best r-action is given up for the next one when it brought the robot back to that
+    r-state, or left it standing in it: off, it is repeated (a loop until the time limit)."""
     max_raction_steps: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
     command_margin: float = 0.0
@@ -189,6 +193,11 @@ class EpisodeState:
     """The r-action of the last step (what the teacher judges)."""
     last_reward: float = 0.0
     """Its task reward."""
+    decided: tuple[RState, Frame] | None = None
+    """Where the last decision was taken: its r-state and frame."""
+    rule_turns: Counter[RState] = field(default_factory=Counter)
+    """Per r-state acted on by the generalized rule: how many of its ranked r-actions were
+    given up (:attr:`LoopConfig.rule_escape`)."""
 
 
 class TeachingSession:
@@ -412,6 +421,7 @@ class TeachingSession:
         if commanded is not None or not self._continues(s):
             self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
             self._ep.how, self._ep.current, command = self._decide(s, commanded)
+            self._ep.decided = (s, self._ep.frame)
             origin = self._ep.origin = s
         else:
             command = self._instantiate(self._ep.current)
@@ -534,7 +544,8 @@ class TeachingSession:
             # drove into what is ahead): act on what generalizes.
             ranked = self.learner.suggest(s, self._candidates(s))
             if ranked:
-                best = max(ranked, key=lambda a: ranked[a])
+                order = sorted(ranked, key=lambda a: -ranked[a])
+                best = order[self._rule_turn(s) % len(order)]
                 return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
         action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s), restrict=True)
         if action is not None and self.learn:
@@ -562,6 +573,21 @@ class TeachingSession:
                 return "blend", weighted, self._instantiate(weighted)
         how = "greedy" if is_greedy else "explore"
         return how, [(action, 1.0)], self.task.instantiate(action.atom, frame, self.rng)
+
+    def _rule_turn(self, s: RState) -> int:
+        """Which of the generalized rule's ranked r-actions to take in ``s`` now: the best,
+        unless it already failed here in this episode (with :attr:`LoopConfig.rule_escape`):
+        the robot came back to ``s`` (a cycle), or stayed in it without moving (stuck, e.g. a
+        hand resting on the block); then the next one."""
+        turns = self._ep.rule_turns
+        if self.config.rule_escape and s in turns:
+            last = self._ep.decided
+            moving = last is not None and last[0] == s and not _same_frame(last[1], self._ep.frame)
+            if not moving:
+                turns[s] += 1
+        else:
+            turns[s] += 0  # first met here
+        return turns[s]
 
     def _ask(self, s: RState) -> RAction | None:
         if self.teacher is None or not self.config.ask_when_unknown:
@@ -716,3 +742,16 @@ def _control_period(env: gym.Env[Any, Any]) -> float:
             return float(value)
     fps = env.metadata.get("render_fps") or 25
     return 1.0 / float(fps)
+
+
+def _same_frame(a: Frame, b: Frame) -> bool:
+    """Two frames with the same readings: nothing moved in between (the clock, ``time``, and
+    what a task caches under ``_`` keys aside)."""
+
+    def readings(f: Frame) -> list[Any]:
+        return [k for k in f if k != "time" and not str(k).startswith("_")]
+
+    keys = readings(a)
+    if keys != readings(b):
+        return False
+    return all(np.allclose(np.asarray(a[k]), np.asarray(b[k]), atol=1e-6) for k in keys)
