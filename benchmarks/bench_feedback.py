@@ -64,9 +64,9 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int, str, float]) -> Run:
+def run_one(args: tuple[str, int, int, int, int, str, float, bool]) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask, margin = args
+    variant, seed, episodes, every, tasks, ask, margin, escape = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
@@ -81,10 +81,16 @@ def run_one(args: tuple[str, int, int, int, int, str, float]) -> Run:
     )
     successes = [r.success for r in result.episodes]
     judged = snapshot_convergence(
-        score_snapshots(result.snapshots, result.task, EvaluateConfig(episodes=tasks, seed=seed)),
+        score_snapshots(
+            result.snapshots,
+            result.task,
+            EvaluateConfig(episodes=tasks, seed=seed, rule_escape=escape),
+        ),
         THRESHOLD,
     )
-    final = evaluate(result.learner.table, result.task, EvaluateConfig(seed=10_000 + seed))
+    final = evaluate(
+        result.learner.table, result.task, EvaluateConfig(seed=10_000 + seed, rule_escape=escape)
+    )
     interventions = sum(
         v for r in result.episodes for k, v in r.interventions.items() if k != "asked"
     )
@@ -120,6 +126,11 @@ def main() -> None:
     # The experiment's settings (PaperConfig); --ask unseen --command-margin 0 is the paper's.
     parser.add_argument("--ask", default="unruled", choices=ASK_POLICIES)
     parser.add_argument("--command-margin", type=float, default=5.0)
+    parser.add_argument(
+        "--no-rule-escape",
+        action="store_true",
+        help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
+    )
     args = parser.parse_args()
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     jobs = [
@@ -131,6 +142,7 @@ def main() -> None:
             args.snapshot_tasks,
             args.ask,
             args.command_margin,
+            not args.no_rule_escape,
         )
         for seed in seeds
         for variant in VARIANTS

@@ -28,8 +28,8 @@ from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.training import LearnConfig, learn
 
 
-def one(args: tuple[str, str, int, int, int, int]) -> dict[str, Any]:
-    env, condition, demos, episodes, seed, every = args
+def one(args: tuple[str, str, int, int, int, int, bool]) -> dict[str, Any]:
+    env, condition, demos, episodes, seed, every, escape = args
     start = time.perf_counter()
     result = learn(
         LearnConfig(
@@ -42,13 +42,15 @@ def one(args: tuple[str, str, int, int, int, int]) -> dict[str, Any]:
         )
     )
     score = evaluate(
-        result.learner.table, result.task, EvaluateConfig(env=env, episodes=100, seed=1000 + seed)
+        result.learner.table,
+        result.task,
+        EvaluateConfig(env=env, episodes=100, seed=1000 + seed, rule_escape=escape),
     )
     judged = snapshot_convergence(
         score_snapshots(
             result.snapshots,
             result.task,
-            EvaluateConfig(env=env, episodes=SNAPSHOT_TASKS, seed=seed),
+            EvaluateConfig(env=env, episodes=SNAPSHOT_TASKS, seed=seed, rule_escape=escape),
         ),
         THRESHOLD,
     )
@@ -70,9 +72,14 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--demos", type=int, default=5)
     parser.add_argument("--snapshot-every", type=int, default=5)
+    parser.add_argument(
+        "--no-rule-escape",
+        action="store_true",
+        help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
+    )
     args = parser.parse_args()
     jobs = [
-        (args.env, c, args.demos, args.episodes, s, args.snapshot_every)
+        (args.env, c, args.demos, args.episodes, s, args.snapshot_every, not args.no_rule_escape)
         for c in args.conditions.split(",")
         for s in range(args.seeds)
     ]
