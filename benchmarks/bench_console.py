@@ -9,8 +9,9 @@ Prints three figures, each measured in this run:
    the window and over the part of it the robot moved (``navigation``: the same for the
    navigation task's top view);
 3. a scripted browser teacher (Playwright, clicks only) teaching hd-rl-fb on the kinematic
-   simulator, then the downloaded policy's success on 100 unseen tasks (evaluation seeds, never
-   used in training; target >= 95%).
+   simulator for ``--episodes`` episodes (80: about 1.5 minutes of robot time), then the
+   downloaded policy's success on 100 unseen tasks (evaluation seeds, never used in training;
+   target >= 95%); ``--keep DIR`` keeps the policy, the JSON has each episode's interventions.
 
     python benchmarks/bench_console.py            # all three
     python benchmarks/bench_console.py --only latency,frames,navigation
@@ -277,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=15.0, help="frames: measuring window")
     parser.add_argument("--tabs", type=int, default=3)
     parser.add_argument("--speeds", default=f"{TEACHING_SPEED},0.5,1.0", help="frames: speeds")
-    parser.add_argument("--episodes", type=int, default=40, help="teacher: episodes taught")
+    parser.add_argument("--episodes", type=int, default=80, help="teacher: episodes taught")
     parser.add_argument("--teacher-speed", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--keep", type=Path, help="teacher: keep the downloaded policy here")
