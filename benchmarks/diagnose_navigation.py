@@ -1,0 +1,115 @@
+"""Where the room-exit policies fail: r-states of failed test episodes and what seeded them.
+
+Trains ``--conditions`` (default hd-rl and rl) in plain rooms, one run per training seed, tests
+each greedily on the TUNING rooms (evaluation stream 7, never the test stream) and prints, over
+the failed episodes, the r-states the robot spent its steps in, the action it took there, and
+that state's Q-row in the hd-rl table (value, times shown by a demonstration, own updates) next
+to rl's greedy action in the same r-state.
+
+    PYTHONPATH=src .venv/bin/python benchmarks/diagnose_navigation.py --env irsim --seeds 1,2,3
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.session.evaluation import EVALUATION_TAG, EvaluateConfig, evaluation_seeds
+from teachrl.session.loop import LoopConfig, TeachingSession
+from teachrl.session.training import LearnConfig, learn
+from teachrl.tasks import make_env
+
+TUNING_STREAM = 7
+
+
+def failures(table: Any, task: Any, env_name: str, family: str, rooms: int, seed: int):  # type: ignore[no-untyped-def]
+    """(successes, Counter of (r-state, r-action, how) over the steps of failed episodes)."""
+    env = make_env(task, env_name, rooms=family)
+    learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0), table)
+    rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, seed, 1]))
+    session = TeachingSession(task, env, learner, rng, None, LoopConfig(ask_when_unknown=False))
+    steps: Counter[tuple[Any, Any, str]] = Counter()
+    wins = 0
+    try:
+        for s in evaluation_seeds(seed, rooms, TUNING_STREAM):
+            session.begin(s, learn=False, greedy=True)
+            trace = []
+            while not session.done:
+                r = session.step()
+                trace.append((r.rstate, r.raction, r.how))
+            report = session.report()
+            wins += report.success
+            if not report.success:
+                steps.update(trace)
+    finally:
+        env.close()
+    return wins, steps
+
+
+def short(state: Any) -> str:
+    return " ".join(str(a) for a in state if not str(a).startswith("place(in-room"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="irsim")
+    parser.add_argument("--seeds", default="1,2,3")
+    parser.add_argument("--rooms", type=int, default=50)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--families", default="plain,furnished,l-shaped")
+    parser.add_argument("--conditions", default="hd-rl,rl")
+    parser.add_argument("--top", type=int, default=8)
+    args = parser.parse_args()
+    conditions = args.conditions.split(",")
+    for seed in (int(s) for s in args.seeds.split(",")):
+        tables = {}
+        for condition in conditions:
+            result = learn(
+                LearnConfig(
+                    task="navigation",
+                    env=args.env,
+                    condition=condition,
+                    episodes=args.episodes,
+                    seed=seed,
+                    task_options={"rooms": "plain"},
+                )
+            )
+            tables[condition] = (result.learner.table, result.task)
+        for condition in conditions:
+            table, task = tables[condition]
+            shown_states = sum(
+                any(table.entry(s, a).shown for a in table.actions(s)) for s in table.states()
+            )
+            print(f"\n== seed {seed} {condition}: {len(table)} r-states, {shown_states} shown")
+            for family in args.families.split(","):
+                wins, steps = failures(table, task, args.env, family, args.rooms, seed)
+                total = sum(steps.values())
+                print(f"  {family}: {wins}/{args.rooms} exits; {total} steps in failed episodes")
+                by_state: Counter[Any] = Counter()
+                for (s, a, how), n in steps.items():
+                    by_state[s] += n
+                for s, n in by_state.most_common(args.top):
+                    acts = Counter({(a, h): k for (s2, a, h), k in steps.items() if s2 == s})
+                    took = ", ".join(f"{a}[{h}] x{k}" for (a, h), k in acts.most_common(2))
+                    row = " ".join(
+                        f"{a.atom}={table.entry(s, a).q:.1f}/sh{table.entry(s, a).shown}"
+                        f"/up{table.entry(s, a).updates}{'/sug' if table.entry(s, a).suggested else ''}"
+                        for a in table.actions(s)
+                    )
+                    others = []
+                    for other in conditions:
+                        if other == condition:
+                            continue
+                        ot = tables[other][0]
+                        tried = [a for a in ot.actions(s) if not ot.entry(s, a).suggested]
+                        best = max(tried, key=lambda a: ot.q(s, a)).atom if tried else "-"
+                        others.append(f"{other}:{best}")
+                    print(f"    {n:>4} {short(s)} | took {took} | {row} | {' '.join(others)}")
+
+
+if __name__ == "__main__":
+    main()
