@@ -189,10 +189,17 @@ def bench_learning(
     conditions: list[str],
     reps: int = 1,
     test_env: str | None = None,
+    stream: int = 0,
+    rq: dict[str, float] | None = None,
+    families: tuple[str, ...] = FAMILIES,
 ) -> None:
     """hd-rl and rl trained in plain rooms, tested on every family; with ``reps`` > 1, one run
     per training seed ``seed``, ``seed + 1``, ..., each tested on its own unseen rooms (the
-    evaluation stream of its seed), and the mean over runs."""
+    evaluation stream of its seed), and the mean over runs. ``stream`` 7 tests on the tuning
+    rooms (settings are chosen there), 0 on the test rooms; ``rq`` overrides rQ settings."""
+    from dataclasses import replace
+
+    from teachrl.core.rq import RQConfig
     from teachrl.session.evaluation import EvaluateConfig, evaluate
     from teachrl.session.training import LearnConfig, learn
 
@@ -200,6 +207,7 @@ def bench_learning(
     print(
         f"\nlearning in plain rooms on {env}, {episodes} episodes, training seeds {seed}.."
         f"{seed + reps - 1}; tested on {tested_on}, {test} unseen rooms per family and run"
+        f" (evaluation stream {stream}{', tuning' if stream else ', test'}){' ' + str(rq) if rq else ''}"
     )
     print(
         f"{'condition':<8} {'seed':>4} {'family':<12} {'success':>8} {'collisions':>10} "
@@ -207,7 +215,7 @@ def bench_learning(
     )
     for condition in conditions:
         start = time.perf_counter()
-        totals = {f: [0, 0, 0] for f in FAMILIES}
+        totals = {f: [0, 0, 0] for f in families}
         for run_seed in range(seed, seed + reps):
             result = learn(
                 LearnConfig(
@@ -218,15 +226,17 @@ def bench_learning(
                     episodes=episodes,
                     seed=run_seed,
                     task_options={"rooms": "plain"},
+                    rq=replace(RQConfig(), **(rq or {})),
                 )
             )
-            for family in FAMILIES:
+            for family in families:
                 ev = evaluate(
                     result.learner.table,
                     result.task,
                     EvaluateConfig(
                         env=tested_on, episodes=test, seed=run_seed, env_options={"rooms": family}
                     ),
+                    stream=stream,
                 )
                 success = sum(r.success for r in ev.reports)
                 collided = sum(
@@ -263,6 +273,13 @@ def main() -> None:
     parser.add_argument("--conditions", default="hd-rl,rl")
     parser.add_argument("--reps", type=int, default=1, help="training seeds (one run each)")
     parser.add_argument("--test-env", default=None, help="test on this env (default: --env)")
+    parser.add_argument(
+        "--stream", type=int, default=0, help="evaluation stream: 0 test rooms, 7 tuning rooms"
+    )
+    parser.add_argument("--families", default=",".join(FAMILIES), help="families to test on")
+    parser.add_argument(
+        "--rq", default="", help="rQ settings, e.g. try_untried=0.3,epsilon=0.2 (tuning only)"
+    )
     args = parser.parse_args()
     if args.only in (None, "doors"):
         bench_doors(args.scans, args.seed)
@@ -278,6 +295,12 @@ def main() -> None:
             args.conditions.split(","),
             args.reps,
             args.test_env,
+            args.stream,
+            {
+                k: float(v) if "." in v else int(v)
+                for k, v in (kv.split("=") for kv in args.rq.split(",") if kv)
+            },
+            tuple(args.families.split(",")),
         )
 
 

@@ -63,10 +63,14 @@ def main() -> None:
     parser.add_argument("--families", default="plain,furnished,l-shaped")
     parser.add_argument("--conditions", default="hd-rl,rl")
     parser.add_argument("--top", type=int, default=8)
+    parser.add_argument(
+        "--blind-rows", action="store_true", help="print every r-state with no door in sight"
+    )
     args = parser.parse_args()
     conditions = args.conditions.split(",")
     for seed in (int(s) for s in args.seeds.split(",")):
         tables = {}
+        models: dict[str, Any] = {}
         for condition in conditions:
             result = learn(
                 LearnConfig(
@@ -79,13 +83,32 @@ def main() -> None:
                 )
             )
             tables[condition] = (result.learner.table, result.task)
+            models[condition] = result.learner.model
         for condition in conditions:
             table, task = tables[condition]
             shown_states = sum(
                 any(table.entry(s, a).shown for a in table.actions(s)) for s in table.states()
             )
-            print(f"\n== seed {seed} {condition}: {len(table)} r-states, {shown_states} shown")
-            for family in args.families.split(","):
+            model = models[condition]
+            own = {
+                (st, a): c.own.visits for st, row in model._cells.items() for a, c in row.items()
+            }
+            blind = sum(n for (st, _), n in own.items() if not any(
+                x.name == "doors_detected" for x in st))
+            print(
+                f"\n== seed {seed} {condition}: {len(table)} r-states, {shown_states} shown; "
+                f"own r-steps {sum(own.values())}, {blind} of them with no door in sight"
+            )
+            if args.blind_rows:
+                for st in table.states():
+                    if any(x.name == "doors_detected" for x in st):
+                        continue
+                    row = " ".join(
+                        f"{a.atom}={table.entry(st, a).q:.1f}/sh{table.entry(st, a).shown}"
+                        f"/own{own.get((st, a), 0)}" for a in table.actions(st)
+                    )
+                    print(f"    blind: {short(st)} | {row}")
+            for family in [f for f in args.families.split(",") if f]:
                 wins, steps = failures(table, task, args.env, family, args.rooms, seed)
                 total = sum(steps.values())
                 print(f"  {family}: {wins}/{args.rooms} exits; {total} steps in failed episodes")
@@ -97,7 +120,7 @@ def main() -> None:
                     took = ", ".join(f"{a}[{h}] x{k}" for (a, h), k in acts.most_common(2))
                     row = " ".join(
                         f"{a.atom}={table.entry(s, a).q:.1f}/sh{table.entry(s, a).shown}"
-                        f"/up{table.entry(s, a).updates}{'/sug' if table.entry(s, a).suggested else ''}"
+                        f"/own{own.get((s, a), 0)}{'/sug' if table.entry(s, a).suggested else ''}"
                         for a in table.actions(s)
                     )
                     others = []

@@ -49,6 +49,12 @@ class RQConfig:
     explore_new: float = 0.02
     """Probability, in a known r-state, of trying a random primitive action (perhaps a new
     r-action)."""
+    try_untried: float = 0.0
+    """Probability, in a known r-state where some applicable r-action has not been tried yet
+    (only a generalized rule values it), of trying one of those instead of the greedy choice.
+    The greedy policy keeps to what was tried, so without it an r-action that the rule ranks
+    below the tried ones is met only by epsilon, which the robot's early competence (after
+    demonstrations) leaves rare."""
     initial_q: float = 0.0
     """Value of a new cell."""
     demo_replays: int = 2
@@ -86,7 +92,7 @@ class RQConfig:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
         if not 0 < self.demo_alpha <= 1:
             raise ValueError(f"demo_alpha must be in (0, 1], got {self.demo_alpha}")
-        for name in ("epsilon", "epsilon_min", "explore_new"):
+        for name in ("epsilon", "epsilon_min", "explore_new", "try_untried"):
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise ValueError(f"{name} must be in [0, 1], got {value}")
@@ -150,6 +156,10 @@ class RQLearner:
             return max(tried or actions, key=lambda a: row[a])
         if self.config.explore_new and rng.random() < self.config.explore_new:
             return None
+        if self.config.try_untried and rng.random() < self.config.try_untried:
+            untried = [a for a in actions if self.table.entry(state, a).suggested]  # type: ignore[union-attr]
+            if untried:
+                return untried[int(rng.integers(len(untried)))]
         if rng.random() < self.epsilon:
             pool = list(dict.fromkeys([*actions, *candidates]))
             if pool:
