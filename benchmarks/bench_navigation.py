@@ -207,7 +207,8 @@ def bench_learning(
     print(
         f"\nlearning in plain rooms on {env}, {episodes} episodes, training seeds {seed}.."
         f"{seed + reps - 1}; tested on {tested_on}, {test} unseen rooms per family and run"
-        f" (evaluation stream {stream}{', tuning' if stream else ', test'}){' ' + str(rq) if rq else ''}"
+        f" (evaluation stream {stream}, {'tuning' if stream else 'test'} rooms)"
+        + (f" {rq}" if rq else "")
     )
     print(
         f"{'condition':<8} {'seed':>4} {'family':<12} {'success':>8} {'collisions':>10} "

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from teachrl.core.rq import RQConfig, RQLearner
-from teachrl.session.evaluation import EVALUATION_TAG, EvaluateConfig, evaluation_seeds
+from teachrl.session.evaluation import EVALUATION_TAG, evaluation_seeds
 from teachrl.session.loop import LoopConfig, TeachingSession
 from teachrl.session.training import LearnConfig, learn
 from teachrl.tasks import make_env
@@ -93,8 +93,9 @@ def main() -> None:
             own = {
                 (st, a): c.own.visits for st, row in model._cells.items() for a, c in row.items()
             }
-            blind = sum(n for (st, _), n in own.items() if not any(
-                x.name == "doors_detected" for x in st))
+            blind = sum(
+                n for (st, _), n in own.items() if not any(x.name == "doors_detected" for x in st)
+            )
             print(
                 f"\n== seed {seed} {condition}: {len(table)} r-states, {shown_states} shown; "
                 f"own r-steps {sum(own.values())}, {blind} of them with no door in sight"
@@ -105,7 +106,8 @@ def main() -> None:
                         continue
                     row = " ".join(
                         f"{a.atom}={table.entry(st, a).q:.1f}/sh{table.entry(st, a).shown}"
-                        f"/own{own.get((st, a), 0)}" for a in table.actions(st)
+                        f"/own{own.get((st, a), 0)}"
+                        for a in table.actions(st)
                     )
                     print(f"    blind: {short(st)} | {row}")
             for family in [f for f in args.families.split(",") if f]:
@@ -113,7 +115,7 @@ def main() -> None:
                 total = sum(steps.values())
                 print(f"  {family}: {wins}/{args.rooms} exits; {total} steps in failed episodes")
                 by_state: Counter[Any] = Counter()
-                for (s, a, how), n in steps.items():
+                for (s, _a, _how), n in steps.items():
                     by_state[s] += n
                 for s, n in by_state.most_common(args.top):
                     acts = Counter({(a, h): k for (s2, a, h), k in steps.items() if s2 == s})

@@ -55,6 +55,11 @@ class RQConfig:
     The greedy policy keeps to what was tried, so without it an r-action that the rule ranks
     below the tried ones is met only by epsilon, which the robot's early competence (after
     demonstrations) leaves rare."""
+    explore_bonus: float = 0.0
+    """While learning, the greedy pick ranks each r-action by Q + explore_bonus / sqrt(1 + n),
+    n the times the robot itself took it in that r-state (demonstrations do not count): values
+    that differ by less than the noise of a few tries are then each tried until they are told
+    apart, whichever one a demonstration happened to show. 0 ranks by Q alone."""
     initial_q: float = 0.0
     """Value of a new cell."""
     demo_replays: int = 2
@@ -102,6 +107,8 @@ class RQConfig:
             raise ValueError(f"generalize_rate must be in (0, 1], got {self.generalize_rate}")
         if self.planning_sweeps < 0 or self.seed_sweeps < 0 or not 0 < self.planning_rate <= 1:
             raise ValueError("planning sweeps must be >= 0 and planning_rate in (0, 1]")
+        if self.explore_bonus < 0:
+            raise ValueError(f"explore_bonus must be >= 0, got {self.explore_bonus}")
         if self.demo_replays < 0 or self.blend_k < 1:
             raise ValueError("demo_replays must be >= 0 and blend_k >= 1")
 
@@ -164,6 +171,9 @@ class RQLearner:
             pool = list(dict.fromkeys([*actions, *candidates]))
             if pool:
                 return pool[int(rng.integers(len(pool)))]
+        if self.config.explore_bonus and self.model is not None and actions:
+            row, tries, bonus = self.table.row(state), self.model.tries, self.config.explore_bonus
+            return max(actions, key=lambda a: row[a] + bonus / np.sqrt(1 + tries(state, a)))
         best = self.table.best(state, allowed)
         return None if best is None else best[0]
 
