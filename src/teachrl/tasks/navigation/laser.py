@@ -94,6 +94,13 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
     """Every door in a scan: a right discontinuity followed by a left one (no other
     discontinuity between), its jambs a door's width apart.
 
+    Where the space behind a door holds something the laser reaches (the room's own other wing
+    behind a door in an L's cut-away corner), the gap shows two steps on one side (near jamb to
+    that far wall, far wall to open space): the pair of the inner steps is then no door's width
+    apart, and the jambs are one step further out on that side, when every reading between
+    them lies beyond both, the two jambs are no discontinuity apart themselves (both ends of
+    one wall's gap) and less than half the view apart (from inside, a door never fills more).
+
     >>> angles = np.radians(np.arange(-10, 11, 2.0))
     >>> ranges = np.where(np.abs(angles) < 0.1, 20.0, 3.0)
     >>> [round(d.distance, 2) for d in detect_doors(ranges, angles)]
@@ -102,6 +109,7 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
     full_ranges, full_angles = np.asarray(ranges, float), np.asarray(angles, float)
     r, a = _cyclic(full_ranges, full_angles)
     n = len(r)
+    full = n != len(full_ranges)
     rights, lefts = discontinuities(full_ranges, full_angles)
     events = sorted([(int(i), "R") for i in rights] + [(int(i), "L") for i in lefts])
     doors = []
@@ -109,33 +117,108 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
         if kind != "L":
             continue
         i, before = events[k - 1]  # the previous discontinuity (wrapping on a full circle)
-        if before != "R" or (k == 0 and len(r) == len(full_ranges)):
+        if before != "R" or (k == 0 and not full):
             continue
-        jr, jl = i, (j + 1) % n  # the jambs: the near readings on either side of the gap
-        pr = r[jr] * np.array([np.cos(a[jr]), np.sin(a[jr])])
-        pl = r[jl] * np.array([np.cos(a[jl]), np.sin(a[jl])])
-        width = float(np.linalg.norm(pl - pr))
-        if not DOOR_WIDTH[0] <= width <= DOOR_WIDTH[1]:
-            continue
-        gap = r[np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n]
-        depth = float(np.max(gap, initial=0.0))
-        if depth < max(r[jr], r[jl]) + DOOR_DEPTH:
-            continue
-        # The mean of the two angles, taken along the gap (from the right jamb round to the left
-        # one): from inside a doorway the jambs are on opposite sides, and only the gap says
-        # whether the door is ahead or behind.
-        arc = (a[jl] - a[jr]) % (2 * np.pi)
-        mean = (a[jr] + arc / 2 + np.pi) % (2 * np.pi) - np.pi
-        doors.append(
-            DetectedDoor(
-                float(mean),
-                float((r[jr] + r[jl]) / 2),
-                (float(pr[0]), float(pr[1])),
-                (float(pl[0]), float(pl[1])),
-                depth,
-            )
-        )
+        door = _door(r, a, i, (j + 1) % n)
+        if door is None:  # a far wall behind part of the gap: one more step on a side
+            m = len(events)
+            options = []
+            if (full or k + 1 < m) and events[(k + 1) % m][1] == "L":
+                options.append((k - 1, k + 1))
+            if (full or k > 1) and events[(k - 2) % m][1] == "R":
+                options.append((k - 2, k))
+                if (k - 2, k + 1) not in options and (k - 1, k + 1) in options:
+                    options.append((k - 2, k + 1))
+            for first, last in options:
+                jr, jl = events[first % m][0], (events[last % m][0] + 1) % n
+                inner = r[np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n]
+                near, far = sorted((r[jr], r[jl]))
+                arc = (a[jl] - a[jr]) % (2 * np.pi)
+                if (
+                    arc < np.pi
+                    and inner.size
+                    and inner.min() > far + JUMP
+                    and far - near <= JUMP + JUMP_SLOPE * near
+                    and _beyond(r, a, jr, jl) > BEHIND
+                    and _one_wall(r, a, jr, jl)
+                ):
+                    door = _door(r, a, jr, jl)
+                    if door is not None:
+                        break
+        if door is not None:
+            doors.append(door)
     return doors
+
+
+BEHIND = 0.4
+"""How far (m) every reading through a door must lie beyond the line of its jambs when the gap
+shows a far wall: the room's own wall behind a door is outside the room, a piece of furniture
+in front of the wall is inside."""
+
+
+def _beyond(r: np.ndarray, a: np.ndarray, jr: int, jl: int) -> float:
+    """The least distance (m) by which the readings between jambs ``jr`` and ``jl`` lie beyond
+    the line through the two jamb points (negative: in front of it, on the robot's side)."""
+    n = len(r)
+    idx = np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n
+    pr = r[jr] * np.array([np.cos(a[jr]), np.sin(a[jr])])
+    pl = r[jl] * np.array([np.cos(a[jl]), np.sin(a[jl])])
+    d = pl - pr
+    normal = np.array([d[1], -d[0]]) / max(float(np.hypot(*d)), 1e-9)
+    if normal @ pr < 0:  # point it away from the robot
+        normal = -normal
+    points = np.stack([r[idx] * np.cos(a[idx]), r[idx] * np.sin(a[idx])], axis=1)
+    return float(np.min((points - pr) @ normal))
+
+
+WALL_BEAMS = 3
+"""Beams beside each jamb that must lie on the line of the two jambs (one wall, broken by the
+door) when the gap shows a far wall."""
+WALL_OFF = 0.12
+"""How far (m) those beams may lie off that line."""
+
+
+def _one_wall(r: np.ndarray, a: np.ndarray, jr: int, jl: int) -> bool:
+    """Whether the readings just outside both jambs lie on the line through the jamb points:
+    both jambs end one straight wall, as a door's do (two pieces of furniture framing a view
+    of the wall seldom line up so)."""
+    n = len(r)
+    pr = r[jr] * np.array([np.cos(a[jr]), np.sin(a[jr])])
+    pl = r[jl] * np.array([np.cos(a[jl]), np.sin(a[jl])])
+    d = (pl - pr) / max(float(np.hypot(*(pl - pr))), 1e-9)
+    idx = np.concatenate(
+        [np.arange(jr - WALL_BEAMS, jr) % n, np.arange(jl + 1, jl + 1 + WALL_BEAMS) % n]
+    )
+    points = np.stack([r[idx] * np.cos(a[idx]), r[idx] * np.sin(a[idx])], axis=1)
+    off = (points - pr) @ np.array([-d[1], d[0]])
+    return bool(np.all(np.abs(off) < WALL_OFF))
+
+
+def _door(r: np.ndarray, a: np.ndarray, jr: int, jl: int) -> DetectedDoor | None:
+    """The door between jamb beams ``jr`` and ``jl`` (the near readings either side of the
+    gap), or None when the jambs are no door's width apart or the gap opens onto nothing far."""
+    n = len(r)
+    pr = r[jr] * np.array([np.cos(a[jr]), np.sin(a[jr])])
+    pl = r[jl] * np.array([np.cos(a[jl]), np.sin(a[jl])])
+    width = float(np.linalg.norm(pl - pr))
+    if not DOOR_WIDTH[0] <= width <= DOOR_WIDTH[1]:
+        return None
+    gap = r[np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n]
+    depth = float(np.max(gap, initial=0.0))
+    if depth < max(r[jr], r[jl]) + DOOR_DEPTH:
+        return None
+    # The mean of the two angles, taken along the gap (from the right jamb round to the left
+    # one): from inside a doorway the jambs are on opposite sides, and only the gap says
+    # whether the door is ahead or behind.
+    arc = (a[jl] - a[jr]) % (2 * np.pi)
+    mean = (a[jr] + arc / 2 + np.pi) % (2 * np.pi) - np.pi
+    return DetectedDoor(
+        float(mean),
+        float((r[jr] + r[jl]) / 2),
+        (float(pr[0]), float(pr[1])),
+        (float(pl[0]), float(pl[1])),
+        depth,
+    )
 
 
 def open_arc(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> float:
