@@ -89,6 +89,34 @@ def test_a_door_is_a_right_then_a_left_discontinuity() -> None:
     )
 
 
+def test_a_door_with_the_rooms_own_wing_behind_part_of_its_gap_is_a_door() -> None:
+    # An L (x 0-10, y 0-8, the corner x > 5, y > 4 cut away) with its door in the cut-away
+    # corner's lower wall (x 7-8.2 at y = 4); the robot at (9.5, 1.5). Through the gap's left
+    # part the laser meets the outside of the other wing's wall (x = 5), through its right part
+    # nothing: two drops on the left side, and the door's jambs are the outer steps.
+    outline = [(8.2, 4), (10, 4), (10, 0), (0, 0), (0, 8), (5, 8), (5, 4), (7, 4)]
+    walls = [
+        ((x0 - 9.5, y0 - 1.5), (x1 - 9.5, y1 - 1.5))
+        for (x0, y0), (x1, y1) in itertools.pairwise(outline)
+    ]
+    ranges = _scan(walls)
+    doors = detect_doors(ranges, ANGLES)
+    centre = np.array([7.6 - 9.5, 4 - 1.5])
+    assert any(np.linalg.norm(d.point - centre) < 0.3 for d in doors)
+    (door,) = doors
+    assert abs(door.width - 1.2) < 0.2 and door.depth == RANGE_MAX
+    # Two crates framing a view of the wall and of the door in it are no door: the readings
+    # beside them do not continue one straight wall through their corners.
+    room = [((-4, -4), (6, -4)), ((6, -4), (6, 6)), ((6, 6), (4, 6)), ((3, 6), (-4, 6))]
+    room += [((-4, 6), (-4, -4))]
+    crates = []
+    for cx, cy in ((1.55, 2.0), (-0.85, 2.0)):  # two diamonds, 0.35 m from centre to corner
+        corners = [(cx + 0.35, cy), (cx, cy + 0.35), (cx - 0.35, cy), (cx, cy - 0.35)]
+        crates += list(itertools.pairwise([*corners, corners[0]]))
+    found = detect_doors(_scan(room + crates), ANGLES)
+    assert all(np.linalg.norm(d.point - np.array([3.5, 6.0])) < 0.6 for d in found)
+
+
 def test_a_door_half_hidden_by_furniture_is_glimpsed_and_the_way_goes_round() -> None:
     # A door 4 m ahead; a box 1.5 m ahead hides its left half: no door-shaped gap (one jamb is
     # the box's corner, far from the other), but beams escape through it: a glimpse, ahead,
