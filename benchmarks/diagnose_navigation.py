@@ -50,6 +50,37 @@ def failures(table: Any, task: Any, env_name: str, family: str, rooms: int, seed
     return wins, steps
 
 
+def demo_agreement(seeds: list[int], count: int) -> None:
+    """How often the scripted demonstrator's r-steps do what ``way`` says (turn towards a side,
+    forward when ``front``): the demonstrations of ``learn`` for each training seed."""
+    from teachrl.core.demonstrations import tried_episodes
+    from teachrl.session.training import load_or_make_demonstrations
+    from teachrl.tasks import get_task
+
+    task = get_task("navigation", rooms="plain")
+    pairs: Counter[tuple[str, str]] = Counter()
+    steps = 0
+    for seed in seeds:
+        demo_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(4)[0])
+        traces = load_or_make_demonstrations(task, count, demo_rng)
+        for episode in tried_episodes(traces, task, 0.98):
+            for t in episode:
+                way = next(a.args[0] for a in t.rstate if a.name == "way")
+                pairs[(way, str(t.raction.atom))] += t.steps
+                steps += t.steps
+    print(f"\ndemonstrations of seeds {seeds} ({count} each): {steps} steps, by way and action")
+    for (way, action), n in pairs.most_common():
+        agrees = action == f"turn({way})" or (action == "forward" and way == "front")
+        mark = "" if agrees else "against"
+        print(f"  way({way}) {action:<12} {n:>4} steps {n / steps:>6.1%} {mark}")
+    against = sum(
+        n
+        for (w, a), n in pairs.items()
+        if not (a == f"turn({w})" or (a == "forward" and w == "front"))
+    )
+    print(f"  against way: {against} steps ({against / steps:.1%})")
+
+
 def short(state: Any) -> str:
     return " ".join(str(a) for a in state if not str(a).startswith("place(in-room"))
 
@@ -66,7 +97,13 @@ def main() -> None:
     parser.add_argument(
         "--blind-rows", action="store_true", help="print every r-state with no door in sight"
     )
+    parser.add_argument(
+        "--demos", type=int, default=0, help="only tabulate this many demonstrations per seed"
+    )
     args = parser.parse_args()
+    if args.demos:
+        demo_agreement([int(s) for s in args.seeds.split(",")], args.demos)
+        return
     conditions = args.conditions.split(",")
     for seed in (int(s) for s in args.seeds.split(",")):
         tables = {}
