@@ -20,7 +20,9 @@ Prints three tables:
 In the door table, recall(a) is the recall on the doors whose beam through the centre meets
 nothing beyond (they open onto open space), walled(b) the doors found / visible among the others
 (an L's door in a wall of its cut-away corner opens onto the room's own other wing: no jump in
-range to speak of, so no discontinuity pair).
+range to speak of, so no discontinuity pair). ends(c) counts the visible doors whose wall ends
+just outside both jambs are in sight too, and gap(d) those with 15 points along the whole gap
+in sight, with the recall on them: stricter lines of sight than the ground truth's.
 """
 
 from __future__ import annotations
@@ -79,6 +81,27 @@ def visible_doors(room, pose: np.ndarray) -> list[np.ndarray]:  # type: ignore[n
     return found
 
 
+def in_full_sight(room, pose: np.ndarray, centre: np.ndarray) -> tuple[bool, bool]:  # type: ignore[no-untyped-def]
+    """A stricter line of sight to a door: (the wall ends just outside both jambs, on the
+    robot's side, are in sight; 15 points along the whole gap are)."""
+    p = pose[:2]
+    a, b = next(e for e in room.exits if np.allclose((e[0] + e[1]) / 2, centre))
+    u = (b - a) / np.linalg.norm(b - a)
+    n = np.array([-u[1], u[0]])
+    if np.dot(p - centre, n) < 0:
+        n = -n
+
+    def sight(q: np.ndarray, tol: float = 0.05) -> bool:
+        d = q - p
+        dist = float(np.linalg.norm(d))
+        angle = np.array([np.arctan2(d[1], d[0])])
+        return bool(cast_rays(p, angle, room.obstacles, dist)[0] >= dist - tol)
+
+    ends = sight(a - 0.02 * u + 0.06 * n, 0.03) and sight(b + 0.02 * u + 0.06 * n, 0.03)
+    gap = all(sight(a + f * (b - a)) for f in np.linspace(0.02, 0.98, 15))
+    return ends, gap
+
+
 def bench_doors(scans: int, seed: int) -> None:
     """Precision and recall of the door detector on noisy scans, by family: every door-shaped
     gap (:func:`detect_doors`), and the exits among them (gaps onto space the laser does not
@@ -93,11 +116,12 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
     print(f"\n{what} vs ground truth: {scans} noisy scans per family, doors within {WITHIN} m")
     print(
         f"{'family':<12} {'true doors':>10} {'detections':>10} {'precision':>10} {'recall':>8} "
-        f"{'recall(a)':>10} {'walled(b)':>9}"
+        f"{'recall(a)':>10} {'walled(b)':>9} {'ends(c)':>8} {'gap(d)':>12}"
     )
     for family in FAMILIES:
         tp_d = fp = tp_t = fn = 0
         walled = [0, 0]  # visible doors that open onto the room's own walls, and those found
+        ends_seen, gap_seen = [0, 0], [0, 0]
         for _ in range(scans):
             room = generate_room(family, rng)
             low, high = room.bounds()
@@ -131,12 +155,17 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
                 if not opens_onto_open_space(room, pose, t):
                     walled[0] += 1
                     walled[1] += found
+                ends, gap = in_full_sight(room, pose, t)
+                for counter, ok in ((ends_seen, ends), (gap_seen, gap)):
+                    counter[0] += ok
+                    counter[1] += ok and found
         precision = tp_d / max(tp_d + fp, 1)
         recall = tp_t / max(tp_t + fn, 1)
         open_total, open_found = tp_t + fn - walled[0], tp_t - walled[1]
         print(
             f"{family:<12} {tp_t + fn:>10} {tp_d + fp:>10} {precision:>10.1%} {recall:>8.1%} "
-            f"{open_found / max(open_total, 1):>10.1%} {walled[1]:>5}/{walled[0]}"
+            f"{open_found / max(open_total, 1):>10.1%} {walled[1]:>5}/{walled[0]} "
+            f"{ends_seen[0]:>8} {gap_seen[0]:>5} {gap_seen[1] / max(gap_seen[0], 1):>6.1%}"
         )
 
 
