@@ -308,7 +308,7 @@ def main() -> None:
     )
     parser.add_argument("--families", default=",".join(FAMILIES), help="families to test on")
     parser.add_argument(
-        "--rq", default="", help="rQ settings, e.g. try_untried=0.3,epsilon=0.2 (tuning only)"
+        "--rq", default="", help="rQ settings, e.g. epsilon=0.2,planning_sweeps=3 (tuning only)"
     )
     args = parser.parse_args()
     if args.only in (None, "doors"):

@@ -82,32 +82,3 @@ def test_restricted_choice_never_repeats_a_known_inapplicable_action() -> None:
     assert picks == {STAY}
     assert learner.choose(A, rng, greedy=True, candidates=[STAY], restrict=True) == STAY
     assert learner.choose(A, rng, greedy=True, candidates=[], restrict=True) is None
-
-
-def test_exploration_bonus_tries_a_near_tie_the_robot_has_not_tried_itself() -> None:
-    """A demonstrated action slightly ahead is not repeated for ever: the bonus of the robot's
-    own untried alternative wins until the robot has tried it; the greedy policy ignores it."""
-    rng = np.random.default_rng(0)
-    shown = [[Transition(A, GO, 10.0, B, True)]]
-    for bonus, expected in ((0.0, GO), (2.0, STAY)):
-        learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0, explore_bonus=bonus))
-        learner.seed_from_demonstrations(shown)
-        for _ in range(3):  # the robot repeats what it was shown
-            learner.learn(Transition(A, GO, 10.0, B, True))
-        learner.table.set(A, STAY, 9.5)  # valued a little lower, never taken by the robot
-        assert learner.choose(A, rng) == expected
-        assert learner.choose(A, rng, greedy=True) == GO
-    for _ in range(20):  # once the robot's own tries agree with the values, Q decides again
-        learner.learn(Transition(A, STAY, 9.5, B, True))
-        learner.learn(Transition(A, GO, 10.0, B, True))
-    assert learner.choose(A, rng) == GO
-
-
-def test_try_untried_picks_an_action_only_a_rule_valued() -> None:
-    rng = np.random.default_rng(0)
-    learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0, try_untried=1.0))
-    learner.table.set(A, GO, 5.0)
-    learner.table.add_suggested(A, STAY, 1.0)
-    assert learner.choose(A, rng) == STAY
-    assert learner.choose(A, rng, greedy=True) == GO
-    assert RQLearner(RQConfig(epsilon=0.0, explore_new=0.0)).choose(A, rng) is None

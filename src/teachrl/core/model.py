@@ -73,11 +73,6 @@ class RelationalModel:
         cell = self._cells.setdefault(t.rstate, {}).setdefault(t.raction, _Cell())
         (cell.shown if shown else cell.own).add(t)
 
-    def tries(self, state: RState, action: RAction) -> int:
-        """How many times the robot itself took ``action`` in ``state`` (not in demonstrations)."""
-        cell = self._cells.get(state, {}).get(action)
-        return 0 if cell is None else cell.own.visits
-
     def add_user_reward(self, state: RState, action: RAction, reward: float) -> None:
         """Credit (or, negative, take back) a user reward to a cell."""
         cell = self._cells.setdefault(state, {}).setdefault(action, _Cell())

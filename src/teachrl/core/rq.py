@@ -49,17 +49,6 @@ class RQConfig:
     explore_new: float = 0.02
     """Probability, in a known r-state, of trying a random primitive action (perhaps a new
     r-action)."""
-    try_untried: float = 0.0
-    """Probability, in a known r-state where some applicable r-action has not been tried yet
-    (only a generalized rule values it), of trying one of those instead of the greedy choice.
-    The greedy policy keeps to what was tried, so without it an r-action that the rule ranks
-    below the tried ones is met only by epsilon, which the robot's early competence (after
-    demonstrations) leaves rare."""
-    explore_bonus: float = 0.0
-    """While learning, the greedy pick ranks each r-action by Q + explore_bonus / sqrt(1 + n),
-    n the times the robot itself took it in that r-state (demonstrations do not count): values
-    that differ by less than the noise of a few tries are then each tried until they are told
-    apart, whichever one a demonstration happened to show. 0 ranks by Q alone."""
     initial_q: float = 0.0
     """Value of a new cell."""
     demo_replays: int = 2
@@ -97,7 +86,7 @@ class RQConfig:
             raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
         if not 0 < self.demo_alpha <= 1:
             raise ValueError(f"demo_alpha must be in (0, 1], got {self.demo_alpha}")
-        for name in ("epsilon", "epsilon_min", "explore_new", "try_untried"):
+        for name in ("epsilon", "epsilon_min", "explore_new"):
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise ValueError(f"{name} must be in [0, 1], got {value}")
@@ -107,8 +96,6 @@ class RQConfig:
             raise ValueError(f"generalize_rate must be in (0, 1], got {self.generalize_rate}")
         if self.planning_sweeps < 0 or self.seed_sweeps < 0 or not 0 < self.planning_rate <= 1:
             raise ValueError("planning sweeps must be >= 0 and planning_rate in (0, 1]")
-        if self.explore_bonus < 0:
-            raise ValueError(f"explore_bonus must be >= 0, got {self.explore_bonus}")
         if self.demo_replays < 0 or self.blend_k < 1:
             raise ValueError("demo_replays must be >= 0 and blend_k >= 1")
 
@@ -163,17 +150,10 @@ class RQLearner:
             return max(tried or actions, key=lambda a: row[a])
         if self.config.explore_new and rng.random() < self.config.explore_new:
             return None
-        if self.config.try_untried and rng.random() < self.config.try_untried:
-            untried = [a for a in actions if self.table.entry(state, a).suggested]  # type: ignore[union-attr]
-            if untried:
-                return untried[int(rng.integers(len(untried)))]
         if rng.random() < self.epsilon:
             pool = list(dict.fromkeys([*actions, *candidates]))
             if pool:
                 return pool[int(rng.integers(len(pool)))]
-        if self.config.explore_bonus and self.model is not None and actions:
-            row, tries, bonus = self.table.row(state), self.model.tries, self.config.explore_bonus
-            return max(actions, key=lambda a: row[a] + bonus / np.sqrt(1 + tries(state, a)))
         best = self.table.best(state, allowed)
         return None if best is None else best[0]
 
