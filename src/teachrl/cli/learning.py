@@ -422,6 +422,9 @@ def evaluate_command(
     video: Annotated[
         Path | None, typer.Option(help="Record the first episodes to this video (.mp4, .gif).")
     ] = None,
+    rule_escape: Annotated[
+        bool, typer.Option(help="Give up a generalized rule that gets the robot nowhere.")
+    ] = True,
 ) -> None:
     """Evaluate a saved policy on random tasks it never saw."""
     check_output_file(video, "--video")
@@ -431,7 +434,11 @@ def evaluate_command(
     built, env = task_and_env(loaded.name, env, rooms)
     try:
         config = EvaluateConfig(
-            env=env, episodes=episodes, seed=seed, env_options=task_options(loaded.name, rooms)
+            env=env,
+            episodes=episodes,
+            seed=seed,
+            env_options=task_options(loaded.name, rooms),
+            rule_escape=rule_escape,
         )
     except ValueError as exc:
         raise UserError(str(exc)) from None
