@@ -32,6 +32,7 @@ import time
 
 import numpy as np
 
+from teachrl.session.evaluation import EvaluateConfig
 from teachrl.tasks.navigation.envs import (
     ANGLES,
     LASER_ANGLE_STD,
@@ -221,6 +222,7 @@ def bench_learning(
     stream: int = 0,
     rq: dict[str, float] | None = None,
     families: tuple[str, ...] = FAMILIES,
+    loop_escape: int = EvaluateConfig.loop_escape,
 ) -> None:
     """hd-rl and rl trained in plain rooms, tested on every family; with ``reps`` > 1, one run
     per training seed ``seed``, ``seed + 1``, ..., each tested on its own unseen rooms (the
@@ -229,7 +231,7 @@ def bench_learning(
     from dataclasses import replace
 
     from teachrl.core.rq import RQConfig
-    from teachrl.session.evaluation import EvaluateConfig, evaluate
+    from teachrl.session.evaluation import evaluate
     from teachrl.session.training import LearnConfig, learn
 
     tested_on = test_env or env
@@ -264,7 +266,11 @@ def bench_learning(
                     result.learner.table,
                     result.task,
                     EvaluateConfig(
-                        env=tested_on, episodes=test, seed=run_seed, env_options={"rooms": family}
+                        env=tested_on,
+                        episodes=test,
+                        seed=run_seed,
+                        env_options={"rooms": family},
+                        loop_escape=loop_escape,
                     ),
                     stream=stream,
                 )
@@ -308,6 +314,12 @@ def main() -> None:
     )
     parser.add_argument("--families", default=",".join(FAMILIES), help="families to test on")
     parser.add_argument(
+        "--loop-escape",
+        type=int,
+        default=EvaluateConfig.loop_escape,
+        help="tests: entries into one r-state before its next-best r-action (0: off)",
+    )
+    parser.add_argument(
         "--rq", default="", help="rQ settings, e.g. epsilon=0.2,planning_sweeps=3 (tuning only)"
     )
     args = parser.parse_args()
@@ -331,6 +343,7 @@ def main() -> None:
                 for k, v in (kv.split("=") for kv in args.rq.split(",") if kv)
             },
             tuple(args.families.split(",")),
+            args.loop_escape,
         )
 
 

@@ -90,3 +90,22 @@ def test_greedy_policy_gives_up_a_generalized_rule_that_gets_it_nowhere() -> Non
     assert stuck, "the rule never got the greedy policy stuck: the test shows nothing"
     assert scores[True].success >= scores[False].success + 0.1
     assert scores[True].success >= 0.95
+
+
+def test_greedy_policy_breaks_a_loop_between_learned_r_states() -> None:
+    """RL from scratch after 40 episodes has learned, in some r-states, moves that undo each
+    other; coming into one r-state a ninth time the policy takes its next-best r-action there
+    (``LoopConfig.loop_escape``) instead of going round until the time limit."""
+    result = learn(LearnConfig(condition="rl", episodes=40, seed=103))
+    scores = {
+        escape: evaluate(
+            result.learner.table,
+            result.task,
+            EvaluateConfig(episodes=100, seed=103, loop_escape=escape),
+            stream=7,
+        )
+        for escape in (0, 8)
+    }
+    assert scores[8].success >= scores[0].success + 0.1, (scores[0].success, scores[8].success)
+    with pytest.raises(ValueError):
+        EvaluateConfig(loop_escape=-1)

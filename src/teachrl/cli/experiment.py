@@ -165,6 +165,12 @@ def paper_command(
         bool,
         typer.Option(help="Tests give up a generalized rule that gets the robot nowhere."),
     ] = True,
+    loop_escape: Annotated[
+        int,
+        typer.Option(
+            help="Tests: entries into one r-state before its next-best r-action (0: off)."
+        ),
+    ] = 8,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
     ),
@@ -198,6 +204,7 @@ def paper_command(
         ask=ask,
         command_margin=command_margin,
         rule_escape=rule_escape,
+        loop_escape=loop_escape,
         simulation_seconds=simulation_seconds,
         test_episodes=test_episodes,
         teacher_options=parse_options(teacher_option),

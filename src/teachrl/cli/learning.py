@@ -425,6 +425,9 @@ def evaluate_command(
     rule_escape: Annotated[
         bool, typer.Option(help="Give up a generalized rule that gets the robot nowhere.")
     ] = True,
+    loop_escape: Annotated[
+        int, typer.Option(help="Entries into one r-state before its next-best r-action (0: off).")
+    ] = 8,
 ) -> None:
     """Evaluate a saved policy on random tasks it never saw."""
     check_output_file(video, "--video")
@@ -439,6 +442,7 @@ def evaluate_command(
             seed=seed,
             env_options=task_options(loaded.name, rooms),
             rule_escape=rule_escape,
+            loop_escape=loop_escape,
         )
     except ValueError as exc:
         raise UserError(str(exc)) from None

@@ -102,6 +102,9 @@ class PaperConfig:
     rule_escape: bool = True
     """In the held-out evaluations, a generalized rule that gets the robot nowhere is given up
     for the next (:attr:`LoopConfig.rule_escape`; off: repeated until the time limit)."""
+    loop_escape: int = LoopConfig.loop_escape
+    """In the held-out evaluations, entries into one r-state before the policy tries its
+    next-best r-action there (:attr:`LoopConfig.loop_escape`; 0: never)."""
     backend: str = "local"
     """Where repetitions run: ``local`` (a process pool) or ``ray`` (a Ray cluster)."""
     address: str | None = None
@@ -127,6 +130,8 @@ class PaperConfig:
             raise ValueError("window must be >= 1 and threshold in (0, 1]")
         if self.workers < 1:
             raise ValueError("workers must be >= 1")
+        if self.loop_escape < 0:
+            raise ValueError("loop_escape must be >= 0 (0: off)")
         if not self.conditions:
             raise ValueError("conditions must not be empty")
         for name in self.conditions:
@@ -142,7 +147,10 @@ class PaperConfig:
         if not 0 <= self.command_margin < float("inf"):
             raise ValueError("command_margin must be a finite number >= 0")
         return LoopConfig(
-            ask=self.ask, command_margin=self.command_margin, rule_escape=self.rule_escape
+            ask=self.ask,
+            command_margin=self.command_margin,
+            rule_escape=self.rule_escape,
+            loop_escape=self.loop_escape,
         )
 
     def identity(self) -> dict[str, Any]:
@@ -225,6 +233,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
             seed=seed,
             env_options=dict(config.task_options),
             rule_escape=config.rule_escape,
+            loop_escape=config.loop_escape,
         )
 
     snapshots = score_snapshots(result.snapshots, result.task, held_out(config.snapshot_tasks))

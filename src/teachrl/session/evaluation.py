@@ -37,10 +37,15 @@ class EvaluateConfig:
     """Keyword arguments for the environment."""
     rule_escape: bool = True
     """Give up a generalized rule that gets the robot nowhere (:attr:`LoopConfig.rule_escape`)."""
+    loop_escape: int = LoopConfig.loop_escape
+    """Entries into one r-state before the policy tries its next-best r-action there
+    (:attr:`LoopConfig.loop_escape`; 0: never)."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ValueError("episodes must be >= 1")
+        if self.loop_escape < 0:
+            raise ValueError("loop_escape must be >= 0 (0: off)")
 
 
 @dataclass
@@ -101,7 +106,11 @@ def evaluate(
         learner,
         rng,
         None,
-        LoopConfig(ask_when_unknown=False, rule_escape=config.rule_escape),
+        LoopConfig(
+            ask_when_unknown=False,
+            rule_escape=config.rule_escape,
+            loop_escape=config.loop_escape,
+        ),
     )
     reports = []
     try:

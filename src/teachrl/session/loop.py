@@ -67,6 +67,10 @@ class LoopConfig:
     """Where the greedy policy acts on the generalized rule (an r-state it never tried), the
     rule's best r-action is given up for the next one when it brought the robot back to that
     r-state, or left it standing in it: off, it is repeated (a loop until the time limit)."""
+    loop_escape: int = 8
+    """Where the greedy policy acts on what it learned: after it has come into one r-state this
+    many times in an episode (it is going round in a loop), it takes that r-state's next-best
+    r-action on the next entry, and so on round its ranking; 0: never."""
     max_raction_steps: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
     command_margin: float = 0.0
@@ -195,6 +199,8 @@ class EpisodeState:
     """Its task reward."""
     decided: tuple[RState, Frame] | None = None
     """Where the last decision was taken: its r-state and frame."""
+    entries: Counter[RState] = field(default_factory=Counter)
+    """How many times each r-state was come into (a decision there after one elsewhere)."""
     rule_turns: Counter[RState] = field(default_factory=Counter)
     """Per r-state acted on by the generalized rule: how many of its ranked r-actions were
     given up (:attr:`LoopConfig.rule_escape`)."""
@@ -548,6 +554,8 @@ class TeachingSession:
                 best = order[self._rule_turn(s) % len(order)]
                 return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
         action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s), restrict=True)
+        if action is not None and not self.learn and self.config.loop_escape:
+            action = self._loop_turn(s, action)
         if action is not None and self.learn:
             table.add(s, action)  # an exploratory pick may be new here
         if action is None:  # nothing known here, or a deliberate try outside what was shown
@@ -588,6 +596,21 @@ class TeachingSession:
         else:
             turns[s] += 0  # first met here
         return turns[s]
+
+    def _loop_turn(self, s: RState, action: RAction) -> RAction:
+        """The greedy ``action`` in ``s``, or, once the robot has come into ``s`` more than
+        :attr:`LoopConfig.loop_escape` times this episode, the next r-action of its ranking
+        by value (one further down at every further entry)."""
+        last = self._ep.decided
+        if last is None or last[0] != s:
+            self._ep.entries[s] += 1
+        beyond = self._ep.entries[s] - self.config.loop_escape
+        if beyond <= 0:
+            return action
+        applicable = {c.atom for c in self._candidates(s)}
+        row = {a: v for a, v in self.learner.table.row(s).items() if a.atom in applicable}
+        ranked = sorted(row, key=lambda a: -row[a])
+        return ranked[beyond % len(ranked)] if len(ranked) > 1 else action
 
     def _ask(self, s: RState) -> RAction | None:
         if self.teacher is None or not self.config.ask_when_unknown:
