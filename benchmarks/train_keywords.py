@@ -33,9 +33,18 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.speech.audio import MODEL_RATE, read_wav, resample
+from teachrl.speech.audio import MODEL_RATE, read_wav, resample, speech_bounds
 from teachrl.speech.corpus import synthesize
-from teachrl.speech.keywords import OTHER, WEIGHTS, KeywordModel, centre_span, log_mel
+from teachrl.speech.keywords import (
+    HOP,
+    N_FFT,
+    OTHER,
+    WEIGHTS,
+    WINDOW,
+    KeywordModel,
+    _mel_filters,
+    centre_span,
+)
 from teachrl.speech.real import default_root, load_real
 from teachrl.storage.vocabulary import load_vocabulary
 
@@ -49,7 +58,6 @@ OOV_WORDS = (
     "open", "close", "top", "drop", "shop", "cup", "light", "bright", "town", "round", "lift",
     "laughed", "upward", "sound", "white", "step", "four", "three", "eight", "again", "there",
 )  # fmt: skip
-AUGMENTED_COPIES = 6
 SEED = 14
 
 
@@ -91,39 +99,113 @@ def real_items(root: Path) -> list[dict[str, Any]]:
     return out
 
 
-def augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One augmented copy of a 16 kHz utterance (speed, noise, low-pass)."""
-    r = rng.uniform(0.88, 1.12)
-    n = max(int(len(x) / r), 16)
-    x = np.interp(np.linspace(0, len(x) - 1, n), np.arange(len(x)), x).astype(np.float32)
-    if rng.random() < 0.2:
-        spec = np.fft.rfft(x)
-        spec[int(len(spec) * 4000 / (MODEL_RATE / 2)) :] = 0
-        x = np.fft.irfft(spec, len(x)).astype(np.float32)
-    if rng.random() < 0.7:
-        level = np.sqrt(np.mean(np.sort(x**2)[len(x) // 2 :]) + 1e-12)
-        snr = rng.uniform(5.0, 30.0)
-        noise = rng.normal(0.0, 1.0, len(x))
-        if rng.random() < 0.5:  # pink: 1/f power
-            spec = np.fft.rfft(noise)
-            spec /= np.sqrt(np.maximum(np.arange(len(spec)), 1))
-            noise = np.fft.irfft(spec, len(x))
-        noise *= level / (np.sqrt(np.mean(noise**2)) + 1e-12) * 10 ** (-snr / 20)
-        x = (x + noise).astype(np.float32)
+#: Each real clip's inputs per epoch: itself and this many augmented copies, drawn afresh every
+#: epoch (a synthesized utterance: itself and one copy).
+AUGMENTED_COPIES = 6
+#: Seconds of audio kept around each utterance's centre for augmenting (a slowed-down word
+#: still fills the classifier's one second).
+WIDE_SPAN = 1.5
+
+
+def wide_span(x: np.ndarray) -> np.ndarray | None:
+    """:data:`WIDE_SPAN` seconds centred on the speech as ``keywords.centre_span`` centres it
+    (None: not an isolated word); its middle second is exactly ``centre_span(x)``."""
+    if centre_span(x) is None:
+        return None
+    first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
+    n = round(WIDE_SPAN * MODEL_RATE)
+    start = (first + end) // 2 - n // 2
+    out = np.zeros(n, np.float32)
+    lo, hi = max(start, 0), min(start + n, len(x))
+    out[lo - start : hi - start] = x[lo:hi]
+    return out
+
+
+def torch_log_mel(spans: Any) -> Any:
+    """``keywords.log_mel`` of a batch of one-second spans (B, 16000), in torch."""
+    import torch
+
+    x = torch.cat([spans[:, :1], spans[:, 1:] - 0.97 * spans[:, :-1]], dim=1)
+    frames = x.unfold(1, WINDOW, HOP) * torch.tensor(np.hanning(WINDOW), dtype=torch.float32)
+    spec = torch.fft.rfft(frames, N_FFT).abs() ** 2
+    mel = torch.tensor(_mel_filters(), dtype=torch.float32)
+    feats = torch.log(spec @ mel.T + 1e-10).transpose(1, 2)  # (B, N_MELS, frames)
+    top = feats.amax(dim=(1, 2), keepdim=True)
+    feats = torch.maximum(feats, top - 18.0)
+    mean = feats.mean(dim=(1, 2), keepdim=True)
+    std = feats.std(dim=(1, 2), keepdim=True, unbiased=False)
+    return (feats - mean) / (std + 1e-6)
+
+
+def augment_batch(wide: Any, g: Any) -> Any:
+    """Augmented one-second spans (B, 16000) of a batch of wide spans: speed 0.88-1.12 (pitch
+    and tempo together), a shift of up to 0.08 s, room reverberation (30%), a 4 kHz low-pass as
+    from an 8 kHz microphone (20%), another utterance of the batch underneath at 10-25 dB below
+    (20%), white or pink noise at 5-30 dB SNR (70%)."""
+    import torch
+
+    b, n = wide.shape
+    out_n = MODEL_RATE
+    u = lambda *shape: torch.rand(*shape, generator=g)  # noqa: E731
+    rate = 0.88 + 0.24 * u(b, 1)
+    shift = torch.floor((u(b, 1) * 2 - 1) * 1280)
+    pos = n // 2 + (torch.arange(out_n)[None, :] - out_n // 2 + shift) * rate
+    lo = torch.floor(pos).long().clamp(0, n - 2)
+    frac = (pos - lo).clamp(0, 1)
+    x = wide.gather(1, lo) * (1 - frac) + wide.gather(1, lo + 1) * frac
+    x = torch.where((pos >= 0) & (pos <= n - 1), x, torch.zeros(()))
+
+    def some(p: float) -> Any:  # which inputs of the batch get a step, each with probability p
+        return torch.nonzero(u(b) < p)[:, 0]
+
+    def level(y: Any) -> Any:  # the RMS of the louder half of the 10 ms frames
+        energy = (y**2).reshape(len(y), -1, HOP).mean(dim=2)
+        top = torch.sort(energy, dim=1).values[:, energy.shape[1] // 2 :]
+        return torch.sqrt(top.mean(dim=1, keepdim=True) + 1e-12)
+
+    # Reverberation: the direct sound and an exponentially decaying noise tail, RT60 0.15-0.6 s.
+    k = some(0.3)
+    ir_n, m = 4800, out_n + 4800
+    t = torch.arange(ir_n)[None, :] / MODEL_RATE
+    decay = torch.exp(-6.9 * t / (0.15 + 0.45 * u(len(k), 1)))
+    ir = 0.3 * torch.randn(len(k), ir_n, generator=g) * decay
+    ir[:, 0] = 1.0
+    x[k] = torch.fft.irfft(torch.fft.rfft(x[k], m) * torch.fft.rfft(ir, m), m)[:, :out_n]
+    k = some(0.2)
+    spec = torch.fft.rfft(x[k])
+    spec[:, int(spec.shape[1] * 4000 / (MODEL_RATE / 2)) :] = 0
+    x[k] = torch.fft.irfft(spec, out_n)
+    k = some(0.2)
+    other = torch.roll(x, 1, dims=0)[k]
+    gain = level(x[k]) / (level(other) + 1e-9) * 10 ** (-(10 + 15 * u(len(k), 1)) / 20)
+    x[k] = x[k] + other * gain
+    k = some(0.7)
+    noise = torch.randn(len(k), out_n, generator=g)
+    pink = torch.nonzero(u(len(k)) < 0.5)[:, 0]
+    tilt = torch.sqrt(torch.arange(out_n // 2 + 1).clamp(min=1))
+    noise[pink] = torch.fft.irfft(torch.fft.rfft(noise[pink]) / tilt, out_n)
+    snr = 5 + 25 * u(len(k), 1)
+    noise = noise * level(x[k]) / (noise.pow(2).mean(dim=1, keepdim=True).sqrt() + 1e-12)
+    x[k] = x[k] + noise * 10 ** (-snr / 20)
     return x
 
 
-def features(x: np.ndarray, rng: np.random.Generator | None) -> np.ndarray | None:
-    """The classifier's input for one utterance (None: not an isolated word); with ``rng``, an
-    augmented copy shifted by up to 0.08 s."""
-    if rng is not None:
-        x = augment(x, rng)
-    span = centre_span(x)
-    if span is None:
-        return None
-    if rng is not None:
-        span = np.roll(span, int(rng.integers(-1280, 1281)))
-    return log_mel(span)
+def spec_mask(feats: Any, g: Any) -> Any:
+    """SpecAugment-style masks on a batch of inputs (B, N_MELS, frames): two bands of up to 6
+    mel bands and two stretches of up to 10 frames set to the mean (0), each input 80% of the
+    time."""
+    import torch
+
+    b, m, f = feats.shape
+    keep = torch.ones_like(feats)
+    for size, axis_len, dim in ((6, m, 1), (6, m, 1), (10, f, 2), (10, f, 2)):
+        width = torch.floor(torch.rand(b, 1, generator=g) * (size + 1))
+        start = torch.floor(torch.rand(b, 1, generator=g) * (axis_len - width + 1))
+        idx = torch.arange(axis_len)[None, :]
+        band = ((idx >= start) & (idx < start + width)).float()
+        keep = keep * (1 - (band[:, :, None] if dim == 1 else band[:, None, :]))
+    on = (torch.rand(b, 1, 1, generator=g) < 0.8).float()
+    return feats * (1 - on) + feats * keep * on
 
 
 def build_net(n_classes: int) -> Any:
@@ -152,24 +234,56 @@ def build_net(n_classes: int) -> Any:
     return Net()
 
 
-def train(data: list[tuple[np.ndarray, int, float]], n_classes: int, epochs: int, seed: int) -> Any:
+def prepare(items: list[dict[str, Any]], classes: tuple[str, ...]) -> dict[str, Any]:
+    """The items' wide spans, labels and loss weights as tensors (real clips count 2x the
+    synthesized; items that are not isolated words are left out)."""
+    import torch
+
+    kept = [(it, w) for it in items if (w := wide_span(it["x"])) is not None]
+    wide = torch.tensor(np.stack([w for _, w in kept]))
+    real = torch.tensor([it["real"] for it, _ in kept])
+    lo = (wide.shape[1] - MODEL_RATE) // 2
+    return {
+        "wide": wide,
+        "plain": torch_log_mel(wide[:, lo : lo + MODEL_RATE]),
+        "y": torch.tensor([classes.index(it["label"]) for it, _ in kept]),
+        "w": torch.where(real, 2.0, 1.0),
+        "real": real,
+    }
+
+
+def epoch_inputs(prep: dict[str, Any], g: Any) -> tuple[Any, Any, Any]:
+    """One epoch's inputs: every item as it is, and fresh augmented copies (with masks) of
+    each, :data:`AUGMENTED_COPIES` of a real clip and one of a synthesized utterance."""
+    import torch
+
+    copies = torch.where(prep["real"], AUGMENTED_COPIES, 1)
+    idx = torch.repeat_interleave(torch.arange(len(copies)), copies)
+    feats = [prep["plain"]]
+    for i in range(0, len(idx), 512):
+        spans = augment_batch(prep["wide"][idx[i : i + 512]], g)
+        feats.append(spec_mask(torch_log_mel(spans), g))
+    every = torch.cat([torch.arange(len(copies)), idx])
+    return torch.cat(feats)[:, None], prep["y"][every], prep["w"][every]
+
+
+def train(prep: dict[str, Any], n_classes: int, epochs: int, seed: int) -> Any:
     import torch
     from torch import nn
 
     torch.manual_seed(seed)
     net = build_net(n_classes)
-    x = torch.tensor(np.stack([d[0] for d in data]))[:, None]
-    y = torch.tensor([d[1] for d in data])
-    w = torch.tensor([d[2] for d in data], dtype=torch.float32)
+    g = torch.Generator().manual_seed(seed)
+    n = len(prep["y"]) + int(torch.where(prep["real"], AUGMENTED_COPIES, 1).sum())
     opt = torch.optim.AdamW(net.parameters(), lr=3e-3, weight_decay=1e-3)
-    steps = epochs * ((len(data) + 63) // 64)
+    steps = epochs * ((n + 63) // 64)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=steps)
     loss_fn = nn.CrossEntropyLoss(reduction="none", label_smoothing=0.05)
-    g = torch.Generator().manual_seed(seed)
     for _ in range(epochs):
+        x, y, w = epoch_inputs(prep, g)
         net.train()
-        order = torch.randperm(len(data), generator=g)
-        for i in range(0, len(data), 64):
+        order = torch.randperm(n, generator=g)
+        for i in range(0, n, 64):
             b = order[i : i + 64]
             loss = (loss_fn(net(x[b]), y[b]) * w[b]).sum() / w[b].sum()
             opt.zero_grad()
@@ -198,32 +312,18 @@ def export(net: Any, classes: tuple[str, ...]) -> KeywordModel:
     return KeywordModel(classes, tuple(convs), head)
 
 
-def dataset(
-    items: list[dict[str, Any]], classes: tuple[str, ...], rng: np.random.Generator
-) -> list[tuple[np.ndarray, int, float]]:
-    """Features of the items and their augmented copies (real clips 2x the synthesized)."""
-    out = []
-    for it in items:
-        weight = 2.0 if it["real"] else 1.0
-        copies = AUGMENTED_COPIES if it["real"] else 1
-        for c in range(copies + 1):
-            f = features(it["x"], rng if c else None)
-            if f is not None:
-                out.append((f, classes.index(it["label"]), weight))
-    return out
-
-
 def main() -> None:
     import torch
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=WEIGHTS)
-    parser.add_argument("--epochs", type=int, default=24)
+    parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--folds", type=int, default=0)
     parser.add_argument("--oof", type=Path, default=None)
     parser.add_argument("--fold-dir", type=Path, default=None, help="save each fold's model")
     parser.add_argument("--no-final", action="store_true", help="only the folds")
+    parser.add_argument("--only", type=int, nargs="*", default=None, help="train these folds")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
@@ -236,34 +336,37 @@ def main() -> None:
     print(f"{len(items)} items ({time.perf_counter() - t0:.0f} s to read and synthesize)")
     if args.folds:
         oof: dict[str, dict[str, float]] = {}
-        for k in range(args.folds):
+        for k in range(args.folds) if args.only is None else args.only:
             t1 = time.perf_counter()
             fold = [it for it in items if _voice_key(it["group"]) % args.folds == k]
             rest = [it for it in items if _voice_key(it["group"]) % args.folds != k]
-            net = train(dataset(rest, classes, np.random.default_rng(SEED + k)), len(classes),
-                        args.epochs, SEED + k)  # fmt: skip
+            net = train(prepare(rest, classes), len(classes), args.epochs, SEED + k)
             model = export(net, classes)
             if args.fold_dir:
                 args.fold_dir.mkdir(parents=True, exist_ok=True)
                 model.save(args.fold_dir / f"fold{k}.npz")
-            right = n = 0
+            right = n = real_right = real_n = 0
             for it in fold:
                 p = model.probabilities(it["x"])
                 if p is None:
                     continue
                 oof[it["id"]] = p
-                right += max(p, key=lambda c: p[c]) == it["label"]
-                n += 1
-            print(f"fold {k}: {right}/{n} top-1 right ({time.perf_counter() - t1:.0f} s)")
+                hit = max(p, key=lambda c: p[c]) == it["label"]
+                right, n = right + hit, n + 1
+                real_right, real_n = real_right + hit * it["real"], real_n + it["real"]
+            print(
+                f"fold {k}: {right}/{n} top-1 right, real clips {real_right}/{real_n} "
+                f"({time.perf_counter() - t1:.0f} s)"
+            )
         if args.oof:
             args.oof.write_text(json.dumps(oof))
     if args.no_final:
         return
     t1 = time.perf_counter()
-    data = dataset(items, classes, np.random.default_rng(SEED))
-    net = train(data, len(classes), args.epochs, SEED)
+    prep = prepare(items, classes)
+    net = train(prep, len(classes), args.epochs, SEED)
     export(net, classes).save(args.out)
-    print(f"{len(data)} training inputs; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
+    print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 
 
 if __name__ == "__main__":
