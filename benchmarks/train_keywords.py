@@ -28,6 +28,7 @@ import argparse
 import hashlib
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -159,34 +160,34 @@ def augment_batch(wide: Any, g: Any) -> Any:
         return torch.nonzero(u(b) < p)[:, 0]
 
     def level(y: Any) -> Any:  # the RMS of the louder half of the 10 ms frames
-        energy = (y**2).reshape(len(y), -1, HOP).mean(dim=2)
+        energy = (y**2).reshape(len(y), out_n // HOP, HOP).mean(dim=2)
         top = torch.sort(energy, dim=1).values[:, energy.shape[1] // 2 :]
         return torch.sqrt(top.mean(dim=1, keepdim=True) + 1e-12)
 
     # Reverberation: the direct sound and an exponentially decaying noise tail, RT60 0.15-0.6 s.
-    k = some(0.3)
-    ir_n, m = 4800, out_n + 4800
-    t = torch.arange(ir_n)[None, :] / MODEL_RATE
-    decay = torch.exp(-6.9 * t / (0.15 + 0.45 * u(len(k), 1)))
-    ir = 0.3 * torch.randn(len(k), ir_n, generator=g) * decay
-    ir[:, 0] = 1.0
-    x[k] = torch.fft.irfft(torch.fft.rfft(x[k], m) * torch.fft.rfft(ir, m), m)[:, :out_n]
-    k = some(0.2)
-    spec = torch.fft.rfft(x[k])
-    spec[:, int(spec.shape[1] * 4000 / (MODEL_RATE / 2)) :] = 0
-    x[k] = torch.fft.irfft(spec, out_n)
-    k = some(0.2)
-    other = torch.roll(x, 1, dims=0)[k]
-    gain = level(x[k]) / (level(other) + 1e-9) * 10 ** (-(10 + 15 * u(len(k), 1)) / 20)
-    x[k] = x[k] + other * gain
-    k = some(0.7)
-    noise = torch.randn(len(k), out_n, generator=g)
-    pink = torch.nonzero(u(len(k)) < 0.5)[:, 0]
-    tilt = torch.sqrt(torch.arange(out_n // 2 + 1).clamp(min=1))
-    noise[pink] = torch.fft.irfft(torch.fft.rfft(noise[pink]) / tilt, out_n)
-    snr = 5 + 25 * u(len(k), 1)
-    noise = noise * level(x[k]) / (noise.pow(2).mean(dim=1, keepdim=True).sqrt() + 1e-12)
-    x[k] = x[k] + noise * 10 ** (-snr / 20)
+    if len(k := some(0.3)):
+        ir_n, m = 4800, out_n + 4800
+        t = torch.arange(ir_n)[None, :] / MODEL_RATE
+        decay = torch.exp(-6.9 * t / (0.15 + 0.45 * u(len(k), 1)))
+        ir = 0.3 * torch.randn(len(k), ir_n, generator=g) * decay
+        ir[:, 0] = 1.0
+        x[k] = torch.fft.irfft(torch.fft.rfft(x[k], m) * torch.fft.rfft(ir, m), m)[:, :out_n]
+    if len(k := some(0.2)):
+        spec = torch.fft.rfft(x[k])
+        spec[:, int(spec.shape[1] * 4000 / (MODEL_RATE / 2)) :] = 0
+        x[k] = torch.fft.irfft(spec, out_n)
+    if len(k := some(0.2)):
+        other = torch.roll(x, 1, dims=0)[k]
+        gain = level(x[k]) / (level(other) + 1e-9) * 10 ** (-(10 + 15 * u(len(k), 1)) / 20)
+        x[k] = x[k] + other * gain
+    if len(k := some(0.7)):
+        noise = torch.randn(len(k), out_n, generator=g)
+        if len(pink := torch.nonzero(u(len(k)) < 0.5)[:, 0]):
+            tilt = torch.sqrt(torch.arange(out_n // 2 + 1).clamp(min=1))
+            noise[pink] = torch.fft.irfft(torch.fft.rfft(noise[pink]) / tilt, out_n)
+        snr = 5 + 25 * u(len(k), 1)
+        noise = noise * level(x[k]) / (noise.pow(2).mean(dim=1, keepdim=True).sqrt() + 1e-12)
+        x[k] = x[k] + noise * 10 ** (-snr / 20)
     return x
 
 
@@ -232,6 +233,21 @@ def build_net(n_classes: int) -> Any:
             return self.head(self.drop(h))
 
     return Net()
+
+
+def with_centroids(model: KeywordModel, items: list[dict[str, Any]]) -> KeywordModel:
+    """The model with, per word, the mean direction of its real training clips' embeddings
+    (what ``keywords.KeywordSpeaker`` compares an enrolled speaker's examples against)."""
+    rows = []
+    for word in model.words:
+        units = [
+            h / (np.linalg.norm(h) + 1e-9)
+            for it in items
+            if it["real"] and it["label"] == word and (h := model.embed(it["x"])) is not None
+        ]
+        mean = np.mean(units, axis=0)
+        rows.append(mean / (np.linalg.norm(mean) + 1e-9))
+    return replace(model, centroids=np.stack(rows))
 
 
 def prepare(items: list[dict[str, Any]], classes: tuple[str, ...]) -> dict[str, Any]:
@@ -341,7 +357,7 @@ def main() -> None:
             fold = [it for it in items if _voice_key(it["group"]) % args.folds == k]
             rest = [it for it in items if _voice_key(it["group"]) % args.folds != k]
             net = train(prepare(rest, classes), len(classes), args.epochs, SEED + k)
-            model = export(net, classes)
+            model = with_centroids(export(net, classes), rest)
             if args.fold_dir:
                 args.fold_dir.mkdir(parents=True, exist_ok=True)
                 model.save(args.fold_dir / f"fold{k}.npz")
@@ -365,7 +381,7 @@ def main() -> None:
     t1 = time.perf_counter()
     prep = prepare(items, classes)
     net = train(prep, len(classes), args.epochs, SEED)
-    export(net, classes).save(args.out)
+    with_centroids(export(net, classes), items).save(args.out)
     print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 
 
