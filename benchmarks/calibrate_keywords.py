@@ -27,7 +27,7 @@ import numpy as np
 
 from teachrl.speech.audio import MODEL_RATE, read_wav, resample
 from teachrl.speech.corpus import TUNING_VOICES, build_corpus
-from teachrl.speech.keywords import OTHER, load_model
+from teachrl.speech.keywords import OTHER, KeywordModel, KeywordSpeaker, load_model
 from teachrl.speech.real import default_root, load_real
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
 from teachrl.storage.vocabulary import load_vocabulary
@@ -71,10 +71,62 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
             r = recognizer.recognize_file(path)
             cache[key] = {"best": r.best, "text": r.text, "confidence": r.confidence}
         audio = read_wav(path)
-        probs = model.probabilities(resample(audio.samples, audio.rate, MODEL_RATE))
-        out.append({**cache[key], "truth": truth, "real": real, "probs": probs})
+        h = model.embed(resample(audio.samples, audio.rate, MODEL_RATE))
+        probs = None if h is None else softmax(model, model.scores(h))
+        out.append(
+            {**cache[key], "truth": truth, "real": real, "probs": probs, "h": h, "key": key,
+             "group": group, "model": model}
+        )  # fmt: skip
     args.cache.write_text(json.dumps(cache))
     return out
+
+
+def softmax(model: KeywordModel, z: np.ndarray) -> dict[str, float]:
+    """Class probabilities of class scores."""
+    p = np.exp(z - z.max())
+    p /= p.sum()
+    return dict(zip(model.classes, (float(v) for v in p), strict=True))
+
+
+def heard(
+    row: dict[str, Any], speaker: KeywordSpeaker, t: tuple[float, ...], words: set[str]
+) -> str | None:
+    """What the recognizer accepts for a row once the classifier knows the speaker."""
+    model = row["model"]
+    probs = None if row["h"] is None else softmax(model, model.scores(row["h"], speaker))
+    return decide({**row, "probs": probs}, t, words)
+
+
+def enrolment(
+    rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str], weight: float
+) -> tuple[list[float], int]:
+    """What enrolling the classifier buys the real tuning speakers with 6+ in-vocabulary clips
+    (as ``bench_speech_real.py --enrolment`` does for the held-out ones: enrolled on every other
+    clip in file order, heard on the rest, and back; also their out-of-vocabulary clips heard
+    after enrolment): accepted and right, accepted but wrong, out-of-vocabulary rejected, and
+    how many speakers. pocketsphinx's decodes are those without enrolment."""
+    by_speaker: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["real"]:
+            by_speaker.setdefault(r["group"], []).append(r)
+    said, stray, speakers = [], [], 0
+    for group in by_speaker.values():
+        inside = sorted((r for r in group if r["truth"] is not None), key=lambda r: r["key"])
+        if len(inside) < 6:
+            continue
+        speakers += 1
+        outside = [r for r in group if r["truth"] is None]
+        for half in (0, 1):
+            speaker = KeywordSpeaker(inside[0]["model"].words, weight)
+            for r in inside[half::2]:
+                if r["h"] is not None:
+                    speaker.add(r["truth"], r["h"])
+
+            said += [(heard(r, speaker, t, words), r["truth"]) for r in inside[1 - half :: 2]]
+            stray += [heard(r, speaker, t, words) is None for r in outside]
+    right = float(np.mean([s == t for s, t in said]))
+    wrong = float(np.mean([s not in (None, t) for s, t in said]))
+    return [right, wrong, float(np.mean(stray))], speakers
 
 
 def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | None:
@@ -118,6 +170,14 @@ def main() -> None:
     parser.add_argument("--of", type=int, default=3, help="train_keywords.py --folds")
     parser.add_argument("--top", type=int, default=20, help="how many choices to print")
     parser.add_argument("--all", action="store_true", help="print the whole grid")
+    parser.add_argument(
+        "--enrolment",
+        type=float,
+        nargs=4,
+        default=None,
+        metavar=("ACCEPT", "REJECT", "AGREE", "DISAGREE"),
+        help="at these thresholds, what enrolling the classifier buys, per enrolment weight",
+    )
     args = parser.parse_args()
     data = rows(args)
     model = next(m for m in map(load_model, sorted(args.folds.glob("fold*.npz"))) if m)
@@ -146,6 +206,13 @@ def main() -> None:
     ok = [(t, f) for t, f in table if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]]
     for t, f in sorted(ok, key=lambda tf: -tf[1][0])[: args.top]:
         print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
+    if args.enrolment:
+        for weight in (0.0, 1.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0):
+            f, speakers = enrolment(data, tuple(args.enrolment), words, weight)
+            print(
+                f"enrolment weight {weight:g} ({speakers} speakers): right {f[0]:.1%} wrong "
+                f"{f[1]:.1%}, their OOV clips rejected {f[2]:.1%}"
+            )
     if args.all:
         for t, f in table:
             print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))

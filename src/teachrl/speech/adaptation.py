@@ -39,7 +39,7 @@ import numpy as np
 
 from teachrl.errors import UserError
 from teachrl.speech.sphinx import run_utterance
-from teachrl.storage.speakers import load_speaker, save_speaker
+from teachrl.storage.speakers import OPTIONAL_KEYS, load_speaker, save_speaker
 
 #: pocketsphinx's mixture weights are 8-bit -log values in base 1.0001, shifted by 10 bits.
 _MIXW_SCALE = 1024 * np.log(1.0001)
@@ -440,6 +440,9 @@ class SpeakerAdapter:
         self.statistics = SpeakerStatistics(self.model)
         self._next = self.config.first_after
         self.transforms = 0
+        self.extra: dict[str, np.ndarray] = {}
+        """Other arrays kept in the profile with the statistics (the keyword classifier's
+        examples of the speaker, ``keywords.KeywordSpeaker``)."""
 
     def resume(self) -> Path | None:
         """Take the statistics of ``config.profile`` when the file exists; returns the adapted
@@ -450,6 +453,7 @@ class SpeakerAdapter:
         """
         if self.config.profile is None or (arrays := load_speaker(self.config.profile)) is None:
             return None
+        self.extra = {k: v for k, v in arrays.items() if k in OPTIONAL_KEYS}
         try:
             self.statistics.restore(arrays)
         except ValueError as exc:
@@ -489,7 +493,7 @@ class SpeakerAdapter:
             return None
         self._advance()
         if self.config.profile is not None:
-            save_speaker(self.config.profile, self.statistics.arrays())
+            save_speaker(self.config.profile, {**self.statistics.arrays(), **self.extra})
         return self._write()
 
     def enroll(self, pcm: bytes, phrase: str) -> bool:
@@ -512,7 +516,7 @@ class SpeakerAdapter:
         while self.statistics.utterances >= self._next and not self.settled:
             self._advance()
         if self.config.profile is not None:
-            save_speaker(self.config.profile, self.statistics.arrays())
+            save_speaker(self.config.profile, {**self.statistics.arrays(), **self.extra})
         return self._write()
 
     def means(self) -> np.ndarray:

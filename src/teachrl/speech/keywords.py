@@ -120,38 +120,69 @@ def _pool2(x: np.ndarray) -> np.ndarray:
     return pooled
 
 
+#: How far an enrolled speaker's own examples move the classifier (:class:`KeywordSpeaker`):
+#: the weight of the similarity terms added to a word's score. Chosen on the tuning speakers
+#: (docs/voice.md).
+ENROLMENT_WEIGHT = 0.0
+
+
 @dataclass(frozen=True)
 class KeywordModel:
-    """The trained classifier: its words (:data:`OTHER` last) and its layers' weights
-    (batch normalization folded into the convolutions)."""
+    """The trained classifier: its words (:data:`OTHER` last), its layers' weights (batch
+    normalization folded into the convolutions) and, per word, the mean direction of its real
+    training clips' embeddings (``centroids``, a row per word; what an enrolled speaker's own
+    examples are compared against)."""
 
     classes: tuple[str, ...]
     convs: tuple[tuple[np.ndarray, np.ndarray], ...]
     head: tuple[np.ndarray, np.ndarray]
+    centroids: np.ndarray | None = None
 
     @property
     def words(self) -> tuple[str, ...]:
         """The words it knows (every class but :data:`OTHER`)."""
         return tuple(c for c in self.classes if c != OTHER)
 
-    def logits(self, feats: np.ndarray) -> np.ndarray:
-        """Class scores of one (N_MELS, frames) input."""
+    def embedding(self, feats: np.ndarray) -> np.ndarray:
+        """The pooled output of the last convolution (what the linear layer scores) for one
+        (N_MELS, frames) input."""
         x = feats[None].astype(np.float32)
         for k, (w, b) in enumerate(self.convs):
             x = np.maximum(_conv3(x, w, b), 0.0)
             if k < len(self.convs) - 1:
                 x = _pool2(x)
-        pooled = np.concatenate([x.mean(axis=(1, 2)), x.max(axis=(1, 2))])
-        w, b = self.head
-        return np.asarray(w @ pooled + b, dtype=np.float64)
+        return np.concatenate([x.mean(axis=(1, 2)), x.max(axis=(1, 2))]).astype(np.float64)
 
-    def probabilities(self, samples: np.ndarray) -> dict[str, float] | None:
-        """Each class's probability for 16 kHz audio of one utterance, or None when it is not
-        an isolated word (speech longer than :data:`MAX_SPEECH`)."""
+    def logits(self, feats: np.ndarray) -> np.ndarray:
+        """Class scores of one (N_MELS, frames) input."""
+        return self.scores(self.embedding(feats))
+
+    def scores(self, embedding: np.ndarray, speaker: KeywordSpeaker | None = None) -> np.ndarray:
+        """Class scores of an embedding, moved toward an enrolled speaker's examples."""
+        w, b = self.head
+        z = np.asarray(w @ embedding + b, dtype=np.float64)
+        if speaker is not None:
+            z = z + speaker.shift(self, embedding)
+        return z
+
+    def embed(self, samples: np.ndarray) -> np.ndarray | None:
+        """The embedding of 16 kHz audio of one utterance, or None when it is not an isolated
+        word (speech longer than :data:`MAX_SPEECH`, or nothing to hear)."""
         span = centre_span(samples)
         if span is None or not np.any(span):
             return None
-        z = self.logits(log_mel(span))
+        return self.embedding(log_mel(span))
+
+    def probabilities(
+        self, samples: np.ndarray, speaker: KeywordSpeaker | None = None
+    ) -> dict[str, float] | None:
+        """Each class's probability for 16 kHz audio of one utterance, or None when it is not
+        an isolated word (speech longer than :data:`MAX_SPEECH`); ``speaker``: the enrolled
+        speaker's examples (:class:`KeywordSpeaker`)."""
+        h = self.embed(samples)
+        if h is None:
+            return None
+        z = self.scores(h, speaker)
         p = np.exp(z - z.max())
         p /= p.sum()
         return dict(zip(self.classes, (float(v) for v in p), strict=True))
@@ -164,7 +195,75 @@ class KeywordModel:
             arrays[f"conv{k}_b"] = b.astype(np.float32)
         arrays["head_w"] = self.head[0].astype(np.float32)
         arrays["head_b"] = self.head[1].astype(np.float32)
+        if self.centroids is not None:
+            arrays["centroids"] = self.centroids.astype(np.float32)
         np.savez_compressed(path, **arrays)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    out: np.ndarray = v / (np.linalg.norm(v, axis=-1, keepdims=True) + 1e-9)
+    return out
+
+
+class KeywordSpeaker:
+    """What enrolment taught the classifier of one speaker: per word, the sum of the unit
+    embeddings of the speaker's enrolled clips of it.
+
+    A word the speaker enrolled scores ``weight x (cos(h, own) - cos(h, everyone))`` more,
+    where ``own`` is the mean direction of the speaker's clips of that word and ``everyone``
+    that of all the training speakers' (``KeywordModel.centroids``): an utterance nearer this
+    speaker's way of saying a word than the average way is moved toward that word, one nearer
+    the average is moved away. Words not enrolled, and :data:`OTHER`, are not moved.
+    """
+
+    def __init__(self, words: tuple[str, ...], weight: float = ENROLMENT_WEIGHT) -> None:
+        self.words = words
+        self.weight = weight
+        self.sums: np.ndarray | None = None
+        self.counts = np.zeros(len(words))
+
+    def add(self, word: str, embedding: np.ndarray) -> None:
+        """Add an enrolled clip of ``word`` (a word the classifier does not know is ignored)."""
+        if word not in self.words:
+            return
+        if self.sums is None:
+            self.sums = np.zeros((len(self.words), len(embedding)))
+        i = self.words.index(word)
+        self.sums[i] += _unit(embedding)
+        self.counts[i] += 1
+
+    def shift(self, model: KeywordModel, embedding: np.ndarray) -> np.ndarray:
+        """What to add to each class score of ``model`` for an utterance's embedding."""
+        z = np.zeros(len(model.classes))
+        if self.sums is None or model.centroids is None or not self.weight:
+            return z
+        h = _unit(embedding)
+        for i, word in enumerate(self.words):
+            if self.counts[i] and word in model.classes:
+                k = model.words.index(word)
+                own = float(_unit(self.sums[i]) @ h)
+                z[model.classes.index(word)] = self.weight * (own - float(model.centroids[k] @ h))
+        return z
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The examples as arrays, for a speaker profile."""
+        sums = self.sums if self.sums is not None else np.zeros((len(self.words), 0))
+        return {
+            "keyword_words": np.array(self.words),
+            "keyword_sums": sums,
+            "keyword_counts": self.counts.copy(),
+        }
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Take the examples of a speaker profile (the arrays of :meth:`arrays`)."""
+        words = tuple(str(w) for w in arrays["keyword_words"])
+        sums, counts = np.asarray(arrays["keyword_sums"]), np.asarray(arrays["keyword_counts"])
+        self.sums = np.zeros((len(self.words), sums.shape[1])) if sums.size else None
+        self.counts = np.zeros(len(self.words))
+        for j, word in enumerate(words):
+            if word in self.words and self.sums is not None:
+                self.sums[self.words.index(word)] = sums[j]
+                self.counts[self.words.index(word)] = counts[j]
 
 
 def load_model(path: str | Path = WEIGHTS) -> KeywordModel | None:
@@ -178,4 +277,5 @@ def load_model(path: str | Path = WEIGHTS) -> KeywordModel | None:
             classes=tuple(str(c) for c in z["classes"]),
             convs=tuple((z[f"conv{k}_w"], z[f"conv{k}_b"]) for k in range(n)),
             head=(z["head_w"], z["head_b"]),
+            centroids=z["centroids"].astype(np.float64) if "centroids" in z.files else None,
         )

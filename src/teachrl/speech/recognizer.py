@@ -62,7 +62,13 @@ from teachrl.speech.audio import (
     speech_bounds,
 )
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
-from teachrl.speech.keywords import OTHER, KeywordModel, load_model
+from teachrl.speech.keywords import (
+    ENROLMENT_WEIGHT,
+    OTHER,
+    KeywordModel,
+    KeywordSpeaker,
+    load_model,
+)
 from teachrl.speech.loudness import IntensityConfig, intensity, loudness_dbfs
 from teachrl.speech.phonematch import phones_heard, phrase_distance
 from teachrl.speech.sphinx import add_pronunciations, run_utterance
@@ -254,6 +260,9 @@ class RecognizerConfig:
     keyword_disagree: float = 0.3
     """The classifier's probability of its first choice at which pocketsphinx's choice of
     another phrase is rejected (the best phrase is still reported)."""
+    keyword_enrolment: float = ENROLMENT_WEIGHT
+    """How far an enrolled speaker's own clips move the classifier toward the words they
+    enrolled (``keywords.KeywordSpeaker``; 0: enrolment adapts pocketsphinx alone)."""
     adaptation: AdaptationConfig | None = field(default_factory=AdaptationConfig)
     """Speaker adaptation (``adaptation``): after enough accepted utterances, fit the acoustic
     model to the speaker, unsupervised; None decodes every utterance with the model as shipped."""
@@ -279,8 +288,8 @@ class RecognizerConfig:
             self.keyword_agree,
             self.keyword_disagree,
         )
-        if any(t < 0.0 for t in keyword_thresholds):
-            raise ValueError("the keyword_* thresholds must be >= 0")
+        if any(t < 0.0 for t in (*keyword_thresholds, self.keyword_enrolment)):
+            raise ValueError("the keyword_* thresholds and weight must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -403,12 +412,16 @@ class Recognizer:
             if self._keywords is not None
             else ()
         )
+        # What enrolment taught the classifier of the speaker (kept in the speaker profile).
+        self._keyword_speaker = KeywordSpeaker(self._keyword_words, self.config.keyword_enrolment)
         self._adapter: SpeakerAdapter | None = None
         if self.config.adaptation is not None:
             self._adapter = SpeakerAdapter(ps, self._dictionary(), self.config.adaptation)
             if (means := self._adapter.resume()) is not None:
                 self._means = means  # a returning speaker's profile
                 self._build()
+            if "keyword_sums" in self._adapter.extra:
+                self._keyword_speaker.restore(self._adapter.extra)
         self._lock = threading.Lock()
 
     def _build(self) -> None:
@@ -464,6 +477,9 @@ class Recognizer:
                 self._build()
             if self._adapter is not None:
                 self._adapter.reset()
+            self._keyword_speaker = KeywordSpeaker(
+                self._keyword_words, self.config.keyword_enrolment
+            )
 
     @property
     def adapted(self) -> int:
@@ -633,6 +649,10 @@ class Recognizer:
         if len(x) < MODEL_RATE // 10 or loudness_dbfs(x, MODEL_RATE) < self.config.silence_dbfs:
             return False
         with self._lock:
+            known = self._keywords is not None and phrase in self._keyword_words
+            if known and (h := self._keywords.embed(x)) is not None:  # type: ignore[union-attr]
+                self._keyword_speaker.add(phrase, h)
+                self._adapter.extra = self._keyword_speaker.arrays()
             return self._adapter.enroll(self._decoded_pcm(x), phrase)
 
     def finish_enrolment(self) -> bool:
@@ -759,7 +779,7 @@ class Recognizer:
         of its words in the vocabulary, or not an isolated word)."""
         if self._keywords is None or not self._keyword_words:
             return None
-        return self._keywords.probabilities(x)
+        return self._keywords.probabilities(x, self._keyword_speaker)
 
     def _keyword_check(
         self,

@@ -19,12 +19,17 @@ from teachrl.storage.files import write_bytes_atomic
 
 #: The arrays a profile holds.
 PROFILE_KEYS = ("occupancy", "observed", "utterances", "frames")
+#: Arrays a profile may also hold: the keyword classifier's examples of the speaker from
+#: enrolment (``speech.keywords.KeywordSpeaker``).
+OPTIONAL_KEYS = ("keyword_words", "keyword_sums", "keyword_counts")
 
 
 def save_speaker(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
-    """Write a speaker profile (the arrays of :data:`PROFILE_KEYS`) atomically."""
+    """Write a speaker profile (the arrays of :data:`PROFILE_KEYS`, and those of
+    :data:`OPTIONAL_KEYS` it has) atomically."""
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **{k: arrays[k] for k in PROFILE_KEYS})
+    keys = (*PROFILE_KEYS, *(k for k in OPTIONAL_KEYS if k in arrays))
+    np.savez_compressed(buffer, **{k: arrays[k] for k in keys})
     return write_bytes_atomic(path, buffer.getvalue())
 
 
@@ -48,6 +53,7 @@ def load_speaker(path: str | Path) -> dict[str, np.ndarray] | None:
             raise refused
         with data:
             arrays = {k: data[k] for k in PROFILE_KEYS}
+            arrays.update({k: data[k] for k in OPTIONAL_KEYS if k in data.files})
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         # An empty file is an EOFError, which the CLI would otherwise turn into "Aborted."
         raise refused from None
@@ -65,7 +71,7 @@ def check_profile(arrays: dict[str, np.ndarray], path: str | Path) -> None:
     occupancy, observed = arrays["occupancy"], arrays["observed"]
     utterances, frames = arrays["utterances"], arrays["frames"]
     problem = None
-    if any(a.dtype.kind not in "fiu" for a in arrays.values()):
+    if any(arrays[k].dtype.kind not in "fiu" for k in PROFILE_KEYS):
         problem = "arrays that are not numbers"
     elif occupancy.ndim != 3 or observed.ndim != 4 or observed.shape[:3] != occupancy.shape:
         problem = "statistics of mismatched shapes"
@@ -75,8 +81,26 @@ def check_profile(arrays: dict[str, np.ndarray], path: str | Path) -> None:
         problem = "statistics that are not finite"
     elif (occupancy < 0).any() or utterances < 0 or frames < 0:
         problem = "negative counts"
+    elif any(k in arrays for k in OPTIONAL_KEYS) and not _keyword_examples_ok(arrays):
+        problem = "keyword examples of mismatched shapes"
     if problem is not None:
         raise UserError(
             f"{path}: a damaged speaker profile ({problem}); delete it, or give another "
             "--speaker file"
         )
+
+
+def _keyword_examples_ok(arrays: dict[str, np.ndarray]) -> bool:
+    """Whether a profile's keyword examples (:data:`OPTIONAL_KEYS`) are whole and consistent."""
+    if not all(k in arrays for k in OPTIONAL_KEYS):
+        return False
+    words, sums, counts = (arrays[k] for k in OPTIONAL_KEYS)
+    return (
+        words.ndim == 1
+        and words.dtype.kind == "U"
+        and sums.ndim == 2
+        and counts.shape == words.shape
+        and (sums.shape[0] == len(words) or sums.size == 0)
+        and bool(np.isfinite(sums).all())
+        and bool((counts >= 0).all())
+    )
