@@ -142,7 +142,10 @@ def oov_table(title: str, rows: list[dict[str, Any]], vocabulary: Vocabulary) ->
 
 
 def enrolment_rows(
-    vocabulary: Vocabulary, clips: list[RealClip], min_clips: int = 6
+    vocabulary: Vocabulary,
+    clips: list[RealClip],
+    min_clips: int = 6,
+    config: RecognizerConfig | None = None,
 ) -> list[dict[str, Any]]:
     """For each speaker with at least ``min_clips`` in-vocabulary clips: enrol on half of them
     (every other clip in file order), hear the other half, then the other way round; the
@@ -152,7 +155,7 @@ def enrolment_rows(
     by_speaker: dict[str, list[RealClip]] = defaultdict(list)
     for clip in clips:
         by_speaker[clip.speaker].append(clip)
-    recognizer = Recognizer(vocabulary)
+    recognizer = Recognizer(vocabulary, config)
     out = []
     for speaker, group in sorted(by_speaker.items()):
         if len(group) < min_clips:
@@ -194,6 +197,11 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=None, help="a JSON file of decodes")
     parser.add_argument(
         "--enrolment", action="store_true", help="what enrolment buys (speakers with 6+ clips)"
+    )
+    parser.add_argument(
+        "--enrolment-pocketsphinx-only",
+        action="store_true",
+        help="with --enrolment, also enrolment that adapts pocketsphinx alone (not the classifier)",
     )
     args = parser.parse_args()
     root = args.root or default_root()
@@ -251,11 +259,17 @@ def main() -> None:
         before = decode(
             Recognizer(vocab, base), [c for c in inside if c.speaker in speakers], cache
         )
+        rows = {"no enrolment, each clip alone": before, "after enrolment": after}
+        if args.enrolment_pocketsphinx_only:
+            config = RecognizerConfig(keyword_enrolment=0.0)
+            rows["after enrolment, the classifier not enrolled"] = enrolment_rows(
+                vocab, inside, config=config
+            )
         console.print(
             word_table(
                 f"Enrolment: {len(speakers)} {args.split} speakers with 6+ in-vocabulary clips, "
                 "enrolled on half of their clips, heard on the other half (and back)",
-                {"no enrolment, each clip alone": before, "after enrolment": after},
+                rows,
             )
         )
     if len(stages) > 1:

@@ -65,11 +65,13 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     out = []
     for key, path, truth, group, real in items:
         model = models[fold_of(group, args.of)]
-        if model is None:
+        if model is None and not args.decode_only:
             continue
         if key not in cache:
             r = recognizer.recognize_file(path)
             cache[key] = {"best": r.best, "text": r.text, "confidence": r.confidence}
+        if model is None:
+            continue
         audio = read_wav(path)
         h = model.embed(resample(audio.samples, audio.rate, MODEL_RATE))
         probs = None if h is None else softmax(model, model.scores(h))
@@ -171,6 +173,9 @@ def main() -> None:
     parser.add_argument("--top", type=int, default=20, help="how many choices to print")
     parser.add_argument("--all", action="store_true", help="print the whole grid")
     parser.add_argument(
+        "--decode-only", action="store_true", help="only fill the cache of pocketsphinx decodes"
+    )
+    parser.add_argument(
         "--enrolment",
         type=float,
         nargs=4,
@@ -180,6 +185,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     data = rows(args)
+    if args.decode_only:
+        return
     model = next(m for m in map(load_model, sorted(args.folds.glob("fold*.npz"))) if m)
     words = set(model.words)
     real = [r for r in data if r["real"]]
@@ -207,7 +214,7 @@ def main() -> None:
     for t, f in sorted(ok, key=lambda tf: -tf[1][0])[: args.top]:
         print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
     if args.enrolment:
-        for weight in (0.0, 1.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0):
+        for weight in (0.0, 4.0, 8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 64.0):
             f, speakers = enrolment(data, tuple(args.enrolment), words, weight)
             print(
                 f"enrolment weight {weight:g} ({speakers} speakers): right {f[0]:.1%} wrong "

@@ -51,11 +51,16 @@ def test_enrol_from_recordings_saves_a_profile_that_is_heard_with(
     assert arrays is not None
     learned = int(arrays["utterances"])
     assert n - 2 <= learned <= n and f"enrolled {learned} utterances of 5 phrases" in result.output
+    # The keyword classifier's examples of the speaker are kept too, one per clip.
+    assert list(arrays["keyword_words"])[:5] == ["up", "down", "left", "right", "stop"]
+    assert int(arrays["keyword_counts"].sum()) == n and arrays["keyword_sums"].shape[0] == 7
     # A recognizer started on the profile is adapted from its first word, though the profile
     # holds fewer utterances than the unsupervised schedule's first refit.
     from teachrl.speech.recognizer import make_recognizer
 
-    assert make_recognizer(speaker=profile).adapted >= 1
+    resumed = make_recognizer(speaker=profile)
+    assert resumed.adapted >= 1
+    assert int(resumed._keyword_speaker.counts.sum()) == n
     again = CliRunner().invoke(
         app, ["hear", "--enroll", "--speaker", str(profile), "--enroll-from", str(speaker_dir)]
     )

@@ -12,7 +12,15 @@ import pytest
 from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.speech.audio import MODEL_RATE, read_wav, resample
 from teachrl.speech.corpus import CorpusItem
-from teachrl.speech.keywords import MAX_SPEECH, OTHER, WEIGHTS, centre_span, load_model
+from teachrl.speech.keywords import (
+    MAX_SPEECH,
+    OTHER,
+    WEIGHTS,
+    KeywordModel,
+    KeywordSpeaker,
+    centre_span,
+    load_model,
+)
 from teachrl.speech.real import RealClip, default_root, load_real
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
 
@@ -102,3 +110,44 @@ def test_the_classifier_decides_only_its_words_and_phrases_stay_pocketsphinxs(
     other = Vocabulary([Meaning("good", MeaningKind.QUALIFIER, 10.0)])
     alone = Recognizer(other, RecognizerConfig(adaptation=None))
     assert "keyword" not in alone.recognize_file(clip.path).evidence
+
+
+def _tiny_model() -> KeywordModel:
+    """A random one-convolution classifier of two words, with word centroids."""
+    rng = np.random.default_rng(3)
+    conv = (rng.normal(0, 0.5, (4, 1, 3, 3)).astype(np.float32), np.zeros(4, np.float32))
+    head = (rng.normal(0, 0.5, (3, 8)).astype(np.float32), np.zeros(3, np.float32))
+    centroids = np.abs(rng.normal(size=(2, 8)))
+    centroids /= np.linalg.norm(centroids, axis=1, keepdims=True)
+    return KeywordModel(("up", "down", OTHER), (conv,), head, centroids)
+
+
+def _burst(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    tone = np.sin(np.arange(6000) * rng.uniform(0.05, 0.5)) * rng.normal(1, 0.3, 6000)
+    return np.r_[np.zeros(5000), 0.3 * tone, np.zeros(5000)].astype(np.float32)
+
+
+def test_an_enrolled_speakers_examples_move_the_classifier_toward_their_words() -> None:
+    model = _tiny_model()
+    a, b = _burst(1), _burst(2)
+    ha = model.embed(a)
+    assert ha is not None
+    speaker = KeywordSpeaker(model.words, weight=8.0)
+    speaker.add("up", ha)
+    speaker.add("banana", ha)  # not one of its words: ignored
+    plain, moved = model.probabilities(a), model.probabilities(a, speaker)
+    assert plain is not None and moved is not None
+    # The clip itself is nearer the speaker's "up" than the average "up": moved toward it.
+    assert moved["up"] > plain["up"] + 0.01
+    # Words not enrolled, and "other", keep their scores (only "up" moved).
+    z0, z1 = model.scores(ha), model.scores(ha, speaker)
+    assert np.allclose(z0[1:], z1[1:]) and z1[0] > z0[0]
+    # Weight 0 moves nothing; the examples survive a profile round trip.
+    off = KeywordSpeaker(model.words, weight=0.0)
+    off.add("up", ha)
+    assert model.probabilities(b, off) == model.probabilities(b)
+    again = KeywordSpeaker(model.words, weight=8.0)
+    again.restore(speaker.arrays())
+    assert model.probabilities(b, again) == model.probabilities(b, speaker)
+    assert list(again.counts) == [1.0, 0.0]

@@ -54,3 +54,40 @@ def test_a_damaged_profile_is_refused_on_one_line(tmp_path: Path, write, message
     with pytest.raises(UserError, match=message) as info:
         load_speaker(path)
     assert "\n" not in str(info.value) and "--speaker" in str(info.value)
+
+
+def _examples(**changes: np.ndarray) -> dict[str, np.ndarray]:
+    examples = {
+        "keyword_words": np.array(["up", "down"]),
+        "keyword_sums": np.ones((2, 6)),
+        "keyword_counts": np.array([2.0, 0.0]),
+    }
+    examples.update(changes)
+    return examples
+
+
+def test_a_profile_keeps_the_keyword_examples_of_an_enrolment(tmp_path: Path) -> None:
+    path = save_speaker(tmp_path / "bob.npz", {**_arrays(), **_examples()})
+    loaded = load_speaker(path)
+    assert loaded is not None and list(loaded["keyword_words"]) == ["up", "down"]
+    assert np.array_equal(loaded["keyword_counts"], [2.0, 0.0])
+    plain = load_speaker(save_speaker(tmp_path / "old.npz", _arrays()))
+    assert plain is not None and "keyword_sums" not in plain  # a profile from before
+
+
+@pytest.mark.parametrize(
+    "examples",
+    [
+        _examples(keyword_sums=np.ones((3, 6))),
+        _examples(keyword_counts=np.array([1.0])),
+        _examples(keyword_sums=np.full((2, 6), np.inf)),
+        _examples(keyword_counts=np.array([-1.0, 0.0])),
+        {"keyword_words": np.array(["up"])},
+    ],
+)
+def test_damaged_keyword_examples_are_refused(
+    tmp_path: Path, examples: dict[str, np.ndarray]
+) -> None:
+    path = save_speaker(tmp_path / "bob.npz", {**_arrays(), **examples})
+    with pytest.raises(UserError, match="keyword examples"):
+        load_speaker(path)
