@@ -123,7 +123,7 @@ def _pool2(x: np.ndarray) -> np.ndarray:
 #: How far an enrolled speaker's own examples move the classifier (:class:`KeywordSpeaker`):
 #: the weight of the similarity terms added to a word's score. Chosen on the tuning speakers
 #: (docs/voice.md).
-ENROLMENT_WEIGHT = 0.0
+ENROLMENT_WEIGHT = 24.0
 
 
 @dataclass(frozen=True)

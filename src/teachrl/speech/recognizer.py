@@ -247,11 +247,11 @@ class RecognizerConfig:
     reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
     ``keyword_disagree``). Phrases it does not know, and speech longer than
     ``keywords.MAX_SPEECH``, are pocketsphinx's alone."""
-    keyword_accept: float = 0.5
+    keyword_accept: float = 0.45
     """The classifier's probability of its word at which that word is the result. This and the
     three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
     by a classifier trained without them (``benchmarks/calibrate_keywords.py``, docs/voice.md)."""
-    keyword_reject: float = 0.9
+    keyword_reject: float = 0.5
     """The classifier's probability of ``keywords.OTHER`` at which pocketsphinx's choice of one
     of the classifier's words is rejected."""
     keyword_agree: float = 0.2
