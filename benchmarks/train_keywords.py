@@ -4,22 +4,27 @@ synthesized tuning voices; write ``src/teachrl/data/keywords.npz``.
 Data (never a held-out speaker or voice):
 - every clip of a tuning speaker of ``shared/speech-real`` (``speech.real``): the classifier's
   words (up, down, left, right, stop, forward, backward) as themselves, every other word as
-  ``OTHER``; each clip also in augmented copies (speed 0.88-1.12, a shift of up to 0.08 s,
-  white or pink noise at 5-30 dB SNR, a 4 kHz low-pass as from an 8 kHz microphone);
+  ``OTHER``; each clip also in 6 augmented copies drawn afresh every epoch (``augment_batch``:
+  speed 0.88-1.12, a shift of up to 0.08 s, room reverberation, a 4 kHz low-pass as from an
+  8 kHz microphone, another utterance underneath, white or pink noise at 5-30 dB SNR; then
+  SpecAugment-style masks, ``spec_mask``);
 - espeak-ng voices on the tuning voices' base voices (``corpus.TUNING_VOICES``; none of the
   held-out accents, nor the held-out voices' variants m2, m7, f4) saying the words (32 voices,
   two speeds: "forward" and "backward" have few real clips), the vocabulary's other phrases and
   some 40 words outside it (16 voices, one speed), as ``OTHER``.
 
 A small CNN (four 3x3 convolutions with batch norm, max pooling, mean and max pooled into a
-linear layer), Adam, seeded, on the CPU in one thread (so the weights are the same on every
-run of the same torch). With ``--folds K`` it first trains K models, each without a K-th of the
-tuning speakers and synthesized voices, and writes every tuning item's out-of-fold
-probabilities (``--oof FILE``: what the recognizer's thresholds are chosen on).
+linear layer), AdamW for 30 epochs, seeded, on the CPU in one thread (so the weights are the
+same on every run of the same torch); the model also keeps each word's mean embedding
+direction over the real training clips (``with_centroids``, for enrolment). With ``--folds K``
+it first trains K models, each without a K-th of the tuning speakers and synthesized voices,
+and writes every tuning item's out-of-fold probabilities (``--oof FILE``: what the
+recognizer's thresholds are chosen on).
 
     .venv/bin/python benchmarks/train_keywords.py                      # the shipped weights
     .venv/bin/python benchmarks/train_keywords.py --folds 3 --oof /tmp/kw_oof.json \
         --fold-dir /tmp/kw_folds   # and each fold's model, for calibrate_keywords.py
+    .venv/bin/python benchmarks/train_keywords.py --folds 3 --only 1 2 --no-final ...  # some folds
 """
 
 from __future__ import annotations
