@@ -50,6 +50,7 @@ from teachrl.speech.keywords import (
     KeywordModel,
     _mel_filters,
     centre_span,
+    span_around,
 )
 from teachrl.speech.real import default_root, load_real
 from teachrl.storage.vocabulary import load_vocabulary
@@ -119,12 +120,7 @@ def wide_span(x: np.ndarray) -> np.ndarray | None:
     if centre_span(x) is None:
         return None
     first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
-    n = round(WIDE_SPAN * MODEL_RATE)
-    start = (first + end) // 2 - n // 2
-    out = np.zeros(n, np.float32)
-    lo, hi = max(start, 0), min(start + n, len(x))
-    out[lo - start : hi - start] = x[lo:hi]
-    return out
+    return span_around(x, first, end, WIDE_SPAN)
 
 
 def torch_log_mel(spans: Any) -> Any:

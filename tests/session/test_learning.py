@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from teachrl.core.qtable import QTable
-from teachrl.session.evaluation import EvaluateConfig, evaluate, evaluation_seeds
+from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate, evaluation_seeds
 from teachrl.session.training import LearnConfig, learn
 
 
@@ -71,41 +71,35 @@ def test_evaluation_tasks_never_overlap_training_tasks(monkeypatch: pytest.Monke
         )
 
 
+def _escape_scores(learning: LearnConfig, tests: list[EvaluateConfig]) -> list[Evaluation]:
+    """One run's final policy scored by each test config, on diagnostic stream 7."""
+    result = learn(learning)
+    return [evaluate(result.learner.table, result.task, t, stream=7) for t in tests]
+
+
 def test_greedy_policy_gives_up_a_generalized_rule_that_gets_it_nowhere() -> None:
     """After 20 episodes many test r-states were never tried and the greedy policy acts on the
     generalized rule there; where its best r-action leaves the hand standing (resting on the
     block, pushing against the workspace's edge) or brings it back, the next one is taken
     (``LoopConfig.rule_escape``) instead of repeating it until the time limit."""
-    result = learn(LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=1))
-    scores = {
-        escape: evaluate(
-            result.learner.table,
-            result.task,
-            EvaluateConfig(episodes=100, seed=31, rule_escape=escape),
-            stream=7,
-        )
-        for escape in (False, True)
-    }
-    stuck = [r for r in scores[False].reports if r.outcome != "success" and r.steps >= 100]
+    scores = _escape_scores(
+        LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=1),
+        [EvaluateConfig(episodes=100, seed=31, rule_escape=e) for e in (False, True)],
+    )
+    stuck = [r for r in scores[0].reports if r.outcome != "success" and r.steps >= 100]
     assert stuck, "the rule never got the greedy policy stuck: the test shows nothing"
-    assert scores[True].success >= scores[False].success + 0.1
-    assert scores[True].success >= 0.95
+    assert scores[1].success >= scores[0].success + 0.1
+    assert scores[1].success >= 0.95
 
 
 def test_greedy_policy_breaks_a_loop_between_learned_r_states() -> None:
     """RL from scratch after 40 episodes has learned, in some r-states, moves that undo each
     other; coming into one r-state a ninth time the policy takes its next-best r-action there
     (``LoopConfig.loop_escape``) instead of going round until the time limit."""
-    result = learn(LearnConfig(condition="rl", episodes=40, seed=103))
-    scores = {
-        escape: evaluate(
-            result.learner.table,
-            result.task,
-            EvaluateConfig(episodes=100, seed=103, loop_escape=escape),
-            stream=7,
-        )
-        for escape in (0, 8)
-    }
-    assert scores[8].success >= scores[0].success + 0.1, (scores[0].success, scores[8].success)
+    off, on = _escape_scores(
+        LearnConfig(condition="rl", episodes=40, seed=103),
+        [EvaluateConfig(episodes=100, seed=103, loop_escape=n) for n in (0, 8)],
+    )
+    assert on.success >= off.success + 0.1, (off.success, on.success)
     with pytest.raises(ValueError):
         EvaluateConfig(loop_escape=-1)

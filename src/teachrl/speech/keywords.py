@@ -78,7 +78,13 @@ def centre_span(x: np.ndarray) -> np.ndarray | None:
     first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
     if (end - first) / MODEL_RATE > MAX_SPEECH:
         return None
-    n = round(SPAN * MODEL_RATE)
+    return span_around(x, first, end, SPAN)
+
+
+def span_around(x: np.ndarray, first: int, end: int, seconds: float) -> np.ndarray:
+    """``seconds`` of ``x`` (at the model's rate) centred on the speech between samples
+    ``first`` and ``end``, zero-padded where ``x`` is shorter."""
+    n = round(seconds * MODEL_RATE)
     start = (first + end) // 2 - n // 2
     out = np.zeros(n, np.float32)
     lo, hi = max(start, 0), min(start + n, len(x))
