@@ -164,13 +164,13 @@ def paper_command(
     rule_escape: Annotated[
         bool,
         typer.Option(help="Tests give up a generalized rule that gets the robot nowhere."),
-    ] = True,
+    ] = PaperConfig.rule_escape,
     loop_escape: Annotated[
         int,
         typer.Option(
             help="Tests: entries into one r-state before its next-best r-action (0: off)."
         ),
-    ] = 8,
+    ] = PaperConfig.loop_escape,
     conditions: Annotated[str, typer.Option(help="Comma-separated conditions to run.")] = ",".join(
         DEFAULT_CONDITIONS
     ),

@@ -424,10 +424,10 @@ def evaluate_command(
     ] = None,
     rule_escape: Annotated[
         bool, typer.Option(help="Give up a generalized rule that gets the robot nowhere.")
-    ] = True,
+    ] = EvaluateConfig.rule_escape,
     loop_escape: Annotated[
         int, typer.Option(help="Entries into one r-state before its next-best r-action (0: off).")
-    ] = 8,
+    ] = EvaluateConfig.loop_escape,
 ) -> None:
     """Evaluate a saved policy on random tasks it never saw."""
     check_output_file(video, "--video")

@@ -99,7 +99,7 @@ class PaperConfig:
     command_margin: float = 5.0
     """How strongly a command is taken as the teacher's preference
     (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, the paper's)."""
-    rule_escape: bool = True
+    rule_escape: bool = LoopConfig.rule_escape
     """In the held-out evaluations, a generalized rule that gets the robot nowhere is given up
     for the next (:attr:`LoopConfig.rule_escape`; off: repeated until the time limit)."""
     loop_escape: int = LoopConfig.loop_escape
@@ -130,8 +130,6 @@ class PaperConfig:
             raise ValueError("window must be >= 1 and threshold in (0, 1]")
         if self.workers < 1:
             raise ValueError("workers must be >= 1")
-        if self.loop_escape < 0:
-            raise ValueError("loop_escape must be >= 0 (0: off)")
         if not self.conditions:
             raise ValueError("conditions must not be empty")
         for name in self.conditions:

@@ -35,7 +35,7 @@ class EvaluateConfig:
     """Seed of the random tasks (drawn from the evaluation stream)."""
     env_options: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments for the environment."""
-    rule_escape: bool = True
+    rule_escape: bool = LoopConfig.rule_escape
     """Give up a generalized rule that gets the robot nowhere (:attr:`LoopConfig.rule_escape`)."""
     loop_escape: int = LoopConfig.loop_escape
     """Entries into one r-state before the policy tries its next-best r-action there
@@ -44,8 +44,13 @@ class EvaluateConfig:
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ValueError("episodes must be >= 1")
-        if self.loop_escape < 0:
-            raise ValueError("loop_escape must be >= 0 (0: off)")
+        self.loop_config()  # raises on a bad escape setting
+
+    def loop_config(self) -> LoopConfig:
+        """The teaching loop's settings the policy is tested with: greedy, asking no one."""
+        return LoopConfig(
+            ask_when_unknown=False, rule_escape=self.rule_escape, loop_escape=self.loop_escape
+        )
 
 
 @dataclass
@@ -100,18 +105,7 @@ def evaluate(
         env = make_env(task, config.env, **config.env_options)
     learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0), table)
     rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, config.seed, 1]))
-    session = TeachingSession(
-        task,
-        env,
-        learner,
-        rng,
-        None,
-        LoopConfig(
-            ask_when_unknown=False,
-            rule_escape=config.rule_escape,
-            loop_escape=config.loop_escape,
-        ),
-    )
+    session = TeachingSession(task, env, learner, rng, None, config.loop_config())
     reports = []
     try:
         for seed in evaluation_seeds(config.seed, config.episodes, stream):

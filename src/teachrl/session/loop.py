@@ -89,6 +89,8 @@ class LoopConfig:
             raise ValueError("speed must be in (0, 100]")
         if self.ask not in ASK_POLICIES:
             raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
+        if self.loop_escape < 0:
+            raise ValueError("loop_escape must be >= 0 (0: off)")
 
 
 @dataclass
@@ -550,8 +552,7 @@ class TeachingSession:
             # drove into what is ahead): act on what generalizes.
             ranked = self.learner.suggest(s, self._candidates(s))
             if ranked:
-                order = sorted(ranked, key=lambda a: -ranked[a])
-                best = order[self._rule_turn(s) % len(order)]
+                best = _nth_best(ranked, self._rule_turn(s))
                 return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
         action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s), restrict=True)
         if action is not None and not self.learn and self.config.loop_escape:
@@ -593,9 +594,7 @@ class TeachingSession:
             moving = last is not None and last[0] == s and not _same_frame(last[1], self._ep.frame)
             if not moving:
                 turns[s] += 1
-        else:
-            turns[s] += 0  # first met here
-        return turns[s]
+        return turns.setdefault(s, 0)
 
     def _loop_turn(self, s: RState, action: RAction) -> RAction:
         """The greedy ``action`` in ``s``, or, once the robot has come into ``s`` more than
@@ -609,8 +608,7 @@ class TeachingSession:
             return action
         applicable = {c.atom for c in self._candidates(s)}
         row = {a: v for a, v in self.learner.table.row(s).items() if a.atom in applicable}
-        ranked = sorted(row, key=lambda a: -row[a])
-        return ranked[beyond % len(ranked)] if len(ranked) > 1 else action
+        return _nth_best(row, beyond) if len(row) > 1 else action
 
     def _ask(self, s: RState) -> RAction | None:
         if self.teacher is None or not self.config.ask_when_unknown:
@@ -765,6 +763,13 @@ def _control_period(env: gym.Env[Any, Any]) -> float:
             return float(value)
     fps = env.metadata.get("render_fps") or 25
     return 1.0 / float(fps)
+
+
+def _nth_best(values: dict[RAction, float], n: int) -> RAction:
+    """The ``n``-th r-action by value (0: the best), round the ranking when ``n`` passes its
+    end: what an escape takes once the better ones got the robot nowhere."""
+    ranked = sorted(values, key=lambda a: -values[a])
+    return ranked[n % len(ranked)]
 
 
 def _same_frame(a: Frame, b: Frame) -> bool:
