@@ -81,6 +81,31 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
 
 
 @needs_peers
+def test_a_raised_budget_continues_the_saved_run(tmp_path: Path) -> None:
+    """Resumed with a larger --budget-steps, TQC keeps its checkpoints and its replay buffer,
+    which gets the room of the new budget; any other change is still refused."""
+    import pickle
+
+    out = tmp_path / "peers"
+    assert quick(out, "--methods", "tqc-her").exit_code == 0
+    tqc = out / "checkpoints" / "tqc-her-00"
+    first = {p.name: p.read_text() for p in tqc.glob("0*.json")}
+    result = quick(out, "--methods", "tqc-her", "--budget-steps", "400")
+    assert result.exit_code == 0, result.output
+    points = peers.load_checkpoints(tqc)
+    assert [p["steps"] for p in points] == [100, 200, 400]
+    assert all((tqc / name).read_text() == text for name, text in first.items())
+    with (tqc / "state" / "buffer.pkl").open("rb") as f:
+        buffer = pickle.load(f)
+    assert buffer.buffer_size == 400 and buffer.full and buffer.pos == 0
+    assert not (buffer.observations["observation"][:, 0] == 0).all(axis=1).any()
+    raised = json.loads((out / "experiment.json").read_text())["budget_raised"]
+    assert [(r["from"], r["to"]) for r in raised] == [(200, 400)]
+    lower = quick(out, "--methods", "tqc-her", "--budget-steps", "300")
+    assert lower.exit_code == 2 and "budget_steps=400, not 300" in lower.output
+
+
+@needs_peers
 def test_every_method_is_tested_on_the_same_tasks() -> None:
     """The standard env's reset with a held-out seed poses the adapter's block and goal."""
     from teachrl.session.training import LearnConfig
@@ -146,10 +171,11 @@ def test_the_targets_follow_the_issue() -> None:
     # It reaches 95% at 50x: not met.
     methods["tqc-her"] = entry(curve((100, 0.1), (1000, 0.99)))
     assert peers.targets(methods)["met"] is False
-    # Never reaches it, but was measured beyond 100x (2000 s) at 40%: met.
-    methods["tqc-her"] = entry(curve((1900, 0.4), (2500, 0.5)))
+    # Never reaches it, but was measured beyond 100x (2000 s) at 50%: met, read at the first
+    # checkpoint with at least 100x teachrl's robot time.
+    methods["tqc-her"] = entry(curve((1900, 0.4), (2500, 0.5), (4000, 0.9)))
     t = peers.targets(methods)
-    assert t["tqc_success_at_100x"] == pytest.approx(0.4) and t["met"] is True
+    assert t["tqc_success_at_100x"] == pytest.approx(0.5) and t["met"] is True
     # A budget that stops short of 100x cannot judge it.
     methods["tqc-her"] = entry(curve((400, 0.05)))
     assert peers.targets(methods)["met"] is None

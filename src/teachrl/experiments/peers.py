@@ -337,6 +337,40 @@ def zoo_kwargs(entry: dict[str, Any], budget: int, quick: bool) -> dict[str, Any
     return kwargs
 
 
+def grow_buffer(buffer: Any, size: int) -> None:
+    """Give a replay buffer room for ``size`` transitions, keeping those it holds in place.
+
+    A run resumed with a larger ``--budget-steps`` continues from its saved buffer, which was
+    capped at the old budget. Every per-transition array (``shape[0]`` the old size, in the
+    buffer or in one of its dictionaries of arrays) is extended with empty rows, so the buffer
+    samples what it sampled before and fills on as a buffer of ``size`` from the start would. A
+    buffer that has wrapped around is left as it is (its oldest transitions are gone already);
+    one that has just filled (a run that reached its old budget) continues after its last row.
+    """
+    old = int(buffer.buffer_size)
+    if size <= old or (buffer.full and buffer.pos != 0):
+        return
+
+    def grown(value: Any) -> Any:
+        if not (isinstance(value, np.ndarray) and value.ndim and value.shape[0] == old):
+            return value
+        extra = np.zeros((size - old, *value.shape[1:]), dtype=value.dtype)
+        if value.dtype == object:  # the infos hindsight replay recomputes rewards with
+            extra = np.empty((size - old, *value.shape[1:]), dtype=object)
+            for index in np.ndindex(extra.shape):
+                extra[index] = {}
+        return np.concatenate([value, extra])
+
+    for name, value in list(vars(buffer).items()):
+        if isinstance(value, dict):
+            setattr(buffer, name, {k: grown(v) for k, v in value.items()})
+        else:
+            setattr(buffer, name, grown(value))
+    if buffer.full:
+        buffer.full, buffer.pos = False, old
+    buffer.buffer_size = size
+
+
 def goal_success(predict: Callable[[Any], np.ndarray], env: Any, seeds: Sequence[int]) -> float:
     """Share of tasks (reset seeds) on the standard environment in which the policy brings the
     block within the env's threshold of the goal at some step (the adapter's success ends the
@@ -373,6 +407,10 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
     if model_path.exists() and buffer_path.exists():  # saved before its test was written
         model = cls.load(model_path, env=env, device=config.device)
         model.load_replay_buffer(buffer_path)
+        # A budget raised on resume: the buffer gets the room a run started with it would have.
+        size = zoo_kwargs(entry, config.budget_steps, config.quick)["buffer_size"]
+        grow_buffer(model.replay_buffer, size)
+        model.buffer_size = model.replay_buffer.buffer_size
     else:
         recorder.restart()  # no state to continue from: start the run again
         model = cls(
@@ -607,8 +645,35 @@ def prepare(config: PeersConfig) -> None:
         zoo_entry("tqc", benchmark.zoo_id)
     from teachrl.experiments.runner import check_experiment
 
+    raise_budget(config)
     # The paper experiment's check: it needs only ``out`` and ``identity()``.
     check_experiment(config)  # type: ignore[arg-type]
+
+
+def raise_budget(config: PeersConfig) -> None:
+    """Let a run be resumed with a larger ``--budget-steps`` and nothing else changed.
+
+    The RL peers are tested at doubling steps, so a larger budget keeps every checkpoint
+    measured so far and adds later ones: TQC and SAC continue from their saved state
+    (:func:`grow_buffer`), teachrl and BC do not depend on it, and an unfinished DAgger is redone
+    to the new budget as it is on any resume. Each raise is logged in ``experiment.json``.
+    """
+    from teachrl.experiments.runner import EXPERIMENT_FILE, read_experiment
+
+    path = config.out / EXPERIMENT_FILE
+    if not path.exists():
+        return
+    document = read_experiment(path)
+    stored, identity = document["identity"], config.identity()
+    changed = {k for k in set(stored) | set(identity) if stored.get(k) != identity.get(k)}
+    old = stored.get("budget_steps")
+    if changed != {"budget_steps"} or not isinstance(old, int) or old > config.budget_steps:
+        return  # nothing to raise, or a change check_experiment refuses
+    document["identity"] = identity
+    document.setdefault("budget_raised", []).append(
+        {"from": old, "to": config.budget_steps, "code": code_version()}
+    )
+    write_json_atomic(path, document)
 
 
 JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "sac-her")
@@ -731,9 +796,9 @@ def targets(methods: dict[str, Any]) -> dict[str, Any]:
                 reached = tqc["final"]["robot_time"]
                 out["tqc_robot_time_reached"] = reached
                 out["tqc_success_at_end"] = tqc["final"]["success"]
-                out["tqc_success_at_100x"] = (
-                    success_at(tqc["curve"], 100 * t) if reached >= 100 * t else None
-                )
+                # Read where TQC had at least 100x teachrl's robot time, not before it.
+                after = [p for p in tqc["curve"] if p["robot_time"] >= 100 * t - 1e-9]
+                out["tqc_success_at_100x"] = after[0]["success"] if after else None
                 if out["tqc_success_at_100x"] is not None:
                     out["met"] = out["tqc_success_at_100x"] < 0.95
                 else:
