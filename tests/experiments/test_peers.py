@@ -106,6 +106,22 @@ def test_a_raised_budget_continues_the_saved_run(tmp_path: Path) -> None:
 
 
 @needs_peers
+def test_cloning_learns_from_centimetres_on_top_of_metres() -> None:
+    """BC's policy sees positions near 1.3 m whose difference of a centimetre or two decides the
+    move (as on Fetch): it learns the move because its inputs are standardized (unscaled, it
+    agrees about half the time)."""
+    rng = np.random.default_rng(0)
+    obs = 1.3 + 0.02 * rng.standard_normal((400, 2))
+    acts = np.where(obs[:, :1] > obs[:, 1:], 0.8, -0.8)
+    policy = peers.ClonedPolicy(2, 1, seed=0)
+    policy.train(obs, acts, epochs=10)
+    test = 1.3 + 0.02 * rng.standard_normal((200, 2))
+    moves = np.array([policy.act(o) for o in test])[:, 0]
+    agree = np.mean(np.sign(moves) == np.where(test[:, 0] > test[:, 1], 1, -1))
+    assert agree >= 0.9
+
+
+@needs_peers
 def test_every_method_is_tested_on_the_same_tasks() -> None:
     """The standard env's reset with a held-out seed poses the adapter's block and goal."""
     from teachrl.session.training import LearnConfig

@@ -444,7 +444,10 @@ class ClonedPolicy:
     imitation (1.0.1, the last release) pins gymnasium 0.29 and Stable-Baselines3 2.2, so it
     cannot be installed beside teachrl; this is its ``BC`` with its defaults: an
     ``ActorCriticPolicy`` of two 32-unit layers, the loss ``-log π(a|s) - 0.001·entropy``, Adam at
-    0.001, batches of 32, and the mean action at test time.
+    0.001, batches of 32, and the mean action at test time. Its inputs are standardized by the
+    mean and spread of the pairs it is trained on (refitted at each :meth:`train`, as a user's
+    scaler would be): positions of about a metre that differ by centimetres are otherwise
+    nothing a small network learns from (``docs/peers.md``).
     """
 
     def __init__(self, obs_size: int, act_size: int, seed: int) -> None:
@@ -462,11 +465,16 @@ class ClonedPolicy:
             lr_schedule=lambda _: BC_LR,
             net_arch=list(BC_NET),
         )
+        self.mean, self.scale = np.zeros(obs_size), np.ones(obs_size)
+
+    def _standard(self, obs: np.ndarray) -> np.ndarray:
+        return ((obs - self.mean) / self.scale).astype(np.float32)
 
     def train(self, obs: np.ndarray, acts: np.ndarray, epochs: int) -> float:
         """``epochs`` passes over (obs, acts); returns the last batch's loss."""
         torch = self.torch
-        o = torch.as_tensor(obs, dtype=torch.float32)
+        self.mean, self.scale = obs.mean(axis=0), obs.std(axis=0) + 1e-6
+        o = torch.as_tensor(self._standard(obs))
         a = torch.as_tensor(np.clip(acts, -1, 1), dtype=torch.float32)
         loss_value = float("nan")
         self.policy.set_training_mode(True)
@@ -484,7 +492,7 @@ class ClonedPolicy:
         return loss_value
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        action, _ = self.policy.predict(obs.astype(np.float32), deterministic=True)
+        action, _ = self.policy.predict(self._standard(obs), deterministic=True)
         return np.asarray(action, dtype=float)
 
 
