@@ -12,6 +12,10 @@ enrolment buys for the speakers with several clips.
     .venv/bin/python benchmarks/bench_speech_real.py --split tuning --stages
     .venv/bin/python benchmarks/bench_speech_real.py --baseline   # and pocketsphinx alone
     .venv/bin/python benchmarks/bench_speech_real.py --cache /tmp/real.json  # reuse decodes
+    .venv/bin/python benchmarks/bench_speech_real.py --enrolment   # enrolment, held-out speakers
+    .venv/bin/python benchmarks/bench_speech_real.py --split tuning --enrolment \
+        --keyword-folds /tmp/kw_folds   # the same on tuning speakers, each heard by the
+                                        # classifier fold that never saw it
 
 Every run on the held-out speakers is a look at them: docs/voice.md counts each.
 """
@@ -35,7 +39,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.core.vocabulary import Vocabulary
-from teachrl.speech.real import RealClip, default_root, load_real, select
+from teachrl.speech.real import RealClip, default_root, load_real, select, stray_sample
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
 from teachrl.storage.vocabulary import load_vocabulary
 
@@ -141,37 +145,73 @@ def oov_table(title: str, rows: list[dict[str, Any]], vocabulary: Vocabulary) ->
     return table
 
 
+def fold_weights(folds: Path | None, speaker: str, of: int = 3) -> Path | None:
+    """The keyword classifier that never saw ``speaker``: the fold model of
+    ``train_keywords.py --folds 3 --fold-dir DIR`` that left it out (None: the shipped one)."""
+    if folds is None:
+        return None
+    return folds / f"fold{hashlib.sha256(speaker.encode()).digest()[0] % of}.npz"
+
+
 def enrolment_rows(
     vocabulary: Vocabulary,
     clips: list[RealClip],
-    min_clips: int = 6,
+    stray: list[RealClip],
     config: RecognizerConfig | None = None,
+    *,
+    enrol: bool = True,
+    folds: Path | None = None,
+    cache: dict[str, Any] | None = None,
+    min_clips: int = 6,
 ) -> list[dict[str, Any]]:
     """For each speaker with at least ``min_clips`` in-vocabulary clips: enrol on half of them
-    (every other clip in file order), hear the other half, then the other way round; the
-    recognizer adapts as the default does (supervised on the enrolment, then unsupervised)."""
+    (every other clip in file order), hear the other half (``kind`` ``said``), the speaker's
+    own out-of-vocabulary clips (``own``) and 16 other speakers' (``other``,
+    ``real.stray_sample``), then the other way round; the recognizer adapts as the default
+    does (supervised on the enrolment, then unsupervised). ``enrol`` False hears the same clips
+    each alone with no enrolment (the recognizer with ``adaptation`` off, decodes cached in
+    ``cache``). ``folds``: each speaker heard by the fold model of the classifier that never
+    saw it, and other speakers' stray clips drawn from that fold alone (tuning speakers)."""
     from teachrl.speech.audio import read_wav
 
     by_speaker: dict[str, list[RealClip]] = defaultdict(list)
     for clip in clips:
         by_speaker[clip.speaker].append(clip)
-    recognizer = Recognizer(vocabulary, config)
+    base = config or RecognizerConfig()
+    recognizers: dict[Path | None, Recognizer] = {}
     out = []
     for speaker, group in sorted(by_speaker.items()):
         if len(group) < min_clips:
             continue
+        weights = fold_weights(folds, speaker)
+        if weights not in recognizers:
+            cfg = replace(base, keyword_weights=weights)
+            recognizers[weights] = Recognizer(
+                vocabulary, cfg if enrol else replace(cfg, adaptation=None)
+            )
+        recognizer = recognizers[weights]
+        pool = [c for c in stray if fold_weights(folds, c.speaker) == weights]
         group = sorted(group, key=lambda c: str(c.path))
         for half in (0, 1):
-            enrol, test = group[half::2], group[1 - half :: 2]
+            heard = (
+                [("said", c) for c in group[1 - half :: 2]]
+                + [("own", c) for c in stray if c.speaker == speaker]
+                + [("other", c) for c in stray_sample(speaker, half, pool)]
+            )
+            if not enrol:
+                rows = decode(recognizer, [c for _, c in heard], cache if cache is not None else {})
+                out += [{**r, "kind": kind} for (kind, _), r in zip(heard, rows, strict=True)]
+                continue
             recognizer.reset_speaker()
-            for clip in enrol:
+            for clip in group[half::2]:
                 audio = read_wav(clip.path)
                 recognizer.enroll(audio.samples, audio.rate, clip.text)
             recognizer.finish_enrolment()
-            for clip in test:
+            for kind, clip in heard:
                 r = recognizer.recognize_file(clip.path)
                 out.append(
                     {
+                        "kind": kind,
                         "best": r.best,
                         "text": r.text,
                         "word": clip.text,
@@ -181,6 +221,28 @@ def enrolment_rows(
                     }
                 )
     return out
+
+
+def enrolment_table(title: str, groups: Mapping[str, list[dict[str, Any]]]) -> Table:
+    """A row per way of hearing enrolled speakers: their words (best phrase, accepted and right,
+    accepted but wrong, rejected), their own stray words and other speakers' rejected."""
+    table = Table(title=title)
+    table.add_column("")
+    cols = ("n", "best", "accepted and right", "accepted but wrong", "rejected")
+    for col in (*cols, "own stray rejected", "others' stray rejected"):
+        table.add_column(col, justify="right")
+    for name, rows in groups.items():
+        c = in_vocabulary_counts([r for r in rows if r["kind"] == "said"])
+        own = [r["text"] is None for r in rows if r["kind"] == "own"]
+        other = [r["text"] is None for r in rows if r["kind"] == "other"]
+        table.add_row(
+            name,
+            str(c["n"]),
+            *(f"{c[k]:.1%}" for k in ("best", "accepted", "wrong", "rejected")),
+            f"{np.mean(own):.1%} of {len(own)}",
+            f"{np.mean(other):.1%} of {len(other)}",
+        )
+    return table
 
 
 def main() -> None:
@@ -202,6 +264,13 @@ def main() -> None:
         "--enrolment-pocketsphinx-only",
         action="store_true",
         help="with --enrolment, also enrolment that adapts pocketsphinx alone (not the classifier)",
+    )
+    parser.add_argument(
+        "--keyword-folds",
+        type=Path,
+        default=None,
+        help="the fold models of train_keywords.py --folds 3 --fold-dir DIR: with --split "
+        "tuning --enrolment, each tuning speaker is heard by the one that never saw it",
     )
     args = parser.parse_args()
     root = args.root or default_root()
@@ -253,22 +322,34 @@ def main() -> None:
         console.print(word_table("The same per source", dict(by_source)))
         console.print(oov_table(f"Out-of-vocabulary words ({args.split})", rows_out, vocab))
     if args.enrolment:
-        after = enrolment_rows(vocab, inside)
-        speakers = {r["speaker"] for r in after}
-        base = RecognizerConfig(adaptation=None)
-        before = decode(
-            Recognizer(vocab, base), [c for c in inside if c.speaker in speakers], cache
-        )
-        rows = {"no enrolment, each clip alone": before, "after enrolment": after}
-        if args.enrolment_pocketsphinx_only:
-            config = RecognizerConfig(keyword_enrolment=0.0)
-            rows["after enrolment, the classifier not enrolled"] = enrolment_rows(
-                vocab, inside, config=config
+        if args.split == "tuning" and args.keyword_folds is None:
+            raise SystemExit(
+                "error: --split tuning --enrolment needs --keyword-folds DIR (the shipped "
+                "classifier was trained on the tuning speakers)"
             )
+        folds = args.keyword_folds if args.split == "tuning" else None
+        plain = enrolment_rows(vocab, inside, outside, enrol=False, folds=folds, cache=cache)
+        if args.cache is not None:
+            args.cache.write_text(json.dumps(cache))
+        rows = {"no enrolment, each clip alone": plain}
+        if args.enrolment_pocketsphinx_only:
+            config = RecognizerConfig(keyword_enrolment=0.0, keyword_enrolled_acceptance=False)
+            rows["enrolment adapting pocketsphinx alone"] = enrolment_rows(
+                vocab, inside, outside, config, folds=folds
+            )
+        old = RecognizerConfig(keyword_enrolled_acceptance=False)
+        rows["enrolment, the un-enrolled thresholds"] = enrolment_rows(
+            vocab, inside, outside, old, folds=folds
+        )
+        rows["enrolment with enrolled acceptance (default)"] = enrolment_rows(
+            vocab, inside, outside, folds=folds
+        )
+        speakers = {r["speaker"] for r in plain}
         console.print(
-            word_table(
+            enrolment_table(
                 f"Enrolment: {len(speakers)} {args.split} speakers with 6+ in-vocabulary clips, "
-                "enrolled on half of their clips, heard on the other half (and back)",
+                "enrolled on half of their clips, heard on the other half (and back), their "
+                "own stray words and 16 other speakers' each time",
                 rows,
             )
         )

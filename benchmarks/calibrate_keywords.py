@@ -27,8 +27,14 @@ import numpy as np
 
 from teachrl.speech.audio import MODEL_RATE, read_wav, resample
 from teachrl.speech.corpus import TUNING_VOICES, build_corpus
-from teachrl.speech.keywords import OTHER, KeywordModel, KeywordSpeaker, load_model
-from teachrl.speech.real import default_root, load_real
+from teachrl.speech.keywords import (
+    ENROLMENT_WEIGHT,
+    OTHER,
+    KeywordModel,
+    KeywordSpeaker,
+    load_model,
+)
+from teachrl.speech.real import RealClip, default_root, load_real, stray_sample
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
 from teachrl.storage.vocabulary import load_vocabulary
 
@@ -131,6 +137,77 @@ def enrolment(
     return [right, wrong, float(np.mean(stray))], speakers
 
 
+def enrolled_rows(
+    data: list[dict[str, Any]], cache: dict[str, Any], cache_path: Path, min_clips: int = 6
+) -> list[dict[str, Any]]:
+    """The real tuning speakers with ``min_clips``+ in-vocabulary clips, enrolled as
+    ``bench_speech_real.py --enrolment`` enrols them (every other clip in file order, heard on
+    the rest, and back), each heard by the fold model that left it out: per heard clip, its
+    kind (``said``: one of the speaker's own words; ``own``: the speaker's own stray clip;
+    ``other``: another speaker's stray clip, of the same fold, so that the fold model never saw
+    it), pocketsphinx's result after enrolment (decoded with the classifier off and no
+    unsupervised adaptation, cached: ``best``, ``text``, ``conf``), the classifier's
+    probabilities with the speaker's examples, and the utterance's similarity to the
+    speaker's own clips of each word it enrolled (``KeywordSpeaker.similarity``)."""
+    from teachrl.speech.adaptation import AdaptationConfig
+
+    vocab = load_vocabulary()
+    # Never adapting unsupervised: what was enrolled is what is heard with (the bench's test
+    # halves are too short to reach the next refit anyway).
+    config = RecognizerConfig(keywords=False, adaptation=AdaptationConfig(min_confidence=2.0))
+    recognizer: Recognizer | None = None
+    by_speaker: dict[str, list[dict[str, Any]]] = {}
+    for r in data:
+        if r["real"]:
+            by_speaker.setdefault(r["group"], []).append(r)
+    out = []
+    for speaker, group in sorted(by_speaker.items()):
+        inside = sorted((r for r in group if r["truth"] is not None), key=lambda r: r["key"])
+        if len(inside) < min_clips:
+            continue
+        model = inside[0]["model"]
+        own = [r for r in group if r["truth"] is None]
+        pool = {
+            r["key"]: r for r in data if r["real"] and r["truth"] is None and r["model"] is model
+        }
+        clips = [RealClip(Path(k), "", r["group"], "") for k, r in pool.items()]
+        for half in (0, 1):
+            enrol, test = inside[half::2], inside[1 - half :: 2]
+            heard = (
+                [("said", r) for r in test]
+                + [("own", r) for r in own]
+                + [("other", pool[str(c.path)]) for c in stray_sample(speaker, half, clips)]
+            )
+            keys = [f"enrolled:{speaker}:{half}:{r['key']}" for _, r in heard]
+            if any(k not in cache for k in keys):
+                if recognizer is None:
+                    recognizer = Recognizer(vocab, config)
+                recognizer.reset_speaker()
+                for r in enrol:
+                    audio = read_wav(r["key"])
+                    recognizer.enroll(audio.samples, audio.rate, r["truth"])
+                recognizer.finish_enrolment()
+                for k, (_, r) in zip(keys, heard, strict=True):
+                    if k not in cache:
+                        res = recognizer.recognize_file(r["key"])
+                        cache[k] = {"best": res.best, "text": res.text, "conf": res.confidence}
+                cache_path.write_text(json.dumps(cache))
+            examples = KeywordSpeaker(model.words, ENROLMENT_WEIGHT)
+            for r in enrol:
+                if r["h"] is not None:
+                    examples.add(r["truth"], r["h"])
+            for k, (kind, r) in zip(keys, heard, strict=True):
+                h = r["h"]
+                out.append(
+                    {**cache[k], "kind": kind, "truth": r["truth"], "speaker": speaker,
+                     "probs": None if h is None else softmax(model, model.scores(h, examples)),
+                     "similar": {} if h is None else {
+                         w: s for w in model.words if (s := examples.similarity(w, h)) is not None
+                     }}
+                )  # fmt: skip
+    return out
+
+
 def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | None:
     """What the recognizer with the classifier accepts for one utterance (None: rejected), at
     thresholds ``t`` = (accept, reject, agree, disagree)."""
@@ -147,6 +224,42 @@ def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | 
         if row["best"] != word and probs[word] >= disagree:
             return None
     return row["text"]  # type: ignore[no-any-return]
+
+
+def decide_enrolled(
+    row: dict[str, Any], t: tuple[float, ...], words: set[str], e: tuple[float, ...] | None
+) -> str | None:
+    """:func:`decide` for an enrolled speaker's utterance, with the enrolled acceptance of
+    ``RecognizerConfig.keyword_enrolled_*`` at ``e`` = (similar, accept, dissimilar); None:
+    without it."""
+    probs = row["probs"]
+    if e is not None and probs is not None:
+        similar, accept, dissimilar = e
+        word = max(words, key=lambda w: probs[w])
+        if (s := row["similar"].get(word)) is not None:
+            if s < dissimilar:
+                return None
+            if s >= similar and probs[word] >= accept:
+                return word
+    return decide(row, t, words)
+
+
+def enrolled_figures(
+    rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str], e: tuple[float, ...] | None
+) -> list[float]:
+    """Enrolled speakers: their words accepted and right, accepted but wrong; their own stray
+    clips rejected, other speakers' stray clips rejected."""
+    said = [(decide_enrolled(r, t, words, e), r["truth"]) for r in rows if r["kind"] == "said"]
+    return [
+        float(np.mean([s == t for s, t in said])),
+        float(np.mean([s not in (None, t) for s, t in said])),
+        *(
+            float(
+                np.mean([decide_enrolled(r, t, words, e) is None for r in rows if r["kind"] == k])
+            )
+            for k in ("own", "other")
+        ),
+    ]
 
 
 def figures(rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str]) -> list[float]:
@@ -182,6 +295,12 @@ def main() -> None:
         default=None,
         metavar=("ACCEPT", "REJECT", "AGREE", "DISAGREE"),
         help="at these thresholds, what enrolling the classifier buys, per enrolment weight",
+    )
+    parser.add_argument(
+        "--enrolled-acceptance",
+        action="store_true",
+        help="choose the enrolled acceptance (RecognizerConfig.keyword_enrolled_*) on the "
+        "tuning speakers' enrolment",
     )
     args = parser.parse_args()
     data = rows(args)
@@ -220,6 +339,29 @@ def main() -> None:
                 f"enrolment weight {weight:g} ({speakers} speakers): right {f[0]:.1%} wrong "
                 f"{f[1]:.1%}, their OOV clips rejected {f[2]:.1%}"
             )
+    if args.enrolled_acceptance:
+        enrolled = enrolled_rows(data, json.loads(args.cache.read_text()), args.cache)
+        t = (0.45, 0.5, 0.2, 0.3)
+        n = {k: sum(r["kind"] == k for r in enrolled) for k in ("said", "own", "other")}
+        print(
+            f"enrolled tuning speakers ({n['said']} of their words heard, {n['own']} of their "
+            f"own stray clips, {n['other']} of other speakers'): right wrong own-stray-rejected "
+            "others-stray-rejected"
+        )
+        before = enrolled_figures(enrolled, t, words, None)
+        print("without enrolled acceptance |", " ".join(f"{v:.1%}" for v in before))
+        grid3 = itertools.product(
+            (0.9, 0.91, 0.92, 0.93, 0.94, 0.95, 0.96, 2.0),
+            (0.0, 0.1, 0.2, 0.3, 0.4),
+            (-1.0, 0.84, 0.86, 0.87, 0.88, 0.89, 0.9),
+        )
+        results = [(e, enrolled_figures(enrolled, t, words, e)) for e in grid3]
+        # The rule: most words accepted and right with at most 3% accepted wrong and at least
+        # 90% of the speakers' own stray clips and of other speakers' rejected.
+        fine = [(e, f) for e, f in results if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= 0.9]
+        print("similar accept dissimilar | right wrong own-rejected others-rejected")
+        for e, f in sorted(fine, key=lambda ef: (-ef[1][0], -ef[1][2] - ef[1][3]))[: args.top]:
+            print(" ".join(f"{v:.2f}" for v in e), "|", " ".join(f"{v:.1%}" for v in f))
     if args.all:
         for t, f in table:
             print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))

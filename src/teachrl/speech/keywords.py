@@ -130,6 +130,16 @@ def _pool2(x: np.ndarray) -> np.ndarray:
 #: the weight of the similarity terms added to a word's score. Chosen on the tuning speakers
 #: (docs/voice.md).
 ENROLMENT_WEIGHT = 24.0
+#: After enrolment, the classifier's first word, when the speaker enrolled it, is accepted at
+#: probability ENROLLED_ACCEPT (not the usual ``keyword_accept``) when the utterance's embedding
+#: is at least ENROLLED_SIMILAR (cosine) near the speaker's own clips of that word, and rejected
+#: when it is under ENROLLED_DISSIMILAR: a speaker says their word as they enrolled it, and
+#: their stray words, however the classifier scores them, are farther from it
+#: (:meth:`KeywordSpeaker.similarity`). Chosen on the tuning speakers' enrolment
+#: (``benchmarks/calibrate_keywords.py --enrolled-acceptance``, docs/voice.md).
+ENROLLED_SIMILAR = 0.93
+ENROLLED_ACCEPT = 0.2
+ENROLLED_DISSIMILAR = 0.89
 
 
 @dataclass(frozen=True)
@@ -186,9 +196,13 @@ class KeywordModel:
         an isolated word (speech longer than :data:`MAX_SPEECH`); ``speaker``: the enrolled
         speaker's examples (:class:`KeywordSpeaker`)."""
         h = self.embed(samples)
-        if h is None:
-            return None
-        z = self.scores(h, speaker)
+        return None if h is None else self.probabilities_of(h, speaker)
+
+    def probabilities_of(
+        self, embedding: np.ndarray, speaker: KeywordSpeaker | None = None
+    ) -> dict[str, float]:
+        """Each class's probability for an utterance's embedding (:meth:`embed`)."""
+        z = self.scores(embedding, speaker)
         p = np.exp(z - z.max())
         p /= p.sum()
         return dict(zip(self.classes, (float(v) for v in p), strict=True))
@@ -250,6 +264,13 @@ class KeywordSpeaker:
                 own = float(_unit(self.sums[i]) @ h)
                 z[model.classes.index(word)] = self.weight * (own - float(model.centroids[k] @ h))
         return z
+
+    def similarity(self, word: str, embedding: np.ndarray) -> float | None:
+        """The cosine between an utterance's embedding and the mean direction of the speaker's
+        enrolled clips of ``word``; None when the speaker enrolled no clip of it."""
+        if self.sums is None or word not in self.words or not self.counts[self.words.index(word)]:
+            return None
+        return float(_unit(self.sums[self.words.index(word)]) @ _unit(embedding))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The examples as arrays, for a speaker profile."""

@@ -86,6 +86,18 @@ def select(
     return [c for c in clips if c.split == split and (c.text in known) == inside]
 
 
+def stray_sample(speaker: str, half: int, pool: Iterable[RealClip], n: int = 16) -> list[RealClip]:
+    """A fixed sample of other speakers' clips for one enrolment of ``speaker`` (``half``: which
+    half of its clips it enrolled on): the ``n`` clips of ``pool`` not by ``speaker`` that come
+    first in the order of the SHA-256 of ``speaker:half:path`` (what the enrolment benchmarks
+    hear as other people's stray words)."""
+
+    def order(clip: RealClip) -> bytes:
+        return hashlib.sha256(f"{speaker}:{half}:{clip.path}".encode()).digest()
+
+    return sorted((c for c in pool if c.speaker != speaker), key=order)[:n]
+
+
 def default_root() -> Path | None:
     """Where the real recordings are: ``$TEACHRL_SPEECH_REAL``, else the first
     ``shared/speech-real`` beside the working directory or one of its parents (a clone has

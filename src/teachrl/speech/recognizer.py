@@ -63,8 +63,12 @@ from teachrl.speech.audio import (
 )
 from teachrl.speech.grammar import UnknownWordError, jsgf_grammar, missing_words
 from teachrl.speech.keywords import (
+    ENROLLED_ACCEPT,
+    ENROLLED_DISSIMILAR,
+    ENROLLED_SIMILAR,
     ENROLMENT_WEIGHT,
     OTHER,
+    WEIGHTS,
     KeywordModel,
     KeywordSpeaker,
     load_model,
@@ -263,6 +267,27 @@ class RecognizerConfig:
     keyword_enrolment: float = ENROLMENT_WEIGHT
     """How far an enrolled speaker's own clips move the classifier toward the words they
     enrolled (``keywords.KeywordSpeaker``; 0: enrolment adapts pocketsphinx alone)."""
+    keyword_enrolled_acceptance: bool = True
+    """After enrolment, accept and reject the classifier's words by how near an utterance is
+    to the speaker's own enrolled clips of them (``keyword_enrolled_*``): an enrolled word
+    whose utterance is at least ``keyword_enrolled_similar`` near them (cosine of the
+    classifier's embeddings, ``keywords.KeywordSpeaker.similarity``) is accepted at
+    ``keyword_enrolled_accept`` instead of ``keyword_accept``; one under
+    ``keyword_enrolled_dissimilar`` is rejected. False: enrolment moves the classifier's scores
+    (``keyword_enrolment``) and the thresholds stay the un-enrolled ones. Words the speaker did
+    not enrol, and speakers not enrolled, are heard as before."""
+    keyword_enrolled_similar: float = ENROLLED_SIMILAR
+    """The similarity to the speaker's own clips of a word at which it is accepted at
+    ``keyword_enrolled_accept`` (chosen on the tuning speakers' enrolment: docs/voice.md)."""
+    keyword_enrolled_accept: float = ENROLLED_ACCEPT
+    """The classifier's probability at which an enrolled word said like the speaker's own clips
+    of it is the result."""
+    keyword_enrolled_dissimilar: float = ENROLLED_DISSIMILAR
+    """The similarity under which the classifier's first word, an enrolled one, is rejected
+    (the utterance is unlike the speaker's own clips of it: most likely a stray word)."""
+    keyword_weights: Path | None = None
+    """The classifier's weights file (None: the shipped ``data/keywords.npz``); the benchmarks
+    pass the fold models that did not see a tuning speaker."""
     adaptation: AdaptationConfig | None = field(default_factory=AdaptationConfig)
     """Speaker adaptation (``adaptation``): after enough accepted utterances, fit the acoustic
     model to the speaker, unsupervised; None decodes every utterance with the model as shipped."""
@@ -290,6 +315,12 @@ class RecognizerConfig:
         )
         if any(t < 0.0 for t in (*keyword_thresholds, self.keyword_enrolment)):
             raise ValueError("the keyword_* thresholds and weight must be >= 0")
+        if not -1.0 <= self.keyword_enrolled_dissimilar <= self.keyword_enrolled_similar <= 1.0:
+            raise ValueError(
+                "keyword_enrolled_dissimilar <= keyword_enrolled_similar, both in [-1, 1]"
+            )
+        if not 0.0 <= self.keyword_enrolled_accept <= 1.0:
+            raise ValueError("keyword_enrolled_accept must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -404,7 +435,10 @@ class Recognizer:
         }
         self._keywords: KeywordModel | None = None
         if self.config.keywords:
-            self._keywords = load_model()
+            weights = self.config.keyword_weights
+            self._keywords = load_model(WEIGHTS if weights is None else weights)
+            if weights is not None and self._keywords is None:
+                raise UserError(f"no keyword classifier at {weights}")
         # The classifier's words that are phrases of this vocabulary (a vocabulary without them
         # is pocketsphinx's alone).
         self._keyword_words = (
@@ -676,10 +710,20 @@ class Recognizer:
         duration = len(x) / MODEL_RATE
         if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
             return self._result(None, 0.0, (), loud, None, duration, start)
-        keyword = self._keyword_probabilities(x)
+        keyword, similarity = self._keyword_probabilities(x)
         if keyword is not None and loud >= self.config.silence_dbfs:
             word = max(self._keyword_words, key=lambda w: keyword[w])
-            if keyword[word] >= self.config.keyword_accept:
+            similar = similarity(word)
+            accept = self.config.keyword_accept
+            if similar is not None:
+                if similar < self.config.keyword_enrolled_dissimilar:
+                    # Unlike the speaker's own clips of the word: a stray word.
+                    evidence = {"keyword": keyword[word], "keyword_other": keyword[OTHER],
+                                "keyword_similarity": similar, "keyword_changed": 1.0}  # fmt: skip
+                    return self._result(word, 0.0, (word,), loud, None, duration, start, evidence)
+                if similar >= self.config.keyword_enrolled_similar:
+                    accept = self.config.keyword_enrolled_accept
+            if keyword[word] >= accept:
                 return self._keyword_result(x, word, keyword, loud, duration, start)
         pcm = self._decoded_pcm(x)
         with self._lock:
@@ -774,12 +818,23 @@ class Recognizer:
             best, confidence, tuple(nbest), loud, rate_pps, duration, start, evidence
         )
 
-    def _keyword_probabilities(self, x: np.ndarray) -> dict[str, float] | None:
+    def _keyword_probabilities(
+        self, x: np.ndarray
+    ) -> tuple[dict[str, float] | None, Callable[[str], float | None]]:
         """The keyword classifier's probabilities for 16 kHz audio (None: no classifier, none
-        of its words in the vocabulary, or not an isolated word)."""
+        of its words in the vocabulary, or not an isolated word), and how near the utterance
+        is to the enrolled speaker's own clips of a word (None: not enrolled, or
+        ``keyword_enrolled_acceptance`` off)."""
         if self._keywords is None or not self._keyword_words:
-            return None
-        return self._keywords.probabilities(x, self._keyword_speaker)
+            return None, lambda word: None
+        h = self._keywords.embed(x)
+        if h is None:
+            return None, lambda word: None
+        probs = self._keywords.probabilities_of(h, self._keyword_speaker)
+        if not self.config.keyword_enrolled_acceptance:
+            return probs, lambda word: None
+        speaker = self._keyword_speaker
+        return probs, lambda word: speaker.similarity(word, h)
 
     def _keyword_check(
         self,
@@ -822,7 +877,9 @@ class Recognizer:
         first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
         seconds = (end - first) / MODEL_RATE
         rate_pps = self._phones[word] / seconds if seconds > 0 else None
-        confidence = keyword[word]
+        # The classifier's own acceptance threshold decided (it may lie under min_confidence,
+        # as keyword_accept 0.45 does): the word is accepted.
+        confidence = max(keyword[word], self.config.min_confidence)
         if self._adapter is not None:
             self._adapt(self._decoded_pcm(x), word, confidence)
         nbest = (word, *(w for w in sorted(self._keyword_words, key=lambda w: -keyword[w])
