@@ -238,7 +238,9 @@ def decide_enrolled(
         word = max(words, key=lambda w: probs[w])
         if (s := row["similar"].get(word)) is not None:
             if s < dissimilar:
-                return None
+                # Unlike the speaker's own clips of it: the word cannot be the result (neither
+                # decided by the classifier alone nor pocketsphinx's choice).
+                return None if row["best"] == word else decide(row, (2.0, *t[1:]), words)
             if s >= similar and probs[word] >= accept:
                 return word
     return decide(row, t, words)
@@ -260,6 +262,37 @@ def enrolled_figures(
             for k in ("own", "other")
         ),
     ]
+
+
+def other_phrases(
+    rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str], e: tuple[float, ...] | None
+) -> float:
+    """The synthesized tuning voices, each enrolled (the classifier only) on its clips of the
+    classifier's words: its other phrases (qualifiers, multi-word commands, controls) accepted
+    and right, with enrolled acceptance at ``e`` (pocketsphinx's decodes unenrolled). What the
+    real set cannot tell: that enrolment leaves the phrases no one recorded alone."""
+    voices: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        if not r["real"] and r["truth"] is not None:
+            voices.setdefault(r["group"], []).append(r)
+    right = []
+    for group in voices.values():
+        model = group[0]["model"]
+        examples = KeywordSpeaker(model.words, ENROLMENT_WEIGHT)
+        for r in group:
+            if r["truth"] in words and r["h"] is not None:
+                examples.add(r["truth"], r["h"])
+        for r in group:
+            if r["truth"] in words:
+                continue
+            h = r["h"]
+            row = {**r, "similar": {}}
+            if h is not None:
+                row["probs"] = softmax(model, model.scores(h, examples))
+                sims = {w: examples.similarity(w, h) for w in model.words}
+                row["similar"] = {w: v for w, v in sims.items() if v is not None}
+            right.append(decide_enrolled(row, t, words, e) == r["truth"])
+    return float(np.mean(right))
 
 
 def figures(rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str]) -> list[float]:
@@ -357,11 +390,16 @@ def main() -> None:
         )
         results = [(e, enrolled_figures(enrolled, t, words, e)) for e in grid3]
         # The rule: most words accepted and right with at most 3% accepted wrong and at least
-        # 90% of the speakers' own stray clips and of other speakers' rejected.
-        fine = [(e, f) for e, f in results if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= 0.9]
-        print("similar accept dissimilar | right wrong own-rejected others-rejected")
+        # 90% of the speakers' own stray clips and of other speakers' rejected; where nothing
+        # meets 90% for their own, no fewer of them rejected than without.
+        own = min(0.9, before[2])
+        fine = [(e, f) for e, f in results if f[1] <= 0.03 and f[2] >= own and f[3] >= 0.9]
+        print(f"similar accept dissimilar (own stray words rejected >= {own:.1%}) | right wrong ")
+        print("own-rejected others-rejected | synthesized tuning voices' other phrases right")
         for e, f in sorted(fine, key=lambda ef: (-ef[1][0], -ef[1][2] - ef[1][3]))[: args.top]:
-            print(" ".join(f"{v:.2f}" for v in e), "|", " ".join(f"{v:.1%}" for v in f))
+            synth = other_phrases(data, t, words, e)
+            print(" ".join(f"{v:.2f}" for v in e), "|", " ".join(f"{v:.1%}" for v in f), "|",
+                  f"{synth:.1%} (without: {other_phrases(data, t, words, None):.1%})")  # fmt: skip
     if args.all:
         for t, f in table:
             print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))

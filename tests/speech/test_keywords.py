@@ -151,3 +151,101 @@ def test_an_enrolled_speakers_examples_move_the_classifier_toward_their_words() 
     again.restore(speaker.arrays())
     assert model.probabilities(b, again) == model.probabilities(b, speaker)
     assert list(again.counts) == [1.0, 0.0]
+
+
+class _StubClassifier:
+    """A keyword classifier whose embedding and probabilities of each utterance (told apart by
+    their lengths) the test chooses: it isolates the recognizer's use of them."""
+
+    classes = ("up", "down", "left", "right", "stop", "forward", "backward", OTHER)
+    words = classes[:-1]
+
+    def __init__(self, table: dict[int, tuple[np.ndarray, dict[str, float]]]) -> None:
+        self.table = table
+
+    def embed(self, x: np.ndarray) -> np.ndarray:
+        return self.table[len(x)][0]
+
+    def probabilities_of(self, h: np.ndarray, speaker: object = None) -> dict[str, float]:
+        probs = next(p for e, p in self.table.values() if e is h)
+        return {c: probs.get(c, 0.0) for c in self.classes}
+
+
+def _probs(word: str, p: float, other: float) -> dict[str, float]:
+    rest = (1.0 - p - other) / 6
+    return {**{w: rest for w in _StubClassifier.words}, word: p, OTHER: other}
+
+
+def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
+    vocabulary: Vocabulary, corpus: list[CorpusItem]
+) -> None:
+    """An enrolled speaker's word that the classifier is unsure of (0.35, "other" at 0.55:
+    rejected before enrolment) is accepted once it sounds like the speaker's own enrolled clip
+    of it; a stray word scored the same way, and one the classifier takes for that word at 0.9,
+    are rejected, because they sound unlike it (keyword_enrolled_*); a phrase that is not the
+    classifier's is heard as before."""
+    item = {(c.phrase, c.voice): c for c in corpus}
+    keys = [("up", "en-us"), ("stop", "en-us+f2"), ("bad", "en-us+f2"), ("good", "en-us")]
+    keys.append(("up", "en-us+f2"))  # "up" as pocketsphinx hears it, unlike the speaker's
+    clips = [read_wav(item[key].path) for key in keys]
+    lengths = [len(resample(a.samples, a.rate, MODEL_RATE)) for a in clips]
+    assert len(set(lengths)) == 5
+    rng = np.random.default_rng(0)
+    own = np.abs(rng.normal(size=96))
+    unlike = own.copy()
+    unlike[:60] = 0.0  # cosine with ``own`` well under ENROLLED_DISSIMILAR
+    assert float(own @ unlike / np.linalg.norm(own) / np.linalg.norm(unlike)) < 0.8
+    stub = _StubClassifier(
+        {
+            lengths[0]: (own, _probs("up", 0.35, 0.55)),
+            lengths[1]: (unlike, _probs("up", 0.35, 0.55)),
+            lengths[2]: (unlike.copy(), _probs("up", 0.9, 0.05)),
+            # Not one of the classifier's words: its first word, "up", is unlike the
+            # speaker's, but the phrase is pocketsphinx's to hear, enrolled or not.
+            lengths[3]: (unlike.copy(), _probs("up", 0.05, 0.9)),
+            lengths[4]: (unlike.copy(), _probs("up", 0.9, 0.05)),
+        }
+    )
+
+    def heard(rec: Recognizer) -> list[str | None]:
+        return [rec.recognize(a.samples, a.rate).text for a in clips]
+
+    for enrolled_acceptance in (True, False):
+        config = RecognizerConfig(keyword_enrolled_acceptance=enrolled_acceptance)
+        rec = Recognizer(vocabulary, config)
+        rec._keywords = stub  # type: ignore[assignment]
+        assert heard(rec) == [None, None, "up", "good", "up"]
+        rec.reset_speaker()
+        assert rec.enroll(clips[0].samples, clips[0].rate, "up")
+        assert rec.finish_enrolment()
+        if enrolled_acceptance:
+            assert heard(rec) == ["up", None, None, "good", None]
+        else:
+            assert heard(rec) == [None, None, "up", "good", "up"]
+
+
+def test_a_word_the_classifier_decides_alone_is_accepted(
+    vocabulary: Vocabulary, corpus: list[CorpusItem]
+) -> None:
+    """keyword_accept (0.45) lies under min_confidence (0.5): a word the classifier is 0.47 sure
+    of is the result, accepted, without pocketsphinx."""
+    audio = read_wav(next(c for c in corpus if c.phrase == "stop").path)
+    h = np.ones(96)
+    n = len(resample(audio.samples, audio.rate, MODEL_RATE))
+    rec = Recognizer(vocabulary, RecognizerConfig(adaptation=None))
+    rec._keywords = _StubClassifier({n: (h, _probs("left", 0.47, 0.1))})  # type: ignore[assignment]
+    r = rec.recognize(audio.samples, audio.rate)
+    assert r.text == "left" and r.confidence >= 0.5 and "llr" not in r.evidence
+
+
+def test_similarity_to_the_speakers_own_clips() -> None:
+    speaker = KeywordSpeaker(("up", "down"))
+    assert speaker.similarity("up", np.ones(4)) is None
+    speaker.add("up", np.array([1.0, 0.0, 0.0, 0.0]))
+    speaker.add("up", np.array([0.0, 1.0, 0.0, 0.0]))
+    assert speaker.similarity("up", np.array([1.0, 1.0, 0.0, 0.0])) == pytest.approx(1.0)
+    assert speaker.similarity("up", np.array([0.0, 0.0, 1.0, 0.0])) == pytest.approx(0.0)
+    assert speaker.similarity("down", np.ones(4)) is None
+    assert speaker.similarity("banana", np.ones(4)) is None
+    with pytest.raises(ValueError, match="keyword_enrolled"):
+        RecognizerConfig(keyword_enrolled_dissimilar=0.95, keyword_enrolled_similar=0.9)

@@ -132,14 +132,15 @@ def _pool2(x: np.ndarray) -> np.ndarray:
 ENROLMENT_WEIGHT = 24.0
 #: After enrolment, the classifier's first word, when the speaker enrolled it, is accepted at
 #: probability ENROLLED_ACCEPT (not the usual ``keyword_accept``) when the utterance's embedding
-#: is at least ENROLLED_SIMILAR (cosine) near the speaker's own clips of that word, and rejected
-#: when it is under ENROLLED_DISSIMILAR: a speaker says their word as they enrolled it, and
-#: their stray words, however the classifier scores them, are farther from it
-#: (:meth:`KeywordSpeaker.similarity`). Chosen on the tuning speakers' enrolment
-#: (``benchmarks/calibrate_keywords.py --enrolled-acceptance``, docs/voice.md).
-ENROLLED_SIMILAR = 0.93
+#: is at least ENROLLED_SIMILAR (cosine) near the speaker's own clips of that word, and cannot be
+#: the result (the classifier's nor pocketsphinx's) when it is under ENROLLED_DISSIMILAR: a
+#: speaker says their word as they enrolled it, and their stray words, however the classifier
+#: scores them, lie farther from it (:meth:`KeywordSpeaker.similarity`). Chosen on the tuning
+#: speakers' enrolment (``benchmarks/calibrate_keywords.py --enrolled-acceptance``,
+#: docs/voice.md).
+ENROLLED_SIMILAR = 0.95
 ENROLLED_ACCEPT = 0.2
-ENROLLED_DISSIMILAR = 0.89
+ENROLLED_DISSIMILAR = 0.88
 
 
 @dataclass(frozen=True)

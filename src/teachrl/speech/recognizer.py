@@ -273,7 +273,9 @@ class RecognizerConfig:
     whose utterance is at least ``keyword_enrolled_similar`` near them (cosine of the
     classifier's embeddings, ``keywords.KeywordSpeaker.similarity``) is accepted at
     ``keyword_enrolled_accept`` instead of ``keyword_accept``; one under
-    ``keyword_enrolled_dissimilar`` is rejected. False: enrolment moves the classifier's scores
+    ``keyword_enrolled_dissimilar`` cannot be the result (neither the classifier's alone nor
+    pocketsphinx's choice; another phrase is still pocketsphinx's to hear). False: enrolment
+    moves the classifier's scores
     (``keyword_enrolment``) and the thresholds stay the un-enrolled ones. Words the speaker did
     not enrol, and speakers not enrolled, are heard as before."""
     keyword_enrolled_similar: float = ENROLLED_SIMILAR
@@ -283,8 +285,8 @@ class RecognizerConfig:
     """The classifier's probability at which an enrolled word said like the speaker's own clips
     of it is the result."""
     keyword_enrolled_dissimilar: float = ENROLLED_DISSIMILAR
-    """The similarity under which the classifier's first word, an enrolled one, is rejected
-    (the utterance is unlike the speaker's own clips of it: most likely a stray word)."""
+    """The similarity under which the classifier's first word, an enrolled one, cannot be the
+    result (the utterance is unlike the speaker's own clips of it: most likely a stray word)."""
     keyword_weights: Path | None = None
     """The classifier's weights file (None: the shipped ``data/keywords.npz``); the benchmarks
     pass the fold models that did not see a tuning speaker."""
@@ -711,18 +713,18 @@ class Recognizer:
         if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
             return self._result(None, 0.0, (), loud, None, duration, start)
         keyword, similarity = self._keyword_probabilities(x)
+        unlike: str | None = None  # an enrolled word the utterance is unlike
+        similar: float | None = None
         if keyword is not None and loud >= self.config.silence_dbfs:
             word = max(self._keyword_words, key=lambda w: keyword[w])
             similar = similarity(word)
             accept = self.config.keyword_accept
-            if similar is not None:
-                if similar < self.config.keyword_enrolled_dissimilar:
-                    # Unlike the speaker's own clips of the word: a stray word.
-                    evidence = {"keyword": keyword[word], "keyword_other": keyword[OTHER],
-                                "keyword_similarity": similar, "keyword_changed": 1.0}  # fmt: skip
-                    return self._result(word, 0.0, (word,), loud, None, duration, start, evidence)
-                if similar >= self.config.keyword_enrolled_similar:
-                    accept = self.config.keyword_enrolled_accept
+            if similar is not None and similar < self.config.keyword_enrolled_dissimilar:
+                # Unlike the speaker's own clips of the word (most likely a stray word): it can
+                # be neither the classifier's result nor pocketsphinx's (_keyword_check).
+                unlike, accept = word, math.inf
+            elif similar is not None and similar >= self.config.keyword_enrolled_similar:
+                accept = self.config.keyword_enrolled_accept
             if keyword[word] >= accept:
                 return self._keyword_result(x, word, keyword, loud, duration, start)
         pcm = self._decoded_pcm(x)
@@ -810,6 +812,10 @@ class Recognizer:
             confidence = 1.0 / (1.0 + math.exp(-min(max(z, -500.0), 500.0)))
         if keyword is not None:
             confidence = self._keyword_check(best, confidence, keyword, evidence)
+            if similar is not None:
+                evidence["keyword_similarity"] = similar
+            if best == unlike:
+                confidence = 0.0
         if loud < self.config.silence_dbfs:
             confidence = 0.0
         if self._adapter is not None:
