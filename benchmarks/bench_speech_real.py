@@ -344,7 +344,7 @@ def main() -> None:
         rows["enrolment with enrolled acceptance (default)"] = enrolment_rows(
             vocab, inside, outside, folds=folds
         )
-        speakers = {r["speaker"] for r in plain}
+        speakers = {r["speaker"] for r in plain if r["kind"] == "said"}
         console.print(
             enrolment_table(
                 f"Enrolment: {len(speakers)} {args.split} speakers with 6+ in-vocabulary clips, "
