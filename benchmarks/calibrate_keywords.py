@@ -12,6 +12,13 @@ outside the vocabulary).
     .venv/bin/python benchmarks/calibrate_keywords.py --folds /tmp/kw_folds --cache /tmp/kwcal.json
 
 With only some folds' models in ``--folds``, only the utterances those folds left out are used.
+``--enrolled-acceptance`` chooses ``RecognizerConfig.keyword_enrolled_*`` on the tuning speakers'
+enrolment (``enrolled_rows``: each speaker enrolled as ``bench_speech_real.py --enrolment``
+enrols the held-out ones, heard by its fold's model, with its own and other speakers' stray
+words):
+
+    .venv/bin/python benchmarks/calibrate_keywords.py --folds /tmp/kw_folds \
+        --cache /tmp/kwcal.json --enrolled-acceptance
 """
 
 from __future__ import annotations

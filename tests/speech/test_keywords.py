@@ -227,8 +227,8 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
 def test_a_word_the_classifier_decides_alone_is_accepted(
     vocabulary: Vocabulary, corpus: list[CorpusItem]
 ) -> None:
-    """keyword_accept (0.45) lies under min_confidence (0.5): a word the classifier is 0.47 sure
-    of is the result, accepted, without pocketsphinx."""
+    """keyword_accept (0.45) lies under the default min_confidence (0.5): a word the classifier
+    is 0.47 sure of is the result, accepted, without pocketsphinx."""
     audio = read_wav(next(c for c in corpus if c.phrase == "stop").path)
     h = np.ones(96)
     n = len(resample(audio.samples, audio.rate, MODEL_RATE))
@@ -236,6 +236,10 @@ def test_a_word_the_classifier_decides_alone_is_accepted(
     rec._keywords = _StubClassifier({n: (h, _probs("left", 0.47, 0.1))})  # type: ignore[assignment]
     r = rec.recognize(audio.samples, audio.rate)
     assert r.text == "left" and r.confidence >= 0.5 and "llr" not in r.evidence
+    # A stricter threshold than the default still asks for more.
+    strict = Recognizer(vocabulary, RecognizerConfig(adaptation=None, min_confidence=0.7))
+    strict._keywords = rec._keywords
+    assert strict.recognize(audio.samples, audio.rate).text is None
 
 
 def test_similarity_to_the_speakers_own_clips() -> None:

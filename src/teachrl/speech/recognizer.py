@@ -8,7 +8,9 @@ recognizer's settings were chosen"):
    command words up, down, left, right, stop, forward, backward) hears the utterance first. When
    it is sure of one of its words, that is the result and pocketsphinx is not run; later, it
    can veto pocketsphinx's choice of one of its words, or confirm it (``RecognizerConfig
-   .keyword_*``). Other phrases are pocketsphinx's alone.
+   .keyword_*``). Other phrases are pocketsphinx's alone. After enrolment it is surer of an
+   enrolled word said like the speaker's own clips of it, and bars one said unlike them
+   (``keyword_enrolled_*``).
 
 1. Resample to 16 kHz (FFT, no aliasing), mix down, scale the peak to a fixed level and add a
    faint noise floor ("dither", -60 dBFS): synthesized speech has perfectly silent stretches whose
@@ -162,11 +164,15 @@ FILLERS = (
 )  # fmt: skip
 
 
+#: The default acceptance threshold (``RecognizerConfig.min_confidence``).
+DEFAULT_MIN_CONFIDENCE = 0.5
+
+
 @dataclass(frozen=True)
 class RecognizerConfig:
     """How utterances are decoded and when a result is trusted."""
 
-    min_confidence: float = 0.5
+    min_confidence: float = DEFAULT_MIN_CONFIDENCE
     """Results below this calibrated confidence are rejected (no text, never a reward)."""
     nbest: int = 50
     """How many n-best paths to search for a complete phrase when the best path is partial."""
@@ -275,9 +281,9 @@ class RecognizerConfig:
     ``keyword_enrolled_accept`` instead of ``keyword_accept``; one under
     ``keyword_enrolled_dissimilar`` cannot be the result (neither the classifier's alone nor
     pocketsphinx's choice; another phrase is still pocketsphinx's to hear). False: enrolment
-    moves the classifier's scores
-    (``keyword_enrolment``) and the thresholds stay the un-enrolled ones. Words the speaker did
-    not enrol, and speakers not enrolled, are heard as before."""
+    moves the classifier's scores (``keyword_enrolment``) and the thresholds stay the
+    un-enrolled ones. Words the speaker did not enrol, and speakers not enrolled, are heard as
+    before."""
     keyword_enrolled_similar: float = ENROLLED_SIMILAR
     """The similarity to the speaker's own clips of a word at which it is accepted at
     ``keyword_enrolled_accept`` (chosen on the tuning speakers' enrolment: docs/voice.md)."""
@@ -883,9 +889,10 @@ class Recognizer:
         first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
         seconds = (end - first) / MODEL_RATE
         rate_pps = self._phones[word] / seconds if seconds > 0 else None
-        # The classifier's own acceptance threshold decided (it may lie under min_confidence,
-        # as keyword_accept 0.45 does): the word is accepted.
-        confidence = max(keyword[word], self.config.min_confidence)
+        # The classifier's own acceptance threshold decided, and it may lie under the default
+        # min_confidence (keyword_accept 0.45 does): the word is as sure as that default, so
+        # it is accepted there; a stricter --min-confidence still asks for more.
+        confidence = max(keyword[word], min(self.config.min_confidence, DEFAULT_MIN_CONFIDENCE))
         if self._adapter is not None:
             self._adapt(self._decoded_pcm(x), word, confidence)
         nbest = (word, *(w for w in sorted(self._keyword_words, key=lambda w: -keyword[w])
