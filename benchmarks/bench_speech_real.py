@@ -39,6 +39,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.core.vocabulary import Vocabulary
+from teachrl.speech.keywords import fold_of
 from teachrl.speech.real import RealClip, default_root, load_real, select, stray_sample
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
 from teachrl.storage.vocabulary import load_vocabulary
@@ -150,7 +151,7 @@ def fold_weights(folds: Path | None, speaker: str, of: int = 3) -> Path | None:
     ``train_keywords.py --folds 3 --fold-dir DIR`` that left it out (None: the shipped one)."""
     if folds is None:
         return None
-    return folds / f"fold{hashlib.sha256(speaker.encode()).digest()[0] % of}.npz"
+    return folds / f"fold{fold_of(speaker, of)}.npz"
 
 
 def enrolment_rows(

@@ -27,6 +27,7 @@ import argparse
 import itertools
 import json
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,7 @@ from teachrl.speech.keywords import (
     OTHER,
     KeywordModel,
     KeywordSpeaker,
+    fold_of,
     load_model,
 )
 from teachrl.speech.real import RealClip, default_root, load_real, stray_sample
@@ -47,13 +49,6 @@ from teachrl.storage.vocabulary import load_vocabulary
 
 #: Words outside the vocabulary said by the synthesized tuning voices (calibrate_confidence's).
 SYNTH_OOV = ("yes", "no", "okay", "go", "on", "off", "hello", "wait", "maybe", "three", "coffee")
-
-
-def fold_of(group: str, folds: int) -> int:
-    """The training fold that left ``group`` (a speaker or a voice) out."""
-    import hashlib
-
-    return hashlib.sha256(group.encode()).digest()[0] % folds
 
 
 def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -87,7 +82,7 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
             continue
         audio = read_wav(path)
         h = model.embed(resample(audio.samples, audio.rate, MODEL_RATE))
-        probs = None if h is None else softmax(model, model.scores(h))
+        probs = None if h is None else model.probabilities_of(h)
         out.append(
             {**cache[key], "truth": truth, "real": real, "probs": probs, "h": h, "key": key,
              "group": group, "model": model}
@@ -96,11 +91,15 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     return out
 
 
-def softmax(model: KeywordModel, z: np.ndarray) -> dict[str, float]:
-    """Class probabilities of class scores."""
-    p = np.exp(z - z.max())
-    p /= p.sum()
-    return dict(zip(model.classes, (float(v) for v in p), strict=True))
+def examples_of(
+    model: KeywordModel, rows: Iterable[dict[str, Any]], weight: float
+) -> KeywordSpeaker:
+    """The classifier's examples of a speaker enrolled on ``rows`` (their embeddings)."""
+    speaker = KeywordSpeaker(model.words, weight)
+    for r in rows:
+        if r["h"] is not None:
+            speaker.add(r["truth"], r["h"])
+    return speaker
 
 
 def heard(
@@ -108,7 +107,7 @@ def heard(
 ) -> str | None:
     """What the recognizer accepts for a row once the classifier knows the speaker."""
     model = row["model"]
-    probs = None if row["h"] is None else softmax(model, model.scores(row["h"], speaker))
+    probs = None if row["h"] is None else model.probabilities_of(row["h"], speaker)
     return decide({**row, "probs": probs}, t, words)
 
 
@@ -132,10 +131,7 @@ def enrolment(
         speakers += 1
         outside = [r for r in group if r["truth"] is None]
         for half in (0, 1):
-            speaker = KeywordSpeaker(inside[0]["model"].words, weight)
-            for r in inside[half::2]:
-                if r["h"] is not None:
-                    speaker.add(r["truth"], r["h"])
+            speaker = examples_of(inside[0]["model"], inside[half::2], weight)
 
             said += [(heard(r, speaker, t, words), r["truth"]) for r in inside[1 - half :: 2]]
             stray += [heard(r, speaker, t, words) is None for r in outside]
@@ -199,15 +195,12 @@ def enrolled_rows(
                         res = recognizer.recognize_file(r["key"])
                         cache[k] = {"best": res.best, "text": res.text, "conf": res.confidence}
                 cache_path.write_text(json.dumps(cache))
-            examples = KeywordSpeaker(model.words, ENROLMENT_WEIGHT)
-            for r in enrol:
-                if r["h"] is not None:
-                    examples.add(r["truth"], r["h"])
+            examples = examples_of(model, enrol, ENROLMENT_WEIGHT)
             for k, (kind, r) in zip(keys, heard, strict=True):
                 h = r["h"]
                 out.append(
                     {**cache[k], "kind": kind, "truth": r["truth"], "speaker": speaker,
-                     "probs": None if h is None else softmax(model, model.scores(h, examples)),
+                     "probs": None if h is None else model.probabilities_of(h, examples),
                      "similar": {} if h is None else {
                          w: s for w in model.words if (s := examples.similarity(w, h)) is not None
                      }}
@@ -285,17 +278,14 @@ def other_phrases(
     right = []
     for group in voices.values():
         model = group[0]["model"]
-        examples = KeywordSpeaker(model.words, ENROLMENT_WEIGHT)
-        for r in group:
-            if r["truth"] in words and r["h"] is not None:
-                examples.add(r["truth"], r["h"])
+        examples = examples_of(model, (r for r in group if r["truth"] in words), ENROLMENT_WEIGHT)
         for r in group:
             if r["truth"] in words:
                 continue
             h = r["h"]
             row = {**r, "similar": {}}
             if h is not None:
-                row["probs"] = softmax(model, model.scores(h, examples))
+                row["probs"] = model.probabilities_of(h, examples)
                 sims = {w: examples.similarity(w, h) for w in model.words}
                 row["similar"] = {w: v for w, v in sims.items() if v is not None}
             right.append(decide_enrolled(row, t, words, e) == r["truth"])

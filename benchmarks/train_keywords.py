@@ -30,7 +30,6 @@ recognizer's thresholds are chosen on).
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import time
 from dataclasses import replace
@@ -50,6 +49,7 @@ from teachrl.speech.keywords import (
     KeywordModel,
     _mel_filters,
     centre_span,
+    fold_of,
     span_around,
 )
 from teachrl.speech.real import default_root, load_real
@@ -66,10 +66,6 @@ OOV_WORDS = (
     "laughed", "upward", "sound", "white", "step", "four", "three", "eight", "again", "there",
 )  # fmt: skip
 SEED = 14
-
-
-def _voice_key(voice: str) -> int:
-    return hashlib.sha256(voice.encode()).digest()[0]
 
 
 def synth_items(vocabulary_phrases: list[str]) -> list[dict[str, Any]]:
@@ -355,8 +351,8 @@ def main() -> None:
         oof: dict[str, dict[str, float]] = {}
         for k in range(args.folds) if args.only is None else args.only:
             t1 = time.perf_counter()
-            fold = [it for it in items if _voice_key(it["group"]) % args.folds == k]
-            rest = [it for it in items if _voice_key(it["group"]) % args.folds != k]
+            fold = [it for it in items if fold_of(it["group"], args.folds) == k]
+            rest = [it for it in items if fold_of(it["group"], args.folds) != k]
             net = train(prepare(rest, classes), len(classes), args.epochs, SEED + k)
             model = with_centroids(export(net, classes), rest)
             if args.fold_dir:

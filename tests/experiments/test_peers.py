@@ -99,8 +99,8 @@ def test_a_raised_budget_continues_the_saved_run(tmp_path: Path) -> None:
         buffer = pickle.load(f)
     assert buffer.buffer_size == 400 and buffer.full and buffer.pos == 0
     assert not (buffer.observations["observation"][:, 0] == 0).all(axis=1).any()
-    raised = json.loads((out / "experiment.json").read_text())["budget_raised"]
-    assert [(r["from"], r["to"]) for r in raised] == [(200, 400)]
+    raised = json.loads((out / "experiment.json").read_text())["raised"]
+    assert [(r["setting"], r["from"], r["to"]) for r in raised] == [("budget_steps", 200, 400)]
     lower = quick(out, "--methods", "tqc-her", "--budget-steps", "300")
     assert lower.exit_code == 2 and "budget_steps=400, not 300" in lower.output
 

@@ -653,35 +653,11 @@ def prepare(config: PeersConfig) -> None:
         zoo_entry("tqc", benchmark.zoo_id)
     from teachrl.experiments.runner import check_experiment
 
-    raise_budget(config)
     # The paper experiment's check: it needs only ``out`` and ``identity()``.
-    check_experiment(config)  # type: ignore[arg-type]
-
-
-def raise_budget(config: PeersConfig) -> None:
-    """Let a run be resumed with a larger ``--budget-steps`` and nothing else changed.
-
-    The RL peers are tested at doubling steps, so a larger budget keeps every checkpoint
-    measured so far and adds later ones: TQC and SAC continue from their saved state
-    (:func:`grow_buffer`), teachrl and BC do not depend on it, and an unfinished DAgger is redone
-    to the new budget as it is on any resume. Each raise is logged in ``experiment.json``.
-    """
-    from teachrl.experiments.runner import EXPERIMENT_FILE, read_experiment
-
-    path = config.out / EXPERIMENT_FILE
-    if not path.exists():
-        return
-    document = read_experiment(path)
-    stored, identity = document["identity"], config.identity()
-    changed = {k for k in set(stored) | set(identity) if stored.get(k) != identity.get(k)}
-    old = stored.get("budget_steps")
-    if changed != {"budget_steps"} or not isinstance(old, int) or old > config.budget_steps:
-        return  # nothing to raise, or a change check_experiment refuses
-    document["identity"] = identity
-    document.setdefault("budget_raised", []).append(
-        {"from": old, "to": config.budget_steps, "code": code_version()}
-    )
-    write_json_atomic(path, document)
+    # A larger budget keeps every checkpoint at doubling steps measured so far and adds later
+    # ones: TQC and SAC continue from their saved state (grow_buffer), teachrl and BC do not
+    # depend on it, and an unfinished DAgger is redone to the new budget as on any resume.
+    check_experiment(config, raisable=("budget_steps",))  # type: ignore[arg-type]
 
 
 JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "sac-her")

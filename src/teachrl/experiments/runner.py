@@ -22,6 +22,7 @@ from teachrl.experiments.backends import Backend, Job, get_backend
 from teachrl.experiments.paper import (
     EXPERIMENT_CONDITIONS,
     PaperConfig,
+    code_version,
     repetition_name,
 )
 from teachrl.experiments.records import RepetitionRecord
@@ -67,8 +68,12 @@ def repetition_path(out: Path, condition: str, rep: int) -> Path:
     return out / REPS_DIR / f"{repetition_name(condition, rep)}.json"
 
 
-def check_experiment(config: PaperConfig) -> None:
+def check_experiment(config: PaperConfig, raisable: tuple[str, ...] = ()) -> None:
     """Record the experiment's settings in its directory, or check that they are the same.
+
+    ``raisable``: settings a resumed run may raise (and nothing else change with them), such
+    as a budget whose checkpoints stay valid when it grows; each raise is recorded in
+    ``experiment.json`` under ``raised``.
 
     Raises:
         UserError: the directory holds an experiment with other settings.
@@ -76,13 +81,24 @@ def check_experiment(config: PaperConfig) -> None:
     path = config.out / EXPERIMENT_FILE
     identity = config.identity()
     if path.exists():
-        stored = read_experiment(path)["identity"]
+        document = read_experiment(path)
+        stored = document["identity"]
+        raised = []
         for key in sorted(set(identity) | set(stored)):
-            if identity.get(key) != stored.get(key):
-                raise UserError(
-                    f"{config.out} holds an experiment with {key}={stored.get(key)!r}, not "
-                    f"{identity.get(key)!r}: use the same settings to resume it, or another --out"
-                )
+            old, new = stored.get(key), identity.get(key)
+            if old == new:
+                continue
+            if key in raisable and isinstance(old, int) and isinstance(new, int) and new > old:
+                raised.append({"setting": key, "from": old, "to": new, "code": code_version()})
+                continue
+            raise UserError(
+                f"{config.out} holds an experiment with {key}={old!r}, not "
+                f"{new!r}: use the same settings to resume it, or another --out"
+            )
+        if raised:
+            document["identity"] = identity
+            document["raised"] = [*document.get("raised", []), *raised]
+            write_json_atomic(path, document)
         return
     write_json_atomic(
         path,

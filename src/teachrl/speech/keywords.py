@@ -23,6 +23,7 @@ docs/voice.md); inference here is plain numpy, so recognizing needs no torch.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -124,6 +125,16 @@ def _pool2(x: np.ndarray) -> np.ndarray:
     x = x[:, : h // 2 * 2, : w // 2 * 2]
     pooled: np.ndarray = x.reshape(c, h // 2, 2, w // 2, 2).max(axis=(2, 4))
     return pooled
+
+
+def fold_of(group: str, folds: int) -> int:
+    """Which of ``folds`` cross-validation folds of ``benchmarks/train_keywords.py --folds``
+    holds ``group`` (a speaker or a synthesized voice): the fold whose model never saw it.
+
+    >>> fold_of("george", 3) == fold_of("george", 3) < 3
+    True
+    """
+    return hashlib.sha256(group.encode()).digest()[0] % folds
 
 
 #: How far an enrolled speaker's own examples move the classifier (:class:`KeywordSpeaker`):
