@@ -95,7 +95,9 @@ def test_a_raised_budget_continues_the_saved_run(tmp_path: Path) -> None:
     points = peers.load_checkpoints(tqc)
     assert [p["steps"] for p in points] == [100, 200, 400]
     assert all((tqc / name).read_text() == text for name, text in first.items())
-    with (tqc / "state" / "buffer.pkl").open("rb") as f:
+    saved = peers.SavedState(tqc / "state").latest()
+    assert saved is not None and saved[2] is not None and saved[2]["steps"] == 400
+    with saved[1].open("rb") as f:
         buffer = pickle.load(f)
     assert buffer.buffer_size == 400 and buffer.full and buffer.pos == 0
     assert not (buffer.observations["observation"][:, 0] == 0).all(axis=1).any()
@@ -103,6 +105,45 @@ def test_a_raised_budget_continues_the_saved_run(tmp_path: Path) -> None:
     assert [(r["setting"], r["from"], r["to"]) for r in raised] == [("budget_steps", 200, 400)]
     lower = quick(out, "--methods", "tqc-her", "--budget-steps", "300")
     assert lower.exit_code == 2 and "budget_steps=400, not 300" in lower.output
+
+
+@needs_peers
+def test_a_run_killed_between_checkpoints_resumes_from_its_last_save(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Killed after the state save at 150 steps (checkpoints at 100 and 200): the rerun learns
+    only the 50 steps left, from that save, and its clock goes on from the save's."""
+    out = tmp_path / "peers"
+    saving = peers.SavedState.save
+    saves: list[int] = []
+
+    def save_then_die(self: peers.SavedState, model: Any, clock: tuple[float, float]) -> None:
+        saving(self, model, clock)
+        saves.append(int(model.num_timesteps))
+        if model.num_timesteps == 150:
+            raise KeyboardInterrupt  # the process is killed right after this save
+
+    monkeypatch.setattr(peers.SavedState, "save", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        peers.run_sb3(
+            PeersConfig(out=out, quick=True, budget_steps=200, workers=1), METHODS["tqc-her"], 0
+        )
+    state = out / "checkpoints" / "tqc-her-00" / "state"
+    assert saves == [50, 100, 150]
+    assert sorted(p.name for p in state.iterdir()) == [
+        "buffer-000000150.pkl",
+        "clock-000000150.json",
+        "model-000000150.zip",
+    ]
+    clock = json.loads((state / "clock-000000150.json").read_text())
+    saves.clear()
+    peers.run_sb3(
+        PeersConfig(out=out, quick=True, budget_steps=200, workers=1), METHODS["tqc-her"], 0
+    )
+    assert saves == [200]
+    points = peers.load_checkpoints(out / "checkpoints" / "tqc-her-00")
+    assert [p["steps"] for p in points] == [100, 200]
+    assert points[1]["cpu_time"] > clock["cpu_time"] > points[0]["cpu_time"]
 
 
 @needs_peers

@@ -15,7 +15,8 @@ deterministic policy, on the same held-out tasks (the reset seeds of
 :func:`teachrl.session.evaluation.evaluation_seeds` for the repetition's seed, which pose the
 same block and goal on the standard environment and on the adapter). Each checkpoint is written
 atomically to ``DIR/checkpoints/<method>-<rep>/<index>.json`` the moment it is measured, with the
-model state it continues from (``state/``), so a killed run resumes where it stopped. The report
+model state it continues from (``state/``, also saved every :data:`STATE_EVERY` steps between
+checkpoints, with the run's clock), so a killed run resumes where it stopped. The report
 (``report.md``, ``figure.png``, ``results.json``) is rewritten from the files after every
 checkpoint, so it is current even for a run that was stopped.
 
@@ -93,6 +94,10 @@ DAGGER_MIN_STEPS = 500
 steps."""
 DAGGER_EPOCHS = 4
 """imitation's ``DAggerTrainer`` default: BC epochs on the aggregate after each round."""
+STATE_EVERY = 1000
+"""Environment steps between two saves of an RL peer's model and replay buffer: the checkpoints
+double, so without them a run killed on its way from 32,000 to 64,000 steps would lose up to
+hours of one core; a save costs about a second."""
 TEACHRL_CHECKPOINTS = (1, 2, 3, 5, 8, 12, 18, 27, 40, 60, 90, 150)
 """Real episodes after which teachrl's policy is tested (each is one paper repetition of that
 length: the paper experiment tests only the final policy)."""
@@ -202,6 +207,11 @@ class Recorder:
     @property
     def state_dir(self) -> Path:
         return self.dir / "state"
+
+    def resume_clock(self, wall: float, cpu: float) -> None:
+        """Continue the clock from a state saved after the last checkpoint."""
+        self._wall0, self._cpu0 = wall, cpu
+        self._start, self._cpu = wallclock.perf_counter(), wallclock.process_time()
 
     def clock(self) -> tuple[float, float]:
         """Wall and CPU seconds this run has cost, over every resume."""
@@ -403,10 +413,14 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
     env = benchmark.make()
     test_env = benchmark.make()
     dt = float(env.unwrapped.dt)
-    model_path, buffer_path = recorder.state_dir / "model.zip", recorder.state_dir / "buffer.pkl"
-    if model_path.exists() and buffer_path.exists():  # saved before its test was written
+    state = SavedState(recorder.state_dir)
+    saved = state.latest()
+    if saved is not None:  # saved between checkpoints, or before a checkpoint's test was written
+        model_path, buffer_path, clock = saved
         model = cls.load(model_path, env=env, device=config.device)
         model.load_replay_buffer(buffer_path)
+        if clock is not None and int(clock["steps"]) == model.num_timesteps:
+            recorder.resume_clock(float(clock["wall_time"]), float(clock["cpu_time"]))
         # A budget raised on resume: the buffer gets the room a run started with it would have.
         size = zoo_kwargs(entry, config.budget_steps, config.quick)["buffer_size"]
         grow_buffer(model.replay_buffer, size)
@@ -422,17 +436,64 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
             **zoo_kwargs(entry, config.budget_steps, config.quick),
         )
     seeds = held_out_seeds(config, rep)
+    every = 50 if config.quick else STATE_EVERY
     for target in targets[len(recorder.done) :]:
-        if target > model.num_timesteps:
-            model.learn(target - model.num_timesteps, reset_num_timesteps=False)
-            for path, save in ((model_path, model.save), (buffer_path, model.save_replay_buffer)):
-                data = io.BytesIO()
-                save(data)
-                write_bytes_atomic(path, data.getvalue())
+        while model.num_timesteps < target:
+            # Learning in pieces continues the same episode and schedules (the model keeps its
+            # last observation), so it learns what one call to the target would.
+            upto = min(target, (model.num_timesteps // every + 1) * every)
+            model.learn(upto - model.num_timesteps, reset_num_timesteps=False)
+            state.save(model, recorder.clock())
         success = goal_success(lambda o: model.predict(o, deterministic=True)[0], test_env, seeds)
         recorder.record(model.num_timesteps, on_robot_clock(model.num_timesteps * dt), success)
     env.close()
     test_env.close()
+
+
+class SavedState:
+    """An RL peer's model, replay buffer and clock, saved together in one directory.
+
+    Each save writes ``model-<steps>.zip``, ``buffer-<steps>.pkl`` and, last,
+    ``clock-<steps>.json``, which marks the three complete; then it removes the older saves.
+    So a process killed in the middle of a save leaves the previous one to resume from.
+    ``model.zip`` and ``buffer.pkl`` without a clock are the format of runs saved before there
+    were saves between checkpoints.
+    """
+
+    def __init__(self, directory: Path) -> None:
+        self.dir = directory
+
+    def _paths(self, steps: int) -> tuple[Path, Path, Path]:
+        return (
+            self.dir / f"model-{steps:09d}.zip",
+            self.dir / f"buffer-{steps:09d}.pkl",
+            self.dir / f"clock-{steps:09d}.json",
+        )
+
+    def latest(self) -> tuple[Path, Path, dict[str, Any] | None] | None:
+        """The newest complete save (model, buffer, clock), or None when there is none."""
+        for marker in sorted(self.dir.glob("clock-*.json"), reverse=True):
+            model, buffer, _ = self._paths(int(marker.stem.split("-")[1]))
+            if model.exists() and buffer.exists():
+                return model, buffer, json.loads(marker.read_text(encoding="utf-8"))
+        model, buffer = self.dir / "model.zip", self.dir / "buffer.pkl"
+        if model.exists() and buffer.exists():
+            return model, buffer, None
+        return None
+
+    def save(self, model: Any, clock: tuple[float, float]) -> None:
+        """Save the model and its buffer at its current step count, then drop older saves."""
+        steps = int(model.num_timesteps)
+        model_path, buffer_path, marker = self._paths(steps)
+        for path, save in ((model_path, model.save), (buffer_path, model.save_replay_buffer)):
+            data = io.BytesIO()
+            save(data)
+            write_bytes_atomic(path, data.getvalue())
+        wall, cpu = clock
+        write_json_atomic(marker, {"steps": steps, "wall_time": wall, "cpu_time": cpu})
+        for path in self.dir.iterdir():
+            if path not in (model_path, buffer_path, marker):
+                path.unlink()
 
 
 # --------------------------------------------------------------------------- BC / DAgger
