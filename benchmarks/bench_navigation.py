@@ -35,10 +35,9 @@ import numpy as np
 from teachrl.session.evaluation import EvaluateConfig
 from teachrl.tasks.navigation.envs import (
     ANGLES,
-    LASER_ANGLE_STD,
-    LASER_STD,
     RANGE_MAX,
     SUBSTEPS,
+    cast_scan,
     make_irsim_env,
 )
 from teachrl.tasks.navigation.geometry import cast_rays, clearance, inside_polygon
@@ -49,15 +48,6 @@ MATCH = 0.6
 """Metres between a detection's mean point and a true door's centre for a match."""
 WITHIN = 5.0
 """Doors this close (m) are scored."""
-
-
-def noisy_scan(room, pose: np.ndarray, rng: np.random.Generator) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """A scan as ir-sim's noisy lidar would take it (our ray caster, the same noise model)."""
-    angles = ANGLES + pose[2] + rng.normal(0, LASER_ANGLE_STD, len(ANGLES))
-    ranges = cast_rays(pose[:2], angles, room.obstacles, RANGE_MAX)
-    hit = ranges < RANGE_MAX
-    ranges[hit] += rng.normal(0, LASER_STD, int(hit.sum()))
-    return np.clip(ranges, 0, RANGE_MAX)
 
 
 def visible_doors(room, pose: np.ndarray) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
@@ -135,7 +125,7 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
                 ):
                     break
             pose = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi)])
-            ranges = noisy_scan(room, pose, rng)
+            ranges = cast_scan(room, pose, rng)
             c, s = np.cos(pose[2]), np.sin(pose[2])
             detections = [
                 np.array([c * d.point[0] - s * d.point[1], s * d.point[0] + c * d.point[1]])

@@ -229,6 +229,34 @@ def test_expert_exits_every_family_in_the_practice_simulator() -> None:
         assert wins == 5, family
 
 
+def test_the_practice_simulator_is_as_noisy_as_the_robot_and_reproducible() -> None:
+    """Practice draws ir-sim's laser and velocity noise from its own generator: the same seed
+    gives the same episode, the exact model (noise off) gives the ray caster's ranges, and the
+    noisy ranges scatter about them by the robot's laser noise."""
+    from teachrl.tasks.navigation.envs import LASER_STD, cast_scan
+
+    def episode(env: PracticeRoomEnv) -> tuple[np.ndarray, np.ndarray]:
+        obs, _ = env.reset(seed=11)
+        for _ in range(5):
+            obs, *_ = env.step(np.array([1.0, 0.3], dtype=np.float32))
+        return np.asarray(obs["ranges"], float), np.asarray(obs["pose"], float)
+
+    noisy, noisy_pose = episode(PracticeRoomEnv("plain"))
+    again, again_pose = episode(PracticeRoomEnv("plain"))
+    exact_env = PracticeRoomEnv("plain", laser_noise=False, motion_noise=False)
+    exact, exact_pose = episode(exact_env)
+    assert np.array_equal(noisy, again) and np.array_equal(noisy_pose, again_pose)
+    assert exact_env.room is not None
+    assert np.allclose(exact, cast_scan(exact_env.room, exact_pose), atol=1e-5)
+    assert 0.02 < np.linalg.norm(noisy_pose[:2] - exact_pose[:2]) < 0.5  # motion noise drifts
+    laser_only = PracticeRoomEnv("plain", motion_noise=False)
+    ranges, pose = episode(laser_only)
+    assert np.allclose(pose, exact_pose)
+    hit = exact < RANGE_MAX
+    spread = float(np.std((ranges - exact)[hit]))
+    assert 0.5 * LASER_STD < spread < 10 * LASER_STD
+
+
 def test_room_file_loads_and_bad_files_are_one_line_errors(tmp_path: Path) -> None:
     room = load_room_file(EXAMPLE_ROOM)
     assert len(room.exits) >= 1 and not room.collides(room.start[:2], ROBOT_RADIUS)

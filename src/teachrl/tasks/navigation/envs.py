@@ -7,7 +7,8 @@ Fetch adapter does:
 - :class:`IrSimRoomEnv` (the robot): the room built as an ir-sim world, a differential-drive disc
   with a 360° ``lidar2d`` (:data:`BEAMS` beams, :data:`RANGE_MAX` m), laser noise and motion
   noise on by default; :class:`PracticeRoomEnv` (the paper's S): the same room and laser by
-  :func:`~teachrl.tasks.navigation.geometry.cast_rays`, exact unicycle motion, no noise;
+  :func:`~teachrl.tasks.navigation.geometry.cast_rays`, unicycle motion without dynamics, and
+  ir-sim's own noise models of the laser and the motion (on by default, as on the robot);
 - :class:`Odometry`: the pose the robot believes, integrated from its commands (drifting from
   the true pose under motion noise), what a real base reports;
 - :class:`RoomExitOutcome`: R_task (+100 out of the room, -100 on a collision, -1 a step),
@@ -139,28 +140,69 @@ class _RoomEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         }
 
 
+def cast_scan(room: Room, pose: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+    """The laser's ranges from ``pose`` in ``room`` by ray casting; with ``rng``, noisy as
+    ir-sim's ``lidar2d`` is (each beam's direction off by :data:`LASER_ANGLE_STD`, each range
+    that hits something off by :data:`LASER_STD`)."""
+    angles = ANGLES + pose[2]
+    if rng is not None:
+        angles = angles + rng.normal(0.0, LASER_ANGLE_STD, len(ANGLES))
+    ranges = cast_rays(pose[:2], angles, room.obstacles, RANGE_MAX)
+    if rng is not None:
+        hit = ranges < RANGE_MAX
+        ranges[hit] += rng.normal(0.0, LASER_STD, int(hit.sum()))
+    return np.clip(ranges, 0.0, RANGE_MAX)
+
+
+def noisy_velocity(v: float, w: float, rng: np.random.Generator) -> tuple[float, float]:
+    """The (v, w) that a command of (v, w) gets under ir-sim's velocity noise model
+    (:data:`MOTION_ALPHA`: standard deviations that grow with the commanded speeds)."""
+    a = MOTION_ALPHA
+    return (
+        v + float(rng.normal(0.0, np.sqrt(a[0] * v * v + a[1] * w * w))),
+        w + float(rng.normal(0.0, np.sqrt(a[2] * v * v + a[3] * w * w))),
+    )
+
+
 class PracticeRoomEnv(_RoomEnv):
-    """The cheap practice simulator: ray casting on the room, exact motion, no noise."""
+    """The cheap practice simulator: ray casting on the room, motion without dynamics.
+
+    The noise is the robot's (ir-sim's models with the robot's settings, drawn from the
+    environment's own generator), so that what practice teaches is what the noisy robot meets:
+    without it, the robot never re-enters an r-state by the laser's noise alone and a policy can
+    settle on loops that the robot's noise would break, or rely on distances the robot's laser
+    does not read so sharply. ``laser_noise=False, motion_noise=False`` gives the exact model.
+    """
+
+    def __init__(
+        self,
+        rooms: str | Path | RoomSource = "plain",
+        laser_noise: bool = True,
+        motion_noise: bool = True,
+    ) -> None:
+        super().__init__(rooms)
+        self.laser_noise, self.motion_noise = laser_noise, motion_noise
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         room = self._new_room(seed, options)
         self._pose = room.start.astype(float).copy()
-        self._segments = room.obstacles
         return self._observation(self._scan()), {}
 
     def _scan(self) -> np.ndarray:
-        return cast_rays(self._pose[:2], ANGLES + self._pose[2], self._segments, RANGE_MAX)
+        assert self.room is not None
+        return cast_scan(self.room, self._pose, self.np_random if self.laser_noise else None)
 
     def step(
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         assert self.room is not None
-        v, w = command_velocity(action)
+        command = command_velocity(action)
         for _ in range(SUBSTEPS):
             if self._collided:
                 break
+            v, w = noisy_velocity(*command, self.np_random) if self.motion_noise else command
             x, y, th = self._pose
             moved = np.array(
                 [x + v * np.cos(th) * SIM_STEP, y + v * np.sin(th) * SIM_STEP, th + w * SIM_STEP]
@@ -359,7 +401,10 @@ def make_irsim_env(
 
 
 def make_practice_env(
-    rooms: str | Path | RoomSource = "plain", max_episode_steps: int = MAX_STEPS
+    rooms: str | Path | RoomSource = "plain",
+    max_episode_steps: int = MAX_STEPS,
+    laser_noise: bool = True,
+    motion_noise: bool = True,
 ) -> gym.Env[dict[str, np.ndarray], np.ndarray]:
-    """The practice simulator in rooms of ``rooms``."""
-    return wrap(PracticeRoomEnv(rooms), max_episode_steps)
+    """The practice simulator in rooms of ``rooms``, noisy as the robot unless told not to be."""
+    return wrap(PracticeRoomEnv(rooms, laser_noise, motion_noise), max_episode_steps)

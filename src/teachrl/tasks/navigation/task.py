@@ -73,8 +73,6 @@ class NavigationTask(RulesTask):
         from teachrl.tasks.navigation.envs import make_practice_env
 
         kwargs.setdefault("rooms", self.rooms)
-        kwargs.pop("laser_noise", None)
-        kwargs.pop("motion_noise", None)
         return make_practice_env(**kwargs)
 
     def frame(self, observation: Any, time: float) -> Frame:
