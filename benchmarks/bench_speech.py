@@ -276,12 +276,13 @@ def main() -> None:
             f"{speeds} x noise {snrs}, built in {time.perf_counter() - t0:.0f} s"
         )
         stats: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
-        audio_s = decode_s = 0.0
+        audio_s = decode_s = decode_cpu_s = 0.0
         for item in items:
             audio = read_wav(item.path)
             res = recognizer.recognize(audio.samples, audio.rate)
             audio_s += res.duration
             decode_s += res.decode_seconds
+            decode_cpu_s += res.decode_cpu_seconds
             plain = plain_decode(baseline, audio.samples, audio.rate)
             changed = res.evidence.get("keyword_changed", 0.0) > 0
             own = alone.recognize(audio.samples, audio.rate) if changed else res
@@ -366,7 +367,8 @@ def main() -> None:
     console.print(f"machine load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 m)")
     console.print(
         f"real-time factor (tuned recognizer, one thread): {decode_s / audio_s:.3f} "
-        f"({decode_s:.1f} s for {audio_s:.1f} s of audio) each utterance alone; "
+        f"({decode_s:.1f} s for {audio_s:.1f} s of audio; on the decoding thread's CPU clock "
+        f"{decode_cpu_s / audio_s:.3f}, what a core of its own would take) each utterance alone; "
         f"{sum(sessions['overall']['decode_s']) / sum(sessions['overall']['audio_s']):.3f} "
         "in the sessions, with the adaptation's work"
     )

@@ -81,6 +81,7 @@ def decode(
                 "evidence": dict(r.evidence),
                 "duration": r.duration,
                 "decode_s": r.decode_seconds,
+                "decode_cpu_s": r.decode_cpu_seconds,
             }
         out.append({**cache[k], "word": clip.text, "source": clip.source, "speaker": clip.speaker})
     return out
@@ -99,16 +100,32 @@ def in_vocabulary_counts(rows: list[dict[str, Any]]) -> dict[str, float]:
     }
 
 
-def rtf(rows: list[dict[str, Any]]) -> float:
-    """Decode seconds per second of audio."""
-    return sum(r["decode_s"] for r in rows) / max(sum(r["duration"] for r in rows), 1e-9)
+def rtf(rows: list[dict[str, Any]], key: str = "decode_s") -> float:
+    """Decode seconds per second of audio (``decode_cpu_s``: CPU seconds of the decoding
+    thread, what a core of its own would take; nan for decodes cached without them)."""
+    if any(key not in r for r in rows):
+        return float("nan")
+    return sum(r[key] for r in rows) / max(sum(r["duration"] for r in rows), 1e-9)
+
+
+def rtfs(rows: list[dict[str, Any]]) -> list[str]:
+    """The real-time factor on the wall clock and on the decoding thread's CPU clock."""
+    return [f"{rtf(rows):.3f}", f"{rtf(rows, 'decode_cpu_s'):.3f}"]
 
 
 def word_table(title: str, groups: Mapping[str, list[dict[str, Any]]]) -> Table:
     """A row per group of in-vocabulary clips."""
     table = Table(title=title)
     table.add_column("")
-    for col in ("n", "best", "accepted and right", "accepted but wrong", "rejected", "RTF"):
+    for col in (
+        "n",
+        "best",
+        "accepted and right",
+        "accepted but wrong",
+        "rejected",
+        "RTF",
+        "CPU RTF",
+    ):
         table.add_column(col, justify="right")
     for name, rows in groups.items():
         c = in_vocabulary_counts(rows)
@@ -116,7 +133,7 @@ def word_table(title: str, groups: Mapping[str, list[dict[str, Any]]]) -> Table:
             name,
             str(c["n"]),
             *(f"{c[k]:.1%}" for k in ("best", "accepted", "wrong", "rejected")),
-            f"{rtf(rows):.3f}",
+            *rtfs(rows),
             style="bold" if name == "overall" else None,
         )
     return table
@@ -130,7 +147,7 @@ def oov_table(title: str, rows: list[dict[str, Any]], vocabulary: Vocabulary) ->
         groups["overall"].append(r)
     table = Table(title=title)
     table.add_column("source")
-    for col in ("n", "rejected", "-> reward", "-> command", "-> control", "RTF"):
+    for col in ("n", "rejected", "-> reward", "-> command", "-> control", "RTF", "CPU RTF"):
         table.add_column(col, justify="right")
     for name, group in groups.items():
         kinds = [vocabulary.lookup(r["text"]).kind.value for r in group if r["text"] is not None]
@@ -140,7 +157,7 @@ def oov_table(title: str, rows: list[dict[str, Any]], vocabulary: Vocabulary) ->
             str(n),
             f"{sum(r['text'] is None for r in group) / n:.1%}",
             *(f"{kinds.count(k) / n:.1%}" for k in ("qualifier", "command", "control")),
-            f"{rtf(group):.3f}",
+            *rtfs(group),
             style="bold" if name == "overall" else None,
         )
     return table
@@ -219,6 +236,7 @@ def enrolment_rows(
                         "speaker": speaker,
                         "duration": r.duration,
                         "decode_s": r.decode_seconds,
+                        "decode_cpu_s": r.decode_cpu_seconds,
                     }
                 )
     return out
@@ -305,7 +323,7 @@ def main() -> None:
         summary[name] = [
             *(f"{c[k]:.1%}" for k in ("best", "accepted", "wrong")),
             f"{rejected:.1%}",
-            f"{rtf(rows_in + rows_out):.3f}",
+            *rtfs(rows_in + rows_out),
         ]
         if name != "default":
             continue
@@ -357,7 +375,14 @@ def main() -> None:
     if len(stages) > 1:
         table = Table(title=f"Recognition stages on real {args.split} speakers")
         table.add_column("recognizer")
-        for col in ("best", "accepted and right", "accepted but wrong", "OOV rejected", "RTF"):
+        for col in (
+            "best",
+            "accepted and right",
+            "accepted but wrong",
+            "OOV rejected",
+            "RTF",
+            "CPU RTF",
+        ):
             table.add_column(col, justify="right")
         for name, cells in summary.items():
             table.add_row(name, *cells)
@@ -365,7 +390,8 @@ def main() -> None:
     load = os.getloadavg()
     console.print(
         f"machine load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min) on "
-        f"{os.cpu_count()} cores: the real-time factors are for that load"
+        f"{os.cpu_count()} cores: the real-time factors (RTF) are for that load; the CPU RTF "
+        "counts only the decoding thread's CPU time, what a core of its own would take"
     )
     console.print(
         f"({time.perf_counter() - t0:.0f} s) targets on held-out speakers: >= 90% accepted and "

@@ -39,6 +39,34 @@ def test_plain_meanings_are_reported(recognizer: Recognizer, corpus: list[Corpus
     assert (d["text"], d["kind"], d["reward"]) == ("terrible", "qualifier", -50.0)
 
 
+def test_decode_time_is_given_on_the_wall_and_cpu_clocks(
+    recognizer: Recognizer, corpus: list[CorpusItem]
+) -> None:
+    """The CPU time is the decoding thread's: positive, and no more than the wall time it took
+    (other threads' work, here a busy one, is not counted)."""
+    import threading
+    import time
+
+    stop = threading.Event()
+
+    def busy() -> None:
+        while not stop.is_set():
+            sum(range(1000))
+
+    item = next(i for i in corpus if i.phrase == "terrible" and i.voice == "en-us")
+    worker = threading.Thread(target=busy)
+    worker.start()
+    try:
+        r = recognizer.recognize_file(item.path)
+    finally:
+        stop.set()
+        worker.join()
+    assert 0 < r.decode_cpu_seconds <= r.decode_seconds + 1e-3
+    start = time.thread_time()
+    recognizer.recognize_file(item.path)
+    assert time.thread_time() - start >= 0.5 * r.decode_cpu_seconds  # the decode itself is counted
+
+
 def test_white_noise_and_silence_are_rejected(recognizer: Recognizer) -> None:
     rng = np.random.default_rng(1)
     for level in (0.0, 0.01, 0.1, 0.4):

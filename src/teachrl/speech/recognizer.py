@@ -345,7 +345,9 @@ class Recognition:
         intensity: the reward scale from loudness and speaking rate.
         phones_per_second: speaking rate of the recognized phrase (None when unknown).
         duration: length of the audio in seconds.
-        decode_seconds: processing time, for the real-time factor.
+        decode_seconds: processing time (wall clock), for the real-time factor.
+        decode_cpu_seconds: the CPU time of that processing (the decoding thread's): the
+            real-time factor a core of its own would give, on a machine other work shares.
         evidence: what the confidence was computed from (``llr``: the per-frame log-likelihood
             ratio of the phrase over the phone loop, x1000; ``distance``: the phone loop's match
             distance to the phrase, per phone; ...), for calibrating it; empty when nothing was
@@ -362,6 +364,7 @@ class Recognition:
     phones_per_second: float | None
     duration: float
     decode_seconds: float
+    decode_cpu_seconds: float = 0.0
     evidence: Mapping[str, float] = field(default_factory=dict, compare=False)
 
     @property
@@ -711,7 +714,7 @@ class Recognizer:
 
     def recognize(self, samples: np.ndarray, rate: int = MODEL_RATE) -> Recognition:
         """Recognize one utterance given as float samples in [-1, 1] at ``rate``."""
-        start = time.perf_counter()
+        start = (time.perf_counter(), time.thread_time())
         self.last_rescored = None
         x = resample(np.asarray(samples, dtype=np.float32), rate, MODEL_RATE)
         loud = loudness_dbfs(x, MODEL_RATE)
@@ -882,7 +885,7 @@ class Recognizer:
         keyword: Mapping[str, float],
         loud: float,
         duration: float,
-        start: float,
+        start: tuple[float, float],
     ) -> Recognition:
         """The result when the keyword classifier is sure of ``word`` (pocketsphinx not run;
         the speaking rate from the stretch of speech)."""
@@ -920,7 +923,7 @@ class Recognizer:
         loud: float,
         rate_pps: float | None,
         duration: float,
-        start: float,
+        start: tuple[float, float],
         evidence: Mapping[str, float] | None = None,
     ) -> Recognition:
         accepted = best is not None and confidence >= self.config.min_confidence
@@ -935,7 +938,8 @@ class Recognizer:
             intensity=intensity(loud, rate_pps, self.config.intensity),
             phones_per_second=rate_pps,
             duration=duration,
-            decode_seconds=time.perf_counter() - start,
+            decode_seconds=time.perf_counter() - start[0],
+            decode_cpu_seconds=time.thread_time() - start[1],
             evidence=evidence or {},
         )
 
