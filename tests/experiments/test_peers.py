@@ -112,8 +112,13 @@ def test_a_run_killed_between_checkpoints_resumes_from_its_last_save(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Killed after the state save at 150 steps (checkpoints at 100 and 200): the rerun learns
-    only the 50 steps left, from that save, and its clock goes on from the save's."""
+    only the 50 steps left, from that save, and its clock goes on from the save's; no call to
+    learn leaves a log directory behind."""
+    import tempfile
+
     out = tmp_path / "peers"
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
     saving = peers.SavedState.save
     saves: list[int] = []
 
@@ -144,6 +149,7 @@ def test_a_run_killed_between_checkpoints_resumes_from_its_last_save(
     points = peers.load_checkpoints(out / "checkpoints" / "tqc-her-00")
     assert [p["steps"] for p in points] == [100, 200]
     assert points[1]["cpu_time"] > clock["cpu_time"] > points[0]["cpu_time"]
+    assert not list((tmp_path / "tmp").glob("SB3-*"))
 
 
 @needs_peers

@@ -435,6 +435,9 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
             verbose=0,
             **zoo_kwargs(entry, config.budget_steps, config.quick),
         )
+    # Stable-Baselines3 makes a new log directory under the system's temporary directory at
+    # each call to learn unless the model has a logger of its own: one that writes nothing.
+    model.set_logger(sb3.common.logger.Logger(None, []))
     seeds = held_out_seeds(config, rep)
     every = 50 if config.quick else STATE_EVERY
     for target in targets[len(recorder.done) :]:
