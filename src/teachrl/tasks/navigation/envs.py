@@ -107,13 +107,20 @@ def command_velocity(action: np.ndarray) -> tuple[float, float]:
 
 
 class _RoomEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
-    """What both bases share: rooms from a source, spaces and the observation."""
+    """What both bases share: rooms from a source, which noise is on, spaces and the
+    observation."""
 
     metadata = {"render_modes": [], "render_fps": int(1 / STEP_TIME)}
     control_period = STEP_TIME
 
-    def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:
+    def __init__(
+        self,
+        rooms: str | Path | RoomSource = "plain",
+        laser_noise: bool = True,
+        motion_noise: bool = True,
+    ) -> None:
         self.rooms = rooms if callable(rooms) else room_source(rooms)
+        self.laser_noise, self.motion_noise = laser_noise, motion_noise
         self.observation_space = raw_space()
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.room: Room | None = None
@@ -174,15 +181,6 @@ class PracticeRoomEnv(_RoomEnv):
     does not read so sharply. ``laser_noise=False, motion_noise=False`` gives the exact model.
     """
 
-    def __init__(
-        self,
-        rooms: str | Path | RoomSource = "plain",
-        laser_noise: bool = True,
-        motion_noise: bool = True,
-    ) -> None:
-        super().__init__(rooms)
-        self.laser_noise, self.motion_noise = laser_noise, motion_noise
-
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -228,10 +226,9 @@ class IrSimRoomEnv(_RoomEnv):
         laser_noise: bool = True,
         motion_noise: bool = True,
     ) -> None:
-        super().__init__(rooms)
+        super().__init__(rooms, laser_noise, motion_noise)
         with _quiet():  # ir-sim reports each matplotlib back end it cannot load, at import
             self.irsim: Any = require("irsim", "nav")
-        self.laser_noise, self.motion_noise = laser_noise, motion_noise
         self._dir = tempfile.TemporaryDirectory(prefix="teachrl-rooms-")
         self._sim: Any = None
         self._action = np.zeros((2, 1))
