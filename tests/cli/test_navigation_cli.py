@@ -110,6 +110,13 @@ def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
     )
     assert result.exit_code == 0, result.output
     assert (out / "report.md").exists() and (out / "results.json").exists()
+    # The report speaks of this task: its simulator and outcomes, and none of the paper's
+    # pick-and-place figures beside ours.
+    report = (out / "report.md").read_text()
+    assert "practice simulator" in report and "outside the room, past a door" in report
+    for pickplace in ("kinematic", "object is placed", "Paper RL", "*paper (full system)*", "88%"):
+        assert pickplace not in report, pickplace
+    assert "Paper RL" not in (out / "table2.md").read_text()
 
 
 @pytest.mark.parametrize(

@@ -75,12 +75,14 @@ def _seconds(value: float, bound: bool = False) -> str:
     return f"{'≥ ' if bound else ''}{value:,.1f}"
 
 
-def table2_markdown(results: dict[str, Any]) -> str:
-    """Table 2: demonstration, simulation, RL robot time and their total, until convergence."""
+def table2_markdown(results: dict[str, Any], paper: bool) -> str:
+    """Table 2: demonstration, simulation, RL robot time and their total, until convergence;
+    with ``paper``, the paper's own figures beside them (they are of pick-and-place)."""
     lines = [
         "| Condition | Demos (s) | Sim. (s) | Sim. robot (s) | RL (s) | Wait (s) | Total (s) "
-        "| Episodes | Converged | Paper demos | Paper sim. | Paper RL | Paper total |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| Episodes | Converged |"
+        + (" Paper demos | Paper sim. | Paper RL | Paper total |" if paper else ""),
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|---:|---:|---:|" if paper else ""),
     ]
     for name in PAPER_CONDITIONS:
         c = results["conditions"].get(name)
@@ -94,14 +96,18 @@ def table2_markdown(results: dict[str, Any]) -> str:
             f"| {_seconds(c['total_robot_time_s'], b)} | {c['waiting_robot_time_s']:.1f} "
             f"| {_seconds(c['table2_total_s'], b)} "
             f"| {'≥ ' if b else ''}{c['episodes_to_converge']:.1f} "
-            f"| {c['converged']}/{c['repetitions']} "
-            f"| {p['demos']:.0f} | {p['simulation']:.1f} | {p['rl']:,.0f} | {p['total']:,.0f} |"
+            f"| {c['converged']}/{c['repetitions']} |"
+            + (
+                f" {p['demos']:.0f} | {p['simulation']:.1f} | {p['rl']:,.0f} | {p['total']:,.0f} |"
+                if paper
+                else ""
+            )
         )
     return "\n".join(lines) + "\n"
 
 
-def tests_markdown(results: dict[str, Any]) -> str:
-    """The test of every final policy on unseen random tasks."""
+def tests_markdown(results: dict[str, Any], paper: bool) -> str:
+    """The test of every final policy on unseen random tasks (with ``paper``, the paper's)."""
     lines = [
         "| Condition | Tests | Success | Incomplete | Failed | Worst repetition | Mean steps |",
         "|---|---:|---:|---:|---:|---:|---:|",
@@ -115,11 +121,12 @@ def tests_markdown(results: dict[str, Any]) -> str:
             f"| {c['label']} | {t['episodes']} | {t['success']:.1%} | {t['incomplete']:.1%} "
             f"| {t['failed']:.1%} | {t['min_success']:.0%} | {t['mean_steps']:.1f} |"
         )
-    p = PAPER["test"]
-    lines.append(
-        f"| *paper (full system)* | 100 | {p['success']:.0%} | {p['incomplete']:.0%} "
-        f"| {p['failed']:.0%} | | |"
-    )
+    if paper:
+        p = PAPER["test"]
+        lines.append(
+            f"| *paper (full system)* | 100 | {p['success']:.0%} | {p['incomplete']:.0%} "
+            f"| {p['failed']:.0%} | | |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -161,6 +168,9 @@ def _fmt(value: float | None) -> str:
 
 def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
     """``report.md``: the figure, the tables, the paper's numbers beside ours, the definitions."""
+    from teachrl.tasks import get_task
+
+    task = get_task(config.task)
     s = results["speedup"]
     wall = results["wall_time_s"]
     parts = [
@@ -170,8 +180,8 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
         "scripted, noisy demonstrations in those with demonstrations), on one robot clock "
         "(the robot moves at the teaching speed in every condition, and waiting for the "
         "teacher is robot time); "
-        f"{config.simulation_seconds:g} s of simulated practice (kinematic simulator, the "
-        "simulator's clock) after every real episode in the S conditions; every final policy "
+        f"{config.simulation_seconds:g} s of simulated practice ({task.simulator} simulator, "
+        "the simulator's clock) after every real episode in the S conditions; every final policy "
         f"tested on {config.test_episodes} random tasks no training run saw.\n",
         "## Convergence\n",
         "Convergence is " + results["convergence"]["definition"] + ". In Table 2, *RL* is that "
@@ -179,18 +189,23 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
         "the wall time of the simulated practice that came with those episodes (the time the "
         "robot waits for it, as in the paper) and *Sim. robot* the simulated "
         "robot seconds practised; *Demos* the demonstrations' own duration (scripted, noisy "
-        "demonstrations in the kinematic simulator, not a person's 5 minutes); *Total* = Demos "
-        "+ Sim. + RL. Times are means over repetitions; ≥ marks a mean that includes "
+        f"demonstrations in the {task.simulator} simulator, not a person's 5 minutes); *Total* "
+        "= Demos + Sim. + RL. Times are means over repetitions; ≥ marks a mean that includes "
         "unconverged repetitions (counted with their whole run).\n",
         "## Table 2: training time until convergence\n",
-        table2_markdown(results),
+        table2_markdown(results, task.paper_figures),
     ]
     if s:
         parts.append(
             f"\n**RL / HD + S + RL + FB**: robot time x{_fmt(s['robot_time'])} "
             f"({s['bound']}), Table 2 totals x{_fmt(s['table2_total'])}, episodes "
-            f"x{_fmt(s['episodes'])}; the paper: x{s['paper_rl']:.2f} on RL time, "
-            f"x{s['paper_total']:.2f} on totals. Without the robot's waits for its teacher "
+            f"x{_fmt(s['episodes'])}"
+            + (
+                f"; the paper: x{s['paper_rl']:.2f} on RL time, x{s['paper_total']:.2f} on totals"
+                if task.paper_figures
+                else ""
+            )
+            + ". Without the robot's waits for its teacher "
             f"the robot-time ratio would be x{_fmt(s['without_waiting'])}; with the definition "
             "of convergence used before (the training episodes' moving success, the teacher's "
             f"commanded successes included) x{_fmt(s['moving_success'])}.\n"
@@ -199,10 +214,8 @@ def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
         "\n## Figure 5\n",
         "![Figure 5](figure5.png)\n",
         "## Test of the final policies\n",
-        tests_markdown(results),
-        "\nSuccess: the object is placed at its goal; incomplete: the gripper reached the "
-        "object and the goal but the object was not placed (not grasped, or dropped); failed: "
-        "it did not reach them. Means over repetitions of each policy's share of its tests.\n",
+        tests_markdown(results, task.paper_figures),
+        f"\n{task.outcomes} Means over repetitions of each policy's share of its tests.\n",
         "\n## Interventions\n",
         interventions_markdown(results),
         "\nCommands and qualifiers are what the simulated teacher said of its own accord; "

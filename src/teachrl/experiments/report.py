@@ -30,12 +30,14 @@ def write_report(
     ``results.json`` and the final policies (``policies/``) to ``config.out``; return the
     results."""
     from teachrl.storage.files import write_json_atomic
+    from teachrl.tasks import get_task
 
     out = config.out
     results = summarize(config, records, wall_time)
+    paper = get_task(config.task).paper_figures  # the paper's figures are of pick-and-place
     plot_figure5(results["curves"], out / "figure5.png")
-    (out / "table2.md").write_text(table2_markdown(results), encoding="utf-8")
-    (out / "tests.md").write_text(tests_markdown(results), encoding="utf-8")
+    (out / "table2.md").write_text(table2_markdown(results, paper), encoding="utf-8")
+    (out / "tests.md").write_text(tests_markdown(results, paper), encoding="utf-8")
     (out / "interventions.md").write_text(interventions_markdown(results), encoding="utf-8")
     (out / "report.md").write_text(report_markdown(config, results), encoding="utf-8")
     for record in records:

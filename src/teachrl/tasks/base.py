@@ -133,6 +133,11 @@ class Task(Protocol):
     """The cheap environment: scripted demonstrations and interleaved practice run on it."""
     vocabulary: Path | None
     """The task's vocabulary file (None: the shipped one, the paper's Table 1)."""
+    outcomes: str
+    """What success, incomplete and failed mean on this task, for reports (one sentence)."""
+    paper_figures: bool
+    """Whether the paper's published figures (its Table 2, test and speed-up) are of this task,
+    so that a report may set them beside ours."""
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an environment observation."""
@@ -254,6 +259,11 @@ class BaseTask:
     action_size = 0
     benchmarks: Mapping[str, Benchmark] = {}
     """The standard environment behind each robot environment, where there is one."""
+    outcomes = (
+        "Success: the task's own test of success at the end of an episode; failed: any other "
+        "ending (the default tracker has no incomplete episodes)."
+    )
+    paper_figures = False
 
     @property
     def default_env(self) -> str:

@@ -35,6 +35,10 @@ class NavigationTask(RulesTask):
     actions = P.ACTIONS
     observation_size = BEAMS + 8
     """ranges, odometry (3), pose (3), status (2)."""
+    outcomes = (
+        "Success: the robot's centre is outside the room, past a door, within the time limit; "
+        "failed: a collision or the time limit (no episode is incomplete on this task)."
+    )
     action_size = 2
 
     def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:

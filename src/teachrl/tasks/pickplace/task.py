@@ -80,6 +80,13 @@ class PickPlaceTask(RulesTask):
         "fetch": Benchmark("FetchPickAndPlace-v4", "FetchPickAndPlace-v1", make_goal_fetch),
     }
     """The standard environment behind each robot environment (``teachrl experiment peers``)."""
+    outcomes = (
+        "Success: the object is placed at its goal; incomplete: the gripper reached the object "
+        "and the goal but the object was not placed (not grasped, or dropped); failed: it did "
+        "not reach them."
+    )
+    paper_figures = True
+    """The paper's experiment (section 4) is pick-and-place."""
 
     observation_size = OBSERVATION_SIZE
     action_size = 4
