@@ -64,9 +64,9 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int, str, float, bool]) -> Run:
+def run_one(args: tuple[str, int, int, int, int, LoopConfig, bool]) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask, margin, escape = args
+    variant, seed, episodes, every, tasks, loop, escape = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
@@ -76,7 +76,7 @@ def run_one(args: tuple[str, int, int, int, int, str, float, bool]) -> Run:
             seed=seed,
             teacher_options=options,
             snapshot_every=every,
-            loop=LoopConfig(ask=ask, command_margin=margin),
+            loop=loop,
         )
     )
     successes = [r.success for r in result.episodes]
@@ -127,12 +127,32 @@ def main() -> None:
     parser.add_argument("--ask", default="unruled", choices=ASK_POLICIES)
     parser.add_argument("--command-margin", type=float, default=5.0)
     parser.add_argument(
+        "--command-reaction",
+        type=float,
+        default=LoopConfig.command_reaction,
+        help="drop a command whose r-state the robot left since this many s before it came "
+        "(LoopConfig.command_reaction; 0: execute every command)",
+    )
+    parser.add_argument(
+        "--ask-tie",
+        type=float,
+        default=LoopConfig.ask_tie,
+        help="also ask where the two best tried r-actions are valued within this much "
+        "(LoopConfig.ask_tie; 0: never)",
+    )
+    parser.add_argument(
         "--no-rule-escape",
         action="store_true",
         help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
     )
     args = parser.parse_args()
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    loop = LoopConfig(
+        ask=args.ask,
+        command_margin=args.command_margin,
+        command_reaction=args.command_reaction,
+        ask_tie=args.ask_tie,
+    )
     jobs = [
         (
             variant,
@@ -140,8 +160,7 @@ def main() -> None:
             args.episodes,
             args.snapshot_every,
             args.snapshot_tasks,
-            args.ask,
-            args.command_margin,
+            loop,
             not args.no_rule_escape,
         )
         for seed in seeds

@@ -77,6 +77,17 @@ class LoopConfig:
     """0 (the paper): a command is executed and counted as demonstrated. Above 0 it is also
     the teacher's preference: the commanded r-action's Q-value is raised to this much above
     the best other in that r-state (undoably), so the policy itself follows it."""
+    command_reaction: float = 0.0
+    """0 (the paper): a command is executed in whatever r-state it arrives in. Above 0, a
+    person is taken to have decided it on what they saw this many seconds before it came (a
+    typical reaction time); when the robot has left that r-state since, the command is meant
+    for a state that is gone: it is dropped (counted as ``stale``), not executed where it may
+    be wrong."""
+    ask_tie: float = 0.0
+    """0: the robot asks only in unseen r-states (:attr:`ask`). Above 0 it also asks, once per
+    r-state and episode while learning, where its two best applicable tried r-actions are
+    valued within this much of each other (it does not know which is right), and stands
+    still for the answer like any other."""
     speed: float = 1.0
     """The robot clock: the fraction of the simulator's own speed at which the robot moves.
     Robot time is simulated motion time / ``speed`` plus every second the robot stands still
@@ -91,6 +102,8 @@ class LoopConfig:
             raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
         if self.loop_escape < 0:
             raise ValueError("loop_escape must be >= 0 (0: off)")
+        if not (0 <= self.command_reaction < float("inf") and 0 <= self.ask_tie < float("inf")):
+            raise ValueError("command_reaction and ask_tie must be finite numbers >= 0 (0: off)")
 
 
 @dataclass
@@ -206,6 +219,11 @@ class EpisodeState:
     rule_turns: Counter[RState] = field(default_factory=Counter)
     """Per r-state acted on by the generalized rule: how many of its ranked r-actions were
     given up (:attr:`LoopConfig.rule_escape`)."""
+    visited: list[tuple[float, RState]] = field(default_factory=list)
+    """(robot time, r-state) at the start and at every change of r-state: what a person
+    watching saw when (:attr:`LoopConfig.command_reaction`)."""
+    tie_asked: set[RState] = field(default_factory=set)
+    """R-states asked about this episode for a near tie (:attr:`LoopConfig.ask_tie`)."""
 
 
 class TeachingSession:
@@ -298,11 +316,13 @@ class TeachingSession:
         frame = self.task.frame(obs, 0.0)
         tracker = self.task.outcome_tracker()
         tracker.observe(frame)
+        rstate = self.task.predicates.rstate(frame)
         self._ep = EpisodeState(
             frame=frame,
-            rstate=self.task.predicates.rstate(frame),
+            rstate=rstate,
             tracker=tracker,
             start_wall=wallclock.perf_counter(),
+            visited=[(0.0, rstate)],
         )
         self.shaper.new_episode()
 
@@ -420,6 +440,9 @@ class TeachingSession:
                     self._ep.counts["refused"] += 1
                     refused.append(event)
                     continue
+                if self.config.command_reaction > 0 and self._seen(event.time) != s:
+                    self._ep.counts["stale"] += 1
+                    continue
                 commanded = self._raction(meaning.command, s)
         if self._ep.stopped:
             self._commit(s, terminal=False)
@@ -456,6 +479,8 @@ class TeachingSession:
         if self._ep.tracker is not None:
             self._ep.tracker.observe(next_frame)
         self._ep.frame, self._ep.rstate = next_frame, s2
+        if s2 != self._ep.visited[-1][1]:
+            self._ep.visited.append((self.time, s2))
         self._ep.reward += reward + user_reward
         self._ep.task_reward += reward
         self._ep.success = success
@@ -480,6 +505,32 @@ class TeachingSession:
                 refused,
             )
         )
+
+    def _seen(self, said_at: float) -> RState:
+        """The r-state the robot was in :attr:`LoopConfig.command_reaction` seconds before
+        ``said_at``: what a person saying something then most likely decided on."""
+        when = said_at - self.config.command_reaction
+        seen = self._ep.visited[0][1]
+        for t, state in self._ep.visited:
+            if t > when + 1e-9:
+                break
+            seen = state
+        return seen
+
+    def _near_tie(self, s: RState) -> bool:
+        """The two best applicable r-actions the robot has tried in ``s`` are valued within
+        :attr:`LoopConfig.ask_tie` of each other."""
+        table = self.learner.table
+        applicable = {c.atom for c in self._candidates(s)}
+        values = sorted(
+            (
+                e.q
+                for a in table.actions(s)
+                if a.atom in applicable and not (e := table.entry(s, a)).suggested  # type: ignore[union-attr]
+            ),
+            reverse=True,
+        )
+        return len(values) >= 2 and values[0] - values[1] < self.config.ask_tie
 
     def _emit(self, report: StepReport) -> StepReport:
         if self.on_step is not None:
@@ -541,6 +592,16 @@ class TeachingSession:
         if not table.actions(s) and (
             self.config.ask == "unseen" or not self.learner.knows(s, self._candidates(s))
         ):
+            asked = self._ask(s)
+            if asked is not None:
+                return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
+        elif (
+            self.config.ask_tie > 0
+            and self.learn
+            and s not in self._ep.tie_asked
+            and self._near_tie(s)
+        ):
+            self._ep.tie_asked.add(s)
             asked = self._ask(s)
             if asked is not None:
                 return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
