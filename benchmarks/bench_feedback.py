@@ -134,6 +134,11 @@ def main() -> None:
         "(LoopConfig.command_reaction; 0: execute every command)",
     )
     parser.add_argument(
+        "--drop-cut-steps",
+        action="store_true",
+        help="do not learn an r-step a command cut short (LoopConfig.learn_cut_steps off)",
+    )
+    parser.add_argument(
         "--ask-tie",
         type=float,
         default=LoopConfig.ask_tie,
@@ -151,6 +156,7 @@ def main() -> None:
         ask=args.ask,
         command_margin=args.command_margin,
         command_reaction=args.command_reaction,
+        learn_cut_steps=not args.drop_cut_steps,
         ask_tie=args.ask_tie,
     )
     jobs = [

@@ -83,6 +83,11 @@ class LoopConfig:
     typical reaction time); when the robot has left that r-state since, the command is meant
     for a state that is gone: it is dropped (counted as ``stale``), not executed where it may
     be wrong."""
+    learn_cut_steps: bool = True
+    """On (the default): an r-step that a command cuts short in the r-state it began in is
+    learned as an r-transition back to that r-state. Off: it is dropped, since its r-action's
+    outcome was never seen (a person stopped it, not the world), and a command for the
+    r-action already in progress lets it go on rather than cutting it."""
     ask_tie: float = 0.0
     """0: the robot asks only in unseen r-states (:attr:`ask`). Above 0 it also asks, once per
     r-state and episode while learning, where its two best applicable tried r-actions are
@@ -449,8 +454,22 @@ class TeachingSession:
             return self._emit(self._finish_stopped(s, events, credits, user_reward))
 
         origin = self._ep.origin if self._ep.current else s
-        if commanded is not None or not self._continues(s):
-            self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
+        continues = self._continues(s)
+        if (
+            commanded is not None
+            and continues
+            and not self.config.learn_cut_steps
+            and [a for a, _ in self._ep.current] == [commanded]
+        ):
+            if self.learn:  # the command confirms the r-action in progress: it goes on
+                self.shaper.command(self.learner.table, s, commanded, self.config.command_margin)
+            self._ep.how = "commanded"
+            commanded = None
+        if commanded is not None or not continues:
+            if commanded is not None and continues and not self.config.learn_cut_steps:
+                self._drop_rstep()  # cut short by a person: its outcome was never seen
+            else:
+                self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
             self._ep.how, self._ep.current, command = self._decide(s, commanded)
             self._ep.decided = (s, self._ep.frame)
             origin = self._ep.origin = s
@@ -573,6 +592,10 @@ class TeachingSession:
                 self.learner.learn(t, w)
                 self._ep.transitions.append(t)
                 self._ep.weights.append(w)
+        self._ep.current, self._ep.acc_reward, self._ep.acc_steps = [], 0.0, 0
+
+    def _drop_rstep(self) -> None:
+        """Forget the r-step in progress without learning from it."""
         self._ep.current, self._ep.acc_reward, self._ep.acc_steps = [], 0.0, 0
 
     def _decide(
