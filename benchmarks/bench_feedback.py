@@ -146,6 +146,12 @@ def main() -> None:
         "(LoopConfig.ask_tie; 0: never)",
     )
     parser.add_argument(
+        "--tie-margin",
+        action="store_true",
+        help="the answer to a near tie is also held --command-margin above the best other for "
+        "the episode (LoopConfig.tie_margin)",
+    )
+    parser.add_argument(
         "--no-rule-escape",
         action="store_true",
         help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
@@ -158,6 +164,7 @@ def main() -> None:
         command_reaction=args.command_reaction,
         learn_cut_steps=not args.drop_cut_steps,
         ask_tie=args.ask_tie,
+        tie_margin=args.tie_margin,
     )
     jobs = [
         (

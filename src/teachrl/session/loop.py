@@ -93,6 +93,10 @@ class LoopConfig:
     r-state and episode while learning, where its two best applicable tried r-actions are
     valued within this much of each other (it does not know which is right), and stands
     still for the answer like any other."""
+    tie_margin: bool = False
+    """With :attr:`ask_tie`: the answer to a near tie is also taken as the person's
+    preference, raised :attr:`command_margin` above the best other for the episode (undoably),
+    as a command is; off, it is only executed."""
     speed: float = 1.0
     """The robot clock: the fraction of the simulator's own speed at which the robot moves.
     Robot time is simulated motion time / ``speed`` plus every second the robot stands still
@@ -627,6 +631,8 @@ class TeachingSession:
             self._ep.tie_asked.add(s)
             asked = self._ask(s)
             if asked is not None:
+                if self.config.tie_margin:  # the answer settles the tie, as a command would
+                    self.shaper.command(table, s, asked, self.config.command_margin)
                 return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
         if self.learn:  # every applicable r-action not tried here joins, valued by generalization
             for candidate, value in self.learner.suggest(s, self._candidates(s)).items():
