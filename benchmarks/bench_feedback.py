@@ -146,6 +146,11 @@ def main() -> None:
         "(LoopConfig.ask_tie; 0: never)",
     )
     parser.add_argument(
+        "--ask-on-blame",
+        action="store_true",
+        help="after a blame the robot stops and asks what to do instead (LoopConfig.ask_on_blame)",
+    )
+    parser.add_argument(
         "--tie-margin",
         action="store_true",
         help="the answer to a near tie is also held --command-margin above the best other for "
@@ -165,6 +170,7 @@ def main() -> None:
         learn_cut_steps=not args.drop_cut_steps,
         ask_tie=args.ask_tie,
         tie_margin=args.tie_margin,
+        ask_on_blame=args.ask_on_blame,
     )
     jobs = [
         (

@@ -93,6 +93,11 @@ class LoopConfig:
     r-state and episode while learning, where its two best applicable tried r-actions are
     valued within this much of each other (it does not know which is right), and stands
     still for the answer like any other."""
+    ask_on_blame: bool = False
+    """Off (the paper): a qualifier is only a shaping reward. On, while learning: after a blame
+    ("bad", "terrible") the robot stops at once and asks what to do instead, standing still for
+    the answer like any other, and carries the answer out as a command (with
+    :attr:`command_margin`)."""
     tie_margin: bool = False
     """With :attr:`ask_tie`: the answer to a near tie is also taken as the person's
     preference, raised :attr:`command_margin` above the best other for the episode (undoably),
@@ -231,6 +236,8 @@ class EpisodeState:
     visited: list[tuple[float, RState]] = field(default_factory=list)
     """(robot time, r-state) at the start and at every change of r-state: what a person
     watching saw when (:attr:`LoopConfig.command_reaction`)."""
+    blamed: bool = False
+    """A blame came since the last decision (:attr:`LoopConfig.ask_on_blame`)."""
     tie_asked: set[RState] = field(default_factory=set)
     """R-states asked about this episode for a near tie (:attr:`LoopConfig.ask_tie`)."""
 
@@ -382,6 +389,7 @@ class TeachingSession:
             if event.meaning is not None and self.learn:
                 credits.append(self._credit(event))
                 user_reward += credits[-1].reward
+                self._ep.blamed |= credits[-1].reward < 0
         self._ep.reward += user_reward
         s = self._ep.rstate
         return self._emit(
@@ -444,6 +452,7 @@ class TeachingSession:
                 credit = self._credit(event)
                 credits.append(credit)
                 user_reward += credit.reward
+                self._ep.blamed |= credit.reward < 0
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
                 if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
                     self._ep.counts["refused"] += 1
@@ -456,6 +465,9 @@ class TeachingSession:
         if self._ep.stopped:
             self._commit(s, terminal=False)
             return self._emit(self._finish_stopped(s, events, credits, user_reward))
+        if self._ep.blamed and commanded is None and self.config.ask_on_blame and self.learn:
+            commanded = self._ask(s)  # "bad": the robot stops and asks what to do instead
+        self._ep.blamed = False
 
         origin = self._ep.origin if self._ep.current else s
         continues = self._continues(s)
