@@ -64,9 +64,9 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int, LoopConfig, bool]) -> Run:
+def run_one(args: tuple[str, int, int, int, int, LoopConfig, bool, bool]) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, loop, escape = args
+    variant, seed, episodes, every, tasks, loop, escape, stand = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
@@ -84,12 +84,14 @@ def run_one(args: tuple[str, int, int, int, int, LoopConfig, bool]) -> Run:
         score_snapshots(
             result.snapshots,
             result.task,
-            EvaluateConfig(episodes=tasks, seed=seed, rule_escape=escape),
+            EvaluateConfig(episodes=tasks, seed=seed, rule_escape=escape, stand_escape=stand),
         ),
         THRESHOLD,
     )
     final = evaluate(
-        result.learner.table, result.task, EvaluateConfig(seed=10_000 + seed, rule_escape=escape)
+        result.learner.table,
+        result.task,
+        EvaluateConfig(seed=10_000 + seed, rule_escape=escape, stand_escape=stand),
     )
     interventions = sum(
         v for r in result.episodes for k, v in r.interventions.items() if k != "asked"
@@ -157,6 +159,12 @@ def main() -> None:
         "the episode (LoopConfig.tie_margin)",
     )
     parser.add_argument(
+        "--stand-escape",
+        action="store_true",
+        help="tests give up a learned r-action that left the robot standing "
+        "(LoopConfig.stand_escape)",
+    )
+    parser.add_argument(
         "--no-rule-escape",
         action="store_true",
         help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
@@ -181,6 +189,7 @@ def main() -> None:
             args.snapshot_tasks,
             loop,
             not args.no_rule_escape,
+            args.stand_escape,
         )
         for seed in seeds
         for variant in VARIANTS

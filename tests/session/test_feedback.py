@@ -223,6 +223,24 @@ def test_the_robot_asks_where_its_two_best_ractions_are_a_near_tie(gap: float, a
         assert len(teacher.asked) == 1
 
 
+@pytest.mark.parametrize("on", [False, True])
+def test_after_a_blame_the_robot_asks_and_carries_the_answer_out(on: bool) -> None:
+    teacher = Scripted({5: ["bad"]}, answer=UP)
+    s = session(teacher, config=LoopConfig(ask_on_blame=on, command_margin=5.0))
+    s.begin(seed=4)
+    reports = run_until(s, 6)
+    r = reports[5]
+    assert (r.how == "commanded" and r.raction is not None and r.raction.atom == UP) is on
+    if on:
+        assert teacher.asked[-1].step == 5 and s.report().interventions["asked"] >= 1
+        assert s.report().waits.get("answer", 0.0) > 0  # the robot stood still for the answer
+    # Only a blame makes it ask: after praise the robot goes on by itself.
+    praised = Scripted({5: ["good"]}, answer=UP)
+    p = session(praised, config=LoopConfig(ask_on_blame=on))
+    p.begin(seed=4)
+    assert run_until(p, 6)[5].how != "commanded"
+
+
 def test_a_command_that_cannot_apply_is_refused() -> None:
     # At the start the hand is open and empty: "release" (re-open a closed, empty hand) cannot
     # apply, and a misheard "open the hand" must not make the robot drop what it may carry.

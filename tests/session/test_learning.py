@@ -103,3 +103,42 @@ def test_greedy_policy_breaks_a_loop_between_learned_r_states() -> None:
     assert on.success >= off.success + 0.1, (off.success, on.success)
     with pytest.raises(ValueError):
         EvaluateConfig(loop_escape=-1)
+
+
+@pytest.mark.parametrize("stand", [False, True])
+def test_greedy_policy_gives_up_a_learned_raction_that_leaves_it_standing(stand: bool) -> None:
+    """On an arm that never moves (every r-action leaves the robot standing, as a hand
+    pressing down on the block does), the greedy policy repeats its best r-action, or with
+    ``LoopConfig.stand_escape`` takes the next-best at each decision."""
+    import gymnasium as gym
+
+    from teachrl.core.rq import RQConfig, RQLearner
+    from teachrl.session.loop import LoopConfig, TeachingSession
+    from teachrl.tasks import get_task, make_env
+
+    class Frozen(gym.Wrapper):  # type: ignore[type-arg]
+        def reset(self, **kwargs):  # type: ignore[no-untyped-def]
+            self.first, info = self.env.reset(**kwargs)
+            return self.first, info
+
+        def step(self, action):  # type: ignore[no-untyped-def]
+            return self.first, -1.0, False, False, {}
+
+    task = get_task("pickplace")
+    env = Frozen(make_env(task, "kinematic"))
+    learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0))
+    loop = LoopConfig(ask_when_unknown=False, loop_escape=8, stand_escape=stand)
+    session = TeachingSession(task, env, learner, np.random.default_rng(0), None, loop)
+    session.begin(seed=3, learn=False, greedy=True)
+    here = session.rstate
+    moves = [a for a in session._candidates(here) if task.blend_group(a) is not None][:3]
+    assert len(moves) == 3
+    for value, action in zip((3.0, 2.0, 1.0), moves, strict=True):
+        learner.table.set(here, action, value)
+    decided = []
+    for _ in range(20):
+        report = session.step()
+        if not decided or report.step % loop.max_raction_steps == 1:
+            decided.append(report.raction)
+    assert len(decided) == 4
+    assert decided == (moves + moves[:1] if stand else [moves[0]] * 4)

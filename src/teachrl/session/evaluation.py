@@ -41,6 +41,9 @@ class EvaluateConfig:
     """Entries into one r-state before the policy tries its next-best r-action there
     (:attr:`LoopConfig.loop_escape`; 0: never)."""
 
+    stand_escape: bool = LoopConfig.stand_escape
+    """Give up a learned r-action that left the robot standing (:attr:`LoopConfig.stand_escape`)."""
+
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ValueError("episodes must be >= 1")
@@ -49,7 +52,10 @@ class EvaluateConfig:
     def loop_config(self) -> LoopConfig:
         """The teaching loop's settings the policy is tested with: greedy, asking no one."""
         return LoopConfig(
-            ask_when_unknown=False, rule_escape=self.rule_escape, loop_escape=self.loop_escape
+            ask_when_unknown=False,
+            rule_escape=self.rule_escape,
+            loop_escape=self.loop_escape,
+            stand_escape=self.stand_escape,
         )
 
 

@@ -71,6 +71,10 @@ class LoopConfig:
     """Where the greedy policy acts on what it learned: after it has come into one r-state this
     many times in an episode (it is going round in a loop), it takes that r-state's next-best
     r-action on the next entry, and so on round its ranking; 0: never."""
+    stand_escape: bool = False
+    """Where the greedy policy acts on what it learned: when its r-action left the robot
+    standing in the r-state, nothing moved (a hand pressing down on the block), it takes the
+    next-best r-action there, as :attr:`rule_escape` does for a rule; off, it is repeated."""
     max_raction_steps: int = 5
     """Longest an r-action lasts, in primitive steps, before the robot decides again."""
     command_margin: float = 0.0
@@ -236,6 +240,9 @@ class EpisodeState:
     visited: list[tuple[float, RState]] = field(default_factory=list)
     """(robot time, r-state) at the start and at every change of r-state: what a person
     watching saw when (:attr:`LoopConfig.command_reaction`)."""
+    stands: Counter[RState] = field(default_factory=Counter)
+    """Per learned r-state: decisions taken there after one that moved nothing
+    (:attr:`LoopConfig.stand_escape`)."""
     blamed: bool = False
     """A blame came since the last decision (:attr:`LoopConfig.ask_on_blame`)."""
     tie_asked: set[RState] = field(default_factory=set)
@@ -657,7 +664,11 @@ class TeachingSession:
                 best = _nth_best(ranked, self._rule_turn(s))
                 return "rule", [(best, 1.0)], self.task.instantiate(best.atom, frame, self.rng)
         action = self.learner.choose(s, self.rng, self.greedy, self._candidates(s), restrict=True)
-        if action is not None and not self.learn and self.config.loop_escape:
+        if (
+            action is not None
+            and not self.learn
+            and (self.config.loop_escape or self.config.stand_escape)
+        ):
             action = self._loop_turn(s, action)
         if action is not None and self.learn:
             table.add(s, action)  # an exploratory pick may be new here
@@ -701,11 +712,16 @@ class TeachingSession:
     def _loop_turn(self, s: RState, action: RAction) -> RAction:
         """The greedy ``action`` in ``s``, or, once the robot has come into ``s`` more than
         :attr:`LoopConfig.loop_escape` times this episode, the next r-action of its ranking
-        by value (one further down at every further entry)."""
+        by value (one further down at every further entry); with
+        :attr:`LoopConfig.stand_escape`, also one further down each time the last r-action
+        left the robot standing in ``s``, nothing moved."""
         last = self._ep.decided
         if last is None or last[0] != s:
             self._ep.entries[s] += 1
-        beyond = self._ep.entries[s] - self.config.loop_escape
+        elif self.config.stand_escape and _same_frame(last[1], self._ep.frame):
+            self._ep.stands[s] += 1
+        beyond = self._ep.entries[s] - self.config.loop_escape if self.config.loop_escape else 0
+        beyond = max(beyond, self._ep.stands[s])
         if beyond <= 0:
             return action
         applicable = {c.atom for c in self._candidates(s)}
