@@ -64,9 +64,9 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int, LoopConfig, bool, bool]) -> Run:
+def run_one(args: tuple[str, int, int, int, int, str, float, bool, bool]) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, loop, escape, stand = args
+    variant, seed, episodes, every, tasks, ask, margin, escape, stand = args
     condition, options = VARIANTS[variant]
     start = time.perf_counter()
     result = learn(
@@ -76,7 +76,7 @@ def run_one(args: tuple[str, int, int, int, int, LoopConfig, bool, bool]) -> Run
             seed=seed,
             teacher_options=options,
             snapshot_every=every,
-            loop=loop,
+            loop=LoopConfig(ask=ask, command_margin=margin),
         )
     )
     successes = [r.success for r in result.episodes]
@@ -129,36 +129,6 @@ def main() -> None:
     parser.add_argument("--ask", default="unruled", choices=ASK_POLICIES)
     parser.add_argument("--command-margin", type=float, default=5.0)
     parser.add_argument(
-        "--command-reaction",
-        type=float,
-        default=LoopConfig.command_reaction,
-        help="drop a command whose r-state the robot left since this many s before it came "
-        "(LoopConfig.command_reaction; 0: execute every command)",
-    )
-    parser.add_argument(
-        "--drop-cut-steps",
-        action="store_true",
-        help="do not learn an r-step a command cut short (LoopConfig.learn_cut_steps off)",
-    )
-    parser.add_argument(
-        "--ask-tie",
-        type=float,
-        default=LoopConfig.ask_tie,
-        help="also ask where the two best tried r-actions are valued within this much "
-        "(LoopConfig.ask_tie; 0: never)",
-    )
-    parser.add_argument(
-        "--ask-on-blame",
-        action="store_true",
-        help="after a blame the robot stops and asks what to do instead (LoopConfig.ask_on_blame)",
-    )
-    parser.add_argument(
-        "--tie-margin",
-        action="store_true",
-        help="the answer to a near tie is also held --command-margin above the best other for "
-        "the episode (LoopConfig.tie_margin)",
-    )
-    parser.add_argument(
         "--stand-escape",
         action="store_true",
         help="tests give up a learned r-action that left the robot standing "
@@ -171,15 +141,6 @@ def main() -> None:
     )
     args = parser.parse_args()
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    loop = LoopConfig(
-        ask=args.ask,
-        command_margin=args.command_margin,
-        command_reaction=args.command_reaction,
-        learn_cut_steps=not args.drop_cut_steps,
-        ask_tie=args.ask_tie,
-        tie_margin=args.tie_margin,
-        ask_on_blame=args.ask_on_blame,
-    )
     jobs = [
         (
             variant,
@@ -187,7 +148,8 @@ def main() -> None:
             args.episodes,
             args.snapshot_every,
             args.snapshot_tasks,
-            loop,
+            args.ask,
+            args.command_margin,
             not args.no_rule_escape,
             args.stand_escape,
         )

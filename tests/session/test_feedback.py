@@ -13,7 +13,7 @@ from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.shaping import Shaper, ShapingConfig, credit_weights
 from teachrl.core.vocabulary import VocabularyError, parse_vocabulary
 from teachrl.session.evaluation import EvaluateConfig, evaluate
-from teachrl.session.loop import LoopConfig, StepReport, TeachingSession
+from teachrl.session.loop import StepReport, TeachingSession
 from teachrl.session.training import LearnConfig, learn
 from teachrl.storage.vocabulary import load_vocabulary
 from teachrl.tasks import get_task, make_env
@@ -58,9 +58,7 @@ def seeded_learner(seed: int = 0, **rq: object) -> RQLearner:
 
 
 def session(
-    teacher: BaseFeedbackSource | None,
-    learner: RQLearner | None = None,
-    config: LoopConfig | None = None,
+    teacher: BaseFeedbackSource | None, learner: RQLearner | None = None
 ) -> TeachingSession:
     return TeachingSession(
         TASK,
@@ -68,7 +66,6 @@ def session(
         learner or seeded_learner(),
         np.random.default_rng(1),
         teacher,
-        config,
     )
 
 
@@ -181,64 +178,6 @@ def test_a_command_is_executed_now_and_counted_as_shown() -> None:
     entry = s.learner.table.entry(r.rstate, r.raction)
     assert entry is not None and entry.shown >= 1
     assert s.report().interventions.get("command") == 1
-
-
-@pytest.mark.parametrize("reaction", [0.0, 1e-6, 1e3])
-def test_a_command_meant_for_an_r_state_the_robot_has_left_is_dropped(reaction: float) -> None:
-    # Said at step 12: with a reaction time of 1000 s the person decided on the first r-state,
-    # which the robot has left by then, so the command is stale; with a microsecond it is about
-    # the r-state the robot is in, and with 0 (the paper) every command is executed.
-    s = session(Scripted({12: ["move upwards"]}), config=LoopConfig(command_reaction=reaction))
-    s.begin(seed=4)
-    first = s.rstate
-    reports = run_until(s, 13)
-    assert reports[12].rstate != first, "the robot never left its first r-state"
-    stale = reaction > 1.0
-    assert (reports[12].how == "commanded") is not stale
-    counts = s.report().interventions
-    assert counts["command"] == 1 and counts.get("stale", 0) == int(stale)
-
-
-@pytest.mark.parametrize(("gap", "asks"), [(0.5, True), (2.0, False)])
-def test_the_robot_asks_where_its_two_best_ractions_are_a_near_tie(gap: float, asks: bool) -> None:
-    teacher = Scripted(answer=UP)
-    s = session(teacher, config=LoopConfig(ask_tie=1.0))
-    s.begin(seed=4)
-    here = s.rstate
-    table = s.learner.table
-    moves = [a for a in s._candidates(here) if a.atom != UP][:2]
-    assert len(moves) == 2
-    for action in table.actions(here):
-        table.set(here, action, -50.0)
-    table.set(here, moves[0], 10.0)
-    table.set(here, moves[1], 10.0 - gap)
-    first = s.step()
-    assert bool(teacher.asked) is asks
-    assert (first.how == "asked" and first.raction is not None and first.raction.atom == UP) is asks
-    # Once per r-state and episode: coming back to it, the robot does not ask again.
-    if asks:
-        s._ep.rstate = here
-        s._ep.current = []
-        s.step()
-        assert len(teacher.asked) == 1
-
-
-@pytest.mark.parametrize("on", [False, True])
-def test_after_a_blame_the_robot_asks_and_carries_the_answer_out(on: bool) -> None:
-    teacher = Scripted({5: ["bad"]}, answer=UP)
-    s = session(teacher, config=LoopConfig(ask_on_blame=on, command_margin=5.0))
-    s.begin(seed=4)
-    reports = run_until(s, 6)
-    r = reports[5]
-    assert (r.how == "commanded" and r.raction is not None and r.raction.atom == UP) is on
-    if on:
-        assert teacher.asked[-1].step == 5 and s.report().interventions["asked"] >= 1
-        assert s.report().waits.get("answer", 0.0) > 0  # the robot stood still for the answer
-    # Only a blame makes it ask: after praise the robot goes on by itself.
-    praised = Scripted({5: ["good"]}, answer=UP)
-    p = session(praised, config=LoopConfig(ask_on_blame=on))
-    p.begin(seed=4)
-    assert run_until(p, 6)[5].how != "commanded"
 
 
 def test_a_command_that_cannot_apply_is_refused() -> None:

@@ -81,31 +81,6 @@ class LoopConfig:
     """0 (the paper): a command is executed and counted as demonstrated. Above 0 it is also
     the teacher's preference: the commanded r-action's Q-value is raised to this much above
     the best other in that r-state (undoably), so the policy itself follows it."""
-    command_reaction: float = 0.0
-    """0 (the paper): a command is executed in whatever r-state it arrives in. Above 0, a
-    person is taken to have decided it on what they saw this many seconds before it came (a
-    typical reaction time); when the robot has left that r-state since, the command is meant
-    for a state that is gone: it is dropped (counted as ``stale``), not executed where it may
-    be wrong."""
-    learn_cut_steps: bool = True
-    """On (the default): an r-step that a command cuts short in the r-state it began in is
-    learned as an r-transition back to that r-state. Off: it is dropped, since its r-action's
-    outcome was never seen (a person stopped it, not the world), and a command for the
-    r-action already in progress lets it go on rather than cutting it."""
-    ask_tie: float = 0.0
-    """0: the robot asks only in unseen r-states (:attr:`ask`). Above 0 it also asks, once per
-    r-state and episode while learning, where its two best applicable tried r-actions are
-    valued within this much of each other (it does not know which is right), and stands
-    still for the answer like any other."""
-    ask_on_blame: bool = False
-    """Off (the paper): a qualifier is only a shaping reward. On, while learning: after a blame
-    ("bad", "terrible") the robot stops at once and asks what to do instead, standing still for
-    the answer like any other, and carries the answer out as a command (with
-    :attr:`command_margin`)."""
-    tie_margin: bool = False
-    """With :attr:`ask_tie`: the answer to a near tie is also taken as the person's
-    preference, raised :attr:`command_margin` above the best other for the episode (undoably),
-    as a command is; off, it is only executed."""
     speed: float = 1.0
     """The robot clock: the fraction of the simulator's own speed at which the robot moves.
     Robot time is simulated motion time / ``speed`` plus every second the robot stands still
@@ -120,8 +95,6 @@ class LoopConfig:
             raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
         if self.loop_escape < 0:
             raise ValueError("loop_escape must be >= 0 (0: off)")
-        if not (0 <= self.command_reaction < float("inf") and 0 <= self.ask_tie < float("inf")):
-            raise ValueError("command_reaction and ask_tie must be finite numbers >= 0 (0: off)")
 
 
 @dataclass
@@ -237,16 +210,9 @@ class EpisodeState:
     rule_turns: Counter[RState] = field(default_factory=Counter)
     """Per r-state acted on by the generalized rule: how many of its ranked r-actions were
     given up (:attr:`LoopConfig.rule_escape`)."""
-    visited: list[tuple[float, RState]] = field(default_factory=list)
-    """(robot time, r-state) at the start and at every change of r-state: what a person
-    watching saw when (:attr:`LoopConfig.command_reaction`)."""
     stands: Counter[RState] = field(default_factory=Counter)
     """Per learned r-state: decisions taken there after one that moved nothing
     (:attr:`LoopConfig.stand_escape`)."""
-    blamed: bool = False
-    """A blame came since the last decision (:attr:`LoopConfig.ask_on_blame`)."""
-    tie_asked: set[RState] = field(default_factory=set)
-    """R-states asked about this episode for a near tie (:attr:`LoopConfig.ask_tie`)."""
 
 
 class TeachingSession:
@@ -339,13 +305,11 @@ class TeachingSession:
         frame = self.task.frame(obs, 0.0)
         tracker = self.task.outcome_tracker()
         tracker.observe(frame)
-        rstate = self.task.predicates.rstate(frame)
         self._ep = EpisodeState(
             frame=frame,
-            rstate=rstate,
+            rstate=self.task.predicates.rstate(frame),
             tracker=tracker,
             start_wall=wallclock.perf_counter(),
-            visited=[(0.0, rstate)],
         )
         self.shaper.new_episode()
 
@@ -396,7 +360,6 @@ class TeachingSession:
             if event.meaning is not None and self.learn:
                 credits.append(self._credit(event))
                 user_reward += credits[-1].reward
-                self._ep.blamed |= credits[-1].reward < 0
         self._ep.reward += user_reward
         s = self._ep.rstate
         return self._emit(
@@ -459,40 +422,19 @@ class TeachingSession:
                 credit = self._credit(event)
                 credits.append(credit)
                 user_reward += credit.reward
-                self._ep.blamed |= credit.reward < 0
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
                 if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
                     self._ep.counts["refused"] += 1
                     refused.append(event)
                     continue
-                if self.config.command_reaction > 0 and self._seen(event.time) != s:
-                    self._ep.counts["stale"] += 1
-                    continue
                 commanded = self._raction(meaning.command, s)
         if self._ep.stopped:
             self._commit(s, terminal=False)
             return self._emit(self._finish_stopped(s, events, credits, user_reward))
-        if self._ep.blamed and commanded is None and self.config.ask_on_blame and self.learn:
-            commanded = self._ask(s)  # "bad": the robot stops and asks what to do instead
-        self._ep.blamed = False
 
         origin = self._ep.origin if self._ep.current else s
-        continues = self._continues(s)
-        if (
-            commanded is not None
-            and continues
-            and not self.config.learn_cut_steps
-            and [a for a, _ in self._ep.current] == [commanded]
-        ):
-            if self.learn:  # the command confirms the r-action in progress: it goes on
-                self.shaper.command(self.learner.table, s, commanded, self.config.command_margin)
-            self._ep.how = "commanded"
-            commanded = None
-        if commanded is not None or not continues:
-            if commanded is not None and continues and not self.config.learn_cut_steps:
-                self._drop_rstep()  # cut short by a person: its outcome was never seen
-            else:
-                self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
+        if commanded is not None or not self._continues(s):
+            self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
             self._ep.how, self._ep.current, command = self._decide(s, commanded)
             self._ep.decided = (s, self._ep.frame)
             origin = self._ep.origin = s
@@ -521,8 +463,6 @@ class TeachingSession:
         if self._ep.tracker is not None:
             self._ep.tracker.observe(next_frame)
         self._ep.frame, self._ep.rstate = next_frame, s2
-        if s2 != self._ep.visited[-1][1]:
-            self._ep.visited.append((self.time, s2))
         self._ep.reward += reward + user_reward
         self._ep.task_reward += reward
         self._ep.success = success
@@ -547,32 +487,6 @@ class TeachingSession:
                 refused,
             )
         )
-
-    def _seen(self, said_at: float) -> RState:
-        """The r-state the robot was in :attr:`LoopConfig.command_reaction` seconds before
-        ``said_at``: what a person saying something then most likely decided on."""
-        when = said_at - self.config.command_reaction
-        seen = self._ep.visited[0][1]
-        for t, state in self._ep.visited:
-            if t > when + 1e-9:
-                break
-            seen = state
-        return seen
-
-    def _near_tie(self, s: RState) -> bool:
-        """The two best applicable r-actions the robot has tried in ``s`` are valued within
-        :attr:`LoopConfig.ask_tie` of each other."""
-        table = self.learner.table
-        applicable = {c.atom for c in self._candidates(s)}
-        values = sorted(
-            (
-                e.q
-                for a in table.actions(s)
-                if a.atom in applicable and not (e := table.entry(s, a)).suggested  # type: ignore[union-attr]
-            ),
-            reverse=True,
-        )
-        return len(values) >= 2 and values[0] - values[1] < self.config.ask_tie
 
     def _emit(self, report: StepReport) -> StepReport:
         if self.on_step is not None:
@@ -617,10 +531,6 @@ class TeachingSession:
                 self._ep.weights.append(w)
         self._ep.current, self._ep.acc_reward, self._ep.acc_steps = [], 0.0, 0
 
-    def _drop_rstep(self) -> None:
-        """Forget the r-step in progress without learning from it."""
-        self._ep.current, self._ep.acc_reward, self._ep.acc_steps = [], 0.0, 0
-
     def _decide(
         self, s: RState, commanded: RAction | None
     ) -> tuple[str, list[tuple[RAction, float]], np.ndarray]:
@@ -640,18 +550,6 @@ class TeachingSession:
         ):
             asked = self._ask(s)
             if asked is not None:
-                return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
-        elif (
-            self.config.ask_tie > 0
-            and self.learn
-            and s not in self._ep.tie_asked
-            and self._near_tie(s)
-        ):
-            self._ep.tie_asked.add(s)
-            asked = self._ask(s)
-            if asked is not None:
-                if self.config.tie_margin:  # the answer settles the tie, as a command would
-                    self.shaper.command(table, s, asked, self.config.command_margin)
                 return "asked", [(asked, 1.0)], self.task.instantiate(asked.atom, frame, self.rng)
         if self.learn:  # every applicable r-action not tried here joins, valued by generalization
             for candidate, value in self.learner.suggest(s, self._candidates(s)).items():
