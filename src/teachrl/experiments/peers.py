@@ -193,10 +193,7 @@ class Recorder:
         self.dir = run_dir(config.out, method, rep)
         self.done = load_checkpoints(self.dir)
         last = self.done[-1] if self.done else {}
-        self._wall0 = float(last.get("wall_time", 0.0))
-        self._cpu0 = float(last.get("cpu_time", 0.0))
-        self._start = wallclock.perf_counter()
-        self._cpu = wallclock.process_time()
+        self.resume_clock(float(last.get("wall_time", 0.0)), float(last.get("cpu_time", 0.0)))
 
     def restart(self) -> None:
         """Forget the checkpoints measured so far: the run starts again from nothing."""
@@ -209,7 +206,8 @@ class Recorder:
         return self.dir / "state"
 
     def resume_clock(self, wall: float, cpu: float) -> None:
-        """Continue the clock from a state saved after the last checkpoint."""
+        """Go on from ``wall`` and ``cpu`` seconds (the last checkpoint's, or those of a state
+        saved after it)."""
         self._wall0, self._cpu0 = wall, cpu
         self._start, self._cpu = wallclock.perf_counter(), wallclock.process_time()
 

@@ -16,6 +16,7 @@ from teachrl.experiments.paper import (
     PaperConfig,
 )
 from teachrl.experiments.summary import PAPER, SMOOTHING
+from teachrl.tasks.base import Task
 
 
 def plot_figure5(curves: dict[str, Any], path: Path) -> Path:
@@ -166,11 +167,9 @@ def _fmt(value: float | None) -> str:
     return "n/a" if value is None or math.isnan(value) else f"{value:.2f}"
 
 
-def report_markdown(config: PaperConfig, results: dict[str, Any]) -> str:
-    """``report.md``: the figure, the tables, the paper's numbers beside ours, the definitions."""
-    from teachrl.tasks import get_task
-
-    task = get_task(config.task)
+def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) -> str:
+    """``report.md``: the figure, the tables, the definitions, in the words of ``task`` (the
+    experiment's), and the paper's numbers beside ours where they are of that task."""
     s = results["speedup"]
     wall = results["wall_time_s"]
     parts = [

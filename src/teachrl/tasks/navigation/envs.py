@@ -175,10 +175,9 @@ class PracticeRoomEnv(_RoomEnv):
     """The cheap practice simulator: ray casting on the room, motion without dynamics.
 
     The noise is the robot's (ir-sim's models with the robot's settings, drawn from the
-    environment's own generator), so that what practice teaches is what the noisy robot meets:
-    without it, the robot never re-enters an r-state by the laser's noise alone and a policy can
-    settle on loops that the robot's noise would break, or rely on distances the robot's laser
-    does not read so sharply. ``laser_noise=False, motion_noise=False`` gives the exact model.
+    environment's own generator), so that practice meets what the noisy robot meets (without
+    it, practice did not carry to the robot: docs/navigation.md). ``laser_noise=False,
+    motion_noise=False`` gives the exact model.
     """
 
     def reset(
