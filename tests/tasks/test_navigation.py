@@ -15,7 +15,7 @@ from teachrl.errors import UserError
 from teachrl.tasks import get_task, make_env
 from teachrl.tasks.navigation import predicates as P
 from teachrl.tasks.navigation.envs import ANGLES, RANGE_MAX, PracticeRoomEnv
-from teachrl.tasks.navigation.expert import expert_action
+from teachrl.tasks.navigation.expert import TOLERANCE, expert_action
 from teachrl.tasks.navigation.laser import detect_doors, discontinuities, place
 from teachrl.tasks.navigation.rooms import (
     FAMILIES,
@@ -210,6 +210,7 @@ def test_instantiate_samples_in_the_magnitude_ranges() -> None:
 def test_expert_exits_every_family_in_the_practice_simulator() -> None:
     task = get_task("navigation")
     rng = np.random.default_rng(0)
+    ties: list[bool] = []
     for family in FAMILIES:
         env = PracticeRoomEnv(family)
         from teachrl.tasks.navigation.envs import wrap
@@ -220,13 +221,21 @@ def test_expert_exits_every_family_in_the_practice_simulator() -> None:
             obs, _ = env.reset(seed=seed)
             frame = task.frame(obs, 0.0)
             while True:
-                command = task.instantiate(expert_action(frame), frame, rng)
+                right = expert_action(frame)
+                accepted = task.acceptable(frame)
+                # The teacher accepts the careful expert's choice and, roughly lined up, driving
+                # on as well; never anything else.
+                assert right in accepted
+                assert accepted == {right, expert_action(frame, TOLERANCE["sloppy"])}
+                ties.append(len(accepted) == 2)
+                command = task.instantiate(right, frame, rng)
                 obs, _, terminated, truncated, info = env.step(command.astype(np.float32))
                 frame = task.frame(obs, 0.0)
                 if terminated or truncated:
                     wins += bool(info["is_success"])
                     break
         assert wins == 5, family
+    assert 0.0 < np.mean(ties) < 0.5  # a near tie now and then, not everywhere
 
 
 def test_the_practice_simulator_is_as_noisy_as_the_robot_and_reproducible() -> None:

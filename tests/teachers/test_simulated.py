@@ -26,7 +26,8 @@ DT = 0.04
 
 
 class FakeTask:
-    """A task whose expert always says what the frame says is right."""
+    """A task whose expert always says what the frame says is right (and accepts what the
+    frame says is ``also`` right)."""
 
     name = "fake"
     actions = P.ACTIONS
@@ -34,8 +35,13 @@ class FakeTask:
     def expert(self, frame: dict[str, Any]) -> Atom:
         return frame["right"]
 
+    def acceptable(self, frame: dict[str, Any]) -> frozenset[Atom]:
+        return frozenset((frame["right"], *frame.get("also", ())))
 
-def views(episode: int, steps: int, robot: Atom, right: Atom = UP) -> list[StepView]:
+
+def views(
+    episode: int, steps: int, robot: Atom, right: Atom = UP, also: tuple[Atom, ...] = ()
+) -> list[StepView]:
     """``steps`` views of one episode in which the robot always does ``robot``."""
     out = []
     for k in range(steps):
@@ -44,7 +50,7 @@ def views(episode: int, steps: int, robot: Atom, right: Atom = UP) -> list[StepV
                 episode,
                 k,
                 k * DT,
-                {"right": right},
+                {"right": right, "also": also},
                 RState(()),
                 RAction(robot) if k else None,
                 -1.0,
@@ -134,6 +140,16 @@ def test_commands_are_the_expert_action_and_qualifiers_judge_the_last_one() -> N
         10.0,
         50.0,
     }
+
+
+def test_an_acceptable_near_tie_is_praised_while_commands_stay_the_experts() -> None:
+    t = teacher(rate=20.0, floor=20.0, min_gap=0.0, misrecognition=0.0, inconsistency=0.0)
+    events = [ev for e in range(5) for v in views(e, 100, DOWN, also=(DOWN,)) for ev in t.poll(v)]
+    qualifiers = [e for e in events if e.meaning.kind is MeaningKind.QUALIFIER]
+    commands = [e for e in events if e.meaning.kind is MeaningKind.COMMAND]
+    assert qualifiers and commands
+    assert {e.meaning.reward for e in qualifiers} <= {10.0, 50.0}  # never blamed
+    assert {e.meaning.command for e in commands} == {UP}
 
 
 def test_inconsistency_reverses_some_judgements() -> None:

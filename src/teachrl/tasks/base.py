@@ -171,6 +171,11 @@ class Task(Protocol):
         """The right r-action in a frame."""
         ...
 
+    def acceptable(self, frame: Frame) -> frozenset[Atom]:
+        """The r-actions a person who knows the task would call right in a frame (the simulated
+        teacher praises these and blames the others); the expert's always among them."""
+        ...
+
     def blend_group(self, action: RAction) -> str | None:
         """The direction group of an r-action for blending, or None."""
         ...
@@ -310,6 +315,10 @@ class BaseTask:
     def expert(self, frame: Frame) -> Atom:
         """The right action (only needed by the scripted demonstrator and simulated teacher)."""
         raise NotImplementedError(f"task {self.name} has no expert")
+
+    def acceptable(self, frame: Frame) -> frozenset[Atom]:
+        """By default only the expert's r-action is right."""
+        return frozenset((self.expert(frame),))
 
     def blend_group(self, action: RAction) -> str | None:
         """By default nothing blends."""

@@ -6,8 +6,10 @@ It watches the robot as a person would and speaks through the teaching vocabular
   goes on (the rate halves every ``half_life`` episodes, down to a floor), and more readily when
   the robot does something wrong;
 - about 60% of its interventions are *commands* (the expert's r-action, said with one of the
-  vocabulary's phrases for it) and 40% *qualifiers* judging the robot's last r-action against the
-  expert's ("good"/"excellent" when it matches, "bad"/"terrible" when it does not);
+  vocabulary's phrases for it) and 40% *qualifiers* judging the robot's last r-action against
+  what the task calls right there (``Task.acceptable``: the expert's r-action, and on a task
+  with near ties the others a person would accept; "good"/"excellent" for one of them,
+  "bad"/"terrible" otherwise);
 - it reacts *late*: what it says was decided on what it saw a reaction time earlier (robot
   seconds, log-normally distributed), and the event carries the time it was said;
 - about 20% of its utterances are *misrecognized* (replaced by another vocabulary entry, as a
@@ -269,8 +271,9 @@ class SimulatedTeacher(BaseFeedbackSource):
         """Perhaps decide to say something about the step from ``before`` to ``now``."""
         c = self.config
         assert now.raction is not None
-        right = self.task.expert(before.frame)
-        correct = now.raction.atom == right
+        # Judged against every r-action a person would call right there, not only the one
+        # the expert would pick: a near tie is not a mistake worth a "bad".
+        correct = now.raction.atom in self.task.acceptable(before.frame)
         dt = max(now.time - before.time, 0.0) / c.time_scale  # the person's seconds
         rate = c.rate_at(now.episode) * (1.0 if not correct else c.when_right)
         if self.rng.random() >= 1.0 - math.exp(-rate * dt):

@@ -151,24 +151,49 @@ def _clear(pose: np.ndarray, scan: tuple[np.ndarray, np.ndarray], reach: float =
     return np.asarray(~hit.any(axis=1))
 
 
-def expert_action(frame: Frame, tolerance: float = TOLERANCE["direct"]) -> Atom:
-    """The right r-action: turn towards the way out until lined up, then drive."""
+@dataclass(frozen=True)
+class _Situation:
+    """What the expert's decision rests on in one frame."""
+
+    error: float | None
+    """The best heading less the robot's (None: no way out seen)."""
+    blocked: bool
+    """Something is about to touch the robot's way ahead."""
+    freer: Atom
+    """The turn towards the side the laser sees more room on."""
+
+
+def _situation(frame: Frame) -> _Situation:
     room = frame["room"] if isinstance(frame["room"], Room) else room_of(frame["room"])
     pose = np.asarray(frame["pose"], dtype=float)
-    heading = best_heading(room, pose, P.scan(frame))
-    if heading is None:
-        # Off the plan (touching something): turn to the freer side.
-        r, a = P.scan(frame)
-        return P.TURN_LEFT.atom if r[a > 0].mean() > r[a < 0].mean() else P.TURN_RIGHT.atom
-    error = float(wrap_angle(heading - pose[2]))
+    r, a = P.scan(frame)
+    heading = best_heading(room, pose, (r, a))
+    freer = P.TURN_LEFT.atom if r[a > 0].mean() > r[a < 0].mean() else P.TURN_RIGHT.atom
     # The plan keeps clear of everything: only what is about to touch stops the expert.
     blocked = P.path_distance(frame, ROBOT_RADIUS + 0.02) < 0.25
-    if abs(error) <= tolerance and not blocked:
-        return P.FORWARD.atom
-    if abs(error) <= tolerance:  # lined up but something is in the way: the freer side
-        r, a = P.scan(frame)
-        return P.TURN_LEFT.atom if r[a > 0].mean() > r[a < 0].mean() else P.TURN_RIGHT.atom
-    return P.TURN_LEFT.atom if error > 0 else P.TURN_RIGHT.atom
+    error = None if heading is None else float(wrap_angle(heading - pose[2]))
+    return _Situation(error, blocked, freer)
+
+
+def _decide(s: _Situation, tolerance: float) -> Atom:
+    if s.error is None:  # off the plan (touching something): turn to the freer side
+        return s.freer
+    if abs(s.error) <= tolerance:  # lined up: drive, unless something is in the way
+        return s.freer if s.blocked else P.FORWARD.atom
+    return P.TURN_LEFT.atom if s.error > 0 else P.TURN_RIGHT.atom
+
+
+def expert_action(frame: Frame, tolerance: float = TOLERANCE["direct"]) -> Atom:
+    """The right r-action: turn towards the way out until lined up, then drive."""
+    return _decide(_situation(frame), tolerance)
+
+
+def acceptable_actions(frame: Frame) -> frozenset[Atom]:
+    """The r-actions a person who knows the way out calls right: what a careful driver (the
+    ``direct`` strategy) or one content with roughly lined up (``sloppy``) would do. Between
+    their tolerances both driving on and turning towards the way are right."""
+    s = _situation(frame)
+    return frozenset(_decide(s, TOLERANCE[k]) for k in ("direct", "sloppy"))
 
 
 # -- the non-expert demonstrator ---------------------------------------------------------------

@@ -95,6 +95,11 @@ class NavigationTask(RulesTask):
 
         return expert_action(frame)
 
+    def acceptable(self, frame: Frame) -> frozenset[Atom]:
+        from teachrl.tasks.navigation.expert import acceptable_actions
+
+        return acceptable_actions(frame)
+
     def blend_group(self, action: RAction) -> str | None:
         return P.blend_group(action)
 
