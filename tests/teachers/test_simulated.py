@@ -142,14 +142,15 @@ def test_commands_are_the_expert_action_and_qualifiers_judge_the_last_one() -> N
     }
 
 
-def test_an_acceptable_near_tie_is_praised_while_commands_stay_the_experts() -> None:
+def test_an_acceptable_near_tie_is_praised_and_not_countermanded() -> None:
     t = teacher(rate=20.0, floor=20.0, min_gap=0.0, misrecognition=0.0, inconsistency=0.0)
     events = [ev for e in range(5) for v in views(e, 100, DOWN, also=(DOWN,)) for ev in t.poll(v)]
     qualifiers = [e for e in events if e.meaning.kind is MeaningKind.QUALIFIER]
     commands = [e for e in events if e.meaning.kind is MeaningKind.COMMAND]
     assert qualifiers and commands
     assert {e.meaning.reward for e in qualifiers} <= {10.0, 50.0}  # never blamed
-    assert {e.meaning.command for e in commands} == {UP}
+    # A command names the robot's own r-action while it is one of the right ones.
+    assert {e.meaning.command for e in commands} == {DOWN}
 
 
 def test_inconsistency_reverses_some_judgements() -> None:

@@ -5,9 +5,9 @@ It watches the robot as a person would and speaks through the teaching vocabular
 - it intervenes *sporadically*, a few times a second of robot time at first and less as learning
   goes on (the rate halves every ``half_life`` episodes, down to a floor), and more readily when
   the robot does something wrong;
-- about 60% of its interventions are *commands* (the expert's r-action, said with one of the
-  vocabulary's phrases for it) and 40% *qualifiers* judging the robot's last r-action against
-  what the task calls right there (``Task.acceptable``: the expert's r-action, and on a task
+- about 60% of its interventions are *commands* (the expert's r-action, or the robot's own when
+  that is one of the right ones, said with one of the vocabulary's phrases for it) and 40%
+  *qualifiers* judging the robot's last r-action against what the task calls right there (``Task.acceptable``: the expert's r-action, and on a task
   with near ties the others a person would accept; "good"/"excellent" for one of them,
   "bad"/"terrible" otherwise);
 - it reacts *late*: what it says was decided on what it saw a reaction time earlier (robot
@@ -283,8 +283,11 @@ class SimulatedTeacher(BaseFeedbackSource):
         due = now.time + self._reaction_time() * c.time_scale
         wrong = self.rng.random() < c.inconsistency
         if self.rng.random() < c.command_share:
-            # Commands say what to do in the state just seen, which may be stale on arrival.
-            atom = self.task.expert(now.frame)
+            # Commands say what to do in the state just seen, which may be stale on arrival; a
+            # person who calls the robot's r-action right there does not order another one.
+            atom = now.raction.atom
+            if atom not in self.task.acceptable(now.frame):
+                atom = self.task.expert(now.frame)
             if wrong:
                 others = [a.atom for a in self.task.actions if a.atom != atom]
                 atom = others[int(self.rng.integers(len(others)))] if others else atom
