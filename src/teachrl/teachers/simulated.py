@@ -7,9 +7,9 @@ It watches the robot as a person would and speaks through the teaching vocabular
   the robot does something wrong;
 - about 60% of its interventions are *commands* (the expert's r-action, or the robot's own when
   that is one of the right ones, said with one of the vocabulary's phrases for it) and 40%
-  *qualifiers* judging the robot's last r-action against what the task calls right there (``Task.acceptable``: the expert's r-action, and on a task
-  with near ties the others a person would accept; "good"/"excellent" for one of them,
-  "bad"/"terrible" otherwise);
+  *qualifiers* judging the robot's last r-action against what the task calls right there
+  (``Task.acceptable``: the expert's r-action, and on a task with near ties the others a person
+  would accept; "good"/"excellent" for one of them, "bad"/"terrible" otherwise);
 - it reacts *late*: what it says was decided on what it saw a reaction time earlier (robot
   seconds, log-normally distributed), and the event carries the time it was said;
 - about 20% of its utterances are *misrecognized* (replaced by another vocabulary entry, as a
