@@ -171,6 +171,20 @@ def test_door_to_the_right_and_close() -> None:
     assert Atom("doors_detected", ("right", "close")) in state
 
 
+def test_askew_tells_a_door_a_little_to_the_right_from_one_off_to_the_side() -> None:
+    # A door in the wall 4 m ahead, its centre 1.2 m to the right: about 20° off the heading,
+    # so `way(right)`, and driving on also gets there; the door beside the robot is not.
+    walls = [((4, -5), (4, -1.7)), ((4, -0.7), (4, 5)), ((-4, -5), (-4, 5))]
+    walls += [((-4, -5), (4, -5)), ((-4, 5), (4, 5))]
+    ahead = P.PREDICATES.rstate({"ranges": _scan(walls), "angles": ANGLES})
+    assert Atom("doors_detected", ("right", "far")) in ahead
+    assert Atom("way", ("right",)) in ahead and Atom("askew") not in ahead
+    walls = [((-0.5, -1.2), (-5, -1.2)), ((0.5, -1.2), (5, -1.2)), ((-5, 4), (5, 4))]
+    walls += [((-5, -1.2), (-5, 4)), ((5, -1.2), (5, 4))]
+    beside = P.PREDICATES.rstate({"ranges": _scan(walls), "angles": ANGLES})
+    assert Atom("way", ("right",)) in beside and Atom("askew") in beside
+
+
 def test_no_door_in_a_closed_room_and_a_gap_between_furniture_is_no_door() -> None:
     box = [((-4, -4), (4, -4)), ((4, -4), (4, 4)), ((4, 4), (-4, 4)), ((-4, 4), (-4, -4))]
     assert detect_doors(_scan(box), ANGLES) == []

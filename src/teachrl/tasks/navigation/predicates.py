@@ -33,7 +33,10 @@ r-state reads, for instance::
 - ``place(in-room | in-doorway | outside)``: from the share of beams that meet nothing and
   whether two jambs stand on opposite sides (:func:`~teachrl.tasks.navigation.laser.place`);
 - ``obstacle(front, close)``: something within reach ahead in the robot's path: what it needs
-  to avoid walls and furniture (it turns on the spot, so nothing beside it matters).
+  to avoid walls and furniture (it turns on the spot, so nothing beside it matters);
+- ``askew``: where the robot heads lies more than 35° off its heading (a turn there is
+  ``sharp``). ``way(right)`` alone covers both "a little to the right", where driving on gets
+  there too, and "off to the side", where it does not.
 
 R-actions: ``forward``, ``turn(left)``, ``turn(right)``. Their magnitudes are qualitative, as
 pick-and-place's moves are: ``forward`` drives fast with the way ahead clear and slowly
@@ -382,17 +385,33 @@ def obstacle(frame: Frame) -> list[tuple[str, str]]:
     return [("front", "close")] if path_distance(frame) < AHEAD else []
 
 
-PREDICATES = PredicateSet([doors_detected, way, place_of, obstacle])
+@predicate("askew")
+def askew(frame: Frame) -> list[tuple[()]]:
+    """Where the robot heads to leave (:func:`way_target`, round what blocks it) lies more than
+    :data:`SLIGHT` off its heading: a turn here is ``sharp``. Without it, ``way(right)`` would
+    mean both "a little to the right", where driving on also gets there, and "off to the
+    side", where it does not, and a few demonstrations could not tell the two apart."""
+    angle = way_angle(frame)
+    return [()] if angle is not None and abs(angle) >= SLIGHT else []
+
+
+PREDICATES = PredicateSet([doors_detected, way, place_of, obstacle, askew])
+
+
+def way_angle(frame: Frame) -> float | None:
+    """The bearing (rad, robot frame) of where the robot heads to leave, round what blocks the
+    straight way there; None when there is nowhere to head."""
+    target = way_target(frame)
+    if target is None:
+        return None
+    turned = detour(frame, target)
+    return float(np.arctan2(target[1], target[0])) if turned is None else turned
 
 
 def turn_magnitude(frame: Frame) -> str:
     """slight when where the door says to head is near the heading, else sharp."""
-    target = way_target(frame)
-    if target is None:
-        return "sharp"
-    turned = detour(frame, target)
-    angle = float(np.arctan2(target[1], target[0])) if turned is None else turned
-    return "slight" if abs(angle) < SLIGHT else "sharp"
+    angle = way_angle(frame)
+    return "slight" if angle is not None and abs(angle) < SLIGHT else "sharp"
 
 
 def speed_magnitude(frame: Frame) -> str:
