@@ -163,11 +163,13 @@ def test_the_way_goes_round_what_blocks_the_straight_line() -> None:
     assert P.detour({"ranges": _scan(box), "angles": ANGLES}, np.array([3.0, 0.0])) is None
 
 
+DOOR_RIGHT_CLOSE = [((-0.5, -1.2), (-5, -1.2)), ((0.5, -1.2), (5, -1.2)), ((-5, 4), (5, 4))]
+DOOR_RIGHT_CLOSE += [((-5, -1.2), (-5, 4)), ((5, -1.2), (5, 4))]
+"""The first room turned: the gap 1.2 m to the robot's right."""
+
+
 def test_door_to_the_right_and_close() -> None:
-    # The same room turned: the gap 1.2 m to the robot's right.
-    walls = [((-0.5, -1.2), (-5, -1.2)), ((0.5, -1.2), (5, -1.2)), ((-5, 4), (5, 4))]
-    walls += [((-5, -1.2), (-5, 4)), ((5, -1.2), (5, 4))]
-    state = P.PREDICATES.rstate({"ranges": _scan(walls), "angles": ANGLES})
+    state = P.PREDICATES.rstate({"ranges": _scan(DOOR_RIGHT_CLOSE), "angles": ANGLES})
     assert Atom("doors_detected", ("right", "close")) in state
 
 
@@ -179,9 +181,7 @@ def test_askew_tells_a_door_a_little_to_the_right_from_one_off_to_the_side() -> 
     ahead = P.PREDICATES.rstate({"ranges": _scan(walls), "angles": ANGLES})
     assert Atom("doors_detected", ("right", "far")) in ahead
     assert Atom("way", ("right",)) in ahead and Atom("askew") not in ahead
-    walls = [((-0.5, -1.2), (-5, -1.2)), ((0.5, -1.2), (5, -1.2)), ((-5, 4), (5, 4))]
-    walls += [((-5, -1.2), (-5, 4)), ((5, -1.2), (5, 4))]
-    beside = P.PREDICATES.rstate({"ranges": _scan(walls), "angles": ANGLES})
+    beside = P.PREDICATES.rstate({"ranges": _scan(DOOR_RIGHT_CLOSE), "angles": ANGLES})
     assert Atom("way", ("right",)) in beside and Atom("askew") in beside
 
 

@@ -400,12 +400,18 @@ PREDICATES = PredicateSet([doors_detected, way, place_of, obstacle, askew])
 
 def way_angle(frame: Frame) -> float | None:
     """The bearing (rad, robot frame) of where the robot heads to leave, round what blocks the
-    straight way there; None when there is nowhere to head."""
+    straight way there; None when there is nowhere to head (cached in the frame: ``askew``
+    reads it for the r-state, and a turn's magnitude again for the same frame)."""
+    if isinstance(frame, dict) and "_way_angle" in frame:
+        return frame["_way_angle"]  # type: ignore[no-any-return]
     target = way_target(frame)
-    if target is None:
-        return None
-    turned = detour(frame, target)
-    return float(np.arctan2(target[1], target[0])) if turned is None else turned
+    angle = None
+    if target is not None:
+        turned = detour(frame, target)
+        angle = float(np.arctan2(target[1], target[0])) if turned is None else turned
+    if isinstance(frame, dict):
+        frame["_way_angle"] = angle
+    return angle
 
 
 def turn_magnitude(frame: Frame) -> str:
