@@ -177,6 +177,10 @@ def paper_command(
     simulation_seconds: Annotated[
         float, typer.Option(help="Simulated practice after each real episode (robot s).")
     ] = 4.0,
+    practice_first: Annotated[
+        float,
+        typer.Option(help="Simulated practice before the first real episode (robot s)."),
+    ] = PaperConfig.practice_first,
     test_episodes: Annotated[int, typer.Option(help="Random test tasks per policy.")] = 100,
     backend: Annotated[str, typer.Option(help="Where repetitions run: local or ray.")] = "local",
     address: Annotated[
@@ -206,6 +210,7 @@ def paper_command(
         rule_escape=rule_escape,
         loop_escape=loop_escape,
         simulation_seconds=simulation_seconds,
+        practice_first=practice_first,
         test_episodes=test_episodes,
         teacher_options=parse_options(teacher_option),
         backend=backend,

@@ -71,6 +71,7 @@ RULES: dict[str, Range] = {
     "workers": Range(1, MAX_WORKERS, "the number of workers"),
     "checkpoint_every": Range(1, MAX_EPISODES, "the checkpoint period, in episodes"),
     "simulation_seconds": Range(0, 3600.0, "simulated practice per episode (seconds)"),
+    "practice_first": Range(0, 36_000.0, "simulated practice before the first episode (seconds)"),
     "ask_timeout": Range(0, MAX_SECONDS, "a timeout (seconds)"),
     "rate": Range(1000, 384_000, "a sample rate (Hz)"),
     "top": Range(1, INT_LIMIT - 1, "the number of rules"),

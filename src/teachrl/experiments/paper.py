@@ -80,6 +80,8 @@ class PaperConfig:
     """Scripted (noisy, non-expert) demonstrations per repetition."""
     simulation_seconds: float = 4.0
     """Interleaved simulation after every real episode, in simulated robot seconds."""
+    practice_first: float = 0.0
+    """Simulation after the demonstrations, before the first real episode (simulated robot s)."""
     test_episodes: int = 100
     """Random tasks each final policy is tested on (the paper: 100)."""
     window: int = 20
@@ -122,8 +124,8 @@ class PaperConfig:
         self.loop_config()  # raises on a bad ask or command_margin
         if self.demos < 1:
             raise ValueError("demos must be >= 1")
-        if self.simulation_seconds < 0:
-            raise ValueError("simulation_seconds must be >= 0")
+        if self.simulation_seconds < 0 or self.practice_first < 0:
+            raise ValueError("simulation_seconds and practice_first must be >= 0")
         if self.test_episodes < 1:
             raise ValueError("test_episodes must be >= 1")
         if self.window < 1 or not 0 < self.threshold <= 1:
@@ -216,6 +218,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
         seed=seed,
         teacher_options=dict(config.teacher_options),
         simulation_seconds=config.simulation_seconds,
+        practice_first=config.practice_first,
         simulation_clock="robot",  # wall-clock practice would make results depend on the machine
         snapshot_every=config.snapshot_every,
         loop=config.loop_config(),

@@ -62,6 +62,10 @@ class LearnConfig:
     1 would have a person watch the simulated arm at its own, unrealistic pace."""
     simulation_seconds: float = 4.0
     """Practice per real episode in the simulator, in seconds of simulated robot time."""
+    practice_first: float = 0.0
+    """Practice in the simulator after the demonstrations and before the first real episode, in
+    seconds of simulated robot time (the simulation conditions only; as off the robot clock as
+    the practice between episodes)."""
     simulation_clock: str = "robot"
     """``robot``: practise for that much simulated robot time; ``wall``: that much wall time."""
     env_options: dict[str, Any] = field(default_factory=dict)
@@ -78,8 +82,8 @@ class LearnConfig:
             raise ValueError("episodes and demos must be >= 0")
         if not 0 < self.teaching_speed <= 100:
             raise ValueError("teaching_speed must be in (0, 100]")
-        if self.simulation_seconds < 0:
-            raise ValueError("simulation_seconds must be >= 0")
+        if self.simulation_seconds < 0 or self.practice_first < 0:
+            raise ValueError("simulation_seconds and practice_first must be >= 0")
         if self.simulation_clock not in ("robot", "wall"):
             raise ValueError("simulation_clock must be 'robot' or 'wall'")
 
@@ -245,21 +249,25 @@ def learn(
     session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
     every = config.snapshot_every
+
+    def practise(budget: float) -> None:
+        if sim_session is not None and budget > 0:
+            robot, wall, count = practice(sim_session, budget, config.simulation_clock)
+            result.simulation_time += robot
+            result.simulation_wall += wall
+            result.simulation_episodes += count
+
     try:
         if teacher is not None:
             teacher.open()
+        if not resumed:
+            practise(config.practice_first)
         if every:
-            result.snapshot()
+            result.snapshot()  # after the first practice: the policy the first episode starts with
         for n in range(1, config.episodes + 1):
             report = session.run_episode(learn=True)
             result.episodes.append(report)
-            if sim_session is not None and config.simulation_seconds > 0:
-                robot, wall, count = practice(
-                    sim_session, config.simulation_seconds, config.simulation_clock
-                )
-                result.simulation_time += robot
-                result.simulation_wall += wall
-                result.simulation_episodes += count
+            practise(config.simulation_seconds)
             if every and (n % every == 0 or n == config.episodes):
                 result.snapshot()  # after the practice: the policy the next episode starts with
             if on_episode is not None:
