@@ -17,7 +17,7 @@ from teachrl.experiments.records import (
     SnapshotRecord,
     TestRecord,
 )
-from teachrl.experiments.summary import convergence
+from teachrl.experiments.summary import convergence, speedup
 
 
 def test_the_first_snapshot_from_which_every_later_one_reaches_the_threshold() -> None:
@@ -111,3 +111,29 @@ def test_a_hand_edited_record_is_named_not_a_traceback():
     ):
         with pytest.raises(RecordError, match=what):
             SnapshotRecord.from_dict(bad)  # type: ignore[arg-type]
+
+
+def _condition(robot_time: float, total: float, lower_bound: bool = False) -> dict:
+    return {
+        "total_robot_time_s": robot_time,
+        "table2_total_s": total,
+        "episodes_to_converge": robot_time / 10,
+        "motion_robot_time_s": robot_time,
+        "moving_success": {"robot_time_s": robot_time},
+        "lower_bound": lower_bound,
+    }
+
+
+def test_the_speed_up_says_so_when_the_full_system_needed_no_robot_time() -> None:
+    ratio = speedup({"rl": _condition(1500.0, 1500.0), "hd-s-rl-fb": _condition(150.0, 250.0)})
+    assert ratio["robot_time"] == pytest.approx(10.0) and ratio["table2_total"] == 6.0
+    assert ratio["bound"] == "every repetition of both converged"
+    # Converged on its demonstrations and practice alone: no finite robot-time ratio, and the
+    # Table 2 totals (demonstrations and practice included) still compare.
+    zero = speedup({"rl": _condition(1500.0, 1500.0), "hd-s-rl-fb": _condition(0.0, 100.0)})
+    assert zero["robot_time"] is None and zero["table2_total"] == pytest.approx(15.0)
+    assert "before its first real episode" in zero["bound"]
+    unconverged = speedup(
+        {"rl": _condition(1500.0, 1500.0), "hd-s-rl-fb": _condition(0.0, 100.0, True)}
+    )
+    assert unconverged["bound"].startswith("no bound")

@@ -1,5 +1,7 @@
 """Learning tests on fixed seeds: hd-rl succeeds, RL from scratch lags, runs are deterministic."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -142,3 +144,19 @@ def test_greedy_policy_gives_up_a_learned_raction_that_leaves_it_standing(stand:
             decided.append(report.raction)
     assert len(decided) == 4
     assert decided == (moves + moves[:1] if stand else [moves[0]] * 4)
+
+
+def test_practice_first_learns_in_the_simulator_before_the_first_real_episode() -> None:
+    """The first practice is off the robot clock and comes before snapshot 0; a condition
+    without simulation and a resumed learner skip it."""
+    config = LearnConfig(condition="hd-s-rl", demos=3, episodes=0, seed=2, snapshot_every=1)
+    plain = learn(config)
+    first = learn(dataclasses.replace(config, practice_first=30.0))
+    assert plain.simulation_episodes == 0
+    assert first.simulation_time >= 30.0 and first.simulation_episodes >= 1
+    assert first.snapshots[0].robot_time == 0.0 and not first.episodes
+    assert first.snapshots[0].table.to_dict() != plain.snapshots[0].table.to_dict()
+    rl = learn(dataclasses.replace(config, condition="rl", practice_first=30.0))
+    assert rl.simulation_episodes == 0
+    resumed = learn(dataclasses.replace(config, practice_first=30.0), learner=first.learner)
+    assert resumed.simulation_episodes == 0

@@ -110,10 +110,11 @@ def results_table(results: dict[str, Any]) -> Table:
             f"{t['failed']:.1%}",
         )
     s = results.get("speedup") or {}
-    if s.get("robot_time") is not None:
+    if s:
+        ratio = "unbounded" if s["robot_time"] is None else f"x{s['robot_time']:.2f}"
         table.caption = (
-            f"RL / HD + S + RL + FB robot time: x{s['robot_time']:.2f} ({s['bound']}); "
-            f"paper x{s['paper_rl']:.2f}"
+            f"RL / HD + S + RL + FB robot time: {ratio} ({s['bound']}); "
+            f"Table 2 totals x{s['table2_total']:.2f}; paper x{s['paper_rl']:.2f}"
         )
     return table
 

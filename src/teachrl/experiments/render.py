@@ -196,8 +196,9 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
     ]
     if s:
         parts.append(
-            f"\n**RL / HD + S + RL + FB**: robot time x{_fmt(s['robot_time'])} "
-            f"({s['bound']}), Table 2 totals x{_fmt(s['table2_total'])}, episodes "
+            "\n**RL / HD + S + RL + FB**: robot time "
+            + ("unbounded " if s["robot_time"] is None else f"x{_fmt(s['robot_time'])} ")
+            + f"({s['bound']}), Table 2 totals x{_fmt(s['table2_total'])}, episodes "
             f"x{_fmt(s['episodes'])}"
             + (
                 f"; the paper: x{s['paper_rl']:.2f} on RL time, x{s['paper_total']:.2f} on totals"

@@ -224,7 +224,8 @@ def speedup(conditions: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Robot time to convergence of RL over that of HD + S + RL + FB, and what bounds it.
 
     With unconverged RL repetitions the RL time is a lower bound, so the ratio is one too; with
-    unconverged HD + S + RL + FB repetitions its time is a lower bound and the ratio has none.
+    unconverged HD + S + RL + FB repetitions its time is a lower bound and the ratio has none;
+    when HD + S + RL + FB needed no robot time at all the robot-time ratio is None (unbounded).
     Beside the ratio: the same without the robot's waits for its teacher, and with the
     definition of convergence used before (the training episodes' moving success).
     """
@@ -233,6 +234,10 @@ def speedup(conditions: dict[str, dict[str, Any]]) -> dict[str, Any]:
     rl, fb = conditions["rl"], conditions["hd-s-rl-fb"]
     if fb["lower_bound"]:
         bound = "no bound: HD + S + RL + FB did not always converge"
+    elif not fb["total_robot_time_s"]:
+        # Its policy reached the threshold on the demonstrations and the simulator alone: there
+        # is no robot time to divide by, and the Table 2 totals carry the comparison.
+        bound = "HD + S + RL + FB converged before its first real episode in every repetition"
     elif rl["lower_bound"]:
         bound = "a lower bound: RL did not always converge"
     else:
