@@ -150,9 +150,11 @@ def test_practice_first_learns_in_the_simulator_before_the_first_real_episode() 
     """The first practice is off the robot clock and comes before snapshot 0; a condition
     without simulation and a resumed learner skip it."""
     config = LearnConfig(condition="hd-s-rl", demos=3, episodes=0, seed=2, snapshot_every=1)
-    plain = learn(config)
+    plain = learn(dataclasses.replace(config, practice_first=0.0))
     first = learn(dataclasses.replace(config, practice_first=30.0))
     assert plain.simulation_episodes == 0
+    # None, the default, is the task's own.
+    assert learn(config).simulation_time >= plain.task.practice_first > 0
     assert first.simulation_time >= 30.0 and first.simulation_episodes >= 1
     assert first.snapshots[0].robot_time == 0.0 and not first.episodes
     assert first.snapshots[0].table.to_dict() != plain.snapshots[0].table.to_dict()

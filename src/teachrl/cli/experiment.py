@@ -179,9 +179,11 @@ def paper_command(
         float, typer.Option(help="Simulated practice after each real episode (robot s).")
     ] = 4.0,
     practice_first: Annotated[
-        float,
-        typer.Option(help="Simulated practice before the first real episode (robot s)."),
-    ] = PaperConfig.practice_first,
+        float | None,
+        typer.Option(
+            help="Simulated practice before the first real episode (robot s; default: the task's)."
+        ),
+    ] = None,
     test_episodes: Annotated[int, typer.Option(help="Random test tasks per policy.")] = 100,
     backend: Annotated[str, typer.Option(help="Where repetitions run: local or ray.")] = "local",
     address: Annotated[

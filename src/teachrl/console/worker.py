@@ -436,6 +436,9 @@ class ConsoleWorker:
             self.sim_session = TeachingSession(
                 self.task, self.sim_env, self.learner, self._sim_rng, None, LoopConfig()
             )
+            if config.policy is None and len(self.learner.table) and self.task.practice_first:
+                # As in learn(): practice after the demonstrations, before the first episode.
+                practice(self.sim_session, self.task.practice_first)
         if self._recorder_arg is None:
             from teachrl.storage.sessions import SessionRecorder
 

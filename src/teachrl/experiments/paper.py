@@ -80,8 +80,9 @@ class PaperConfig:
     """Scripted (noisy, non-expert) demonstrations per repetition."""
     simulation_seconds: float = 4.0
     """Interleaved simulation after every real episode, in simulated robot seconds."""
-    practice_first: float = 0.0
-    """Simulation after the demonstrations, before the first real episode (simulated robot s)."""
+    practice_first: float | None = None
+    """Simulation after the demonstrations, before the first real episode (simulated robot s);
+    None: the task's own."""
     test_episodes: int = 100
     """Random tasks each final policy is tested on (the paper: 100)."""
     window: int = 20
@@ -124,7 +125,7 @@ class PaperConfig:
         self.loop_config()  # raises on a bad ask or command_margin
         if self.demos < 1:
             raise ValueError("demos must be >= 1")
-        if self.simulation_seconds < 0 or self.practice_first < 0:
+        if self.simulation_seconds < 0 or (self.practice_first or 0) < 0:
             raise ValueError("simulation_seconds and practice_first must be >= 0")
         if self.test_episodes < 1:
             raise ValueError("test_episodes must be >= 1")

@@ -62,10 +62,10 @@ class LearnConfig:
     1 would have a person watch the simulated arm at its own, unrealistic pace."""
     simulation_seconds: float = 4.0
     """Practice per real episode in the simulator, in seconds of simulated robot time."""
-    practice_first: float = 0.0
+    practice_first: float | None = None
     """Practice in the simulator after the demonstrations and before the first real episode, in
     seconds of simulated robot time (the simulation conditions only; as off the robot clock as
-    the practice between episodes)."""
+    the practice between episodes); None: the task's own (:attr:`Task.practice_first`)."""
     simulation_clock: str = "robot"
     """``robot``: practise for that much simulated robot time; ``wall``: that much wall time."""
     env_options: dict[str, Any] = field(default_factory=dict)
@@ -82,7 +82,7 @@ class LearnConfig:
             raise ValueError("episodes and demos must be >= 0")
         if not 0 < self.teaching_speed <= 100:
             raise ValueError("teaching_speed must be in (0, 100]")
-        if self.simulation_seconds < 0 or self.practice_first < 0:
+        if self.simulation_seconds < 0 or (self.practice_first or 0) < 0:
             raise ValueError("simulation_seconds and practice_first must be >= 0")
         if self.simulation_clock not in ("robot", "wall"):
             raise ValueError("simulation_clock must be 'robot' or 'wall'")
@@ -261,7 +261,8 @@ def learn(
         if teacher is not None:
             teacher.open()
         if not resumed:
-            practise(config.practice_first)
+            first = config.practice_first
+            practise(task.practice_first if first is None else first)
         if every:
             result.snapshot()  # after the first practice: the policy the first episode starts with
         for n in range(1, config.episodes + 1):

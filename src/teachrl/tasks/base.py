@@ -138,6 +138,10 @@ class Task(Protocol):
     paper_figures: bool
     """Whether the paper's published figures (its Table 2, test and speed-up) are of this task,
     so that a report may set them beside ours."""
+    practice_first: float
+    """Seconds of simulated robot time the robot practises in ``simulator`` after its
+    demonstrations and before its first real episode, in the conditions with simulation (0:
+    none). Worth it where practice without a teacher improves the demonstrated policy."""
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an environment observation."""
@@ -269,6 +273,7 @@ class BaseTask:
         "ending (the default tracker has no incomplete episodes)."
     )
     paper_figures = False
+    practice_first = 0.0
 
     @property
     def default_env(self) -> str:

@@ -40,6 +40,10 @@ class NavigationTask(RulesTask):
         "failed: a collision or the time limit (no episode is incomplete on this task)."
     )
     action_size = 2
+    practice_first = 0.0
+    """None: on tuning seed 1, 60 or 240 s of practice before the first real episode made
+    HD + S + RL + FB converge later (13.3 and >= 11.7 episodes against 5.0). Practice without a
+    teacher dithers between near-tied turns in the far r-states (``docs/navigation.md``)."""
 
     def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:
         if not callable(rooms):

@@ -87,6 +87,9 @@ class PickPlaceTask(RulesTask):
     )
     paper_figures = True
     """The paper's experiment (section 4) is pick-and-place."""
+    practice_first = 240.0
+    """Chosen on tuning seed 1 (``docs/experiments.md``): on Fetch, HD + S + RL + FB converged
+    at episode 3.3 on average instead of 30.0 (60 s of practice: 11.7)."""
 
     observation_size = OBSERVATION_SIZE
     action_size = 4
