@@ -70,6 +70,8 @@ def test_learn_from_the_example_csv_with_options(tmp_path):
         "hd-s-rl",
         "--simulation-seconds",
         "0.5",
+        "--practice-first",
+        "0.5",
         "--blend",
         "--out",
         out,

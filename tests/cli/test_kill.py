@@ -94,6 +94,8 @@ def _learn(tmp_path: Path, *extra: str) -> list[str]:
         "hd-s-rl-fb",
         "--simulation-seconds",
         "1",
+        "--practice-first",
+        "1",
         "--checkpoint-every",
         "2",
         *extra,

@@ -24,6 +24,7 @@ def tiny_config(out: Path, **changes: object) -> PaperConfig:
         snapshot_tasks=3,
         demos=2,
         simulation_seconds=2.0,
+        practice_first=2.0,
         test_episodes=5,
         workers=2,
     )

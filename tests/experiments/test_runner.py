@@ -3,6 +3,7 @@ settings, and the report's files holding the records' numbers."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -23,6 +24,7 @@ from teachrl.experiments.paper import (
 )
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import jobs_of, repetition_path, run_experiment
+from teachrl.experiments.summary import convergence
 
 
 def test_repetitions_are_independent_and_paired():
@@ -40,6 +42,22 @@ def test_a_repetition_records_every_episode_and_its_test(tiny):
     assert record.test.episodes == tiny.test_episodes
     assert record.demonstrations == tiny.demos and record.demo_time > 0
     assert record.simulation_time >= tiny.simulation_seconds * tiny.episodes
+    # The practice before the first episode is kept apart, so that convergence before any real
+    # episode still counts it (below), and is part of the totals.
+    assert record.first_practice_time >= tiny.practice_first and record.first_practice_wall > 0
+    assert record.simulation_time >= record.first_practice_time + tiny.simulation_seconds * (
+        tiny.episodes
+    )
+    at_start = convergence(
+        dataclasses.replace(
+            record, snapshots=[dataclasses.replace(s, success=1.0) for s in record.snapshots]
+        ),
+        tiny.window,
+        tiny.threshold,
+    )
+    assert at_start["episode"] == 0 and at_start["robot_time"] == 0
+    assert at_start["simulation_time"] == record.first_practice_time
+    assert at_start["total_time"] == record.demo_time + record.first_practice_wall
     # A snapshot before the first episode and every `snapshot_every` after, on the clock.
     assert [s.episode for s in record.snapshots] == list(range(0, tiny.episodes + 1, 2))
     assert record.snapshots[-1].robot_time == pytest.approx(
@@ -135,6 +153,7 @@ def test_a_killed_experiment_resumes_without_redoing_or_losing_repetitions(tmp_p
         "--out", str(out), "--episodes", "15", "--snapshot-every", "2", "--snapshot-tasks", "3",
         "--demos", "2",
         "--conditions", "rl,hd-s-rl,hd-s-rl-fb", "--simulation-seconds", "2",
+        "--practice-first", "2",
         "--test-episodes", "5", "--workers", "1",
     ]  # fmt: skip
     proc = subprocess.Popen(

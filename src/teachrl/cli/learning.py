@@ -29,7 +29,7 @@ from teachrl.errors import UserError
 from teachrl.experiments.metrics import moving_success
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import EpisodeReport
-from teachrl.session.training import LearnConfig, LearnResult, learn
+from teachrl.session.training import LearnConfig, LearnResult, first_practice, learn
 from teachrl.storage.policies import load_policy_file, save_policy
 from teachrl.tasks import get_task
 
@@ -106,6 +106,9 @@ def learn_with_progress(
     meta = {"command": "learn", **_jsonable(dataclasses.asdict(config))}
     recorder = open_recorder(record, store, meta)
     finished = False
+    first = first_practice(config, get_task(config.task, **config.task_options))
+    if first and (learner is None or not len(learner.table)):
+        console.print(f"practising {first:g} s in the simulator before the first episode")
     try:
         with progress_bar(console, config.episodes, f"learning ({config.condition})") as advance:
 
@@ -314,6 +317,12 @@ def learn_command(
     simulation_seconds: Annotated[
         float, typer.Option(help="Simulated practice per episode (robot seconds).")
     ] = 4.0,
+    practice_first: Annotated[
+        float | None,
+        typer.Option(
+            help="Simulated practice before the first episode (robot s; default: the task's)."
+        ),
+    ] = None,
     blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
     resume: Annotated[
         bool,
@@ -340,6 +349,7 @@ def learn_command(
         teacher=teacher,
         teacher_options=parse_options(teacher_option),
         simulation_seconds=simulation_seconds,
+        practice_first=practice_first,
         rq=dataclasses.replace(RQConfig(), blend=blend),
     )
     check_output_file(out)

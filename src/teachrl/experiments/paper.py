@@ -252,6 +252,8 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
         simulation_time=result.simulation_time,
         simulation_wall=result.simulation_wall,
         simulation_episodes=result.simulation_episodes,
+        first_practice_time=result.first_practice_time,
+        first_practice_wall=result.first_practice_wall,
         snapshots=[SnapshotRecord.from_dict(s) for s in snapshots],
         rstates=len(result.learner.table),
         test=TestRecord.from_dict(test.to_dict()),
@@ -287,7 +289,14 @@ def code_version() -> dict[str, Any]:
     return {"commit": head.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
 
 
-WALL_FIELDS = ("wall_time", "learn_wall", "simulation_wall", "cpu_time", "code")
+WALL_FIELDS = (
+    "wall_time",
+    "learn_wall",
+    "simulation_wall",
+    "first_practice_wall",
+    "cpu_time",
+    "code",
+)
 """Fields of a record that depend on the machine (and checkout), not the seed."""
 
 

@@ -21,6 +21,11 @@ class RecordError(ValueError):
     """A repetition record whose content is not what the experiment writes."""
 
 
+def _optional(data: Mapping[str, Any], name: str) -> float:
+    """A number field that older records lack (0 there)."""
+    return _get(data, name, float) if name in data else 0.0
+
+
 def _get(data: Mapping[str, Any], name: str, kind: type | tuple[type, ...]) -> Any:
     if not isinstance(data, Mapping):
         raise RecordError(f"expected an object, found {type(data).__name__}")
@@ -157,6 +162,10 @@ class RepetitionRecord:
     cpu_time: float
     code: dict[str, Any] = field(default_factory=dict)
     policy: dict[str, Any] = field(default_factory=dict)
+    first_practice_time: float = 0.0
+    """The part of ``simulation_time`` practised before the first real episode."""
+    first_practice_wall: float = 0.0
+    """The part of ``simulation_wall`` spent on it."""
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RepetitionRecord:
@@ -188,6 +197,9 @@ class RepetitionRecord:
             cpu_time=_get(data, "cpu_time", float),
             code=dict(data.get("code") or {}),
             policy=dict(data.get("policy") or {}),
+            # Records written before the first practice existed had none.
+            first_practice_time=_optional(data, "first_practice_time"),
+            first_practice_wall=_optional(data, "first_practice_wall"),
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -42,8 +42,9 @@ def convergence(record: RepetitionRecord, window: int, threshold: float) -> dict
     """The convergence of one repetition (:mod:`teachrl.experiments.metrics`): when its policy
     converged, and the time it took on every clock.
 
-    The simulated practice up to the converged snapshot is the run's practice times ``c / n``
-    (on both clocks): the practice after every real episode has the same robot-time budget.
+    The simulated practice up to the converged snapshot is the practice before the first real
+    episode and the run's practice after episodes times ``c / n`` (on both clocks): the
+    practice after every real episode has the same robot-time budget.
     Table 2's total counts the practice's wall time, as the paper's does: it is time the robot
     waits. ``moving`` is the definition used before (training episodes' moving success), on
     the same clock, kept to show what the change of definition moved.
@@ -53,8 +54,9 @@ def convergence(record: RepetitionRecord, window: int, threshold: float) -> dict
     policy = snapshot_convergence([s.to_dict() for s in record.snapshots], threshold)
     upto = policy["episode"]
     share = upto / n if n else 0.0
-    simulation = record.simulation_time * share
-    simulation_wall = record.simulation_wall * share
+    first, first_wall = record.first_practice_time, record.first_practice_wall
+    simulation = first + (record.simulation_time - first) * share
+    simulation_wall = first_wall + (record.simulation_wall - first_wall) * share
     robot = policy["robot_time"]
     interventions = {k: sum(e.interventions.get(k, 0) for e in episodes[:upto]) for k in KINDS}
     m = moving_convergence([e.success for e in episodes], window, threshold)

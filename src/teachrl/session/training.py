@@ -116,6 +116,10 @@ class LearnResult:
     simulation_wall: float = 0.0
     """Wall seconds spent practising."""
     simulation_episodes: int = 0
+    first_practice_time: float = 0.0
+    """The part of ``simulation_time`` practised before the first real episode."""
+    first_practice_wall: float = 0.0
+    """The part of ``simulation_wall`` spent on it."""
     wall_time: float = 0.0
     snapshots: list[Snapshot] = field(default_factory=list)
     """Copies of the policy along the run (``LearnConfig.snapshot_every``)."""
@@ -200,6 +204,13 @@ def practice(
     return robot, wallclock.perf_counter() - start, count
 
 
+def first_practice(config: LearnConfig, task: Task) -> float:
+    """Simulated robot seconds of practice before the first real episode of ``config``."""
+    if not get_condition(config.condition).simulation:
+        return 0.0
+    return task.practice_first if config.practice_first is None else config.practice_first
+
+
 def learn(
     config: LearnConfig,
     on_episode: Callable[[EpisodeReport], None] | None = None,
@@ -250,19 +261,21 @@ def learn(
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
     every = config.snapshot_every
 
-    def practise(budget: float) -> None:
-        if sim_session is not None and budget > 0:
-            robot, wall, count = practice(sim_session, budget, config.simulation_clock)
-            result.simulation_time += robot
-            result.simulation_wall += wall
-            result.simulation_episodes += count
+    def practise(budget: float) -> tuple[float, float]:
+        if sim_session is None or budget <= 0:
+            return 0.0, 0.0
+        robot, wall, count = practice(sim_session, budget, config.simulation_clock)
+        result.simulation_time += robot
+        result.simulation_wall += wall
+        result.simulation_episodes += count
+        return robot, wall
 
     try:
         if teacher is not None:
             teacher.open()
         if not resumed:
-            first = config.practice_first
-            practise(task.practice_first if first is None else first)
+            first = practise(first_practice(config, task))
+            result.first_practice_time, result.first_practice_wall = first
         if every:
             result.snapshot()  # after the first practice: the policy the first episode starts with
         for n in range(1, config.episodes + 1):

@@ -40,10 +40,12 @@ class NavigationTask(RulesTask):
         "failed: a collision or the time limit (no episode is incomplete on this task)."
     )
     action_size = 2
-    practice_first = 0.0
-    """None: on tuning seed 1, 60 or 240 s of practice before the first real episode made
-    HD + S + RL + FB converge later (13.3 and >= 11.7 episodes against 5.0). Practice without a
-    teacher dithers between near-tied turns in the far r-states (``docs/navigation.md``)."""
+    practice_first = 1200.0
+    """Chosen on tuning seed 1 (``docs/navigation.md``): HD + S + RL + FB converged at episode
+    3.3 on average, against 5.0 with none; 60 and 240 s made it later (13.3 and >= 11.7), as
+    practice without a teacher first dithers between near-tied turns in the far r-states and
+    recovers only after some 20 practice episodes. A practice episode here costs a tenth of a
+    second."""
 
     def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:
         if not callable(rooms):
