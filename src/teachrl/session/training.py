@@ -2,8 +2,8 @@
 
 :func:`learn` is the plain function behind ``teachrl learn`` and the experiments: it seeds the
 Q-table from demonstrations (when the condition has them), then runs real episodes on the robot
-environment, with interleaved practice in the cheap simulator between them and a teacher's
-feedback during them, as the condition says.
+environment, with practice in the cheap simulator before the first and between them and a
+teacher's feedback during them, as the condition says.
 """
 
 from __future__ import annotations
