@@ -29,6 +29,7 @@ from teachrl.experiments.paper import (
 )
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import ExperimentResult, prepare, run_experiment
+from teachrl.tasks import get_task
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
 app.add_typer(experiment_app, name="experiment")
@@ -112,9 +113,11 @@ def results_table(results: dict[str, Any]) -> Table:
     s = results.get("speedup") or {}
     if s:
         ratio = "unbounded" if s["robot_time"] is None else f"x{s['robot_time']:.2f}"
+        task = get_task(results["config"].get("task", "pickplace"))
         table.caption = (
             f"RL / HD + S + RL + FB robot time: {ratio} ({s['bound']}); "
-            f"Table 2 totals x{s['table2_total']:.2f}; paper x{s['paper_rl']:.2f}"
+            f"Table 2 totals x{s['table2_total']:.2f}"
+            + (f"; paper x{s['paper_rl']:.2f}" if task.paper_figures else "")
         )
     return table
 
