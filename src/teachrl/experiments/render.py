@@ -167,11 +167,17 @@ def _fmt(value: float | None) -> str:
     return "n/a" if value is None or math.isnan(value) else f"{value:.2f}"
 
 
+def _times(ratio: float | None) -> str:
+    """A speed-up; None is a ratio over nothing (the full system took none of that time)."""
+    return "unbounded" if ratio is None else f"x{_fmt(ratio)}"
+
+
 def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) -> str:
     """``report.md``: the figure, the tables, the definitions, in the words of ``task`` (the
     experiment's), and the paper's numbers beside ours where they are of that task."""
     s = results["speedup"]
     wall = results["wall_time_s"]
+    first_practice = task.practice_first if config.practice_first is None else config.practice_first
     parts = [
         "# Reproduction of the paper's experiment (section 4)\n",
         f"{config.reps} repetitions per condition on `{config.env}`, seed {config.seed}; "
@@ -180,7 +186,8 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
         "(the robot moves at the teaching speed in every condition, and waiting for the "
         "teacher is robot time); "
         f"{config.simulation_seconds:g} s of simulated practice ({task.simulator} simulator, "
-        "the simulator's clock) after every real episode in the S conditions; every final policy "
+        "the simulator's clock) after every real episode in the S conditions, and "
+        f"{first_practice:g} s before the first; every final policy "
         f"tested on {config.test_episodes} random tasks no training run saw.\n",
         "## Convergence\n",
         "Convergence is " + results["convergence"]["definition"] + ". In Table 2, *RL* is that "
@@ -196,19 +203,18 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
     ]
     if s:
         parts.append(
-            "\n**RL / HD + S + RL + FB**: robot time "
-            + ("unbounded " if s["robot_time"] is None else f"x{_fmt(s['robot_time'])} ")
-            + f"({s['bound']}), Table 2 totals x{_fmt(s['table2_total'])}, episodes "
-            f"x{_fmt(s['episodes'])}"
+            f"\n**RL / HD + S + RL + FB**: robot time {_times(s['robot_time'])} "
+            f"({s['bound']}), Table 2 totals {_times(s['table2_total'])}, episodes "
+            f"{_times(s['episodes'])}"
             + (
                 f"; the paper: x{s['paper_rl']:.2f} on RL time, x{s['paper_total']:.2f} on totals"
                 if task.paper_figures
                 else ""
             )
             + ". Without the robot's waits for its teacher "
-            f"the robot-time ratio would be x{_fmt(s['without_waiting'])}; with the definition "
+            f"the robot-time ratio would be {_times(s['without_waiting'])}; with the definition "
             "of convergence used before (the training episodes' moving success, the teacher's "
-            f"commanded successes included) x{_fmt(s['moving_success'])}.\n"
+            f"commanded successes included) {_times(s['moving_success'])}.\n"
         )
     parts += [
         "\n## Figure 5\n",
