@@ -107,7 +107,8 @@ def learn_with_progress(
     recorder = open_recorder(record, store, meta)
     finished = False
     first = first_practice(config, get_task(config.task, **config.task_options))
-    if first and (learner is None or not len(learner.table)):
+    if first and console.is_terminal and (learner is None or not len(learner.table)):
+        # Like the progress bar, for a person watching: a log keeps its one-line messages.
         console.print(f"practising {first:g} s in the simulator before the first episode")
     try:
         with progress_bar(console, config.episodes, f"learning ({config.condition})") as advance:
