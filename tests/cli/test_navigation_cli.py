@@ -101,6 +101,8 @@ def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
         "2",
         "--simulation-seconds",
         "1",
+        "--practice-first",
+        "20",
         "--workers",
         "1",
         "--conditions",
@@ -110,6 +112,9 @@ def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
     )
     assert result.exit_code == 0, result.output
     assert (out / "report.md").exists() and (out / "results.json").exists()
+    # The practice before the first episode is recorded as the number used.
+    identity = json.loads((out / "experiment.json").read_text())["identity"]
+    assert identity["practice_first"] == 20.0
     # The report speaks of this task: its simulator and outcomes, and none of the paper's
     # pick-and-place figures beside ours.
     report = (out / "report.md").read_text()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from teachrl.experiments.metrics import (
@@ -82,6 +84,19 @@ def test_a_teacher_driving_every_episode_is_no_convergence_unless_the_policy_con
     assert c["interventions"]["command"] == 12 * 40
     c = convergence(record([0.1, 0.3, 0.5, 0.8, 0.9, 0.9]), window=20, threshold=0.95)
     assert (c["converged"], c["episode"], c["robot_time"]) == (False, 50, pytest.approx(200.0))
+    # 20 s of the practice (2 s of its wall time) came before the first episode: it counts
+    # whole, and the rest is shared out by episodes (40 of 50), not counted twice.
+    first = dataclasses.replace(
+        record([0.1, 0.3, 0.5, 0.8, 0.97, 1.0]), first_practice_time=20.0, first_practice_wall=2.0
+    )
+    c = convergence(first, window=20, threshold=0.95)
+    assert c["simulation_time"] == pytest.approx(20.0 + 80.0 * 40 / 50)
+    assert c["simulation_wall"] == pytest.approx(2.0 + 8.0 * 40 / 50)
+    assert c["total_time"] == pytest.approx(5.0 + 2.0 + 6.4 + 160.0)
+    # A record written before the first practice existed reads it as none.
+    old = first.to_dict()
+    del old["first_practice_time"], old["first_practice_wall"]
+    assert RepetitionRecord.from_dict(old).first_practice_time == 0.0
 
 
 def test_moving_success_uses_what_there_is_at_the_start():
@@ -113,7 +128,7 @@ def test_a_hand_edited_record_is_named_not_a_traceback():
             SnapshotRecord.from_dict(bad)  # type: ignore[arg-type]
 
 
-def _condition(robot_time: float, total: float, lower_bound: bool = False) -> dict:
+def _condition(robot_time: float, total: float, lower_bound: bool = False) -> dict[str, object]:
     return {
         "total_robot_time_s": robot_time,
         "table2_total_s": total,

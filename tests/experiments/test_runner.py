@@ -221,3 +221,18 @@ def test_run_main_runs_a_given_experiment_and_says_where_the_report_is(
         bound = "≥ " if c["lower_bound"] else ""
         assert f"{bound}{c['total_robot_time_s']:,.1f}" in row
         assert f"{c['test']['success']:.1%}" in row
+
+
+def test_an_experiment_from_before_the_first_practice_resumes_only_without_it(tiny) -> None:
+    """An ``experiment.json`` without ``practice_first`` had none: resuming it with the task's
+    own budget is refused, naming the setting; with none it is accepted."""
+    from teachrl.experiments.runner import EXPERIMENT_FILE, prepare
+
+    prepare(tiny)
+    path = tiny.out / EXPERIMENT_FILE
+    document = json.loads(path.read_text())
+    del document["identity"]["practice_first"]
+    path.write_text(json.dumps(document))
+    with pytest.raises(UserError, match=r"practice_first=0\.0"):
+        prepare(dataclasses.replace(tiny, practice_first=None))
+    prepare(dataclasses.replace(tiny, practice_first=0.0))

@@ -7,7 +7,7 @@ import pytest
 
 from teachrl.core.qtable import QTable
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate, evaluation_seeds
-from teachrl.session.training import LearnConfig, learn
+from teachrl.session.training import LearnConfig, first_practice, learn
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -158,7 +158,7 @@ def test_practice_first_learns_in_the_simulator_before_the_first_real_episode() 
     assert first.simulation_time >= 30.0 and first.simulation_episodes >= 1
     assert first.snapshots[0].robot_time == 0.0 and not first.episodes
     assert first.snapshots[0].table.to_dict() != plain.snapshots[0].table.to_dict()
-    rl = learn(dataclasses.replace(config, condition="rl", practice_first=30.0))
-    assert rl.simulation_episodes == 0
+    assert first_practice(dataclasses.replace(config, condition="hd-rl"), plain.task) == 0.0
+    assert first_practice(dataclasses.replace(config, practice_first=30.0), plain.task) == 30.0
     resumed = learn(dataclasses.replace(config, practice_first=30.0), learner=first.learner)
     assert resumed.simulation_episodes == 0

@@ -33,8 +33,8 @@ def console_command(
         str,
         typer.Option(
             help="hd-rl-fb (demonstrations, then learning with your feedback), hd-s-rl-fb (and "
-            "practice in the simulator between episodes), rl-style conditions start knowing "
-            "nothing."
+            "practice in the simulator first and between episodes), rl-style conditions start "
+            "knowing nothing."
         ),
     ] = "hd-rl-fb",
     demos: Annotated[int, typer.Option(help="Scripted demonstrations to start from.")] = 5,

@@ -116,7 +116,8 @@ def results_table(results: dict[str, Any]) -> Table:
         task = get_task(results["config"].get("task", "pickplace"))
         table.caption = (
             f"RL / HD + S + RL + FB robot time: {ratio} ({s['bound']}); "
-            f"Table 2 totals x{s['table2_total']:.2f}"
+            + "Table 2 totals "
+            + ("unbounded" if s["table2_total"] is None else f"x{s['table2_total']:.2f}")
             + (f"; paper x{s['paper_rl']:.2f}" if task.paper_figures else "")
         )
     return table

@@ -63,7 +63,8 @@ class ConsoleConfig:
     ``irsim`` or ``practice``); None: the task's default."""
     condition: str = "hd-rl-fb"
     """Which of the paper's ingredients: demonstrations first (``hd-*``), practice in the
-    simulator between episodes (``*-s-*``); the console's feedback is always on."""
+    simulator before the first episode and between them (``*-s-*``); the console's feedback is
+    always on."""
     policy: Path | None = None
     """Start from this saved policy instead of demonstrations."""
     demos: int = 5

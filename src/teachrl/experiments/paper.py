@@ -154,15 +154,26 @@ class PaperConfig:
             loop_escape=self.loop_escape,
         )
 
+    def first_practice(self) -> float:
+        """The practice before the first real episode, in simulated robot seconds: the
+        config's, else the task's own."""
+        if self.practice_first is not None:
+            return float(self.practice_first)
+        from teachrl.tasks import get_task
+
+        return float(get_task(self.task, **self.task_options).practice_first)
+
     def identity(self) -> dict[str, Any]:
         """The fields that decide the results (everything but where and how it runs, and how
-        many repetitions): a resumed experiment must agree on all of them."""
+        many repetitions): a resumed experiment must agree on all of them. The practice before
+        the first episode is the number used, not "the task's own", whose value may change."""
         skip = {"out", "backend", "address", "workers", "reps"}
-        return {
+        fields = {
             f.name: _plain(getattr(self, f.name))
             for f in dataclasses.fields(self)
             if f.name not in skip
         }
+        return {**fields, "practice_first": self.first_practice()}
 
 
 def _plain(value: Any) -> Any:
@@ -219,7 +230,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
         seed=seed,
         teacher_options=dict(config.teacher_options),
         simulation_seconds=config.simulation_seconds,
-        practice_first=config.practice_first,
+        practice_first=config.first_practice(),
         simulation_clock="robot",  # wall-clock practice would make results depend on the machine
         snapshot_every=config.snapshot_every,
         loop=config.loop_config(),

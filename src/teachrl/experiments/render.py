@@ -177,7 +177,7 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
     experiment's), and the paper's numbers beside ours where they are of that task."""
     s = results["speedup"]
     wall = results["wall_time_s"]
-    first_practice = task.practice_first if config.practice_first is None else config.practice_first
+    first_practice = config.first_practice()
     parts = [
         "# Reproduction of the paper's experiment (section 4)\n",
         f"{config.reps} repetitions per condition on `{config.env}`, seed {config.seed}; "
@@ -192,7 +192,8 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
         "## Convergence\n",
         "Convergence is " + results["convergence"]["definition"] + ". In Table 2, *RL* is that "
         "robot time, of which *Wait* the robot spent standing still for its teacher; *Sim.* "
-        "the wall time of the simulated practice that came with those episodes (the time the "
+        "the wall time of the simulated practice that came with those episodes, the practice "
+        "before the first real episode included (the time the "
         "robot waits for it, as in the paper) and *Sim. robot* the simulated "
         "robot seconds practised; *Demos* the demonstrations' own duration (scripted, noisy "
         f"demonstrations in the {task.simulator} simulator, not a person's 5 minutes); *Total* "

@@ -29,6 +29,8 @@ from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import DirectoryLock, read_json, write_json_atomic
 
 EXPERIMENT_FILE = "experiment.json"
+ABSENT: dict[str, Any] = {"practice_first": 0.0}
+"""What a setting added since was in experiments written before it (none of it)."""
 """The settings of the experiment in its directory."""
 REPS_DIR = "reps"
 """Where finished repetitions are kept."""
@@ -85,7 +87,7 @@ def check_experiment(config: PaperConfig, raisable: tuple[str, ...] = ()) -> Non
         stored = document["identity"]
         raised = []
         for key in sorted(set(identity) | set(stored)):
-            old, new = stored.get(key), identity.get(key)
+            old, new = stored.get(key, ABSENT.get(key)), identity.get(key)
             if old == new:
                 continue
             if key in raisable and isinstance(old, int) and isinstance(new, int) and new > old:

@@ -3,7 +3,8 @@
 - ``rl``: reinforcement learning alone;
 - ``hd-rl``: human demonstrations, then RL;
 - ``hd-rl-fb``: demonstrations, then RL with the user's feedback;
-- ``hd-s-rl``: demonstrations, then RL interleaved with simulation;
+- ``hd-s-rl``: demonstrations, then RL with simulated practice before the first real episode and
+  between them;
 - ``hd-s-rl-fb``: the same with the user's feedback (the paper's HD+S+RL+FB);
 - ``rl-fb``: RL with the user's feedback but no demonstrations (the paper's "interventions with
   and without demonstrations" compares it with ``hd-rl-fb``).

@@ -186,7 +186,7 @@ def make_teacher(
 def practice(
     session: TeachingSession, budget: float, clock: str = "robot"
 ) -> tuple[float, float, int]:
-    """Interleaved simulation: learn in the simulator for ``budget`` seconds.
+    """Simulated practice: learn in the simulator for ``budget`` seconds.
 
     Returns (simulated robot seconds, wall seconds, episodes). An episode in progress when the
     budget runs out is finished, so the table never learns from a cut-off episode.
@@ -261,21 +261,23 @@ def learn(
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
     every = config.snapshot_every
 
-    def practise(budget: float) -> tuple[float, float]:
+    def practise(budget: float, clock: str = config.simulation_clock) -> tuple[float, float]:
         if sim_session is None or budget <= 0:
             return 0.0, 0.0
-        robot, wall, count = practice(sim_session, budget, config.simulation_clock)
+        robot, wall, count = practice(sim_session, budget, clock)
         result.simulation_time += robot
         result.simulation_wall += wall
         result.simulation_episodes += count
         return robot, wall
 
     try:
+        if not resumed:
+            # Before the teacher listens, and always on the simulated robot's clock: its budget
+            # is simulated seconds whatever the clock of the practice between episodes.
+            first = practise(first_practice(config, task), "robot")
+            result.first_practice_time, result.first_practice_wall = first
         if teacher is not None:
             teacher.open()
-        if not resumed:
-            first = practise(first_practice(config, task))
-            result.first_practice_time, result.first_practice_wall = first
         if every:
             result.snapshot()  # after the first practice: the policy the first episode starts with
         for n in range(1, config.episodes + 1):
