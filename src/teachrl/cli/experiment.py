@@ -28,6 +28,7 @@ from teachrl.experiments.paper import (
     PaperConfig,
 )
 from teachrl.experiments.records import RepetitionRecord
+from teachrl.experiments.render import ratio_text
 from teachrl.experiments.runner import ExperimentResult, prepare, run_experiment
 from teachrl.tasks import get_task
 
@@ -112,12 +113,10 @@ def results_table(results: dict[str, Any]) -> Table:
         )
     s = results.get("speedup") or {}
     if s:
-        ratio = "unbounded" if s["robot_time"] is None else f"x{s['robot_time']:.2f}"
         task = get_task(results["config"].get("task", "pickplace"))
         table.caption = (
-            f"RL / HD + S + RL + FB robot time: {ratio} ({s['bound']}); "
-            + "Table 2 totals "
-            + ("unbounded" if s["table2_total"] is None else f"x{s['table2_total']:.2f}")
+            f"RL / HD + S + RL + FB robot time: {ratio_text(s['robot_time'])} ({s['bound']}); "
+            f"Table 2 totals {ratio_text(s['table2_total'])}"
             + (f"; paper x{s['paper_rl']:.2f}" if task.paper_figures else "")
         )
     return table

@@ -21,15 +21,18 @@ class RecordError(ValueError):
     """A repetition record whose content is not what the experiment writes."""
 
 
-def _optional(data: Mapping[str, Any], name: str) -> float:
-    """A number field that older records lack (0 there)."""
-    return _get(data, name, float) if name in data else 0.0
+_REQUIRED = object()
 
 
-def _get(data: Mapping[str, Any], name: str, kind: type | tuple[type, ...]) -> Any:
+def _get(
+    data: Mapping[str, Any], name: str, kind: type | tuple[type, ...], default: Any = _REQUIRED
+) -> Any:
+    """``data[name]`` checked to be of ``kind``; ``default`` for a field older records lack."""
     if not isinstance(data, Mapping):
         raise RecordError(f"expected an object, found {type(data).__name__}")
     if name not in data:
+        if default is not _REQUIRED:
+            return default
         raise RecordError(f"field {name!r} is missing")
     value = data[name]
     if kind in (float, int) and isinstance(value, bool):
@@ -50,11 +53,10 @@ def _from(cls: type, data: Mapping[str, Any], optional: Mapping[str, Any] = {}) 
     types = {"float": float, "int": int, "bool": bool, "str": str}
     values = {}
     for f in dataclasses.fields(cls):
-        if f.name in optional and isinstance(data, Mapping) and f.name not in data:
-            values[f.name] = optional[f.name]
-            continue
         kind = types.get(str(f.type))
-        values[f.name] = _get(data, f.name, kind if kind is not None else dict)
+        values[f.name] = _get(
+            data, f.name, kind if kind is not None else dict, optional.get(f.name, _REQUIRED)
+        )
     return cls(**values)
 
 
@@ -198,8 +200,8 @@ class RepetitionRecord:
             code=dict(data.get("code") or {}),
             policy=dict(data.get("policy") or {}),
             # Records written before the first practice existed had none.
-            first_practice_time=_optional(data, "first_practice_time"),
-            first_practice_wall=_optional(data, "first_practice_wall"),
+            first_practice_time=_get(data, "first_practice_time", float, 0.0),
+            first_practice_wall=_get(data, "first_practice_wall", float, 0.0),
         )
 
     def to_dict(self) -> dict[str, Any]:

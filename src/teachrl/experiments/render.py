@@ -167,7 +167,7 @@ def _fmt(value: float | None) -> str:
     return "n/a" if value is None or math.isnan(value) else f"{value:.2f}"
 
 
-def _times(ratio: float | None) -> str:
+def ratio_text(ratio: float | None) -> str:
     """A speed-up; None is a ratio over nothing (the full system took none of that time)."""
     return "unbounded" if ratio is None else f"x{_fmt(ratio)}"
 
@@ -204,18 +204,18 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
     ]
     if s:
         parts.append(
-            f"\n**RL / HD + S + RL + FB**: robot time {_times(s['robot_time'])} "
-            f"({s['bound']}), Table 2 totals {_times(s['table2_total'])}, episodes "
-            f"{_times(s['episodes'])}"
+            f"\n**RL / HD + S + RL + FB**: robot time {ratio_text(s['robot_time'])} "
+            f"({s['bound']}), Table 2 totals {ratio_text(s['table2_total'])}, episodes "
+            f"{ratio_text(s['episodes'])}"
             + (
                 f"; the paper: x{s['paper_rl']:.2f} on RL time, x{s['paper_total']:.2f} on totals"
                 if task.paper_figures
                 else ""
             )
             + ". Without the robot's waits for its teacher "
-            f"the robot-time ratio would be {_times(s['without_waiting'])}; with the definition "
-            "of convergence used before (the training episodes' moving success, the teacher's "
-            f"commanded successes included) {_times(s['moving_success'])}.\n"
+            f"the robot-time ratio would be {ratio_text(s['without_waiting'])}; with the "
+            "definition of convergence used before (the training episodes' moving success, the "
+            f"teacher's commanded successes included) {ratio_text(s['moving_success'])}.\n"
         )
     parts += [
         "\n## Figure 5\n",
