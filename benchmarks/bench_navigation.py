@@ -131,7 +131,7 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
                 np.array([c * d.point[0] - s * d.point[1], s * d.point[0] + c * d.point[1]])
                 + pose[:2]
                 for d in detect_doors(ranges, ANGLES)
-                if d.distance <= WITHIN and (not exits or d.depth >= RANGE_MAX - 1e-3)
+                if d.distance <= WITHIN and (not exits or d.is_exit(RANGE_MAX))
             ]
             centres = room.door_centres
             for q in detections:

@@ -117,6 +117,28 @@ def test_a_door_with_the_rooms_own_wing_behind_part_of_its_gap_is_a_door() -> No
     assert all(np.linalg.norm(d.point - np.array([3.5, 6.0])) < 0.6 for d in found)
 
 
+def test_a_door_onto_the_rooms_own_other_wing_alone_is_an_exit() -> None:
+    # An L (x 0-10, y 0-8.5, the corner x > 5, y > 4 cut away) with its door in the cut-away
+    # corner's wall x = 5 (y 5.5-6.7); the robot at (4, 7.8), above it. Every beam through the
+    # gap meets the outside of the other wing's wall (y = 4), 1.5-3 m behind the door: no
+    # escaping beam, no discontinuity pair, but one straight wall broken by a gap that shows
+    # what lies beyond it.
+    outline = [(5, 6.7), (5, 8.5), (0, 8.5), (0, 0), (10, 0), (10, 4), (5, 4), (5, 5.5)]
+    walls = [
+        ((x0 - 4.0, y0 - 7.8), (x1 - 4.0, y1 - 7.8))
+        for (x0, y0), (x1, y1) in itertools.pairwise(outline)
+    ]
+    ranges = _scan(walls)
+    (door,) = detect_doors(ranges, ANGLES)
+    assert door.opening and door.depth < RANGE_MAX and door.is_exit(RANGE_MAX)
+    assert np.linalg.norm(door.point - np.array([1.0, -1.7])) < 0.3
+    state = P.PREDICATES.rstate({"ranges": ranges, "angles": ANGLES})
+    assert Atom("doors_detected", ("right", "far")) in state
+    # The same gap without the wall beside its jambs (two short boards) is no opening.
+    boards = [((1.0, -2.3), (1.0, -2.6)), ((1.0, -0.8), (1.0, -1.1)), walls[-2]]
+    assert not any(d.opening for d in detect_doors(_scan(boards), ANGLES))
+
+
 def test_a_door_half_hidden_by_furniture_is_glimpsed_and_the_way_goes_round() -> None:
     # A door 4 m ahead; a box 1.5 m ahead hides its left half: no door-shaped gap (one jamb is
     # the box's corner, far from the other), but beams escape through it: a glimpse, ahead,
@@ -188,7 +210,9 @@ def test_askew_tells_a_door_a_little_to_the_right_from_one_off_to_the_side() -> 
 def test_no_door_in_a_closed_room_and_a_gap_between_furniture_is_no_door() -> None:
     box = [((-4, -4), (4, -4)), ((4, -4), (4, 4)), ((4, 4), (-4, 4)), ((-4, 4), (-4, -4))]
     assert detect_doors(_scan(box), ANGLES) == []
-    # Two crates 3.5 m ahead with a 1 m gap between them, the wall 0.5 m behind: not a door.
+    # Two crates 3.5 m ahead with a 1 m gap between them, the wall 0.5 m behind: not a door,
+    # though their faces line up as a wall's would (past their far ends the laser meets the
+    # very wall it sees through the gap).
     crates = [((3.5, -2), (3.5, -0.5)), ((3.5, 0.5), (3.5, 2))]
     assert detect_doors(_scan(box + crates), ANGLES) == []
 

@@ -14,13 +14,15 @@ grazing angle consecutive readings part by more the farther they are), and which
 (:data:`DOOR_WIDTH`: the jambs' points must be a door's width apart, which rejects the gap
 behind a reflex corner or between two pieces of furniture far apart; :data:`DOOR_DEPTH`: the
 gap must open well beyond its jambs, which rejects the gap between furniture and the wall).
-Everything here reads the scan alone (ranges at angles relative to the heading), as on the real
-robot.
+A door whose gap shows a wall behind it rather than open space (an L-shaped room's door onto its
+own other wing) is found by a third: a gap in one straight wall whose readings all lie beyond
+that wall (:func:`wall_openings`). Everything here reads the scan alone (ranges at angles
+relative to the heading), as on the real robot.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -50,11 +52,20 @@ class DetectedDoor:
     depth: float = 0.0
     """The longest reading through the gap (m): an exit opens onto space the laser does not
     reach; an opening back into a room shows its far wall."""
+    opening: bool = False
+    """Found as a gap in one straight wall whose readings all lie beyond that wall
+    (:func:`wall_openings`): the laser sees past the room's boundary there, so it is a way out
+    even where what lies past it is in range."""
 
     @property
     def width(self) -> float:
         """Distance between the jambs (m)."""
         return float(np.hypot(self.left[0] - self.right[0], self.left[1] - self.right[1]))
+
+    def is_exit(self, range_max: float) -> bool:
+        """Whether the door leads out: its gap opens onto space the laser does not reach, or it
+        is an opening in a straight wall (:attr:`opening`)."""
+        return self.opening or self.depth >= range_max - 1e-3
 
     @property
     def point(self) -> np.ndarray:
@@ -147,7 +158,176 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
                         break
         if door is not None:
             doors.append(door)
-    return doors
+    openings = wall_openings(full_ranges, full_angles)
+    for k, door in enumerate(doors):  # a gap found above may be an opening onto a far wall
+        match = next((o for o in openings if _same(o, (door.right, door.left))), None)
+        if match is not None:
+            doors[k] = replace(door, opening=True)
+            openings.remove(match)
+    return doors + openings
+
+
+OPENING_ARC = np.radians(90)
+"""Widest view (rad) of a wall opening (:func:`wall_openings`): from nearer than its width it
+is no longer a door ahead but a doorway around the robot, which :func:`place` tells."""
+OPENING_BEAMS = 3
+"""Readings before a jamb (besides the jamb's own) that must lie on one straight line for a
+gap to be looked at as a wall opening (:func:`wall_openings`)."""
+OPENING_WALL = 0.5
+"""How far (m) the straight wall must be seen to go on beyond each jamb of a wall opening. The
+room generator keeps every door 0.5 m from its wall's ends; a piece of furniture rarely offers
+so much face beside a gap, and two rarely line up over it."""
+OPENING_FIT = 0.08
+"""How far (m) any reading of those two stretches of wall may lie off the line fitted through
+them all (the laser's range noise is 0.03 m)."""
+
+
+def wall_openings(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
+    """Doors that are gaps in a straight wall through which the laser sees something *beyond
+    that wall* (:attr:`DetectedDoor.opening`).
+
+    A door in a wall of an L's cut-away corner opens onto the room's own other wing: its gap
+    shows that wing's outer wall, 0.5-3 m behind, too little a jump in range for a
+    discontinuity at that distance, and nothing escapes through it. What still marks it is the
+    geometry: the readings beside both jambs lie on one straight line (the wall), and every
+    reading between them lies at least :data:`BEHIND` beyond that line, outside the room. A
+    piece of furniture or a corner is in front of the walls it hides, never behind them.
+
+    >>> angles = np.radians(np.arange(-30, 31, 2.0))
+    >>> ranges = 3.0 / np.cos(angles)          # a wall 3 m ahead ...
+    >>> gap = np.abs(3.0 * np.tan(angles)) < 0.5
+    >>> ranges[gap] = 4.2 / np.cos(angles[gap])  # ... with a 1 m gap onto a wall 1.2 m behind
+    >>> [(round(d.distance, 1), d.opening) for d in wall_openings(ranges, angles)]
+    [(3.0, True)]
+    """
+    r, a = _cyclic(np.asarray(ranges, float), np.asarray(angles, float))
+    n = len(r)
+    full = n != len(ranges)
+    pts = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    out: list[DetectedDoor] = []
+    # A left jamb starts a straight run whose previous reading lies beyond it: the same test
+    # read the other way round.
+    breaks_in = np.zeros(n, bool)
+    breaks_in[n - 1 - _breaks_out(pts[::-1], full)] = True
+    for i in _breaks_out(pts, full):
+        steps = np.arange(2, n if full else n - i)
+        arcs = (a[(i + steps) % n] - a[i]) % (2 * np.pi)
+        steps = steps[
+            : int(np.argmax(arcs >= OPENING_ARC)) if np.any(arcs >= OPENING_ARC) else None
+        ]
+        widths = np.linalg.norm(pts[(i + steps) % n] - pts[i], axis=1)
+        fit = (widths >= DOOR_WIDTH[0]) & (widths <= DOOR_WIDTH[1]) & breaks_in[(i + steps) % n]
+        for step in steps[fit]:
+            jl = int((i + step) % n)
+            if _beyond(r, a, i, jl) <= BEHIND or not _one_straight_wall(pts, i, jl):
+                continue
+            if _frames_a_wall(pts, r, i, jl):
+                break
+            arc = (a[jl] - a[i]) % (2 * np.pi)
+            door = DetectedDoor(
+                float((a[i] + arc / 2 + np.pi) % (2 * np.pi) - np.pi),
+                float((r[i] + r[jl]) / 2),
+                (float(pts[i][0]), float(pts[i][1])),
+                (float(pts[jl][0]), float(pts[jl][1])),
+                float(np.max(r[np.arange(i + 1, i + step) % n])),
+                opening=True,
+            )
+            if not any(_same(door, (d.right, d.left)) for d in out):
+                out.append(door)
+            break
+    return out
+
+
+def _breaks_out(pts: np.ndarray, full: bool) -> np.ndarray:
+    """Beams ``i`` that end a straight run of :data:`OPENING_BEAMS` + 1 readings, the next
+    reading lying more than :data:`BEHIND` beyond that run's line (the right jamb of a gap in
+    a wall)."""
+    n = len(pts)
+    x, y = np.tile(pts[:, 0], 2), np.tile(pts[:, 1], 2)  # beam k + n is beam k again
+    ends = np.arange(OPENING_BEAMS, n if full else n - 1)
+    first = ends - OPENING_BEAMS
+    dx, dy = x[ends] - x[first], y[ends] - y[first]
+    length = np.maximum(np.hypot(dx, dy), 1e-9)
+
+    def side(k: np.ndarray) -> np.ndarray:  # signed distance of beam k's point from the line
+        return (dx * (y[k] - y[first]) - dy * (x[k] - x[first])) / length
+
+    robot = (dx * -y[first] + dy * x[first]) / length  # the robot's (the origin's) side
+    straight = np.ones(len(ends), bool)
+    for k in range(1, OPENING_BEAMS):
+        straight &= np.abs(side(first + k)) < WALL_OFF
+    ahead = -np.sign(robot) * side(ends + 1)
+    return ends[straight & (ahead > BEHIND)]
+
+
+def _one_straight_wall(pts: np.ndarray, jr: int, jl: int) -> bool:
+    """Whether the readings beside both jambs (beams ``jr`` and ``jl``), for at least
+    :data:`OPENING_WALL` along the wall on each side, lie on one straight line (within
+    :data:`OPENING_FIT` of the line fitted through them all). The jambs themselves are left out:
+    seen at a slant, a jamb's reading can fall on the wall's end face, a thickness behind."""
+    n = len(pts)
+    u = pts[jl] - pts[jr]
+    u = u / max(float(np.hypot(*u)), 1e-9)
+    beside: list[np.ndarray] = []
+    for jamb, way in ((jr, -1), (jl, 1)):
+        along = way * u
+        for step in range(1, n // 4):
+            q = pts[(jamb + way * step) % n]
+            d = float((q - pts[jamb]) @ along)
+            if d < -WALL_OFF:
+                return False
+            beside.append(q)
+            if d >= OPENING_WALL:
+                break
+        else:
+            return False
+    p = np.asarray(beside)
+    centred = p - p.mean(axis=0)
+    normal = np.linalg.svd(centred, full_matrices=False)[2][-1]
+    return bool(np.max(np.abs(centred @ normal)) <= OPENING_FIT)
+
+
+FRAMED = 0.15
+"""How near (m) the surface seen past a "wall"'s far end must come to the line of the surface
+seen through its gap for that "wall" to be furniture framing it (:func:`_frames_a_wall`)."""
+
+
+def _frames_a_wall(pts: np.ndarray, r: np.ndarray, jr: int, jl: int) -> bool:
+    """Whether the straight "wall" either side of a gap is something standing in front of the
+    surface seen through the gap: past that wall's end on a side, the laser meets that same
+    surface again (a row of cabinets with a gap, 0.5 m in front of the room's wall). A room's
+    wall ends at a corner (the next wall comes nearer) or where something else is seen beyond
+    it (the L's other wing past its inner corner), never at the surface behind its door."""
+    n = len(pts)
+    gap = np.arange(jr + 1, jr + 1 + (jl - jr - 1) % n) % n
+    gap = gap[r[gap] < r.max() - 1e-6]  # what the laser reached through the gap
+    if len(gap) < 2:
+        return False
+    centred = pts[gap] - pts[gap].mean(axis=0)
+    far = np.linalg.svd(centred, full_matrices=False)[2][-1]
+    if np.max(np.abs(centred @ far)) > OPENING_FIT:  # not one surface: nothing to compare
+        return False
+    u = pts[jl] - pts[jr]
+    u = u / max(float(np.hypot(*u)), 1e-9)
+    normal = np.array([-u[1], u[0]])
+    for jamb, way in ((jr, -1), (jl, 1)):
+        for step in range(1, n // 4):
+            q = pts[(jamb + way * step) % n]
+            if abs(float((q - pts[jamb]) @ normal)) > WALL_OFF:  # the wall's end on this side
+                if abs(float((q - pts[gap].mean(axis=0)) @ far)) < FRAMED:
+                    return True
+                break
+    return False
+
+
+def _same(door: DetectedDoor, jambs: tuple[tuple[float, float], tuple[float, float]]) -> bool:
+    """Whether either of a door's jambs lies within half a door's least width of the same
+    jamb of ``jambs`` (the same gap, found twice)."""
+    near = DOOR_WIDTH[0] / 2
+    return bool(
+        np.hypot(door.right[0] - jambs[0][0], door.right[1] - jambs[0][1]) < near
+        or np.hypot(door.left[0] - jambs[1][0], door.left[1] - jambs[1][1]) < near
+    )
 
 
 BEHIND = 0.4

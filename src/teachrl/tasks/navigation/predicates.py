@@ -104,7 +104,7 @@ def nearest_door(frame: Frame) -> DetectedDoor | None:
     """The door to head for: the nearest of those that open onto space the laser does not
     reach (exits), if any. From a doorway, the room behind looks like a door too (between the
     same jambs), but its far wall is in range: it is no way out."""
-    exits = [d for d in doors(frame) if d.depth >= RANGE_MAX - 1e-3]
+    exits = [d for d in doors(frame) if d.is_exit(RANGE_MAX)]
     return min(exits, key=lambda d: d.distance) if exits else None
 
 
