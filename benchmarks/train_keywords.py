@@ -337,6 +337,9 @@ def main() -> None:
     parser.add_argument("--fold-dir", type=Path, default=None, help="save each fold's model")
     parser.add_argument("--no-final", action="store_true", help="only the folds")
     parser.add_argument("--only", type=int, nargs="*", default=None, help="train these folds")
+    parser.add_argument(
+        "--seed", type=int, default=SEED, help="training seed (an ensemble's members differ)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
@@ -353,7 +356,7 @@ def main() -> None:
             t1 = time.perf_counter()
             fold = [it for it in items if fold_of(it["group"], args.folds) == k]
             rest = [it for it in items if fold_of(it["group"], args.folds) != k]
-            net = train(prepare(rest, classes), len(classes), args.epochs, SEED + k)
+            net = train(prepare(rest, classes), len(classes), args.epochs, args.seed + k)
             model = with_centroids(export(net, classes), rest)
             if args.fold_dir:
                 args.fold_dir.mkdir(parents=True, exist_ok=True)
@@ -377,7 +380,7 @@ def main() -> None:
         return
     t1 = time.perf_counter()
     prep = prepare(items, classes)
-    net = train(prep, len(classes), args.epochs, SEED)
+    net = train(prep, len(classes), args.epochs, args.seed)
     with_centroids(export(net, classes), items).save(args.out)
     print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 
