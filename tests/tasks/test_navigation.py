@@ -71,6 +71,16 @@ def _scan(segments: list[tuple[tuple[float, float], tuple[float, float]]]) -> np
     return cast_rays(np.zeros(2), ANGLES, np.asarray(segments, float), RANGE_MAX)
 
 
+def _seen_from(
+    outline: list[tuple[float, float]], x: float, y: float
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """An open outline's walls (consecutive points; the door is the gap between its last and
+    first point) in the frame of a robot at (x, y) heading along +x."""
+    return [
+        ((x0 - x, y0 - y), (x1 - x, y1 - y)) for (x0, y0), (x1, y1) in itertools.pairwise(outline)
+    ]
+
+
 def test_a_door_is_a_right_then_a_left_discontinuity() -> None:
     # A wall 3 m ahead with a 1 m gap straight ahead, closed around: one door, ahead, at 3 m.
     walls = [((3, -5), (3, -0.5)), ((3, 0.5), (3, 5)), ((-3, -5), (3, -5)), ((-3, 5), (3, 5))]
@@ -95,11 +105,7 @@ def test_a_door_with_the_rooms_own_wing_behind_part_of_its_gap_is_a_door() -> No
     # part the laser meets the outside of the other wing's wall (x = 5), through its right part
     # nothing: two drops on the left side, and the door's jambs are the outer steps.
     outline = [(8.2, 4), (10, 4), (10, 0), (0, 0), (0, 8), (5, 8), (5, 4), (7, 4)]
-    walls = [
-        ((x0 - 9.5, y0 - 1.5), (x1 - 9.5, y1 - 1.5))
-        for (x0, y0), (x1, y1) in itertools.pairwise(outline)
-    ]
-    ranges = _scan(walls)
+    ranges = _scan(_seen_from(outline, 9.5, 1.5))
     doors = detect_doors(ranges, ANGLES)
     centre = np.array([7.6 - 9.5, 4 - 1.5])
     assert any(np.linalg.norm(d.point - centre) < 0.3 for d in doors)
@@ -124,10 +130,7 @@ def test_a_door_onto_the_rooms_own_other_wing_alone_is_an_exit() -> None:
     # escaping beam, no discontinuity pair, but one straight wall broken by a gap that shows
     # what lies beyond it.
     outline = [(5, 6.7), (5, 8.5), (0, 8.5), (0, 0), (10, 0), (10, 4), (5, 4), (5, 5.5)]
-    walls = [
-        ((x0 - 4.0, y0 - 7.8), (x1 - 4.0, y1 - 7.8))
-        for (x0, y0), (x1, y1) in itertools.pairwise(outline)
-    ]
+    walls = _seen_from(outline, 4.0, 7.8)
     ranges = _scan(walls)
     (door,) = detect_doors(ranges, ANGLES)
     assert door.opening and door.depth < RANGE_MAX and door.is_exit(RANGE_MAX)
