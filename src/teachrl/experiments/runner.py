@@ -29,11 +29,11 @@ from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import DirectoryLock, read_json, write_json_atomic
 
 EXPERIMENT_FILE = "experiment.json"
-ABSENT: dict[str, Any] = {"practice_first": 0.0}
-"""What a setting added since was in experiments written before it (none of it)."""
 """The settings of the experiment in its directory."""
 REPS_DIR = "reps"
 """Where finished repetitions are kept."""
+ABSENT: dict[str, Any] = {"practice_first": 0.0}
+"""What a setting added since was in experiments written before it (none of it)."""
 
 
 @dataclass

@@ -112,6 +112,10 @@ def detect_doors(ranges: np.ndarray, angles: np.ndarray) -> list[DetectedDoor]:
     them lies beyond both, the two jambs are no discontinuity apart themselves (both ends of
     one wall's gap) and less than half the view apart (from inside, a door never fills more).
 
+    Where nothing escapes through the gap at all, the door may still be a wall opening
+    (:func:`wall_openings`): a door found above that is one is marked so, and the openings
+    found nowhere else are added.
+
     >>> angles = np.radians(np.arange(-10, 11, 2.0))
     >>> ranges = np.where(np.abs(angles) < 0.1, 20.0, 3.0)
     >>> [round(d.distance, 2) for d in detect_doors(ranges, angles)]
@@ -303,7 +307,8 @@ def _frames_a_wall(pts: np.ndarray, r: np.ndarray, jr: int, jl: int) -> bool:
     gap = gap[r[gap] < r.max() - 1e-6]  # what the laser reached through the gap
     if len(gap) < 2:
         return False
-    centred = pts[gap] - pts[gap].mean(axis=0)
+    behind = pts[gap].mean(axis=0)  # a point of that surface
+    centred = pts[gap] - behind
     far = np.linalg.svd(centred, full_matrices=False)[2][-1]
     if np.max(np.abs(centred @ far)) > OPENING_FIT:  # not one surface: nothing to compare
         return False
@@ -314,7 +319,7 @@ def _frames_a_wall(pts: np.ndarray, r: np.ndarray, jr: int, jl: int) -> bool:
         for step in range(1, n // 4):
             q = pts[(jamb + way * step) % n]
             if abs(float((q - pts[jamb]) @ normal)) > WALL_OFF:  # the wall's end on this side
-                if abs(float((q - pts[gap].mean(axis=0)) @ far)) < FRAMED:
+                if abs(float((q - behind) @ far)) < FRAMED:
                     return True
                 break
     return False
