@@ -37,6 +37,11 @@ BLOCK_HALF = 0.025
 """Half the block's side (m), as in Fetch."""
 FINGER_HALF = 0.012
 """Half a finger's thickness (m)."""
+FINGER_REACH = 0.020
+"""How far (m) the fingertips reach below the gripper's position. Measured on Fetch: an open
+gripper moved sideways along the fingers' axis pushes the block while it is up to 4.5 cm above
+the block's centre (2 cm above its top), and passes over it from 4.6 cm
+(``benchmarks/bench_transfer.py --contact``)."""
 TABLE_LOW = (1.05, 0.40)
 TABLE_HIGH = (1.55, 1.10)
 """The table top's x-y extent (m, Fetch's world frame); a block pushed past it falls."""
@@ -172,16 +177,18 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
     def _contact(self, g: list[float], moved: list[float]) -> bool:
         """The hand meets the block: it pushes the block, or rests on it; True if it fell off.
 
-        Fingers reach the block when the gripper is below the block's top. Open fingers straddle
+        Fingers reach the block when their tips (:data:`FINGER_REACH` below the gripper) are
+        below the block's top. Open fingers straddle
         the block when it fits between them (along y, the fingers' axis); otherwise the hand
         pushes the block along its horizontal motion, or, coming straight down, stops on top.
         Fetch does this with real contacts; without it a policy learned here may slide the hand
         into the block, which on Fetch knocks it away.
         """
         o = self._o
-        top = o[2] + BLOCK_HALF
-        # Below the block's top, 2.5 cm above its centre: exactly where dist(h) turns from close
-        # to veryclose, so whether a sideways move pushes the block shows in the r-state.
+        # The fingertips' height at which they touch the block: 4.5 cm above its centre, inside
+        # dist(h, close) (2.5-5 cm). Until this matched Fetch, practice taught the robot that a
+        # sideways move 2.5-4.5 cm above the block was safe, and on Fetch it pushed the block away.
+        top = o[2] + BLOCK_HALF + FINGER_REACH
         if moved[2] >= top:
             return False
         dx, dy = moved[0] - o[0], moved[1] - o[1]
