@@ -81,8 +81,11 @@ def test_an_empty_hand_beside_the_block_lifts_before_moving_sideways() -> None:
     assert P.applicable(Atom("move", ("up",)), s)
     assert not P.applicable(Atom("move", ("down",)), s)
     assert expert_action(beside) == Atom("move", ("up",))
-    # Clear of the block's top, the expert closes the gap as before.
-    high = frame([1.36, 0.75, TABLE_HEIGHT + 0.04])
+    # 4 cm above the block's centre the fingertips (2 cm below the hand) still meet its top, as
+    # on Fetch: lift. Clear of them, the expert closes the gap as before.
+    low = frame([1.36, 0.75, TABLE_HEIGHT + 0.04])
+    assert expert_action(low) == Atom("move", ("up",))
+    high = frame([1.36, 0.75, TABLE_HEIGHT + 0.05])
     assert expert_action(high) == Atom("move", ("back",))
     # Carrying, or over the block, nothing changes.
     assert not P.beside_object(P.PREDICATES.rstate(frame([1.30, 0.75, TABLE_HEIGHT])))
