@@ -349,3 +349,14 @@ def test_live_view_renders_in_another_thread_what_fetch_renders() -> None:
     expected = fresh.render()
     fresh.close()
     assert np.abs(pictures[0].astype(int) - expected).mean() < 1.0
+
+
+def test_fingers_meet_the_block_where_the_kinematic_simulator_says(
+    env: gym.Env[np.ndarray, np.ndarray],
+) -> None:
+    from teachrl.tasks.pickplace.expert import sideways_push
+    from teachrl.tasks.pickplace.kinematic import BLOCK_HALF, FINGER_REACH
+
+    contact = BLOCK_HALF + FINGER_REACH  # where practice in the kinematic simulator pushes
+    assert sideways_push(env, contact - 0.005, seed=5) > 0.05
+    assert sideways_push(env, contact + 0.005, seed=5) < 0.005

@@ -130,3 +130,30 @@ def demonstrate(
         config.tries,
         rng,
     )
+
+
+def sideways_push(env: gym.Env[np.ndarray, np.ndarray], height: float, seed: int) -> float:
+    """How far (m) the block moves when the open hand sweeps sideways past it ``height`` metres
+    above its centre: along the fingers' axis (y), from 10 cm on one side to 10 cm on the other.
+
+    It measures where each simulator's fingers meet the block, so that practice in the kinematic
+    simulator and the robot agree (``benchmarks/bench_transfer.py --contact``).
+    """
+    obs, _ = env.reset(seed=seed)
+    block = obs[3:6].copy()
+
+    def reach(target: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        for _ in range(40):  # straight-line primitives of at most one step each
+            gap = target - obs[0:3]
+            if np.max(np.abs(gap)) < 0.003:
+                break
+            move = np.clip(gap / P.ACTION_SCALE, -1.0, 1.0)
+            obs = env.step(np.array([*move, 1.0], dtype=np.float32))[0]
+        return obs
+
+    side = block + np.array([0.0, 0.10, 0.10])
+    obs = reach(side, obs)
+    side[2] = block[2] + height
+    obs = reach(side, obs)
+    obs = reach(side - np.array([0.0, 0.20, 0.0]), obs)
+    return float(np.linalg.norm(obs[3:6] - block))
