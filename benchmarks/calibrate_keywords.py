@@ -19,6 +19,9 @@ words):
 
     .venv/bin/python benchmarks/calibrate_keywords.py --folds /tmp/kw_folds \
         --cache /tmp/kwcal.json --enrolled-acceptance
+
+``--drop-variant AE:AH`` (repeatable) decodes without that accent variant
+(``RecognizerConfig.phone_variants``); give it a cache of its own.
 """
 
 from __future__ import annotations
@@ -55,7 +58,10 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every tuning utterance: truth, pocketsphinx's result, the out-of-fold probabilities."""
     vocab = load_vocabulary()
     cache: dict[str, Any] = json.loads(args.cache.read_text()) if args.cache.is_file() else {}
-    recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None, keywords=False))
+    drop = {tuple(v.split(":")) for v in getattr(args, "drop_variant", [])}
+    variants = tuple(v for v in RecognizerConfig().phone_variants if v not in drop)
+    config = RecognizerConfig(adaptation=None, keywords=False, phone_variants=variants)
+    recognizer = Recognizer(vocab, config)
     # Fold k's model left out the speakers and voices of fold k (of ``--of``); an utterance
     # whose fold's model is missing is not used.
     models = [load_model(args.folds / f"fold{k}.npz") for k in range(args.of)]
@@ -319,6 +325,12 @@ def main() -> None:
         "--decode-only", action="store_true", help="only fill the cache of pocketsphinx decodes"
     )
     parser.add_argument(
+        "--drop-variant",
+        action="append",
+        default=[],
+        help="an accent variant to leave out of pocketsphinx's decodes, AE:AH (use a new --cache)",
+    )
+    parser.add_argument(
         "--enrolment",
         type=float,
         nargs=4,
@@ -348,6 +360,15 @@ def main() -> None:
         "synthesized: right wrong OOV-rejected"
     )
     print("pocketsphinx alone |", " ".join(f"{v:.1%}" for v in figures(data, (2, 2, 2, 2), words)))
+    shipped = RecognizerConfig()
+    at = (shipped.keyword_accept, shipped.keyword_reject, shipped.keyword_agree,
+          shipped.keyword_disagree)  # fmt: skip
+    print("shipped", " ".join(f"{v:.2f}" for v in at), "|",
+          " ".join(f"{v:.1%}" for v in figures(data, at, words)))  # fmt: skip
+    for real in (True, False):
+        inside = [r for r in data if r["real"] == real and r["truth"] is not None]
+        best = float(np.mean([r["best"] == r["truth"] for r in inside]))
+        print(f"pocketsphinx's best phrase, {'real' if real else 'synthesized'}: {best:.1%}")
     grid = itertools.product(
         (0.4, 0.45, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9),
         (0.5, 0.6, 0.7, 0.8, 0.9, 2.0),
