@@ -88,9 +88,7 @@ def test_greedy_policy_gives_up_a_generalized_rule_that_gets_it_nowhere() -> Non
         LearnConfig(condition="hd-rl", demos=5, episodes=20, seed=1),
         [EvaluateConfig(episodes=100, seed=31, rule_escape=e) for e in (False, True)],
     )
-    stuck = [
-        [r for r in s.reports if r.outcome != "success" and r.steps >= 100] for s in scores
-    ]
+    stuck = [[r for r in s.reports if r.outcome != "success" and r.steps >= 100] for s in scores]
     assert stuck[0], "the rule never got the greedy policy stuck: the test shows nothing"
     assert scores[1].success >= scores[0].success + 0.1
     # Most stuck episodes get out (seed 1: 60 stuck without the escape, 17 with it, since the
