@@ -15,6 +15,8 @@ seed)``; target: at least 95%). The same is repeated with the misrecognition rai
 see whether learning still converges.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
+(``--teacher-option misrecognition=0`` and the like change the simulated teacher of the
+feedback runs, to see what part of it helps or hurts).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from teachrl.cli.validate import parse_options
 from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.loop import ASK_POLICIES, LoopConfig
@@ -64,10 +67,13 @@ class Run:
     wall: float
 
 
-def run_one(args: tuple[str, int, int, int, int, str, float, bool, bool]) -> Run:
+def run_one(
+    args: tuple[str, int, int, int, int, str, float, bool, bool, dict[str, Any]],
+) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask, margin, escape, stand = args
+    variant, seed, episodes, every, tasks, ask, margin, escape, stand, teacher = args
     condition, options = VARIANTS[variant]
+    options = {**teacher, **options}  # a variant's own option (40% misheard) stays its own
     start = time.perf_counter()
     result = learn(
         LearnConfig(
@@ -139,7 +145,16 @@ def main() -> None:
         action="store_true",
         help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
     )
+    parser.add_argument(
+        "--teacher-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a simulated teacher option for the feedback runs (misrecognition=0: heard right "
+        "every time); the 40%%-misheard run keeps its misrecognition",
+    )
     args = parser.parse_args()
+    teacher = parse_options(args.teacher_option)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     jobs = [
         (
@@ -152,6 +167,7 @@ def main() -> None:
             args.command_margin,
             not args.no_rule_escape,
             args.stand_escape,
+            teacher,
         )
         for seed in seeds
         for variant in VARIANTS
