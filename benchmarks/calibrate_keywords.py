@@ -58,7 +58,7 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every tuning utterance: truth, pocketsphinx's result, the out-of-fold probabilities."""
     vocab = load_vocabulary()
     cache: dict[str, Any] = json.loads(args.cache.read_text()) if args.cache.is_file() else {}
-    drop = {tuple(v.split(":")) for v in getattr(args, "drop_variant", [])}
+    drop = {tuple(v.split(":")) for v in args.drop_variant}
     variants = tuple(v for v in RecognizerConfig().phone_variants if v not in drop)
     config = RecognizerConfig(adaptation=None, keywords=False, phone_variants=variants)
     recognizer = Recognizer(vocab, config)
@@ -360,11 +360,10 @@ def main() -> None:
         "synthesized: right wrong OOV-rejected"
     )
     print("pocketsphinx alone |", " ".join(f"{v:.1%}" for v in figures(data, (2, 2, 2, 2), words)))
-    shipped = RecognizerConfig()
-    at = (shipped.keyword_accept, shipped.keyword_reject, shipped.keyword_agree,
-          shipped.keyword_disagree)  # fmt: skip
-    print("shipped", " ".join(f"{v:.2f}" for v in at), "|",
-          " ".join(f"{v:.1%}" for v in figures(data, at, words)))  # fmt: skip
+    c = RecognizerConfig()
+    shipped = (c.keyword_accept, c.keyword_reject, c.keyword_agree, c.keyword_disagree)
+    row = " ".join(f"{v:.1%}" for v in figures(data, shipped, words))
+    print("shipped", " ".join(f"{v:.2f}" for v in shipped), "|", row)
     for real in (True, False):
         inside = [r for r in data if r["real"] == real and r["truth"] is not None]
         best = float(np.mean([r["best"] == r["truth"] for r in inside]))

@@ -355,8 +355,8 @@ def test_fingers_meet_the_block_where_the_kinematic_simulator_says(
     env: gym.Env[np.ndarray, np.ndarray],
 ) -> None:
     from teachrl.tasks.pickplace.expert import sideways_push
-    from teachrl.tasks.pickplace.kinematic import BLOCK_HALF, FINGER_REACH
+    from teachrl.tasks.pickplace.kinematic import CONTACT_HEIGHT
 
-    contact = BLOCK_HALF + FINGER_REACH  # where practice in the kinematic simulator pushes
-    assert sideways_push(env, contact - 0.005, seed=5) > 0.05
-    assert sideways_push(env, contact + 0.005, seed=5) < 0.005
+    # CONTACT_HEIGHT: where practice in the kinematic simulator pushes the block
+    assert sideways_push(env, CONTACT_HEIGHT - 0.005, seed=5) > 0.05
+    assert sideways_push(env, CONTACT_HEIGHT + 0.005, seed=5) < 0.005

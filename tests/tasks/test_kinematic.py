@@ -73,9 +73,8 @@ def test_the_demonstrator_is_noisy_and_uses_several_strategies() -> None:
 
 def test_fingertips_push_the_block_up_to_their_reach_above_its_top() -> None:
     from teachrl.tasks.pickplace.expert import sideways_push
-    from teachrl.tasks.pickplace.kinematic import BLOCK_HALF, FINGER_REACH
+    from teachrl.tasks.pickplace.kinematic import CONTACT_HEIGHT
 
     env = KinematicPickPlaceEnv(max_episode_steps=1000)
-    contact = BLOCK_HALF + FINGER_REACH
-    assert sideways_push(env, contact - 0.005, seed=1) > 0.05  # pushed along
-    assert sideways_push(env, contact + 0.005, seed=1) == 0.0  # the fingers pass over it
+    assert sideways_push(env, CONTACT_HEIGHT - 0.005, seed=1) > 0.05  # pushed along
+    assert sideways_push(env, CONTACT_HEIGHT + 0.005, seed=1) == 0.0  # the fingers pass over it

@@ -19,15 +19,14 @@ from teachrl.core.demonstrations import Trace, demonstrations
 from teachrl.core.relational import Atom
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.frame import frame_from_observation
-from teachrl.tasks.pickplace.kinematic import BLOCK_HALF, FINGER_REACH
+from teachrl.tasks.pickplace.kinematic import CONTACT_HEIGHT
 
 STRATEGIES = ("xy-first", "height-first", "largest-first")
 
 
-CLEARANCE = BLOCK_HALF + FINGER_REACH
-"""Height (m) above the block's centre below which the hand's fingers meet the block: its top
-plus the fingers' reach below the gripper, 4.5 cm, as measured on Fetch (see the kinematic
-simulator's contacts). It lies inside ``dist(h, close)``: the expert sees the exact height."""
+CLEARANCE = CONTACT_HEIGHT
+"""Height (m) above the block's centre below which the hand's fingers meet the block (4.5 cm,
+as measured on Fetch). It lies inside ``dist(h, close)``: the expert sees the exact height."""
 
 
 def _over_xy(delta: np.ndarray) -> bool:

@@ -42,6 +42,9 @@ FINGER_REACH = 0.020
 gripper moved sideways along the fingers' axis pushes the block while it is up to 4.5 cm above
 the block's centre (2 cm above its top), and passes over it from 4.6 cm
 (``benchmarks/bench_transfer.py --contact``)."""
+CONTACT_HEIGHT = BLOCK_HALF + FINGER_REACH
+"""Height (m) of the hand above the block's centre below which its fingertips meet the block:
+4.5 cm, inside ``dist(h, close)`` (2.5-5 cm)."""
 TABLE_LOW = (1.05, 0.40)
 TABLE_HIGH = (1.55, 1.10)
 """The table top's x-y extent (m, Fetch's world frame); a block pushed past it falls."""
@@ -185,10 +188,9 @@ class KinematicPickPlaceEnv(gym.Env[np.ndarray, np.ndarray]):
         into the block, which on Fetch knocks it away.
         """
         o = self._o
-        # The fingertips' height at which they touch the block: 4.5 cm above its centre, inside
-        # dist(h, close) (2.5-5 cm). Until this matched Fetch, practice taught the robot that a
-        # sideways move 2.5-4.5 cm above the block was safe, and on Fetch it pushed the block away.
-        top = o[2] + BLOCK_HALF + FINGER_REACH
+        # Until this matched Fetch, practice taught the robot that a sideways move 2.5-4.5 cm
+        # above the block was safe, and on Fetch it pushed the block away.
+        top = o[2] + CONTACT_HEIGHT
         if moved[2] >= top:
             return False
         dx, dy = moved[0] - o[0], moved[1] - o[1]
