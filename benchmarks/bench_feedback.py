@@ -9,10 +9,11 @@ experiment's convergence (:mod:`teachrl.experiments.metrics`): the policy is sna
 ``--snapshot-tasks`` held-out tasks, and the run converged at the first snapshot from which every
 later one reaches 95%; a run that never gets there counts as the budget, and is flagged. The
 ratio compares the two conditions' mean convergence episodes (target: at most 0.5), and beside
-it their robot time to convergence on the one robot clock (waits included). The final policy is
-then scored greedily on 100 random tasks from seeds it never saw (``EvaluateConfig(seed=10_000 +
-seed)``; target: at least 95%). The same is repeated with the misrecognition raised to 40%, to
-see whether learning still converges.
+it their robot time to convergence on the one robot clock (waits included), each with its 90%
+interval over the seeds (a paired bootstrap: the seeds alone move a 12-seed ratio by tenths).
+The final policy is then scored greedily on 100 random tasks from seeds it never saw
+(``EvaluateConfig(seed=10_000 + seed)``; target: at least 95%). The same is repeated with the
+misrecognition raised to 40%, to see whether learning still converges.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 (``--teacher-option misrecognition=0`` and the like change the simulated teacher of the
@@ -32,7 +33,12 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli.validate import parse_options
-from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
+from teachrl.experiments.metrics import (
+    SNAPSHOT_TASKS,
+    THRESHOLD,
+    ratio_interval,
+    snapshot_convergence,
+)
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.loop import ASK_POLICIES, LoopConfig
 from teachrl.session.training import LearnConfig, learn
@@ -198,9 +204,16 @@ def main() -> None:
         per_seed.add_row(str(seed), *cells)
     console.print(per_seed)
 
+    def values(v: str, field: str = "to_target") -> list[float]:
+        return [args.episodes if x is None else x for x in (getattr(r, field) for r in by[v])]
+
     def mean_of(v: str, field: str = "to_target") -> float:
-        values = [getattr(r, field) for r in by[v]]
-        return float(np.mean([args.episodes if x is None else x for x in values]))
+        return float(np.mean(values(v, field)))
+
+    def interval(field: str) -> str:
+        lo, hi = ratio_interval(values("hd-rl-fb", field), values("hd-rl", field))
+        low = "-" if lo is None else f"{lo:.2f}"
+        return f"[{low}, {'unbounded' if hi is None else f'{hi:.2f}'}]"
 
     summary = Table(title=f"summary over {args.seeds} seeds ({wall:.0f} s on 2 processes)")
     for column in (
@@ -233,6 +246,8 @@ def main() -> None:
         )
     console.print(summary)
     ratio = mean_of("hd-rl-fb") / mean_of("hd-rl")
+    pairs = list(zip(values("hd-rl-fb"), values("hd-rl"), strict=True))
+    sooner, later = sum(f < r for f, r in pairs), sum(f > r for f, r in pairs)
     robot = mean_of("hd-rl-fb", "robot_time") / mean_of("hd-rl", "robot_time")
     final = np.mean([r.final_success for r in by["hd-rl-fb"]])
     noisy = by["hd-rl-fb (40% misheard)"]
@@ -242,6 +257,9 @@ def main() -> None:
         f"ratio hd-rl-fb / hd-rl (mean convergence episode of the policy): [bold]{ratio:.2f}[/] "
         f"(target <= 0.50){' (some runs never converged: counted as the budget)' if bound else ''}"
         f"; robot time to convergence, waits included: {robot:.2f}\n"
+        f"90% interval over the seeds (paired bootstrap): episodes {interval('to_target')}, "
+        f"robot time {interval('robot_time')}; hd-rl-fb converged sooner on {sooner} seeds, "
+        f"later on {later}, at the same snapshot on {len(seeds) - sooner - later}\n"
         f"hd-rl-fb final success on 100 unseen tasks: [bold]{final:.1%}[/] (target >= 95%)\n"
         f"40% misrecognition: converged in {converged}/{len(noisy)} runs, "
         f"final success {np.mean([r.final_success for r in noisy]):.1%}"

@@ -10,6 +10,7 @@ from teachrl.experiments.metrics import (
     moving_convergence,
     moving_success,
     policy_convergence,
+    ratio_interval,
     snapshot_convergence,
 )
 from teachrl.experiments.records import (
@@ -152,3 +153,27 @@ def test_the_speed_up_says_so_when_the_full_system_needed_no_robot_time() -> Non
         {"rl": _condition(1500.0, 1500.0), "hd-s-rl-fb": _condition(0.0, 100.0, True)}
     )
     assert unconverged["bound"].startswith("no bound")
+
+
+def test_a_ratio_interval_is_the_spread_of_the_paired_seeds() -> None:
+    # Every pair in the same proportion: nothing to spread.
+    assert ratio_interval([10, 20, 30], [20, 40, 60]) == (0.5, 0.5)
+    # Seeds that disagree: the interval holds the ratio of the means and widens with the spread.
+    fb, rl = [5, 60, 15, 65, 20, 45], [35, 40, 50, 30, 45, 30]
+    lo, hi = ratio_interval(fb, rl)
+    assert lo is not None and hi is not None
+    assert lo < sum(fb) / sum(rl) < hi
+    narrow = ratio_interval([35, 40, 33, 38, 36, 37], rl)
+    assert narrow[1] - narrow[0] < hi - lo  # type: ignore[operator]
+    # The same seed gives the same interval.
+    assert ratio_interval(fb, rl) == (lo, hi)
+
+
+def test_a_ratio_interval_over_a_zero_has_no_upper_bound() -> None:
+    # Resamples of only the zero-denominator run divide by nothing: no finite upper bound.
+    lo, hi = ratio_interval([10, 10], [0, 20], level=0.99)
+    assert hi is None and lo == 0.5
+    with pytest.raises(ValueError, match="paired runs"):
+        ratio_interval([1, 2], [1])
+    with pytest.raises(ValueError, match="level"):
+        ratio_interval([1], [1], level=1.0)

@@ -22,6 +22,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 THRESHOLD = 0.95
 """Success on held-out tasks that counts as mastered."""
 SNAPSHOT_EVERY = 10
@@ -68,6 +70,46 @@ def snapshot_convergence(
         "robot_time": float(at["robot_time"]),
         "waiting_time": float(at["waiting_time"]),
     }
+
+
+def ratio_interval(
+    numerator: Sequence[float],
+    denominator: Sequence[float],
+    level: float = 0.9,
+    resamples: int = 10_000,
+    seed: int = 0,
+) -> tuple[float | None, float | None]:
+    """A ``level`` confidence interval for ``mean(numerator) / mean(denominator)`` over paired
+    runs (the same seed or repetition in both conditions), by the percentile bootstrap: the runs
+    are drawn again with replacement, pairs kept together. None for a bound that is infinite
+    (resamples whose denominator is 0).
+
+    Convergence episodes spread from 0 to the whole budget across seeds, so a ratio of two means
+    over 12 runs moves by tenths from the seeds alone; the interval says by how much.
+
+    >>> lo, hi = ratio_interval([10, 20, 30, 40], [20, 40, 60, 80])
+    >>> lo, hi
+    (0.5, 0.5)
+    >>> lo, hi = ratio_interval([10, 60, 20, 50], [40, 30, 50, 40])
+    >>> 0.3 < lo < 0.875 < hi < 1.6
+    True
+    """
+    if len(numerator) != len(denominator) or not numerator:
+        raise ValueError("a ratio interval needs the same number (> 0) of paired runs")
+    if not 0 < level < 1:
+        raise ValueError("level must be in (0, 1)")
+    a = np.asarray(numerator, dtype=float)
+    b = np.asarray(denominator, dtype=float)
+    picks = np.random.default_rng(seed).integers(len(a), size=(resamples, len(a)))
+    top, bottom = a[picks].mean(axis=1), b[picks].mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(bottom > 0, top / np.where(bottom > 0, bottom, 1.0), np.inf)
+    # No interpolation: between a finite resample and an infinite one it would give NaN.
+    lo, hi = np.quantile(ratios, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")
+    return (
+        float(lo) if np.isfinite(lo) else None,
+        float(hi) if np.isfinite(hi) else None,
+    )
 
 
 def moving_success(successes: Sequence[bool], window: int) -> list[float]:
