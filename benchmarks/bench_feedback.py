@@ -17,7 +17,8 @@ misrecognition raised to 40%, to see whether learning still converges.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 (``--teacher-option misrecognition=0`` and the like change the simulated teacher of the
-feedback runs, to see what part of it helps or hurts).
+feedback runs, to see what part of it helps or hurts; ``--loop-option persistent_feedback=true``
+and the like change how every condition learns).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from __future__ import annotations
 import argparse
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -74,10 +75,10 @@ class Run:
 
 
 def run_one(
-    args: tuple[str, int, int, int, int, str, float, bool, bool, dict[str, Any]],
+    args: tuple[str, int, int, int, int, str, float, bool, bool, dict[str, Any], dict[str, Any]],
 ) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask, margin, escape, stand, teacher = args
+    variant, seed, episodes, every, tasks, ask, margin, escape, stand, teacher, loop = args
     condition, options = VARIANTS[variant]
     options = {**teacher, **options}  # a variant's own option (40% misheard) stays its own
     start = time.perf_counter()
@@ -88,7 +89,7 @@ def run_one(
             seed=seed,
             teacher_options=options,
             snapshot_every=every,
-            loop=LoopConfig(ask=ask, command_margin=margin),
+            loop=LoopConfig(ask=ask, command_margin=margin, **loop),
         )
     )
     successes = [r.success for r in result.episodes]
@@ -159,8 +160,23 @@ def main() -> None:
         help="a simulated teacher option for the feedback runs (misrecognition=0: heard right "
         "every time); the 40%%-misheard run keeps its misrecognition",
     )
+    parser.add_argument(
+        "--loop-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a LoopConfig setting for every condition's learning (persistent_feedback=true)",
+    )
     args = parser.parse_args()
     teacher = parse_options(args.teacher_option)
+    loop = parse_options(args.loop_option)
+    own_flags = {"ask", "command_margin"}
+    unknown = (set(loop) - {f.name for f in fields(LoopConfig)}) | (own_flags & set(loop))
+    if unknown:
+        parser.error(
+            f"--loop-option: {', '.join(sorted(unknown))} is not a LoopConfig setting "
+            "here (--ask and --command-margin have their own flags)"
+        )
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     jobs = [
         (
@@ -174,6 +190,7 @@ def main() -> None:
             not args.no_rule_escape,
             args.stand_escape,
             teacher,
+            loop,
         )
         for seed in seeds
         for variant in VARIANTS
