@@ -75,10 +75,12 @@ class Run:
 
 
 def run_one(
-    args: tuple[str, int, int, int, int, str, float, bool, bool, dict[str, Any], dict[str, Any]],
+    args: tuple[
+        str, int, int, int, int, str, float, bool, bool, dict[str, Any], dict[str, Any], int
+    ],
 ) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask, margin, escape, stand, teacher, loop = args
+    variant, seed, episodes, every, tasks, ask, margin, escape, stand, teacher, loop, demos = args
     condition, options = VARIANTS[variant]
     options = {**teacher, **options}  # a variant's own option (40% misheard) stays its own
     start = time.perf_counter()
@@ -87,6 +89,7 @@ def run_one(
             condition=condition,
             episodes=episodes,
             seed=seed,
+            demos=demos,
             teacher_options=options,
             snapshot_every=every,
             loop=LoopConfig(ask=ask, command_margin=margin, **loop),
@@ -136,6 +139,12 @@ def main() -> None:
         help="seeds are first-seed .. first-seed + seeds - 1 (settings are tuned from 100 on)",
     )
     parser.add_argument("--episodes", type=int, default=250)
+    parser.add_argument(
+        "--demos",
+        type=int,
+        default=LearnConfig.demos,
+        help="scripted, noisy demonstrations every condition starts from",
+    )
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
     # The experiment's settings (PaperConfig); --ask unseen --command-margin 0 is the paper's.
@@ -191,6 +200,7 @@ def main() -> None:
             args.stand_escape,
             teacher,
             loop,
+            args.demos,
         )
         for seed in seeds
         for variant in VARIANTS
@@ -232,7 +242,10 @@ def main() -> None:
         low = "-" if lo is None else f"{lo:.2f}"
         return f"[{low}, {'unbounded' if hi is None else f'{hi:.2f}'}]"
 
-    summary = Table(title=f"summary over {args.seeds} seeds ({wall:.0f} s on 2 processes)")
+    summary = Table(
+        title=f"summary over {args.seeds} seeds, {args.demos} demonstrations each "
+        f"({wall:.0f} s on 2 processes)"
+    )
     for column in (
         "condition",
         "mean convergence episode",
