@@ -114,11 +114,21 @@ def _meta(path: Path) -> dict[str, object]:
     return meta
 
 
+def _hears_ctrl_c() -> None:
+    """Run in the child before it starts: a shell's background job ignores SIGINT, its children
+    inherit that and Python then installs no Ctrl-C handler, so a suite started with ``&`` would
+    test nothing here."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupted_learn_keeps_its_policy_and_resumes(tmp_path: Path, signum: int) -> None:
     out = tmp_path / "p.json"
     process = subprocess.Popen(
-        _learn(tmp_path, "--episodes", "100000"), stderr=subprocess.PIPE, text=True
+        _learn(tmp_path, "--episodes", "100000"),
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_hears_ctrl_c,
     )
     _wait_for(out)
     time.sleep(0.5)

@@ -190,6 +190,8 @@ def test_the_command_serves_until_interrupted(tmp_path: Path) -> None:
             "PYTHONPATH": str(Path(__file__).parents[2] / "src"),
             "PYTHONUNBUFFERED": "1",
         },
+        # A shell's background job ignores SIGINT and the child would inherit it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         assert process.stdout is not None
