@@ -5,7 +5,7 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-APT_PKGS := espeak-ng sox libosmesa6 libegl1 libgl1 tmux chromium
+APT_PKGS := espeak-ng flite sox libosmesa6 libegl1 libgl1 tmux chromium
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 

@@ -12,6 +12,7 @@ out-of-vocabulary speech and noise is rejected.
     .venv/bin/python benchmarks/bench_speech.py --no-stream  # files only (about 5 minutes)
     .venv/bin/python benchmarks/bench_speech.py --padded   # also: files with long silences
     .venv/bin/python benchmarks/bench_speech.py --voices tuning  # the tuning voices (in-sample)
+    .venv/bin/python benchmarks/bench_speech.py --voices flite   # another synthesizer's voices
 
 The same utterances are also joined into streams over a room-noise floor and cut by the
 Endpointer, as the microphone path (``teachrl hear --mic``, ``teach --voice``) does, once at
@@ -36,6 +37,7 @@ from rich.table import Table
 
 from teachrl.speech.audio import MODEL_RATE, float_to_pcm16, read_wav, resample, write_wav
 from teachrl.speech.corpus import (
+    FLITE_VOICES,
     HELD_OUT_SPEEDS,
     HELD_OUT_VOICES,
     TUNING_SPEEDS,
@@ -249,15 +251,22 @@ def main() -> None:
     )
     parser.add_argument(
         "--voices",
-        choices=("held-out", "tuning"),
+        choices=("held-out", "tuning", "flite"),
         default="held-out",
-        help="which voices (tuning: what the settings were fitted on, so in-sample)",
+        help="which voices (tuning: what the settings were fitted on, so in-sample; flite: "
+        "another synthesizer's, at the held-out speeds)",
     )
     args = parser.parse_args()
     vocab = load_vocabulary()
     tuning = args.voices == "tuning"
-    voices = TUNING_VOICES if tuning else HELD_OUT_VOICES
-    kind = "tuning (in-sample)" if tuning else "held-out"
+    voices = {"tuning": TUNING_VOICES, "held-out": HELD_OUT_VOICES, "flite": FLITE_VOICES}[
+        args.voices
+    ]
+    kind = {
+        "tuning": "tuning (in-sample) espeak-ng",
+        "held-out": "held-out espeak-ng",
+        "flite": "flite (never tuned on)",
+    }[args.voices]
     all_speeds = TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS
     speeds = all_speeds[1:2] if args.quick else all_speeds  # --quick: the middle speed
     snrs = (None,) if args.quick else (None, 20.0)
@@ -317,8 +326,7 @@ def main() -> None:
 
     console.print(
         accuracy_table(
-            f"Utterance accuracy on {kind} espeak-ng voices (whole vocabulary), each utterance "
-            "alone",
+            f"Utterance accuracy on {kind} voices (whole vocabulary), each utterance alone",
             "voice / condition",
             stats,
             {

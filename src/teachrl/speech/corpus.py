@@ -1,13 +1,14 @@
 """Synthesized speech corpora (espeak-ng, optional noise) for tests, tuning and benchmarks.
 
 The tuning voices and the held-out voices are disjoint on purpose: accuracy is reported on voices
-the decoder settings were never tuned on.
+the decoder settings were never tuned on. flite's voices, another synthesizer, tune nothing.
 """
 
 from __future__ import annotations
 
 import shutil
 import subprocess
+import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from teachrl.errors import UserError
-from teachrl.speech.audio import MODEL_RATE, Audio, float_to_pcm16, resample, write_wav
+from teachrl.speech.audio import (
+    MODEL_RATE,
+    Audio,
+    float_to_pcm16,
+    read_wav,
+    resample,
+    write_wav,
+)
 from teachrl.speech.loudness import loudness_dbfs
 
 #: Voices the recognizer settings were tuned on: the first six for the decoder settings and the
@@ -47,6 +55,12 @@ HELD_OUT_BASES = ("en-gb", "en", "en-gb-scotland", "en-029", "en-us-nyc")
 HELD_OUT_VOICES = ("en-gb", "en-gb+m7", "en+f4", "en-gb-scotland", "en-029+m2", "en-us-nyc+f1")
 #: Speaking rates (words per minute) of the held-out corpus.
 HELD_OUT_SPEEDS = (120, 150, 180)
+#: Voices of another synthesizer, flite (CMU's diphone voice kal at 8 kHz, and the Arctic voices
+#: awb, rms and slt), never used to choose anything: what does not carry over from espeak-ng's
+#: voices shows on them.
+FLITE_VOICES = ("flite:kal", "flite:awb", "flite:rms", "flite:slt")
+FLITE_RATE = 160
+"""Words per minute flite speaks at its own pace (about; its voices differ)."""
 
 
 def espeak_available() -> bool:
@@ -55,17 +69,19 @@ def espeak_available() -> bool:
 
 
 def synthesize(text: str, voice: str = "en-us", speed: int = 160, amplitude: int = 100) -> Audio:
-    """Speak ``text`` with espeak-ng and return the audio (22.05 kHz mono).
+    """Speak ``text`` with espeak-ng (22.05 kHz mono), or flite for a ``flite:NAME`` voice.
 
     Args:
         text: what to say.
-        voice: an espeak-ng voice, optionally with a variant (``en-gb+m7``).
+        voice: an espeak-ng voice, optionally with a variant (``en-gb+m7``), or ``flite:slt``.
         speed: words per minute.
         amplitude: espeak-ng amplitude, 0..200 (100 is ordinary, 200 shouting-loud).
 
     Raises:
-        UserError: espeak-ng is missing or fails (the message says which voice).
+        UserError: the synthesizer is missing or fails (the message says which voice).
     """
+    if voice.startswith("flite:"):
+        return _flite(text, voice.removeprefix("flite:"), speed, amplitude)
     if not espeak_available():
         raise UserError("espeak-ng is not installed: apt-get install espeak-ng")
     cmd = ["espeak-ng", "-v", voice, "-s", str(speed), "-a", str(amplitude), "--stdout", text]
@@ -76,6 +92,26 @@ def synthesize(text: str, voice: str = "en-us", speed: int = 160, amplitude: int
     rate, pcm = _parse_stream_wav(proc.stdout)
     samples = np.frombuffer(pcm, dtype="<i2").astype(np.float32) / 32768.0
     return Audio(samples, rate)
+
+
+def _flite(text: str, voice: str, speed: int, amplitude: int) -> Audio:
+    """``text`` in flite's ``voice`` (8 or 16 kHz mono), stretched to ``speed`` words per minute."""
+    if shutil.which("flite") is None:
+        raise UserError("flite is not installed: apt-get install flite")
+    listed = subprocess.run(["flite", "-lv"], capture_output=True, text=True, check=False)
+    known = listed.stdout.split(":", 1)[-1].split()
+    if voice not in known:  # flite would speak in its default voice instead, silently
+        raise UserError(f"flite has no voice {voice!r}; it has {', '.join(known)}")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "flite.wav"
+        stretch = f"duration_stretch={FLITE_RATE / speed:.3f}"
+        cmd = ["flite", "-voice", voice, "--setf", stretch, "-t", text, "-o", str(out)]
+        proc = subprocess.run(cmd, capture_output=True, check=False)
+        if proc.returncode != 0 or not out.exists() or out.stat().st_size <= 44:
+            error = proc.stderr.decode().strip() or "no audio"
+            raise UserError(f"flite failed for voice {voice!r}: {error}")
+        audio = read_wav(out)
+    return Audio(audio.samples * (amplitude / 100.0), audio.rate)
 
 
 def _parse_stream_wav(data: bytes) -> tuple[int, bytes]:
