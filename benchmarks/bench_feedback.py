@@ -15,6 +15,9 @@ The final policy is then scored greedily on 100 random tasks from seeds it never
 (``EvaluateConfig(seed=10_000 + seed)``; target: at least 95%). The same is repeated with the
 misrecognition raised to 40%, to see whether learning still converges.
 
+With ``--without-demonstrations`` it compares ``rl`` with ``rl-fb`` instead: what the teacher
+buys where nobody showed the task first.
+
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 (``--teacher-option misrecognition=0`` and the like change the simulated teacher of the
 feedback runs, to see what part of it helps or hurts; ``--loop-option persistent_feedback=true``
@@ -47,11 +50,15 @@ from teachrl.session.training import LearnConfig, learn
 EARLY = 50
 """Episodes in which failures are counted."""
 
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "hd-rl": ("hd-rl", {}),
-    "hd-rl-fb": ("hd-rl-fb", {}),
-    "hd-rl-fb (40% misheard)": ("hd-rl-fb", {"misrecognition": 0.4}),
-}
+
+def variants(base: str) -> dict[str, tuple[str, dict[str, Any]]]:
+    """The conditions compared, by name: ``base`` (``hd-rl``, or ``rl`` without demonstrations),
+    the same with the simulated teacher, and with the teacher misheard 40% of the time."""
+    return {
+        base: (base, {}),
+        f"{base}-fb": (f"{base}-fb", {}),
+        f"{base}-fb (40% misheard)": (f"{base}-fb", {"misrecognition": 0.4}),
+    }
 
 
 @dataclass
@@ -76,12 +83,38 @@ class Run:
 
 def run_one(
     args: tuple[
-        str, int, int, int, int, str, float, bool, bool, dict[str, Any], dict[str, Any], int
+        str,
+        tuple[str, dict[str, Any]],
+        int,
+        int,
+        int,
+        int,
+        str,
+        float,
+        bool,
+        bool,
+        dict[str, Any],
+        dict[str, Any],
+        int,
     ],
 ) -> Run:
     """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    variant, seed, episodes, every, tasks, ask, margin, escape, stand, teacher, loop, demos = args
-    condition, options = VARIANTS[variant]
+    (
+        variant,
+        spec,
+        seed,
+        episodes,
+        every,
+        tasks,
+        ask,
+        margin,
+        escape,
+        stand,
+        teacher,
+        loop,
+        demos,
+    ) = args
+    condition, options = spec
     options = {**teacher, **options}  # a variant's own option (40% misheard) stays its own
     start = time.perf_counter()
     result = learn(
@@ -143,7 +176,12 @@ def main() -> None:
         "--demos",
         type=int,
         default=LearnConfig.demos,
-        help="scripted, noisy demonstrations every condition starts from",
+        help="scripted, noisy demonstrations hd-rl and hd-rl-fb start from",
+    )
+    parser.add_argument(
+        "--without-demonstrations",
+        action="store_true",
+        help="compare rl with rl-fb instead: feedback where nobody showed the task",
     )
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
@@ -187,9 +225,13 @@ def main() -> None:
             "here (--ask and --command-margin have their own flags)"
         )
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    base = "rl" if args.without_demonstrations else "hd-rl"
+    fb, noisy_name = f"{base}-fb", f"{base}-fb (40% misheard)"
+    compared = variants(base)
     jobs = [
         (
             variant,
+            compared[variant],
             seed,
             args.episodes,
             args.snapshot_every,
@@ -203,13 +245,13 @@ def main() -> None:
             args.demos,
         )
         for seed in seeds
-        for variant in VARIANTS
+        for variant in compared
     ]
     start = time.perf_counter()
     with ProcessPoolExecutor(2) as pool:
         runs = list(pool.map(run_one, jobs))
     wall = time.perf_counter() - start
-    by: dict[str, list[Run]] = {v: [r for r in runs if r.variant == v] for v in VARIANTS}
+    by: dict[str, list[Run]] = {v: [r for r in runs if r.variant == v] for v in compared}
 
     console = Console(width=130)
     per_seed = Table(
@@ -218,16 +260,16 @@ def main() -> None:
         f">= {THRESHOLD:.0%}; in brackets its robot time (s)"
     )
     per_seed.add_column("seed", justify="right")
-    for v in VARIANTS:
+    for v in compared:
         per_seed.add_column(v, justify="right")
-    per_seed.add_column("final (hd-rl / fb / fb 40%)", justify="right")
+    per_seed.add_column(f"final ({base} / fb / fb 40%)", justify="right")
     for i, seed in enumerate(seeds):
         cells = []
-        for v in VARIANTS:
+        for v in compared:
             r = by[v][i]
             conv = str(r.to_target) if r.to_target is not None else f">{args.episodes}"
             cells.append(f"{conv} ({r.robot_time:.0f})")
-        cells.append(" / ".join(f"{by[v][i].final_success:.0%}" for v in VARIANTS))
+        cells.append(" / ".join(f"{by[v][i].final_success:.0%}" for v in compared))
         per_seed.add_row(str(seed), *cells)
     console.print(per_seed)
 
@@ -238,12 +280,13 @@ def main() -> None:
         return float(np.mean(values(v, field)))
 
     def interval(field: str) -> str:
-        lo, hi = ratio_interval(values("hd-rl-fb", field), values("hd-rl", field))
+        lo, hi = ratio_interval(values(fb, field), values(base, field))
         low = "-" if lo is None else f"{lo:.2f}"
         return f"[{low}, {'unbounded' if hi is None else f'{hi:.2f}'}]"
 
     summary = Table(
-        title=f"summary over {args.seeds} seeds, {args.demos} demonstrations each "
+        title=f"summary over {args.seeds} seeds, "
+        f"{0 if args.without_demonstrations else args.demos} demonstrations each "
         f"({wall:.0f} s on 2 processes)"
     )
     for column in (
@@ -259,7 +302,7 @@ def main() -> None:
         "asked / run",
     ):
         summary.add_column(column, justify="right")
-    for v in VARIANTS:
+    for v in compared:
         reached = [r.to_target for r in by[v] if r.to_target is not None]
         finals = [r.final_success for r in by[v] if r.final_success is not None]
         summary.add_row(
@@ -275,22 +318,22 @@ def main() -> None:
             f"{np.mean([r.asked for r in by[v]]):.0f}",
         )
     console.print(summary)
-    ratio = mean_of("hd-rl-fb") / mean_of("hd-rl")
-    pairs = list(zip(values("hd-rl-fb"), values("hd-rl"), strict=True))
+    ratio = mean_of(fb) / mean_of(base)
+    pairs = list(zip(values(fb), values(base), strict=True))
     sooner, later = sum(f < r for f, r in pairs), sum(f > r for f, r in pairs)
-    robot = mean_of("hd-rl-fb", "robot_time") / mean_of("hd-rl", "robot_time")
-    final = np.mean([r.final_success for r in by["hd-rl-fb"]])
-    noisy = by["hd-rl-fb (40% misheard)"]
+    robot = mean_of(fb, "robot_time") / mean_of(base, "robot_time")
+    final = np.mean([r.final_success for r in by[fb]])
+    noisy = by[noisy_name]
     converged = sum(r.to_target is not None for r in noisy)
-    bound = any(r.to_target is None for r in by["hd-rl"] + by["hd-rl-fb"])
+    bound = any(r.to_target is None for r in by[base] + by[fb])
     console.print(
-        f"ratio hd-rl-fb / hd-rl (mean convergence episode of the policy): [bold]{ratio:.2f}[/] "
+        f"ratio {fb} / {base} (mean convergence episode of the policy): [bold]{ratio:.2f}[/] "
         f"(target <= 0.50){' (some runs never converged: counted as the budget)' if bound else ''}"
         f"; robot time to convergence, waits included: {robot:.2f}\n"
         f"90% interval over the seeds (paired bootstrap): episodes {interval('to_target')}, "
-        f"robot time {interval('robot_time')}; hd-rl-fb converged sooner on {sooner} seeds, "
+        f"robot time {interval('robot_time')}; {fb} converged sooner on {sooner} seeds, "
         f"later on {later}, at the same snapshot on {len(seeds) - sooner - later}\n"
-        f"hd-rl-fb final success on 100 unseen tasks: [bold]{final:.1%}[/] (target >= 95%)\n"
+        f"{fb} final success on 100 unseen tasks: [bold]{final:.1%}[/] (target >= 95%)\n"
         f"40% misrecognition: converged in {converged}/{len(noisy)} runs, "
         f"final success {np.mean([r.final_success for r in noisy]):.1%}"
     )
