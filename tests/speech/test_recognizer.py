@@ -54,6 +54,9 @@ def test_decode_time_is_given_on_the_wall_and_cpu_clocks(
             sum(range(1000))
 
     item = next(i for i in corpus if i.phrase == "terrible" and i.voice == "en-us")
+    # Once before measuring: the first decode of a recognizer also builds what it loads lazily,
+    # which the second would not repeat (the comparison below would then depend on test order).
+    recognizer.recognize_file(item.path)
     worker = threading.Thread(target=busy)
     worker.start()
     try:
