@@ -258,16 +258,12 @@ def main() -> None:
     )
     args = parser.parse_args()
     vocab = load_vocabulary()
-    tuning = args.voices == "tuning"
-    voices = {"tuning": TUNING_VOICES, "held-out": HELD_OUT_VOICES, "flite": FLITE_VOICES}[
-        args.voices
-    ]
-    kind = {
-        "tuning": "tuning (in-sample) espeak-ng",
-        "held-out": "held-out espeak-ng",
-        "flite": "flite (never tuned on)",
+    # Which voices, at which speeds, and what to call them in the tables.
+    voices, all_speeds, kind = {
+        "tuning": (TUNING_VOICES, TUNING_SPEEDS, "tuning (in-sample) espeak-ng"),
+        "held-out": (HELD_OUT_VOICES, HELD_OUT_SPEEDS, "held-out espeak-ng"),
+        "flite": (FLITE_VOICES, HELD_OUT_SPEEDS, "flite (never tuned on)"),
     }[args.voices]
-    all_speeds = TUNING_SPEEDS if tuning else HELD_OUT_SPEEDS
     speeds = all_speeds[1:2] if args.quick else all_speeds  # --quick: the middle speed
     snrs = (None,) if args.quick else (None, 20.0)
     console = Console(width=120)

@@ -6,6 +6,7 @@ the decoder settings were never tuned on. flite's voices, another synthesizer, t
 
 from __future__ import annotations
 
+import functools
 import shutil
 import subprocess
 import tempfile
@@ -94,12 +95,18 @@ def synthesize(text: str, voice: str = "en-us", speed: int = 160, amplitude: int
     return Audio(samples, rate)
 
 
-def _flite(text: str, voice: str, speed: int, amplitude: int) -> Audio:
-    """``text`` in flite's ``voice`` (8 or 16 kHz mono), stretched to ``speed`` words per minute."""
+@functools.cache
+def _flite_voices() -> tuple[str, ...]:
+    """The voices the installed flite has (asked once: a corpus synthesizes hundreds of clips)."""
     if shutil.which("flite") is None:
         raise UserError("flite is not installed: apt-get install flite")
     listed = subprocess.run(["flite", "-lv"], capture_output=True, text=True, check=False)
-    known = listed.stdout.split(":", 1)[-1].split()
+    return tuple(listed.stdout.split(":", 1)[-1].split())
+
+
+def _flite(text: str, voice: str, speed: int, amplitude: int) -> Audio:
+    """``text`` in flite's ``voice`` (8 or 16 kHz mono), stretched to ``speed`` words per minute."""
+    known = _flite_voices()
     if voice not in known:  # flite would speak in its default voice instead, silently
         raise UserError(f"flite has no voice {voice!r}; it has {', '.join(known)}")
     with tempfile.TemporaryDirectory() as tmp:
