@@ -37,7 +37,7 @@ from rich.table import Table
 
 from teachrl.speech.audio import MODEL_RATE, float_to_pcm16, read_wav, resample, write_wav
 from teachrl.speech.corpus import (
-    FLITE_VOICES,
+    FLITE_HELD_OUT_VOICES,
     HELD_OUT_SPEEDS,
     HELD_OUT_VOICES,
     TUNING_SPEEDS,
@@ -262,7 +262,7 @@ def main() -> None:
     voices, all_speeds, kind = {
         "tuning": (TUNING_VOICES, TUNING_SPEEDS, "tuning (in-sample) espeak-ng"),
         "held-out": (HELD_OUT_VOICES, HELD_OUT_SPEEDS, "held-out espeak-ng"),
-        "flite": (FLITE_VOICES, HELD_OUT_SPEEDS, "flite (never tuned on)"),
+        "flite": (FLITE_HELD_OUT_VOICES, HELD_OUT_SPEEDS, "flite, held out"),
     }[args.voices]
     speeds = all_speeds[1:2] if args.quick else all_speeds  # --quick: the middle speed
     snrs = (None,) if args.quick else (None, 20.0)

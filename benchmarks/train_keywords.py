@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from teachrl.speech.audio import MODEL_RATE, read_wav, resample, speech_bounds
-from teachrl.speech.corpus import synthesize
+from teachrl.speech.corpus import FLITE_TUNING_VOICES, synthesize
 from teachrl.speech.keywords import (
     HOP,
     N_FFT,
@@ -68,13 +68,15 @@ OOV_WORDS = (
 SEED = 14
 
 
-def synth_items(vocabulary_phrases: list[str]) -> list[dict[str, Any]]:
-    """(audio at 16 kHz, label, voice) of every synthesized training utterance."""
+def synth_items(vocabulary_phrases: list[str], flite: bool = True) -> list[dict[str, Any]]:
+    """(audio at 16 kHz, label, voice) of every synthesized training utterance (``flite``: also
+    flite's tuning voices, ``corpus.FLITE_TUNING_VOICES``)."""
     voices = [b + v for b in BASES for v in VARIANTS]
+    extra = list(FLITE_TUNING_VOICES) if flite else []
     out = []
-    texts = [(w, w, voices, (140, 180)) for w in WORDS]
+    texts = [(w, w, voices + extra, (140, 180)) for w in WORDS]
     others = [p for p in vocabulary_phrases if p not in WORDS] + list(OOV_WORDS)
-    texts += [(t, OTHER, voices[::2], (160,)) for t in others]
+    texts += [(t, OTHER, voices[::2] + extra, (160,)) for t in others]
     for text, label, vs, speeds in texts:
         for voice in vs:
             for speed in speeds:
@@ -119,13 +121,22 @@ def wide_span(x: np.ndarray) -> np.ndarray | None:
     return span_around(x, first, end, WIDE_SPAN)
 
 
-def torch_log_mel(spans: Any) -> Any:
-    """``keywords.log_mel`` of a batch of one-second spans (B, 16000), in torch."""
+def torch_log_mel(spans: Any, warp: Any = None) -> Any:
+    """``keywords.log_mel`` of a batch of one-second spans (B, 16000), in torch; ``warp`` (B,),
+    when given, scales each input's frequency axis by its factor (``warp_factors``)."""
     import torch
 
     x = torch.cat([spans[:, :1], spans[:, 1:] - 0.97 * spans[:, :-1]], dim=1)
     frames = x.unfold(1, WINDOW, HOP) * torch.tensor(np.hanning(WINDOW), dtype=torch.float32)
     spec = torch.fft.rfft(frames, N_FFT).abs() ** 2
+    if warp is not None:
+        # The power heard at bin f is the input's at f / warp (linear between bins): a factor
+        # above 1 moves every formant up, as a shorter vocal tract does.
+        src = (torch.arange(spec.shape[2])[None, :] / warp[:, None]).clamp(max=spec.shape[2] - 1)
+        lo = src.floor().long().clamp(max=spec.shape[2] - 2)
+        frac = (src - lo)[:, None, :]
+        lo = lo[:, None, :].expand(-1, spec.shape[1], -1)
+        spec = spec.gather(2, lo) * (1 - frac) + spec.gather(2, lo + 1) * frac
     mel = torch.tensor(_mel_filters(), dtype=torch.float32)
     feats = torch.log(spec @ mel.T + 1e-10).transpose(1, 2)  # (B, N_MELS, frames)
     top = feats.amax(dim=(1, 2), keepdim=True)
@@ -186,6 +197,20 @@ def augment_batch(wide: Any, g: Any) -> Any:
         noise = noise * level(x[k]) / (noise.pow(2).mean(dim=1, keepdim=True).sqrt() + 1e-12)
         x[k] = x[k] + noise * 10 ** (-snr / 20)
     return x
+
+
+#: Vocal tract length perturbation (Jaitly & Hinton 2013): each augmented copy's frequency axis
+#: scaled by a factor drawn uniformly from this range, independently of the speed's change of
+#: pitch and tempo.
+WARP = (0.9, 1.1)
+
+
+def warp_factors(n: int, g: Any) -> Any:
+    """:data:`WARP` factors for ``n`` inputs."""
+    import torch
+
+    lo, hi = WARP
+    return lo + (hi - lo) * torch.rand(n, generator=g)
 
 
 def spec_mask(feats: Any, g: Any) -> Any:
@@ -265,9 +290,10 @@ def prepare(items: list[dict[str, Any]], classes: tuple[str, ...]) -> dict[str, 
     }
 
 
-def epoch_inputs(prep: dict[str, Any], g: Any) -> tuple[Any, Any, Any]:
-    """One epoch's inputs: every item as it is, and fresh augmented copies (with masks) of
-    each, :data:`AUGMENTED_COPIES` of a real clip and one of a synthesized utterance."""
+def epoch_inputs(prep: dict[str, Any], g: Any, warp: bool = True) -> tuple[Any, Any, Any]:
+    """One epoch's inputs: every item as it is, and fresh augmented copies (with masks, and
+    with ``warp`` a vocal tract length perturbation) of each, :data:`AUGMENTED_COPIES` of a real
+    clip and one of a synthesized utterance."""
     import torch
 
     copies = torch.where(prep["real"], AUGMENTED_COPIES, 1)
@@ -275,12 +301,13 @@ def epoch_inputs(prep: dict[str, Any], g: Any) -> tuple[Any, Any, Any]:
     feats = [prep["plain"]]
     for i in range(0, len(idx), 512):
         spans = augment_batch(prep["wide"][idx[i : i + 512]], g)
-        feats.append(spec_mask(torch_log_mel(spans), g))
+        factors = warp_factors(len(spans), g) if warp else None
+        feats.append(spec_mask(torch_log_mel(spans, factors), g))
     every = torch.cat([torch.arange(len(copies)), idx])
     return torch.cat(feats)[:, None], prep["y"][every], prep["w"][every]
 
 
-def train(prep: dict[str, Any], n_classes: int, epochs: int, seed: int) -> Any:
+def train(prep: dict[str, Any], n_classes: int, epochs: int, seed: int, warp: bool = True) -> Any:
     import torch
     from torch import nn
 
@@ -293,7 +320,7 @@ def train(prep: dict[str, Any], n_classes: int, epochs: int, seed: int) -> Any:
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=steps)
     loss_fn = nn.CrossEntropyLoss(reduction="none", label_smoothing=0.05)
     for _ in range(epochs):
-        x, y, w = epoch_inputs(prep, g)
+        x, y, w = epoch_inputs(prep, g, warp)
         net.train()
         order = torch.randperm(n, generator=g)
         for i in range(0, n, 64):
@@ -340,6 +367,12 @@ def main() -> None:
     parser.add_argument(
         "--seed", type=int, default=SEED, help="training seed (an ensemble's members differ)"
     )
+    parser.add_argument(
+        "--no-warp", action="store_true", help="no vocal tract length perturbation (as before)"
+    )
+    parser.add_argument(
+        "--no-flite", action="store_true", help="no flite voices in the training data (as before)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
@@ -347,7 +380,7 @@ def main() -> None:
     if root is None:
         raise SystemExit("error: no shared/speech-real found: pass --root DIR")
     t0 = time.perf_counter()
-    items = real_items(root) + synth_items(list(load_vocabulary().phrases))
+    items = real_items(root) + synth_items(list(load_vocabulary().phrases), not args.no_flite)
     classes = (*WORDS, OTHER)
     print(f"{len(items)} items ({time.perf_counter() - t0:.0f} s to read and synthesize)")
     if args.folds:
@@ -356,7 +389,9 @@ def main() -> None:
             t1 = time.perf_counter()
             fold = [it for it in items if fold_of(it["group"], args.folds) == k]
             rest = [it for it in items if fold_of(it["group"], args.folds) != k]
-            net = train(prepare(rest, classes), len(classes), args.epochs, args.seed + k)
+            net = train(
+                prepare(rest, classes), len(classes), args.epochs, args.seed + k, not args.no_warp
+            )
             model = with_centroids(export(net, classes), rest)
             if args.fold_dir:
                 args.fold_dir.mkdir(parents=True, exist_ok=True)
@@ -380,7 +415,7 @@ def main() -> None:
         return
     t1 = time.perf_counter()
     prep = prepare(items, classes)
-    net = train(prep, len(classes), args.epochs, args.seed)
+    net = train(prep, len(classes), args.epochs, args.seed, not args.no_warp)
     with_centroids(export(net, classes), items).save(args.out)
     print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 

@@ -56,10 +56,12 @@ HELD_OUT_BASES = ("en-gb", "en", "en-gb-scotland", "en-029", "en-us-nyc")
 HELD_OUT_VOICES = ("en-gb", "en-gb+m7", "en+f4", "en-gb-scotland", "en-029+m2", "en-us-nyc+f1")
 #: Speaking rates (words per minute) of the held-out corpus.
 HELD_OUT_SPEEDS = (120, 150, 180)
-#: Voices of another synthesizer, flite (CMU's diphone voice kal at 8 kHz, and the Arctic voices
-#: awb, rms and slt), never used to choose anything: what does not carry over from espeak-ng's
-#: voices shows on them.
-FLITE_VOICES = ("flite:kal", "flite:awb", "flite:rms", "flite:slt")
+#: Voices of another synthesizer, flite: CMU's diphone voice kal at 8 kHz, and the Arctic voices
+#: awb, rms and slt. awb and rms train the keyword classifier (``benchmarks/train_keywords.py``);
+#: kal and slt choose nothing: what does not carry over from the training voices shows on them.
+FLITE_TUNING_VOICES = ("flite:awb", "flite:rms")
+FLITE_HELD_OUT_VOICES = ("flite:kal", "flite:slt")
+FLITE_VOICES = FLITE_HELD_OUT_VOICES + FLITE_TUNING_VOICES
 FLITE_RATE = 160
 """Words per minute flite speaks at its own pace (about; its voices differ)."""
 
