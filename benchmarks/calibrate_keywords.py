@@ -391,7 +391,7 @@ def main() -> None:
             )
     if args.enrolled_acceptance:
         enrolled = enrolled_rows(data, json.loads(args.cache.read_text()), args.cache)
-        t = (0.45, 0.5, 0.2, 0.3)
+        t = shipped
         n = {k: sum(r["kind"] == k for r in enrolled) for k in ("said", "own", "other")}
         print(
             f"enrolled tuning speakers ({n['said']} of their words heard, {n['own']} of their "

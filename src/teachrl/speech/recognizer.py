@@ -257,7 +257,7 @@ class RecognizerConfig:
     reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
     ``keyword_disagree``). Phrases it does not know, and speech longer than
     ``keywords.MAX_SPEECH``, are pocketsphinx's alone."""
-    keyword_accept: float = 0.45
+    keyword_accept: float = 0.5
     """The classifier's probability of its word at which that word is the result. This and the
     three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
     by a classifier trained without them (``benchmarks/calibrate_keywords.py``, docs/voice.md)."""
@@ -267,7 +267,7 @@ class RecognizerConfig:
     keyword_agree: float = 0.2
     """The classifier's probability of pocketsphinx's choice, when it is also the classifier's
     own first choice, at which that choice is accepted whatever pocketsphinx's confidence."""
-    keyword_disagree: float = 0.3
+    keyword_disagree: float = 0.4
     """The classifier's probability of its first choice at which pocketsphinx's choice of
     another phrase is rejected (the best phrase is still reported)."""
     keyword_enrolment: float = ENROLMENT_WEIGHT

@@ -1,0 +1,63 @@
+"""The keyword classifier's training inputs (``benchmarks/train_keywords.py``): the vocal tract
+length perturbation moves a sound's spectrum by its factor and nothing else."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from teachrl.speech.keywords import log_mel
+
+torch = pytest.importorskip("torch")
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _train_keywords() -> ModuleType:
+    path = ROOT / "benchmarks" / "train_keywords.py"
+    spec = importlib.util.spec_from_file_location("train_keywords", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["train_keywords"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+train_keywords = _train_keywords()
+
+
+def _tones(*hz: float) -> np.ndarray:
+    t = np.arange(16000) / 16000
+    return np.stack([0.3 * np.sin(2 * np.pi * f * t) for f in hz]).astype(np.float32)
+
+
+def test_the_torch_features_are_the_recognizers() -> None:
+    x = _tones(440.0, 1800.0)
+    feats = train_keywords.torch_log_mel(torch.tensor(x)).numpy()
+    for row, span in zip(feats, x, strict=True):
+        assert np.allclose(row, log_mel(span), atol=1e-3)
+
+
+def test_a_warp_of_one_changes_nothing_and_others_move_the_spectrum_by_their_factor() -> None:
+    x = torch.tensor(_tones(1000.0, 1000.0, 1000.0))
+    plain = train_keywords.torch_log_mel(x)
+    same = train_keywords.torch_log_mel(x, torch.ones(3))
+    assert torch.equal(plain, same)
+    warped = train_keywords.torch_log_mel(x, torch.tensor([0.9, 1.0, 1.1]))
+    # The band where the tone is loudest, against the bands of tones at the warped frequencies.
+    peak = warped.mean(dim=2).argmax(dim=1).tolist()
+    expected = train_keywords.torch_log_mel(torch.tensor(_tones(900.0, 1000.0, 1100.0)))
+    assert peak == expected.mean(dim=2).argmax(dim=1).tolist()
+    assert peak[0] < peak[1] < peak[2]
+
+
+def test_warp_factors_lie_in_their_range_and_follow_the_seed() -> None:
+    g = torch.Generator().manual_seed(3)
+    f = train_keywords.warp_factors(1000, g)
+    lo, hi = train_keywords.WARP
+    assert float(f.min()) >= lo and float(f.max()) <= hi and float(f.std()) > 0.05
+    assert torch.equal(f, train_keywords.warp_factors(1000, torch.Generator().manual_seed(3)))
