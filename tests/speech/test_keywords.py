@@ -181,8 +181,9 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
 ) -> None:
     """An enrolled speaker's word that the classifier is unsure of (0.35, "other" at 0.55:
     rejected before enrolment) is accepted once it sounds like the speaker's own enrolled clip
-    of it; a stray word scored the same way, and one the classifier takes for that word at 0.9,
-    are rejected, because they sound unlike it (keyword_enrolled_*); a phrase that is not the
+    of it; a stray word scored the same way is still rejected, and with the dissimilarity bar
+    on (it is off by default since the sixteenth stop) so is one the classifier takes for that
+    word at 0.9, because it sounds unlike it (keyword_enrolled_*); a phrase that is not the
     classifier's is heard as before."""
     item = {(c.phrase, c.voice): c for c in corpus}
     keys = [("up", "en-us"), ("stop", "en-us+f2"), ("bad", "en-us+f2"), ("good", "en-us")]
@@ -210,16 +211,20 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
     def heard(rec: Recognizer) -> list[str | None]:
         return [rec.recognize(a.samples, a.rate).text for a in clips]
 
-    for enrolled_acceptance in (True, False):
+    for enrolled_acceptance, bar in ((True, 0.88), (True, None), (False, 0.88)):
         config = RecognizerConfig(keyword_enrolled_acceptance=enrolled_acceptance)
+        if bar is not None:
+            config = replace(config, keyword_enrolled_dissimilar=bar)
         rec = Recognizer(vocabulary, config)
         rec._keywords = stub  # type: ignore[assignment]
         assert heard(rec) == [None, None, "up", "good", "up"]
         rec.reset_speaker()
         assert rec.enroll(clips[0].samples, clips[0].rate, "up")
         assert rec.finish_enrolment()
-        if enrolled_acceptance:
+        if enrolled_acceptance and bar is not None:
             assert heard(rec) == ["up", None, None, "good", None]
+        elif enrolled_acceptance:  # the default: no bar, the classifier's 0.9 stands
+            assert heard(rec) == ["up", None, "up", "good", "up"]
         else:
             assert heard(rec) == [None, None, "up", "good", "up"]
 
@@ -227,17 +232,20 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
 def test_a_word_the_classifier_decides_alone_is_accepted(
     vocabulary: Vocabulary, corpus: list[CorpusItem]
 ) -> None:
-    """keyword_accept (0.45) lies under the default min_confidence (0.5): a word the classifier
-    is 0.47 sure of is the result, accepted, without pocketsphinx."""
+    """A keyword_accept under min_confidence (0.45 against 0.5, as shipped in the sixth and
+    seventh sessions): a word the classifier is 0.47 sure of is the result, accepted, without
+    pocketsphinx."""
     audio = read_wav(next(c for c in corpus if c.phrase == "stop").path)
     h = np.ones(96)
     n = len(resample(audio.samples, audio.rate, MODEL_RATE))
-    rec = Recognizer(vocabulary, RecognizerConfig(adaptation=None))
+    rec = Recognizer(vocabulary, RecognizerConfig(adaptation=None, keyword_accept=0.45))
     rec._keywords = _StubClassifier({n: (h, _probs("left", 0.47, 0.1))})  # type: ignore[assignment]
     r = rec.recognize(audio.samples, audio.rate)
     assert r.text == "left" and r.confidence >= 0.5 and "llr" not in r.evidence
     # A stricter threshold than the default still asks for more.
-    strict = Recognizer(vocabulary, RecognizerConfig(adaptation=None, min_confidence=0.7))
+    strict = Recognizer(
+        vocabulary, RecognizerConfig(adaptation=None, keyword_accept=0.45, min_confidence=0.7)
+    )
     strict._keywords = rec._keywords
     assert strict.recognize(audio.samples, audio.rate).text is None
 
