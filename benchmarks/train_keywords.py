@@ -7,11 +7,15 @@ Data (never a held-out speaker or voice):
   ``OTHER``; each clip also in 6 augmented copies drawn afresh every epoch (``augment_batch``:
   speed 0.88-1.12, a shift of up to 0.08 s, room reverberation, a 4 kHz low-pass as from an
   8 kHz microphone, another utterance underneath, white or pink noise at 5-30 dB SNR; then
-  SpecAugment-style masks, ``spec_mask``);
+  a vocal tract length perturbation, the frequency axis scaled by 0.9-1.1, ``warp_factors``;
+  then SpecAugment-style masks, ``spec_mask``);
 - espeak-ng voices on the tuning voices' base voices (``corpus.TUNING_VOICES``; none of the
-  held-out accents, nor the held-out voices' variants m2, m7, f4) saying the words (32 voices,
+  held-out accents, nor the held-out voices' variants m2, m7, f4) and flite's tuning voices
+  (``corpus.FLITE_TUNING_VOICES``: awb, rms; never kal or slt) saying the words (34 voices,
   two speeds: "forward" and "backward" have few real clips), the vocabulary's other phrases and
-  some 40 words outside it (16 voices, one speed), as ``OTHER``.
+  some 40 words outside it (18 voices, one speed), as ``OTHER``.
+
+``--no-warp --no-flite`` trains the recipe shipped before the sixteenth stop.
 
 A small CNN (four 3x3 convolutions with batch norm, max pooling, mean and max pooled into a
 linear layer), AdamW for 30 epochs, seeded, on the CPU in one thread (so the weights are the
