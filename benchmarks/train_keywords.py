@@ -235,7 +235,8 @@ def spec_mask(feats: Any, g: Any) -> Any:
     return feats * (1 - on) + feats * keep * on
 
 
-def build_net(n_classes: int) -> Any:
+def build_net(n_classes: int, width: float = 1.0) -> Any:
+    """The network; ``width`` scales every layer's channels (12, 24, 32, 48 at 1)."""
     import torch
     from torch import nn
 
@@ -246,12 +247,13 @@ def build_net(n_classes: int) -> Any:
     class Net(nn.Module):  # type: ignore[misc]
         def __init__(self) -> None:
             super().__init__()
+            c = [round(n * width) for n in (12, 24, 32, 48)]
             self.body = nn.Sequential(
-                *block(1, 12, True), *block(12, 24, True), *block(24, 32, True),
-                *block(32, 48, False),
+                *block(1, c[0], True), *block(c[0], c[1], True), *block(c[1], c[2], True),
+                *block(c[2], c[3], False),
             )  # fmt: skip
             self.drop = nn.Dropout(0.25)
-            self.head = nn.Linear(96, n_classes)
+            self.head = nn.Linear(2 * c[3], n_classes)
 
         def forward(self, x: Any) -> Any:
             h = self.body(x)
@@ -311,12 +313,19 @@ def epoch_inputs(prep: dict[str, Any], g: Any, warp: bool = True) -> tuple[Any, 
     return torch.cat(feats)[:, None], prep["y"][every], prep["w"][every]
 
 
-def train(prep: dict[str, Any], n_classes: int, epochs: int, seed: int, warp: bool = True) -> Any:
+def train(
+    prep: dict[str, Any],
+    n_classes: int,
+    epochs: int,
+    seed: int,
+    warp: bool = True,
+    width: float = 1.0,
+) -> Any:
     import torch
     from torch import nn
 
     torch.manual_seed(seed)
-    net = build_net(n_classes)
+    net = build_net(n_classes, width)
     g = torch.Generator().manual_seed(seed)
     n = len(prep["y"]) + int(torch.where(prep["real"], AUGMENTED_COPIES, 1).sum())
     opt = torch.optim.AdamW(net.parameters(), lr=3e-3, weight_decay=1e-3)
@@ -377,6 +386,7 @@ def main() -> None:
     parser.add_argument(
         "--no-flite", action="store_true", help="no flite voices in the training data (as before)"
     )
+    parser.add_argument("--width", type=float, default=1.0, help="channels x this")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
@@ -394,7 +404,12 @@ def main() -> None:
             fold = [it for it in items if fold_of(it["group"], args.folds) == k]
             rest = [it for it in items if fold_of(it["group"], args.folds) != k]
             net = train(
-                prepare(rest, classes), len(classes), args.epochs, args.seed + k, not args.no_warp
+                prepare(rest, classes),
+                len(classes),
+                args.epochs,
+                args.seed + k,
+                not args.no_warp,
+                args.width,
             )
             model = with_centroids(export(net, classes), rest)
             if args.fold_dir:
@@ -419,7 +434,7 @@ def main() -> None:
         return
     t1 = time.perf_counter()
     prep = prepare(items, classes)
-    net = train(prep, len(classes), args.epochs, args.seed, not args.no_warp)
+    net = train(prep, len(classes), args.epochs, args.seed, not args.no_warp, args.width)
     with_centroids(export(net, classes), items).save(args.out)
     print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 
