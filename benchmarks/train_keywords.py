@@ -15,15 +15,15 @@ Data (never a held-out speaker or voice):
   two speeds: "forward" and "backward" have few real clips), the vocabulary's other phrases and
   some 40 words outside it (18 voices, one speed), as ``OTHER``.
 
-``--no-warp --no-flite`` trains the recipe shipped before the sixteenth stop.
+``--no-warp --no-flite --width 1`` trains the recipe shipped before the sixteenth stop.
 
-A small CNN (four 3x3 convolutions with batch norm, max pooling, mean and max pooled into a
-linear layer), AdamW for 30 epochs, seeded, on the CPU in one thread (so the weights are the
-same on every run of the same torch); the model also keeps each word's mean embedding
-direction over the real training clips (``with_centroids``, for enrolment). With ``--folds K``
-it first trains K models, each without a K-th of the tuning speakers and synthesized voices,
-and writes every tuning item's out-of-fold probabilities (``--oof FILE``: what the
-recognizer's thresholds are chosen on).
+A small CNN (four 3x3 convolutions of 18/36/48/72 channels with batch norm, max pooling, mean
+and max pooled into a linear layer), AdamW for 30 epochs, seeded, on the CPU in one thread (so
+the weights are the same on every run of the same torch); the model also keeps each word's
+mean embedding direction over the real training clips (``with_centroids``, for enrolment). With
+``--folds K`` it first trains K models, each without a K-th of the tuning speakers and
+synthesized voices, and writes every tuning item's out-of-fold probabilities (``--oof FILE``:
+what the recognizer's thresholds are chosen on).
 
     .venv/bin/python benchmarks/train_keywords.py                      # the shipped weights
     .venv/bin/python benchmarks/train_keywords.py --folds 3 --oof /tmp/kw_oof.json \
@@ -235,7 +235,12 @@ def spec_mask(feats: Any, g: Any) -> Any:
     return feats * (1 - on) + feats * keep * on
 
 
-def build_net(n_classes: int, width: float = 1.0) -> Any:
+#: The network's channels are (12, 24, 32, 48) x this: 1.5 since the sixteenth stop (chosen on
+#: the three tuning folds, docs/voice.md).
+WIDTH = 1.5
+
+
+def build_net(n_classes: int, width: float = WIDTH) -> Any:
     """The network; ``width`` scales every layer's channels (12, 24, 32, 48 at 1)."""
     import torch
     from torch import nn
@@ -319,7 +324,7 @@ def train(
     epochs: int,
     seed: int,
     warp: bool = True,
-    width: float = 1.0,
+    width: float = WIDTH,
 ) -> Any:
     import torch
     from torch import nn
@@ -386,7 +391,7 @@ def main() -> None:
     parser.add_argument(
         "--no-flite", action="store_true", help="no flite voices in the training data (as before)"
     )
-    parser.add_argument("--width", type=float, default=1.0, help="channels x this")
+    parser.add_argument("--width", type=float, default=WIDTH, help="channels x this (1: as before)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)

@@ -182,9 +182,9 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
     """An enrolled speaker's word that the classifier is unsure of (0.35, "other" at 0.55:
     rejected before enrolment) is accepted once it sounds like the speaker's own enrolled clip
     of it; a stray word scored the same way is still rejected, and with the dissimilarity bar
-    on (it is off by default since the sixteenth stop) so is one the classifier takes for that
-    word at 0.9, because it sounds unlike it (keyword_enrolled_*); a phrase that is not the
-    classifier's is heard as before."""
+    on (0.88) so is one the classifier takes for that word at 0.9, because it sounds
+    unlike it (keyword_enrolled_*); with the bar off (-1) the classifier's 0.9 stands; a
+    phrase that is not the classifier's is heard as before."""
     item = {(c.phrase, c.voice): c for c in corpus}
     keys = [("up", "en-us"), ("stop", "en-us+f2"), ("bad", "en-us+f2"), ("good", "en-us")]
     keys.append(("up", "en-us+f2"))  # "up" as pocketsphinx hears it, unlike the speaker's
@@ -211,8 +211,19 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
     def heard(rec: Recognizer) -> list[str | None]:
         return [rec.recognize(a.samples, a.rate).text for a in clips]
 
-    for enrolled_acceptance, bar in ((True, 0.88), (True, None), (False, 0.88)):
-        config = RecognizerConfig(keyword_enrolled_acceptance=enrolled_acceptance)
+    # The thresholds the stub's probabilities are placed against (not the shipped ones, which
+    # are re-chosen whenever the classifier is retrained).
+    fixed = RecognizerConfig(
+        keyword_accept=0.45,
+        keyword_reject=0.5,
+        keyword_agree=0.2,
+        keyword_disagree=0.3,
+        keyword_enrolled_similar=0.95,
+        keyword_enrolled_accept=0.3,
+        keyword_enrolled_dissimilar=0.88,
+    )
+    for enrolled_acceptance, bar in ((True, None), (True, -1.0), (False, None)):
+        config = replace(fixed, keyword_enrolled_acceptance=enrolled_acceptance)
         if bar is not None:
             config = replace(config, keyword_enrolled_dissimilar=bar)
         rec = Recognizer(vocabulary, config)
@@ -221,9 +232,9 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
         rec.reset_speaker()
         assert rec.enroll(clips[0].samples, clips[0].rate, "up")
         assert rec.finish_enrolment()
-        if enrolled_acceptance and bar is not None:
+        if enrolled_acceptance and bar is None:  # the bar at 0.88
             assert heard(rec) == ["up", None, None, "good", None]
-        elif enrolled_acceptance:  # the default: no bar, the classifier's 0.9 stands
+        elif enrolled_acceptance:  # no bar: the classifier's 0.9 stands
             assert heard(rec) == ["up", None, "up", "good", "up"]
         else:
             assert heard(rec) == [None, None, "up", "good", "up"]
@@ -232,9 +243,8 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
 def test_a_word_the_classifier_decides_alone_is_accepted(
     vocabulary: Vocabulary, corpus: list[CorpusItem]
 ) -> None:
-    """A keyword_accept under min_confidence (0.45 against 0.5, as shipped in the sixth and
-    seventh sessions): a word the classifier is 0.47 sure of is the result, accepted, without
-    pocketsphinx."""
+    """A keyword_accept under min_confidence (0.45 against 0.5, as shipped): a word the
+    classifier is 0.47 sure of is the result, accepted, without pocketsphinx."""
     audio = read_wav(next(c for c in corpus if c.phrase == "stop").path)
     h = np.ones(96)
     n = len(resample(audio.samples, audio.rate, MODEL_RATE))

@@ -140,7 +140,7 @@ def fold_of(group: str, folds: int) -> int:
 #: How far an enrolled speaker's own examples move the classifier (:class:`KeywordSpeaker`):
 #: the weight of the similarity terms added to a word's score. Chosen on the tuning speakers
 #: (docs/voice.md).
-ENROLMENT_WEIGHT = 16.0
+ENROLMENT_WEIGHT = 24.0
 #: After enrolment, the classifier's first word, when the speaker enrolled it, is accepted at
 #: probability ENROLLED_ACCEPT (not the usual ``keyword_accept``) when the utterance's embedding
 #: is at least ENROLLED_SIMILAR (cosine) near the speaker's own clips of that word, and cannot be
@@ -148,11 +148,10 @@ ENROLMENT_WEIGHT = 16.0
 #: speaker says their word as they enrolled it, and their stray words, however the classifier
 #: scores them, lie farther from it (:meth:`KeywordSpeaker.similarity`). Chosen on the tuning
 #: speakers' enrolment (``benchmarks/calibrate_keywords.py --enrolled-acceptance``,
-#: docs/voice.md); for the classifier shipped since the sixteenth stop the bar is off (-1: no
-#: cosine is under it), which the tuning speakers preferred.
+#: docs/voice.md; re-chosen for the classifier of the sixteenth stop).
 ENROLLED_SIMILAR = 0.96
-ENROLLED_ACCEPT = 0.3
-ENROLLED_DISSIMILAR = -1.0
+ENROLLED_ACCEPT = 0.4
+ENROLLED_DISSIMILAR = 0.88
 
 
 @dataclass(frozen=True)

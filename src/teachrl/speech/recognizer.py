@@ -257,17 +257,17 @@ class RecognizerConfig:
     reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
     ``keyword_disagree``). Phrases it does not know, and speech longer than
     ``keywords.MAX_SPEECH``, are pocketsphinx's alone."""
-    keyword_accept: float = 0.5
+    keyword_accept: float = 0.45
     """The classifier's probability of its word at which that word is the result. This and the
     three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
     by a classifier trained without them (``benchmarks/calibrate_keywords.py``, docs/voice.md)."""
-    keyword_reject: float = 0.5
+    keyword_reject: float = 0.6
     """The classifier's probability of ``keywords.OTHER`` at which pocketsphinx's choice of one
     of the classifier's words is rejected."""
-    keyword_agree: float = 0.2
+    keyword_agree: float = 0.4
     """The classifier's probability of pocketsphinx's choice, when it is also the classifier's
     own first choice, at which that choice is accepted whatever pocketsphinx's confidence."""
-    keyword_disagree: float = 0.4
+    keyword_disagree: float = 0.3
     """The classifier's probability of its first choice at which pocketsphinx's choice of
     another phrase is rejected (the best phrase is still reported)."""
     keyword_enrolment: float = ENROLMENT_WEIGHT
@@ -893,9 +893,9 @@ class Recognizer:
         seconds = (end - first) / MODEL_RATE
         rate_pps = self._phones[word] / seconds if seconds > 0 else None
         # The classifier's own acceptance threshold decided, and it may lie under the default
-        # min_confidence (an enrolled word's keyword_enrolled_accept 0.3 does): the word is as
-        # sure as that default, so it is accepted there; a stricter --min-confidence still asks
-        # for more.
+        # min_confidence (keyword_accept 0.45 and an enrolled word's keyword_enrolled_accept 0.4
+        # do): the word is as sure as that default, so it is accepted there; a stricter
+        # --min-confidence still asks for more.
         confidence = max(keyword[word], min(self.config.min_confidence, DEFAULT_MIN_CONFIDENCE))
         if self._adapter is not None:
             self._adapt(self._decoded_pcm(x), word, confidence)
