@@ -16,7 +16,7 @@ prefers another of them) or confirm it (both choose the same word). Everything e
 (multi-word phrases, the qualifiers, speech longer than :data:`MAX_SPEECH` seconds) is
 pocketsphinx's as before.
 
-The weights (``data/keywords.npz``, about 90 KB) are produced by
+The weights (``data/keywords.npz``, about 210 KB) are produced by
 ``benchmarks/train_keywords.py`` (torch, CPU, seeded; the command and its training time are in
 docs/voice.md); inference here is plain numpy, so recognizing needs no torch.
 """
