@@ -30,6 +30,7 @@ import argparse
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, fields
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -81,39 +82,30 @@ class Run:
     wall: float
 
 
-def run_one(
-    args: tuple[
-        str,
-        tuple[str, dict[str, Any]],
-        int,
-        int,
-        int,
-        int,
-        str,
-        float,
-        bool,
-        bool,
-        dict[str, Any],
-        dict[str, Any],
-        int,
-    ],
-) -> Run:
-    """Learn one variant on one seed; judge its convergence on its snapshots; test it."""
-    (
-        variant,
-        spec,
-        seed,
-        episodes,
-        every,
-        tasks,
-        ask,
-        margin,
-        escape,
-        stand,
-        teacher,
-        loop,
-        demos,
-    ) = args
+@dataclass(frozen=True)
+class Settings:
+    """What every run of one benchmark invocation shares (from the command line)."""
+
+    episodes: int
+    snapshot_every: int
+    snapshot_tasks: int
+    ask: str
+    command_margin: float
+    rule_escape: bool
+    stand_escape: bool
+    teacher: dict[str, Any]
+    """Simulated-teacher options for every condition (a variant's own ones win)."""
+    loop: dict[str, Any]
+    """``LoopConfig`` settings for every condition."""
+    demos: int
+
+
+def run_one(settings: Settings, job: tuple[str, tuple[str, dict[str, Any]], int]) -> Run:
+    """Learn one variant (its name, and its condition and teacher options) on one seed; judge
+    its convergence on its snapshots; test it."""
+    variant, spec, seed = job
+    episodes, every, tasks = settings.episodes, settings.snapshot_every, settings.snapshot_tasks
+    escape, stand, teacher = settings.rule_escape, settings.stand_escape, settings.teacher
     condition, options = spec
     options = {**teacher, **options}  # a variant's own option (40% misheard) stays its own
     start = time.perf_counter()
@@ -122,10 +114,12 @@ def run_one(
             condition=condition,
             episodes=episodes,
             seed=seed,
-            demos=demos,
+            demos=settings.demos,
             teacher_options=options,
             snapshot_every=every,
-            loop=LoopConfig(ask=ask, command_margin=margin, **loop),
+            loop=LoopConfig(
+                ask=settings.ask, command_margin=settings.command_margin, **settings.loop
+            ),
         )
     )
     successes = [r.success for r in result.episodes]
@@ -228,28 +222,22 @@ def main() -> None:
     base = "rl" if args.without_demonstrations else "hd-rl"
     fb, noisy_name = f"{base}-fb", f"{base}-fb (40% misheard)"
     compared = variants(base)
-    jobs = [
-        (
-            variant,
-            compared[variant],
-            seed,
-            args.episodes,
-            args.snapshot_every,
-            args.snapshot_tasks,
-            args.ask,
-            args.command_margin,
-            not args.no_rule_escape,
-            args.stand_escape,
-            teacher,
-            loop,
-            args.demos,
-        )
-        for seed in seeds
-        for variant in compared
-    ]
+    settings = Settings(
+        episodes=args.episodes,
+        snapshot_every=args.snapshot_every,
+        snapshot_tasks=args.snapshot_tasks,
+        ask=args.ask,
+        command_margin=args.command_margin,
+        rule_escape=not args.no_rule_escape,
+        stand_escape=args.stand_escape,
+        teacher=teacher,
+        loop=loop,
+        demos=args.demos,
+    )
+    jobs = [(variant, compared[variant], seed) for seed in seeds for variant in compared]
     start = time.perf_counter()
     with ProcessPoolExecutor(2) as pool:
-        runs = list(pool.map(run_one, jobs))
+        runs = list(pool.map(partial(run_one, settings), jobs))
     wall = time.perf_counter() - start
     by: dict[str, list[Run]] = {v: [r for r in runs if r.variant == v] for v in compared}
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -318,19 +318,28 @@ def epoch_inputs(prep: dict[str, Any], g: Any, warp: bool = True) -> tuple[Any, 
     return torch.cat(feats)[:, None], prep["y"][every], prep["w"][every]
 
 
+@dataclass(frozen=True)
+class Recipe:
+    """How the classifier is trained beyond its data's real clips: the switches of the command
+    line (all on, at :data:`WIDTH`, is the shipped recipe; ``Recipe(False, False, 1.0)`` the one
+    shipped before the sixteenth stop)."""
+
+    warp: bool = True
+    """Vocal tract length perturbation of the augmented copies (``warp_factors``)."""
+    flite: bool = True
+    """flite's tuning voices among the synthesized utterances (``synth_items``)."""
+    width: float = WIDTH
+    """The network's channels, x this (``build_net``)."""
+
+
 def train(
-    prep: dict[str, Any],
-    n_classes: int,
-    epochs: int,
-    seed: int,
-    warp: bool = True,
-    width: float = WIDTH,
+    prep: dict[str, Any], n_classes: int, epochs: int, seed: int, recipe: Recipe = Recipe()
 ) -> Any:
     import torch
     from torch import nn
 
     torch.manual_seed(seed)
-    net = build_net(n_classes, width)
+    net = build_net(n_classes, recipe.width)
     g = torch.Generator().manual_seed(seed)
     n = len(prep["y"]) + int(torch.where(prep["real"], AUGMENTED_COPIES, 1).sum())
     opt = torch.optim.AdamW(net.parameters(), lr=3e-3, weight_decay=1e-3)
@@ -338,7 +347,7 @@ def train(
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=steps)
     loss_fn = nn.CrossEntropyLoss(reduction="none", label_smoothing=0.05)
     for _ in range(epochs):
-        x, y, w = epoch_inputs(prep, g, warp)
+        x, y, w = epoch_inputs(prep, g, recipe.warp)
         net.train()
         order = torch.randperm(n, generator=g)
         for i in range(0, n, 64):
@@ -399,7 +408,8 @@ def main() -> None:
     if root is None:
         raise SystemExit("error: no shared/speech-real found: pass --root DIR")
     t0 = time.perf_counter()
-    items = real_items(root) + synth_items(list(load_vocabulary().phrases), not args.no_flite)
+    recipe = Recipe(warp=not args.no_warp, flite=not args.no_flite, width=args.width)
+    items = real_items(root) + synth_items(list(load_vocabulary().phrases), recipe.flite)
     classes = (*WORDS, OTHER)
     print(f"{len(items)} items ({time.perf_counter() - t0:.0f} s to read and synthesize)")
     if args.folds:
@@ -408,14 +418,7 @@ def main() -> None:
             t1 = time.perf_counter()
             fold = [it for it in items if fold_of(it["group"], args.folds) == k]
             rest = [it for it in items if fold_of(it["group"], args.folds) != k]
-            net = train(
-                prepare(rest, classes),
-                len(classes),
-                args.epochs,
-                args.seed + k,
-                not args.no_warp,
-                args.width,
-            )
+            net = train(prepare(rest, classes), len(classes), args.epochs, args.seed + k, recipe)
             model = with_centroids(export(net, classes), rest)
             if args.fold_dir:
                 args.fold_dir.mkdir(parents=True, exist_ok=True)
@@ -439,7 +442,7 @@ def main() -> None:
         return
     t1 = time.perf_counter()
     prep = prepare(items, classes)
-    net = train(prep, len(classes), args.epochs, args.seed, not args.no_warp, args.width)
+    net = train(prep, len(classes), args.epochs, args.seed, recipe)
     with_centroids(export(net, classes), items).save(args.out)
     print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 

@@ -61,7 +61,6 @@ HELD_OUT_SPEEDS = (120, 150, 180)
 #: kal and slt choose nothing: what does not carry over from the training voices shows on them.
 FLITE_TUNING_VOICES = ("flite:awb", "flite:rms")
 FLITE_HELD_OUT_VOICES = ("flite:kal", "flite:slt")
-FLITE_VOICES = FLITE_HELD_OUT_VOICES + FLITE_TUNING_VOICES
 FLITE_RATE = 160
 """Words per minute flite speaks at its own pace (about; its voices differ)."""
 
