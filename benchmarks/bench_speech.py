@@ -256,6 +256,14 @@ def main() -> None:
         help="which voices (tuning: what the settings were fitted on, so in-sample; flite: "
         "another synthesizer's, at the held-out speeds)",
     )
+    parser.add_argument(
+        "--phrase-confidence",
+        type=float,
+        default=0.0,
+        metavar="BAR",
+        help="each utterance alone with RecognizerConfig.keyword_phrase_confidence at BAR "
+        "(the sessions keep the default)",
+    )
     args = parser.parse_args()
     vocab = load_vocabulary()
     # Which voices, at which speeds, and what to call them in the tables.
@@ -268,7 +276,9 @@ def main() -> None:
     snrs = (None,) if args.quick else (None, 20.0)
     console = Console(width=120)
     # Each utterance on its own: no speaker adaptation (the sessions section adapts).
-    recognizer = Recognizer(vocab, RecognizerConfig(adaptation=None))
+    recognizer = Recognizer(
+        vocab, RecognizerConfig(adaptation=None, keyword_phrase_confidence=args.phrase_confidence)
+    )
     # pocketsphinx alone (no keyword classifier), decoded only where the classifier had a say
     # (elsewhere the default's result is pocketsphinx's own).
     alone = Recognizer(vocab, RecognizerConfig(adaptation=None, keywords=False))

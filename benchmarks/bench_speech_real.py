@@ -291,6 +291,13 @@ def main() -> None:
         help="the fold models of train_keywords.py --folds 3 --fold-dir DIR: with --split "
         "tuning --enrolment, each tuning speaker is heard by the one that never saw it",
     )
+    parser.add_argument(
+        "--phrase-confidence",
+        type=float,
+        default=None,
+        metavar="BAR",
+        help="also the recognizer with RecognizerConfig.keyword_phrase_confidence at BAR",
+    )
     args = parser.parse_args()
     root = args.root or default_root()
     if root is None:
@@ -310,6 +317,12 @@ def main() -> None:
     stages = STAGES if args.stages else {"default": {}}
     if args.baseline and not args.stages:
         stages = {k: STAGES[k] for k in ("default", "no keyword classifier (pocketsphinx alone)")}
+    if args.phrase_confidence is not None:
+        bar = args.phrase_confidence
+        stages = {
+            **stages,
+            f"unknown phrases at confidence {bar:g}": {"keyword_phrase_confidence": bar},
+        }
     summary: dict[str, list[str]] = {}
     t0 = time.perf_counter()
     for name, change in stages.items():

@@ -18,8 +18,12 @@ enrols the held-out ones, heard by its fold's model, with its own and other spea
 words):
 
     .venv/bin/python benchmarks/calibrate_keywords.py --folds /tmp/kw_folds \
-        --cache /tmp/kwcal.json --enrolled-acceptance
+        --cache /tmp/kwcal.json --enrolled-acceptance [--min-clips 4]
 
+(``--min-clips``: enrol the speakers with that many in-vocabulary clips, 6 by default.)
+
+``--phrase-confidence 0 0.6 0.7`` prints what a stricter bar for the phrases the classifier
+does not know (``RecognizerConfig.keyword_phrase_confidence``) does to the same figures.
 ``--drop-variant AE:AH`` (repeatable) decodes without that accent variant
 (``RecognizerConfig.phone_variants``); give it a cache of its own.
 """
@@ -52,6 +56,17 @@ from teachrl.storage.vocabulary import load_vocabulary
 
 #: Words outside the vocabulary said by the synthesized tuning voices (calibrate_confidence's).
 SYNTH_OOV = ("yes", "no", "okay", "go", "on", "off", "hello", "wait", "maybe", "three", "coffee")
+
+
+#: The thresholds simulated: (accept, reject, agree, disagree); 2 is off.
+GRID = tuple(
+    itertools.product(
+        (0.4, 0.45, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9),
+        (0.5, 0.6, 0.7, 0.8, 0.9, 2.0),
+        (0.2, 0.3, 0.4, 2.0),
+        (0.3, 0.4, 0.5, 2.0),
+    )
+)
 
 
 def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -216,8 +231,9 @@ def enrolled_rows(
 
 def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | None:
     """What the recognizer with the classifier accepts for one utterance (None: rejected), at
-    thresholds ``t`` = (accept, reject, agree, disagree)."""
-    accept, reject, agree, disagree = t
+    thresholds ``t`` = (accept, reject, agree, disagree) or (..., phrase confidence:
+    ``RecognizerConfig.keyword_phrase_confidence``)."""
+    accept, reject, agree, disagree, *more = t
     probs = row["probs"]
     if probs is not None:
         word = max(words, key=lambda w: probs[w])
@@ -228,6 +244,8 @@ def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | 
         if row["best"] == word and probs[word] >= agree:
             return word
         if row["best"] != word and probs[word] >= disagree:
+            return None
+        if row["text"] not in words and row["confidence"] < (more[0] if more else 0.0):
             return None
     return row["text"]  # type: ignore[no-any-return]
 
@@ -313,6 +331,52 @@ def figures(rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str]) -
     return out
 
 
+def other_phrases_right(rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str]) -> float:
+    """The synthesized tuning voices' phrases that are not the classifier's words (qualifiers,
+    controls, multi-word commands) accepted and right: what a stricter bar for them costs."""
+    said = [r for r in rows if not r["real"] and r["truth"] not in (None, *words)]
+    return float(np.mean([decide(r, t, words) == r["truth"] for r in said]))
+
+
+def phrase_confidence(rows: list[dict[str, Any]], bars: list[float], words: set[str]) -> None:
+    """Print what ``RecognizerConfig.keyword_phrase_confidence`` at each of ``bars`` does at
+    the shipped thresholds, and the thresholds' rule with it, guarded: the synthesized voices'
+    other phrases (the qualifiers, which no real clip says) accepted and right no more than 1
+    point under pocketsphinx alone."""
+    c = RecognizerConfig()
+    shipped = (c.keyword_accept, c.keyword_reject, c.keyword_agree, c.keyword_disagree)
+    alone = figures(rows, (2, 2, 2, 2), words)
+    floor = other_phrases_right(rows, (2, 2, 2, 2), words) - 0.01
+    print(
+        "phrase confidence | real: right wrong OOV-rejected | synthesized: right wrong "
+        f"OOV-rejected | synthesized other phrases right (the guard: >= {floor:.1%})"
+    )
+    for bar in bars:
+        t = (*shipped, bar)
+        row = " ".join(f"{v:.1%}" for v in figures(rows, t, words))
+        other = other_phrases_right(rows, t, words)
+        print(f"{bar:.2f} at the shipped thresholds | {row} | {other:.1%}")
+    for bar in bars:
+        fine = []
+        for t4 in GRID:
+            f = figures(rows, (*t4, bar), words)
+            if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]:
+                fine.append(((*t4, bar), f, other_phrases_right(rows, (*t4, bar), words)))
+        if not fine:
+            print(f"{bar:.2f}: no thresholds meet the rule")
+            continue
+        t, f, other = max(fine, key=lambda x: x[1][0])
+        kept = [x for x in fine if x[2] >= floor]
+        guard = "guard met" if other >= floor else f"guard not met; {len(kept)} choices meet it"
+        print(
+            f"{bar:.2f}, the rule's best",
+            " ".join(f"{v:.2f}" for v in t[:4]),
+            "|",
+            " ".join(f"{v:.1%}" for v in f),
+            f"| {other:.1%} ({guard})",
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--folds", type=Path, required=True, help="train_keywords.py --fold-dir")
@@ -344,6 +408,20 @@ def main() -> None:
         help="choose the enrolled acceptance (RecognizerConfig.keyword_enrolled_*) on the "
         "tuning speakers' enrolment",
     )
+    parser.add_argument(
+        "--phrase-confidence",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="BAR",
+        help="what RecognizerConfig.keyword_phrase_confidence at these bars does",
+    )
+    parser.add_argument(
+        "--min-clips",
+        type=int,
+        default=6,
+        help="--enrolled-acceptance: enrol the tuning speakers with this many in-vocabulary clips",
+    )
     args = parser.parse_args()
     data = rows(args)
     if args.decode_only:
@@ -368,13 +446,7 @@ def main() -> None:
         inside = [r for r in data if r["real"] == real and r["truth"] is not None]
         best = float(np.mean([r["best"] == r["truth"] for r in inside]))
         print(f"pocketsphinx's best phrase, {'real' if real else 'synthesized'}: {best:.1%}")
-    grid = itertools.product(
-        (0.4, 0.45, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9),
-        (0.5, 0.6, 0.7, 0.8, 0.9, 2.0),
-        (0.2, 0.3, 0.4, 2.0),
-        (0.3, 0.4, 0.5, 2.0),
-    )
-    table = [(t, figures(data, t, words)) for t in grid]
+    table = [(t, figures(data, t, words)) for t in GRID]
     # The choice: most real words accepted and right with at most 3% accepted wrong and at
     # least 90% of the real out-of-vocabulary words rejected, the synthesized words no worse
     # than pocketsphinx alone.
@@ -382,6 +454,8 @@ def main() -> None:
     ok = [(t, f) for t, f in table if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]]
     for t, f in sorted(ok, key=lambda tf: -tf[1][0])[: args.top]:
         print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
+    if args.phrase_confidence:
+        phrase_confidence(data, args.phrase_confidence, words)
     if args.enrolment:
         for weight in (0.0, 4.0, 8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 64.0):
             f, speakers = enrolment(data, tuple(args.enrolment), words, weight)
@@ -390,7 +464,9 @@ def main() -> None:
                 f"{f[1]:.1%}, their OOV clips rejected {f[2]:.1%}"
             )
     if args.enrolled_acceptance:
-        enrolled = enrolled_rows(data, json.loads(args.cache.read_text()), args.cache)
+        enrolled = enrolled_rows(
+            data, json.loads(args.cache.read_text()), args.cache, args.min_clips
+        )
         t = shipped
         n = {k: sum(r["kind"] == k for r in enrolled) for k in ("said", "own", "other")}
         print(

@@ -22,7 +22,7 @@ from teachrl.speech.keywords import (
     load_model,
 )
 from teachrl.speech.real import RealClip, default_root, load_real
-from teachrl.speech.recognizer import Recognizer, RecognizerConfig
+from teachrl.speech.recognizer import Recognition, Recognizer, RecognizerConfig
 
 ROOT = default_root()
 
@@ -271,3 +271,38 @@ def test_similarity_to_the_speakers_own_clips() -> None:
     assert speaker.similarity("banana", np.ones(4)) is None
     with pytest.raises(ValueError, match="keyword_enrolled"):
         RecognizerConfig(keyword_enrolled_dissimilar=0.95, keyword_enrolled_similar=0.9)
+
+
+def test_a_stricter_bar_for_phrases_the_classifier_does_not_know(
+    vocabulary: Vocabulary, corpus: list[CorpusItem]
+) -> None:
+    """keyword_phrase_confidence: pocketsphinx's "good" in an utterance the classifier hears
+    (an isolated word, "other" at 0.9) is accepted at its own confidence with the bar off, and
+    rejected (the best phrase still "good") with the bar just above that confidence; a word
+    the classifier decides alone is not touched by the bar."""
+    good = read_wav(next(c for c in corpus if c.phrase == "good" and c.voice == "en-us").path)
+    stop = read_wav(next(c for c in corpus if c.phrase == "stop" and c.voice == "en-us").path)
+    n_good, n_stop = (len(resample(a.samples, a.rate, MODEL_RATE)) for a in (good, stop))
+    assert n_good != n_stop
+    stub = _StubClassifier(
+        {
+            n_good: (np.ones(96), _probs("up", 0.05, 0.9)),
+            n_stop: (np.zeros(96), _probs("stop", 0.9, 0.05)),
+        }
+    )
+
+    def hear(bar: float) -> tuple[Recognition, Recognition]:
+        rec = Recognizer(
+            vocabulary, RecognizerConfig(adaptation=None, keyword_phrase_confidence=bar)
+        )
+        rec._keywords = stub  # type: ignore[assignment]
+        return rec.recognize(good.samples, good.rate), rec.recognize(stop.samples, stop.rate)
+
+    heard, word = hear(0.0)
+    assert heard.text == "good" and word.text == "stop"
+    assert heard.confidence < 0.99
+    strict, word = hear(min(heard.confidence + 0.01, 1.0))
+    assert strict.text is None and strict.best == "good" and word.text == "stop"
+    assert hear(heard.confidence - 0.01)[0].text == "good"
+    with pytest.raises(ValueError, match="keyword_phrase_confidence"):
+        RecognizerConfig(keyword_phrase_confidence=1.5)

@@ -93,6 +93,23 @@ def test_cli_hear_json(corpus: list[CorpusItem], sox_file) -> None:  # type: ign
     assert json.loads(result.output)["text"] is None
 
 
+def test_cli_hear_phrase_confidence(corpus: list[CorpusItem]) -> None:
+    """--phrase-confidence: an isolated "good" (not a word of the keyword classifier) needs
+    that confidence; "stop" (one of its words) does not; a bar outside 0..1 is one line."""
+    good, stop = (
+        str(next(i for i in corpus if i.phrase == p and i.voice == "en-us").path)
+        for p in ("good", "stop")
+    )
+    heard = json.loads(CliRunner().invoke(app, ["hear", good, "--json"]).output)
+    assert heard["text"] == "good" and heard["confidence"] < 1.0
+    strict = ["--json", "--phrase-confidence", "1"]
+    assert json.loads(CliRunner().invoke(app, ["hear", good, *strict]).output)["text"] is None
+    assert json.loads(CliRunner().invoke(app, ["hear", stop, *strict]).output)["text"] == "stop"
+    result = CliRunner().invoke(app, ["hear", good, "--phrase-confidence", "1.5"])
+    assert result.exit_code == 2 and "--phrase-confidence must be between 0 and 1" in result.output
+    assert "Traceback" not in result.output
+
+
 def test_cli_hear_bad_file_is_one_line(tmp_path) -> None:  # type: ignore[no-untyped-def]
     bad = tmp_path / "x.wav"
     bad.write_bytes(b"hello")

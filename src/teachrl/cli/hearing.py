@@ -46,6 +46,14 @@ def hear(
     min_confidence: Annotated[
         float | None, typer.Option(help="Reject results below this confidence (0..1).")
     ] = None,
+    phrase_confidence: Annotated[
+        float | None,
+        typer.Option(
+            help="Stricter on stray words: a short utterance heard as a phrase other than up, "
+            "down, left, right, stop, forward, backward needs this confidence (0..1; 0.7 "
+            "rejects more stray words and some qualifiers; docs/voice.md)."
+        ),
+    ] = None,
     adapt: Annotated[
         bool,
         typer.Option(
@@ -106,6 +114,7 @@ def hear(
         min_confidence,
         adapt=adapt and (not single or speaker is not None),
         speaker=speaker,
+        phrase_confidence=phrase_confidence,
     )
     if single:
         assert file is not None

@@ -270,6 +270,14 @@ class RecognizerConfig:
     keyword_disagree: float = 0.3
     """The classifier's probability of its first choice at which pocketsphinx's choice of
     another phrase is rejected (the best phrase is still reported)."""
+    keyword_phrase_confidence: float = 0.0
+    """The confidence that pocketsphinx's choice of a phrase the classifier does not know (a
+    qualifier, a control, a multi-word command) needs when the utterance is short enough for
+    the classifier to hear (an isolated word: most stray words are); 0: ``min_confidence``, as
+    for every phrase. On the real tuning speakers two thirds of the stray words accepted were
+    such phrases ("off" as "good", "seven" as "bad"), so a stricter bar rejects more stray
+    words, at the cost of the qualifiers it also rejects, which the real set cannot measure;
+    off by default (``benchmarks/calibrate_keywords.py --phrase-confidence``, docs/voice.md)."""
     keyword_enrolment: float = ENROLMENT_WEIGHT
     """How far an enrolled speaker's own clips move the classifier toward the words they
     enrolled (``keywords.KeywordSpeaker``; 0: enrolment adapts pocketsphinx alone)."""
@@ -329,6 +337,8 @@ class RecognizerConfig:
             )
         if not 0.0 <= self.keyword_enrolled_accept <= 1.0:
             raise ValueError("keyword_enrolled_accept must be in [0, 1]")
+        if not 0.0 <= self.keyword_phrase_confidence <= 1.0:
+            raise ValueError("keyword_phrase_confidence must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -862,7 +872,8 @@ class Recognizer:
         a word to decide alone) has had its say: 0 when it is sure the utterance is none of its
         words and pocketsphinx chose one of them (``keyword_reject``), or when it prefers
         another of its words (``keyword_disagree``); at least the acceptance threshold when its
-        own first choice is pocketsphinx's (``keyword_agree``)."""
+        own first choice is pocketsphinx's (``keyword_agree``); 0 for a phrase it does not
+        know under ``keyword_phrase_confidence``."""
         cfg = self.config
         top = max(self._keyword_words, key=lambda w: keyword[w])
         evidence["keyword"] = keyword[top]
@@ -872,8 +883,11 @@ class Recognizer:
             confidence = 0.0
         elif top == best and keyword[best] >= cfg.keyword_agree:
             confidence = max(confidence, keyword[best], cfg.min_confidence)
-        elif top != best and keyword[top] >= cfg.keyword_disagree:
-            confidence = 0.0
+        else:
+            disagrees = top != best and keyword[top] >= cfg.keyword_disagree
+            unsure = best not in self._keyword_words and confidence < cfg.keyword_phrase_confidence
+            if disagrees or unsure:
+                confidence = 0.0
         accepted = confidence >= cfg.min_confidence
         evidence["keyword_changed"] = float(accepted != (before >= cfg.min_confidence))
         return confidence
@@ -989,10 +1003,12 @@ def make_recognizer(
     min_confidence: float | None = None,
     adapt: bool = True,
     speaker: str | Path | None = None,
+    phrase_confidence: float | None = None,
 ) -> Recognizer:
     """A recognizer for a vocabulary file (default: the paper's), as ``teachrl hear`` builds it;
     ``adapt`` False hears every utterance with the model as shipped (no speaker adaptation);
-    ``speaker`` is a speaker profile file to resume from and keep up to date. A malformed file
+    ``speaker`` is a speaker profile file to resume from and keep up to date;
+    ``phrase_confidence``: ``RecognizerConfig.keyword_phrase_confidence``. A malformed file
     or a threshold outside 0..1 is a :class:`UserError`."""
     from teachrl.core.vocabulary import VocabularyError
     from teachrl.storage.vocabulary import load_vocabulary
@@ -1007,6 +1023,10 @@ def make_recognizer(
         if not 0.0 <= min_confidence <= 1.0:
             raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
         config = replace(config, min_confidence=min_confidence)
+    if phrase_confidence is not None:
+        if not 0.0 <= phrase_confidence <= 1.0:
+            raise UserError(f"--phrase-confidence must be between 0 and 1, not {phrase_confidence}")
+        config = replace(config, keyword_phrase_confidence=phrase_confidence)
     return Recognizer(vocabulary, config)
 
 
