@@ -39,6 +39,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.core.vocabulary import Vocabulary
+from teachrl.experiments.metrics import ratio_interval
 from teachrl.speech.keywords import fold_of
 from teachrl.speech.real import RealClip, default_root, load_real, select, stray_sample
 from teachrl.speech.recognizer import Recognizer, RecognizerConfig
@@ -84,6 +85,34 @@ def decode(
                 "decode_cpu_s": r.decode_cpu_seconds,
             }
         out.append({**cache[k], "word": clip.text, "source": clip.source, "speaker": clip.speaker})
+    return out
+
+
+def speaker_intervals(
+    rows_in: list[dict[str, Any]], rows_out: list[dict[str, Any]], level: float = 0.9
+) -> dict[str, tuple[float, float | None, float | None]]:
+    """Accepted and right, accepted but wrong (of the in-vocabulary clips) and rejected (of the
+    out-of-vocabulary ones), each with its ``level`` interval over speakers: the speakers are
+    drawn again with replacement, each with all of their clips (``ratio_interval`` of their
+    counts), since one speaker's clips are not independent of each other.
+
+    >>> said = [{"speaker": s, "word": "up", "text": t} for s, t in
+    ...         [("a", "up"), ("a", "up"), ("b", None), ("b", "down")]]
+    >>> stray = [{"speaker": "a", "text": None}, {"speaker": "c", "text": "good"}]
+    >>> {k: v[0] for k, v in speaker_intervals(said, stray).items()}
+    {'accepted and right': 0.5, 'accepted but wrong': 0.25, 'out-of-vocabulary rejected': 0.5}
+    """
+    speakers = sorted({r["speaker"] for r in rows_in + rows_out})
+    tests = {
+        "accepted and right": (rows_in, lambda r: r["text"] == r["word"]),
+        "accepted but wrong": (rows_in, lambda r: r["text"] not in (None, r["word"])),
+        "out-of-vocabulary rejected": (rows_out, lambda r: r["text"] is None),
+    }
+    out = {}
+    for name, (rows, hit) in tests.items():
+        hits = [sum(hit(r) for r in rows if r["speaker"] == s) for s in speakers]
+        clips = [sum(r["speaker"] == s for r in rows) for s in speakers]
+        out[name] = (sum(hits) / max(sum(clips), 1), *ratio_interval(hits, clips, level))
     return out
 
 
@@ -353,6 +382,16 @@ def main() -> None:
         )
         console.print(word_table("The same per source", dict(by_source)))
         console.print(oov_table(f"Out-of-vocabulary words ({args.split})", rows_out, vocab))
+        spread = speaker_intervals(rows_in, rows_out)
+        console.print(
+            f"Over the {len({r['speaker'] for r in rows_in + rows_out})} speakers, 90% "
+            "intervals (speakers drawn again with all their clips): "
+            + "; ".join(
+                f"{k} {v:.1%} ({'?' if lo is None else f'{lo:.1%}'}–"
+                f"{'?' if hi is None else f'{hi:.1%}'})"
+                for k, (v, lo, hi) in spread.items()
+            )
+        )
     if args.enrolment:
         if args.split == "tuning" and args.keyword_folds is None:
             raise SystemExit(

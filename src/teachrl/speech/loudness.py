@@ -56,7 +56,7 @@ def loudness_dbfs(samples: np.ndarray, rate: int, frame_s: float = 0.025) -> flo
     # The loudest half of the frames is the speech: silence around the words is not counted.
     top = np.sort(energy)[len(energy) // 2 :]
     rms = float(np.sqrt(np.mean(top)))
-    return max(-120.0, 20.0 * np.log10(rms + 1e-12))
+    return max(-120.0, float(20.0 * np.log10(rms + 1e-12)))
 
 
 def intensity(loudness: float, phones_per_second: float | None, config: IntensityConfig) -> float:
