@@ -265,6 +265,8 @@ def main() -> None:
         "(the sessions keep the default)",
     )
     args = parser.parse_args()
+    if not 0 <= args.phrase_confidence <= 1:
+        parser.error("--phrase-confidence must be between 0 and 1")
     vocab = load_vocabulary()
     # Which voices, at which speeds, and what to call them in the tables.
     voices, all_speeds, kind = {

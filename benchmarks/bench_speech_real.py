@@ -29,7 +29,7 @@ import math
 import os
 import time
 from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -102,14 +102,15 @@ def speaker_intervals(
     >>> {k: v[0] for k, v in speaker_intervals(said, stray).items()}
     {'accepted and right': 0.5, 'accepted but wrong': 0.25, 'out-of-vocabulary rejected': 0.5}
     """
-    speakers = sorted({r["speaker"] for r in rows_in + rows_out})
-    tests = {
+    tests: dict[str, tuple[list[dict[str, Any]], Callable[[dict[str, Any]], bool]]] = {
         "accepted and right": (rows_in, lambda r: r["text"] == r["word"]),
         "accepted but wrong": (rows_in, lambda r: r["text"] not in (None, r["word"])),
         "out-of-vocabulary rejected": (rows_out, lambda r: r["text"] is None),
     }
     out = {}
     for name, (rows, hit) in tests.items():
+        # The speakers with clips of this kind: one without any would be an empty cluster.
+        speakers = sorted({r["speaker"] for r in rows})
         hits = [sum(hit(r) for r in rows if r["speaker"] == s) for s in speakers]
         clips = [sum(r["speaker"] == s for r in rows) for s in speakers]
         out[name] = (sum(hits) / max(sum(clips), 1), *ratio_interval(hits, clips, level))
@@ -328,6 +329,8 @@ def main() -> None:
         help="also the recognizer with RecognizerConfig.keyword_phrase_confidence at BAR",
     )
     args = parser.parse_args()
+    if args.phrase_confidence is not None and not 0 <= args.phrase_confidence <= 1:
+        parser.error("--phrase-confidence must be between 0 and 1")
     root = args.root or default_root()
     if root is None:
         raise SystemExit("error: no shared/speech-real found: pass --root DIR")
@@ -384,8 +387,7 @@ def main() -> None:
         console.print(oov_table(f"Out-of-vocabulary words ({args.split})", rows_out, vocab))
         spread = speaker_intervals(rows_in, rows_out)
         console.print(
-            f"Over the {len({r['speaker'] for r in rows_in + rows_out})} speakers, 90% "
-            "intervals (speakers drawn again with all their clips): "
+            "90% intervals over speakers (drawn again with all their clips): "
             + "; ".join(
                 f"{k} {v:.1%} ({'?' if lo is None else f'{lo:.1%}'}–"
                 f"{'?' if hi is None else f'{hi:.1%}'})"

@@ -245,7 +245,9 @@ def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | 
             return word
         if row["best"] != word and probs[word] >= disagree:
             return None
-        if row["text"] not in words and row["confidence"] < (more[0] if more else 0.0):
+        bar = more[0] if more else 0.0
+        # enrolled_rows keeps pocketsphinx's confidence as "conf", rows() as "confidence".
+        if bar > 0 and row["text"] not in words and row.get("confidence", row.get("conf")) < bar:
             return None
     return row["text"]  # type: ignore[no-any-return]
 

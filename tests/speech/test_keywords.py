@@ -278,8 +278,10 @@ def test_a_stricter_bar_for_phrases_the_classifier_does_not_know(
 ) -> None:
     """keyword_phrase_confidence: pocketsphinx's "good" in an utterance the classifier hears
     (an isolated word, "other" at 0.9) is accepted at its own confidence with the bar off, and
-    rejected (the best phrase still "good") with the bar just above that confidence; a word
-    the classifier decides alone is not touched by the bar."""
+    rejected (the best phrase still "good") with the bar just above that confidence. One of
+    the classifier's own words is not held to the bar: a "stop" the classifier is unsure of
+    (0.3: it neither decides alone, nor agrees, nor rejects) stays pocketsphinx's to accept at
+    ``min_confidence``, whatever the bar."""
     good = read_wav(next(c for c in corpus if c.phrase == "good" and c.voice == "en-us").path)
     stop = read_wav(next(c for c in corpus if c.phrase == "stop" and c.voice == "en-us").path)
     n_good, n_stop = (len(resample(a.samples, a.rate, MODEL_RATE)) for a in (good, stop))
@@ -287,22 +289,30 @@ def test_a_stricter_bar_for_phrases_the_classifier_does_not_know(
     stub = _StubClassifier(
         {
             n_good: (np.ones(96), _probs("up", 0.05, 0.9)),
-            n_stop: (np.zeros(96), _probs("stop", 0.9, 0.05)),
+            n_stop: (np.zeros(96), _probs("stop", 0.3, 0.3)),
         }
     )
 
     def hear(bar: float) -> tuple[Recognition, Recognition]:
-        rec = Recognizer(
-            vocabulary, RecognizerConfig(adaptation=None, keyword_phrase_confidence=bar)
+        config = RecognizerConfig(
+            adaptation=None,
+            keyword_accept=0.45,
+            keyword_reject=0.6,
+            keyword_agree=0.4,
+            keyword_phrase_confidence=bar,
         )
+        rec = Recognizer(vocabulary, config)
         rec._keywords = stub  # type: ignore[assignment]
         return rec.recognize(good.samples, good.rate), rec.recognize(stop.samples, stop.rate)
 
     heard, word = hear(0.0)
     assert heard.text == "good" and word.text == "stop"
-    assert heard.confidence < 0.99
-    strict, word = hear(min(heard.confidence + 0.01, 1.0))
-    assert strict.text is None and strict.best == "good" and word.text == "stop"
+    assert "keyword" in word.evidence and "llr" in word.evidence  # pocketsphinx decided it
+    bar = max(heard.confidence, word.confidence) + 0.01
+    assert bar <= 1.0
+    strict, word = hear(bar)
+    assert strict.text is None and strict.best == "good"
+    assert word.text == "stop" and word.confidence < bar
     assert hear(heard.confidence - 0.01)[0].text == "good"
     with pytest.raises(ValueError, match="keyword_phrase_confidence"):
         RecognizerConfig(keyword_phrase_confidence=1.5)

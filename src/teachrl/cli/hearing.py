@@ -49,9 +49,9 @@ def hear(
     phrase_confidence: Annotated[
         float | None,
         typer.Option(
-            help="Stricter on stray words: a short utterance heard as a phrase other than up, "
-            "down, left, right, stop, forward, backward needs this confidence (0..1; 0.7 "
-            "rejects more stray words and some qualifiers; docs/voice.md)."
+            help="Stricter on stray words: a short utterance heard as a phrase that the "
+            "keyword classifier does not know (a qualifier, a control) needs this confidence "
+            "(0..1; 0.7 rejects more stray words, and some qualifiers; docs/voice.md)."
         ),
     ] = None,
     adapt: Annotated[
