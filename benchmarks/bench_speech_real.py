@@ -117,6 +117,19 @@ def speaker_intervals(
     return out
 
 
+def intervals_line(what: str, rows_in: list[dict[str, Any]], rows_out: list[dict[str, Any]]) -> str:
+    """One line of :func:`speaker_intervals`' figures and intervals."""
+
+    def bound(b: float | None) -> str:
+        return "?" if b is None else f"{b:.1%}"
+
+    spread = speaker_intervals(rows_in, rows_out)
+    return (
+        f"90% intervals over speakers{what}, each drawn again with all their clips: "
+        + "; ".join(f"{k} {v:.1%} ({bound(lo)}–{bound(hi)})" for k, (v, lo, hi) in spread.items())
+    )
+
+
 def in_vocabulary_counts(rows: list[dict[str, Any]]) -> dict[str, float]:
     """Shares of in-vocabulary clips: best phrase right, accepted and right, accepted but wrong,
     rejected."""
@@ -385,15 +398,7 @@ def main() -> None:
         )
         console.print(word_table("The same per source", dict(by_source)))
         console.print(oov_table(f"Out-of-vocabulary words ({args.split})", rows_out, vocab))
-        spread = speaker_intervals(rows_in, rows_out)
-        console.print(
-            "90% intervals over speakers (drawn again with all their clips): "
-            + "; ".join(
-                f"{k} {v:.1%} ({'?' if lo is None else f'{lo:.1%}'}–"
-                f"{'?' if hi is None else f'{hi:.1%}'})"
-                for k, (v, lo, hi) in spread.items()
-            )
-        )
+        console.print(intervals_line("", rows_in, rows_out))
     if args.enrolment:
         if args.split == "tuning" and args.keyword_folds is None:
             raise SystemExit(
@@ -425,6 +430,11 @@ def main() -> None:
                 "own stray words and 16 other speakers' each time",
                 rows,
             )
+        )
+        enrolled = rows["enrolment with enrolled acceptance (default)"]
+        said, own = ([r for r in enrolled if r["kind"] == k] for k in ("said", "own"))
+        console.print(
+            intervals_line(" after enrolment (default; stray words: their own)", said, own)
         )
     if len(stages) > 1:
         table = Table(title=f"Recognition stages on real {args.split} speakers")
