@@ -219,8 +219,12 @@ def enrolled_rows(
             examples = examples_of(model, enrol, ENROLMENT_WEIGHT)
             for k, (kind, r) in zip(keys, heard, strict=True):
                 h = r["h"]
+                # The cache keeps pocketsphinx's confidence as "conf" (older caches too); a
+                # row carries it as "confidence", as rows() does.
+                c = cache[k]
                 out.append(
-                    {**cache[k], "kind": kind, "truth": r["truth"], "speaker": speaker,
+                    {"best": c["best"], "text": c["text"], "confidence": c["conf"],
+                     "kind": kind, "truth": r["truth"], "speaker": speaker,
                      "probs": None if h is None else model.probabilities_of(h, examples),
                      "similar": {} if h is None else {
                          w: s for w in model.words if (s := examples.similarity(w, h)) is not None
@@ -245,9 +249,7 @@ def decide(row: dict[str, Any], t: tuple[float, ...], words: set[str]) -> str | 
             return word
         if row["best"] != word and probs[word] >= disagree:
             return None
-        bar = more[0] if more else 0.0
-        # enrolled_rows keeps pocketsphinx's confidence as "conf", rows() as "confidence".
-        if bar > 0 and row["text"] not in words and row.get("confidence", row.get("conf")) < bar:
+        if more and row["text"] not in words and row["confidence"] < more[0]:
             return None
     return row["text"]  # type: ignore[no-any-return]
 

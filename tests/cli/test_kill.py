@@ -6,7 +6,6 @@ benchmark does 20 of each); the rest signal ``learn`` and lock its store from ou
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import random
@@ -16,23 +15,10 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from types import ModuleType
 
+import kill_runs  # benchmarks/, on the path through tests/conftest.py
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _kill_runs() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("kill_runs", ROOT / "benchmarks" / "kill_runs.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["kill_runs"] = module  # its dataclasses look themselves up there
-    spec.loader.exec_module(module)
-    return module
-
-
-kill_runs = _kill_runs()
 TEACHRL = kill_runs.PYTHON
 
 

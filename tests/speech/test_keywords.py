@@ -171,6 +171,19 @@ class _StubClassifier:
         return {c: probs.get(c, 0.0) for c in self.classes}
 
 
+#: The thresholds the stubs' probabilities are placed against (not the shipped ones, which are
+#: re-chosen whenever the classifier is retrained).
+FIXED = RecognizerConfig(
+    keyword_accept=0.45,
+    keyword_reject=0.5,
+    keyword_agree=0.2,
+    keyword_disagree=0.3,
+    keyword_enrolled_similar=0.95,
+    keyword_enrolled_accept=0.3,
+    keyword_enrolled_dissimilar=0.88,
+)
+
+
 def _probs(word: str, p: float, other: float) -> dict[str, float]:
     rest = (1.0 - p - other) / 6
     return {**{w: rest for w in _StubClassifier.words}, word: p, OTHER: other}
@@ -211,19 +224,8 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
     def heard(rec: Recognizer) -> list[str | None]:
         return [rec.recognize(a.samples, a.rate).text for a in clips]
 
-    # The thresholds the stub's probabilities are placed against (not the shipped ones, which
-    # are re-chosen whenever the classifier is retrained).
-    fixed = RecognizerConfig(
-        keyword_accept=0.45,
-        keyword_reject=0.5,
-        keyword_agree=0.2,
-        keyword_disagree=0.3,
-        keyword_enrolled_similar=0.95,
-        keyword_enrolled_accept=0.3,
-        keyword_enrolled_dissimilar=0.88,
-    )
     for enrolled_acceptance, bar in ((True, None), (True, -1.0), (False, None)):
-        config = replace(fixed, keyword_enrolled_acceptance=enrolled_acceptance)
+        config = replace(FIXED, keyword_enrolled_acceptance=enrolled_acceptance)
         if bar is not None:
             config = replace(config, keyword_enrolled_dissimilar=bar)
         rec = Recognizer(vocabulary, config)
@@ -248,14 +250,12 @@ def test_a_word_the_classifier_decides_alone_is_accepted(
     audio = read_wav(next(c for c in corpus if c.phrase == "stop").path)
     h = np.ones(96)
     n = len(resample(audio.samples, audio.rate, MODEL_RATE))
-    rec = Recognizer(vocabulary, RecognizerConfig(adaptation=None, keyword_accept=0.45))
+    rec = Recognizer(vocabulary, replace(FIXED, adaptation=None))
     rec._keywords = _StubClassifier({n: (h, _probs("left", 0.47, 0.1))})  # type: ignore[assignment]
     r = rec.recognize(audio.samples, audio.rate)
     assert r.text == "left" and r.confidence >= 0.5 and "llr" not in r.evidence
     # A stricter threshold than the default still asks for more.
-    strict = Recognizer(
-        vocabulary, RecognizerConfig(adaptation=None, keyword_accept=0.45, min_confidence=0.7)
-    )
+    strict = Recognizer(vocabulary, replace(FIXED, adaptation=None, min_confidence=0.7))
     strict._keywords = rec._keywords
     assert strict.recognize(audio.samples, audio.rate).text is None
 
@@ -280,7 +280,7 @@ def test_a_stricter_bar_for_phrases_the_classifier_does_not_know(
     (an isolated word, "other" at 0.9) is accepted at its own confidence with the bar off, and
     rejected (the best phrase still "good") with the bar just above that confidence. One of
     the classifier's own words is not held to the bar: a "stop" the classifier is unsure of
-    (0.3: it neither decides alone, nor agrees, nor rejects) stays pocketsphinx's to accept at
+    (0.15: it neither decides alone, nor agrees, nor rejects) stays pocketsphinx's to accept at
     ``min_confidence``, whatever the bar."""
     good = read_wav(next(c for c in corpus if c.phrase == "good" and c.voice == "en-us").path)
     stop = read_wav(next(c for c in corpus if c.phrase == "stop" and c.voice == "en-us").path)
@@ -289,19 +289,12 @@ def test_a_stricter_bar_for_phrases_the_classifier_does_not_know(
     stub = _StubClassifier(
         {
             n_good: (np.ones(96), _probs("up", 0.05, 0.9)),
-            n_stop: (np.zeros(96), _probs("stop", 0.3, 0.3)),
+            n_stop: (np.zeros(96), _probs("stop", 0.15, 0.3)),
         }
     )
 
     def hear(bar: float) -> tuple[Recognition, Recognition]:
-        config = RecognizerConfig(
-            adaptation=None,
-            keyword_accept=0.45,
-            keyword_reject=0.6,
-            keyword_agree=0.4,
-            keyword_phrase_confidence=bar,
-        )
-        rec = Recognizer(vocabulary, config)
+        rec = Recognizer(vocabulary, replace(FIXED, adaptation=None, keyword_phrase_confidence=bar))
         rec._keywords = stub  # type: ignore[assignment]
         return rec.recognize(good.samples, good.rate), rec.recognize(stop.samples, stop.rate)
 

@@ -3,31 +3,13 @@ length perturbation moves a sound's spectrum by its factor and nothing else."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from types import ModuleType
-
 import numpy as np
 import pytest
+import train_keywords  # benchmarks/, on the path through tests/conftest.py
 
 from teachrl.speech.keywords import log_mel
 
 torch = pytest.importorskip("torch")
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _train_keywords() -> ModuleType:
-    path = ROOT / "benchmarks" / "train_keywords.py"
-    spec = importlib.util.spec_from_file_location("train_keywords", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["train_keywords"] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-train_keywords = _train_keywords()
 
 
 def _tones(*hz: float) -> np.ndarray:

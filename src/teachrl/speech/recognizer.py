@@ -1019,14 +1019,15 @@ def make_recognizer(
         raise UserError(str(exc)) from None
     adaptation = AdaptationConfig(profile=Path(speaker) if speaker else None) if adapt else None
     config = RecognizerConfig(adaptation=adaptation)
-    if min_confidence is not None:
-        if not 0.0 <= min_confidence <= 1.0:
-            raise UserError(f"--min-confidence must be between 0 and 1, not {min_confidence}")
-        config = replace(config, min_confidence=min_confidence)
-    if phrase_confidence is not None:
-        if not 0.0 <= phrase_confidence <= 1.0:
-            raise UserError(f"--phrase-confidence must be between 0 and 1, not {phrase_confidence}")
-        config = replace(config, keyword_phrase_confidence=phrase_confidence)
+    for flag, name, value in (
+        ("--min-confidence", "min_confidence", min_confidence),
+        ("--phrase-confidence", "keyword_phrase_confidence", phrase_confidence),
+    ):
+        if value is None:
+            continue
+        if not 0.0 <= value <= 1.0:
+            raise UserError(f"{flag} must be between 0 and 1, not {value}")
+        config = replace(config, **{name: value})
     return Recognizer(vocabulary, config)
 
 
