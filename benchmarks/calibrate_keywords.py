@@ -20,7 +20,8 @@ words):
     .venv/bin/python benchmarks/calibrate_keywords.py --folds /tmp/kw_folds \
         --cache /tmp/kwcal.json --enrolled-acceptance [--min-clips 4]
 
-(``--min-clips``: enrol the speakers with that many in-vocabulary clips, 6 by default.)
+(``--min-clips``: enrol the speakers with that many in-vocabulary clips, 6 by default; also
+for ``--enrolment``.)
 
 ``--phrase-confidence 0 0.6 0.7`` prints what a stricter bar for the phrases the classifier
 does not know (``RecognizerConfig.keyword_phrase_confidence``) does to the same figures.
@@ -133,13 +134,18 @@ def heard(
 
 
 def enrolment(
-    rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str], weight: float
+    rows: list[dict[str, Any]],
+    t: tuple[float, ...],
+    words: set[str],
+    weight: float,
+    min_clips: int = 6,
 ) -> tuple[list[float], int]:
-    """What enrolling the classifier buys the real tuning speakers with 6+ in-vocabulary clips
-    (as ``bench_speech_real.py --enrolment`` does for the held-out ones: enrolled on every other
-    clip in file order, heard on the rest, and back; also their out-of-vocabulary clips heard
-    after enrolment): accepted and right, accepted but wrong, out-of-vocabulary rejected, and
-    how many speakers. pocketsphinx's decodes are those without enrolment."""
+    """What enrolling the classifier buys the real tuning speakers with ``min_clips``+
+    in-vocabulary clips (as ``bench_speech_real.py --enrolment`` does for the held-out ones:
+    enrolled on every other clip in file order, heard on the rest, and back; also their
+    out-of-vocabulary clips heard after enrolment): accepted and right, accepted but wrong,
+    out-of-vocabulary rejected, and how many speakers. pocketsphinx's decodes are those without
+    enrolment."""
     by_speaker: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         if r["real"]:
@@ -147,7 +153,7 @@ def enrolment(
     said, stray, speakers = [], [], 0
     for group in by_speaker.values():
         inside = sorted((r for r in group if r["truth"] is not None), key=lambda r: r["key"])
-        if len(inside) < 6:
+        if len(inside) < min_clips:
             continue
         speakers += 1
         outside = [r for r in group if r["truth"] is None]
@@ -424,7 +430,8 @@ def main() -> None:
         "--min-clips",
         type=int,
         default=6,
-        help="--enrolled-acceptance: enrol the tuning speakers with this many in-vocabulary clips",
+        help="--enrolment, --enrolled-acceptance: enrol the tuning speakers with this many "
+        "in-vocabulary clips",
     )
     args = parser.parse_args()
     data = rows(args)
@@ -462,7 +469,7 @@ def main() -> None:
         phrase_confidence(data, args.phrase_confidence, words)
     if args.enrolment:
         for weight in (0.0, 4.0, 8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 64.0):
-            f, speakers = enrolment(data, tuple(args.enrolment), words, weight)
+            f, speakers = enrolment(data, tuple(args.enrolment), words, weight, args.min_clips)
             print(
                 f"enrolment weight {weight:g} ({speakers} speakers): right {f[0]:.1%} wrong "
                 f"{f[1]:.1%}, their OOV clips rejected {f[2]:.1%}"
