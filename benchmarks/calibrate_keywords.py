@@ -70,6 +70,23 @@ GRID = tuple(
 )
 
 
+#: pocketsphinx alone: thresholds no probability reaches.
+ALONE = (2.0, 2.0, 2.0, 2.0)
+
+
+def shipped() -> tuple[float, float, float, float]:
+    """The thresholds ``RecognizerConfig`` ships: (accept, reject, agree, disagree)."""
+    c = RecognizerConfig()
+    return (c.keyword_accept, c.keyword_reject, c.keyword_agree, c.keyword_disagree)
+
+
+def meets_rule(f: list[float], alone: list[float]) -> bool:
+    """The thresholds' rule, for :func:`figures` ``f``: at most 3% of the real words accepted
+    wrong, at least 90% of the real stray words rejected, and the synthesized words accepted
+    and right no fewer than with pocketsphinx alone (``alone``)."""
+    return f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]
+
+
 def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Every tuning utterance: truth, pocketsphinx's result, the out-of-fold probabilities."""
     vocab = load_vocabulary()
@@ -353,16 +370,14 @@ def phrase_confidence(rows: list[dict[str, Any]], bars: list[float], words: set[
     the shipped thresholds, and the thresholds' rule with it, guarded: the synthesized voices'
     other phrases (the qualifiers, which no real clip says) accepted and right no more than 1
     point under pocketsphinx alone."""
-    c = RecognizerConfig()
-    shipped = (c.keyword_accept, c.keyword_reject, c.keyword_agree, c.keyword_disagree)
-    alone = figures(rows, (2, 2, 2, 2), words)
-    floor = other_phrases_right(rows, (2, 2, 2, 2), words) - 0.01
+    alone = figures(rows, ALONE, words)
+    floor = other_phrases_right(rows, ALONE, words) - 0.01
     print(
         "phrase confidence | real: right wrong OOV-rejected | synthesized: right wrong "
         f"OOV-rejected | synthesized other phrases right (the guard: >= {floor:.1%})"
     )
     for bar in bars:
-        t = (*shipped, bar)
+        t = (*shipped(), bar)
         row = " ".join(f"{v:.1%}" for v in figures(rows, t, words))
         other = other_phrases_right(rows, t, words)
         print(f"{bar:.2f} at the shipped thresholds | {row} | {other:.1%}")
@@ -370,7 +385,7 @@ def phrase_confidence(rows: list[dict[str, Any]], bars: list[float], words: set[
         fine = []
         for t4 in GRID:
             f = figures(rows, (*t4, bar), words)
-            if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]:
+            if meets_rule(f, alone):
                 fine.append(((*t4, bar), f, other_phrases_right(rows, (*t4, bar), words)))
         if not fine:
             print(f"{bar:.2f}: no thresholds meet the rule")
@@ -448,21 +463,18 @@ def main() -> None:
         "accept reject agree disagree | real: right wrong OOV-rejected | "
         "synthesized: right wrong OOV-rejected"
     )
-    print("pocketsphinx alone |", " ".join(f"{v:.1%}" for v in figures(data, (2, 2, 2, 2), words)))
-    c = RecognizerConfig()
-    shipped = (c.keyword_accept, c.keyword_reject, c.keyword_agree, c.keyword_disagree)
-    row = " ".join(f"{v:.1%}" for v in figures(data, shipped, words))
-    print("shipped", " ".join(f"{v:.2f}" for v in shipped), "|", row)
+    alone = figures(data, ALONE, words)
+    print("pocketsphinx alone |", " ".join(f"{v:.1%}" for v in alone))
+    ship = shipped()
+    row = " ".join(f"{v:.1%}" for v in figures(data, ship, words))
+    print("shipped", " ".join(f"{v:.2f}" for v in ship), "|", row)
     for real in (True, False):
         inside = [r for r in data if r["real"] == real and r["truth"] is not None]
         best = float(np.mean([r["best"] == r["truth"] for r in inside]))
         print(f"pocketsphinx's best phrase, {'real' if real else 'synthesized'}: {best:.1%}")
     table = [(t, figures(data, t, words)) for t in GRID]
-    # The choice: most real words accepted and right with at most 3% accepted wrong and at
-    # least 90% of the real out-of-vocabulary words rejected, the synthesized words no worse
-    # than pocketsphinx alone.
-    alone = figures(data, (2, 2, 2, 2), words)
-    ok = [(t, f) for t, f in table if f[1] <= 0.03 and f[2] >= 0.9 and f[3] >= alone[3]]
+    # The choice: most real words accepted and right among the thresholds that meet the rule.
+    ok = [(t, f) for t, f in table if meets_rule(f, alone)]
     for t, f in sorted(ok, key=lambda tf: -tf[1][0])[: args.top]:
         print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
     if args.phrase_confidence:
@@ -478,7 +490,7 @@ def main() -> None:
         enrolled = enrolled_rows(
             data, json.loads(args.cache.read_text()), args.cache, args.min_clips
         )
-        t = shipped
+        t = ship
         n = {k: sum(r["kind"] == k for r in enrolled) for k in ("said", "own", "other")}
         print(
             f"enrolled tuning speakers ({n['said']} of their words heard, {n['own']} of their "

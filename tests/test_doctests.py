@@ -7,7 +7,6 @@ import doctest
 import importlib
 import pkgutil
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 
@@ -19,11 +18,8 @@ PACKAGE = sorted(m.name for m in pkgutil.walk_packages(teachrl.__path__, "teachr
 BENCHMARKS = sorted(p.stem for p in (ROOT / "benchmarks").glob("*.py"))
 
 
-def _run(module: ModuleType) -> None:
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed"
-
-
 @pytest.mark.parametrize("name", PACKAGE + BENCHMARKS)
 def test_docstring_examples(name: str) -> None:
-    _run(importlib.import_module(name))
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed"
