@@ -154,6 +154,7 @@ def vocabulary(tmp: Path, text: str | bytes) -> Path:
 
 
 QUALIFIER = '[[entry]]\nphrase = "good"\nkind = "qualifier"\nreward = {}\n'
+COMMAND = '[[entry]]\nphrase = "zap"\nkind = "command"\ncommand = "{}"\n'
 
 # Each case: (name, a function (world, tmp) -> argv, words the error line must hold).
 Case = tuple[str, Callable[[dict[str, Path], Path], list[str]], str]
@@ -261,6 +262,36 @@ CASES: list[Case] = [
             f"vocabulary={vocabulary(t, QUALIFIER.format('-inf'))}",
         ],
         "finite",
+    ),
+    (
+        "vocabulary command no r-action of the task",
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher-option",
+            f"vocabulary={vocabulary(t, COMMAND.format('fly(away)'))}",
+        ],
+        "fly(away) is not an r-action of task pickplace",
+    ),
+    (
+        "vocabulary of another task",
+        lambda w, t: [
+            "learn",
+            "--task",
+            "navigation",
+            "--env",
+            "practice",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher-option",
+            f"vocabulary={vocabulary(t, COMMAND.format('move(up)'))}",
+        ],
+        "move(up) is not an r-action of task navigation",
     ),
     (
         "policy version 0",

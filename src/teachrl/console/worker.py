@@ -202,7 +202,7 @@ class ConsoleWorker:
         self.condition = get_condition(config.condition)
         self.vocabulary_path: Path | None = config.vocabulary or self.task.vocabulary
         """The vocabulary file (None: the shipped English one)."""
-        self.vocabulary: Vocabulary = load_vocabulary(self.vocabulary_path)
+        self.vocabulary: Vocabulary = load_vocabulary(self.vocabulary_path, self.task)
         self._wake = threading.Event()
         self.teacher = teacher or ConsoleTeacher(self.vocabulary, config.ask_timeout)
         self.teacher.on_ask = self._on_ask

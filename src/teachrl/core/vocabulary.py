@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
@@ -126,6 +126,22 @@ class Vocabulary:
     def commands_for(self, atom: Atom) -> list[Meaning]:
         """The phrases that command ``atom`` (e.g. both "up" and "move upwards")."""
         return [m for m in self if m.command == atom]
+
+    def check_commands(self, actions: Iterable[Atom], task: str) -> None:
+        """Make sure every command names one of a task's r-actions: a command the task cannot
+        carry out would be offered when the robot asks, and obeyed by nothing.
+
+        Raises:
+            VocabularyError: naming the first such entry and the task's r-actions.
+        """
+        known = list(actions)
+        for i, m in enumerate(self):
+            if m.kind is MeaningKind.COMMAND and m.command not in known:
+                names = ", ".join(str(a) for a in known)
+                raise VocabularyError(
+                    f"entry {i + 1} ({m.phrase!r}): {m.command} is not an r-action of task "
+                    f"{task} (its r-actions: {names})"
+                )
 
     def qualifier_for(self, reward: float) -> Meaning | None:
         """A qualifier phrase whose reward is closest to ``reward`` (shortest phrase on ties)."""

@@ -75,7 +75,7 @@ def record_demonstrations(
         raise UserError(
             f"task {task.name} has no environment {env_name!r}; choose from {', '.join(task.envs)}"
         )
-    vocabulary = load_vocabulary(config.vocabulary or task.vocabulary)
+    vocabulary = load_vocabulary(config.vocabulary, task)
     rng = np.random.default_rng(config.seed)
     env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
     env = make_env(task, env_name, **env_options)

@@ -186,7 +186,7 @@ def teach(
         )
     if config.out is not None and config.out.is_dir():
         raise UserError(f"--out {config.out} is a directory; give a file name")
-    vocabulary = load_vocabulary(config.vocabulary or task.vocabulary)
+    vocabulary = load_vocabulary(config.vocabulary, task)
     seeds = np.random.SeedSequence(config.seed).spawn(3)
     demo_rng, learn_rng, task_rng = (np.random.default_rng(s) for s in seeds)
     learner = starting_learner(task, config.rq, demo_rng, config.policy, config.demos)

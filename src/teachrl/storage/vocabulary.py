@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from teachrl.core.vocabulary import Vocabulary, VocabularyError, parse_vocabulary
 from teachrl.errors import UserError
+
+if TYPE_CHECKING:
+    from teachrl.tasks.base import Task
 
 DEFAULT_VOCABULARY = "vocabulary.en.toml"
 
@@ -22,12 +26,28 @@ def default_vocabulary_text() -> str:
     return resources.files("teachrl.data").joinpath(DEFAULT_VOCABULARY).read_text("utf-8")
 
 
-def load_vocabulary(path: str | Path | None = None) -> Vocabulary:
-    """Load and validate a vocabulary file, or the default one when ``path`` is None.
+def load_vocabulary(path: str | Path | None = None, task: Task | None = None) -> Vocabulary:
+    """Load and validate a vocabulary file, or the default one when ``path`` is None; with a
+    ``task``, its own vocabulary by default, and every command must be one of its r-actions.
 
     Raises:
-        VocabularyError: the file is missing or malformed; the message names the file and entry.
+        VocabularyError: the file is missing or malformed, or commands what the task cannot do;
+            the message names the file and entry.
     """
+    if task is not None and path is None:
+        path = task.vocabulary
+    vocabulary = _read(path)
+    if task is not None:
+        try:
+            vocabulary.check_commands((a.atom for a in task.actions), task.name)
+        except VocabularyError as exc:
+            where = path if path is not None else DEFAULT_VOCABULARY
+            raise VocabularyFileError(f"{where}: {exc}; give a vocabulary for it") from None
+    return vocabulary
+
+
+def _read(path: str | Path | None) -> Vocabulary:
+    """The vocabulary at ``path`` (None: the shipped one), parsed and validated."""
     if path is None:
         return parse_vocabulary(default_vocabulary_text())
     p = Path(path)

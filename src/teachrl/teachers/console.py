@@ -259,7 +259,7 @@ def make_console_teacher(
     from teachrl.storage.vocabulary import load_vocabulary
 
     options = dict(options)
-    vocabulary = load_vocabulary(options.pop("vocabulary", None))
+    vocabulary = load_vocabulary(options.pop("vocabulary", None), task)
     timeout = options.pop("ask_timeout", 60.0)
     if options:
         raise UserError(

@@ -298,7 +298,7 @@ def make_keyboard_teacher(
     from teachrl.storage.vocabulary import load_vocabulary
 
     options = dict(options)
-    vocabulary = load_vocabulary(options.pop("vocabulary", None) or task.vocabulary)
+    vocabulary = load_vocabulary(options.pop("vocabulary", None), task)
     scale = options.pop("time_scale", None)
     if options:
         raise UserError(

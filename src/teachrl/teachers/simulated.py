@@ -203,7 +203,7 @@ class SimulatedTeacher(BaseFeedbackSource):
         if vocabulary is None:
             from teachrl.storage.vocabulary import load_vocabulary
 
-            vocabulary = load_vocabulary(task.vocabulary)
+            vocabulary = load_vocabulary(task=task)
         self.task = task
         self.rng = rng
         self.config = config or SimulatedTeacherConfig()
@@ -392,5 +392,5 @@ def make_simulated_teacher(
 
     options = dict(options)
     path = options.pop("vocabulary", None)
-    vocabulary = load_vocabulary(path or task.vocabulary)
+    vocabulary = load_vocabulary(path, task)
     return SimulatedTeacher(task, rng, SimulatedTeacherConfig.from_options(options), vocabulary)
