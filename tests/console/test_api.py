@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import time
 from pathlib import Path
@@ -215,12 +216,22 @@ def test_the_command_refuses_bad_flags_in_one_line(tmp_path: Path) -> None:
 
     from teachrl.cli import app
 
+    junk = tmp_path / "junk.npz"
+    junk.write_text("junk")
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
     for flags, said in (
         (["--port", "70000"], "--port 70000"),
         (["--env", "moon"], "no environment 'moon'"),
         (["--condition", "magic"], "unknown condition 'magic'"),
         (["--token", "short"], "--token"),
+        (["--host", "999.1.1.1"], "--host 999.1.1.1: not a host name or address"),
+        (["--speaker", str(tmp_path)], "--speaker"),
+        (["--speaker", str(junk)], "not a teachrl speaker profile"),
+        (["--port", str(taken.getsockname()[1])], "the port is in use"),
     ):
         result = CliRunner().invoke(app, ["console", "--no-browser", *flags])
         assert result.exit_code == 2, flags
-        assert said in result.output and result.output.count("\n") == 1
+        assert said in result.output and result.output.count("\n") == 1, result.output
+    taken.close()

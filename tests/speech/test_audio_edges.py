@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from teachrl.cli import app
 from teachrl.speech.audio import float_to_pcm16, resample, write_wav
 from teachrl.speech.corpus import speech_stream, synthesize
-from teachrl.speech.microphone import audio_error, utterance_spans
+from teachrl.speech.microphone import NO_MICROPHONE, audio_error, utterance_spans
 from teachrl.speech.recognizer import LONG_RECORDING, Recognizer
 
 
@@ -124,7 +124,27 @@ def test_alsa_chatter_is_dropped_from_a_microphone_error(
     result = CliRunner().invoke(app, ["hear", "--mic"])
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        f"error: cannot open the microphone with sox rec: {last}"
+        f"error: cannot open the microphone with sox rec: {last}; {NO_MICROPHONE}"
     ]
     assert audio_error("\n".join(alsa)) == alsa[-1]  # nothing else said: ALSA's last line
     assert audio_error("") == "no audio"
+    # Enrolment opens the microphone before its first prompt: the error is all it says.
+    result = CliRunner().invoke(app, ["hear", "--enroll", "--speaker", str(tmp_path / "me.npz")])
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [
+        f"error: cannot open the microphone with sox rec: {last}; {NO_MICROPHONE}"
+    ]
+
+
+def test_a_speaker_file_that_cannot_be_used_is_refused_before_any_work(tmp_path: Path) -> None:
+    wav = tmp_path / "x.wav"
+    write_wav(wav, np.zeros(1600, np.float32), 16000)
+    (tmp_path / "junk.npz").write_text("junk")
+    for speaker, message in [
+        (tmp_path, "is a directory"),
+        (Path("/proc/teachrl-me.npz"), "cannot write in /proc"),
+        (tmp_path / "junk.npz", "not a teachrl speaker profile"),
+    ]:
+        result = CliRunner().invoke(app, ["hear", str(wav), "--speaker", str(speaker)])
+        assert result.exit_code == 2, result.output
+        assert len(result.output.strip().splitlines()) == 1 and message in result.output

@@ -50,7 +50,8 @@ def test_raw_file_at_another_rate(tmp_path: Path, rate: int, phrase: str) -> Non
         (["--raw"], "--raw needs a FILE"),
         (["--raw", "nowhere.raw"], "no such file"),
         (["--raw", "-", "--rate", "12345"], "not a common sample rate"),
-        (["x.wav", "--mic"], "give a WAV file"),
+        (["x.wav", "--mic"], "not both"),
+        (["-"], "add --raw"),
     ],
 )
 def test_bad_stream_arguments_are_one_line(args: list[str], message: str) -> None:

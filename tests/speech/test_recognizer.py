@@ -122,6 +122,20 @@ def test_bad_files_give_a_clear_error(recognizer: Recognizer, tmp_path: Path) ->
         recognizer.recognize_file(text)
     with pytest.raises(UserError, match="not found"):
         recognizer.recognize_file(tmp_path / "missing.wav")
+    with pytest.raises(UserError, match="is a directory; give a WAV file"):
+        recognizer.recognize_file(tmp_path)
+    (tmp_path / "empty.wav").write_bytes(b"")
+    with pytest.raises(UserError, match=r"is empty \(0 bytes\)"):
+        recognizer.recognize_file(tmp_path / "empty.wav")
+    header = tmp_path / "header.wav"
+    write_wav(header, np.zeros(1600, np.float32), 16000)
+    header.write_bytes(header.read_bytes()[:30])
+    with pytest.raises(UserError, match=r"\(it ends inside its header\)"):
+        recognizer.recognize_file(header)
+    silent = tmp_path / "zero.wav"
+    write_wav(silent, np.zeros(0, np.float32), 16000)
+    with pytest.raises(UserError, match=r"holds no audio \(0 samples\)"):
+        recognizer.recognize_file(silent)
 
 
 def test_louder_weighs_more(recognizer: Recognizer) -> None:

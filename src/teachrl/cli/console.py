@@ -57,7 +57,9 @@ def console_command(
     ] = None,
     speaker: Annotated[
         Path | None,
-        typer.Option(help="Speaker profile for push-to-talk (created if missing)."),
+        typer.Option(
+            help="Speaker profile for push-to-talk (created once the recognizer has adapted)."
+        ),
     ] = None,
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
@@ -73,8 +75,11 @@ def console_command(
     """Teach in the browser: watch the robot, click, type or speak, see it learn."""
     require("fastapi", "web")
     require("uvicorn", "web")
+    from teachrl.cli.validate import check_speaker_file
     from teachrl.console.server import ServeConfig, serve
     from teachrl.console.worker import ConsoleConfig
+
+    check_speaker_file(speaker)
 
     config = ConsoleConfig(
         task=task,

@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.validate import check_output_file, check_speaker_file
 from teachrl.errors import UserError
 
 
@@ -65,7 +66,8 @@ def hear(
         Path | None,
         typer.Option(
             help="A speaker profile file: start adapted to the voice saved there, and keep it "
-            "up to date (created if missing)."
+            "up to date (created once the recognizer has adapted, after 10 accepted "
+            "utterances)."
         ),
     ] = None,
     enroll: Annotated[
@@ -103,8 +105,13 @@ def hear(
         return
     if raw and file is None:
         raise UserError("--raw needs a FILE, or - for standard input")
-    if mic == (file is not None):
+    if mic and file is not None:
+        raise UserError(f"give either {file} or --mic, not both")
+    if file is None and not mic:
         raise UserError("give a WAV file, --raw FILE (or - for standard input), or --mic")
+    if str(file) == "-" and not raw:
+        raise UserError("- reads a raw PCM stream from standard input: add --raw")
+    check_speaker_file(speaker)
     single = file is not None and not raw
     # One recording is too little to adapt on.
     if speaker is not None and not adapt:
@@ -174,6 +181,7 @@ def enroll_speaker(
             f"{speaker} exists: enrolment makes a new profile (give another --speaker file, "
             "or delete it)"
         )
+    check_output_file(speaker, "--speaker")
     recognizer = make_recognizer(vocabulary, adapt=True, speaker=speaker)
     if enroll_from is not None:
         files = phrase_files(enroll_from, recognizer.vocabulary.phrases)
@@ -184,11 +192,12 @@ def enroll_speaker(
 
         report = enroll_recordings(recognizer, pairs, progress)
     else:
-        from teachrl.speech.microphone import microphone_chunks, segment_utterances
+        from teachrl.speech.microphone import microphone_chunks, opened, segment_utterances
 
         if rate not in (8000, 16000, 32000, 48000):
             raise UserError(f"--rate {rate}: the microphone is read at 8, 16, 32 or 48 kHz")
-        utterances = segment_utterances(microphone_chunks(rate), rate)
+        # The microphone is opened before the first prompt, so a missing one says so at once.
+        utterances = segment_utterances(opened(microphone_chunks(rate)), rate)
         typer.echo(f"Say each phrase when it is shown ({repeat} time(s) each); Ctrl-C stops.")
 
         def prompt(phrase: str) -> None:

@@ -15,7 +15,12 @@ from rich.console import Console
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
-from teachrl.cli.validate import check_output_dir, check_output_file, require_terminal
+from teachrl.cli.validate import (
+    check_output_dir,
+    check_output_file,
+    check_speaker_file,
+    require_terminal,
+)
 from teachrl.errors import UserError
 from teachrl.session.panels import summary
 from teachrl.session.recording import RecordConfig, record_demonstrations
@@ -87,11 +92,8 @@ def teach_command(
         if policy is not None:
             raise UserError("--resume starts from --out: drop --policy")
         policy = out
-    require_terminal("teach")
-    if enroll:  # as `teachrl hear --enroll --speaker FILE`, then teach adapted to it
-        from teachrl.cli.hearing import enroll_speaker
-
-        enroll_speaker(vocabulary, speaker if voice else None)
+    if not enroll:  # enrolment makes the file, and checks its place itself
+        check_speaker_file(speaker)
     config = TeachConfig(
         task=task,
         task_options=task_options(task, rooms),
@@ -109,7 +111,12 @@ def teach_command(
         steps=steps,
         seed=seed,
         ask_timeout=ask_timeout,
-    )
+    )  # checks the values first: a wrong --speed is said before a missing terminal
+    require_terminal("teach")
+    if enroll:  # as `teachrl hear --enroll --speaker FILE`, then teach adapted to it
+        from teachrl.cli.hearing import enroll_speaker
+
+        enroll_speaker(vocabulary, speaker if voice else None)
     result = teach(config)
     if result.interrupted:
         kept = (

@@ -132,6 +132,21 @@ def check_output_file(path: Path | None, flag: str = "--out") -> None:
     probe_directory(target.parent, f"{flag} {path}")
 
 
+def check_speaker_file(path: Path | None, flag: str = "--speaker") -> None:
+    """Refuse, before any work, a speaker profile that could not be read now or written later:
+    a directory, a file that is no profile, a place that cannot be written.
+
+    Raises:
+        UserError: naming the path and what to give instead.
+    """
+    if path is None:
+        return
+    from teachrl.storage.speakers import load_speaker
+
+    check_output_file(path, flag)
+    load_speaker(path)
+
+
 def probe_directory(directory: Path, what: str) -> None:
     """Make ``directory`` (the output goes there anyway) and write and remove a scratch file in
     it: the one test of writability that a root user, a read-only mount or ``/proc`` cannot

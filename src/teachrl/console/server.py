@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import errno
 import socket
 import threading
 import time as wallclock
@@ -99,6 +100,7 @@ class ConsoleServer:
         Raises:
             UserError: the robot could not start, or the port is taken.
         """
+        check_address(self.serve_config.host, self.port)
         self.worker.start()
         self._thread = threading.Thread(target=self._server.run, name="uvicorn", daemon=True)
         self._thread.start()
@@ -126,6 +128,37 @@ class ConsoleServer:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def check_address(host: str, port: int) -> None:
+    """Bind ``host:port`` once and let go, so that a wrong host or a taken port is one line
+    that names it, before the robot starts (uvicorn would log its own error and exit).
+
+    Raises:
+        UserError: the host is not an address of this machine, or the port is taken.
+    """
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(
+            host or None, port, type=socket.SOCK_STREAM
+        )[0]
+    except (socket.gaierror, UnicodeError):
+        raise UserError(
+            f"--host {host}: not a host name or address; give one of this machine's "
+            "(127.0.0.1: this machine only, 0.0.0.0: every interface)"
+        ) from None
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds
+        try:
+            probe.bind(address)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise UserError(
+                    f"cannot serve on {host}:{port}: the port is in use; choose another --port"
+                ) from None
+            raise UserError(
+                f"cannot serve on {host}:{port} ({exc.strerror or exc}); give another --host "
+                "or --port"
+            ) from None
 
 
 def _free_port(host: str) -> int:

@@ -62,8 +62,12 @@ def read_wav(path: str | Path) -> Audio:
             (the message names the file).
     """
     p = Path(path)
+    if p.is_dir():
+        raise UserError(f"{p} is a directory; give a WAV file")
     if not p.is_file():
         raise UserError(f"audio file not found: {p}")
+    if p.stat().st_size == 0:
+        raise UserError(f"{p} is empty (0 bytes); record it again, or give another WAV file")
     try:
         with wave.open(str(p), "rb") as w:
             channels, width, rate = w.getnchannels(), w.getsampwidth(), w.getframerate()
@@ -79,13 +83,16 @@ def read_wav(path: str | Path) -> Audio:
                 f"sox '{p}' -b 16 out.wav"
             ) from None
         channels, width, rate, raw = parsed
-    except EOFError as exc:
+    except EOFError:  # the wave module's EOFError has no message
         raise UserError(
-            f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. sox '{p}' -b 16 out.wav"
+            f"{p} is not a readable PCM WAV file (it ends inside its header); convert it, e.g. "
+            f"sox '{p}' -b 16 out.wav"
         ) from None
     if rate <= 0 or channels <= 0:
         raise UserError(f"{p}: WAV header has rate {rate} and {channels} channels")
     frames = _decode_frames(raw[: len(raw) - len(raw) % (width * channels)], width, channels)
+    if len(frames) == 0:
+        raise UserError(f"{p} holds no audio (0 samples); record it again, or give another file")
     return Audio(frames.mean(axis=1).astype(np.float32), rate)
 
 

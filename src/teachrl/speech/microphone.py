@@ -7,6 +7,7 @@ be driven by a file or a test generator exactly as by a microphone.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import shutil
 import subprocess
@@ -16,6 +17,11 @@ from typing import IO
 from teachrl.errors import MissingExtraError, UserError, require
 from teachrl.speech.audio import MODEL_RATE
 
+#: What to do when no microphone opens (the end of the one-line error).
+NO_MICROPHONE = (
+    "connect a microphone (or set AUDIODEV to one), or give a recording instead: "
+    "teachrl hear FILE.wav"
+)
 #: Bytes per chunk read from the microphone (0.1 s of 16-bit audio at 16 kHz).
 CHUNK_BYTES = 3200
 
@@ -33,7 +39,7 @@ def _sounddevice_chunks(rate: int) -> Iterator[bytes]:
             )
             stream.start()
     except Exception as exc:  # PortAudioError has no stable import path
-        raise UserError(f"cannot open the microphone: {exc}") from None
+        raise UserError(f"cannot open the microphone: {exc}; {NO_MICROPHONE}") from None
     try:
         while True:
             data, _overflowed = stream.read(CHUNK_BYTES // 2)
@@ -51,12 +57,25 @@ def _sox_chunks(rate: int) -> Iterator[bytes]:
         first = proc.stdout.read(CHUNK_BYTES)
         if not first:
             err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-            raise UserError(f"cannot open the microphone with sox rec: {audio_error(err)}")
+            raise UserError(
+                f"cannot open the microphone with sox rec: {audio_error(err)}; {NO_MICROPHONE}"
+            )
         yield first
         yield from read_chunks(proc.stdout)
     finally:
         proc.terminate()
         proc.wait(timeout=2)
+
+
+def opened(chunks: Iterator[bytes]) -> Iterator[bytes]:
+    """``chunks`` with its first chunk read now: a microphone that cannot open says so here,
+    not after the prompt that asks the person to speak.
+
+    Raises:
+        UserError: the microphone did not open.
+    """
+    first = next(chunks, b"")
+    return itertools.chain([first] if first else [], chunks)
 
 
 def audio_error(stderr: str) -> str:
