@@ -15,10 +15,10 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.output import table_console
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
 from teachrl.cli.validate import check_output_dir
 from teachrl.core.demonstrations import Trace, tried_episode
@@ -136,7 +136,7 @@ def show_command(
         raise UserError(f"{path} holds {stored} demonstrations, not {task}: drop --task")
     task_obj = get_task(task or stored or "pickplace")
     traces = load_demonstrations(path, task_obj.name)
-    Console().print(demonstration_table(traces, task_obj, str(path)))
+    table_console().print(demonstration_table(traces, task_obj, str(path)))
     if rules:
         for n, trace in enumerate(traces):
             typer.echo(f"\ndemonstration {n}:")

@@ -17,6 +17,8 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.output import table_console
+from teachrl.cli.progress import progress_bar
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import parse_options
 from teachrl.errors import UserError
@@ -51,36 +53,16 @@ def make_paper_config(**fields: Any) -> PaperConfig:
 
 def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult:
     """:func:`run_experiment` with a rich progress bar over repetitions on ``console``."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
     prepare(config)  # a user's mistake is one line, not a line under a half-drawn bar
     total = len(config.conditions) * config.reps
-    progress = Progress(
-        TextColumn("[bold]repetitions"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        transient=True,
-    )
-    with progress:
-        task_id = progress.add_task("repetitions", total=total, info="")
+    with progress_bar(console, total, "repetitions", remaining=True) as update:
 
         def on_repetition(record: RepetitionRecord, done: int, _total: int) -> None:
             info = (
                 f"{record.condition} #{record.rep}: "
                 f"test {record.test.success:.0%}, {record.wall_time:.0f} s"
             )
-            progress.update(task_id, completed=done, info=info)
+            update(info, done)
 
         return run_experiment(config, on_repetition=on_repetition)
 
@@ -224,7 +206,7 @@ def paper_command(
         workers=workers,
     )
     result = run_with_progress(config, Console(stderr=True))
-    Console().print(results_table(result.results))
+    table_console().print(results_table(result.results))
     typer.echo(
         f"{result.ran} repetitions run, {len(result.records) - result.ran} resumed; "
         f"report in {config.out / 'report.md'}"
@@ -272,22 +254,10 @@ def peers_command(
         config = peers.PeersConfig(**fields)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    progress = Progress(
-        TextColumn("[bold]methods"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        console=Console(stderr=True),
-        transient=True,
-    )
-    with progress:
-        task_id = progress.add_task("methods", total=None, info="")
+    with progress_bar(Console(stderr=True), None, "methods") as update:
 
         def on_job(done: int, total: int, method: str, rep: int) -> None:
-            progress.update(task_id, completed=done, total=total, info=f"{method} #{rep} done")
+            update(f"{method} #{rep} done", done, total)
 
         results = peers.run_peers(config, on_job)
     typer.echo(peers.table_md(results))
@@ -306,7 +276,7 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
     """
     from teachrl.experiments.paper import PaperConfig
 
-    console = console or Console()
+    console = console or table_console()
     if config is None:
         config = PaperConfig(out=default_out("run"), env="fetch", reps=3, episodes=80)
     result = run_with_progress(config, Console(stderr=True))

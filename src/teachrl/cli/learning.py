@@ -11,17 +11,17 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections import deque
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.output import table_console
+from teachrl.cli.progress import progress_bar
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import check_output_file, parse_options, require_terminal
 from teachrl.core.rq import RQConfig, RQLearner
@@ -54,27 +54,6 @@ class MovingSuccess:
     def rate(self) -> float:
         """The current rate (0 before any episode)."""
         return moving_success(list(self._recent), self.window)[-1] if self._recent else 0.0
-
-
-@contextmanager
-def progress_bar(console: Console, total: int, label: str) -> Iterator[Callable[[str], None]]:
-    """A rich progress bar of ``total`` steps; yields ``advance(info)``."""
-    progress = Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    )
-    with progress:
-        task_id = progress.add_task(label, total=total, info="")
-
-        def advance(info: str) -> None:
-            progress.update(task_id, advance=1, info=info)
-
-        yield advance
 
 
 def open_recorder(record: bool, store: Path | None, meta: dict[str, Any]) -> Any | None:
@@ -381,7 +360,7 @@ def learn_command(
             raise UserError(f"{exc}; {kept}") from None
         typer.secho(f"interrupted: {kept}", err=True, fg="yellow")
         raise typer.Exit(130) from None
-    Console().print(summary_table(result))
+    table_console().print(summary_table(result))
     meta = policy_meta(config, result)
     meta.update(episodes_done=config.episodes, complete=True)
     path = save_policy(out, result.learner.table, result.task, meta)
@@ -462,6 +441,6 @@ def evaluate_command(
     if as_json:
         typer.echo(json.dumps(evaluation.to_dict()))
         return
-    Console().print(evaluation_table(evaluation, f"{policy.name} on {env}"))
+    table_console().print(evaluation_table(evaluation, f"{policy.name} on {env}"))
     if video is not None:
         typer.echo(f"video saved to {video}")

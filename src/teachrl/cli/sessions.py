@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.output import table_console
 from teachrl.storage.sessions import default_store, list_sessions, load_session
 
 sessions_app = typer.Typer(
@@ -123,7 +123,7 @@ def list_command(store: StoreOption = None, as_json: JsonOption = False) -> None
     if as_json:
         typer.echo(json.dumps(rows, indent=1))
         return
-    Console().print(sessions_table(rows, str(store or default_store())))
+    table_console().print(sessions_table(rows, str(store or default_store())))
 
 
 @sessions_app.command("show")
@@ -138,6 +138,6 @@ def show_command(
     if as_json:
         typer.echo(json.dumps(session, indent=1, default=str))
         return
-    console = Console()
+    console = table_console()
     for table in session_tables(session):
         console.print(table)

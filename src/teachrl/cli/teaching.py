@@ -10,10 +10,10 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 
 from teachrl.cli import app, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.cli.output import table_console
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import (
     check_output_dir,
@@ -126,7 +126,7 @@ def teach_command(
             else "no policy saved (give --out to keep one)"
         )
         typer.secho(f"interrupted: {kept}", err=True, fg="yellow")
-    console = Console()
+    console = table_console()
     console.print(summary(result.episodes))
     if result.session_id is not None:
         typer.echo(f"session {result.session_id} recorded")
