@@ -222,6 +222,50 @@ def test_asking_builds_a_new_raction_from_the_answer() -> None:
     assert s.report().interventions["asked"] >= 1
 
 
+def test_feedback_given_while_the_robot_waits_judges_the_steps_before_the_question() -> None:
+    class Holding(Scripted):
+        """Like a person at the keys: "good" typed while the robot waits is held for a poll."""
+
+        holds_while_asking = True
+
+        def __init__(self) -> None:
+            super().__init__(answer=UP)
+            self.held: list[FeedbackEvent] = []
+
+        def poll(self, view: StepView) -> list[FeedbackEvent]:
+            held, self.held = self.held, []
+            return held + super().poll(view)
+
+        def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
+            if view.step > 0:
+                self.held.append(FeedbackEvent(view.time, "good", VOCAB.lookup("good"), "keys"))
+            return super().ask(view, options)
+
+    teacher = Holding()
+    s = session(teacher, RQLearner(RQConfig()))  # knows nothing: asks in every new r-state
+    reports: list[StepReport] = []
+    s.on_step = reports.append
+    s.begin(seed=6)
+    while len(teacher.asked) < 3 and not s.done:
+        s.step()
+    taken = [i for i, r in enumerate(reports) if r.how == "feedback"]
+    assert taken, "the held 'good' was taken during the step that asked"
+    first = reports[taken[0]]
+    assert first.credits and first.credits[0].changes  # the steps before the question
+    assert reports[taken[0] + 1].how == "asked"  # before the answer's own step
+
+
+def test_a_qualifier_before_the_first_step_adds_no_reward() -> None:
+    s = session(Scripted({0: ["excellent"]}))
+    s.begin(seed=8)
+    first = s.step()
+    assert first.events and first.credits and not first.credits[0].changes
+    assert first.reward_user == 0.0
+    run_until(s, 500)
+    report = s.report()
+    assert report.reward == pytest.approx(report.task_reward)
+
+
 def test_the_teacher_sees_the_raction_it_judges() -> None:
     teacher = Scripted()
     s = session(teacher)

@@ -77,7 +77,7 @@ def session_tables(session: dict[str, Any]) -> list[Table]:
     for e in session["episodes"]:
         kinds = ", ".join(f"{k} {v}" for k, v in sorted(e["interventions"].items())) or "-"
         episodes.add_row(
-            str(e["episode"]),
+            str(e["episode"] + 1),  # from 1, as teach and the console number them
             e["outcome"] + (" (stopped)" if e["stopped"] else ""),
             str(e["steps"]),
             f"{e['robot_time']:.2f}",
@@ -103,7 +103,7 @@ def session_tables(session: dict[str, Any]) -> list[Table]:
             for c in v["credits"]
         )
         events.add_row(
-            str(v["episode"]),
+            str(v["episode"] + 1),
             str(v["step"]),
             f"{v['time']:.2f}",
             v["text"],
@@ -133,7 +133,10 @@ def show_command(
     store: StoreOption = None,
     as_json: JsonOption = False,
 ) -> None:
-    """Show one session: its episodes and every feedback event with its credit."""
+    """Show one session: its episodes and every feedback event with its credit.
+
+    Episodes are numbered from 1, as teach shows them (--json keeps the stored index, from 0).
+    """
     session = load_session(session_id, store)
     if as_json:
         typer.echo(json.dumps(session, indent=1, default=str))

@@ -359,7 +359,7 @@ class TeachingSession:
             self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
             if event.meaning is not None and self.learn:
                 credits.append(self._credit(event))
-                user_reward += credits[-1].reward
+                user_reward += credited(credits[-1])
         self._ep.reward += user_reward
         s = self._ep.rstate
         return self._emit(
@@ -421,7 +421,7 @@ class TeachingSession:
             elif meaning.kind is MeaningKind.QUALIFIER and self.learn:
                 credit = self._credit(event)
                 credits.append(credit)
-                user_reward += credit.reward
+                user_reward += credited(credit)
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
                 if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
                     self._ep.counts["refused"] += 1
@@ -641,6 +641,8 @@ class TeachingSession:
             float(latency) if latency is not None else wallclock.perf_counter() - asked_at,
             "answer",
         )
+        if getattr(self.teacher, "holds_while_asking", False):
+            self.feedback()  # what the person said while the robot waited judges what it did
         if atom is None:
             return None
         action = self._raction(atom, s)
@@ -768,6 +770,12 @@ class WallPacer:
         wait = self.delay(session)
         if wait > 0:
             wallclock.sleep(wait)
+
+
+def credited(credit: Credit) -> float:
+    """The user reward a qualifier gave the episode: its reward when it reached a step, none
+    when nothing was there to credit (said before the episode's first step)."""
+    return credit.reward if credit.changes else 0.0
 
 
 def _control_period(env: gym.Env[Any, Any]) -> float:

@@ -80,6 +80,7 @@ class ConsoleTeacher(BaseFeedbackSource):
     """
 
     name = "console"
+    holds_while_asking = True
 
     def __init__(
         self,

@@ -121,6 +121,7 @@ class KeyboardTeacher(BaseFeedbackSource):
     """
 
     name = "keyboard"
+    holds_while_asking = True
 
     def __init__(
         self,

@@ -88,7 +88,12 @@ class FeedbackSource(Protocol):
 
         The robot stands still until it returns: the loop counts the wall time of the call as
         robot time spent waiting, unless the source sets ``last_latency`` (seconds) after
-        answering, as a simulated person does."""
+        answering, as a simulated person does.
+
+        A source whose person may give other feedback while the robot waits (a "good" typed
+        before the answer) keeps it for the next poll and sets ``holds_while_asking``: the loop
+        then polls at once after the answer, so the feedback judges the steps before the
+        question, in this episode, even when the answer ends it."""
         ...
 
 
@@ -96,6 +101,8 @@ class BaseFeedbackSource:
     """Convenience base: context manager, no-op open/close, never answers when asked."""
 
     name = "base"
+    holds_while_asking = False
+    """Feedback given during :meth:`ask` is kept for the next poll (see the protocol)."""
 
     def open(self) -> None:
         return None
