@@ -90,7 +90,7 @@ def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Pat
     terminal.keys("/blorp", "Enter")
     terminal.wait_for("'blorp' is not in the vocabulary")
     terminal.keys("d")
-    screen = terminal.wait_for("heard 'd (right)' -> command move(right)")
+    screen = terminal.wait_for("'d (right)' -> command move(right)")
     assert "r-action move(right)  (asked)" in terminal.wait_for("(asked)")
     assert "keys:" in screen and "w forward" in screen
     # Answer every further question with "down" until the episode is over and saved.

@@ -24,7 +24,47 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"teachrl {version('teachrl')}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main_options(
+    _version_flag: bool = typer.Option(
+        False,
+        "--version",
+        help="Print teachrl's version and exit.",
+        callback=_version,
+        is_eager=True,
+    ),
+) -> None:
+    """Teach a robot a task: demonstrate, learn with rQ-learning, correct it live."""
+
+
+def _flags_take_no_value() -> None:
+    """Show flags as flags in the help: typer 0.29 gives every one a ``<bool>`` type column
+    (``--json <bool>``), which reads as if it took a value; ``--json yes`` is refused."""
+    from typer.core import TyperOption
+
+    shown = getattr(TyperOption, "display_type_rich", None)
+    if shown is None:  # another typer: nothing to mend
+        return
+
+    def display_type_rich(self: Any, ctx: Any) -> str | None:
+        return None if getattr(self, "is_flag", False) else shown(self, ctx)
+
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_flags_take_no_value()
 
 F = TypeVar("F", bound=Callable[..., Any])
 

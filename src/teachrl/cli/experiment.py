@@ -96,10 +96,13 @@ def results_table(results: dict[str, Any]) -> Table:
     s = results.get("speedup") or {}
     if s:
         task = get_task(results["config"].get("task", "pickplace"))
+        paper = task.paper_figures
         table.caption = (
-            f"RL / HD + S + RL + FB robot time: {ratio_text(s['robot_time'])} ({s['bound']}); "
-            f"Table 2 totals {ratio_text(s['table2_total'])}"
-            + (f"; paper x{s['paper_rl']:.2f}" if task.paper_figures else "")
+            f"RL / HD + S + RL + FB robot time: {ratio_text(s['robot_time'])}"
+            + (f" (paper x{s['paper_rl']:.2f}, on its RL time)" if paper else "")
+            + f"; Table 2 totals {ratio_text(s['table2_total'])}"
+            + (f" (paper x{s['paper_total']:.2f})" if paper else "")
+            + f"; {s['bound']}"
         )
     return table
 
@@ -179,7 +182,8 @@ def paper_command(
         list[str] | None, typer.Option(help="A simulated-teacher setting, key=value (repeatable).")
     ] = None,
 ) -> None:
-    """The paper's four conditions, repeated; writes Figure 5, Table 2, tests and results.json."""
+    """The paper's four conditions and RL + FB (--conditions), repeated; writes Figure 5,
+    Table 2, tests and results.json."""
     _, env = task_and_env(task, env, rooms, robot=True)
     config = make_paper_config(
         out=out or default_out(),

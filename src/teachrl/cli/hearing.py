@@ -45,14 +45,16 @@ def hear(
         Path | None, typer.Option(help="Vocabulary TOML file (default: the paper's).")
     ] = None,
     min_confidence: Annotated[
-        float | None, typer.Option(help="Reject results below this confidence (0..1).")
+        float | None,
+        typer.Option(help="Reject results below this confidence (0..1; default 0.5)."),
     ] = None,
     phrase_confidence: Annotated[
         float | None,
         typer.Option(
             help="Stricter on stray words: a short utterance heard as a phrase that the "
             "keyword classifier does not know (a qualifier, a control) needs this confidence "
-            "(0..1; 0.7 rejects more stray words, and some qualifiers; docs/voice.md)."
+            "(0..1; default 0: off; 0.7 rejects more stray words, and some qualifiers; "
+            "docs/voice.md)."
         ),
     ] = None,
     adapt: Annotated[
@@ -92,8 +94,8 @@ def hear(
     """Print what was heard and what it means (reward, command or control).
 
     A WAV FILE gives one result (one per utterance, with its start, when it is longer than 5 s);
-    ``--raw FILE|-`` and ``--mic`` cut a stream into utterances with pocketsphinx's Endpointer
-    and print a result as each one ends.
+    --raw FILE (or --raw - for standard input) and --mic cut a stream into utterances with
+    pocketsphinx's Endpointer and print a result as each one ends.
     """
     from teachrl.speech.audio import read_wav
     from teachrl.speech.recognizer import LONG_RECORDING, describe, make_recognizer, to_json

@@ -282,7 +282,10 @@ def learn_command(
         Path | None, typer.Option(help="A demonstration dataset or motion-capture CSV.")
     ] = None,
     teacher: Annotated[
-        str | None, typer.Option(help="Teacher for feedback (default: simulated).")
+        str | None,
+        typer.Option(
+            help="Teacher for feedback: simulated, keyboard or console (default: simulated)."
+        ),
     ] = None,
     teacher_option: Annotated[
         list[str] | None, typer.Option(help="A teacher setting, key=value (repeatable).")

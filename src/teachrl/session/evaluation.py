@@ -72,14 +72,15 @@ class Evaluation:
     reports: list[EpisodeReport]
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object ``teachrl evaluate --json`` prints."""
+        """The JSON object ``teachrl evaluate --json`` prints (rates and means to 6 decimals:
+        1.76, not 1.7599999999999998)."""
         return {
             "episodes": self.episodes,
-            "success": self.success,
-            "incomplete": self.incomplete,
-            "failed": self.failed,
-            "mean_steps": self.mean_steps,
-            "mean_robot_time": self.mean_robot_time,
+            "success": round(self.success, 6),
+            "incomplete": round(self.incomplete, 6),
+            "failed": round(self.failed, 6),
+            "mean_steps": round(self.mean_steps, 6),
+            "mean_robot_time": round(self.mean_robot_time, 6),
         }
 
 

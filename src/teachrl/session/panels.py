@@ -28,15 +28,23 @@ def key_help(vocabulary: Vocabulary) -> str:
     return "  ".join(f"{m.key} {m.phrase}" for m in vocabulary if m.key is not None)
 
 
+def said(event: FeedbackEvent) -> str:
+    """What the person gave, as they gave it: a key with its phrase (``d (right)``)."""
+    if (
+        event.meaning is not None
+        and event.extra.get("input") == "key"
+        and event.meaning.phrase != event.text
+    ):
+        return f"{event.text} ({event.meaning.phrase})"
+    return event.text
+
+
 def describe_event(event: FeedbackEvent) -> Text:
-    """How the live view shows a feedback event."""
+    """How the live view shows a feedback event (in its "heard" row)."""
     if event.meaning is None:
         return Text(f"'{event.text}' is not in the vocabulary", style="red")
     style = {"qualifier": "cyan", "command": "green", "control": "magenta"}[event.meaning.kind]
-    said = event.text
-    if event.extra.get("input") == "key" and event.meaning.phrase != event.text:
-        said = f"{event.text} ({event.meaning.phrase})"
-    return Text(f"heard '{said}' -> {event.meaning.describe()}", style=style)
+    return Text(f"'{said(event)}' -> {event.meaning.describe()}", style=style)
 
 
 class TeachView:
@@ -70,8 +78,12 @@ class TeachView:
         self.total += report.reward_task + report.reward_user
         self.frame_text = self.task.describe(session.frame)
         for event in report.refused:
+            command = event.meaning.command if event.meaning is not None else None
             self.heard.appendleft(
-                Text(f"'{event.text}' cannot apply here: not done", style="yellow")
+                Text(
+                    f"'{said(event)}' refused: {command} cannot apply in this r-state",
+                    style="yellow",
+                )
             )
 
     def on_heard(self, event: FeedbackEvent) -> None:
@@ -86,7 +98,7 @@ class TeachView:
             return
         meaning = heard.meaning.describe() if heard.meaning is not None else "not in the vocabulary"
         self.heard.appendleft(
-            Text(f"heard '{heard.text}' -> {meaning}  ({heard.confidence:.0%} sure)", style="cyan")
+            Text(f"'{heard.text}' -> {meaning}  ({heard.confidence:.0%} sure)", style="cyan")
         )
 
     def __rich__(self) -> Panel:
