@@ -264,6 +264,11 @@ CASES: list[Case] = [
         "finite",
     ),
     (
+        "store where no file can be made",
+        lambda w, t: ["learn", "--out", f"{t}/p.json", "--store", "/proc/teachrl.sqlite"],
+        "cannot open or create a session database there",
+    ),
+    (
         "vocabulary command no r-action of the task",
         lambda w, t: [
             "learn",

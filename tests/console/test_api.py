@@ -235,3 +235,11 @@ def test_the_command_refuses_bad_flags_in_one_line(tmp_path: Path) -> None:
         assert result.exit_code == 2, flags
         assert said in result.output and result.output.count("\n") == 1, result.output
     taken.close()
+
+
+def test_a_console_without_a_record_writes_none(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path, record=False) as server:
+        assert server.worker.session_id is None
+        token = {"Authorization": f"Bearer {server.token}"}
+        assert httpx.get(kit.base_url(server) + "/api/state", headers=token).status_code == 200
+    assert not (tmp_path / "sessions.sqlite").exists()

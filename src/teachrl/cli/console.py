@@ -64,6 +64,9 @@ def console_command(
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
     ] = None,
+    no_record: Annotated[
+        bool, typer.Option("--no-record", help="Do not record the session.")
+    ] = False,
     speed: Annotated[
         float, typer.Option(help="The robot clock's speed (the teaching speed).")
     ] = TEACHING_SPEED,
@@ -90,6 +93,7 @@ def console_command(
         demos_from=demos_from,
         vocabulary=vocabulary,
         store=store,
+        record=not no_record,
         speed=speed,
         seed=seed,
         ask_timeout=ask_timeout,

@@ -75,6 +75,8 @@ class ConsoleConfig:
     """Vocabulary file (default: the task's own, else the shipped English one)."""
     store: Path | None = None
     """Session records database (default: the user's data directory)."""
+    record: bool = True
+    """Record the session (in ``store``); False: keep no record."""
     speed: float = TEACHING_SPEED
     """The robot clock's speed (the teaching speed); the page changes it per episode."""
     seed: int = 0
@@ -440,7 +442,7 @@ class ConsoleWorker:
             if config.policy is None and len(self.learner.table) and self.task.practice_first:
                 # As in learn(): practice after the demonstrations, before the first episode.
                 practice(self.sim_session, self.task.practice_first)
-        if self._recorder_arg is None:
+        if self._recorder_arg is None and config.record:
             from teachrl.storage.sessions import SessionRecorder
 
             self.recorder = SessionRecorder(
@@ -455,7 +457,7 @@ class ConsoleWorker:
                     "demos": config.demos if config.policy is None else 0,
                 },
             )
-        elif self._recorder_arg is not False:
+        elif self._recorder_arg not in (None, False):
             self.recorder = self._recorder_arg
         self.session_id = getattr(self.recorder, "session_id", None)
         self.teacher.open()

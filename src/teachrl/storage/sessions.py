@@ -177,10 +177,18 @@ def connect(path: str | Path, create: bool = True) -> sqlite3.Connection:
             conn.execute("PRAGMA synchronous=NORMAL")
         else:
             conn.execute("SELECT 1 FROM sessions LIMIT 1")
+    except sqlite3.OperationalError as exc:
+        if "unable to open" in str(exc):  # a place sqlite cannot create or open a file in
+            raise UserError(
+                f"{path}: cannot open or create a session database there; give another --store"
+            ) from None
+        raise UserError(f"{path}: not a teachrl session database ({exc})") from None
     except sqlite3.DatabaseError as exc:
         raise UserError(f"{path}: not a teachrl session database ({exc})") from None
     except OSError as exc:
-        raise UserError(f"{path}: cannot open session records ({exc.strerror or exc})") from None
+        raise UserError(
+            f"{path}: cannot open session records ({exc.strerror or exc}); give another --store"
+        ) from None
     return conn
 
 
