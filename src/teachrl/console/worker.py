@@ -19,7 +19,6 @@ record before the page is told it was applied.
 from __future__ import annotations
 
 import concurrent.futures
-import dataclasses
 import queue
 import threading
 import time as wallclock
@@ -672,17 +671,16 @@ class ConsoleWorker:
         }
         applied = event_outcomes(report, self.session.learn if self.session else True)
         given = self.teacher.last_answer if report.how == "asked" else None
-        recorded = report
+        answer = None
         if given is not None:  # the answer is feedback too: into the record with the step's
             answer = FeedbackEvent(
                 report.time,
                 given.text,
                 given.meaning,
                 self.teacher.name,
-                extra={"input": given.how, "console_id": given.id, "answer": True},
+                extra={"input": given.how, "console_id": given.id},
             )
-            recorded = dataclasses.replace(report, events=[*report.events, answer])
-        self._record(recorded)
+        self._record(report.with_answer(answer))
         self._publish({"type": "step", **self.last_step})
         for entry in applied:
             self._publish({"type": "applied", **entry})

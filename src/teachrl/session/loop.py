@@ -18,6 +18,7 @@ Each step (Algorithm 2 with the paper's section 3.3):
 
 from __future__ import annotations
 
+import dataclasses
 import time as wallclock
 from collections import Counter
 from collections.abc import Callable
@@ -120,6 +121,14 @@ class StepReport:
     out_of_bounds: bool = False
     refused: list[FeedbackEvent] = field(default_factory=list)
     """Commands among ``events`` that could not apply in ``rstate`` and were not executed."""
+
+    def with_answer(self, answer: FeedbackEvent | None) -> StepReport:
+        """This report with the person's answer to the robot's question among its events, for
+        the session record (the loop counts an answer as ``asked``, not as a command)."""
+        if answer is None or self.how != "asked":
+            return self
+        marked = dataclasses.replace(answer, extra={**answer.extra, "answer": True})
+        return dataclasses.replace(self, events=[*self.events, marked])
 
 
 @dataclass

@@ -26,7 +26,7 @@ from rich.live import Live
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import Atom
 from teachrl.core.rq import RQConfig
-from teachrl.core.vocabulary import Vocabulary
+from teachrl.core.vocabulary import MeaningKind, Vocabulary
 from teachrl.errors import UserError
 from teachrl.session.loop import (
     EpisodeReport,
@@ -115,16 +115,41 @@ class TeachResult:
 
 
 class _Watched(BaseFeedbackSource):
-    """A teacher wrapper that tells the view when the robot is asking (any teacher may answer)."""
+    """A teacher wrapper that tells the view when the robot is asking (any teacher may answer).
+
+    With more than one source (the microphone and the keys), a question is answered by
+    whichever first gives a command the robot may take: both are polled until then (or until
+    ``ask_timeout``), and what else they give meanwhile is held for the loop's next poll.
+    """
 
     name = "terminal"
 
-    def __init__(self, inner: FeedbackSource, view: TeachView, refresh: Callable[[], None]) -> None:
+    def __init__(
+        self,
+        inner: FeedbackSource,
+        view: TeachView,
+        refresh: Callable[[], None],
+        ask_timeout: float | None = None,
+    ) -> None:
         self.inner = inner
         self.view = view
         self.refresh = refresh
+        self.ask_timeout = ask_timeout
         self.extra: list[FeedbackSource] = []
         """More sources polled along with ``inner`` (the keyboard, beside the microphone)."""
+        self._held: list[FeedbackEvent] = []
+        self._answer: FeedbackEvent | None = None
+
+    @property
+    def holds_while_asking(self) -> bool:  # type: ignore[override]
+        """Whether feedback given during a question is held for the next poll (see the
+        protocol): always with several sources, else as the source beneath does."""
+        return bool(self.extra) or bool(getattr(self.inner, "holds_while_asking", False))
+
+    @property
+    def last_answer(self) -> FeedbackEvent | None:
+        """The event that answered the last question (None: none did, or it is not known)."""
+        return self._answer
 
     def open(self) -> None:
         self.inner.open()
@@ -137,7 +162,8 @@ class _Watched(BaseFeedbackSource):
         self.inner.close()
 
     def poll(self, view: StepView) -> list[FeedbackEvent]:
-        events = list(self.inner.poll(view))
+        events, self._held = self._held, []
+        events.extend(self.inner.poll(view))
         for s in self.extra:
             events.extend(s.poll(view))
         return events
@@ -145,10 +171,35 @@ class _Watched(BaseFeedbackSource):
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
         self.view.asking = True
         self.refresh()
+        self._answer = None
         try:
-            return self.inner.ask(view, options)
+            if not self.extra:
+                answer = self.inner.ask(view, options)
+                given = getattr(self.inner, "last_answer", None)
+                self._answer = given if isinstance(given, FeedbackEvent) else None
+                return answer
+            return self._ask_every_source(view, options)
         finally:
             self.view.asking = False
+
+    def _ask_every_source(self, view: StepView, options: list[Atom]) -> Atom | None:
+        deadline = None if self.ask_timeout is None else wallclock.monotonic() + self.ask_timeout
+        while deadline is None or wallclock.monotonic() < deadline:
+            events = [*self.inner.poll(view), *(e for s in self.extra for e in s.poll(view))]
+            for i, event in enumerate(events):
+                meaning = event.meaning
+                if meaning is None:
+                    continue
+                if meaning.kind is MeaningKind.COMMAND and meaning.command in options:
+                    self._held.extend(events[:i] + events[i + 1 :])
+                    self._answer = event
+                    return meaning.command
+                if meaning.kind is MeaningKind.CONTROL and meaning.control == "stop":
+                    self._held.extend(events)
+                    return None
+            self._held.extend(events)
+            wallclock.sleep(0.05)
+        return None
 
 
 def _speech_teacher(
@@ -201,7 +252,7 @@ def teach(
     if teacher is None:
         if config.voice:
             inner: FeedbackSource = _speech_teacher(vocabulary, view.on_recognition, config.speaker)
-            watched = _Watched(inner, view, live.refresh)
+            watched = _Watched(inner, view, live.refresh, config.ask_timeout)
             watched.extra.append(keyboard)
         else:
             watched = _Watched(keyboard, view, live.refresh)
@@ -234,7 +285,7 @@ def teach(
 
     def on_step(report: StepReport) -> None:
         if recorder is not None:
-            recorder.on_step(report)
+            recorder.on_step(report.with_answer(watched.last_answer))
         view.on_step(report, session)
 
     session = TeachingSession(task, env, learner, learn_rng, watched, loop, on_step=on_step)

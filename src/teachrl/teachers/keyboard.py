@@ -139,6 +139,8 @@ class KeyboardTeacher(BaseFeedbackSource):
         self.decoder = KeyDecoder(vocabulary)
         self._keys: queue.Queue[Keystroke] = queue.Queue()
         self._held: list[FeedbackEvent] = []
+        self.last_answer: FeedbackEvent | None = None
+        """The key or phrase that answered the last question (None: none did)."""
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._saved_tty: Any = None
@@ -254,6 +256,7 @@ class KeyboardTeacher(BaseFeedbackSource):
         """Wait for a command (a key or a typed phrase) saying what to do; None on timeout or
         "stop". Other feedback typed meanwhile is kept for the next poll."""
         self.asking = True
+        self.last_answer = None
         deadline = None if self.ask_timeout is None else wallclock.monotonic() + self.ask_timeout
         try:
             while True:
@@ -272,6 +275,7 @@ class KeyboardTeacher(BaseFeedbackSource):
                     self._held.append(event)  # recorded as "not in the vocabulary"
                     continue
                 if meaning.kind is MeaningKind.COMMAND and meaning.command in options:
+                    self.last_answer = event
                     return meaning.command
                 if meaning.kind is MeaningKind.CONTROL and meaning.control == "stop":
                     self._held.append(event)

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable
 
 from teachrl.core.vocabulary import Vocabulary
 from teachrl.speech.audio import MODEL_RATE
-from teachrl.speech.microphone import microphone_chunks, segment_utterances
+from teachrl.speech.microphone import microphone_chunks, opened, segment_utterances
 from teachrl.speech.recognizer import Recognition, Recognizer, RecognizerConfig
 from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, StepView
 
@@ -59,11 +59,8 @@ class SpeechTeacher(BaseFeedbackSource):
         """
         if self._thread is not None:
             return
-        chunks = self._source if self._source is not None else microphone_chunks(self._rate)
-        if self._source is None:
-            # Open the device now so a missing microphone is a one-line error for the caller.
-            first = next(iter(chunks), b"")  # type: ignore[call-overload]
-            chunks = _prepend(first, chunks)
+        # The microphone is opened now, so a missing one is a one-line error for the caller.
+        chunks = self._source if self._source is not None else opened(microphone_chunks(self._rate))
         self._stop.clear()
         self._thread = threading.Thread(target=self._listen, args=(chunks,), daemon=True)
         self._thread.start()
@@ -127,8 +124,3 @@ class SpeechTeacher(BaseFeedbackSource):
                 )
             )
         return events
-
-
-def _prepend(first: bytes, rest: Iterable[bytes]) -> Iterable[bytes]:
-    yield first
-    yield from rest

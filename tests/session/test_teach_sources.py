@@ -1,0 +1,66 @@
+"""teach with several sources (the microphone and the keys): either answers the robot."""
+
+from __future__ import annotations
+
+from teachrl.core.relational import Atom, RState
+from teachrl.session.loop import StepReport
+from teachrl.session.panels import TeachView
+from teachrl.session.terminal import _Watched
+from teachrl.storage.vocabulary import load_vocabulary
+from teachrl.tasks import get_task
+from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, StepView
+
+VOCAB = load_vocabulary()
+UP, LEFT = Atom("move", ("up",)), Atom("move", ("left",))
+
+
+class Saying(BaseFeedbackSource):
+    """Gives its phrases on its n-th poll (a microphone that hears them late, or keys)."""
+
+    def __init__(self, name: str, script: dict[int, list[str]]) -> None:
+        self.name, self.script, self.polls = name, script, 0
+
+    def poll(self, view: StepView) -> list[FeedbackEvent]:
+        self.polls += 1
+        return [
+            FeedbackEvent(view.time, p, VOCAB.lookup(p), self.name)
+            for p in self.script.get(self.polls, [])
+        ]
+
+
+def watched(*sources: BaseFeedbackSource, timeout: float | None = 5.0) -> _Watched:
+    task = get_task("pickplace")
+    w = _Watched(sources[0], TeachView(task, VOCAB, 1, lambda: None), lambda: None, timeout)
+    w.extra.extend(sources[1:])
+    return w
+
+
+VIEW = StepView(0, 3, 1.5, None, RState.of([]), None, 0.0)  # type: ignore[arg-type]
+
+
+def test_a_spoken_or_typed_command_answers_and_the_rest_is_held() -> None:
+    voice = Saying("speech", {2: ["good", "left"]})
+    keys = Saying("keyboard", {1: ["excellent"]})
+    w = watched(voice, keys)
+    assert w.holds_while_asking
+    assert w.ask(VIEW, [UP, LEFT]) == LEFT
+    assert w.last_answer is not None and w.last_answer.text == "left"
+    assert [e.text for e in w.poll(VIEW)] == ["excellent", "good"]  # then taken by the loop
+    report = StepReport(
+        0, 3, 1.5, RState.of([]), None, "asked", None, 0, 0, RState.of([]), False, False
+    )
+    recorded = report.with_answer(w.last_answer)
+    assert [e.text for e in recorded.events] == ["left"] and recorded.events[0].extra["answer"]
+    assert report.with_answer(None) is report
+
+
+def test_a_command_the_robot_may_not_take_is_no_answer_and_stop_ends_the_question() -> None:
+    w = watched(Saying("speech", {1: ["up"], 2: ["stop"]}), Saying("keyboard", {}))
+    assert w.ask(VIEW, [LEFT]) is None
+    assert w.last_answer is None
+    assert [e.text for e in w.poll(VIEW)] == ["up", "stop"]
+
+
+def test_no_answer_in_time_lets_the_robot_guess() -> None:
+    w = watched(Saying("speech", {}), Saying("keyboard", {}), timeout=0.2)
+    assert w.ask(VIEW, [UP]) is None
