@@ -22,3 +22,34 @@ def test_corridor_task_is_registered_and_learn_accepts_it() -> None:
     result = module.learn_by_name(episodes=10)
     assert isinstance(result.task, module.CorridorTask)
     assert len(result.episodes) == 10 and len(result.learner.table) > 0
+
+
+def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -> None:
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    shutil.copy(Path(__file__).parent.parent / "examples" / "corridor_task.py", tmp_path)
+    src = Path(__file__).parent.parent / "src"
+    env = {**os.environ, "PYTHONPATH": str(src), "TEACHRL_TASKS": "corridor_task:CorridorTask"}
+
+    def teachrl(*args: str, **extra: str) -> subprocess.CompletedProcess[str]:
+        command = [sys.executable, "-c", "from teachrl.cli import main; main()", *args]
+        return subprocess.run(
+            command, cwd=tmp_path, env={**env, **extra}, capture_output=True, text=True
+        )
+
+    learned = teachrl("learn", "--task", "corridor", "--condition", "rl", "--episodes", "30",
+                      "--out", "p.json", "--no-record")  # fmt: skip
+    assert learned.returncode == 0, learned.stderr
+    shown = teachrl("policy", "show", "p.json")  # the file names the task: found by name
+    assert shown.returncode == 0 and "task corridor" in shown.stdout, shown.stderr
+    # Without it, or with a module that is not there, one line says where to name it.
+    for extra in ({"TEACHRL_TASKS": ""}, {"TEACHRL_TASKS": "nowhere:Task"}):
+        refused = teachrl("policy", "show", "p.json", **extra)
+        assert refused.returncode == 2 and "TEACHRL_TASKS" in refused.stderr
+        assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+    demos = teachrl("demos", "make", "--task", "corridor", "--out", "d")
+    assert demos.returncode == 2 and "define demonstrate(env, count, rng)" in demos.stderr
+    assert "Traceback" not in demos.stderr

@@ -7,6 +7,11 @@ class UserError(Exception):
     """Bad input from the user (a file, a flag, a word, a device); the message says what to do."""
 
 
+class TaskLacks(UserError, NotImplementedError):
+    """A command needs something of a task that the task does not define (a user's task with
+    no expert, demonstrator or renderer); the message names the method to add."""
+
+
 class MissingExtraError(UserError):
     """An optional dependency is not installed."""
 

@@ -78,10 +78,14 @@ class FrameCodec:
 def frame_codec(task_name: str) -> FrameCodec:
     """The frame codec of ``task_name``: the task's own encoding of its frames."""
     from teachrl.tasks import get_task
+    from teachrl.tasks.base import STORE_FRAMES
 
     task = get_task(task_name)
     if not task.observation_size:
-        raise UserError(f"no demonstration format for task {task_name!r}: it cannot store frames")
+        raise UserError(
+            f"no demonstration format for task {task_name!r}: it cannot store frames; "
+            f"{STORE_FRAMES}"
+        )
     return FrameCodec(task.observation_size, task.encode_frame, task.decode_frame, task.action_size)
 
 

@@ -165,7 +165,7 @@ def load_policy_file(path: str | Path) -> tuple[Task, QTable, dict[str, Any]]:
     if name not in TASKS:
         raise UserError(
             f"{path}: a policy for task {name!r}, which this teachrl does not have "
-            f"(it has {', '.join(TASKS)})"
+            f"(it has {', '.join(TASKS)}); name the task's module in TEACHRL_TASKS=module:Factory"
         )
     task = get_task(str(name))
     table, meta = load_policy(path, task)

@@ -1,14 +1,27 @@
 """Tasks: environments, predicates, rewards, experts and demonstrators, one package per task.
 
 :data:`TASKS` is the one task registry: it maps a task's name to its factory. The shipped tasks
-are registered here; a user's task registers with :func:`register_task` (see
-``examples/corridor_task.py``) and is then found by :func:`get_task`, so ``learn()`` and every
-command accept it by name. :func:`make_env` builds one of a task's environments by name.
+are registered here. A user's task joins it in one of three ways, and is then found by
+:func:`get_task`, so ``learn()`` and every command accept it by name:
+
+- in Python, :func:`register_task` (``examples/corridor_task.py``), for that process;
+- for the ``teachrl`` command, the environment variable ``TEACHRL_TASKS``: ``module:Factory``
+  entries separated by commas (the factory's ``name`` names the task; ``name=module:Factory``
+  names it otherwise), importable from ``PYTHONPATH`` or the current directory. Every process
+  reads it, so worker processes and the policy files of the task find it too;
+- for an installed package, an entry point in the group ``teachrl.tasks``
+  (``[project.entry-points."teachrl.tasks"] wallreach = "mytask:WallReachTask"``).
+
+:func:`make_env` builds one of a task's environments by name.
 """
 
 from __future__ import annotations
 
+import importlib
+import os
+import sys
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from typing import Any
 
 import gymnasium as gym
@@ -44,16 +57,73 @@ def register_task(name: str, factory: Callable[..., Task]) -> None:
     TASKS[name] = factory
 
 
+ENV_VAR = "TEACHRL_TASKS"
+"""The environment variable that names users' tasks (``module:Factory,...``)."""
+ENTRY_POINTS = "teachrl.tasks"
+"""The entry-point group of installed packages' tasks."""
+PLUGIN_PROBLEMS: list[str] = []
+"""Why a task named in :data:`ENV_VAR` or by an entry point could not be loaded (said when a
+task is not found, rather than failing every command, ``--help`` included)."""
+
+
+def _import(spec: str) -> Callable[..., Task]:
+    """The factory ``module:attribute`` names; the current directory is searched as well."""
+    module_name, _, attribute = spec.partition(":")
+    if not module_name or not attribute:
+        raise ValueError(f"{spec!r} is not module:Factory")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError:
+        if os.getcwd() in sys.path:
+            raise
+        sys.path.append(os.getcwd())  # a console script's path lacks it
+        module = importlib.import_module(module_name)
+    factory: Callable[..., Task] = getattr(module, attribute)
+    return factory
+
+
+def _lazy(load: Callable[[], Callable[..., Task]]) -> Callable[..., Task]:
+    """A factory that imports the real one when a task is first built."""
+
+    def factory(**options: Any) -> Task:
+        return load()(**options)
+
+    return factory
+
+
+def _load_plugins() -> None:
+    for spec in filter(None, (s.strip() for s in os.environ.get(ENV_VAR, "").split(","))):
+        name, _, target = spec.rpartition("=") if "=" in spec else ("", "", spec)
+        try:
+            factory = _import(target)
+            TASKS[name or str(getattr(factory, "name", "") or target)] = factory
+        except Exception as exc:  # any import error of a user's module
+            PLUGIN_PROBLEMS.append(f"{ENV_VAR}: cannot load {target} ({exc})")
+    try:
+        found = list(entry_points(group=ENTRY_POINTS))
+    except Exception as exc:  # broken package metadata
+        PLUGIN_PROBLEMS.append(f"entry points {ENTRY_POINTS}: {exc}")
+        found = []
+    for point in found:
+        TASKS.setdefault(point.name, _lazy(point.load))
+
+
 def get_task(name: str, **options: Any) -> Task:
     """The task called ``name``, built with ``options`` (navigation: ``rooms``)."""
     try:
         factory = TASKS[name]
     except KeyError:
-        raise UserError(f"unknown task {name!r}; choose from {', '.join(TASKS)}") from None
+        why = f" ({'; '.join(PLUGIN_PROBLEMS)})" if PLUGIN_PROBLEMS else ""
+        raise UserError(
+            f"unknown task {name!r}; choose from {', '.join(TASKS)}, or name your own in "
+            f"{ENV_VAR}=module:Factory{why}"
+        ) from None
     try:
         return factory(**options)
     except TypeError:
         raise UserError(f"task {name} takes no option {', '.join(options)}") from None
+    except ImportError as exc:  # an entry point's module
+        raise UserError(f"task {name}: cannot import it ({exc})") from None
 
 
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:
@@ -69,3 +139,6 @@ def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, 
 
 
 __all__ = ["TASKS", "Outcome", "Task", "get_task", "make_env", "register_task"]
+
+# Last: a user's task module imports this one, so everything it may use is defined first.
+_load_plugins()

@@ -18,6 +18,13 @@ from teachrl.core.blending import combine
 from teachrl.core.demonstrations import Trace, TrackedMotion
 from teachrl.core.predicates import Frame, PredicateSet
 from teachrl.core.relational import Atom, RAction, RState
+from teachrl.errors import TaskLacks
+
+STORE_FRAMES = (
+    "set observation_size and action_size and define encode_frame(frame) -> a vector and "
+    "decode_frame(vector, time) -> a frame"
+)
+"""What a task defines so that its demonstrations can be saved (``storage.datasets``)."""
 
 
 @dataclass
@@ -319,7 +326,10 @@ class BaseTask:
 
     def expert(self, frame: Frame) -> Atom:
         """The right action (only needed by the scripted demonstrator and simulated teacher)."""
-        raise NotImplementedError(f"task {self.name} has no expert")
+        raise TaskLacks(
+            f"task {self.name} has no expert: the simulated teacher and the scripted "
+            "demonstrator need expert(frame) -> Atom; define it, or teach it yourself"
+        )
 
     def acceptable(self, frame: Frame) -> frozenset[Atom]:
         """By default only the expert's r-action is right."""
@@ -334,8 +344,11 @@ class BaseTask:
         return SuccessTracker()
 
     def describe(self, frame: Frame) -> str:
-        """The frame's readings, one line."""
-        return ", ".join(f"{k}={v}" for k, v in frame.items())
+        """The frame's readings, one line (numbers to 3 decimals: ``x=9.703``, not
+        ``x=9.703206539154053``)."""
+        return ", ".join(
+            f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in frame.items()
+        )
 
     def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
         """The weighted sum of the commands, clipped to [-1, 1]."""
@@ -345,11 +358,17 @@ class BaseTask:
         self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
     ) -> list[Trace]:
         """A task without a scripted demonstrator is taught by people only."""
-        raise NotImplementedError(f"task {self.name} has no scripted demonstrator")
+        raise TaskLacks(
+            f"task {self.name} has no scripted demonstrator: define demonstrate(env, count, rng), "
+            "or give --demos-from (demonstrations recorded with demos record) or --demos 0"
+        )
 
     def draw(self, frame: Frame) -> np.ndarray:
         """A task without a renderer cannot make videos."""
-        raise NotImplementedError(f"task {self.name} cannot draw its frames")
+        raise TaskLacks(
+            f"task {self.name} cannot draw its frames: define draw(frame) -> an RGB image "
+            "to record videos"
+        )
 
     def video_options(self, env: str) -> dict[str, Any]:
         """By default frames are drawn."""
@@ -360,17 +379,20 @@ class BaseTask:
         return DrawnView(self.draw)
 
     def encode_frame(self, frame: Frame) -> np.ndarray:
-        raise NotImplementedError(f"task {self.name} cannot store its frames")
+        raise TaskLacks(f"task {self.name} cannot store its frames: {STORE_FRAMES}")
 
     def decode_frame(self, observation: np.ndarray, time: float) -> Frame:
-        raise NotImplementedError(f"task {self.name} cannot store its frames")
+        raise TaskLacks(f"task {self.name} cannot store its frames: {STORE_FRAMES}")
 
     mocap_points: tuple[str, ...] = ()
     mocap_flags: tuple[str, ...] = ()
 
     def from_mocap(self, motion: TrackedMotion) -> Trace:
         """A task without ``mocap_points`` is not demonstrated by motion capture."""
-        raise NotImplementedError(f"task {self.name} has no motion-capture format")
+        raise TaskLacks(
+            f"task {self.name} has no motion-capture format: define mocap_points and "
+            "from_mocap(motion)"
+        )
 
 
 class RulesTask(BaseTask):
