@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from teachrl.errors import UserError
@@ -78,3 +80,13 @@ def test_a_killed_worker_is_a_one_line_error_and_running_again_finishes(make_con
     assert "\n" not in str(outcome["error"])
     again = run_experiment(config, report=False)
     assert len(again.records) == 6  # running again finishes it (resuming what was done)
+
+
+def test_a_users_mistake_in_a_ray_worker_is_one_line(local_ray, make_config, tmp_path):
+    from teachrl.experiments.backends import run_ray
+
+    config = dataclasses.replace(make_config(tmp_path / "ray", backend="ray"), task="nowhere")
+    with pytest.raises(UserError) as raised:
+        list(run_ray(config, [("rl", 0)]))  # the worker cannot build the task
+    assert "unknown task 'nowhere'" in str(raised.value)
+    assert "\n" not in str(raised.value)  # not Ray's traceback

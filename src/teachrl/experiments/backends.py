@@ -22,6 +22,7 @@ from teachrl.errors import UserError, require
 from teachrl.experiments.lifeline import die_with_parent
 from teachrl.experiments.paper import PaperConfig, run_repetition
 from teachrl.experiments.records import RepetitionRecord
+from teachrl.tasks import ENV_VAR
 
 Job = tuple[str, int]
 """One repetition to run: (condition, rep)."""
@@ -80,11 +81,16 @@ def run_ray(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
     ray: Any = require("ray", "ray")
     started = False
     if not ray.is_initialized():
+        # A user's tasks (TEACHRL_TASKS) are imported again in every worker, from here too.
+        tasks = os.environ.get(ENV_VAR, "")
+        paths = os.pathsep.join(filter(None, (os.environ.get("PYTHONPATH"), os.getcwd())))
+        runtime = {"env_vars": {ENV_VAR: tasks, "PYTHONPATH": paths}} if tasks else None
+        options = {"include_dashboard": False, "log_to_driver": False, "runtime_env": runtime}
         try:
             if config.address:
-                ray.init(address=config.address, include_dashboard=False, log_to_driver=False)
+                ray.init(address=config.address, **options)
             else:
-                ray.init(num_cpus=config.workers, include_dashboard=False, log_to_driver=False)
+                ray.init(num_cpus=config.workers, **options)
         except ConnectionError as exc:
             raise UserError(f"cannot reach the Ray cluster at {config.address}: {exc}") from None
         started = True
@@ -98,7 +104,14 @@ def run_ray(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
                 finished, _ = ray.wait(list(pending), num_returns=1)
                 for ref in finished:
                     condition, rep = pending.pop(ref)
-                    yield condition, rep, ray.get(ref)
+                    try:
+                        record = ray.get(ref)
+                    except ray.exceptions.RayTaskError as exc:
+                        cause = getattr(exc, "cause", None)
+                        if isinstance(cause, UserError):  # one line, as in this process
+                            raise UserError(str(cause)) from None
+                        raise
+                    yield condition, rep, record
         finally:
             for ref in pending:
                 ray.cancel(ref, force=True)
