@@ -64,6 +64,7 @@ def test_dataset_is_a_minari_dataset_with_rewards_and_times(tmp_path, traces, ta
 
     path = save_demonstrations(tmp_path / "demos", traces, "pickplace")
     dataset = minari.MinariDataset(path / "data")
+    assert dataset.spec.dataset_id == "demos-v0"  # Minari's own spec parses its id
     episode = next(dataset.iterate_episodes())
     assert episode.observations.shape == (len(traces[0].frames), 10)
     assert episode.actions.shape == (len(traces[0]), 4)

@@ -2,7 +2,9 @@
 
 A *demonstration set* is a directory laid out as Minari lays out a local dataset
 (``<path>/data/metadata.json`` and ``<path>/data/main_data.hdf5``), so Minari's own tools read it
-(``MINARI_DATASETS_PATH=<parent of path> minari show <name of path>``). It is written through
+(``minari.MinariDataset("<path>/data")``; and ``MINARI_DATASETS_PATH=<parent of path> minari show
+<name of path>`` when the directory is named as Minari names datasets, ``NAME-vN``, e.g.
+``demos make --out demos-v0``). It is written through
 Minari's path-based storage API (``MinariStorage.new(data_path, ...)``), never through the global
 ``~/.minari`` directory and never from the hub. Each episode holds:
 
@@ -107,10 +109,16 @@ def _task_rewards(trace: Trace, task_name: str) -> tuple[list[float], list[bool]
 
 
 def _dataset_id(path: Path) -> str:
-    # Minari's ids are (namespace/)name(-vN); the directory's own name keeps the layout that
-    # minari.load_dataset expects when MINARI_DATASETS_PATH is the parent directory.
+    """The Minari id of a dataset at ``path``: its directory's name, versioned.
+
+    >>> _dataset_id(Path("runs/demos")), _dataset_id(Path("pushes-v2"))
+    ('demos-v0', 'pushes-v2')
+    """
+    # Minari's ids are (namespace/)name-vN: without the version, Minari's own spec of the
+    # dataset fails. A directory named so (demos-v0) is also what `minari show` finds when
+    # MINARI_DATASETS_PATH is its parent.
     name = re.sub(r"[^-\w]", "_", path.name) or "demonstrations"
-    return name
+    return name if re.search(r"-v\d+$", name) else f"{name}-v0"
 
 
 def save_demonstrations(
