@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.tasks import TaskOption
 from teachrl.errors import require
 from teachrl.teachers.protocol import TEACHING_SPEED
 
@@ -18,7 +19,7 @@ from teachrl.teachers.protocol import TEACHING_SPEED
 @app.command("console")
 @user_errors
 def console_command(
-    task: Annotated[str, typer.Option(help="Task name: pickplace or navigation.")] = "pickplace",
+    task: TaskOption = "pickplace",
     env: Annotated[
         str | None,
         typer.Option(

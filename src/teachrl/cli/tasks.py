@@ -15,7 +15,13 @@ import typer
 from teachrl.errors import UserError
 from teachrl.tasks import TASKS, Task, get_task
 
-TaskOption = Annotated[str, typer.Option("--task", help=f"The task: {' or '.join(TASKS)}.")]
+TaskOption = Annotated[
+    str,
+    typer.Option(
+        "--task",
+        help=f"The task: {', '.join(TASKS)}, or your own named in TEACHRL_TASKS=module:Factory.",
+    ),
+]
 EnvOption = Annotated[
     str | None,
     typer.Option(
