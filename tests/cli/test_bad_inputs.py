@@ -153,6 +153,22 @@ def vocabulary(tmp: Path, text: str | bytes) -> Path:
     return path
 
 
+def learn_with_vocabulary(
+    text: str | bytes, *before: str, condition: str = "hd-rl-fb"
+) -> Callable[[dict[str, Path], Path], list[str]]:
+    """A case's argv: ``learn`` with a simulated teacher given the vocabulary ``text``."""
+    return lambda w, t: [
+        "learn",
+        *before,
+        "--out",
+        f"{t}/p.json",
+        "--condition",
+        condition,
+        "--teacher-option",
+        f"vocabulary={vocabulary(t, text)}",
+    ]
+
+
 QUALIFIER = '[[entry]]\nphrase = "good"\nkind = "qualifier"\nreward = {}\n'
 COMMAND = '[[entry]]\nphrase = "zap"\nkind = "command"\ncommand = "{}"\n'
 
@@ -226,41 +242,17 @@ CASES: list[Case] = [
     # -- files whose contents are not what they claim
     (
         "vocabulary not UTF-8",
-        lambda w, t: [
-            "learn",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-rl-fb",
-            "--teacher-option",
-            f"vocabulary={vocabulary(t, bytes([0xFF, 0xFE, 0x00, 0x81]) * 20)}",
-        ],
+        learn_with_vocabulary(bytes([0xFF, 0xFE, 0x00, 0x81]) * 20),
         "not UTF-8",
     ),
     (
         "vocabulary reward nan",
-        lambda w, t: [
-            "learn",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-s-rl-fb",
-            "--teacher-option",
-            f"vocabulary={vocabulary(t, QUALIFIER.format('nan'))}",
-        ],
+        learn_with_vocabulary(QUALIFIER.format("nan"), condition="hd-s-rl-fb"),
         "finite",
     ),
     (
         "vocabulary reward -inf",
-        lambda w, t: [
-            "learn",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-rl-fb",
-            "--teacher-option",
-            f"vocabulary={vocabulary(t, QUALIFIER.format('-inf'))}",
-        ],
+        learn_with_vocabulary(QUALIFIER.format("-inf")),
         "finite",
     ),
     (
@@ -270,32 +262,14 @@ CASES: list[Case] = [
     ),
     (
         "vocabulary command no r-action of the task",
-        lambda w, t: [
-            "learn",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-rl-fb",
-            "--teacher-option",
-            f"vocabulary={vocabulary(t, COMMAND.format('fly(away)'))}",
-        ],
+        learn_with_vocabulary(COMMAND.format("fly(away)")),
         "fly(away) is not an r-action of task pickplace",
     ),
     (
         "vocabulary of another task",
-        lambda w, t: [
-            "learn",
-            "--task",
-            "navigation",
-            "--env",
-            "practice",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-rl-fb",
-            "--teacher-option",
-            f"vocabulary={vocabulary(t, COMMAND.format('move(up)'))}",
-        ],
+        learn_with_vocabulary(
+            COMMAND.format("move(up)"), "--task", "navigation", "--env", "practice"
+        ),
         "move(up) is not an r-action of task navigation",
     ),
     (
