@@ -50,6 +50,27 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
         refused = teachrl("policy", "show", "p.json", **extra)
         assert refused.returncode == 2 and "TEACHRL_TASKS" in refused.stderr
         assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+    # A script (or a Ray worker) that imports teachrl's experiments first finds it too.
+    script = "import teachrl.experiments.paper\nfrom teachrl.tasks import get_task\n"
+    found = subprocess.run(
+        [sys.executable, "-c", script + "print(get_task('corridor').name)"],
+        cwd=tmp_path, env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert found.stdout.strip() == "corridor", found.stderr
     demos = teachrl("demos", "make", "--task", "corridor", "--out", "d")
     assert demos.returncode == 2 and "define demonstrate(env, count, rng)" in demos.stderr
     assert "Traceback" not in demos.stderr
+
+
+def test_a_task_without_a_vocabulary_gets_the_shipped_ones_that_fit() -> None:
+    from teachrl.storage.vocabulary import load_vocabulary
+
+    path = Path(__file__).parent.parent / "examples" / "corridor_task.py"
+    spec = importlib.util.spec_from_file_location("corridor_task_words", path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    words = load_vocabulary(task=module.CorridorTask())
+    assert words.lookup("good") and words.lookup("stop")  # qualifiers and controls: any task's
+    assert str(words.lookup("left").command) == "move(left)"  # its own r-actions' commands
+    assert words.lookup("forward") is None and words.lookup("grab") is None  # not its r-actions

@@ -222,6 +222,16 @@ def test_asking_builds_a_new_raction_from_the_answer() -> None:
     assert s.report().interventions["asked"] >= 1
 
 
+def test_only_the_step_that_asked_is_marked_as_deciding() -> None:
+    teacher = Scripted(answer=UP)
+    s = session(teacher, RQLearner(RQConfig()))  # knows nothing: asks in every new r-state
+    s.begin(seed=6)
+    reports = run_until(s, 40)
+    asked = [r for r in reports if r.how == "asked"]
+    assert len(teacher.asked) >= 2 and len(asked) > len(teacher.asked)  # r-steps go on
+    assert sum(r.decided for r in asked) == len(teacher.asked)
+
+
 def test_feedback_given_while_the_robot_waits_judges_the_steps_before_the_question() -> None:
     class Holding(Scripted):
         """Like a person at the keys: "good" typed while the robot waits is held for a poll."""

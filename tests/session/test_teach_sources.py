@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from teachrl.core.relational import Atom, RState
 from teachrl.session.loop import StepReport
 from teachrl.session.panels import TeachView
@@ -46,19 +48,20 @@ def test_a_spoken_or_typed_command_answers_and_the_rest_is_held() -> None:
     assert w.ask(VIEW, [UP, LEFT]) == LEFT
     assert w.last_answer is not None and w.last_answer.text == "left"
     assert [e.text for e in w.poll(VIEW)] == ["excellent", "good"]  # then taken by the loop
-    report = StepReport(
-        0, 3, 1.5, RState.of([]), None, "asked", None, 0, 0, RState.of([]), False, False
-    )
+    s = RState.of([])
+    report = StepReport(0, 3, 1.5, s, None, "asked", None, 0, 0, s, False, False, decided=True)
     recorded = report.with_answer(w.last_answer)
     assert [e.text for e in recorded.events] == ["left"] and recorded.events[0].extra["answer"]
     assert report.with_answer(None) is report
+    going_on = dataclasses.replace(report, step=4, decided=False)  # the answered r-step goes on
+    assert going_on.with_answer(w.last_answer) is going_on
 
 
-def test_a_command_the_robot_may_not_take_is_no_answer_and_stop_ends_the_question() -> None:
+def test_a_command_the_robot_may_not_take_is_dropped_and_stop_ends_the_question() -> None:
     w = watched(Saying("speech", {1: ["up"], 2: ["stop"]}), Saying("keyboard", {}))
     assert w.ask(VIEW, [LEFT]) is None
     assert w.last_answer is None
-    assert [e.text for e in w.poll(VIEW)] == ["up", "stop"]
+    assert [e.text for e in w.poll(VIEW)] == ["stop"]  # "up" was no answer, and is dropped
 
 
 def test_no_answer_in_time_lets_the_robot_guess() -> None:

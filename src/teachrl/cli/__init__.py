@@ -30,9 +30,9 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
-        from importlib.metadata import version
+        from teachrl import __version__
 
-        typer.echo(f"teachrl {version('teachrl')}")
+        typer.echo(f"teachrl {__version__}")
         raise typer.Exit(0)
 
 

@@ -670,7 +670,8 @@ class ConsoleWorker:
             "frame": _frame_numbers(frame),
         }
         applied = event_outcomes(report, self.session.learn if self.session else True)
-        given = self.teacher.last_answer if report.how == "asked" else None
+        asked = report.how == "asked" and report.decided  # the step that asked, once
+        given = self.teacher.last_answer if asked else None
         answer = None
         if given is not None:  # the answer is feedback too: into the record with the step's
             answer = FeedbackEvent(
@@ -684,7 +685,7 @@ class ConsoleWorker:
         self._publish({"type": "step", **self.last_step})
         for entry in applied:
             self._publish({"type": "applied", **entry})
-        if report.how == "asked" and report.raction is not None:
+        if asked and report.raction is not None:
             self._publish(
                 {
                     "type": "applied",

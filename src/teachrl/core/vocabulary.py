@@ -143,6 +143,14 @@ class Vocabulary:
                     f"{task} (its r-actions: {names})"
                 )
 
+    def commanding_only(self, actions: Iterable[Atom]) -> Vocabulary:
+        """This vocabulary without the commands of r-actions not among ``actions`` (the
+        shipped vocabulary for a task that brings none: its qualifiers and controls apply to
+        any task, its commands only to pick-and-place)."""
+        known = list(actions)
+        kept = [m for m in self if m.kind is not MeaningKind.COMMAND or m.command in known]
+        return Vocabulary(kept, self.language)
+
     def qualifier_for(self, reward: float) -> Meaning | None:
         """A qualifier phrase whose reward is closest to ``reward`` (shortest phrase on ties)."""
         quals = self.of_kind(MeaningKind.QUALIFIER)

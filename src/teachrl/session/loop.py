@@ -121,11 +121,15 @@ class StepReport:
     out_of_bounds: bool = False
     refused: list[FeedbackEvent] = field(default_factory=list)
     """Commands among ``events`` that could not apply in ``rstate`` and were not executed."""
+    decided: bool = False
+    """The r-action was chosen at this step (not an r-step going on from an earlier one, which
+    keeps its ``how``)."""
 
     def with_answer(self, answer: FeedbackEvent | None) -> StepReport:
         """This report with the person's answer to the robot's question among its events, for
-        the session record (the loop counts an answer as ``asked``, not as a command)."""
-        if answer is None or self.how != "asked":
+        the session record (the loop counts an answer as ``asked``, not as a command): on the
+        step that asked, not on the steps the answered r-action goes on for."""
+        if answer is None or self.how != "asked" or not self.decided:
             return self
         marked = dataclasses.replace(answer, extra={**answer.extra, "answer": True})
         return dataclasses.replace(self, events=[*self.events, marked])
@@ -442,7 +446,8 @@ class TeachingSession:
             return self._emit(self._finish_stopped(s, events, credits, user_reward))
 
         origin = self._ep.origin if self._ep.current else s
-        if commanded is not None or not self._continues(s):
+        decided = commanded is not None or not self._continues(s)
+        if decided:
             self._commit(s, terminal=False)  # an r-step cut short (a command, a limit)
             self._ep.how, self._ep.current, command = self._decide(s, commanded)
             self._ep.decided = (s, self._ep.frame)
@@ -494,6 +499,7 @@ class TeachingSession:
                 credits,
                 blocked,
                 refused,
+                decided,
             )
         )
 

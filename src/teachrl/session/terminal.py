@@ -119,7 +119,8 @@ class _Watched(BaseFeedbackSource):
 
     With more than one source (the microphone and the keys), a question is answered by
     whichever first gives a command the robot may take: both are polled until then (or until
-    ``ask_timeout``), and what else they give meanwhile is held for the loop's next poll.
+    ``ask_timeout``, or a "stop"). Qualifiers and controls given meanwhile are held for the
+    loop's next poll; a command the robot may not take is dropped, as the keys alone drop it.
     """
 
     name = "terminal"
@@ -185,19 +186,16 @@ class _Watched(BaseFeedbackSource):
     def _ask_every_source(self, view: StepView, options: list[Atom]) -> Atom | None:
         deadline = None if self.ask_timeout is None else wallclock.monotonic() + self.ask_timeout
         while deadline is None or wallclock.monotonic() < deadline:
-            events = [*self.inner.poll(view), *(e for s in self.extra for e in s.poll(view))]
-            for i, event in enumerate(events):
+            for event in [*self.inner.poll(view), *(e for s in self.extra for e in s.poll(view))]:
                 meaning = event.meaning
-                if meaning is None:
-                    continue
-                if meaning.kind is MeaningKind.COMMAND and meaning.command in options:
-                    self._held.extend(events[:i] + events[i + 1 :])
-                    self._answer = event
-                    return meaning.command
-                if meaning.kind is MeaningKind.CONTROL and meaning.control == "stop":
-                    self._held.extend(events)
+                if meaning is not None and meaning.kind is MeaningKind.COMMAND:
+                    if meaning.command in options:
+                        self._answer = event
+                        return meaning.command
+                    continue  # no answer, and not for later either (as the keys alone do)
+                self._held.append(event)
+                if meaning is not None and meaning.control == "stop":
                     return None
-            self._held.extend(events)
             wallclock.sleep(0.05)
         return None
 

@@ -158,10 +158,11 @@ def load_policy_file(path: str | Path) -> tuple[Task, QTable, dict[str, Any]]:
     Raises:
         UserError: as :func:`load_policy`, and for a task this teachrl does not know.
     """
-    from teachrl.tasks import TASKS, get_task
+    from teachrl.tasks import TASKS, get_task, load_plugins
 
     doc = read_policy_document(path)
     name = doc.get("task")
+    load_plugins()
     if name not in TASKS:
         raise UserError(
             f"{path}: a policy for task {name!r}, which this teachrl does not have "

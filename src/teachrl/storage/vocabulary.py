@@ -29,6 +29,8 @@ def default_vocabulary_text() -> str:
 def load_vocabulary(path: str | Path | None = None, task: Task | None = None) -> Vocabulary:
     """Load and validate a vocabulary file, or the default one when ``path`` is None; with a
     ``task``, its own vocabulary by default, and every command must be one of its r-actions.
+    A task that brings no vocabulary gets the shipped one's qualifiers and controls, and those
+    of its commands that are the task's r-actions.
 
     Raises:
         VocabularyError: the file is missing or malformed, or commands what the task cannot do;
@@ -36,6 +38,8 @@ def load_vocabulary(path: str | Path | None = None, task: Task | None = None) ->
     """
     if task is not None and path is None:
         path = task.vocabulary
+        if path is None:
+            return _read(None).commanding_only(a.atom for a in task.actions)
     vocabulary = _read(path)
     if task is not None:
         try:

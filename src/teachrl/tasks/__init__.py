@@ -91,7 +91,20 @@ def _lazy(load: Callable[[], Callable[..., Task]]) -> Callable[..., Task]:
     return factory
 
 
-def _load_plugins() -> None:
+_plugins_loaded = False
+
+
+def load_plugins() -> None:
+    """Add the users' tasks (:data:`ENV_VAR`, :data:`ENTRY_POINTS`) to :data:`TASKS`, once.
+
+    Called on the first lookup, not when this package is imported: a user's task module
+    imports teachrl's modules, and loading it from the middle of teachrl's own imports would
+    find them half made.
+    """
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
     for spec in filter(None, (s.strip() for s in os.environ.get(ENV_VAR, "").split(","))):
         name, _, target = spec.rpartition("=") if "=" in spec else ("", "", spec)
         try:
@@ -110,6 +123,8 @@ def _load_plugins() -> None:
 
 def get_task(name: str, **options: Any) -> Task:
     """The task called ``name``, built with ``options`` (navigation: ``rooms``)."""
+    if name not in TASKS:
+        load_plugins()
     try:
         factory = TASKS[name]
     except KeyError:
@@ -122,8 +137,8 @@ def get_task(name: str, **options: Any) -> Task:
         return factory(**options)
     except TypeError:
         raise UserError(f"task {name} takes no option {', '.join(options)}") from None
-    except ImportError as exc:  # an entry point's module
-        raise UserError(f"task {name}: cannot import it ({exc})") from None
+    except (ImportError, AttributeError) as exc:  # an entry point's module or its factory
+        raise UserError(f"task {name}: cannot load it ({exc})") from None
 
 
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:
@@ -138,7 +153,4 @@ def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, 
     return factory(**kwargs)
 
 
-__all__ = ["TASKS", "Outcome", "Task", "get_task", "make_env", "register_task"]
-
-# Last: a user's task module imports this one, so everything it may use is defined first.
-_load_plugins()
+__all__ = ["TASKS", "Outcome", "Task", "get_task", "load_plugins", "make_env", "register_task"]

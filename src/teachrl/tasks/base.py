@@ -139,7 +139,8 @@ class Task(Protocol):
     simulator: str
     """The cheap environment: scripted demonstrations and interleaved practice run on it."""
     vocabulary: Path | None
-    """The task's vocabulary file (None: the shipped one, the paper's Table 1)."""
+    """The task's vocabulary file (None: the shipped one, the paper's Table 1, less the
+    commands of r-actions the task does not have)."""
     outcomes: str
     """What success, incomplete and failed mean on this task, for reports (one sentence)."""
     paper_figures: bool
