@@ -85,8 +85,8 @@ def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Pat
         f"teach --demos 0 --episodes 1 --steps 25 --speed 1 --ask-timeout 4 "
         f"--out {out} --store {store}"
     )
-    # Knowing nothing, the robot asks at once.
-    terminal.wait_for(ASK_TEXT)
+    # Knowing nothing, the robot asks at once, saying about which r-state.
+    assert "(here: " in terminal.wait_for(ASK_TEXT)
     terminal.keys("/blorp", "Enter")
     terminal.wait_for("'blorp' is not in the vocabulary")
     terminal.keys("d")

@@ -94,7 +94,7 @@ def demonstration_table(traces: list[Trace], task: Task, title: str) -> Table:
             str(n),
             str(len(trace.frames)),
             f"{trace.duration:.2f} s",
-            str(trace.meta.get("strategy", "?")),
+            str(trace.meta.get("strategy", "-")),  # a scripted demonstrator's; a person's: none
             "yes" if trace.meta.get("success") else "no",
             str(len(tried_episode(trace, task))),
         )

@@ -15,6 +15,7 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
+from teachrl.core.relational import RState
 from teachrl.core.vocabulary import MeaningKind, Vocabulary
 from teachrl.session.loop import EpisodeReport, StepReport, TeachingSession
 from teachrl.tasks import Task
@@ -62,6 +63,8 @@ class TeachView:
         self.frame_text = ""
         self.total = 0.0
         self.asking = False
+        self.asked_in: RState | None = None
+        """The r-state the robot asks about (shown with the question)."""
         self.heard: deque[Text] = deque(maxlen=6)
         self.results: list[EpisodeReport] = []
         self.status = ""
@@ -133,6 +136,8 @@ class TeachView:
             parts.append(
                 Text(ASK_TEXT + "  (a command key, or / and a phrase)", style="bold yellow")
             )
+            if self.asked_in is not None:
+                parts.append(Text(f"  (here: {self.asked_in})", style="yellow"))
         if self.status:
             parts.append(Text(self.status, style="bold"))
         parts.append(Text("keys: " + key_help(self.vocabulary), style="dim"))

@@ -170,7 +170,7 @@ class _Watched(BaseFeedbackSource):
         return events
 
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
-        self.view.asking = True
+        self.view.asking, self.view.asked_in = True, view.rstate
         self.refresh()
         self._answer = None
         try:
