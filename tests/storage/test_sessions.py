@@ -56,6 +56,7 @@ def record(path: Path, script: dict[int, list[str]], episodes: int = 2) -> list[
             "condition": "hd-rl-fb",
             "env": "kinematic",
             "seed": 4,
+            "task": "pickplace",
             "extra": [1, 2],
         },
     ) as recorder:
@@ -84,6 +85,7 @@ def test_records_sessions_episodes_events_and_credits(tmp_path: Path) -> None:
     )
     (summary,) = list_sessions(db)
     assert summary["command"] == "test" and summary["seed"] == 4 and summary["episodes"] == 2
+    assert summary["task"] == "pickplace"
     session = load_session(summary["id"], db)
     assert session["meta"]["extra"] == [1, 2] and session["ended"] is not None
     assert [e["episode"] for e in session["episodes"]] == [0, 1]

@@ -448,6 +448,7 @@ class ConsoleWorker:
                 config.store,
                 {
                     "command": "console",
+                    "task": self.task.name,
                     "condition": config.condition,
                     "env": self.env_name,
                     "seed": config.seed,

@@ -471,9 +471,21 @@ def list_sessions(path: str | Path | None = None) -> list[dict[str, Any]]:
     sessions = []
     for r in rows:
         d = dict(r)
-        d["status"] = session_status(d["ended"], d.pop("meta"))
+        meta_text = d.pop("meta")
+        d["status"] = session_status(d["ended"], meta_text)
+        task = _meta(meta_text).get("task")
+        d["task"] = task if isinstance(task, str) else None
         sessions.append(d)
     return sessions
+
+
+def _meta(meta_text: str | None) -> dict[str, Any]:
+    """A session's meta as a dict (empty when it is not one)."""
+    try:
+        meta = json.loads(meta_text or "{}")
+    except ValueError:
+        return {}
+    return meta if isinstance(meta, dict) else {}
 
 
 def session_status(ended: str | None, meta_text: str | None) -> str:
@@ -481,12 +493,7 @@ def session_status(ended: str | None, meta_text: str | None) -> str:
     ``running`` (not ended, and the process that records it is alive)."""
     from teachrl.storage.files import process_alive
 
-    try:
-        meta = json.loads(meta_text or "{}")
-    except ValueError:
-        meta = {}
-    if not isinstance(meta, dict):
-        meta = {}
+    meta = _meta(meta_text)
     if ended is not None:
         return "interrupted" if meta.get("status") == "interrupted" else "finished"
     pid = meta.get("pid")
