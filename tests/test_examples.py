@@ -2,23 +2,27 @@
 
 import importlib.util
 from pathlib import Path
+from types import ModuleType
+
+CORRIDOR = Path(__file__).parent.parent / "examples" / "corridor_task.py"
 
 
-def test_corridor_task_learns_from_scratch() -> None:
-    path = Path(__file__).parent.parent / "examples" / "corridor_task.py"
-    spec = importlib.util.spec_from_file_location("corridor_task", path)
+def corridor(name: str) -> ModuleType:
+    """The README's example task, imported as module ``name`` (it registers ``corridor``)."""
+    spec = importlib.util.spec_from_file_location(name, CORRIDOR)
     assert spec and spec.loader
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    return module
+
+
+def test_corridor_task_learns_from_scratch() -> None:
+    module = corridor("corridor_task")
     assert module.main(episodes=300, seed=0) >= 0.9
 
 
 def test_corridor_task_is_registered_and_learn_accepts_it() -> None:
-    path = Path(__file__).parent.parent / "examples" / "corridor_task.py"
-    spec = importlib.util.spec_from_file_location("corridor_task_registry", path)
-    assert spec and spec.loader
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = corridor("corridor_task_registry")
     result = module.learn_by_name(episodes=10)
     assert isinstance(result.task, module.CorridorTask)
     assert len(result.episodes) == 10 and len(result.learner.table) > 0
@@ -30,7 +34,7 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
     import subprocess
     import sys
 
-    shutil.copy(Path(__file__).parent.parent / "examples" / "corridor_task.py", tmp_path)
+    shutil.copy(CORRIDOR, tmp_path)
     src = Path(__file__).parent.parent / "src"
     env = {**os.environ, "PYTHONPATH": str(src), "TEACHRL_TASKS": "corridor_task:CorridorTask"}
 
@@ -65,11 +69,7 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
 def test_a_task_without_a_vocabulary_gets_the_shipped_ones_that_fit() -> None:
     from teachrl.storage.vocabulary import load_vocabulary
 
-    path = Path(__file__).parent.parent / "examples" / "corridor_task.py"
-    spec = importlib.util.spec_from_file_location("corridor_task_words", path)
-    assert spec and spec.loader
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = corridor("corridor_task_words")
     words = load_vocabulary(task=module.CorridorTask())
     assert words.lookup("good") and words.lookup("stop")  # qualifiers and controls: any task's
     assert str(words.lookup("left").command) == "move(left)"  # its own r-actions' commands
