@@ -231,3 +231,24 @@ def test_navigation_top_view_is_watched_live(tmp_path: Path, browser: Any, kit: 
         state = page.evaluate("() => JSON.parse(document.getElementById('view').dataset.frame)")
         assert len(state["ranges"]) == 181 and "_doors" not in state
         kit.shot(page, "console-navigation")
+
+
+def test_a_task_that_cannot_draw_says_so_where_its_picture_would_be(
+    tmp_path: Path, browser: Any, kit: Any
+) -> None:
+    import importlib.util
+
+    corridor = Path(__file__).parents[2] / "examples" / "corridor_task.py"
+    spec = importlib.util.spec_from_file_location("corridor_console", corridor)
+    assert spec and spec.loader
+    spec.loader.exec_module(importlib.util.module_from_spec(spec))  # registers "corridor"
+    with kit.served(tmp_path, task="corridor", condition="rl-fb", demos=0) as server:
+        page = browser.new_page()
+        page.goto(server.url)
+        page.wait_for_function("document.getElementById('view').alt.includes('cannot')")
+        said = page.evaluate("() => document.getElementById('view').alt")
+        assert "define draw(frame)" in said
+        # A page opened after the failure is told too (the state keeps it).
+        later = browser.new_page()
+        later.goto(server.url)
+        later.wait_for_function("document.getElementById('view').alt.includes('draw')")

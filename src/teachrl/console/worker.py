@@ -367,6 +367,7 @@ class ConsoleWorker:
             "frames": self.frames,
             "frame": self.last_step.get("frame", {}),
             "error": self.error,
+            "view_error": self.pictures.error if self.pictures is not None else None,
             **self.controls(),
         }
 
@@ -642,7 +643,8 @@ class ConsoleWorker:
             self.hub.frame(jpeg)
 
     def _view_failed(self, message: str) -> None:
-        self._publish({"type": "error", "message": message})
+        # Also in the state (view_error): a page that opens later shows it where the picture is.
+        self._publish({"type": "error", "message": message, "view": True})
 
     # -- observers (worker thread) ---------------------------------------------------------
     def _on_step(self, report: StepReport) -> None:

@@ -80,7 +80,7 @@ function handle(m) {
     case "question": showQuestion(m.question); break;
     case "control": showControls(m); break;
     case "demo": showDemo(m); break;
-    case "error": showError(m.message); break;
+    case "error": showError(m.message); if (m.view) showViewError(m.message); break;
   }
 }
 
@@ -93,7 +93,14 @@ function showState(s) {
   $("rule").textContent = s.rule;
   $("view").dataset.frame = JSON.stringify(s.frame || {});
   $("demo-status").textContent = `${s.demonstrations} recorded`;
+  if (s.view_error) showViewError(s.view_error);
   showControls(s); updateSuccess();
+}
+
+function showViewError(text) {  // no picture will come: say why where it would be
+  $("view").alt = text;
+  $("view").title = text;
+  $("view").classList.add("failed");
 }
 
 function showStep(m) {
