@@ -194,12 +194,12 @@ def enroll_speaker(
 
         report = enroll_recordings(recognizer, pairs, progress)
     else:
-        from teachrl.speech.microphone import microphone_chunks, opened, segment_utterances
+        from teachrl.speech.microphone import microphone_chunks, segment_utterances
 
         if rate not in (8000, 16000, 32000, 48000):
             raise UserError(f"--rate {rate}: the microphone is read at 8, 16, 32 or 48 kHz")
-        # The microphone is opened before the first prompt, so a missing one says so at once.
-        utterances = segment_utterances(opened(microphone_chunks(rate)), rate)
+        # microphone_chunks opens it: before the first prompt, a missing one says so at once.
+        utterances = segment_utterances(microphone_chunks(rate), rate)
         typer.echo(f"Say each phrase when it is shown ({repeat} time(s) each); Ctrl-C stops.")
 
         def prompt(phrase: str) -> None:

@@ -57,10 +57,8 @@ def progress_bar(
             def draw(info: str = "", done: int | None = None, total: int | None = None) -> None:
                 if done is None:
                     bar.update(task_id, advance=1, info=info)
-                else:
-                    bar.update(
-                        task_id, completed=done, total=total or bar.tasks[0].total, info=info
-                    )
+                else:  # total None: rich keeps the one it has
+                    bar.update(task_id, completed=done, total=total, info=info)
 
             yield draw
         return
@@ -75,6 +73,8 @@ def progress_bar(
         if now - last >= LOG_EVERY:
             last = now
             shown = f"{count}/{of}" if of else str(count)
-            console.print(f"{label}: {shown} {info} ({now - start:.0f} s)".replace("  ", " "))
+            console.print(
+                " ".join(p for p in (f"{label}: {shown}", info, f"({now - start:.0f} s)") if p)
+            )
 
     yield log

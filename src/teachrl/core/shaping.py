@@ -106,6 +106,12 @@ class Credit:
     shown: list[tuple[RState, RAction]] = field(default_factory=list)
     """Cells a command counted as demonstrated (undo takes the demonstration back)."""
 
+    @property
+    def given(self) -> float:
+        """The user reward the qualifier gave: its reward when it reached a step, none when
+        nothing was there to credit (said before an episode's first step)."""
+        return self.reward if self.changes else 0.0
+
 
 class Shaper:
     """Applies user rewards to a Q-table with delayed credit, and undoes them on request."""

@@ -127,29 +127,37 @@ class Vocabulary:
         """The phrases that command ``atom`` (e.g. both "up" and "move upwards")."""
         return [m for m in self if m.command == atom]
 
+    def foreign(self, actions: Iterable[Atom]) -> list[int]:
+        """The entries (indices in file order) that command an r-action not among ``actions``:
+        a command a task cannot carry out would be offered when the robot asks, and obeyed by
+        nothing."""
+        known = list(actions)
+        return [
+            i
+            for i, m in enumerate(self)
+            if m.kind is MeaningKind.COMMAND and m.command not in known
+        ]
+
     def check_commands(self, actions: Iterable[Atom], task: str) -> None:
-        """Make sure every command names one of a task's r-actions: a command the task cannot
-        carry out would be offered when the robot asks, and obeyed by nothing.
+        """Make sure every command names one of a task's r-actions (:meth:`foreign`).
 
         Raises:
-            VocabularyError: naming the first such entry and the task's r-actions.
+            VocabularyError: naming the first other entry and the task's r-actions.
         """
         known = list(actions)
-        for i, m in enumerate(self):
-            if m.kind is MeaningKind.COMMAND and m.command not in known:
-                names = ", ".join(str(a) for a in known)
-                raise VocabularyError(
-                    f"entry {i + 1} ({m.phrase!r}): {m.command} is not an r-action of task "
-                    f"{task} (its r-actions: {names})"
-                )
+        if foreign := self.foreign(known):
+            m = list(self)[foreign[0]]
+            raise VocabularyError(
+                f"entry {foreign[0] + 1} ({m.phrase!r}): {m.command} is not an r-action of task "
+                f"{task} (its r-actions: {', '.join(str(a) for a in known)})"
+            )
 
     def commanding_only(self, actions: Iterable[Atom]) -> Vocabulary:
-        """This vocabulary without the commands of r-actions not among ``actions`` (the
-        shipped vocabulary for a task that brings none: its qualifiers and controls apply to
-        any task, its commands only to pick-and-place)."""
-        known = list(actions)
-        kept = [m for m in self if m.kind is not MeaningKind.COMMAND or m.command in known]
-        return Vocabulary(kept, self.language)
+        """This vocabulary without its :meth:`foreign` commands (the shipped vocabulary for a
+        task that brings none: its qualifiers and controls apply to any task, its commands only
+        to pick-and-place)."""
+        dropped = set(self.foreign(actions))
+        return Vocabulary([m for i, m in enumerate(self) if i not in dropped], self.language)
 
     def qualifier_for(self, reward: float) -> Meaning | None:
         """A qualifier phrase whose reward is closest to ``reward`` (shortest phrase on ties)."""

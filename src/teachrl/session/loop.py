@@ -372,7 +372,7 @@ class TeachingSession:
             self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
             if event.meaning is not None and self.learn:
                 credits.append(self._credit(event))
-                user_reward += credited(credits[-1])
+                user_reward += credits[-1].given
         self._ep.reward += user_reward
         s = self._ep.rstate
         return self._emit(
@@ -434,7 +434,7 @@ class TeachingSession:
             elif meaning.kind is MeaningKind.QUALIFIER and self.learn:
                 credit = self._credit(event)
                 credits.append(credit)
-                user_reward += credited(credit)
+                user_reward += credit.given
             elif meaning.kind is MeaningKind.COMMAND and meaning.command is not None:
                 if self.config.refuse_inapplicable and not self.task.applicable(meaning.command, s):
                     self._ep.counts["refused"] += 1
@@ -785,12 +785,6 @@ class WallPacer:
         wait = self.delay(session)
         if wait > 0:
             wallclock.sleep(wait)
-
-
-def credited(credit: Credit) -> float:
-    """The user reward a qualifier gave the episode: its reward when it reached a step, none
-    when nothing was there to credit (said before the episode's first step)."""
-    return credit.reward if credit.changes else 0.0
 
 
 def _control_period(env: gym.Env[Any, Any]) -> float:

@@ -163,11 +163,11 @@ class _Watched(BaseFeedbackSource):
         self.inner.close()
 
     def poll(self, view: StepView) -> list[FeedbackEvent]:
-        events, self._held = self._held, []
-        events.extend(self.inner.poll(view))
-        for s in self.extra:
-            events.extend(s.poll(view))
-        return events
+        held, self._held = self._held, []
+        return held + self._poll_sources(view)
+
+    def _poll_sources(self, view: StepView) -> list[FeedbackEvent]:
+        return [e for source in (self.inner, *self.extra) for e in source.poll(view)]
 
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
         self.view.asking, self.view.asked_in = True, view.rstate
@@ -186,7 +186,7 @@ class _Watched(BaseFeedbackSource):
     def _ask_every_source(self, view: StepView, options: list[Atom]) -> Atom | None:
         deadline = None if self.ask_timeout is None else wallclock.monotonic() + self.ask_timeout
         while deadline is None or wallclock.monotonic() < deadline:
-            for event in [*self.inner.poll(view), *(e for s in self.extra for e in s.poll(view))]:
+            for event in self._poll_sources(view):
                 meaning = event.meaning
                 if meaning is not None and meaning.kind is MeaningKind.COMMAND:
                     if meaning.command in options:

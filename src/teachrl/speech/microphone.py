@@ -67,13 +67,8 @@ def _sox_chunks(rate: int) -> Iterator[bytes]:
         proc.wait(timeout=2)
 
 
-def opened(chunks: Iterator[bytes]) -> Iterator[bytes]:
-    """``chunks`` with its first chunk read now: a microphone that cannot open says so here,
-    not after the prompt that asks the person to speak.
-
-    Raises:
-        UserError: the microphone did not open.
-    """
+def _opened(chunks: Iterator[bytes]) -> Iterator[bytes]:
+    """``chunks`` with its first chunk read now (a device that cannot open raises here)."""
     first = next(chunks, b"")
     return itertools.chain([first] if first else [], chunks)
 
@@ -119,6 +114,7 @@ def read_chunks(stream: IO[bytes]) -> Iterator[bytes]:
 
 def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
     """PCM chunks from the default microphone: sounddevice when it works, else sox's ``rec``.
+    The device is opened here, so a missing one says so at once, not after a prompt to speak.
 
     Raises:
         UserError: no microphone or no audio library (a one-line message).
@@ -129,8 +125,8 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
     except (ImportError, OSError):
         if shutil.which("rec") is None:
             raise MissingExtraError("sounddevice", "speech") from None
-        return _sox_chunks(rate)
-    return _sounddevice_chunks(rate)
+        return _opened(_sox_chunks(rate))
+    return _opened(_sounddevice_chunks(rate))
 
 
 #: Seconds of the stream kept around the Endpointer's bounds, for the recognizer to find the

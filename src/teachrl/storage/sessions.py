@@ -471,10 +471,9 @@ def list_sessions(path: str | Path | None = None) -> list[dict[str, Any]]:
     sessions = []
     for r in rows:
         d = dict(r)
-        meta_text = d.pop("meta")
-        d["status"] = session_status(d["ended"], meta_text)
-        task = _meta(meta_text).get("task")
-        d["task"] = task if isinstance(task, str) else None
+        meta = _meta(d.pop("meta"))
+        d["status"] = session_status(d["ended"], meta)
+        d["task"] = meta["task"] if isinstance(meta.get("task"), str) else None
         sessions.append(d)
     return sessions
 
@@ -488,12 +487,12 @@ def _meta(meta_text: str | None) -> dict[str, Any]:
     return meta if isinstance(meta, dict) else {}
 
 
-def session_status(ended: str | None, meta_text: str | None) -> str:
+def session_status(ended: str | None, meta: dict[str, Any]) -> str:
     """``finished``, ``interrupted`` (Ctrl-C, SIGTERM, an error, or a process that died) or
-    ``running`` (not ended, and the process that records it is alive)."""
+    ``running`` (not ended, and the process that records it is alive); ``meta``: the session's
+    (:func:`_meta`)."""
     from teachrl.storage.files import process_alive
 
-    meta = _meta(meta_text)
     if ended is not None:
         return "interrupted" if meta.get("status") == "interrupted" else "finished"
     pid = meta.get("pid")
@@ -514,8 +513,8 @@ def load_session(session_id: int, path: str | Path | None = None) -> dict[str, A
         if row is None:
             raise UserError(f"no session {session_id} in {path or default_store()}")
         session = dict(row)
+        session["meta"] = _meta(session["meta"])
         session["status"] = session_status(session["ended"], session["meta"])
-        session["meta"] = json.loads(session["meta"] or "{}")
         episodes = []
         for e in conn.execute(
             "SELECT * FROM episodes WHERE session_id = ? ORDER BY episode", (session_id,)

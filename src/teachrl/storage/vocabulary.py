@@ -44,9 +44,8 @@ def load_vocabulary(path: str | Path | None = None, task: Task | None = None) ->
     if task is not None:
         try:
             vocabulary.check_commands((a.atom for a in task.actions), task.name)
-        except VocabularyError as exc:
-            where = path if path is not None else DEFAULT_VOCABULARY
-            raise VocabularyFileError(f"{where}: {exc}; give a vocabulary for it") from None
+        except VocabularyError as exc:  # the path of a file the user or the task named
+            raise VocabularyFileError(f"{path}: {exc}; give a vocabulary for it") from None
     return vocabulary
 
 

@@ -106,7 +106,7 @@ def load_plugins() -> None:
         return
     _plugins_loaded = True
     for spec in filter(None, (s.strip() for s in os.environ.get(ENV_VAR, "").split(","))):
-        name, _, target = spec.rpartition("=") if "=" in spec else ("", "", spec)
+        name, _, target = spec.rpartition("=")  # ("", "", spec) when no name is given
         try:
             factory = _import(target)
             TASKS[name or str(getattr(factory, "name", "") or target)] = factory

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable
 
 from teachrl.core.vocabulary import Vocabulary
 from teachrl.speech.audio import MODEL_RATE
-from teachrl.speech.microphone import microphone_chunks, opened, segment_utterances
+from teachrl.speech.microphone import microphone_chunks, segment_utterances
 from teachrl.speech.recognizer import Recognition, Recognizer, RecognizerConfig
 from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, StepView
 
@@ -59,8 +59,8 @@ class SpeechTeacher(BaseFeedbackSource):
         """
         if self._thread is not None:
             return
-        # The microphone is opened now, so a missing one is a one-line error for the caller.
-        chunks = self._source if self._source is not None else opened(microphone_chunks(self._rate))
+        # microphone_chunks opens it now: a missing one is a one-line error for the caller.
+        chunks = self._source if self._source is not None else microphone_chunks(self._rate)
         self._stop.clear()
         self._thread = threading.Thread(target=self._listen, args=(chunks,), daemon=True)
         self._thread.start()
