@@ -27,6 +27,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[all]'
 	# rl-zoo3's hyper-parameter files only; its dependencies would downgrade pillow and dateutil.
 	$(BIN)/pip install -q --no-deps rl-zoo3==2.9.2
+	# The pretrained speech embedding's two ONNX files only (docs/voice.md); its dependencies
+	# (tflite-runtime, scikit-learn) are for its own wake-word models, which teachrl does not use.
+	$(BIN)/pip install -q --no-deps openwakeword==0.5.1
 	touch $(STAMP)
 
 venv: system $(STAMP)

@@ -36,6 +36,7 @@ import itertools
 import json
 import tempfile
 from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -120,11 +121,13 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
         if model is None:
             continue
         audio = read_wav(path)
-        h = model.embed(resample(audio.samples, audio.rate, MODEL_RATE))
-        probs = None if h is None else model.probabilities_of(h)
+        x = resample(audio.samples, audio.rate, MODEL_RATE)
+        h = model.embed(x)
+        pre = None if h is None else model.pretrained_probabilities(x)
+        probs = None if h is None else model.probabilities_of(h, None, pre)
         out.append(
-            {**cache[key], "truth": truth, "real": real, "probs": probs, "h": h, "key": key,
-             "group": group, "model": model}
+            {**cache[key], "truth": truth, "real": real, "probs": probs, "h": h, "pre": pre,
+             "key": key, "group": group, "model": model}
         )  # fmt: skip
     args.cache.write_text(json.dumps(cache))
     return out
@@ -146,7 +149,7 @@ def heard(
 ) -> str | None:
     """What the recognizer accepts for a row once the classifier knows the speaker."""
     model = row["model"]
-    probs = None if row["h"] is None else model.probabilities_of(row["h"], speaker)
+    probs = None if row["h"] is None else model.probabilities_of(row["h"], speaker, row["pre"])
     return decide({**row, "probs": probs}, t, words)
 
 
@@ -248,7 +251,7 @@ def enrolled_rows(
                 out.append(
                     {"best": c["best"], "text": c["text"], "confidence": c["conf"],
                      "kind": kind, "truth": r["truth"], "speaker": speaker,
-                     "probs": None if h is None else model.probabilities_of(h, examples),
+                     "probs": None if h is None else model.probabilities_of(h, examples, r["pre"]),
                      "similar": {} if h is None else {
                          w: s for w in model.words if (s := examples.similarity(w, h)) is not None
                      }}
@@ -336,11 +339,30 @@ def other_phrases(
             h = r["h"]
             row = {**r, "similar": {}}
             if h is not None:
-                row["probs"] = model.probabilities_of(h, examples)
+                row["probs"] = model.probabilities_of(h, examples, r["pre"])
                 sims = {w: examples.similarity(w, h) for w in model.words}
                 row["similar"] = {w: v for w, v in sims.items() if v is not None}
             right.append(decide_enrolled(row, t, words, e) == r["truth"])
     return float(np.mean(right))
+
+
+def mixes(
+    rows: list[dict[str, Any]], weights: list[float], words: set[str], alone: list[float], top: int
+) -> None:
+    """The rule's best thresholds with the second head (``keywords.PretrainedHead``) weighed
+    at each of ``weights``, every fold model's own weight put back afterwards."""
+    for mix in weights:
+        print(f"second head's weight {mix:g}:")
+        remixed = []
+        for r in rows:
+            model = r["model"]
+            if r["h"] is not None and model.pretrained is not None:
+                model = replace(model, pretrained=replace(model.pretrained, mix=mix))
+                r = {**r, "probs": model.probabilities_of(r["h"], None, r["pre"])}
+            remixed.append(r)
+        ok = [(t, f) for t in GRID if meets_rule(f := figures(remixed, t, words), alone)]
+        for t, f in sorted(ok, key=lambda tf: -tf[1][0])[:top]:
+            print(" ", " ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
 
 
 def figures(rows: list[dict[str, Any]], t: tuple[float, ...], words: set[str]) -> list[float]:
@@ -442,6 +464,15 @@ def main() -> None:
         help="what RecognizerConfig.keyword_phrase_confidence at these bars does",
     )
     parser.add_argument(
+        "--mix",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="WEIGHT",
+        help="the rule's best thresholds with the second head's probabilities at these weights "
+        "(keywords.PretrainedHead.mix)",
+    )
+    parser.add_argument(
         "--min-clips",
         type=int,
         default=6,
@@ -477,6 +508,8 @@ def main() -> None:
     ok = [(t, f) for t, f in table if meets_rule(f, alone)]
     for t, f in sorted(ok, key=lambda tf: -tf[1][0])[: args.top]:
         print(" ".join(f"{v:.2f}" for v in t), "|", " ".join(f"{v:.1%}" for v in f))
+    if args.mix:
+        mixes(data, args.mix, words, alone, args.top)
     if args.phrase_confidence:
         phrase_confidence(data, args.phrase_confidence, words)
     if args.enrolment:

@@ -17,6 +17,13 @@ Data (never a held-out speaker or voice):
 
 ``--no-warp --no-flite --width 1`` trains the recipe shipped before the sixteenth stop.
 
+Then the second head (``keywords.PretrainedHead``, since the twentieth stop): a convolution
+across the pretrained speech embedding's windows (``speech.embedding``) of the same items,
+each also in :data:`PRETRAINED_ROUNDS` rounds of augmented copies drawn once
+(``pretrained_inputs``), trained for :data:`PRETRAINED_EPOCHS` epochs. ``--no-pretrained``
+leaves it out (the recipe before); ``--head-only`` keeps the network of the existing files
+(``--out``, or each fold's in ``--fold-dir``) and trains the second head alone.
+
 A small CNN (four 3x3 convolutions of 18/36/48/72 channels with batch norm, max pooling, mean
 and max pooled into a linear layer), AdamW for 30 epochs, seeded, on the CPU in one thread (so
 the weights are the same on every run of the same torch); the model also keeps each word's
@@ -51,9 +58,12 @@ from teachrl.speech.keywords import (
     WEIGHTS,
     WINDOW,
     KeywordModel,
+    PretrainedHead,
     _mel_filters,
     centre_span,
     fold_of,
+    load_model,
+    pretrained_span,
     span_around,
 )
 from teachrl.speech.real import default_root, load_real
@@ -150,15 +160,14 @@ def torch_log_mel(spans: Any, warp: Any = None) -> Any:
     return (feats - mean) / (std + 1e-6)
 
 
-def augment_batch(wide: Any, g: Any) -> Any:
-    """Augmented one-second spans (B, 16000) of a batch of wide spans: speed 0.88-1.12 (pitch
-    and tempo together), a shift of up to 0.08 s, room reverberation (30%), a 4 kHz low-pass as
-    from an 8 kHz microphone (20%), another utterance of the batch underneath at 10-25 dB below
-    (20%), white or pink noise at 5-30 dB SNR (70%)."""
+def augment_batch(wide: Any, g: Any, out_n: int = MODEL_RATE) -> Any:
+    """Augmented spans of ``out_n`` samples (one second by default) of a batch of wide spans:
+    speed 0.88-1.12 (pitch and tempo together), a shift of up to 0.08 s, room reverberation
+    (30%), a 4 kHz low-pass as from an 8 kHz microphone (20%), another utterance of the batch
+    underneath at 10-25 dB below (20%), white or pink noise at 5-30 dB SNR (70%)."""
     import torch
 
     b, n = wide.shape
-    out_n = MODEL_RATE
     u = lambda *shape: torch.rand(*shape, generator=g)  # noqa: E731
     rate = 0.88 + 0.24 * u(b, 1)
     shift = torch.floor((u(b, 1) * 2 - 1) * 1280)
@@ -361,6 +370,130 @@ def train(
     return net
 
 
+#: The second head (``keywords.PretrainedHead``): its convolution's channels, its epochs, and
+#: how many rounds of augmented copies of every item its inputs hold (the pretrained embedding
+#: costs too much to draw fresh copies every epoch, so they are drawn once).
+PRETRAINED_HIDDEN = 64
+PRETRAINED_EPOCHS = 40
+PRETRAINED_ROUNDS = 4
+#: Seconds of audio kept around each utterance's centre for augmenting the second head's
+#: ``embedding.SPAN`` seconds.
+PRETRAINED_WIDE = 2.0
+#: The weight of the second head's probabilities in the classifier's (chosen on the tuning
+#: folds: docs/voice.md).
+PRETRAINED_MIX = 0.6
+
+
+def pretrained_inputs(items: list[dict[str, Any]], seed: int) -> dict[str, Any]:
+    """The pretrained embedding's windows of every item (``keywords.pretrained_span``) and of
+    :data:`PRETRAINED_ROUNDS` rounds of augmented copies (``augment_batch``;
+    :data:`AUGMENTED_COPIES` of a real clip a round, one of a synthesized utterance), with
+    each input's item; items that are not isolated words are left out."""
+    import torch
+
+    from teachrl.speech.embedding import SPAN, load_embedding
+
+    net = load_embedding()
+    if net is None:
+        raise SystemExit("error: no pretrained speech embedding installed (see docs/voice.md)")
+    kept, plain, wide = [], [], []
+    for i, it in enumerate(items):
+        if (span := pretrained_span(it["x"])) is None:
+            continue
+        first, end = speech_bounds(it["x"], MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
+        kept.append(i)
+        plain.append(span)
+        wide.append(span_around(it["x"], first, end, PRETRAINED_WIDE))
+
+    def embed(spans: list[np.ndarray] | np.ndarray) -> np.ndarray:
+        batches = range(0, len(spans), 64)
+        return np.concatenate([net.windows(np.stack(spans[i : i + 64])) for i in batches])
+
+    real = np.array([items[i]["real"] for i in kept])
+    idx = np.repeat(np.arange(len(kept)), np.where(real, AUGMENTED_COPIES, 1))
+    g = torch.Generator().manual_seed(seed)
+    wide_t = torch.tensor(np.stack(wide))
+    x, src = [embed(plain)], [np.arange(len(kept))]
+    for _ in range(PRETRAINED_ROUNDS):
+        for i in range(0, len(idx), 256):
+            spans = augment_batch(wide_t[idx[i : i + 256]], g, round(SPAN * MODEL_RATE))
+            x.append(embed(spans.numpy()))
+        src.append(idx)
+    return {"x": np.concatenate(x), "item": np.array(kept)[np.concatenate(src)]}
+
+
+def build_pretrained_net(dim: int, n_classes: int) -> Any:
+    """The second head in torch: inputs (B, windows, ``dim``), standardized."""
+    import torch
+    from torch import nn
+
+    class PretrainedNet(nn.Module):  # type: ignore[misc]
+        def __init__(self) -> None:
+            super().__init__()
+            self.drop_in, self.drop_out = nn.Dropout(0.2), nn.Dropout(0.3)
+            self.conv = nn.Conv1d(dim, PRETRAINED_HIDDEN, 3, padding=1)
+            self.out = nn.Linear(2 * PRETRAINED_HIDDEN, n_classes)
+
+        def forward(self, v: Any) -> Any:
+            a = torch.relu(self.conv(self.drop_in(v.transpose(1, 2))))
+            return self.out(self.drop_out(torch.cat([a.mean(dim=2), a.amax(dim=2)], dim=1)))
+
+    return PretrainedNet()
+
+
+def export_pretrained(net: Any, mean: np.ndarray, std: np.ndarray) -> PretrainedHead:
+    """The numpy head (``keywords.PretrainedHead``) of a trained second head."""
+    return PretrainedHead(
+        conv=(net.conv.weight.detach().numpy(), net.conv.bias.detach().numpy()),
+        head=(net.out.weight.detach().numpy(), net.out.bias.detach().numpy()),
+        mean=mean.astype(np.float32),
+        std=std.astype(np.float32),
+        mix=PRETRAINED_MIX,
+    )
+
+
+def train_pretrained(
+    inputs: dict[str, Any],
+    items: list[dict[str, Any]],
+    use: np.ndarray,
+    classes: tuple[str, ...],
+    seed: int,
+) -> PretrainedHead:
+    """The second head trained on the inputs of the items where ``use`` is True (real clips
+    weigh 2x, as for the network)."""
+    import torch
+    from torch import nn
+
+    keep = use[inputs["item"]]
+    x, item = inputs["x"][keep], inputs["item"][keep]
+    flat = x.reshape(-1, x.shape[-1])
+    mean, std = flat.mean(axis=0), flat.std(axis=0) + 1e-6
+    xt = torch.tensor((x - mean) / std, dtype=torch.float32)
+    y = torch.tensor([classes.index(items[i]["label"]) for i in item])
+    w = torch.tensor([2.0 if items[i]["real"] else 1.0 for i in item])
+    torch.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    net = build_pretrained_net(x.shape[-1], len(classes))
+    opt = torch.optim.AdamW(net.parameters(), lr=2e-3, weight_decay=1e-2)
+    n = len(xt)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=2e-3, total_steps=PRETRAINED_EPOCHS * ((n + 127) // 128)
+    )
+    loss_fn = nn.CrossEntropyLoss(reduction="none", label_smoothing=0.05)
+    net.train()
+    for _ in range(PRETRAINED_EPOCHS):
+        order = torch.randperm(n, generator=g)
+        for i in range(0, n, 128):
+            b = order[i : i + 128]
+            loss = (loss_fn(net(xt[b]), y[b]) * w[b]).sum() / w[b].sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+    net.eval()
+    return export_pretrained(net, mean, std)
+
+
 def export(net: Any, classes: tuple[str, ...]) -> KeywordModel:
     """The numpy model of a trained net, batch norm folded into the convolutions."""
     from torch import nn
@@ -401,7 +534,20 @@ def main() -> None:
         "--no-flite", action="store_true", help="no flite voices in the training data (as before)"
     )
     parser.add_argument("--width", type=float, default=WIDTH, help="channels x this (1: as before)")
+    parser.add_argument(
+        "--no-pretrained",
+        action="store_true",
+        help="no second head over the pretrained speech embedding (as before)",
+    )
+    parser.add_argument(
+        "--head-only",
+        action="store_true",
+        help="keep the network of the existing --out (and --fold-dir) files; train the second "
+        "head alone",
+    )
     args = parser.parse_args()
+    if args.head_only and args.no_pretrained:
+        raise SystemExit("error: --head-only trains the second head: drop --no-pretrained")
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
     root = args.root or default_root()
@@ -412,14 +558,36 @@ def main() -> None:
     items = real_items(root) + synth_items(list(load_vocabulary().phrases), recipe.flite)
     classes = (*WORDS, OTHER)
     print(f"{len(items)} items ({time.perf_counter() - t0:.0f} s to read and synthesize)")
+    pre = None
+    if not args.no_pretrained:
+        t1 = time.perf_counter()
+        pre = pretrained_inputs(items, args.seed)
+        print(f"{len(pre['x'])} inputs of the second head ({time.perf_counter() - t1:.0f} s)")
+
+    def network(part: list[dict[str, Any]], seed: int, existing: Path | None) -> KeywordModel:
+        if args.head_only:
+            model = load_model(existing) if existing is not None else None
+            if model is None:
+                raise SystemExit(f"error: --head-only needs the network at {existing}")
+            return model
+        net = train(prepare(part, classes), len(classes), args.epochs, seed, recipe)
+        return with_centroids(export(net, classes), part)
+
+    def with_head(model: KeywordModel, use: np.ndarray, seed: int) -> KeywordModel:
+        if pre is None:
+            return replace(model, pretrained=None)
+        return replace(model, pretrained=train_pretrained(pre, items, use, classes, seed))
+
     if args.folds:
         oof: dict[str, dict[str, float]] = {}
         for k in range(args.folds) if args.only is None else args.only:
             t1 = time.perf_counter()
             fold = [it for it in items if fold_of(it["group"], args.folds) == k]
             rest = [it for it in items if fold_of(it["group"], args.folds) != k]
-            net = train(prepare(rest, classes), len(classes), args.epochs, args.seed + k, recipe)
-            model = with_centroids(export(net, classes), rest)
+            use = np.array([fold_of(it["group"], args.folds) != k for it in items])
+            existing = args.fold_dir / f"fold{k}.npz" if args.fold_dir else None
+            model = network(rest, args.seed + k, existing)
+            model = with_head(model, use, args.seed + k)
             if args.fold_dir:
                 args.fold_dir.mkdir(parents=True, exist_ok=True)
                 model.save(args.fold_dir / f"fold{k}.npz")
@@ -441,10 +609,9 @@ def main() -> None:
     if args.no_final:
         return
     t1 = time.perf_counter()
-    prep = prepare(items, classes)
-    net = train(prep, len(classes), args.epochs, args.seed, recipe)
-    with_centroids(export(net, classes), items).save(args.out)
-    print(f"{len(prep['y'])} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
+    model = network(items, args.seed, args.out)
+    with_head(model, np.ones(len(items), bool), args.seed).save(args.out)
+    print(f"{len(items)} items; trained in {time.perf_counter() - t1:.0f} s -> {args.out}")
 
 
 if __name__ == "__main__":

@@ -166,7 +166,12 @@ class _StubClassifier:
     def embed(self, x: np.ndarray) -> np.ndarray:
         return self.table[len(x)][0]
 
-    def probabilities_of(self, h: np.ndarray, speaker: object = None) -> dict[str, float]:
+    def pretrained_probabilities(self, x: np.ndarray) -> None:
+        return None  # no second head: the table's probabilities are the classifier's
+
+    def probabilities_of(
+        self, h: np.ndarray, speaker: object = None, pretrained: object = None
+    ) -> dict[str, float]:
         probs = next(p for e, p in self.table.values() if e is h)
         return {c: probs.get(c, 0.0) for c in self.classes}
 
@@ -245,7 +250,8 @@ def test_enrolment_accepts_the_speakers_own_words_not_stray_ones(
 def test_a_word_the_classifier_decides_alone_is_accepted(
     vocabulary: Vocabulary, corpus: list[CorpusItem]
 ) -> None:
-    """A keyword_accept under min_confidence (0.45 against 0.5, as shipped): a word the
+    """A keyword_accept under min_confidence (0.45 against 0.5, as shipped until the twentieth
+    stop; the stubs' thresholds keep it): a word the
     classifier is 0.47 sure of is the result, accepted, without pocketsphinx."""
     audio = read_wav(next(c for c in corpus if c.phrase == "stop").path)
     h = np.ones(96)

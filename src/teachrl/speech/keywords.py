@@ -16,9 +16,15 @@ prefers another of them) or confirm it (both choose the same word). Everything e
 (multi-word phrases, the qualifiers, speech longer than :data:`MAX_SPEECH` seconds) is
 pocketsphinx's as before.
 
-The weights (``data/keywords.npz``, about 210 KB) are produced by
+A second head (:class:`PretrainedHead`) hears the same utterance through a pretrained speech
+embedding (``embedding.py``: Google's, trained on far more people than the real set holds), and
+the two heads' probabilities are averaged (``PretrainedHead.mix``). Where that embedding is not
+installed, the network alone decides.
+
+The weights (``data/keywords.npz``, about 280 KB) are produced by
 ``benchmarks/train_keywords.py`` (torch, CPU, seeded; the command and its training time are in
-docs/voice.md); inference here is plain numpy, so recognizing needs no torch.
+docs/voice.md); inference here is plain numpy (and onnxruntime for the pretrained embedding),
+so recognizing needs no torch.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from teachrl.speech import embedding as pretrained_embedding
 from teachrl.speech.audio import MODEL_RATE, speech_bounds
 
 #: The output for anything that is none of the classifier's words.
@@ -140,7 +147,7 @@ def fold_of(group: str, folds: int) -> int:
 #: How far an enrolled speaker's own examples move the classifier (:class:`KeywordSpeaker`):
 #: the weight of the similarity terms added to a word's score. Chosen on the tuning speakers
 #: (docs/voice.md).
-ENROLMENT_WEIGHT = 24.0
+ENROLMENT_WEIGHT = 32.0
 #: After enrolment, the classifier's first word, when the speaker enrolled it, is accepted at
 #: probability ENROLLED_ACCEPT (not the usual ``keyword_accept``) when the utterance's embedding
 #: is at least ENROLLED_SIMILAR (cosine) near the speaker's own clips of that word, and cannot be
@@ -148,10 +155,62 @@ ENROLMENT_WEIGHT = 24.0
 #: speaker says their word as they enrolled it, and their stray words, however the classifier
 #: scores them, lie farther from it (:meth:`KeywordSpeaker.similarity`). Chosen on the tuning
 #: speakers' enrolment (``benchmarks/calibrate_keywords.py --enrolled-acceptance``,
-#: docs/voice.md; re-chosen for the classifier of the sixteenth stop).
-ENROLLED_SIMILAR = 0.96
-ENROLLED_ACCEPT = 0.4
+#: docs/voice.md; re-chosen for the classifiers of the sixteenth and twentieth stops).
+ENROLLED_SIMILAR = 0.94
+ENROLLED_ACCEPT = 0.3
 ENROLLED_DISSIMILAR = 0.88
+
+
+@dataclass(frozen=True)
+class PretrainedHead:
+    """The classifier's second head: a convolution across the pretrained embedding's windows
+    of the :data:`embedding.SPAN` seconds around the speech (``embedding.SpeechEmbedding``),
+    mean and max pooled into a linear layer with the classifier's classes, trained by
+    ``benchmarks/train_keywords.py`` on the same data as the network.
+
+    Attributes:
+        conv: weights (hidden, 96, 3) and biases of the convolution (zero padding 1).
+        head: weights (classes, 2 x hidden) and biases of the linear layer.
+        mean, std: per embedding value, what the inputs are standardized with.
+        mix: the weight of this head's probabilities in the classifier's (the network's is
+            1 - mix; chosen on the tuning folds, docs/voice.md).
+    """
+
+    conv: tuple[np.ndarray, np.ndarray]
+    head: tuple[np.ndarray, np.ndarray]
+    mean: np.ndarray
+    std: np.ndarray
+    mix: float
+
+    def scores(self, windows: np.ndarray) -> np.ndarray:
+        """Class scores of one utterance's embedding windows (windows, 96)."""
+        x = ((windows - self.mean) / self.std).T.astype(np.float64)  # (96, windows)
+        w, b = self.conv
+        p = np.pad(x, ((0, 0), (1, 1)))
+        n = x.shape[1]
+        h = sum(w[:, :, k] @ p[:, k : k + n] for k in range(w.shape[2])) + b[:, None]
+        h = np.maximum(h, 0.0)
+        v, c = self.head
+        z: np.ndarray = v @ np.concatenate([h.mean(axis=1), h.max(axis=1)]) + c
+        return z
+
+    def probabilities(self, windows: np.ndarray) -> np.ndarray:
+        """Each class's probability for one utterance's embedding windows."""
+        z = self.scores(windows)
+        p: np.ndarray = np.exp(z - z.max())
+        return p / p.sum()
+
+
+def pretrained_span(x: np.ndarray) -> np.ndarray | None:
+    """The :data:`embedding.SPAN` seconds of 16 kHz audio centred on its speech, as
+    :class:`PretrainedHead` hears it; None when it is not an isolated word."""
+    x = np.asarray(x, dtype=np.float32)
+    if len(x) == 0:
+        return None
+    first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
+    if (end - first) / MODEL_RATE > MAX_SPEECH:
+        return None
+    return span_around(x, first, end, pretrained_embedding.SPAN)
 
 
 @dataclass(frozen=True)
@@ -165,6 +224,8 @@ class KeywordModel:
     convs: tuple[tuple[np.ndarray, np.ndarray], ...]
     head: tuple[np.ndarray, np.ndarray]
     centroids: np.ndarray | None = None
+    pretrained: PretrainedHead | None = None
+    """The second head, over the pretrained embedding (None: the network alone)."""
 
     @property
     def words(self) -> tuple[str, ...]:
@@ -208,15 +269,35 @@ class KeywordModel:
         an isolated word (speech longer than :data:`MAX_SPEECH`); ``speaker``: the enrolled
         speaker's examples (:class:`KeywordSpeaker`)."""
         h = self.embed(samples)
-        return None if h is None else self.probabilities_of(h, speaker)
+        if h is None:
+            return None
+        return self.probabilities_of(h, speaker, self.pretrained_probabilities(samples))
+
+    def pretrained_probabilities(self, samples: np.ndarray) -> np.ndarray | None:
+        """The second head's probabilities (:class:`PretrainedHead`) for 16 kHz audio of one
+        utterance; None without that head, without the pretrained embedding installed, or when
+        the utterance is not an isolated word."""
+        if self.pretrained is None or (net := pretrained_embedding.load_embedding()) is None:
+            return None
+        span = pretrained_span(samples)
+        if span is None:
+            return None
+        return self.pretrained.probabilities(net.windows(span[None])[0])
 
     def probabilities_of(
-        self, embedding: np.ndarray, speaker: KeywordSpeaker | None = None
+        self,
+        embedding: np.ndarray,
+        speaker: KeywordSpeaker | None = None,
+        pretrained: np.ndarray | None = None,
     ) -> dict[str, float]:
-        """Each class's probability for an utterance's embedding (:meth:`embed`)."""
+        """Each class's probability for an utterance's embedding (:meth:`embed`), averaged
+        with the second head's (``pretrained``: :meth:`pretrained_probabilities`) when given.
+        Enrolment (``speaker``) moves the network's scores only."""
         z = self.scores(embedding, speaker)
         p = np.exp(z - z.max())
         p /= p.sum()
+        if pretrained is not None and self.pretrained is not None:
+            p = (1.0 - self.pretrained.mix) * p + self.pretrained.mix * pretrained
         return dict(zip(self.classes, (float(v) for v in p), strict=True))
 
     def save(self, path: str | Path) -> None:
@@ -229,6 +310,16 @@ class KeywordModel:
         arrays["head_b"] = self.head[1].astype(np.float32)
         if self.centroids is not None:
             arrays["centroids"] = self.centroids.astype(np.float32)
+        if (pre := self.pretrained) is not None:
+            arrays |= {
+                "pre_conv_w": pre.conv[0].astype(np.float32),
+                "pre_conv_b": pre.conv[1].astype(np.float32),
+                "pre_head_w": pre.head[0].astype(np.float32),
+                "pre_head_b": pre.head[1].astype(np.float32),
+                "pre_mean": pre.mean.astype(np.float32),
+                "pre_std": pre.std.astype(np.float32),
+                "pre_mix": np.float32(pre.mix),
+            }
         np.savez_compressed(path, **arrays)
 
 
@@ -317,4 +408,15 @@ def load_model(path: str | Path = WEIGHTS) -> KeywordModel | None:
             convs=tuple((z[f"conv{k}_w"], z[f"conv{k}_b"]) for k in range(n)),
             head=(z["head_w"], z["head_b"]),
             centroids=z["centroids"].astype(np.float64) if "centroids" in z.files else None,
+            pretrained=(
+                PretrainedHead(
+                    conv=(z["pre_conv_w"], z["pre_conv_b"]),
+                    head=(z["pre_head_w"], z["pre_head_b"]),
+                    mean=z["pre_mean"],
+                    std=z["pre_std"],
+                    mix=round(float(z["pre_mix"]), 6),  # stored as float32
+                )
+                if "pre_mix" in z.files
+                else None
+            ),
         )

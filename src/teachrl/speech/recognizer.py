@@ -39,9 +39,11 @@ recognizer's settings were chosen"):
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -257,14 +259,14 @@ class RecognizerConfig:
     reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
     ``keyword_disagree``). Phrases it does not know, and speech longer than
     ``keywords.MAX_SPEECH``, are pocketsphinx's alone."""
-    keyword_accept: float = 0.45
+    keyword_accept: float = 0.5
     """The classifier's probability of its word at which that word is the result. This and the
     three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
     by a classifier trained without them (``benchmarks/calibrate_keywords.py``, docs/voice.md)."""
-    keyword_reject: float = 0.6
+    keyword_reject: float = 0.7
     """The classifier's probability of ``keywords.OTHER`` at which pocketsphinx's choice of one
     of the classifier's words is rejected."""
-    keyword_agree: float = 0.4
+    keyword_agree: float = 0.3
     """The classifier's probability of pocketsphinx's choice, when it is also the classifier's
     own first choice, at which that choice is accepted whatever pocketsphinx's confidence."""
     keyword_disagree: float = 0.3
@@ -460,6 +462,8 @@ class Recognizer:
             self._keywords = load_model(WEIGHTS if weights is None else weights)
             if weights is not None and self._keywords is None:
                 raise UserError(f"no keyword classifier at {weights}")
+            if self._keywords is not None and self._keywords.pretrained is not None:
+                _note_missing_embedding()
         # The classifier's words that are phrases of this vocabulary (a vocabulary without them
         # is pocketsphinx's alone).
         self._keyword_words = (
@@ -855,7 +859,8 @@ class Recognizer:
         h = self._keywords.embed(x)
         if h is None:
             return None, lambda word: None
-        probs = self._keywords.probabilities_of(h, self._keyword_speaker)
+        pre = self._keywords.pretrained_probabilities(x)
+        probs = self._keywords.probabilities_of(h, self._keyword_speaker, pre)
         if not self.config.keyword_enrolled_acceptance:
             return probs, lambda word: None
         speaker = self._keyword_speaker
@@ -996,6 +1001,21 @@ class Recognizer:
         pcm = float_to_pcm16(resample(audio.samples, audio.rate, MODEL_RATE))
         chunks = (pcm[i : i + STREAM_CHUNK] for i in range(0, len(pcm), STREAM_CHUNK))
         return list(self.recognize_stream(chunks, MODEL_RATE))
+
+
+@functools.cache
+def _note_missing_embedding() -> None:
+    """Say once per process, on standard error, when the keyword classifier's second head
+    cannot hear: its pretrained embedding is not installed (``speech.embedding``)."""
+    from teachrl.speech.embedding import load_embedding
+
+    if load_embedding() is None:
+        print(
+            "note: the pretrained speech embedding is not installed (pip install onnxruntime; "
+            "pip install --no-deps openwakeword==0.5.1): the keyword classifier hears with its "
+            "network alone, less well (docs/voice.md)",
+            file=sys.stderr,
+        )
 
 
 def make_recognizer(
