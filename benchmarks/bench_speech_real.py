@@ -415,12 +415,12 @@ def main() -> None:
             rows["enrolment adapting pocketsphinx alone"] = enrolment_rows(
                 vocab, inside, outside, config, folds=folds
             )
-        old = RecognizerConfig(keyword_enrolled_acceptance=False)
-        rows["enrolment, the un-enrolled thresholds"] = enrolment_rows(
-            vocab, inside, outside, old, folds=folds
-        )
-        rows["enrolment with enrolled acceptance (default)"] = enrolment_rows(
+        rows["enrolment, the un-enrolled thresholds (default)"] = enrolment_rows(
             vocab, inside, outside, folds=folds
+        )
+        accepting = RecognizerConfig(keyword_enrolled_acceptance=True)
+        rows["enrolment with enrolled acceptance"] = enrolment_rows(
+            vocab, inside, outside, accepting, folds=folds
         )
         speakers = {r["speaker"] for r in plain if r["kind"] == "said"}
         console.print(
@@ -431,7 +431,7 @@ def main() -> None:
                 rows,
             )
         )
-        enrolled = rows["enrolment with enrolled acceptance (default)"]
+        enrolled = rows["enrolment, the un-enrolled thresholds (default)"]
         said, own = ([r for r in enrolled if r["kind"] == k] for k in ("said", "own"))
         console.print(
             intervals_line(" after enrolment (default; stray words: their own)", said, own)

@@ -99,6 +99,13 @@ def rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     # Fold k's model left out the speakers and voices of fold k (of ``--of``); an utterance
     # whose fold's model is missing is not used.
     models = [load_model(args.folds / f"fold{k}.npz") for k in range(args.of)]
+    if any(m is not None and m.pretrained is not None and not m.second_head_hears for m in models):
+        from teachrl.speech.embedding import missing_reason
+
+        raise SystemExit(
+            f"error: the fold models have a second head, but its embedding cannot run: "
+            f"{missing_reason()}"
+        )
     root = args.root or default_root()
     items: list[tuple[str, Path, str | None, str, bool]] = []  # key, path, truth, group, real
     for clip in load_real(root):

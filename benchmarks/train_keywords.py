@@ -63,7 +63,6 @@ from teachrl.speech.keywords import (
     centre_span,
     fold_of,
     load_model,
-    pretrained_span,
     span_around,
 )
 from teachrl.speech.real import default_root, load_real
@@ -384,21 +383,24 @@ PRETRAINED_WIDE = 2.0
 PRETRAINED_MIX = 0.6
 
 
-def pretrained_inputs(items: list[dict[str, Any]], seed: int) -> dict[str, Any]:
-    """The pretrained embedding's windows of every item (``keywords.pretrained_span``) and of
+def pretrained_inputs(items: list[dict[str, Any]], seed: int, folds: int = 0) -> dict[str, Any]:
+    """The pretrained embedding's windows of every item (``keywords.centre_span``) and of
     :data:`PRETRAINED_ROUNDS` rounds of augmented copies (``augment_batch``;
     :data:`AUGMENTED_COPIES` of a real clip a round, one of a synthesized utterance), with
-    each input's item; items that are not isolated words are left out."""
+    each input's item; items that are not isolated words are left out. The copies are drawn in
+    shuffled batches of one cross-validation fold at a time (``folds``; 0: all items as one),
+    so the utterance that ``augment_batch`` lays underneath is another item of the same fold,
+    never one that the fold's model must not hear."""
     import torch
 
-    from teachrl.speech.embedding import SPAN, load_embedding
+    from teachrl.speech.embedding import SPAN, load_embedding, missing_reason
 
     net = load_embedding()
     if net is None:
-        raise SystemExit("error: no pretrained speech embedding installed (see docs/voice.md)")
+        raise SystemExit(f"error: the pretrained speech embedding cannot run: {missing_reason()}")
     kept, plain, wide = [], [], []
     for i, it in enumerate(items):
-        if (span := pretrained_span(it["x"])) is None:
+        if (span := centre_span(it["x"], SPAN)) is None:
             continue
         first, end = speech_bounds(it["x"], MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
         kept.append(i)
@@ -410,15 +412,19 @@ def pretrained_inputs(items: list[dict[str, Any]], seed: int) -> dict[str, Any]:
         return np.concatenate([net.windows(np.stack(spans[i : i + 64])) for i in batches])
 
     real = np.array([items[i]["real"] for i in kept])
-    idx = np.repeat(np.arange(len(kept)), np.where(real, AUGMENTED_COPIES, 1))
+    fold = np.array([fold_of(items[i]["group"], folds) if folds else 0 for i in kept])
+    copies = np.repeat(np.arange(len(kept)), np.where(real, AUGMENTED_COPIES, 1))
     g = torch.Generator().manual_seed(seed)
     wide_t = torch.tensor(np.stack(wide))
     x, src = [embed(plain)], [np.arange(len(kept))]
     for _ in range(PRETRAINED_ROUNDS):
-        for i in range(0, len(idx), 256):
-            spans = augment_batch(wide_t[idx[i : i + 256]], g, round(SPAN * MODEL_RATE))
-            x.append(embed(spans.numpy()))
-        src.append(idx)
+        for k in np.unique(fold):
+            mine = copies[fold[copies] == k]
+            mine = mine[torch.randperm(len(mine), generator=g).numpy()]
+            for i in range(0, len(mine), 256):
+                spans = augment_batch(wide_t[mine[i : i + 256]], g, round(SPAN * MODEL_RATE))
+                x.append(embed(spans.numpy()))
+            src.append(mine)
     return {"x": np.concatenate(x), "item": np.array(kept)[np.concatenate(src)]}
 
 
@@ -558,10 +564,12 @@ def main() -> None:
     items = real_items(root) + synth_items(list(load_vocabulary().phrases), recipe.flite)
     classes = (*WORDS, OTHER)
     print(f"{len(items)} items ({time.perf_counter() - t0:.0f} s to read and synthesize)")
+    if args.head_only and args.folds and args.fold_dir is None:
+        raise SystemExit("error: --head-only with --folds needs --fold-dir (the folds' networks)")
     pre = None
     if not args.no_pretrained:
         t1 = time.perf_counter()
-        pre = pretrained_inputs(items, args.seed)
+        pre = pretrained_inputs(items, args.seed, args.folds)
         print(f"{len(pre['x'])} inputs of the second head ({time.perf_counter() - t1:.0f} s)")
 
     def network(part: list[dict[str, Any]], seed: int, existing: Path | None) -> KeywordModel:

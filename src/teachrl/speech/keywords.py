@@ -77,16 +77,17 @@ def _mel_filters() -> np.ndarray:
     return filters
 
 
-def centre_span(x: np.ndarray) -> np.ndarray | None:
-    """The :data:`SPAN` seconds of 16 kHz audio centred on its speech (zero-padded), or None when
-    the speech is longer than :data:`MAX_SPEECH` (not an isolated word)."""
+def centre_span(x: np.ndarray, seconds: float = SPAN) -> np.ndarray | None:
+    """``seconds`` (the network's :data:`SPAN`; the second head's ``embedding.SPAN``) of 16 kHz
+    audio centred on its speech (zero-padded), or None when the speech is longer than
+    :data:`MAX_SPEECH` (not an isolated word)."""
     x = np.asarray(x, dtype=np.float32)
     if len(x) == 0:
         return None
     first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
     if (end - first) / MODEL_RATE > MAX_SPEECH:
         return None
-    return span_around(x, first, end, SPAN)
+    return span_around(x, first, end, seconds)
 
 
 def span_around(x: np.ndarray, first: int, end: int, seconds: float) -> np.ndarray:
@@ -147,7 +148,7 @@ def fold_of(group: str, folds: int) -> int:
 #: How far an enrolled speaker's own examples move the classifier (:class:`KeywordSpeaker`):
 #: the weight of the similarity terms added to a word's score. Chosen on the tuning speakers
 #: (docs/voice.md).
-ENROLMENT_WEIGHT = 32.0
+ENROLMENT_WEIGHT = 48.0
 #: After enrolment, the classifier's first word, when the speaker enrolled it, is accepted at
 #: probability ENROLLED_ACCEPT (not the usual ``keyword_accept``) when the utterance's embedding
 #: is at least ENROLLED_SIMILAR (cosine) near the speaker's own clips of that word, and cannot be
@@ -201,18 +202,6 @@ class PretrainedHead:
         return p / p.sum()
 
 
-def pretrained_span(x: np.ndarray) -> np.ndarray | None:
-    """The :data:`embedding.SPAN` seconds of 16 kHz audio centred on its speech, as
-    :class:`PretrainedHead` hears it; None when it is not an isolated word."""
-    x = np.asarray(x, dtype=np.float32)
-    if len(x) == 0:
-        return None
-    first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
-    if (end - first) / MODEL_RATE > MAX_SPEECH:
-        return None
-    return span_around(x, first, end, pretrained_embedding.SPAN)
-
-
 @dataclass(frozen=True)
 class KeywordModel:
     """The trained classifier: its words (:data:`OTHER` last), its layers' weights (batch
@@ -226,6 +215,12 @@ class KeywordModel:
     centroids: np.ndarray | None = None
     pretrained: PretrainedHead | None = None
     """The second head, over the pretrained embedding (None: the network alone)."""
+
+    @property
+    def second_head_hears(self) -> bool:
+        """Whether the second head takes part: the model has one and its pretrained embedding
+        can run here."""
+        return self.pretrained is not None and pretrained_embedding.load_embedding() is not None
 
     @property
     def words(self) -> tuple[str, ...]:
@@ -279,7 +274,7 @@ class KeywordModel:
         the utterance is not an isolated word."""
         if self.pretrained is None or (net := pretrained_embedding.load_embedding()) is None:
             return None
-        span = pretrained_span(samples)
+        span = centre_span(samples, pretrained_embedding.SPAN)
         if span is None:
             return None
         return self.pretrained.probabilities(net.windows(span[None])[0])

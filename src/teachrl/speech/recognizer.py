@@ -259,14 +259,14 @@ class RecognizerConfig:
     reject or confirm pocketsphinx's choice (``keyword_reject``, ``keyword_agree``,
     ``keyword_disagree``). Phrases it does not know, and speech longer than
     ``keywords.MAX_SPEECH``, are pocketsphinx's alone."""
-    keyword_accept: float = 0.5
+    keyword_accept: float = 0.4
     """The classifier's probability of its word at which that word is the result. This and the
     three below were chosen on the real tuning speakers and synthesized tuning voices, each heard
     by a classifier trained without them (``benchmarks/calibrate_keywords.py``, docs/voice.md)."""
-    keyword_reject: float = 0.7
+    keyword_reject: float = 0.8
     """The classifier's probability of ``keywords.OTHER`` at which pocketsphinx's choice of one
     of the classifier's words is rejected."""
-    keyword_agree: float = 0.3
+    keyword_agree: float = 0.4
     """The classifier's probability of pocketsphinx's choice, when it is also the classifier's
     own first choice, at which that choice is accepted whatever pocketsphinx's confidence."""
     keyword_disagree: float = 0.3
@@ -283,17 +283,19 @@ class RecognizerConfig:
     keyword_enrolment: float = ENROLMENT_WEIGHT
     """How far an enrolled speaker's own clips move the classifier toward the words they
     enrolled (``keywords.KeywordSpeaker``; 0: enrolment adapts pocketsphinx alone)."""
-    keyword_enrolled_acceptance: bool = True
-    """After enrolment, accept and reject the classifier's words by how near an utterance is
-    to the speaker's own enrolled clips of them (``keyword_enrolled_*``): an enrolled word
-    whose utterance is at least ``keyword_enrolled_similar`` near them (cosine of the
-    classifier's embeddings, ``keywords.KeywordSpeaker.similarity``) is accepted at
-    ``keyword_enrolled_accept`` instead of ``keyword_accept``; one under
-    ``keyword_enrolled_dissimilar`` cannot be the result (neither the classifier's alone nor
-    pocketsphinx's choice; another phrase is still pocketsphinx's to hear). False: enrolment
-    moves the classifier's scores (``keyword_enrolment``) and the thresholds stay the
-    un-enrolled ones. Words the speaker did not enrol, and speakers not enrolled, are heard as
-    before."""
+    keyword_enrolled_acceptance: bool = False
+    """Off by default since the twentieth stop (docs/voice.md: on the tuning speakers it never
+    gained more than one word, within what they tell apart, and three held-out looks found it
+    cost 2.9-4.3 points). On: after enrolment, accept and reject the classifier's words by
+    how near an utterance is to the speaker's own enrolled clips of them
+    (``keyword_enrolled_*``): an enrolled word whose utterance is at least
+    ``keyword_enrolled_similar`` near them (cosine of the classifier's embeddings,
+    ``keywords.KeywordSpeaker.similarity``) is accepted at ``keyword_enrolled_accept`` instead
+    of ``keyword_accept``; one under ``keyword_enrolled_dissimilar`` cannot be the result
+    (neither the classifier's alone nor pocketsphinx's choice; another phrase is still
+    pocketsphinx's to hear). Off: enrolment moves the classifier's scores
+    (``keyword_enrolment``) and the thresholds stay the un-enrolled ones. Words the speaker did
+    not enrol, and speakers not enrolled, are heard as before."""
     keyword_enrolled_similar: float = ENROLLED_SIMILAR
     """The similarity to the speaker's own clips of a word at which it is accepted at
     ``keyword_enrolled_accept`` (chosen on the tuning speakers' enrolment: docs/voice.md)."""
@@ -462,8 +464,10 @@ class Recognizer:
             self._keywords = load_model(WEIGHTS if weights is None else weights)
             if weights is not None and self._keywords is None:
                 raise UserError(f"no keyword classifier at {weights}")
-            if self._keywords is not None and self._keywords.pretrained is not None:
-                _note_missing_embedding()
+            if self._keywords is not None and not self._keywords.second_head_hears:
+                self.config = network_alone(self.config)
+                if self._keywords.pretrained is not None:
+                    _note_missing_embedding()
         # The classifier's words that are phrases of this vocabulary (a vocabulary without them
         # is pocketsphinx's alone).
         self._keyword_words = (
@@ -1003,19 +1007,39 @@ class Recognizer:
         return list(self.recognize_stream(chunks, MODEL_RATE))
 
 
+#: The keyword classifier's thresholds and enrolment weight for its network alone (the
+#: sixteenth stop's, chosen on the tuning folds for it). The defaults of ``RecognizerConfig``
+#: were chosen for the network and the second head together (``keywords.PretrainedHead``);
+#: where the second head cannot hear, these replace them (at the network's own thresholds, the
+#: tuning folds' stray words rejected would fall from 90.0% to 88.1%).
+NETWORK_ALONE = {
+    "keyword_accept": 0.45,
+    "keyword_reject": 0.6,
+    "keyword_agree": 0.4,
+    "keyword_disagree": 0.3,
+    "keyword_enrolment": 24.0,
+}
+
+
+def network_alone(config: RecognizerConfig) -> RecognizerConfig:
+    """``config`` with :data:`NETWORK_ALONE` wherever it keeps a default (a value the user set
+    is theirs)."""
+    default = RecognizerConfig()
+    kept = {k: v for k, v in NETWORK_ALONE.items() if getattr(config, k) == getattr(default, k)}
+    return replace(config, **kept)
+
+
 @functools.cache
 def _note_missing_embedding() -> None:
-    """Say once per process, on standard error, when the keyword classifier's second head
-    cannot hear: its pretrained embedding is not installed (``speech.embedding``)."""
-    from teachrl.speech.embedding import load_embedding
+    """Say once per process, on standard error, that the keyword classifier's second head
+    cannot hear, and why (``speech.embedding``)."""
+    from teachrl.speech.embedding import missing_reason
 
-    if load_embedding() is None:
-        print(
-            "note: the pretrained speech embedding is not installed (pip install onnxruntime; "
-            "pip install --no-deps openwakeword==0.5.1): the keyword classifier hears with its "
-            "network alone, less well (docs/voice.md)",
-            file=sys.stderr,
-        )
+    print(
+        f"note: the pretrained speech embedding cannot run: {missing_reason()}; the keyword "
+        "classifier hears with its network alone, less well (docs/voice.md)",
+        file=sys.stderr,
+    )
 
 
 def make_recognizer(
