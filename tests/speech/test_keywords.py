@@ -83,8 +83,8 @@ def test_held_out_speakers_words_accepted_and_stray_words_rejected(
     wrong = [(w, r.text) for w, r in heard if r.text not in (None, w)]
     assert len(accepted) >= 0.7 * len(inside), [(w, r.text) for w, r in heard]
     assert len(wrong) <= 2, wrong
-    # Held-out speakers as a whole: 81% accepted and right, 1% wrong, 10.5% of stray words
-    # taken (bench_speech_real.py).
+    # Held-out speakers as a whole: 93.1% accepted and right, 1.8% wrong, 9.0% of stray words
+    # taken (bench_speech_real.py, twentieth stop).
     taken = [(c.text, r.text) for c in outside if (r := recognizer.recognize_file(c.path)).text]
     assert len(taken) <= 4, taken
 

@@ -916,7 +916,7 @@ class Recognizer:
         seconds = (end - first) / MODEL_RATE
         rate_pps = self._phones[word] / seconds if seconds > 0 else None
         # The classifier's own acceptance threshold decided, and it may lie under the default
-        # min_confidence (keyword_accept 0.45 and an enrolled word's keyword_enrolled_accept 0.4
+        # min_confidence (keyword_accept 0.4, and an enrolled word's keyword_enrolled_accept 0.3,
         # do): the word is as sure as that default, so it is accepted there; a stricter
         # --min-confidence still asks for more.
         confidence = max(keyword[word], min(self.config.min_confidence, DEFAULT_MIN_CONFIDENCE))
