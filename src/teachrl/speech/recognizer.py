@@ -285,8 +285,8 @@ class RecognizerConfig:
     enrolled (``keywords.KeywordSpeaker``; 0: enrolment adapts pocketsphinx alone)."""
     keyword_enrolled_acceptance: bool = False
     """Off by default since the twentieth stop (docs/voice.md: on the tuning speakers it never
-    gained more than one word, within what they tell apart, and three held-out looks found it
-    cost 2.9-4.3 points). On: after enrolment, accept and reject the classifier's words by
+    gained more than one word, within what they tell apart, and four held-out looks found it
+    cost 2.9-4.8 points). On: after enrolment, accept and reject the classifier's words by
     how near an utterance is to the speaker's own enrolled clips of them
     (``keyword_enrolled_*``): an enrolled word whose utterance is at least
     ``keyword_enrolled_similar`` near them (cosine of the classifier's embeddings,
@@ -1010,8 +1010,9 @@ class Recognizer:
 #: The keyword classifier's thresholds and enrolment weight for its network alone (the
 #: sixteenth stop's, chosen on the tuning folds for it). The defaults of ``RecognizerConfig``
 #: were chosen for the network and the second head together (``keywords.PretrainedHead``);
-#: where the second head cannot hear, these replace them (at the network's own thresholds, the
-#: tuning folds' stray words rejected would fall from 90.0% to 88.1%).
+#: where the second head cannot hear, these replace them (the network alone at the shipped
+#: defaults: 87.8% of the tuning folds' stray words rejected and 2.5% of words accepted wrong,
+#: against 90.0% and 2.1% at these).
 NETWORK_ALONE = {
     "keyword_accept": 0.45,
     "keyword_reject": 0.6,
