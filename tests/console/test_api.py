@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import socket
+import sqlite3
 import subprocess
 import tempfile
 import time
@@ -276,3 +277,39 @@ def test_a_console_without_a_record_writes_none(tmp_path: Path, kit: Any) -> Non
         token = {"Authorization": f"Bearer {server.token}"}
         assert httpx.get(kit.base_url(server) + "/api/state", headers=token).status_code == 200
     assert not (tmp_path / "sessions.sqlite").exists()
+
+
+def test_recording_a_demonstration_stops_the_episode_and_takes_the_next_command(
+    tmp_path: Path, kit: Any
+) -> None:
+    # Without demonstrations every r-state is unseen, so the robot asks at once and waits.
+    with kit.served(tmp_path, condition="rl-fb", ask_timeout=60.0) as server:
+        base, auth = kit.base_url(server), _auth(server)
+        deadline = time.monotonic() + 20
+        while server.worker.teacher.question is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert server.worker.teacher.question is not None, "the robot never asked"
+        asked_in = server.worker.session.episode if server.worker.session else None
+        httpx.post(base + "/api/demos", headers=auth, json={"action": "record"})
+        r = httpx.post(base + "/api/say", headers=auth, json={"text": "up"})
+        assert r.status_code == 200
+        deadline = time.monotonic() + 20
+        while server.worker.demo_steps < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        # The command drove the demonstration; it did not answer the episode's question.
+        assert server.worker.demo_steps == 1
+        assert server.worker.teacher.question is None
+        assert server.worker.teacher.last_answer is None
+        store = server.worker.config.store
+        conn = sqlite3.connect(store)
+        try:
+            rows = conn.execute(
+                "SELECT episode, stopped FROM episodes WHERE session_id = ?",
+                (server.worker.session_id,),
+            ).fetchall()
+        finally:
+            conn.close()
+        assert rows == [(asked_in, 1)], "the episode left behind has its row, stopped"
+        texts = [e["phrase"] for e in kit.events(server)]
+        assert texts == ["record a demonstration"], texts
+        assert server.worker.curve and server.worker.curve[-1]["stopped"] is True

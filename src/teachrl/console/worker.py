@@ -34,7 +34,7 @@ from teachrl.core.demonstrations import Trace, tried_episodes
 from teachrl.core.relational import parse_atom
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.shaping import Credit
-from teachrl.core.vocabulary import MeaningKind, Vocabulary
+from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError
 from teachrl.session.conditions import get_condition
 from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession, WallPacer
@@ -48,6 +48,8 @@ from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackEvent, StepView
 T = TypeVar("T")
 
 TOP_RULES = 12
+LEAVE_FOR_DEMO = "record a demonstration"
+"""The record's text of the "stop" that ends an episode left for a demonstration."""
 """Rules of the policy the page lists (best Q first)."""
 
 
@@ -248,6 +250,8 @@ class ConsoleWorker:
         self._captured: list[Any] = []
         """States the live view captured while the robot moved within the step in progress."""
         self._demo: Teleoperation | None = None
+        self._demo_from = 0.0
+        """When the latest demonstration was asked for (``monotonic()``)."""
         self.pictures: FrameRenderer | None = None
 
     @property
@@ -531,8 +535,9 @@ class ConsoleWorker:
                 self._play(pacer.delay(session))
             if self._quit.is_set():
                 return
-            if not session.done:  # left for a demonstration: the episode is abandoned
-                continue
+            if not session.done:  # left for a demonstration: the person stopped the episode
+                session.give(self._leaving_event(session.time))
+                session.step(poll=False)
             self._finish_episode()
 
     def _at_begin(self) -> None:
@@ -739,20 +744,30 @@ class ConsoleWorker:
 
     # -- demonstrations --------------------------------------------------------------------
     def begin_demonstration(self) -> None:
-        """Switch to demonstrating: the episode in progress is left, the person drives."""
+        """Switch to demonstrating: the episode in progress ends as if the person had said
+        "stop" (it is learned from and recorded), a question the robot is waiting on is
+        withdrawn, and the person drives from their next command on."""
+        self._demo_from = wallclock.monotonic()
         self.mode = "demo"
+        self.teacher.withdraw()
         self._wake.set()
 
     def end_demonstrations(self) -> None:
         """Back to learning episodes (the demonstration in progress is discarded)."""
         self.mode = "learn"
+        self.teacher.withdraw(False)
         self._wake.set()
+
+    def _leaving_event(self, time: float) -> FeedbackEvent:
+        """The "stop" that ends a learning episode left for a demonstration."""
+        stop = Meaning(LEAVE_FOR_DEMO, MeaningKind.CONTROL, control="stop")
+        return FeedbackEvent(time, LEAVE_FOR_DEMO, stop, self.teacher.name, extra={"input": "demo"})
 
     def _demonstrate(self) -> None:
         """Record demonstrations while in ``demo`` mode: one command, one primitive step;
         "stop" keeps the demonstration, "undo" discards it and starts again."""
-        if self.session is not None:
-            self.teacher.poll(self.session.view())  # what was given before counts for nothing
+        # What was said to the episode left behind is not a step of the demonstration.
+        self.teacher.discard_before(self._demo_from)
         period = self.session.control_period if self.session is not None else 0.04
         demo = Teleoperation(self.task, self.env, self._demo_rng, self._next_seed(), period)
         self._demo = demo

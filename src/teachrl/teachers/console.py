@@ -100,6 +100,7 @@ class ConsoleTeacher(BaseFeedbackSource):
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
         self._closed = threading.Event()
+        self._withdrawn = threading.Event()
         self.question: Question | None = None
         """The question the robot is waiting on, or None."""
         self.last_answer: Given | None = None
@@ -187,6 +188,30 @@ class ConsoleTeacher(BaseFeedbackSource):
         """Release a waiting question (the robot guesses) and stop waiting."""
         self._closed.set()
 
+    def withdraw(self, withdrawn: bool = True) -> None:
+        """Release a waiting question, and answer every later one at once with no answer,
+        until called with False (any thread). The console does this while the person records a
+        demonstration: their first command drives the demonstration, not the abandoned
+        episode's question."""
+        if withdrawn:
+            self._withdrawn.set()
+        else:
+            self._withdrawn.clear()
+
+    def discard_before(self, wall: float) -> int:
+        """Drop what was given before the wall-clock time ``wall`` (``monotonic()``), and any
+        answer, keeping the rest for the next poll in order; return how many were dropped.
+        The console calls it when a demonstration begins: what was said to the episode left
+        behind is not a step of the demonstration, what came after the click is."""
+        waiting = list(self._held)
+        while True:
+            try:
+                waiting.append(self._queue.get_nowait())
+            except queue.Empty:
+                break
+        self._held = [g for g in waiting if g.wall >= wall and g.answer is None]
+        return len(waiting) - len(self._held)
+
     def poll(self, view: StepView) -> list[FeedbackEvent]:
         """Everything given since the last poll, dated back to when it was given."""
         now = wallclock.monotonic()
@@ -215,7 +240,7 @@ class ConsoleTeacher(BaseFeedbackSource):
             self.on_ask(self.question)
         deadline = None if self.ask_timeout is None else wallclock.monotonic() + self.ask_timeout
         try:
-            while not self._closed.is_set():
+            while not (self._closed.is_set() or self._withdrawn.is_set()):
                 left = None if deadline is None else deadline - wallclock.monotonic()
                 if left is not None and left <= 0:
                     return None
