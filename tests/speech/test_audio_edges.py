@@ -105,6 +105,22 @@ def test_a_wav_cut_short_is_one_line(tmp_path: Path, sample_bits: int, sox_file)
     assert len(result.output.strip().splitlines()) == 1 and "Traceback" not in result.output
 
 
+@pytest.mark.parametrize("rate", [4000, 6000])
+def test_a_wav_below_telephone_rate_is_refused(tmp_path: Path, rate: int) -> None:
+    # At 4 kHz "good" was heard, confidently, as "goal": the band that tells words apart is gone.
+    a = synthesize("good")
+    path = tmp_path / "low.wav"
+    write_wav(path, resample(a.samples, a.rate, rate), rate)
+    result = CliRunner().invoke(app, ["hear", str(path), "--json"])
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("error: ") and f"{rate} Hz" in result.output
+    assert len(result.output.strip().splitlines()) == 1
+    at_8k = tmp_path / "tel.wav"
+    write_wav(at_8k, resample(a.samples, a.rate, 8000), 8000)
+    heard = CliRunner().invoke(app, ["hear", str(at_8k), "--json"])
+    assert heard.exit_code == 0 and json.loads(heard.output)["text"] == "good", heard.output
+
+
 def test_alsa_chatter_is_dropped_from_a_microphone_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

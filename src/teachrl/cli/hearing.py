@@ -23,7 +23,7 @@ def hear(
     file: Annotated[
         Path | None,
         typer.Argument(
-            help="A WAV recording (any rate, mono or stereo); with --raw, 16-bit mono PCM, "
+            help="A WAV recording (8 kHz or more, mono or stereo); with --raw, 16-bit mono PCM, "
             "'-' for standard input."
         ),
     ] = None,

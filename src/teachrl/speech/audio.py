@@ -16,6 +16,9 @@ from teachrl.errors import UserError
 
 #: The rate the acoustic model was trained at.
 MODEL_RATE = 16000
+#: The lowest rate a recording may have: telephone speech (8 kHz) keeps the band up to 4 kHz
+#: that tells words apart; at 4 kHz "good" was heard, confidently, as "goal".
+MIN_RATE = 8000
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,7 @@ def _decode_frames(raw: bytes, width: int, channels: int) -> np.ndarray:
 
 
 def read_wav(path: str | Path) -> Audio:
-    """Read a PCM WAV file at any rate and channel count, mixed down to mono.
+    """Read a PCM WAV file at any rate from 8 kHz up and any channel count, mixed down to mono.
 
     Raises:
         UserError: the file is missing, is not a WAV file, or uses an encoding we cannot read
@@ -90,6 +93,11 @@ def read_wav(path: str | Path) -> Audio:
         ) from None
     if rate <= 0 or channels <= 0:
         raise UserError(f"{p}: WAV header has rate {rate} and {channels} channels")
+    if rate < MIN_RATE:
+        raise UserError(
+            f"{p} is sampled at {rate} Hz, too low to tell words apart (at least {MIN_RATE} Hz; "
+            "resampling cannot restore what was lost): record it again at 16000 Hz"
+        )
     frames = _decode_frames(raw[: len(raw) - len(raw) % (width * channels)], width, channels)
     if len(frames) == 0:
         raise UserError(f"{p} holds no audio (0 samples); record it again, or give another file")
