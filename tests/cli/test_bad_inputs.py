@@ -512,7 +512,7 @@ CASES: list[Case] = [
     (
         "--out under a file",
         lambda w, t: ["learn", "--out", f"{w['policy']}/p.json"],
-        "cannot write",
+        "is not a directory",
     ),
     (
         "--out symlink to a device",
@@ -528,7 +528,7 @@ CASES: list[Case] = [
     (
         "demos import --out under a file",
         lambda w, t: ["demos", "import", str(EXAMPLE), "--out", f"{w['policy']}/d"],
-        "cannot write",
+        "is not a directory",
     ),
     ("teach --out a device", lambda w, t: ["teach", "--out", "/dev/zero"], "not a regular file"),
     # -- usage errors: one line, the parser's suggestion kept

@@ -160,7 +160,12 @@ def test_a_speaker_file_that_cannot_be_used_is_refused_before_any_work(tmp_path:
         (tmp_path, "is a directory"),
         (Path("/proc/teachrl-me.npz"), "cannot write in /proc"),
         (tmp_path / "junk.npz", "not a teachrl speaker profile"),
+        (tmp_path / "x.wav" / "in" / "me.npz", "is not a directory"),
     ]:
         result = CliRunner().invoke(app, ["hear", str(wav), "--speaker", str(speaker)])
         assert result.exit_code == 2, result.output
         assert len(result.output.strip().splitlines()) == 1 and message in result.output
+    # One recording adapts to nothing, so nothing is saved: nor is its folder made.
+    result = CliRunner().invoke(app, ["hear", str(wav), "--speaker", str(tmp_path / "a/b/me.npz")])
+    assert result.exit_code == 0, result.output
+    assert not (tmp_path / "a").exists()

@@ -152,3 +152,40 @@ def test_folders_that_name_no_phrase_are_told(tmp_path: Path) -> None:
     (tmp_path / "notes.txt").write_text("not a folder")
     phrases = ["up", "move down", "move forward"]
     assert stray_folders(tmp_path, phrases) == ["move_foward", "zorbl"]
+
+
+def test_an_enrolment_stopped_by_ctrl_c_keeps_what_was_said(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, vocabulary: Vocabulary
+) -> None:
+    from teachrl.speech import microphone
+    from teachrl.speech.microphone import segment_utterances
+
+    said = list(vocabulary.phrases)[:3]  # as prompted, then Ctrl-C
+    stream = spoken_stream(said, voice="en-us+m3")
+
+    def person(_chunks: object, rate: int) -> object:
+        chunks = (stream[i : i + 3200] for i in range(0, len(stream), 3200))
+        yield from segment_utterances(chunks, rate)
+        raise KeyboardInterrupt  # Ctrl-C while the fourth prompt waits
+
+    monkeypatch.setattr(microphone, "microphone_chunks", lambda rate: iter(()))
+    monkeypatch.setattr(microphone, "segment_utterances", person)
+    profile = tmp_path / "mic.npz"
+    result = CliRunner().invoke(app, ["hear", "--enroll", "--speaker", str(profile)])
+    assert result.exit_code == 130, result.output
+    last = result.output.strip().splitlines()[-1]
+    assert last.startswith("interrupted: enrolled ") and str(profile) in last, last
+    assert "not enrolled" in last
+    arrays = load_speaker(profile)
+    assert arrays is not None and 1 <= int(arrays["utterances"]) <= len(said)
+    # Stopped before anything was learned: nothing is saved.
+    monkeypatch.setattr(microphone, "segment_utterances", _interrupted)
+    empty = tmp_path / "none.npz"
+    result = CliRunner().invoke(app, ["hear", "--enroll", "--speaker", str(empty)])
+    assert result.exit_code == 130 and "nothing was saved" in result.output
+    assert not empty.exists()
+
+
+def _interrupted(_chunks: object, _rate: int) -> object:
+    raise KeyboardInterrupt  # at the first prompt
+    yield b""

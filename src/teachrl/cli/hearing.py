@@ -223,5 +223,9 @@ def enroll_speaker(
         try:
             report = enroll_live(recognizer, utterances, prompt, repeat, rate)
         except KeyboardInterrupt:
-            interrupted("enrolment stopped before its last phrase, nothing was saved; run it again")
+            interrupted("enrolment stopped before any phrase was learned, nothing was saved")
+        if report.stopped:
+            missing = len(recognizer.vocabulary.phrases) - len(report.used)
+            rest = f" ({missing} phrase(s) not enrolled: it adapts to them as you teach)"
+            interrupted(f"{report.describe()}, saved to {speaker}{rest if missing else ''}")
     typer.echo(f"{report.describe()}; speaker profile saved to {speaker}")

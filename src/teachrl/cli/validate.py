@@ -150,23 +150,30 @@ def check_speaker_file(path: Path | None, flag: str = "--speaker") -> None:
 
 
 def probe_directory(directory: Path, what: str) -> None:
-    """Make ``directory`` (the output goes there anyway) and write and remove a scratch file in
-    it: the one test of writability that a root user, a read-only mount or ``/proc`` cannot
-    fool.
+    """Write and remove a scratch file in ``directory``, or, when it does not exist yet, in the
+    nearest directory above it that does (which the output's directories will be made in): the
+    one test of writability that a root user, a read-only mount or ``/proc`` cannot fool.
+    Nothing is created: a command refused later, or one that saves nothing, leaves no empty
+    directories behind.
 
     Raises:
-        UserError: the directory cannot be made or written.
+        UserError: the directory could not be made or written (a file in the way, no
+            permission).
     """
     from teachrl.storage.files import staging_path
 
+    existing = directory.absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UserError(f"{what}: {existing} is not a directory; give another path")
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        probe = staging_path(directory / "probe")
+        probe = staging_path(existing / "probe")
         os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
         os.unlink(probe)
     except OSError as exc:
         raise UserError(
-            f"{what}: cannot write in {directory} ({exc.strerror or exc}); give another path"
+            f"{what}: cannot write in {existing} ({exc.strerror or exc}); give another path"
         ) from None
 
 

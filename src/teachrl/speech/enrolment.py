@@ -35,6 +35,8 @@ class EnrolmentReport:
 
     used: dict[str, int] = field(default_factory=dict)
     failed: dict[str, int] = field(default_factory=dict)
+    stopped: bool = False
+    """Stopped (Ctrl-C) before the last prompt: the profile holds what was said until then."""
 
     @property
     def utterances(self) -> int:
@@ -122,17 +124,27 @@ def enroll_live(
     utterance of ``utterances`` (16-bit PCM at ``rate``, as ``microphone.segment_utterances``
     cuts them) is taken as that phrase.
 
+    A Ctrl-C after some utterances were learned ends the enrolment there, keeping them (the
+    report says ``stopped``): a person's minutes of speaking are not thrown away, and the
+    profile goes on adapting as they teach.
+
     Raises:
         UserError: the stream ended before every phrase was said.
+        KeyboardInterrupt: Ctrl-C before any utterance was learned.
     """
     report = EnrolmentReport()
-    for _ in range(repeat):
-        for phrase in recognizer.vocabulary.phrases:
-            prompt(phrase)
-            pcm = next(utterances, None)
-            if pcm is None:
-                raise UserError(
-                    f"the audio ended before {phrase!r} was said: enrolment needs every phrase"
-                )
-            _add(report, phrase, recognizer.enroll(pcm16_to_float(pcm), rate, phrase))
+    try:
+        for _ in range(repeat):
+            for phrase in recognizer.vocabulary.phrases:
+                prompt(phrase)
+                pcm = next(utterances, None)
+                if pcm is None:
+                    raise UserError(
+                        f"the audio ended before {phrase!r} was said: enrolment needs every phrase"
+                    )
+                _add(report, phrase, recognizer.enroll(pcm16_to_float(pcm), rate, phrase))
+    except KeyboardInterrupt:
+        if not report.utterances:
+            raise
+        report.stopped = True
     return _finish(recognizer, report)
