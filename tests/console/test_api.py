@@ -279,37 +279,59 @@ def test_a_console_without_a_record_writes_none(tmp_path: Path, kit: Any) -> Non
     assert not (tmp_path / "sessions.sqlite").exists()
 
 
+def _episode_rows(server: Any) -> list[tuple[int, int, int]]:
+    """(episode, steps, stopped) of every episode row of the server's session."""
+    conn = sqlite3.connect(server.worker.config.store)
+    try:
+        return conn.execute(
+            "SELECT episode, steps, stopped FROM episodes WHERE session_id = ?",
+            (server.worker.session_id,),
+        ).fetchall()
+    finally:
+        conn.close()
+
+
+def _until(condition: Any, seconds: float = 20.0) -> None:
+    deadline = time.monotonic() + seconds
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def test_recording_a_demonstration_stops_the_episode_and_takes_the_next_command(
     tmp_path: Path, kit: Any
 ) -> None:
     # Without demonstrations every r-state is unseen, so the robot asks at once and waits.
     with kit.served(tmp_path, condition="rl-fb", ask_timeout=60.0) as server:
-        base, auth = kit.base_url(server), _auth(server)
-        deadline = time.monotonic() + 20
-        while server.worker.teacher.question is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert server.worker.teacher.question is not None, "the robot never asked"
-        asked_in = server.worker.session.episode if server.worker.session else None
-        httpx.post(base + "/api/demos", headers=auth, json={"action": "record"})
-        r = httpx.post(base + "/api/say", headers=auth, json={"text": "up"})
-        assert r.status_code == 200
-        deadline = time.monotonic() + 20
-        while server.worker.demo_steps < 1 and time.monotonic() < deadline:
-            time.sleep(0.05)
+        worker = server.worker
+        _until(lambda: worker.teacher.question is not None)
+        assert worker.teacher.question is not None, "the robot never asked"
+        left = worker.session.episode if worker.session else None
+        # Said before the click, the click, and a command at once after it (as fast as a
+        # page could send them: the worker is still inside its question).
+        worker.teacher.say("good", "typed")
+        worker.begin_demonstration()
+        worker.teacher.say("up", "typed")
+        _until(lambda: worker.demo_steps >= 1 and bool(_episode_rows(server)))
         # The command drove the demonstration; it did not answer the episode's question.
-        assert server.worker.demo_steps == 1
-        assert server.worker.teacher.question is None
-        assert server.worker.teacher.last_answer is None
-        store = server.worker.config.store
-        conn = sqlite3.connect(store)
-        try:
-            rows = conn.execute(
-                "SELECT episode, stopped FROM episodes WHERE session_id = ?",
-                (server.worker.session_id,),
-            ).fetchall()
-        finally:
-            conn.close()
-        assert rows == [(asked_in, 1)], "the episode left behind has its row, stopped"
-        texts = [e["phrase"] for e in kit.events(server)]
-        assert texts == ["record a demonstration"], texts
-        assert server.worker.curve and server.worker.curve[-1]["stopped"] is True
+        assert worker.demo_steps == 1
+        assert worker.teacher.question is None and worker.teacher.last_answer is None
+        ((episode, _, stopped),) = _episode_rows(server)
+        assert (episode, stopped) == (left, 1), "the episode left behind has its row, stopped"
+        events = kit.events(server)
+        assert sorted(e["phrase"] for e in events) == ["good", "record a demonstration"]
+        good = next(e for e in events if e["phrase"] == "good")
+        assert good["reward"] is not None and good["reward"] > 0, good  # credited, not dropped
+        assert worker.curve and worker.curve[-1]["stopped"] is True
+
+
+def test_recording_while_paused_takes_no_step_more(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path, ask_timeout=0.05) as server:
+        worker = server.worker
+        _until(lambda: worker.last_step.get("step", 0) >= 3)
+        worker.set_paused(True)
+        time.sleep(0.3)  # the step in progress ends; then the robot stands still
+        paused_at = worker.last_step["step"]
+        worker.begin_demonstration()
+        _until(lambda: bool(_episode_rows(server)))
+        ((_, steps, stopped),) = _episode_rows(server)
+        assert (steps, stopped) == (paused_at, 1)

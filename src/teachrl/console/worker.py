@@ -48,9 +48,9 @@ from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackEvent, StepView
 T = TypeVar("T")
 
 TOP_RULES = 12
+"""Rules of the policy the page lists (best Q first)."""
 LEAVE_FOR_DEMO = "record a demonstration"
 """The record's text of the "stop" that ends an episode left for a demonstration."""
-"""Rules of the policy the page lists (best Q first)."""
 
 
 @dataclass(frozen=True)
@@ -250,8 +250,6 @@ class ConsoleWorker:
         self._captured: list[Any] = []
         """States the live view captured while the robot moved within the step in progress."""
         self._demo: Teleoperation | None = None
-        self._demo_from = 0.0
-        """When the latest demonstration was asked for (``monotonic()``)."""
         self.pictures: FrameRenderer | None = None
 
     @property
@@ -529,6 +527,8 @@ class ConsoleWorker:
                 self._hold(pacer)
                 if self._quit.is_set():
                     return
+                if self.mode != "learn":  # left while paused: not one step more
+                    break
                 self._captured.clear()
                 session.step()
                 self._dirty = True
@@ -537,7 +537,7 @@ class ConsoleWorker:
                 return
             if not session.done:  # left for a demonstration: the person stopped the episode
                 session.give(self._leaving_event(session.time))
-                session.step(poll=False)
+                session.step()  # what they gave before leaving goes with it (withdraw())
             self._finish_episode()
 
     def _at_begin(self) -> None:
@@ -747,15 +747,14 @@ class ConsoleWorker:
         """Switch to demonstrating: the episode in progress ends as if the person had said
         "stop" (it is learned from and recorded), a question the robot is waiting on is
         withdrawn, and the person drives from their next command on."""
-        self._demo_from = wallclock.monotonic()
+        self.teacher.withdraw()  # first: the worker may see the mode change at once
         self.mode = "demo"
-        self.teacher.withdraw()
         self._wake.set()
 
     def end_demonstrations(self) -> None:
         """Back to learning episodes (the demonstration in progress is discarded)."""
-        self.mode = "learn"
         self.teacher.withdraw(False)
+        self.mode = "learn"
         self._wake.set()
 
     def _leaving_event(self, time: float) -> FeedbackEvent:
@@ -766,8 +765,8 @@ class ConsoleWorker:
     def _demonstrate(self) -> None:
         """Record demonstrations while in ``demo`` mode: one command, one primitive step;
         "stop" keeps the demonstration, "undo" discards it and starts again."""
-        # What was said to the episode left behind is not a step of the demonstration.
-        self.teacher.discard_before(self._demo_from)
+        # What was said before the click and no step took is not a step of the demonstration.
+        self.teacher.hand_over()
         period = self.session.control_period if self.session is not None else 0.04
         demo = Teleoperation(self.task, self.env, self._demo_rng, self._next_seed(), period)
         self._demo = demo

@@ -428,18 +428,14 @@ class TeachingSession:
         )
 
     # -- one step --------------------------------------------------------------------------
-    def step(self, poll: bool = True) -> StepReport:
-        """Advance one step; call :meth:`begin` first and stop when :attr:`done`.
-
-        ``poll`` False takes only the feedback already handed to the session (:meth:`give`),
-        not the teacher's: the console ends an episode with a "stop" given this way when the
-        person leaves it to demonstrate, so their next command is the demonstration's."""
+    def step(self) -> StepReport:
+        """Advance one step; call :meth:`begin` first and stop when :attr:`done`."""
         if self._ep.done:
             raise RuntimeError("the episode is over; call begin() for another")
         s = self._ep.rstate
         events = list(self._ep.pending)
         self._ep.pending = []
-        if self.teacher is not None and poll:
+        if self.teacher is not None:
             # The teacher sees the r-action the robot just took and its reward, so it can judge it.
             events.extend(self.teacher.poll(self.view(self._ep.last_action, self._ep.last_reward)))
         credits: list[Credit] = []

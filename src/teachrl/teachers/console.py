@@ -101,6 +101,8 @@ class ConsoleTeacher(BaseFeedbackSource):
         self._lock = threading.Lock()
         self._closed = threading.Event()
         self._withdrawn = threading.Event()
+        self._cut: float | None = None
+        """When the person left the episode (``withdraw``): what came after is held back."""
         self.question: Question | None = None
         """The question the robot is waiting on, or None."""
         self.last_answer: Given | None = None
@@ -189,42 +191,53 @@ class ConsoleTeacher(BaseFeedbackSource):
         self._closed.set()
 
     def withdraw(self, withdrawn: bool = True) -> None:
-        """Release a waiting question, and answer every later one at once with no answer,
-        until called with False (any thread). The console does this while the person records a
-        demonstration: their first command drives the demonstration, not the abandoned
-        episode's question."""
+        """The person leaves the robot's episode now (any thread; False: they are back).
+
+        A question the robot is waiting on is released unanswered, and every later one is
+        answered at once with no answer. What is given from this moment on is held back from
+        :meth:`poll` until :meth:`hand_over`: the console does this when the person records a
+        demonstration, so that their first command after the click drives the demonstration,
+        while what they said before it still goes to the episode they left.
+        """
         if withdrawn:
+            self._cut = wallclock.monotonic()
             self._withdrawn.set()
         else:
             self._withdrawn.clear()
+            self._cut = None
 
-    def discard_before(self, wall: float) -> int:
-        """Drop what was given before the wall-clock time ``wall`` (``monotonic()``), and any
-        answer, keeping the rest for the next poll in order; return how many were dropped.
-        The console calls it when a demonstration begins: what was said to the episode left
-        behind is not a step of the demonstration, what came after the click is."""
-        waiting = list(self._held)
+    def hand_over(self) -> int:
+        """After :meth:`withdraw`: drop what was given before it that no poll has taken (and
+        any answer), and let later polls take what came after; return how many were dropped."""
+        cut = self._cut if self._cut is not None else wallclock.monotonic()
+        waiting = self._drain()
+        self._held = [g for g in waiting if g.wall >= cut and g.answer is None]
+        self._cut = None
+        return len(waiting) - len(self._held)
+
+    def _drain(self) -> list[Given]:
+        """Everything held or queued, in the order it was given; none is left behind."""
+        waiting, self._held = self._held, []
         while True:
             try:
                 waiting.append(self._queue.get_nowait())
             except queue.Empty:
-                break
-        self._held = [g for g in waiting if g.wall >= wall and g.answer is None]
-        return len(waiting) - len(self._held)
+                return waiting
+
+    def _after_cut(self, given: Given) -> bool:
+        cut = self._cut
+        return cut is not None and given.wall >= cut
 
     def poll(self, view: StepView) -> list[FeedbackEvent]:
-        """Everything given since the last poll, dated back to when it was given."""
+        """Everything given since the last poll, dated back to when it was given (after
+        :meth:`withdraw`, only what was given before it)."""
         now = wallclock.monotonic()
-        held, self._held = self._held, []
-        events = [self._event(g, view, now) for g in held]
-        while True:
-            try:
-                given = self._queue.get_nowait()
-            except queue.Empty:
-                break
-            if given.answer is not None:
-                continue  # an answer that came after its question was over
-            events.append(self._event(given, view, now))
+        events = []
+        for given in self._drain():
+            if self._after_cut(given):
+                self._held.append(given)  # for the demonstration: see hand_over()
+            elif given.answer is None:  # an answer that came after its question was over: none
+                events.append(self._event(given, view, now))
         return events
 
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
@@ -250,6 +263,9 @@ class ConsoleTeacher(BaseFeedbackSource):
                     given = self._queue.get(timeout=0.05 if left is None else min(left, 0.05))
                 except queue.Empty:
                     continue
+                if self._after_cut(given):  # the person has left: not an answer to this
+                    self._held.append(given)
+                    return None
                 if given.answer is not None:
                     if given.answer in options:
                         self.last_answer = given
