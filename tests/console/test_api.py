@@ -306,9 +306,11 @@ def test_recording_a_demonstration_stops_the_episode_and_takes_the_next_command(
         _until(lambda: worker.teacher.question is not None)
         assert worker.teacher.question is not None, "the robot never asked"
         left = worker.session.episode if worker.session else None
-        # Said before the click, the click, and a command at once after it (as fast as a
-        # page could send them: the worker is still inside its question).
+        # Said before the click (the question takes it in, and waits again), the click, and a
+        # command at once after it, faster than a page could send it: the waiting question
+        # receives it before it sees the click.
         worker.teacher.say("good", "typed")
+        time.sleep(0.2)
         worker.begin_demonstration()
         worker.teacher.say("up", "typed")
         _until(lambda: worker.demo_steps >= 1 and bool(_episode_rows(server)))
