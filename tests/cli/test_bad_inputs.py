@@ -515,6 +515,16 @@ CASES: list[Case] = [
         "is not a directory",
     ),
     (
+        "--out under a dangling link",
+        lambda w, t: ["learn", "--out", f"{_link(t, '/nonexistent')}/p.json"],
+        "is not a directory",
+    ),
+    (
+        "demos make --out under a dangling link",
+        lambda w, t: ["demos", "make", "--out", f"{_link(t, '/nonexistent')}/d"],
+        "is not a directory",
+    ),
+    (
         "--out symlink to a device",
         lambda w, t: ["learn", "--out", str(_link(t, "/dev/null"))],
         "not a regular file",

@@ -177,7 +177,10 @@ def test_an_enrolment_stopped_by_ctrl_c_keeps_what_was_said(
     assert last.startswith("interrupted: enrolled ") and str(profile) in last, last
     assert "not enrolled" in last
     arrays = load_speaker(profile)
-    assert arrays is not None and 1 <= int(arrays["utterances"]) <= len(said)
+    assert arrays is not None
+    enrolled = int(arrays["utterances"])
+    assert 1 <= enrolled <= len(said)
+    assert last.startswith(f"interrupted: enrolled {enrolled} utterances of {enrolled} phrases")
     # Stopped before anything was learned: nothing is saved.
     monkeypatch.setattr(microphone, "segment_utterances", _interrupted)
     empty = tmp_path / "none.npz"

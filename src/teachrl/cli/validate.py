@@ -163,7 +163,8 @@ def probe_directory(directory: Path, what: str) -> None:
     from teachrl.storage.files import staging_path
 
     existing = directory.absolute()
-    while not existing.exists() and existing != existing.parent:
+    # A dangling or looping link "does not exist", but nothing can be made through it either.
+    while not (existing.exists() or existing.is_symlink()) and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
         raise UserError(f"{what}: {existing} is not a directory; give another path")
