@@ -67,16 +67,24 @@ def test_learn_evaluate_video_and_show(tmp_path: Path) -> None:
     assert video.stat().st_size > 1000
     result = invoke("policy", "show", policy, "--task", "navigation")
     assert result.exit_code == 0 and "doors_detected" in result.output
-    # The room file is the room: with its door walled up nobody gets out, and without a door
-    # marked it is refused.
+    # The room file is the room: with a closet built onto its door (too shallow to be past
+    # it) nobody gets out; with the doorway walled up, or no door marked, it is refused.
     plan = ROOM.read_text()
-    walled = tmp_path / "walled.yaml"
-    wall = "  - shape: {name: linestring, vertices: [[6.0, 2.9], [6.0, 4.1]]}\n"
-    walled.write_text(plan.replace("\nexits:", "\n" + wall + "exits:"))
+
+    def with_wall(name: str, vertices: str) -> Path:
+        path = tmp_path / name
+        wall = f"  - shape: {{name: linestring, vertices: {vertices}}}\n"
+        path.write_text(plan.replace("\nexits:", "\n" + wall + "exits:"))
+        return path
+
+    closet = with_wall("closet.yaml", "[[6.0, 2.5], [6.2, 2.5], [6.2, 4.5], [6.0, 4.5]]")
     args = ["evaluate", "--policy", policy, "--task", "navigation", "--env", "irsim", "--json"]
-    result = invoke(*args, "--rooms", walled, "--episodes", "2")
+    result = invoke(*args, "--rooms", closet, "--episodes", "2")
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout.strip().splitlines()[-1])["success"] == 0.0
+    walled = with_wall("walled.yaml", "[[6.0, 2.9], [6.0, 4.1]]")
+    result = invoke(*args, "--rooms", walled, "--episodes", "1")
+    assert result.exit_code == 2 and "is blocked" in result.stderr, result.output
     doorless = tmp_path / "doorless.yaml"
     doorless.write_text(plan.split("\nexits:")[0] + "\n")
     result = invoke(*args, "--rooms", doorless, "--episodes", "1")

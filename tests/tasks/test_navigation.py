@@ -321,6 +321,42 @@ def test_room_file_loads_and_bad_files_are_one_line_errors(tmp_path: Path) -> No
         load_room_file(in_wall)
     with pytest.raises(UserError, match="neither a family"):
         get_task("navigation", rooms="castle")
+    # Values of the wrong kind are named, with the file, not taken for a missing option.
+    for old, bad, message in [
+        ("state: [2.0, 2.0, 0.0]", "state: [a, b, c]", "the robot's state"),
+        ("state: [2.0, 2.0, 0.0]", "state: 5", "the robot's state"),
+        ("  - [[6.0, 3.0], [6.0, 4.0]]", "  5", "'exits'"),
+        ("obstacle:\n", "obstacle: 7\nx:\n", "'obstacle' must be a list"),
+        ("obstacle:\n", "obstacle:\n  - 5\n", "obstacle 0 must be a mapping"),
+    ]:
+        broken = tmp_path / "broken.yaml"
+        assert old in text
+        broken.write_text(text.replace(old, bad, 1))
+        with pytest.raises(UserError, match=message) as refused:
+            get_task("navigation", rooms=str(broken))
+        assert str(broken) in str(refused.value)
+
+
+def test_a_blocked_doorway_is_refused_and_a_door_into_a_closet_leads_nowhere(
+    tmp_path: Path,
+) -> None:
+    text = EXAMPLE_ROOM.read_text()
+
+    def with_wall(vertices: str) -> Path:
+        path = tmp_path / "room.yaml"
+        wall = f"  - shape: {{name: linestring, vertices: {vertices}}}\n"
+        path.write_text(text.replace("\nexits:", "\n" + wall + "exits:"))
+        return path
+
+    with pytest.raises(UserError, match="is blocked"):
+        load_room_file(with_wall("[[6.0, 2.9], [6.0, 4.1]]"))  # along the doorway
+    # A closet 0.2 m deep built onto the door (x = 6): both sides of the door are shut in, so
+    # the outside is the side the start does not see: the closet, too shallow to be out.
+    room = load_room_file(with_wall("[[6.0, 2.5], [6.2, 2.5], [6.2, 4.5], [6.0, 4.5]]"))
+    assert np.allclose(room.normals, [[1.0, 0.0]])
+    assert not room.outside(np.array([5.5, 3.5])) and not room.outside(room.start)
+    plain = load_room_file(EXAMPLE_ROOM)
+    assert np.allclose(plain.normals, [[1.0, 0.0]]) and plain.outside(np.array([6.5, 3.5]))
 
 
 def test_hd_rl_learns_to_exit_plain_rooms_on_a_fixed_seed() -> None:

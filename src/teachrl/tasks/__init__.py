@@ -18,6 +18,7 @@ are registered here. A user's task joins it in one of three ways, and is then fo
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 import sys
 from collections.abc import Callable
@@ -134,9 +135,13 @@ def get_task(name: str, **options: Any) -> Task:
             f"{ENV_VAR}=module:Factory{why}"
         ) from None
     try:
-        return factory(**options)
+        inspect.signature(factory).bind(**options)
     except TypeError:
         raise UserError(f"task {name} takes no option {', '.join(options)}") from None
+    except ValueError:  # no signature to read (a builtin): the call says
+        pass
+    try:
+        return factory(**options)
     except (ImportError, AttributeError) as exc:  # an entry point's module or its factory
         raise UserError(f"task {name}: cannot load it ({exc})") from None
 

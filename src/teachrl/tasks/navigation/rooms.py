@@ -78,9 +78,14 @@ class Room:
         for a, b in self.exits:
             e = b - a
             n = np.array([-e[1], e[0]]) / max(float(np.linalg.norm(e)), 1e-12)
-            # The inside is the side from which every ray meets a wall or an exit.
-            probe = (a + b) / 2 - n * 0.05
-            normals.append(n if enclosed(probe, closed) else -n)
+            centre = (a + b) / 2
+            # The inside is the side from which every ray meets a wall or an exit; when both
+            # sides are shut in (a closet or another room behind the door), the side the start
+            # sees, across no wall or exit.
+            inner, outer = (enclosed(centre + k * n * 0.05, closed) for k in (-1, 1))
+            if inner == outer:
+                inner = not _blocked(self.start[:2], centre - n * 0.05, closed)
+            normals.append(n if inner else -n)
         self.normals = np.asarray(normals, dtype=float).reshape(-1, 2)
 
     @property
@@ -280,21 +285,41 @@ def _points(value: Any, what: str, path: Path) -> np.ndarray:
         raise UserError(f"{path}: {what} must be a list of [x, y] points") from None
     if array.ndim != 2 or array.shape[1] != 2 or len(array) < 2:
         raise UserError(f"{path}: {what} must be a list of at least two [x, y] points")
+    if not np.all(np.isfinite(array)):
+        raise UserError(f"{path}: {what} must be finite numbers")
     return array
+
+
+def _mapping(value: Any, what: str, path: Path) -> dict[str, Any]:
+    """``value`` when it is a YAML mapping (an empty one for nothing), else a one-line error."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise UserError(f"{path}: {what} must be a mapping (key: value), not {value!r}")
+    return value
+
+
+def _listed(value: Any, what: str, path: Path) -> list[Any]:
+    """``value`` when it is a YAML list (an empty one for nothing), else a one-line error."""
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise UserError(f"{path}: {what} must be a list, not {value!r}")
+    return value
 
 
 def room_from_world(world: dict[str, Any], path: Path) -> Room:
     """A room from a parsed ir-sim world YAML with ``exits``; raises a one-line UserError."""
     if not isinstance(world, dict):
         raise UserError(f"{path}: not an ir-sim world (expected a mapping at the top)")
-    exits_raw = world.get("exits")
+    exits_raw = _listed(world.get("exits"), "'exits' (each exit a pair of [x, y] points)", path)
     if not exits_raw:
         raise UserError(f"{path}: the room has no door: mark its doors under 'exits'")
     exits = np.asarray([_points(e, "each exit", path)[:2] for e in exits_raw])
     walls: list[np.ndarray] = []
     furniture: list[np.ndarray] = []
-    for n, obstacle in enumerate(world.get("obstacle") or []):
-        shape = (obstacle or {}).get("shape", {}) or {}
+    for n, obstacle in enumerate(_listed(world.get("obstacle"), "'obstacle'", path)):
+        shape = _mapping(_mapping(obstacle, f"obstacle {n}", path).get("shape"), "a shape", path)
         kind = shape.get("name")
         if kind == "linestring":
             v = _points(shape.get("vertices"), f"obstacle {n}'s vertices", path)
@@ -310,10 +335,14 @@ def room_from_world(world: dict[str, Any], path: Path) -> Room:
         raise UserError(f"{path}: the room has no walls ('linestring' obstacles)")
     robots = world.get("robot") or []
     robot = robots[0] if isinstance(robots, list) and robots else robots
-    state = (robot or {}).get("state") if isinstance(robot, dict) else None
-    if state is None or len(state) < 2:
-        raise UserError(f"{path}: give the start as the robot's state: [x, y, heading]")
-    start = np.array([float(state[0]), float(state[1]), float(state[2]) if len(state) > 2 else 0])
+    state = robot.get("state") if isinstance(robot, dict) else None
+    try:
+        xyh = [float(v) for v in state][:3] if isinstance(state, list) else []
+    except (TypeError, ValueError):
+        xyh = []
+    if len(xyh) < 2 or not np.all(np.isfinite(xyh)):
+        raise UserError(f"{path}: give the start as the robot's state: [x, y, heading] in numbers")
+    start = np.array([xyh[0], xyh[1], xyh[2] if len(xyh) > 2 else 0.0])
     room = Room(np.asarray(walls), exits, furniture, start, family="file", name=path.stem)
     validate_room(room, str(path))
     return room
@@ -332,6 +361,13 @@ def validate_room(room: Room, where: str) -> None:
         inner = np.array([a + 0.1 * (b - a), b - 0.1 * (b - a)])
         if _blocked(inner[0], inner[1], room.walls):
             raise UserError(f"{where}: a wall crosses the exit {a.tolist()}-{b.tolist()}")
+        # A wall laid along the doorway, or furniture standing in it, crosses no line: the
+        # robot must fit somewhere in the doorway.
+        if all(room.collides(a + t * (b - a)) for t in np.linspace(0.0, 1.0, 41)):
+            raise UserError(
+                f"{where}: the exit {a.tolist()}-{b.tolist()} is blocked (a wall along it, or "
+                "furniture in it): the robot fits nowhere in the doorway"
+            )
     # Closed: every ray from the start meets a wall, furniture or an exit.
     if not enclosed(p, np.concatenate([room.obstacles, room.exits])):
         raise UserError(f"{where}: the room is not closed: close its walls or mark the gap an exit")
