@@ -120,6 +120,13 @@ def edited_policy(world: dict[str, Path], tmp: Path, change: Callable[[dict], No
     return path
 
 
+def checkpoint(world: dict[str, Path], tmp: Path) -> Path:
+    """The policy as an interrupted ``learn`` leaves it: 3 of 10 episodes done."""
+    return edited_policy(
+        world, tmp, lambda d: d["meta"].update(complete=False, episodes_done=3, episodes=10)
+    )
+
+
 def first_action(doc: dict) -> dict:
     return next(a for s in doc["table"]["states"] for a in s["actions"])
 
@@ -354,6 +361,38 @@ CASES: list[Case] = [
         "teach over a taught policy without --resume",  # it was overwritten without a word
         lambda w, t: ["teach", "--out", str(w["policy"])],
         "add --resume to go on teaching it",
+    ),
+    (
+        "teach over an interrupted learn run",  # it was called a taught policy
+        lambda w, t: ["teach", "--out", str(checkpoint(w, t))],
+        "continue it with teachrl learn --resume",
+    ),
+    (
+        "teach --resume over an interrupted learn run",  # it ended the run, keeping nothing of it
+        lambda w, t: ["teach", "--resume", "--out", str(checkpoint(w, t))],
+        "continue it with teachrl learn --resume",
+    ),
+    (
+        "teach --resume in other rooms",  # it went on without a word
+        lambda w, t: [
+            "teach",
+            "--task",
+            "navigation",
+            "--rooms",
+            "plain",
+            "--resume",
+            "--out",
+            str(
+                edited_policy(
+                    w,
+                    t,
+                    lambda d: d["meta"].update(
+                        condition="teach", task_options={"rooms": "furnished"}
+                    ),
+                )
+            ),
+        ],
+        "--rooms furnished, not plain",
     ),
     (
         "unknown device, experiment peers",  # it used to fail after the first runs were saved

@@ -104,6 +104,15 @@ def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Pat
     (episode,) = session["episodes"]
     assert episode["interventions"].get("asked", 0) >= 1
     assert "blorp" in [v["text"] for v in session["events"]]
+    # --resume teaches one episode more: the policy counts both, and keeps where it came from.
+    terminal.tmux("kill-session", "-t", "t")
+    terminal.start(
+        f"teach --episodes 1 --steps 10 --speed 1 --ask-timeout 1 --out {out} --resume "
+        f"--store {store}"
+    )
+    terminal.wait_for("policy saved to", timeout=90, between=lambda: terminal.keys("f"))
+    meta = json.loads(out.read_text())["meta"]
+    assert (meta["episodes"], meta["taught_from"]) == (2, "0 demos"), meta
 
 
 def test_demos_record_saves_what_the_keys_did(terminal: Terminal, tmp_path: Path) -> None:

@@ -161,6 +161,7 @@ def policy_meta(config: LearnConfig, result: LearnResult) -> dict[str, Any]:
         "demonstrations": len(result.demonstrations),
         "demos_from": str(config.demos_from) if config.demos_from else None,
         "teacher": config.teacher,
+        "task_options": config.task_options,
         "final_success": moving.rate,
         "robot_time": sum(r.robot_time for r in result.episodes),
     }
@@ -257,30 +258,40 @@ def check_teacher(config: LearnConfig) -> None:
         )
 
 
-def refuse_unfinished(out: Path) -> None:
-    """Refuse to start a run over the checkpoint of an interrupted one: forgetting ``--resume``
-    would throw its episodes away. A file that is not a checkpoint is overwritten as before.
+def stored_meta(out: Path) -> dict[str, Any]:
+    """The meta of the policy file ``out``, or {} when there is none to read (loading the
+    policy itself then says what is wrong with the file)."""
+    try:
+        meta = json.loads(out.read_text(encoding="utf-8"))["meta"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def refuse_unfinished(out: Path, way_on: str = "add --resume to continue it") -> None:
+    """Refuse to start a run (or to teach) over the checkpoint of an interrupted ``learn``:
+    forgetting ``--resume`` would throw its episodes away. A file that is not a checkpoint is
+    overwritten as before.
 
     Raises:
         UserError: naming the episodes done and the two ways on.
     """
-    try:
-        meta = json.loads(out.read_text(encoding="utf-8"))["meta"]
-        done, complete = meta.get("episodes_done"), meta.get("complete", True)
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return
-    if complete is False:
+    meta = stored_meta(out)
+    if meta.get("complete", True) is False:
         raise UserError(
-            f"{out} holds an interrupted run ({done} of {meta.get('episodes')} episodes): add "
-            "--resume to continue it, or remove the file to start again"
+            f"{out} holds an interrupted learn run ({meta.get('episodes_done')} of "
+            f"{meta.get('episodes')} episodes): {way_on}, or remove the file to start again"
         )
 
 
-def _difference(key: str, was: Any, now: Any) -> str:
+def setting_difference(key: str, was: Any, now: Any) -> str:
     """How a resumed run's setting differs from its checkpoint's, as the user would type it."""
     flag = {"teacher_settings": "--teacher-option", "task_options": "--rooms"}.get(
         key, "--" + key.replace("_", "-")
     )
+    if flag == "--rooms":  # the task's one option: its value is what was typed
+        was, now = (d.get("rooms") if isinstance(d, dict) else d for d in (was, now))
+        return f"--rooms {was or '(the default)'}, not {now or '(the default)'}"
     if isinstance(was, dict) and isinstance(now, dict):
         keys = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
         return ", ".join(f"{flag} {k}={was.get(k)}, not {k}={now.get(k)}" for k in keys)
@@ -308,7 +319,7 @@ def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int]:
     for key, value in settings.items():
         if (key in stored or key in REQUIRED_SETTINGS) and stored.get(key) != value:
             raise UserError(
-                f"--resume: {out} was learned with {_difference(key, stored[key], value)}; "
+                f"--resume: {out} was learned with {setting_difference(key, stored[key], value)}; "
                 "resume with the same options"
             )
     done = meta.get("episodes_done")

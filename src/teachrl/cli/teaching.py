@@ -7,12 +7,13 @@ commands only translate flags.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.cli.learning import refuse_unfinished, setting_difference, stored_meta
 from teachrl.cli.output import table_console
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import (
@@ -89,23 +90,27 @@ def teach_command(
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
     task_and_env(task, env, rooms)
     check_output_file(out)
+    options = task_options(task, rooms)
+    resumed: dict[str, Any] = {}
     if resume:
         if out is None or not out.exists():
             raise UserError("--resume continues the policy in --out: give an existing --out file")
         if policy is not None:
             raise UserError("--resume starts from --out: drop --policy")
         policy = out
+        resumed = resumable_meta(out, options)
     elif out is not None and out.is_file() and out.stat().st_size > 0:
         # A person's teaching is hours of their time: never thrown away by a forgotten flag.
+        refuse_unfinished(out, LEARN_RESUMES)
         raise UserError(
-            f"{out} holds a taught policy: add --resume to go on teaching it, or give another "
-            "--out (or remove the file) to start again"
+            f"{out} holds a policy: add --resume to go on teaching it, or give another --out "
+            "(or remove the file) to start again"
         )
     if not enroll:  # enrolment makes the file, and checks its place itself
         check_speaker_file(speaker)
     config = TeachConfig(
         task=task,
-        task_options=task_options(task, rooms),
+        task_options=options,
         env=env,
         episodes=episodes,
         policy=policy,
@@ -120,6 +125,7 @@ def teach_command(
         steps=steps,
         seed=seed,
         ask_timeout=ask_timeout,
+        resumed=resumed,
     )  # checks the values first: a wrong --speed is said before a missing terminal
     require_terminal("teach")
     if enroll:  # as `teachrl hear --enroll --speaker FILE`, then teach adapted to it
@@ -143,6 +149,27 @@ def teach_command(
         typer.echo(f"policy saved to {result.saved}")
     if result.interrupted:
         raise typer.Exit(130)
+
+
+LEARN_RESUMES = "continue it with teachrl learn --resume"
+"""The way on from an interrupted learn run's checkpoint given to teach."""
+
+
+def resumable_meta(out: Path, task_options: dict[str, Any]) -> dict[str, Any]:
+    """What ``teach --resume`` carries on from the policy in ``out``: the meta of a taught
+    policy (its episodes and origin), or {} for another policy.
+
+    Raises:
+        UserError: ``out`` is an interrupted ``learn`` run's checkpoint (``learn --resume``
+            continues it: teaching over it would end its run), or was made in other rooms.
+    """
+    refuse_unfinished(out, LEARN_RESUMES)
+    meta = stored_meta(out)
+    stored = meta.get("task_options")
+    if isinstance(stored, dict) and stored != task_options:
+        differs = setting_difference("task_options", stored, task_options)
+        raise UserError(f"--resume: {out} was made with {differs}; resume with the same --rooms")
+    return meta if meta.get("condition") == "teach" else {}
 
 
 @demos_app.command("record")

@@ -88,6 +88,8 @@ class TeachConfig:
     ask_timeout: float | None = 60.0
     """Wall seconds to wait for an answer when the robot asks (None: forever)."""
     rq: RQConfig = field(default_factory=RQConfig)
+    resumed: dict[str, Any] = field(default_factory=dict)
+    """The meta of the policy ``--resume`` goes on teaching (its episodes and origin carry on)."""
     """rQ-learning hyper-parameters."""
 
     def __post_init__(self) -> None:
@@ -351,11 +353,14 @@ def _save_taught(config: TeachConfig, env_name: str, table: Any, task: Task, epi
     """Save the policy taught so far to ``config.out`` (after every episode and at the end)."""
     from teachrl.storage.policies import save_policy
 
+    before = config.resumed
+    taught_from = str(config.policy) if config.policy else f"{config.demos} demos"
     meta = {
         "condition": "teach",
         "env": env_name,
         "seed": config.seed,
-        "episodes": episodes,
-        "taught_from": str(config.policy) if config.policy else f"{config.demos} demos",
+        "episodes": int(before.get("episodes") or 0) + episodes,
+        "taught_from": before.get("taught_from", taught_from),
+        "task_options": config.task_options,
     }
     return save_policy(config.out, table, task, meta)
