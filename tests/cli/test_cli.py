@@ -255,3 +255,35 @@ def test_resume_refuses_other_teacher_settings(tmp_path):
         {"teacher_options": {"misrecognition": "0.3", "rate": 2.0}},
     ):
         assert resume_point(out, dataclasses.replace(config, **same))[1] == 4
+
+
+def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch):
+    """A run stopped after 3 of 5 episodes and resumed: its summary and policy count all five
+    episodes, their robot time and the demonstrations that seeded it, not the last two alone."""
+    from teachrl.cli import learning
+
+    out = tmp_path / "p.json"
+    args = ["learn", "--episodes", "5", "--demos", "2", "--out", out, "--no-record"]
+    args += ["--checkpoint-every", "1"]
+    first = learning.Checkpoints.after_episode
+
+    def stopped_after_three(self, report):
+        first(self, report)
+        if self.done == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(learning.Checkpoints, "after_episode", stopped_after_three)
+    assert invoke(*args).exit_code == 130
+    so_far = json.loads(out.read_text())["meta"]["so_far"]
+    assert (so_far["episodes"], so_far["demonstrations"], len(so_far["recent"])) == (3, 2, 3)
+    assert so_far["robot_time"] > 0
+    monkeypatch.setattr(learning.Checkpoints, "after_episode", first)
+    result = invoke(*args, "--resume")
+    assert result.exit_code == 0, result.output
+    lines = {line.split("│")[1].strip(): line for line in result.output.splitlines() if "│" in line}
+    assert lines["episodes on the robot"].split("│")[2].strip() == "5"
+    assert lines["demonstrations"].split("│")[2].strip().startswith("2 ")
+    assert "success, last 5" in lines
+    meta = json.loads(out.read_text())["meta"]
+    assert meta["demonstrations"] == 2 and meta["complete"] is True
+    assert meta["robot_time"] > so_far["robot_time"]

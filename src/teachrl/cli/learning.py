@@ -83,10 +83,12 @@ def learn_with_progress(
     store: Path | None = None,
     learner: RQLearner | None = None,
     after_episode: Callable[[EpisodeReport], None] | None = None,
+    on_begin: Callable[[LearnResult], None] | None = None,
 ) -> LearnResult:
     """:func:`learn` with a progress bar on ``console``, recording the session if ``record``
     (to ``store``, or the default session store), training ``learner`` when given and calling
-    ``after_episode`` once each episode is recorded (checkpoints)."""
+    ``after_episode`` once each episode is recorded (checkpoints); ``on_begin`` as
+    :func:`learn`'s."""
     moving = MovingSuccess()
     meta = {"command": "learn", **_jsonable(dataclasses.asdict(config))}
     recorder = open_recorder(record, store, meta)
@@ -111,6 +113,7 @@ def learn_with_progress(
                 on_episode=on_episode,
                 on_step=recorder.on_step if recorder is not None else None,
                 learner=learner,
+                on_begin=on_begin,
             )
             finished = True
             return result
@@ -123,47 +126,94 @@ def _jsonable(value: Any) -> Any:
     return json.loads(json.dumps(value, default=str))
 
 
-def summary_table(result: LearnResult) -> Table:
-    """The summary of a learning run."""
-    moving = MovingSuccess()
-    for report in result.episodes:
-        moving.add(report.success)
-    robot = sum(r.robot_time for r in result.episodes)
+@dataclasses.dataclass
+class RunTotals:
+    """What a ``learn`` run has done over all its invocations (an interrupted run resumed
+    counts the episodes before the interrupt too): kept in its checkpoints as ``so_far``."""
+
+    demonstrations: int = 0
+    demo_time: float = 0.0
+    episodes: int = 0
+    robot_time: float = 0.0
+    recent: list[bool] = dataclasses.field(default_factory=list)
+    """The last :data:`SUCCESS_WINDOW` episodes' successes."""
+    simulation_episodes: int = 0
+    simulation_time: float = 0.0
+
+    @classmethod
+    def from_meta(cls, meta: dict[str, Any]) -> RunTotals:
+        """The totals a checkpoint kept (none from an older teachrl's: counted from 0)."""
+        stored = meta.get("so_far")
+        if not isinstance(stored, dict):
+            return cls()
+        try:
+            totals = cls(**{f.name: stored[f.name] for f in dataclasses.fields(cls)})
+            totals.recent = [bool(v) for v in totals.recent][-SUCCESS_WINDOW:]
+            return totals
+        except (KeyError, TypeError, ValueError):
+            return cls()
+
+    def plus(self, result: LearnResult) -> RunTotals:
+        """These totals and what ``result`` (this invocation, so far) added."""
+        return RunTotals(
+            self.demonstrations + len(result.demonstrations),
+            self.demo_time + result.demo_time,
+            self.episodes + len(result.episodes),
+            self.robot_time + sum(r.robot_time for r in result.episodes),
+            [*self.recent, *(r.success for r in result.episodes)][-SUCCESS_WINDOW:],
+            self.simulation_episodes + result.simulation_episodes,
+            self.simulation_time + result.simulation_time,
+        )
+
+    @property
+    def success(self) -> float:
+        """The moving success over the last episodes (0 before any)."""
+        moving = MovingSuccess()
+        for success in self.recent:
+            moving.add(success)
+        return moving.rate
+
+
+def summary_table(result: LearnResult, before: RunTotals | None = None) -> Table:
+    """The summary of a learning run: the whole run, what ran before a resume included."""
+    totals = (before or RunTotals()).plus(result)
     table = Table(
         title=f"learned {result.task.name} under {result.condition.label}", show_header=False
     )
     table.add_column("")
     table.add_column("", justify="right")
-    table.add_row("demonstrations", f"{len(result.demonstrations)} ({result.demo_time:.1f} s)")
-    table.add_row("episodes on the robot", str(len(result.episodes)))
-    table.add_row(f"success, last {SUCCESS_WINDOW}", f"{moving.rate:.0%}")
-    table.add_row("robot time", f"{robot:.1f} s")
-    if result.simulation_episodes:
+    table.add_row("demonstrations", f"{totals.demonstrations} ({totals.demo_time:.1f} s)")
+    table.add_row("episodes on the robot", str(totals.episodes))
+    table.add_row(f"success, last {len(totals.recent)}", f"{totals.success:.0%}")
+    table.add_row("robot time", f"{totals.robot_time:.1f} s")
+    if totals.simulation_episodes:
         table.add_row(
             "simulated practice",
-            f"{result.simulation_episodes} episodes, {result.simulation_time:.1f} s",
+            f"{totals.simulation_episodes} episodes, {totals.simulation_time:.1f} s",
         )
     table.add_row("r-states learned", str(len(result.learner.table)))
-    table.add_row("wall time", f"{result.wall_time:.1f} s")
+    table.add_row(
+        "wall time" + (" (since the resume)" if before else ""), f"{result.wall_time:.1f} s"
+    )
     return table
 
 
-def policy_meta(config: LearnConfig, result: LearnResult) -> dict[str, Any]:
-    """What a saved policy records about how it was learned."""
-    moving = MovingSuccess()
-    for report in result.episodes:
-        moving.add(report.success)
+def policy_meta(
+    config: LearnConfig, result: LearnResult, before: RunTotals | None = None
+) -> dict[str, Any]:
+    """What a saved policy records about how it was learned (over the whole run)."""
+    totals = (before or RunTotals()).plus(result)
     return {
         "condition": config.condition,
         "env": config.env,
         "seed": config.seed,
         "episodes": config.episodes,
-        "demonstrations": len(result.demonstrations),
+        "demonstrations": totals.demonstrations,
         "demos_from": str(config.demos_from) if config.demos_from else None,
         "teacher": config.teacher,
         "task_options": config.task_options,
-        "final_success": moving.rate,
-        "robot_time": sum(r.robot_time for r in result.episodes),
+        "final_success": totals.success,
+        "robot_time": totals.robot_time,
     }
 
 
@@ -215,13 +265,26 @@ class Checkpoints:
     """
 
     def __init__(
-        self, out: Path, config: LearnConfig, learner: RQLearner, every: int, done: int = 0
+        self,
+        out: Path,
+        config: LearnConfig,
+        learner: RQLearner,
+        every: int,
+        done: int = 0,
+        before: RunTotals | None = None,
     ) -> None:
         self.out, self.config, self.learner, self.every = out, config, learner, every
         self.done = done
         self.saved_at = done
+        self.before = before or RunTotals()
+        """What the run did before this invocation (resumed)."""
+        self.result: LearnResult | None = None
         self.task = get_task(config.task, **config.task_options)
         self.settings = resumed_settings(config)
+
+    def begin(self, result: LearnResult) -> None:
+        """The run's result, which fills as it goes (``learn``'s ``on_begin``)."""
+        self.result = result
 
     def after_episode(self, report: EpisodeReport) -> None:
         """Count the episode; save when the period is reached."""
@@ -231,11 +294,13 @@ class Checkpoints:
 
     def save(self) -> Path:
         """Write the policy so far (atomically) and return its path."""
+        so_far = self.before.plus(self.result) if self.result is not None else self.before
         meta = {
             "episodes": self.config.episodes,
             "episodes_done": self.done,
             "complete": False,
             **self.settings,
+            "so_far": dataclasses.asdict(so_far),
         }
         self.saved_at = self.done
         return save_policy(self.out, self.learner.table, self.task, meta)
@@ -298,8 +363,9 @@ def setting_difference(key: str, was: Any, now: Any) -> str:
     return f"{flag} {was}, not {now}"
 
 
-def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int]:
-    """The learner and episodes done of the checkpoint in ``out`` (``learn --resume``).
+def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int, RunTotals]:
+    """The learner, episodes done and totals so far of the checkpoint in ``out``
+    (``learn --resume``).
 
     Raises:
         UserError: no checkpoint there, one of another run (condition, env, seed), or a
@@ -330,7 +396,7 @@ def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int]:
             f"--resume: {out} already has {done} of --episodes {config.episodes}; "
             "give more --episodes"
         )
-    return RQLearner(config.rq, table), done
+    return RQLearner(config.rq, table), done, RunTotals.from_meta(meta)
 
 
 # Flag values are checked by the configs, not by click, so that every bad value a user can type
@@ -423,8 +489,10 @@ def learn_command(
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
         refuse_unfinished(out)
-    learner, done = resume_point(out, config) if resume else (RQLearner(config.rq), 0)
-    checkpoints = Checkpoints(out, config, learner, checkpoint_every, done)
+    learner, done, before = (
+        resume_point(out, config) if resume else (RQLearner(config.rq), 0, RunTotals())
+    )
+    checkpoints = Checkpoints(out, config, learner, checkpoint_every, done, before)
     console = Console(stderr=True)
     try:
         result = learn_with_progress(
@@ -434,6 +502,7 @@ def learn_command(
             store=store,
             learner=learner,
             after_episode=checkpoints.after_episode,
+            on_begin=checkpoints.begin,
         )
     except (KeyboardInterrupt, UserError) as exc:
         if checkpoints.done == done:  # nothing learned: leave --out as it was
@@ -449,8 +518,9 @@ def learn_command(
         if isinstance(exc, UserError):
             raise UserError(f"{exc}; {kept}") from None
         interrupted(kept)
-    table_console().print(summary_table(result))
-    meta = policy_meta(config, result)
+    resumed_from = before if resume else None
+    table_console().print(summary_table(result, resumed_from))
+    meta = policy_meta(config, result, resumed_from)
     meta.update(episodes_done=config.episodes, complete=True)
     path = save_policy(out, result.learner.table, result.task, meta)
     typer.echo(f"policy saved to {path}")

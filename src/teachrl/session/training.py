@@ -224,6 +224,7 @@ def learn(
     on_step: Callable[[StepReport], None] | None = None,
     teacher: FeedbackSource | None = None,
     learner: RQLearner | None = None,
+    on_begin: Callable[[LearnResult], None] | None = None,
 ) -> LearnResult:
     """Learn ``config.task`` under ``config.condition``; see :class:`LearnConfig`.
 
@@ -236,6 +237,8 @@ def learn(
         learner: the learner to train (the caller keeps it, to save what was learned if the run
             is interrupted); one whose table is not empty (a resumed policy) already holds its
             demonstrations and is not seeded with them again.
+        on_begin: called with the run's result once its demonstrations are in, before the
+            first episode; it fills as the run goes (checkpoints read it).
     """
     start = wallclock.perf_counter()
     condition = get_condition(config.condition)
@@ -265,6 +268,8 @@ def learn(
         sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
     session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
+    if on_begin is not None:
+        on_begin(result)
     every = config.snapshot_every
 
     def practise(budget: float, clock: str = config.simulation_clock) -> tuple[float, float]:
