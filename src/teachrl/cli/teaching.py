@@ -69,7 +69,11 @@ def teach_command(
         bool, typer.Option("--no-record", help="Do not write session records.")
     ] = False,
     speed: Annotated[
-        float, typer.Option(help="Robot seconds per wall second (below 1: slowed down).")
+        float,
+        typer.Option(
+            help="The fraction of full speed the robot moves at (0.25: the teaching speed of "
+            "every benchmark; robot time is motion / speed, so compare sessions at one speed)."
+        ),
     ] = TEACHING_SPEED,
     steps: Annotated[int | None, typer.Option(help="Longest episode, in steps.")] = None,
     seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,

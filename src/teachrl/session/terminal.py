@@ -80,7 +80,10 @@ class TeachConfig:
     record: bool = True
     """Write session records."""
     speed: float = TEACHING_SPEED
-    """Robot seconds per wall second: below 1 the robot is slowed down so a person can react."""
+    """The robot clock's speed (``LoopConfig.speed``): the fraction of the simulator's own speed
+    at which the robot moves, so below 1 it is slowed down for a person to follow. Robot time is
+    motion / speed: the same episode takes four times the robot time at 0.25 as at 1, as a
+    robot moving four times slower would."""
     steps: int | None = None
     """Longest episode in steps (the environment's default when None)."""
     seed: int = 0
@@ -88,15 +91,15 @@ class TeachConfig:
     ask_timeout: float | None = 60.0
     """Wall seconds to wait for an answer when the robot asks (None: forever)."""
     rq: RQConfig = field(default_factory=RQConfig)
+    """rQ-learning hyper-parameters."""
     resumed: dict[str, Any] = field(default_factory=dict)
     """The meta of the policy ``--resume`` goes on teaching (its episodes and origin carry on)."""
-    """rQ-learning hyper-parameters."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise UserError("--episodes must be at least 1")
         if not 0 < self.speed <= 100:
-            raise UserError("--speed must be in (0, 100] (robot seconds per wall second)")
+            raise UserError("--speed must be in (0, 100] (the fraction of full speed)")
         if self.demos < 0:
             raise UserError("--demos must be >= 0")
         if self.steps is not None and self.steps < 1:
