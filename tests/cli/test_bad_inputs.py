@@ -363,6 +363,19 @@ CASES: list[Case] = [
         "add --resume to go on teaching it",
     ),
     (
+        "--teacher-option with no teacher",  # it was accepted, and did nothing
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl",
+            "--teacher-option",
+            "floor=0",
+        ],
+        "condition hd-rl has no teacher",
+    ),
+    (
         "teach over an interrupted learn run",  # it was called a taught policy
         lambda w, t: ["teach", "--out", str(checkpoint(w, t))],
         "continue it with teachrl learn --resume",

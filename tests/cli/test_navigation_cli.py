@@ -67,6 +67,10 @@ def test_learn_evaluate_video_and_show(tmp_path: Path) -> None:
     assert video.stat().st_size > 1000
     result = invoke("policy", "show", policy, "--task", "navigation")
     assert result.exit_code == 0 and "doors_detected" in result.output
+    # teach takes the task from the policy, as evaluate does: --rooms is navigation's option,
+    # so the one refusal left is that no terminal is here to teach from.
+    result = invoke("teach", "--policy", policy, "--rooms", "plain")
+    assert result.exit_code == 2 and "terminal" in result.output, result.output
     # The room file is the room: with a closet built onto its door (too shallow to be past
     # it) nobody gets out; with the doorway walled up, or no door marked, it is refused.
     plan = ROOM.read_text()

@@ -314,6 +314,14 @@ def check_teacher(config: LearnConfig) -> None:
     from teachrl.teachers import make_teacher
 
     name = run_teacher(config)
+    if name is None and config.teacher_options:  # given for nothing: a mistaken condition?
+        from teachrl.session.conditions import CONDITIONS
+
+        fed = ", ".join(c for c, condition in CONDITIONS.items() if condition.feedback)
+        raise UserError(
+            f"--teacher-option: condition {config.condition} has no teacher; drop it, or "
+            f"choose a condition with feedback ({fed}) or a --teacher"
+        )
     if name is not None and name != "keyboard":  # the keyboard needs the terminal: not now
         make_teacher(
             name,
@@ -323,14 +331,25 @@ def check_teacher(config: LearnConfig) -> None:
         )
 
 
-def stored_meta(out: Path) -> dict[str, Any]:
-    """The meta of the policy file ``out``, or {} when there is none to read (loading the
-    policy itself then says what is wrong with the file)."""
+def _stored(out: Path, key: str) -> Any:
+    """The ``key`` of the policy file ``out``'s document, or None when there is none to read
+    (loading the policy itself then says what is wrong with the file)."""
     try:
-        meta = json.loads(out.read_text(encoding="utf-8"))["meta"]
+        return json.loads(out.read_text(encoding="utf-8"))[key]
     except (OSError, ValueError, KeyError, TypeError):
-        return {}
+        return None
+
+
+def stored_meta(out: Path) -> dict[str, Any]:
+    """The meta of the policy file ``out`` ({} when there is none to read)."""
+    meta = _stored(out, "meta")
     return meta if isinstance(meta, dict) else {}
+
+
+def stored_task(out: Path) -> str | None:
+    """The task the policy file ``out`` names (None when there is none to read)."""
+    task = _stored(out, "task")
+    return task if isinstance(task, str) else None
 
 
 def refuse_unfinished(out: Path, way_on: str = "add --resume to continue it") -> None:

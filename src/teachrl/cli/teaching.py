@@ -13,7 +13,7 @@ import typer
 
 from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.demos import demos_app
-from teachrl.cli.learning import refuse_unfinished, setting_difference, stored_meta
+from teachrl.cli.learning import refuse_unfinished, setting_difference, stored_meta, stored_task
 from teachrl.cli.output import table_console
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import (
@@ -32,7 +32,14 @@ from teachrl.teachers.protocol import TEACHING_SPEED
 @app.command("teach")
 @user_errors
 def teach_command(
-    task: TaskOption = "pickplace",
+    task: Annotated[
+        str | None,
+        typer.Option(
+            "--task",
+            help="The task (default: the --policy's, or with --resume the --out's; else "
+            "pickplace).",
+        ),
+    ] = None,
     env: EnvOption = None,
     rooms: RoomsOption = None,
     policy: Annotated[
@@ -92,6 +99,9 @@ def teach_command(
     With --out, the policy is saved after every episode and on Ctrl-C; --resume goes on."""
     if speaker is not None and not voice:
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
+    start_from = out if resume else policy
+    if task is None:  # the policy's own task, as evaluate and policy show take it
+        task = (stored_task(start_from) if start_from is not None else None) or "pickplace"
     task_and_env(task, env, rooms)
     check_output_file(out)
     options = task_options(task, rooms)
