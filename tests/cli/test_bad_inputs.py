@@ -363,6 +363,16 @@ CASES: list[Case] = [
         "add --resume to go on teaching it",
     ),
     (
+        "a policy given as demonstrations",  # it was read as a motion-capture CSV
+        lambda w, t: ["demos", "show", str(w["policy"])],
+        "is a JSON file, not demonstrations",
+    ),
+    (
+        "--rooms empty",  # it said: cannot read room file .
+        lambda w, t: ["learn", "--task", "navigation", "--rooms", "", "--out", f"{t}/p.json"],
+        "--rooms is empty",
+    ),
+    (
         "--teacher-option with no teacher",  # it was accepted, and did nothing
         lambda w, t: [
             "learn",

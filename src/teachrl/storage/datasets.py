@@ -407,6 +407,11 @@ def load_demonstrations(path: str | Path, task_name: str | None = None) -> list[
         return _load_dataset(path, task_name)
     if not path.exists():
         raise UserError(f"{path}: no such file or directory")
+    if path.suffix.lower() == ".json":  # most likely a policy given for demonstrations
+        raise UserError(
+            f"{path} is a JSON file, not demonstrations: give a dataset directory (teachrl "
+            "demos make/record) or a motion-capture CSV (a policy is given with --policy)"
+        )
     return [load_mocap_csv(path, task_name or "pickplace")]
 
 

@@ -400,6 +400,8 @@ def room_source(rooms: str | Path | Sequence[Room]) -> RoomSource:
         fixed = list(rooms)
         return lambda rng: fixed[int(rng.integers(len(fixed)))]
     text = str(rooms)
+    if not text.strip():
+        raise UserError(f"--rooms is empty; give a family ({', '.join(FAMILIES)}) or a room file")
     if text in FAMILIES:
         return lambda rng: generate_room(text, rng)
     if text.endswith((".yaml", ".yml")) or Path(text).exists():
