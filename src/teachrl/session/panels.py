@@ -121,7 +121,8 @@ class TeachView:
         if r is not None:
             grid.add_row("r-state", str(r.next_rstate))
             action = str(r.raction) if r.raction is not None else "-"
-            grid.add_row("r-action", f"{action}  ({r.how})")
+            # What brought the robot to the r-state above, decided in the one before it.
+            grid.add_row("last r-action", f"{action}  ({r.how})")
             grid.add_row(
                 "reward",
                 f"task {r.reward_task:+.0f}  user {r.reward_user:+.1f}  total {self.total:+.1f}",
