@@ -262,6 +262,7 @@ class Checkpoints:
         learner: the learner being trained.
         every: episodes between saves.
         done: episodes already done before this invocation (resumed).
+        before: what those episodes, and the demonstrations before them, added up to.
     """
 
     def __init__(
