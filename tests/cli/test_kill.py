@@ -180,10 +180,12 @@ def test_ctrl_c_before_the_first_episode_says_that_nothing_was_saved(tmp_path: P
 
 def test_ctrl_c_in_an_experiment_says_what_is_kept(tmp_path: Path) -> None:
     """``experiment paper`` stopped by Ctrl-C ends in one line that says its finished
-    repetitions are kept and the same command resumes (it used to exit 130 without a word)."""
+    repetitions are kept and the same command resumes (it used to exit 130 without a word),
+    at once: it used to wait for the repetitions running, minutes on Fetch, and keep nothing
+    of them."""
     out = tmp_path / "exp"
     process = subprocess.Popen(
-        kill_runs.experiment_args(out, episodes=30),
+        kill_runs.experiment_args(out, episodes=400),  # repetitions far longer than the wait
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=_hears_ctrl_c,
@@ -191,7 +193,9 @@ def test_ctrl_c_in_an_experiment_says_what_is_kept(tmp_path: Path) -> None:
     _wait_for(out / "experiment.json")
     time.sleep(1.0)
     process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    asked = time.monotonic()
+    _, err = process.communicate(timeout=120)
+    assert time.monotonic() - asked < 10, "it waited for the repetitions in progress"
     assert process.returncode == 130, err
     last = err.strip().splitlines()[-1]
     assert last == f"interrupted: the finished repetitions are kept in {out}; run the same " + (

@@ -292,7 +292,10 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
     console = console or table_console()
     if config is None:
         config = PaperConfig(out=default_out("run"), env="fetch", reps=3, episodes=80)
-    result = run_with_progress(config, Console(stderr=True))
+    try:
+        result = run_with_progress(config, Console(stderr=True))
+    except KeyboardInterrupt:
+        interrupted(f"the finished repetitions are kept in {config.out}; {RESUME}")
     console.print(results_table(result.results))
     console.print(f"report: {config.out / 'report.md'} (figure5.png, table2.md, results.json)")
     return result.results

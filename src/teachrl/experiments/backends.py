@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import Any, TypeVar
 
 from teachrl.errors import UserError, require
 from teachrl.experiments.lifeline import die_with_parent
@@ -29,46 +29,82 @@ Job = tuple[str, int]
 Done = tuple[str, int, RepetitionRecord]
 """One finished repetition: (condition, rep, record)."""
 Backend = Callable[[PaperConfig, Sequence[Job]], Iterator[Done]]
+T = TypeVar("T")
 
 
 def run_local(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
-    """Run ``jobs`` on a pool of ``config.workers`` processes (in this process for one worker).
-
-    Workers are started with ``spawn``: a fresh interpreter per worker, so no MuJoCo context,
-    thread or lock of the parent (a progress bar's refresh thread) is inherited half-copied.
-    """
+    """Run ``jobs`` on a pool of ``config.workers`` processes (in this process for one worker)."""
     if config.workers == 1 or len(jobs) <= 1:
         for condition, rep in jobs:
             yield condition, rep, run_repetition(config, condition, rep)
         return
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        max_workers=min(config.workers, len(jobs)),
-        mp_context=context,
-        initializer=die_with_parent,  # a kill -9 of this process must not leave them waiting
+
+    def died(call: tuple[Any, ...]) -> str:
+        return f"the worker running {call[1]} repetition {call[2]} died"
+
+    calls = [(config, condition, rep) for condition, rep in jobs]
+    for (_, condition, rep), record in in_processes(run_repetition, calls, config.workers, died):
+        yield condition, rep, record
+
+
+def in_processes(
+    fn: Callable[..., T],
+    calls: Sequence[tuple[Any, ...]],
+    workers: int,
+    died: Callable[[tuple[Any, ...]], str],
+) -> Iterator[tuple[tuple[Any, ...], T]]:
+    """``fn(*call)`` for every call on a pool of ``workers`` processes; each ``(call, result)``
+    as soon as it finishes, in whatever order they finish.
+
+    Workers are started with ``spawn``: a fresh interpreter per worker, so no MuJoCo context,
+    thread or lock of the parent (a progress bar's refresh thread) is inherited half-copied;
+    and they die with this process, so a kill -9 of it leaves none waiting. A consumer that
+    stops early (an error, Ctrl-C, SIGTERM) waits neither for the queue nor for the calls
+    running: their workers are stopped at once, and a resume runs those again (waiting would
+    cost minutes, a Fetch repetition, or hours, a peer's training, and keep nothing of them).
+
+    Raises:
+        UserError: a worker died (killed, or out of memory), ``died(call)`` saying which.
+    """
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(calls)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=die_with_parent,
         initargs=(os.getpid(),),
-    ) as pool:
-        pending: dict[Future[RepetitionRecord], Job] = {
-            pool.submit(run_repetition, config, condition, rep): (condition, rep)
-            for condition, rep in jobs
-        }
-        try:
-            while pending:
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    condition, rep = pending.pop(future)
-                    try:
-                        record = future.result()
-                    except BrokenProcessPool:
-                        raise UserError(
-                            f"the worker running {condition} repetition {rep} died (killed, or "
-                            "out of memory); run the same command again to resume"
-                        ) from None
-                    yield condition, rep, record
-        finally:
-            # A consumer that stops early (an error, Ctrl-C) must not wait for the whole queue.
-            for future in pending:
-                future.cancel()
+    )
+    pending: dict[Future[T], tuple[Any, ...]] = {pool.submit(fn, *call): call for call in calls}
+    stopped = True
+    try:
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                call = pending.pop(future)
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    raise UserError(
+                        f"{died(call)} (killed, or out of memory); run the same command again "
+                        "to resume"
+                    ) from None
+                yield call, result
+        stopped = False
+    finally:
+        if stopped:
+            _stop_workers(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate a pool's worker processes (``terminate_workers`` from Python 3.14 on)."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(5)
 
 
 def run_ray(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:

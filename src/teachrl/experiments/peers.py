@@ -739,32 +739,16 @@ def jobs_of(config: PeersConfig) -> list[tuple[str, int]]:
 
 def run_jobs(config: PeersConfig) -> Iterator[tuple[str, int]]:
     """Run every job on ``config.workers`` spawned processes; yield each as it finishes."""
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
+    from teachrl.experiments.backends import in_processes
 
     jobs = jobs_of(config)
     if config.workers == 1 or len(jobs) == 1:
         for method, rep in jobs:
             yield run_job(config, method, rep)
         return
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(min(config.workers, len(jobs)), mp_context=context) as pool:
-        pending = {pool.submit(run_job, config, m, r) for m, r in jobs}
-        try:
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    try:
-                        yield future.result()
-                    except BrokenProcessPool:
-                        raise UserError(
-                            "a peers worker died (killed, or out of memory); run the same "
-                            "command again to resume"
-                        ) from None
-        finally:
-            for future in pending:
-                future.cancel()
+    calls = [(config, method, rep) for method, rep in jobs]
+    for _, done in in_processes(run_job, calls, config.workers, lambda _: "a peers worker died"):
+        yield done
 
 
 def run_peers(

@@ -246,19 +246,23 @@ def run_experiment(
     if on_repetition is not None:
         for done, record in enumerate(records.values(), start=1):
             on_repetition(record, done, total)
-    for condition, rep, record in backend(config, todo):
-        write_json_atomic(repetition_path(config.out, condition, rep), record.to_dict())
-        records[condition, rep] = record
-        if on_repetition is not None:
-            on_repetition(record, len(records), total)
+    ran = 0
+    try:
+        for condition, rep, record in backend(config, todo):
+            write_json_atomic(repetition_path(config.out, condition, rep), record.to_dict())
+            records[condition, rep] = record
+            ran += 1
+            if on_repetition is not None:
+                on_repetition(record, len(records), total)
+    finally:  # an interrupted invocation's time counts too: its repetitions are kept
+        wall = record_session(config, ran, wallclock.perf_counter() - start)
     ordered = [records[c, r] for c in _ordered(config.conditions) for r in range(config.reps)]
-    wall = record_session(config, len(todo), wallclock.perf_counter() - start)
     results: dict[str, Any] = {}
     if report:
         from teachrl.experiments.report import write_report
 
         results = write_report(config, ordered, wall)
-    return ExperimentResult(config.out, ordered, results, ran=len(todo))
+    return ExperimentResult(config.out, ordered, results, ran=ran)
 
 
 def _ordered(conditions: tuple[str, ...]) -> list[str]:
