@@ -363,6 +363,21 @@ CASES: list[Case] = [
         "add --resume to go on teaching it",
     ),
     (
+        "experiment paper --out empty",  # it wrote the experiment into the current directory
+        lambda w, t: ["experiment", "paper", "--env", "kinematic", "--out", ""],
+        "give a directory of its own",
+    ),
+    (
+        "experiment paper --out a file",  # it said: cannot create (File exists)
+        lambda w, t: ["experiment", "paper", "--env", "kinematic", "--out", str(w["policy"])],
+        "exists and is not a directory",
+    ),
+    (
+        "experiment peers --out empty",
+        lambda w, t: ["experiment", "peers", "--quick", "--methods", "hd-rl", "--out", ""],
+        "give a directory of its own",
+    ),
+    (
         "a policy given as demonstrations",  # it was read as a motion-capture CSV
         lambda w, t: ["demos", "show", str(w["policy"])],
         "is a JSON file, not demonstrations",

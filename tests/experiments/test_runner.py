@@ -130,9 +130,40 @@ def test_resuming_with_other_settings_is_refused_naming_the_difference(tiny, mak
     other = make_config(tiny.out, episodes=7)
     with pytest.raises(UserError, match="episodes=6"):
         run_experiment(other)
+    with pytest.raises(UserError, match="teacher_options"):
+        run_experiment(make_config(tiny.out, teacher_options={"max_answer": 4}))
     # Where and how it runs, and how many repetitions, may change.
     more = run_experiment(make_config(tiny.out, reps=3, workers=1), report=False)
     assert more.ran == len(tiny.conditions)
+    # The same settings said otherwise are the same: conditions in another order (they run in
+    # the paper's), a teacher option spelt otherwise, or a default given explicitly.
+    from teachrl.teachers.simulated import SimulatedTeacherConfig
+
+    default = SimulatedTeacherConfig().max_answer
+    for same in (
+        {"conditions": tuple(reversed(tiny.conditions))},
+        {"teacher_options": {"max-answer": str(default)}},
+        {"teacher_options": {"max_answer": default}},
+    ):
+        assert run_experiment(make_config(tiny.out, reps=3, **same), report=False).ran == 0
+
+
+def test_an_interrupted_invocation_keeps_its_wall_time(tiny, monkeypatch):
+    """A run stopped after some repetitions records how long it ran, so the report of the
+    resumed experiment counts its time too."""
+    from teachrl.experiments import runner
+
+    real = runner.get_backend("local")
+
+    def one_then_ctrl_c(config, jobs):
+        yield from real(config, jobs[:1])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "get_backend", lambda name: one_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(tiny)
+    sessions = json.loads((tiny.out / "experiment.json").read_text())["sessions"]
+    assert [s["ran"] for s in sessions] == [1] and sessions[0]["wall_s"] > 0
 
 
 def _wait_for(predicate, timeout: float) -> bool:

@@ -231,15 +231,12 @@ def resumed_settings(config: LearnConfig) -> dict[str, Any]:
     ``learn --resume`` refuses to go on with others. The teacher is the one the run has (the
     condition's default included), with every option resolved, so that ``max-answer=4`` and
     ``max_answer=4``, or a default given, are the same."""
-    from teachrl.teachers.simulated import SimulatedTeacherConfig
+    from teachrl.teachers.simulated import resolved_options
 
     teacher = run_teacher(config)
     options: dict[str, Any] = dict(config.teacher_options)
     if teacher == "simulated":
-        vocabulary = options.pop("vocabulary", None)
-        options = dataclasses.asdict(SimulatedTeacherConfig.from_options(options))
-        if vocabulary is not None:
-            options["vocabulary"] = vocabulary
+        options = resolved_options(options)
     settings = {
         **{key: getattr(config, key) for key in REQUIRED_SETTINGS},
         "teacher": teacher,

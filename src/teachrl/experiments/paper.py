@@ -175,6 +175,24 @@ class PaperConfig:
         }
         return {**fields, "practice_first": self.first_practice()}
 
+    @staticmethod
+    def comparable(key: str, value: Any) -> Any:
+        """A recorded setting as it decides the results, for comparing a resumed run's with
+        the recorded one's: conditions in the paper's order (they always run in it), and the
+        simulated teacher's options resolved (``max-answer=4`` is ``max_answer=4``, and a
+        default given is the default). Applied to both sides, so older records compare too."""
+        if key == "conditions" and isinstance(value, list):
+            order = list(EXPERIMENT_CONDITIONS)
+            return sorted(value, key=lambda c: order.index(c) if c in order else len(order))
+        if key == "teacher_options" and isinstance(value, dict):
+            from teachrl.teachers.simulated import resolved_options
+
+            try:
+                return _plain(resolved_options(value))
+            except UserError:  # a record edited by hand: compared as it is
+                return value
+        return value
+
 
 def _plain(value: Any) -> Any:
     """``value`` as JSON would give it back (tuples as lists, paths as strings)."""

@@ -716,7 +716,9 @@ def prepare(config: PeersConfig) -> None:
             require(module, "peers")
         benchmark = benchmark_of(config)
         zoo_entry("tqc", benchmark.zoo_id)
-    from teachrl.experiments.runner import check_experiment
+    from teachrl.experiments.runner import check_experiment, check_out
+
+    check_out(config.out)
 
     # The paper experiment's check: it needs only ``out`` and ``identity()``.
     # A larger budget keeps every checkpoint at doubling steps measured so far and adds later

@@ -86,9 +86,10 @@ def check_experiment(config: PaperConfig, raisable: tuple[str, ...] = ()) -> Non
         document = read_experiment(path)
         stored = document["identity"]
         raised = []
+        comparable = getattr(config, "comparable", lambda key, value: value)
         for key in sorted(set(identity) | set(stored)):
             old, new = stored.get(key, ABSENT.get(key)), identity.get(key)
-            if old == new:
+            if old == new or comparable(key, old) == comparable(key, new):
                 continue
             if key in raisable and isinstance(old, int) and isinstance(new, int) and new > old:
                 raised.append({"setting": key, "from": old, "to": new, "code": code_version()})
@@ -191,6 +192,7 @@ def prepare(config: PaperConfig) -> Backend:
     if config.env not in envs:
         raise UserError(f"no environment {config.env!r}; choose from {', '.join(envs)}")
     check_teacher_options(config)  # before experiment.json: a refused run records nothing
+    check_out(config.out)
     try:
         config.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -198,6 +200,23 @@ def prepare(config: PaperConfig) -> Backend:
     DirectoryLock(config.out, "experiment").acquire()  # two runs into one --out would collide
     check_experiment(config)
     return backend
+
+
+def check_out(out: Path) -> None:
+    """Refuse an experiment directory that cannot be one: an empty name or the current
+    directory (an experiment's files would mix with whatever is there), or a path that exists
+    and is not a directory (a file, a device).
+
+    Raises:
+        UserError: naming ``--out`` and what to give instead.
+    """
+    if str(out).strip() in ("", "."):
+        raise UserError(
+            "--out: an empty name, or the current directory; give a directory of its own for "
+            "the experiment, e.g. runs/paper"
+        )
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory; give another path")
 
 
 def check_teacher_options(config: PaperConfig) -> None:

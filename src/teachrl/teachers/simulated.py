@@ -168,6 +168,23 @@ class SimulatedTeacherConfig:
         return cls(**values)
 
 
+def resolved_options(options: dict[str, Any]) -> dict[str, Any]:
+    """The simulated teacher's ``--teacher-option`` pairs with every option resolved: keys as
+    the config spells them, values converted, defaults filled in (the vocabulary file kept as
+    given). Two runs whose teachers behave alike get the same dict, so ``max-answer=4`` and
+    ``max_answer=4``, or a default given explicitly, are one setting when a run resumes.
+
+    Raises:
+        UserError: an unknown option or a bad value.
+    """
+    options = dict(options)
+    vocabulary = options.pop("vocabulary", None)
+    resolved = dataclasses.asdict(SimulatedTeacherConfig.from_options(options))
+    if vocabulary is not None:
+        resolved["vocabulary"] = vocabulary
+    return resolved
+
+
 def _convert(name: str, raw: Any, annotation: Any) -> Any:
     kind = str(annotation)
     if "bool" in kind:
