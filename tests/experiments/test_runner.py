@@ -148,6 +148,28 @@ def test_resuming_with_other_settings_is_refused_naming_the_difference(tiny, mak
         assert run_experiment(make_config(tiny.out, reps=3, **same), report=False).ran == 0
 
 
+def test_a_record_of_another_experiment_is_refused(tiny):
+    """Repetition files copied in from elsewhere, or edited, must be this experiment's."""
+    run_experiment(tiny, report=False)
+    first, second = (repetition_path(tiny.out, "rl", r) for r in (0, 1))
+    kept = second.read_text()
+    second.write_text(first.read_text())  # repetition 0's record as repetition 1's
+    with pytest.raises(UserError, match=r"rl-01.json is a repetition with rep 0, not 1"):
+        run_experiment(tiny, report=False)
+    record = json.loads(kept)
+    record["condition"] = "hd-s-rl"
+    second.write_text(json.dumps(record))
+    with pytest.raises(UserError, match="condition 'hd-s-rl', not 'rl'"):
+        run_experiment(tiny, report=False)
+    record = json.loads(kept)
+    record["episodes"] = record["episodes"] * 2
+    second.write_text(json.dumps(record))
+    with pytest.raises(UserError, match="episodes 12, not 6"):
+        run_experiment(tiny, report=False)
+    second.write_text(kept)
+    assert run_experiment(tiny, report=False).ran == 0
+
+
 def test_an_interrupted_invocation_keeps_its_wall_time(tiny, monkeypatch):
     """A run stopped after some repetitions records how long it ran, so the report of the
     resumed experiment counts its time too."""

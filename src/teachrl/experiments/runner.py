@@ -156,6 +156,34 @@ def record_session(config: PaperConfig, ran: int, wall: float) -> float:
     return float(sum(s["wall_s"] for s in sessions))
 
 
+def check_record(
+    record: RepetitionRecord, config: PaperConfig, condition: str, rep: int, path: Path
+) -> None:
+    """Refuse a repetition record that is not of this experiment: copied from another run
+    (other episodes, seed or environment) or edited to another condition. The report would
+    mix it in silently.
+
+    Raises:
+        UserError: naming the file, what differs, and that deleting it runs it again.
+    """
+    from teachrl.experiments.paper import repetition_seed
+
+    expected = {
+        "condition": condition,
+        "rep": rep,
+        "seed": repetition_seed(config.seed, rep),
+        "env": config.env,
+        "episodes": config.episodes,
+    }
+    found = {**{k: getattr(record, k) for k in expected}, "episodes": len(record.episodes)}
+    for key, value in expected.items():
+        if found[key] != value:
+            raise UserError(
+                f"{path} is a repetition with {key} {found[key]!r}, not {value!r} as this "
+                "experiment's: delete it to run it here again, or give its own --out"
+            )
+
+
 def load_record(path: Path) -> RepetitionRecord | None:
     """A finished repetition's record, or None when there is none.
 
@@ -257,8 +285,10 @@ def run_experiment(
     jobs = jobs_of(config)
     records: dict[Job, RepetitionRecord] = {}
     for condition, rep in jobs:
-        record = load_record(repetition_path(config.out, condition, rep))
+        path = repetition_path(config.out, condition, rep)
+        record = load_record(path)
         if record is not None:
+            check_record(record, config, condition, rep, path)
             records[condition, rep] = record
     todo = [job for job in jobs if job not in records]
     total = len(jobs)
