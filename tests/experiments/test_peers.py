@@ -78,6 +78,10 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
 
     other = quick(out, "--seed", "4")
     assert other.exit_code == 2 and "seed=3, not 4" in other.output
+    # A report of fewer methods would leave finished runs out (and lose the targets).
+    fewer = quick(out, "--seed", "3", "--methods", "bc,hd-rl")
+    assert fewer.exit_code == 2 and "add them to --methods" in fewer.output, fewer.output
+    assert list(json.loads((out / "results.json").read_text())["methods"]) == list(METHODS)
 
 
 @needs_peers

@@ -170,6 +170,12 @@ def test_a_record_of_another_experiment_is_refused(tiny):
     assert run_experiment(tiny, report=False).ran == 0
 
 
+def test_a_report_of_fewer_repetitions_than_finished_is_refused(tiny, make_config):
+    run_experiment(tiny, report=False)
+    with pytest.raises(UserError, match="holds 2 repetitions: give --reps 2 or more"):
+        run_experiment(make_config(tiny.out, reps=1))
+
+
 def test_an_interrupted_invocation_keeps_its_wall_time(tiny, monkeypatch):
     """A run stopped after some repetitions records how long it ran, so the report of the
     resumed experiment counts its time too."""

@@ -716,7 +716,7 @@ def prepare(config: PeersConfig) -> None:
             require(module, "peers")
         benchmark = benchmark_of(config)
         zoo_entry("tqc", benchmark.zoo_id)
-    from teachrl.experiments.runner import check_experiment, check_out
+    from teachrl.experiments.runner import check_experiment, check_out, refuse_left_out
 
     check_out(config.out)
 
@@ -725,6 +725,8 @@ def prepare(config: PeersConfig) -> None:
     # ones: TQC and SAC continue from their saved state (grow_buffer), teachrl and BC do not
     # depend on it, and an unfinished DAgger is redone to the new budget as on any resume.
     check_experiment(config, raisable=("budget_steps",))  # type: ignore[arg-type]
+    kept = [d.name for d in (config.out / "checkpoints").glob("*-*") if any(d.glob("*.json"))]
+    refuse_left_out(config.out, kept, tuple(config.methods), config.reps, "--methods")
 
 
 JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "sac-her")
