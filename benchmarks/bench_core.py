@@ -12,6 +12,7 @@ Run: ``.venv/bin/python benchmarks/bench_core.py``
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import gymnasium as gym
@@ -90,4 +91,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: a parser all the same, so that --help says what this prints, as in the others.
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     main()

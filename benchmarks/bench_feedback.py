@@ -285,7 +285,7 @@ def main() -> None:
         "robot time (s)",
         "of it waiting (s)",
         "final success",
-        f"failures in first {EARLY}",
+        f"failures in first {min(EARLY, args.episodes)}",
         "feedback / run",
         "asked / run",
     ):

@@ -104,14 +104,14 @@ def test_evaluate_json_prints_exactly_one_object(policy):
 def test_evaluate_prints_a_table(policy):
     result = invoke("evaluate", "--policy", policy, "--episodes", "2", "--seed", "4")
     assert result.exit_code == 0, result.output
-    for word in ("success", "incomplete", "failed", "mean steps"):
+    for word in ("success", "incomplete", "failed", "mean steps", "at full speed"):
         assert word in result.stdout
     # The figures are those of the greedy policy on the same tasks, evaluated directly.
     from teachrl.session.evaluation import EvaluateConfig, evaluate
 
     task = get_task("pickplace")
     scores = evaluate(load_policy(policy, task)[0], task, EvaluateConfig(episodes=2, seed=4))
-    row = result.stdout.splitlines()[-2].split("│")
+    row = [line for line in result.stdout.splitlines() if line.count("│") >= 6][-1].split("│")
     assert [c.strip() for c in row[1:6]] == [
         "2",
         f"{scores.success:.0%}",

@@ -545,7 +545,9 @@ def learn_command(
 
 def evaluation_table(evaluation: Evaluation, title: str) -> Table:
     """The paper's three outcomes and the mean episode length."""
-    table = Table(title=title)
+    table = Table(
+        title=title, caption="robot time at full speed: a test is not slowed for a teacher"
+    )
     for column in ("episodes", "success", "incomplete", "failed", "mean steps", "mean robot time"):
         table.add_column(column, justify="right")
     table.add_row(

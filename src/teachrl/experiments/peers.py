@@ -865,7 +865,8 @@ def table_md(results: dict[str, Any]) -> str:
             if hit:
                 cells += [_time(hit["robot_time"]), f"{hit['steps']:,.0f}"]
             else:
-                cells += [f"not reached within {last['steps']:,.0f} steps", "–"]
+                within = f"within {last['steps']:,.0f} steps" if last["steps"] else "(offline)"
+                cells += [f"not reached {within}", "–"]
         rows.append(
             f"| {entry['label']} | {' | '.join(cells)} | {last['steps']:,.0f}, "
             f"{_time(last['robot_time'])}, {last['success']:.0%} | {_time(entry['wall_time'])} "

@@ -22,7 +22,8 @@ from teachrl.tasks.base import Task
 def plot_figure5(curves: dict[str, Any], path: Path) -> Path:
     """The policy snapshots' greedy success against robot time (top, what convergence is
     judged on), and the training episodes' accumulated reward and robot time (the paper's two
-    panels), one line per condition."""
+    panels), one line per paper condition (the analysis conditions, RL + FB, are in the tables
+    only)."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -69,6 +69,9 @@ class Evaluation:
     failed: float
     mean_steps: float
     mean_robot_time: float
+    """Robot seconds per episode at the simulator's full speed: a test is no teaching, so no
+    one watches it slowed down (the learning runs' clock, at the teaching speed, is four times
+    this for the same motion)."""
     reports: list[EpisodeReport]
 
     def to_dict(self) -> dict[str, Any]:
