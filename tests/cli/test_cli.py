@@ -287,3 +287,23 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
     meta = json.loads(out.read_text())["meta"]
     assert meta["demonstrations"] == 2 and meta["complete"] is True
     assert meta["robot_time"] > so_far["robot_time"]
+
+
+def test_the_default_experiment_directory_resumes_across_midnight(tmp_path, monkeypatch):
+    """``runs/<prefix>-<date>``, or when today has none the latest unfinished one."""
+    import datetime as dt
+
+    from teachrl.cli.experiment import default_out
+
+    monkeypatch.chdir(tmp_path)
+    today = Path("runs") / f"run-{dt.date.today().isoformat()}"
+    assert default_out("run") == today
+    yesterday = Path("runs") / "run-2000-01-01"
+    yesterday.mkdir(parents=True)
+    (yesterday / "experiment.json").write_text("{}")
+    assert default_out("run") == yesterday  # stopped before midnight: the same command resumes
+    (yesterday / "results.json").write_text("{}")
+    assert default_out("run") == today  # finished: a new day's run
+    today.mkdir()
+    (yesterday / "results.json").unlink()
+    assert default_out("run") == today

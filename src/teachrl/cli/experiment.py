@@ -42,8 +42,18 @@ RESUME = "run the same command again to resume"
 
 
 def default_out(prefix: str = "paper") -> Path:
-    """``runs/<prefix>-<date>``: one experiment directory per day unless told otherwise."""
-    return Path("runs") / f"{prefix}-{dt.date.today().isoformat()}"
+    """``runs/<prefix>-<date>``: one experiment directory per day unless told otherwise; with
+    none for today, the latest one left unfinished (no ``results.json``), so that the same
+    command resumes an experiment stopped before midnight rather than starting another."""
+    today = Path("runs") / f"{prefix}-{dt.date.today().isoformat()}"
+    if today.exists():
+        return today
+    unfinished = [
+        d
+        for d in sorted(Path("runs").glob(f"{prefix}-????-??-??"))
+        if (d / "experiment.json").is_file() and not (d / "results.json").exists()
+    ]
+    return unfinished[-1] if unfinished else today
 
 
 def make_paper_config(**fields: Any) -> PaperConfig:
@@ -283,8 +293,9 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
 
     The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 3 repetitions
     each with fewer episodes than the full experiment (a few minutes on 2 cores), into
-    ``runs/run-<date>`` (resumed if it exists); prints the summary and where the report is.
-    Returns ``results.json``'s content. ``config`` (a
+    ``runs/run-<date>`` (resumed if it exists, or the latest one left unfinished on an earlier
+    day: :func:`default_out`); prints the summary and where the report is. Returns
+    ``results.json``'s content. ``config`` (a
     :class:`~teachrl.experiments.paper.PaperConfig`) replaces the short version.
     """
     from teachrl.experiments.paper import PaperConfig
