@@ -290,20 +290,52 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
 
 
 def test_the_default_experiment_directory_resumes_across_midnight(tmp_path, monkeypatch):
-    """``runs/<prefix>-<date>``, or when today has none the latest unfinished one."""
+    """``runs/<prefix>-<date>``, or when today has none yesterday's left unfinished."""
     import datetime as dt
 
     from teachrl.cli.experiment import default_out
 
     monkeypatch.chdir(tmp_path)
-    today = Path("runs") / f"run-{dt.date.today().isoformat()}"
+    day = dt.date.today()
+    today = Path("runs") / f"run-{day.isoformat()}"
     assert default_out("run") == today
-    yesterday = Path("runs") / "run-2000-01-01"
-    yesterday.mkdir(parents=True)
-    (yesterday / "experiment.json").write_text("{}")
+    yesterday = Path("runs") / f"run-{(day - dt.timedelta(days=1)).isoformat()}"
+    older = Path("runs") / "run-2000-01-01"
+    for directory in (older, yesterday):
+        directory.mkdir(parents=True)
+        (directory / "experiment.json").write_text("{}")
     assert default_out("run") == yesterday  # stopped before midnight: the same command resumes
     (yesterday / "results.json").write_text("{}")
-    assert default_out("run") == today  # finished: a new day's run
-    today.mkdir()
+    assert default_out("run") == today  # finished; and an abandoned older one is not taken
     (yesterday / "results.json").unlink()
+    today.mkdir()
     assert default_out("run") == today
+
+
+def test_a_learn_stopped_in_its_practice_counts_only_the_episodes_done(tmp_path, monkeypatch):
+    """Ctrl-C in the practice after episode 3: the checkpoint holds 2 episodes done, and its
+    totals count those 2, not the third whose practice was cut (a review's case)."""
+    from teachrl.session import training
+
+    out = tmp_path / "p.json"
+    args = ["learn", "--condition", "hd-s-rl", "--episodes", "5", "--demos", "1", "--out", out]
+    args += ["--no-record", "--checkpoint-every", "1", "--simulation-seconds", "1"]
+    args += ["--practice-first", "0"]
+    real, calls = training.practice, []
+
+    def practice(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(training, "practice", practice)
+    assert invoke(*args).exit_code == 130
+    meta = json.loads(out.read_text())["meta"]
+    assert meta["episodes_done"] == meta["so_far"]["episodes"] == 2
+    monkeypatch.setattr(training, "practice", real)
+    result = invoke(*args, "--resume")
+    assert result.exit_code == 0, result.output
+    assert json.loads(out.read_text())["meta"]["episodes"] == 5
+    rows = [line for line in result.output.splitlines() if "episodes on the robot" in line]
+    assert rows and rows[0].split("│")[2].strip() == "5", result.output

@@ -78,10 +78,13 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
 
     other = quick(out, "--seed", "4")
     assert other.exit_code == 2 and "seed=3, not 4" in other.output
-    # A report of fewer methods would leave finished runs out (and lose the targets).
+    # --methods chooses the jobs that run; the report still covers every finished method (it
+    # used to be rewritten with the session's methods alone, and its targets emptied).
+    targets = json.loads((out / "results.json").read_text())["targets"]
     fewer = quick(out, "--seed", "3", "--methods", "bc,hd-rl")
-    assert fewer.exit_code == 2 and "add them to --methods" in fewer.output, fewer.output
-    assert list(json.loads((out / "results.json").read_text())["methods"]) == list(METHODS)
+    assert fewer.exit_code == 0, fewer.output
+    again = json.loads((out / "results.json").read_text())
+    assert list(again["methods"]) == list(METHODS) and again["targets"] == targets != {}
 
 
 @needs_peers

@@ -21,6 +21,7 @@ from teachrl.tasks.navigation.rooms import (
     FAMILIES,
     NOT_FACING,
     ROBOT_RADIUS,
+    Room,
     generate_room,
     load_room_file,
 )
@@ -357,6 +358,13 @@ def test_a_blocked_doorway_is_refused_and_a_door_into_a_closet_leads_nowhere(
     assert not room.outside(np.array([5.5, 3.5])) and not room.outside(room.start)
     plain = load_room_file(EXAMPLE_ROOM)
     assert np.allclose(plain.normals, [[1.0, 0.0]]) and plain.outside(np.array([6.5, 3.5]))
+    # In an L, the start need not see the door: which side is the room is walked, not seen.
+    outline = [(2, 6), (3, 6), (3, 3), (6, 3), (6, 0), (0, 0), (0, 6), (1, 6)]
+    walls = [(outline[i], outline[i + 1]) for i in range(len(outline) - 1)]
+    walls += [((1, 6), (1, 6.2)), ((1, 6.2), (2, 6.2)), ((2, 6.2), (2, 6))]  # the closet
+    door = np.array([[(1.0, 6.0), (2.0, 6.0)]])
+    ell = Room(np.array(walls, float), door, [], np.array([5.0, 1.0, 0.0]))
+    assert np.allclose(ell.normals, [[0.0, 1.0]]) and not ell.outside(np.array([1.5, 5.0]))
 
 
 def test_hd_rl_learns_to_exit_plain_rooms_on_a_fixed_seed() -> None:

@@ -43,17 +43,17 @@ RESUME = "run the same command again to resume"
 
 def default_out(prefix: str = "paper") -> Path:
     """``runs/<prefix>-<date>``: one experiment directory per day unless told otherwise; with
-    none for today, the latest one left unfinished (no ``results.json``), so that the same
-    command resumes an experiment stopped before midnight rather than starting another."""
-    today = Path("runs") / f"{prefix}-{dt.date.today().isoformat()}"
-    if today.exists():
-        return today
-    unfinished = [
-        d
-        for d in sorted(Path("runs").glob(f"{prefix}-????-??-??"))
-        if (d / "experiment.json").is_file() and not (d / "results.json").exists()
-    ]
-    return unfinished[-1] if unfinished else today
+    none for today, yesterday's when it was left unfinished (it has no ``results.json``, which
+    the paper's experiment writes at its end), so that the same command resumes a run stopped
+    before midnight. Older ones are not taken: an abandoned run must not catch every later
+    one. (The peers write ``results.json`` at every checkpoint, so theirs is never taken: give
+    ``--out`` to resume them on another day.)"""
+    today = dt.date.today()
+    name = Path("runs") / f"{prefix}-{today.isoformat()}"
+    before = Path("runs") / f"{prefix}-{(today - dt.timedelta(days=1)).isoformat()}"
+    if name.exists() or not (before / "experiment.json").is_file():
+        return name
+    return name if (before / "results.json").exists() else before
 
 
 def make_paper_config(**fields: Any) -> PaperConfig:
@@ -293,8 +293,8 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
 
     The four conditions (RL, HD + RL, HD + S + RL, HD + S + RL + FB) and RL + FB, 3 repetitions
     each with fewer episodes than the full experiment (a few minutes on 2 cores), into
-    ``runs/run-<date>`` (resumed if it exists, or the latest one left unfinished on an earlier
-    day: :func:`default_out`); prints the summary and where the report is. Returns
+    ``runs/run-<date>`` (resumed if it exists, or yesterday's left unfinished:
+    :func:`default_out`); prints the summary and where the report is. Returns
     ``results.json``'s content. ``config`` (a
     :class:`~teachrl.experiments.paper.PaperConfig`) replaces the short version.
     """

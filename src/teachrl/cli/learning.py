@@ -274,6 +274,7 @@ class Checkpoints:
         self.out, self.config, self.learner, self.every = out, config, learner, every
         self.done = done
         self.saved_at = done
+        self.resumed_at = done
         self.before = before or RunTotals()
         """What the run did before this invocation (resumed)."""
         self.result: LearnResult | None = None
@@ -292,7 +293,11 @@ class Checkpoints:
 
     def save(self) -> Path:
         """Write the policy so far (atomically) and return its path."""
-        so_far = self.before.plus(self.result) if self.result is not None else self.before
+        so_far = self.before
+        if self.result is not None:
+            # Only the episodes counted: one stopped in its practice is appended, not done.
+            counted = self.result.episodes[: self.done - self.resumed_at]
+            so_far = self.before.plus(dataclasses.replace(self.result, episodes=counted))
         meta = {
             "episodes": self.config.episodes,
             "episodes_done": self.done,

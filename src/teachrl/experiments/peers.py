@@ -716,7 +716,7 @@ def prepare(config: PeersConfig) -> None:
             require(module, "peers")
         benchmark = benchmark_of(config)
         zoo_entry("tqc", benchmark.zoo_id)
-    from teachrl.experiments.runner import check_experiment, check_out, refuse_left_out
+    from teachrl.experiments.runner import check_experiment, check_out
 
     check_out(config.out)
 
@@ -725,8 +725,6 @@ def prepare(config: PeersConfig) -> None:
     # ones: TQC and SAC continue from their saved state (grow_buffer), teachrl and BC do not
     # depend on it, and an unfinished DAgger is redone to the new budget as on any resume.
     check_experiment(config, raisable=("budget_steps",))  # type: ignore[arg-type]
-    kept = [d.name for d in (config.out / "checkpoints").glob("*-*") if any(d.glob("*.json"))]
-    refuse_left_out(config.out, kept, tuple(config.methods), config.reps, "--methods")
 
 
 JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "sac-her")
@@ -943,8 +941,25 @@ def plot(results: dict[str, Any], path: Path) -> None:
     write_bytes_atomic(path, data.getvalue())
 
 
+def reported(config: PeersConfig) -> PeersConfig:
+    """``config`` widened to every method and repetition with checkpoints in its directory:
+    ``--methods`` chooses which jobs run (giving TQC more steps session after session), and the
+    report still covers all the finished work, not only the methods of the last session."""
+    found: set[str] = set()
+    reps = config.reps
+    for directory in (config.out / "checkpoints").glob("*-*"):
+        name, _, index = directory.name.rpartition("-")
+        if name in METHODS and index.isdigit() and any(directory.glob("[0-9]*.json")):
+            found.add(name)
+            reps = max(reps, int(index) + 1)
+    methods = tuple(m for m in METHODS if m in config.methods or m in found)
+    return dataclasses.replace(config, methods=methods, reps=reps)
+
+
 def write_report(config: PeersConfig) -> dict[str, Any]:
-    """Rewrite ``results.json``, ``figure.png`` and ``report.md`` from the checkpoint files."""
+    """Rewrite ``results.json``, ``figure.png`` and ``report.md`` from the checkpoint files
+    (of every method found there: :func:`reported`)."""
+    config = reported(config)
     results = summarize(config)
     write_json_atomic(config.out / "results.json", results)
     if results["methods"]:

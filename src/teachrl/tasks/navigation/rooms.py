@@ -81,10 +81,10 @@ class Room:
             centre = (a + b) / 2
             # The inside is the side from which every ray meets a wall or an exit; when both
             # sides are shut in (a closet or another room behind the door), the side the start
-            # sees, across no wall or exit.
+            # can walk to without crossing a wall or an exit.
             inner, outer = (enclosed(centre + k * n * 0.05, closed) for k in (-1, 1))
             if inner == outer:
-                inner = not _blocked(self.start[:2], centre - n * 0.05, closed)
+                inner = _reachable(self.start[:2], centre - n * 0.05, closed)
             normals.append(n if inner else -n)
         self.normals = np.asarray(normals, dtype=float).reshape(-1, 2)
 
@@ -161,6 +161,43 @@ def _blocked(p: np.ndarray, q: np.ndarray, segments: np.ndarray) -> bool:
         return False
     angle = np.array([np.arctan2(d[1], d[0])])
     return bool(cast_rays(p, angle, segments, length)[0] < length - 1e-9)
+
+
+def _reachable(
+    start: np.ndarray, goal: np.ndarray, segments: np.ndarray, step: float = 0.1
+) -> bool:
+    """Whether ``goal`` can be reached from ``start`` without crossing ``segments``: a flood
+    fill on a grid of ``step`` from the start, within the segments' bounds (rooms of any shape;
+    a straight line of sight fails in an L)."""
+    points = segments.reshape(-1, 2)
+    low, high = points.min(axis=0) - step, points.max(axis=0) + step
+    origin = np.asarray(start, dtype=float)
+    target = np.asarray(goal, dtype=float)
+
+    def meets(p: np.ndarray, q: np.ndarray) -> bool:
+        # A segment touched at the far end blocks too: a grid point on a wall's or an exit's
+        # line would otherwise be a way through it.
+        d = q - p
+        length = float(np.linalg.norm(d))
+        angle = np.array([np.arctan2(d[1], d[0])])
+        return bool(cast_rays(p, angle, segments, length + 1.0)[0] <= length + 1e-9)
+
+    seen = {(0, 0)}
+    frontier = [(0, 0)]
+    while frontier:
+        i, j = frontier.pop()
+        here = origin + step * np.array([i, j])
+        if np.linalg.norm(here - target) <= step and not meets(here, target):
+            return True
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            cell = (i + di, j + dj)
+            there = origin + step * np.array(cell)
+            if cell in seen or np.any(there < low) or np.any(there > high):
+                continue
+            if not meets(here, there):
+                seen.add(cell)
+                frontier.append(cell)
+    return False
 
 
 # -- the generator -------------------------------------------------------------------------
