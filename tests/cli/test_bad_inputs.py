@@ -378,6 +378,15 @@ CASES: list[Case] = [
         "give a directory of its own",
     ),
     (
+        "policy with no r-states",  # it loaded as an empty table, and failed every episode
+        lambda w, t: [
+            "evaluate",
+            "--policy",
+            str(edited_policy(w, t, lambda d: d["table"].update(states=[]))),
+        ],
+        "holds no r-states",
+    ),
+    (
         "a policy given as demonstrations",  # it was read as a motion-capture CSV
         lambda w, t: ["demos", "show", str(w["policy"])],
         "is a JSON file, not demonstrations",

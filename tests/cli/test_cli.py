@@ -236,7 +236,11 @@ def test_resume_refuses_other_teacher_settings(tmp_path):
 
     out = tmp_path / "p.json"
     config = LearnConfig(condition="hd-rl-fb", episodes=10, teacher_options={"misrecognition": 0.3})
-    checkpoints = Checkpoints(out, config, RQLearner(config.rq), 2, 0)
+    from teachrl.core.relational import RState
+
+    learner = RQLearner(config.rq)
+    learner.table.add_state(RState(()))  # a checkpoint holds what its episodes met
+    checkpoints = Checkpoints(out, config, learner, 2, 0)
     checkpoints.done = 4
     checkpoints.save()
     assert resume_point(out, config)[1] == 4

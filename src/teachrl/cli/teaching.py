@@ -152,6 +152,8 @@ def teach_command(
             f"the policy after {len(result.episodes)} episode(s) is saved to {result.saved}; "
             "continue with the same command and --resume"
             if result.saved is not None
+            else "nothing was learned yet, so nothing was saved"
+            if out is not None
             else "no policy saved (give --out to keep one)"
         )
         typer.secho(f"interrupted: {kept}", err=True, fg="yellow")

@@ -404,7 +404,7 @@ class ConsoleWorker:
         ended); None when there is none to write to."""
         from teachrl.storage.policies import save_policy
 
-        if self.config.out is None:
+        if self.config.out is None or not len(self.learner.table):  # nothing learned yet
             return None
         return save_policy(self.config.out, self.learner.table, self.task, self._policy_meta())
 

@@ -352,10 +352,15 @@ def teach(
     return TeachResult(learner.table, task, reports, saved, session_id, interrupted)
 
 
-def _save_taught(config: TeachConfig, env_name: str, table: Any, task: Task, episodes: int) -> Path:
-    """Save the policy taught so far to ``config.out`` (after every episode and at the end)."""
+def _save_taught(
+    config: TeachConfig, env_name: str, table: Any, task: Task, episodes: int
+) -> Path | None:
+    """Save the policy taught so far to ``config.out`` (after every episode and at the end);
+    None, and nothing written, while it holds no r-state (stopped before the robot moved)."""
     from teachrl.storage.policies import save_policy
 
+    if config.out is None or not len(table):
+        return None
     before = config.resumed
     taught_from = str(config.policy) if config.policy else f"{config.demos} demos"
     meta = {

@@ -127,6 +127,11 @@ def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
         raise UserError(f"{path}: corrupt policy table ({type(exc).__name__}: {exc})") from None
     if not isinstance(meta, dict):
         raise UserError(f"{path}: corrupt policy file (meta is not an object)")
+    if not len(table):  # teachrl saves none: learning and teaching add r-states from the start
+        raise UserError(
+            f"{path}: the policy holds no r-states (edited by hand?): nothing to act on; give a "
+            "learned policy, or start from demonstrations instead of --policy"
+        )
     check_table(table, task, path)
     return table, meta
 
