@@ -4,6 +4,8 @@ import importlib.util
 from pathlib import Path
 from types import ModuleType
 
+import pytest
+
 CORRIDOR = Path(__file__).parent.parent / "examples" / "corridor_task.py"
 
 
@@ -64,6 +66,10 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
     demos = teachrl("demos", "make", "--task", "corridor", "--out", "d")
     assert demos.returncode == 2 and "define demonstrate(env, count, rng)" in demos.stderr
     assert "Traceback" not in demos.stderr
+    # The way on it names is one demos make has (not the learners' --demos-from, --demos 0).
+    assert "teachrl demos record --task corridor" in demos.stderr and "--demos" not in (
+        demos.stderr.replace("demos record", "").replace("demos make", "")
+    )
 
 
 def test_a_task_without_a_vocabulary_gets_the_shipped_ones_that_fit() -> None:
@@ -74,3 +80,24 @@ def test_a_task_without_a_vocabulary_gets_the_shipped_ones_that_fit() -> None:
     assert words.lookup("good") and words.lookup("stop")  # qualifiers and controls: any task's
     assert str(words.lookup("left").command) == "move(left)"  # its own r-actions' commands
     assert words.lookup("forward") is None and words.lookup("grab") is None  # not its r-actions
+
+
+def test_demos_record_refuses_a_task_that_cannot_store_frames_before_recording(
+    tmp_path: Path,
+) -> None:
+    """The README's task has no frame encoding: demos record says so before a person spends
+    minutes demonstrating (it said so at the end, and kept nothing)."""
+    from teachrl.errors import UserError
+    from teachrl.session.recording import RecordConfig, record_demonstrations
+
+    corridor("corridor_task_record")
+
+    class Never:
+        def __getattr__(self, name: str) -> object:
+            raise AssertionError("the keyboard was used before the task was checked")
+
+    with pytest.raises(UserError, match="no demonstration format for task 'corridor'"):
+        record_demonstrations(
+            RecordConfig(task="corridor", out=tmp_path / "d"),
+            keyboard=Never(),  # type: ignore[arg-type]
+        )

@@ -65,7 +65,7 @@ def record_demonstrations(
     r-action in the current frame. "stop" ends a demonstration early, "undo" starts it again.
     Returns the dataset directory (None when nothing was recorded) and the traces.
     """
-    from teachrl.storage.datasets import save_demonstrations
+    from teachrl.storage.datasets import frame_codec, save_demonstrations
 
     console = console or Console()
     if config.out.exists():
@@ -81,6 +81,14 @@ def record_demonstrations(
         raise UserError(
             f"{config.vocabulary}: no command in the vocabulary, so no key could move the "
             "robot; add entries of kind command (docs/feedback.md)"
+        )
+    frame_codec(task.name)  # a task that cannot store its frames says so before the work
+    unkeyed = [str(a.atom) for a in task.actions if not vocabulary.commands_for(a.atom)]
+    if unkeyed:  # a demonstration that needs one of them can never finish: say so first
+        console.print(
+            f"[yellow]no phrase or key for {', '.join(unkeyed)}: a demonstration cannot use "
+            f"{'it' if len(unkeyed) == 1 else 'them'}; add commands for them to the task's "
+            "vocabulary file (docs/feedback.md)[/yellow]"
         )
     rng = np.random.default_rng(config.seed)
     env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
