@@ -67,3 +67,26 @@ def test_a_command_the_robot_may_not_take_is_dropped_and_stop_ends_the_question(
 def test_no_answer_in_time_lets_the_robot_guess() -> None:
     w = watched(Saying("speech", {}), Saying("keyboard", {}), timeout=0.2)
     assert w.ask(VIEW, [UP]) is None
+
+
+def test_keys_the_waiting_robot_cannot_take_are_shown_refused_at_once() -> None:
+    """While the robot asks, a key for an r-action that cannot apply is shown refused when it
+    is pressed, not as a command (the screen looked as if the robot had hung), and then the
+    loop records it refused."""
+    import time
+
+    from teachrl.session.panels import describe_event
+    from teachrl.teachers.keyboard import KeyboardTeacher, Keystroke
+
+    shown: list[str] = []
+    keys = KeyboardTeacher(VOCAB, on_heard=lambda e: shown.append(describe_event(e).plain))
+    keys.ask_timeout = 5.0
+    for text in ("up", "left"):
+        keys._keys.put(Keystroke(text, "typed", time.monotonic()))
+    assert keys.ask(VIEW, [LEFT]) == LEFT
+    assert shown == [
+        "'up' refused: move(up) cannot apply in this r-state",
+        "'left' -> command move(left)",
+    ]
+    (refused,) = keys.take_not_answers()
+    assert refused.text == "up" and refused.extra["refused"]

@@ -228,6 +228,12 @@ def test_sessions_cli_lists_and_shows(tmp_path: Path) -> None:
     assert table.exit_code == 0 and "excellent" in table.output
     missing = runner.invoke(app, ["sessions", "show", "99", "--store", str(db)])
     assert missing.exit_code == 2 and "no session 99" in missing.output
+    # A refused command is shown refused, not as one the robot carried out.
+    from teachrl.cli.sessions import _meaning
+
+    said = {"meaning": "command move(up)", "extra": {"refused": True}}
+    assert _meaning(said) == "command move(up) (refused: cannot apply there)"
+    assert _meaning({**said, "extra": {}}) == "command move(up)"
 
 
 class Pausing(Scripted):

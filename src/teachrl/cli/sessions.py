@@ -110,11 +110,20 @@ def session_tables(session: dict[str, Any]) -> list[Table]:
             f"{v['time']:.2f}",
             v["text"],
             v["source"],
-            v["meaning"] or "not in the vocabulary",
+            _meaning(v),
             f"{v['reward']:+.1f}",
             credited or "-",
         )
     return [episodes, events]
+
+
+def _meaning(event: dict[str, Any]) -> str:
+    """What an event meant, and that it was refused when it was (a command that could not
+    apply where it was given is recorded with its meaning, marked)."""
+    meaning = event["meaning"] or "not in the vocabulary"
+    extra = event.get("extra")
+    refused = isinstance(extra, dict) and extra.get("refused")
+    return f"{meaning} (refused: cannot apply there)" if refused else meaning
 
 
 @sessions_app.command("list")

@@ -44,8 +44,15 @@ def describe_event(event: FeedbackEvent) -> Text:
     """How the live view shows a feedback event (in its "heard" row)."""
     if event.meaning is None:
         return Text(f"'{event.text}' is not in the vocabulary", style="red")
+    if event.extra.get("refused"):
+        return _refused(event)
     style = {"qualifier": "cyan", "command": "green", "control": "magenta"}[event.meaning.kind]
     return Text(f"'{said(event)}' -> {event.meaning.describe()}", style=style)
+
+
+def _refused(event: FeedbackEvent) -> Text:
+    command = event.meaning.command if event.meaning is not None else None
+    return Text(f"'{said(event)}' refused: {command} cannot apply in this r-state", style="yellow")
 
 
 class TeachView:
@@ -81,13 +88,8 @@ class TeachView:
         self.total += report.reward_task + report.reward_user
         self.frame_text = self.task.describe(session.frame)
         for event in report.refused:
-            command = event.meaning.command if event.meaning is not None else None
-            self.heard.appendleft(
-                Text(
-                    f"'{said(event)}' refused: {command} cannot apply in this r-state",
-                    style="yellow",
-                )
-            )
+            if not event.extra.get("refused"):  # one marked refused was shown so when heard
+                self.heard.appendleft(_refused(event))
 
     def on_heard(self, event: FeedbackEvent) -> None:
         """The teacher heard something."""

@@ -28,7 +28,7 @@ import sys
 import threading
 import time as wallclock
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, TextIO
 
 import numpy as np
@@ -270,6 +270,12 @@ class KeyboardTeacher(BaseFeedbackSource):
                     continue
                 event = self._event(k, view, wallclock.monotonic())
                 meaning = event.meaning
+                if (
+                    meaning is not None
+                    and meaning.kind is MeaningKind.COMMAND
+                    and meaning.command not in options
+                ):  # shown as refused at once: the robot, still waiting, will not take it
+                    event = replace(event, extra={**event.extra, "refused": True})
                 if self.on_heard is not None:
                     self.on_heard(event)
                 if meaning is None:
