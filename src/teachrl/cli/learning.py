@@ -36,7 +36,7 @@ from teachrl.session.training import (
     learn,
     run_teacher,
 )
-from teachrl.storage.policies import load_policy_file, save_policy
+from teachrl.storage.policies import load_policy_file, read_policy_document, save_policy
 from teachrl.tasks import get_task
 
 SUCCESS_WINDOW = 20
@@ -174,9 +174,9 @@ class RunTotals:
         return moving.rate
 
 
-def summary_table(result: LearnResult, before: RunTotals | None = None) -> Table:
-    """The summary of a learning run: the whole run, what ran before a resume included."""
-    totals = (before or RunTotals()).plus(result)
+def summary_table(result: LearnResult, totals: RunTotals) -> Table:
+    """The summary of a learning run: ``totals`` over the whole run, what ran before a resume
+    included; the wall time and the table are this invocation's."""
     table = Table(
         title=f"learned {result.task.name} under {result.condition.label}", show_header=False
     )
@@ -192,17 +192,15 @@ def summary_table(result: LearnResult, before: RunTotals | None = None) -> Table
             f"{totals.simulation_episodes} episodes, {totals.simulation_time:.1f} s",
         )
     table.add_row("r-states learned", str(len(result.learner.table)))
+    resumed = totals.episodes > len(result.episodes)
     table.add_row(
-        "wall time" + (" (since the resume)" if before else ""), f"{result.wall_time:.1f} s"
+        "wall time" + (" (since the resume)" if resumed else ""), f"{result.wall_time:.1f} s"
     )
     return table
 
 
-def policy_meta(
-    config: LearnConfig, result: LearnResult, before: RunTotals | None = None
-) -> dict[str, Any]:
-    """What a saved policy records about how it was learned (over the whole run)."""
-    totals = (before or RunTotals()).plus(result)
+def policy_meta(config: LearnConfig, totals: RunTotals) -> dict[str, Any]:
+    """What a saved policy records about how it was learned (``totals``: the whole run)."""
     return {
         "condition": config.condition,
         "env": config.env,
@@ -274,10 +272,12 @@ class Checkpoints:
         self.out, self.config, self.learner, self.every = out, config, learner, every
         self.done = done
         self.saved_at = done
-        self.resumed_at = done
         self.before = before or RunTotals()
         """What the run did before this invocation (resumed)."""
         self.result: LearnResult | None = None
+        self.counted: list[EpisodeReport] = []
+        """This invocation's episodes done (one stopped in its practice is in the result's
+        episodes, not here)."""
         self.task = get_task(config.task, **config.task_options)
         self.settings = resumed_settings(config)
 
@@ -288,6 +288,7 @@ class Checkpoints:
     def after_episode(self, report: EpisodeReport) -> None:
         """Count the episode; save when the period is reached."""
         self.done += 1
+        self.counted.append(report)
         if self.done - self.saved_at >= self.every:
             self.save()
 
@@ -295,9 +296,7 @@ class Checkpoints:
         """Write the policy so far (atomically) and return its path."""
         so_far = self.before
         if self.result is not None:
-            # Only the episodes counted: one stopped in its practice is appended, not done.
-            counted = self.result.episodes[: self.done - self.resumed_at]
-            so_far = self.before.plus(dataclasses.replace(self.result, episodes=counted))
+            so_far = self.before.plus(dataclasses.replace(self.result, episodes=self.counted))
         meta = {
             "episodes": self.config.episodes,
             "episodes_done": self.done,
@@ -338,8 +337,8 @@ def _stored(out: Path, key: str) -> Any:
     """The ``key`` of the policy file ``out``'s document, or None when there is none to read
     (loading the policy itself then says what is wrong with the file)."""
     try:
-        return json.loads(out.read_text(encoding="utf-8"))[key]
-    except (OSError, ValueError, KeyError, TypeError):
+        return read_policy_document(out).get(key)
+    except UserError:
         return None
 
 
@@ -355,15 +354,17 @@ def stored_task(out: Path) -> str | None:
     return task if isinstance(task, str) else None
 
 
-def refuse_unfinished(out: Path, way_on: str = "add --resume to continue it") -> None:
+def refuse_unfinished(
+    out: Path, way_on: str = "add --resume to continue it", meta: dict[str, Any] | None = None
+) -> None:
     """Refuse to start a run (or to teach) over the checkpoint of an interrupted ``learn``:
     forgetting ``--resume`` would throw its episodes away. A file that is not a checkpoint is
-    overwritten as before.
+    overwritten as before. ``meta``: the file's, when the caller has read it already.
 
     Raises:
         UserError: naming the episodes done and the two ways on.
     """
-    meta = stored_meta(out)
+    meta = stored_meta(out) if meta is None else meta
     if meta.get("complete", True) is False:
         raise UserError(
             f"{out} holds an interrupted learn run ({meta.get('episodes_done')} of "
@@ -540,9 +541,9 @@ def learn_command(
         if isinstance(exc, UserError):
             raise UserError(f"{exc}; {kept}") from None
         interrupted(kept)
-    resumed_from = before if resume else None
-    table_console().print(summary_table(result, resumed_from))
-    meta = policy_meta(config, result, resumed_from)
+    totals = before.plus(result)
+    table_console().print(summary_table(result, totals))
+    meta = policy_meta(config, totals)
     meta.update(episodes_done=config.episodes, complete=True)
     path = save_policy(out, result.learner.table, result.task, meta)
     typer.echo(f"policy saved to {path}")

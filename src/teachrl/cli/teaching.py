@@ -179,8 +179,8 @@ def resumable_meta(out: Path, task_options: dict[str, Any]) -> dict[str, Any]:
         UserError: ``out`` is an interrupted ``learn`` run's checkpoint (``learn --resume``
             continues it: teaching over it would end its run), or was made in other rooms.
     """
-    refuse_unfinished(out, LEARN_RESUMES)
     meta = stored_meta(out)
+    refuse_unfinished(out, LEARN_RESUMES, meta)
     stored = meta.get("task_options")
     if isinstance(stored, dict) and stored != task_options:
         differs = setting_difference("task_options", stored, task_options)

@@ -227,38 +227,26 @@ def prepare(config: PaperConfig) -> Backend:
         raise UserError(f"{config.out}: cannot create ({exc.strerror or exc})") from None
     DirectoryLock(config.out, "experiment").acquire()  # two runs into one --out would collide
     check_experiment(config)
-    kept = [p.stem for p in (config.out / REPS_DIR).glob("*.json")]
-    refuse_left_out(config.out, kept, config.conditions, config.reps, "--conditions")
+    refuse_fewer_reps(config)
     return backend
 
 
-def refuse_left_out(
-    out: Path, kept: list[str], names: tuple[str, ...], reps: int, flag: str
-) -> None:
-    """Refuse a run whose report would leave out finished work in ``out``: ``kept`` names it
-    (``<name>-<rep>``), and a name not among ``names`` or a repetition from ``reps`` on is
-    finished work the report would silently not cover (``--reps 1`` on a run of 2 used to
-    rewrite its report with one).
+def refuse_fewer_reps(config: PaperConfig) -> None:
+    """Refuse fewer ``--reps`` than ``config.out`` holds finished: the report would leave some
+    out without a word (``--reps 1`` on a run of 2 used to rewrite its report with one). The
+    conditions need no such check: they are among the settings resuming compares.
 
     Raises:
-        UserError: naming what is there and the flags that cover it.
+        UserError: naming how many are there.
     """
-    others, beyond = set(), 0
-    for stem in kept:
-        name, _, index = stem.rpartition("-")
-        if not index.isdigit():
-            continue
-        if name not in names:
-            others.add(name)
-        beyond = max(beyond, int(index) + 1)
-    if others:
+    held = 0
+    for path in (config.out / REPS_DIR).glob("*.json"):
+        index = path.stem.rpartition("-")[2]
+        if index.isdigit():
+            held = max(held, int(index) + 1)
+    if held > config.reps:
         raise UserError(
-            f"{out} holds finished runs of {', '.join(sorted(others))}: add them to {flag} so "
-            "that the report covers them, or give another --out"
-        )
-    if beyond > reps:
-        raise UserError(
-            f"{out} holds {beyond} repetitions: give --reps {beyond} or more so that the "
+            f"{config.out} holds {held} repetitions: give --reps {held} or more so that the "
             "report covers them, or another --out"
         )
 
