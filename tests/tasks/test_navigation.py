@@ -155,6 +155,9 @@ def test_a_door_half_hidden_by_furniture_is_glimpsed_and_the_way_goes_round() ->
     state = P.PREDICATES.rstate(frame)
     assert Atom("doors_detected", ("front", "close")) in state
     assert Atom("way", ("front",)) in state
+    # The panel's description says what the r-state heads for, not "no door seen".
+    frame |= {"odometry": np.zeros(3)}
+    assert "a way out glimpsed 1.5 m at" in get_task("navigation").describe(frame)
 
 
 def test_the_way_round_a_corner_when_no_exit_is_in_sight() -> None:

@@ -124,11 +124,15 @@ class NavigationTask(RulesTask):
     def describe(self, frame: Frame) -> str:
         x, y, th = np.asarray(frame["odometry"], dtype=float)
         door = P.nearest_door(frame)
-        seen = (
-            "no door seen"
-            if door is None
-            else f"door {door.distance:.1f} m at {np.degrees(door.angle):+.0f}°"
-        )
+        if door is not None:
+            seen = f"door {door.distance:.1f} m at {np.degrees(door.angle):+.0f}°"
+        elif (way := P.glimpse(frame)) is not None:
+            # doors_detected heads for a glimpse too: say so, or the r-state names a door
+            # the description denies
+            bearing = np.degrees(np.arctan2(way[1], way[0]))
+            seen = f"a way out glimpsed {np.hypot(*way):.1f} m at {bearing:+.0f}°"
+        else:
+            seen = "no door seen"
         return (
             f"odometry ({x:.2f}, {y:.2f}) heading {np.degrees(th):+.0f}°  {seen}  "
             f"ahead {P.path_distance(frame):.1f} m"
