@@ -63,3 +63,16 @@ def test_rules_skip_untried_suggestions() -> None:
     table.add_suggested(S, UP, 120.0)
     table.add_suggested(T, UP, 5.0)
     assert [(str(r.raction), r.q) for r in table.rules()] == [("move(down)", 1.0)]
+
+
+def test_a_copy_and_a_saved_table_break_ties_as_the_table_does() -> None:
+    # Ties go to the r-action entered first; "move(up)" entered after "move(down)" sorts
+    # after it by name, so enter them the other way round: a copy that sorted its rows
+    # would choose another r-action than the learned table (snapshots are copies).
+    table = QTable()
+    table.set(S, UP, 3.0)
+    table.set(S, DOWN, 3.0)
+    assert table.best(S) == (UP, 3.0)
+    assert table.copy().best(S) == (UP, 3.0)
+    assert QTable.from_dict(table.to_dict()).best(S) == (UP, 3.0)
+    assert [r.raction for r in table.copy().rules()] == [UP]

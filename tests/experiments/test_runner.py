@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 
 import pytest
 from typer.testing import CliRunner
@@ -111,7 +112,28 @@ def test_the_experiment_writes_every_repetition_and_the_report(tiny):
         assert "16,169" in row or condition != "rl"
     report = (tiny.out / "report.md").read_text()
     assert "figure5.png" in report and "16,169" in report and "88%" in report
-    assert "HD + S + RL + FB" in (tiny.out / "interventions.md").read_text()
+    # The tests' and interventions' tables hold the records' numbers, column by column.
+    tests_md, said_md = ((tiny.out / n).read_text() for n in ("tests.md", "interventions.md"))
+    for condition in tiny.conditions:
+        records = [json.loads(repetition_path(tiny.out, condition, r).read_text()) for r in (0, 1)]
+        label = results["conditions"][condition]["label"]
+        cells = _row(tests_md, label)
+        outcomes = [sum(r["test"][k] for r in records) / 2 for k in ("success", "incomplete")]
+        assert cells[1:3] == [f"{v:.1%}" for v in outcomes]
+        counts = Counter()
+        for r in records:
+            for e in r["episodes"]:
+                counts.update(e["interventions"])
+        if condition != "hd-s-rl-fb":
+            assert not any(counts.values()) and f"| {label} |" not in said_md
+            continue
+        cells = _row(said_md, label)
+        said = counts["command"] + counts["qualifier"]
+        assert said > 0 and cells[:2] == [str(counts["command"]), str(counts["qualifier"])]
+        assert cells[5:7] == [
+            f"{counts['command'] / said:.0%}",
+            f"{counts['qualifier'] / said:.0%}",
+        ]
     assert results["speedup"]["robot_time"] == pytest.approx(
         results["conditions"]["rl"]["total_robot_time_s"]
         / results["conditions"]["hd-s-rl-fb"]["total_robot_time_s"]
@@ -123,6 +145,12 @@ def test_the_experiment_writes_every_repetition_and_the_report(tiny):
     assert again.results["conditions"] == results["conditions"]
     # The wall time reported is the experiment's, not the resumption's.
     assert again.results["wall_time_s"] == results["wall_time_s"] > 0
+
+
+def _row(table: str, label: str) -> list[str]:
+    """The cells after the label of a Markdown table's row for ``label``."""
+    line = next(line for line in table.splitlines() if line.startswith(f"| {label} |"))
+    return [c.strip() for c in line.strip("|").split("|")][1:]
 
 
 def test_resuming_with_other_settings_is_refused_naming_the_difference(tiny, make_config):

@@ -193,7 +193,8 @@ class QTable:
         return rules
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready representation (states and actions in printed form)."""
+        """A JSON-ready representation (states and actions in printed form, in the order they
+        entered the table, which decides ties)."""
         return {
             "initial_q": self.initial_q,
             "generalization": (
@@ -211,7 +212,9 @@ class QTable:
                             "shown": e.shown,
                             "suggested": e.suggested,
                         }
-                        for a, e in sorted(row.items(), key=lambda kv: str(kv[0]))
+                        # In the order entered: ties go to the action entered first (best),
+                        # so a copy or a saved policy must keep it to act as the table does.
+                        for a, e in row.items()
                     ],
                 }
                 for state, row in self._cells.items()
@@ -244,7 +247,7 @@ class QTable:
         return table
 
     def copy(self) -> QTable:
-        """A deep copy (for undo and for comparing tables)."""
+        """A deep copy that acts as this table does (policy snapshots, undo, comparisons)."""
         return QTable.from_dict(self.to_dict())
 
 
