@@ -23,6 +23,32 @@ def test_corridor_task_learns_from_scratch() -> None:
     assert module.main(episodes=300, seed=0) >= 0.9
 
 
+def test_a_users_r_action_lasts_until_the_r_state_changes() -> None:
+    # The corridor defines no blending: its moves still last (r-steps of several primitive
+    # steps), as its demonstrations are merged and as the paper's r-actions do.
+    import numpy as np
+
+    from teachrl.core import RQConfig, RQLearner
+    from teachrl.session.loop import LoopConfig, TeachingSession
+    from teachrl.tasks import get_task, make_env
+
+    corridor("corridor_task_lasts")
+    task = get_task("corridor")
+    learner = RQLearner(RQConfig(epsilon=0.3))
+    steps: list[int] = []
+    learn = learner.learn
+    learner.learn = lambda t, w=1.0: (steps.append(t.steps), learn(t, w))[1]  # type: ignore[method-assign]
+    session = TeachingSession(task, make_env(task, "sim"), learner, np.random.default_rng(0))
+    for _ in range(20):
+        session.run_episode()
+    assert max(steps) > 1
+    session.config = LoopConfig(raction_lasts=False)  # the switch still makes every step one
+    steps.clear()
+    for _ in range(5):
+        session.run_episode()
+    assert steps and max(steps) == 1
+
+
 def test_corridor_task_is_registered_and_learn_accepts_it() -> None:
     module = corridor("corridor_task_registry")
     result = module.learn_by_name(episodes=10)

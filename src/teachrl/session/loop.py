@@ -544,7 +544,7 @@ class TeachingSession:
         return (
             self.config.raction_lasts
             and len(self._ep.current) > 0
-            and all(self.task.blend_group(a) is not None for a, _ in self._ep.current)
+            and all(self.task.lasts(a) for a, _ in self._ep.current)
             and self._ep.acc_steps < self.config.max_raction_steps
         )
 

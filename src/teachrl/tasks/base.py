@@ -192,6 +192,11 @@ class Task(Protocol):
         """The direction group of an r-action for blending, or None."""
         ...
 
+    def lasts(self, action: RAction) -> bool:
+        """Whether the r-action goes on until the r-state changes (a motion: every movement of
+        its kind, SMDP-style) rather than for one primitive step (a grasp, a release)."""
+        ...
+
     def outcome_tracker(self) -> OutcomeTracker:
         """A fresh tracker for one episode."""
         ...
@@ -339,6 +344,11 @@ class BaseTask:
     def blend_group(self, action: RAction) -> str | None:
         """By default nothing blends."""
         return None
+
+    def lasts(self, action: RAction) -> bool:
+        """By default every r-action lasts until the r-state changes (at most
+        ``LoopConfig.max_raction_steps`` steps), as demonstrations are merged."""
+        return True
 
     def outcome_tracker(self) -> OutcomeTracker:
         """Success or failed."""

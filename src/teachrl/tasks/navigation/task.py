@@ -109,6 +109,10 @@ class NavigationTask(RulesTask):
     def blend_group(self, action: RAction) -> str | None:
         return P.blend_group(action)
 
+    def lasts(self, action: RAction) -> bool:
+        """Motions last; the gripper's and other one-step r-actions do not."""
+        return P.blend_group(action) is not None
+
     def demonstrate(
         self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
     ) -> list[Trace]:

@@ -106,6 +106,10 @@ class PickPlaceTask(RulesTask):
     def blend_group(self, action: RAction) -> str | None:
         return P.blend_group(action)
 
+    def lasts(self, action: RAction) -> bool:
+        """Motions last; the gripper's and other one-step r-actions do not."""
+        return P.blend_group(action) is not None
+
     def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
         """Moves combine; the gripper command is the best action's (it is never blended)."""
         command = combine(primitives, weights)
