@@ -96,6 +96,29 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
     assert "teachrl demos record --task corridor" in demos.stderr and "--demos" not in (
         demos.stderr.replace("demos record", "").replace("demos make", "")
     )
+    # A predicate that returns a bare string (or numpy's bool for a variable) is the user's
+    # mistake: one line naming it, in the command and in an experiment's worker alike.
+    (tmp_path / "bad_task.py").write_text(
+        "from corridor_task import CorridorTask, dist\n"
+        "from teachrl.core import PredicateSet, predicate\n"
+        "side = predicate('dock', 'Side')(lambda frame: 'left')\n"
+        "class BadTask(CorridorTask):\n"
+        "    name = 'bad'\n"
+        "    predicates = PredicateSet([side, dist])\n"
+    )
+    tasks = {"TEACHRL_TASKS": "corridor_task:CorridorTask,bad_task:BadTask"}
+    for run in (
+        ("learn", "--task", "bad", "--condition", "rl", "--episodes", "2", "--no-record",
+         "--out", "bad.json"),
+        ("experiment", "paper", "--task", "bad", "--reps", "1", "--episodes", "2",
+         "--conditions", "rl", "--out", "exp", "--workers", "1"),
+    ):  # fmt: skip
+        bad = teachrl(*run, **tasks)
+        assert bad.returncode == 2 and "Traceback" not in bad.stderr, bad.stderr
+        assert bad.stderr.strip().splitlines() == [
+            "error: predicate dock(Side) returned 'left': no list of argument tuples; "
+            "return [(...,)]"
+        ]
 
 
 def test_a_task_without_a_vocabulary_gets_the_shipped_ones_that_fit() -> None:

@@ -16,6 +16,7 @@ from typing import Any, NoReturn, TypeVar
 
 import typer
 
+from teachrl.core.predicates import PredicateError
 from teachrl.errors import UserError
 
 app = typer.Typer(
@@ -88,7 +89,7 @@ def user_errors(fn: F) -> F:
         try:
             check_options(kwargs)
             return fn(*args, **kwargs)
-        except UserError as exc:
+        except (UserError, PredicateError) as exc:  # a predicate of a user's task is input too
             typer.secho(f"error: {exc}", err=True, fg="red")
             raise typer.Exit(2) from None
         except KeyboardInterrupt:

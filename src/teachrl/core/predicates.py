@@ -20,12 +20,20 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
+
+import numpy as np
 
 from teachrl.core.relational import Atom, RState
 
 Frame = Mapping[str, Any]
 """Named low-level readings of one time step (sensors, actuator state, timestamp)."""
+
+
+class PredicateError(TypeError):
+    """A predicate's function returned something that is no binding (a user's task's mistake:
+    the message names the predicate, what it returned and what it should)."""
+
 
 Bindings = bool | Iterable[tuple[str, ...]]
 """What a predicate's function returns: True/False for a proposition, else argument tuples."""
@@ -49,18 +57,26 @@ class Predicate:
     def atoms(self, frame: Frame) -> list[Atom]:
         """The ground atoms of this predicate that hold in ``frame``."""
         result = self.ground(frame)
-        if isinstance(result, bool):
+        if isinstance(result, bool | np.bool_):  # numpy's, as `distance < 1.5` gives
             if self.params:
-                raise TypeError(f"predicate {self.name} has variables but returned a bool")
+                self._refuse(result, "a bool, but it has variables")
             return [Atom(self.name)] if result else []
+        if isinstance(result, str | bytes) or not isinstance(result, Iterable):
+            self._refuse(result, "no list of argument tuples")
         atoms = []
         for args in result:
+            if isinstance(args, str | bytes) or not isinstance(args, Sequence):
+                self._refuse(args, "no tuple of arguments")
             if len(args) != len(self.params):
-                raise ValueError(
-                    f"predicate {self.name}{self.params} returned {len(args)} arguments: {args}"
-                )
+                self._refuse(args, f"{len(args)} arguments, not {len(self.params)}")
             atoms.append(Atom(self.name, tuple(str(a) for a in args)))
         return atoms
+
+    def _refuse(self, got: object, what: str) -> NoReturn:
+        example = (
+            "True or False" if not self.params else f"[({', '.join(['...'] * len(self.params))},)]"
+        )
+        raise PredicateError(f"predicate {self} returned {got!r}: {what}; return {example}")
 
     def __str__(self) -> str:
         return f"{self.name}({', '.join(self.params)})" if self.params else self.name
