@@ -150,3 +150,19 @@ def test_demos_record_refuses_a_task_that_cannot_store_frames_before_recording(
             RecordConfig(task="corridor", out=tmp_path / "d"),
             keyboard=Never(),  # type: ignore[arg-type]
         )
+
+
+def test_a_step_limit_cuts_a_users_environment_that_takes_no_option() -> None:
+    """`teach --steps` and `demos record --steps` on a user's environment whose factory knows
+    no ``max_episode_steps`` (it was passed one, and raised a TypeError)."""
+    import numpy as np
+
+    from teachrl.tasks import get_task, make_limited_env
+
+    corridor("corridor_task_steps")
+    env = make_limited_env(get_task("corridor"), "sim", 3)
+    env.reset(seed=0)
+    ends = [env.step(np.array([0.01, -1.0]))[3] for _ in range(3)]
+    assert ends == [False, False, True]
+    shipped = make_limited_env(get_task("pickplace"), "kinematic", 7)
+    assert shipped.unwrapped.max_episode_steps == 7  # its own limit, not a wrapper over it

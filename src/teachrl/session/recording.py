@@ -23,7 +23,7 @@ from teachrl.errors import UserError
 from teachrl.session.panels import RecordView
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.storage.vocabulary import load_vocabulary
-from teachrl.tasks import Task, get_task, make_env
+from teachrl.tasks import Task, get_task, make_limited_env
 from teachrl.teachers.keyboard import KeyboardTeacher
 from teachrl.teachers.protocol import StepView
 
@@ -91,8 +91,7 @@ def record_demonstrations(
             "vocabulary file (docs/feedback.md)[/yellow]"
         )
     rng = np.random.default_rng(config.seed)
-    env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
-    env = make_env(task, env_name, **env_options)
+    env = make_limited_env(task, env_name, config.steps)
     period = _period(env)
     keyboard = keyboard or KeyboardTeacher(vocabulary)
     view = RecordView(task, vocabulary, config.count, lambda: keyboard.typing)

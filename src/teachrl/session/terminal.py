@@ -39,7 +39,7 @@ from teachrl.session.loop import (
 from teachrl.session.panels import TeachView
 from teachrl.session.training import starting_learner
 from teachrl.storage.vocabulary import load_vocabulary
-from teachrl.tasks import Task, get_task, make_env
+from teachrl.tasks import Task, get_task, make_limited_env
 from teachrl.teachers.keyboard import KeyboardTeacher
 from teachrl.teachers.protocol import (
     TEACHING_SPEED,
@@ -258,8 +258,7 @@ def teach(
     seeds = np.random.SeedSequence(config.seed).spawn(3)
     demo_rng, learn_rng, task_rng = (np.random.default_rng(s) for s in seeds)
     learner = starting_learner(task, config.rq, demo_rng, config.policy, config.demos)
-    env_options = {} if config.steps is None else {"max_episode_steps": config.steps}
-    env = make_env(task, env_name, **env_options)
+    env = make_limited_env(task, env_name, config.steps)
 
     # The loop's clock is the robot's at `speed`, which the terminal paces to the wall clock.
     keyboard = KeyboardTeacher(vocabulary, time_scale=1.0, ask_timeout=config.ask_timeout)

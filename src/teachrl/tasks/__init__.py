@@ -158,4 +158,32 @@ def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, 
     return factory(**kwargs)
 
 
-__all__ = ["TASKS", "Outcome", "Task", "get_task", "load_plugins", "make_env", "register_task"]
+def make_limited_env(task: Task, env: str | None, steps: int | None) -> gym.Env[Any, Any]:
+    """:func:`make_env`, its episodes cut at ``steps`` primitive steps when given: by the
+    factory's own ``max_episode_steps`` when it takes one (the shipped tasks'), else by
+    gymnasium's ``TimeLimit`` (a user's environment need not know the option)."""
+    if steps is None:
+        return make_env(task, env)
+    factory = task.envs.get(env or task.default_env)
+    try:
+        params = inspect.signature(factory).parameters.values() if factory is not None else ()
+    except (TypeError, ValueError):  # a callable with no signature to read
+        params = ()
+    takes = any(
+        p.name == "max_episode_steps" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params
+    )
+    if takes:
+        return make_env(task, env, max_episode_steps=steps)
+    return gym.wrappers.TimeLimit(make_env(task, env), max_episode_steps=steps)
+
+
+__all__ = [
+    "TASKS",
+    "Outcome",
+    "Task",
+    "get_task",
+    "load_plugins",
+    "make_env",
+    "make_limited_env",
+    "register_task",
+]
