@@ -96,6 +96,18 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
     assert "teachrl demos record --task corridor" in demos.stderr and "--demos" not in (
         demos.stderr.replace("demos record", "").replace("demos make", "")
     )
+    # Named otherwise (name=module:Factory), the task takes that name, and its files find it.
+    alias = {"TEACHRL_TASKS": "hall=corridor_task:CorridorTask"}
+    learned = teachrl("learn", "--task", "hall", "--condition", "rl", "--episodes", "3",
+                      "--out", "hall.json", "--no-record", **alias)  # fmt: skip
+    assert learned.returncode == 0, learned.stderr
+    shown = teachrl("policy", "show", "hall.json", **alias)
+    assert shown.returncode == 0 and "task hall" in shown.stdout, shown.stderr
+    # A name that is no class or factory is no task, and the unknown task's line says why.
+    constant = teachrl("policy", "show", "hall.json", TEACHRL_TASKS="hall=corridor_task:STEP")
+    assert constant.returncode == 2 and "is a dict, not a task class or factory" in (
+        constant.stderr
+    ), constant.stderr
     # A predicate that returns a bare string (or numpy's bool for a variable) is the user's
     # mistake: one line naming it, in the command and in an experiment's worker alike.
     (tmp_path / "bad_task.py").write_text(

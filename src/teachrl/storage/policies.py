@@ -177,15 +177,15 @@ def load_policy_file(path: str | Path) -> tuple[Task, QTable, dict[str, Any]]:
     Raises:
         UserError: as :func:`load_policy`, and for a task this teachrl does not know.
     """
-    from teachrl.tasks import TASKS, get_task, load_plugins
+    from teachrl.tasks import TASKS, get_task, load_plugins, where_tasks_come_from
 
     doc = read_policy_document(path)
     name = doc.get("task")
     load_plugins()
     if name not in TASKS:
         raise UserError(
-            f"{path}: a policy for task {name!r}, which this teachrl does not have "
-            f"(it has {', '.join(TASKS)}); name the task's module in TEACHRL_TASKS=module:Factory"
+            f"{path}: a policy for task {name!r}, which this teachrl does not have; "
+            f"{where_tasks_come_from()}"
         )
     task = get_task(str(name))
     table, meta = load_policy(path, task)

@@ -80,6 +80,8 @@ def _import(spec: str) -> Callable[..., Task]:
         sys.path.append(os.getcwd())  # a console script's path lacks it
         module = importlib.import_module(module_name)
     factory: Callable[..., Task] = getattr(module, attribute)
+    if not callable(factory):
+        raise ValueError(f"{spec} is a {type(factory).__name__}, not a task class or factory")
     return factory
 
 
@@ -122,6 +124,12 @@ def load_plugins() -> None:
         TASKS.setdefault(point.name, _lazy(point.load))
 
 
+def where_tasks_come_from() -> str:
+    """The tasks there are, how to add one, and why a named one could not be loaded."""
+    why = f" ({'; '.join(PLUGIN_PROBLEMS)})" if PLUGIN_PROBLEMS else ""
+    return f"choose from {', '.join(TASKS)}, or name your own in {ENV_VAR}=module:Factory{why}"
+
+
 def get_task(name: str, **options: Any) -> Task:
     """The task called ``name``, built with ``options`` (navigation: ``rooms``)."""
     if name not in TASKS:
@@ -129,11 +137,7 @@ def get_task(name: str, **options: Any) -> Task:
     try:
         factory = TASKS[name]
     except KeyError:
-        why = f" ({'; '.join(PLUGIN_PROBLEMS)})" if PLUGIN_PROBLEMS else ""
-        raise UserError(
-            f"unknown task {name!r}; choose from {', '.join(TASKS)}, or name your own in "
-            f"{ENV_VAR}=module:Factory{why}"
-        ) from None
+        raise UserError(f"unknown task {name!r}; {where_tasks_come_from()}") from None
     try:
         inspect.signature(factory).bind(**options)
     except TypeError:
@@ -141,9 +145,20 @@ def get_task(name: str, **options: Any) -> Task:
     except ValueError:  # no signature to read (a builtin): the call says
         pass
     try:
-        return factory(**options)
+        task = factory(**options)
     except (ImportError, AttributeError) as exc:  # an entry point's module or its factory
         raise UserError(f"task {name}: cannot load it ({exc})") from None
+    if getattr(task, "name", None) != name:
+        # Registered under another name (name=module:Factory, an entry point's own name): the
+        # task takes it, so the files it writes name what finds it again.
+        try:
+            task.name = name
+        except (AttributeError, TypeError):
+            raise UserError(
+                f"task {name}: its factory makes task {getattr(task, 'name', None)!r}, "
+                "whose name cannot be changed; register it under that name"
+            ) from None
+    return task
 
 
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:
@@ -186,4 +201,5 @@ __all__ = [
     "make_env",
     "make_limited_env",
     "register_task",
+    "where_tasks_come_from",
 ]
