@@ -96,6 +96,10 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
     assert "teachrl demos record --task corridor" in demos.stderr and "--demos" not in (
         demos.stderr.replace("demos record", "").replace("demos make", "")
     )
+    # Its advice is taken: --demos 0 needs no demonstrator.
+    none = teachrl("learn", "--task", "corridor", "--condition", "hd-rl", "--demos", "0",
+                   "--episodes", "2", "--out", "none.json", "--no-record")  # fmt: skip
+    assert none.returncode == 0, none.stderr
     # Named otherwise (name=module:Factory), the task takes that name, and its files find it.
     alias = {"TEACHRL_TASKS": "hall=corridor_task:CorridorTask"}
     learned = teachrl("learn", "--task", "hall", "--condition", "rl", "--episodes", "3",

@@ -145,6 +145,8 @@ def load_or_make_demonstrations(
         from teachrl.storage.datasets import load_demonstrations
 
         return load_demonstrations(source, task.name)
+    if count == 0:  # none asked for (--demos 0): a task needs no demonstrator for that
+        return []
     env = make_env(task, task.simulator)
     try:
         return task.demonstrate(env, count, rng)

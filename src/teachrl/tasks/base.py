@@ -334,7 +334,8 @@ class BaseTask:
         """The right action (only needed by the scripted demonstrator and simulated teacher)."""
         raise TaskLacks(
             f"task {self.name} has no expert: the simulated teacher and the scripted "
-            "demonstrator need expert(frame) -> Atom; define it, or teach it yourself"
+            "demonstrator need expert(frame) -> Atom; define it, teach it yourself (teachrl "
+            "teach), or choose conditions without a simulated teacher (rl, hd-rl, hd-s-rl)"
         )
 
     def acceptable(self, frame: Frame) -> frozenset[Atom]:
@@ -371,7 +372,8 @@ class BaseTask:
         """A task without a scripted demonstrator is taught by people only."""
         raise TaskLacks(
             f"task {self.name} has no scripted demonstrator: define demonstrate(env, count, rng), "
-            "or give --demos-from (demonstrations recorded with demos record) or --demos 0"
+            "give learn --demos-from DIR (recorded with teachrl demos record) or --demos 0, or "
+            "choose conditions without demonstrations (rl, rl-fb)"
         )
 
     def draw(self, frame: Frame) -> np.ndarray:
