@@ -167,6 +167,30 @@ def test_inconsistency_reverses_some_judgements() -> None:
     assert np.mean([r > 0 for r in rewards]) == pytest.approx(0.25, abs=0.04)
 
 
+@pytest.mark.parametrize(
+    ("levels", "said"),
+    [
+        ({"good": 10, "goal": 100, "bad": -10}, {10.0, -10.0}),  # two levels: "goal" kept back
+        ({"good": 10, "excellent": 50, "bad": -10}, {10.0, 50.0, -10.0}),  # both judge steps
+        ({"good": 10, "excellent": 50, "goal": 100, "bad": -10}, {10.0, 50.0, -10.0}),
+    ],
+)
+def test_the_goals_praise_never_judges_a_step(
+    tmp_path: Any, levels: dict[str, int], said: set[float]
+) -> None:
+    words = "".join(
+        f'[[entry]]\nphrase = "{p}"\nkind = "qualifier"\nreward = {r}\n\n'
+        for p, r in levels.items()
+    )
+    (tmp_path / "v.toml").write_text(words)
+    t = teacher(
+        vocabulary=load_vocabulary(tmp_path / "v.toml"),
+        rate=20.0, floor=20.0, min_gap=0.0, misrecognition=0.0, inconsistency=0.3,
+        command_share=0.0, strong_share=0.5, reaction_time=0.0,
+    )  # fmt: skip
+    assert {e.meaning.reward for e in run(t, range(10), 100, DOWN)} == said
+
+
 def test_feedback_arrives_late_and_is_dated_when_said() -> None:
     t = teacher(rate=5.0, floor=5.0, min_gap=0.0, reaction_time=0.6, reaction_spread=0.3)
     events = run(t, range(40), 100, DOWN)

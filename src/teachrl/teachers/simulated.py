@@ -385,13 +385,19 @@ def _sense(m: Meaning) -> tuple[Any, ...]:
     return (m.kind, m.reward, m.command, m.control)
 
 
+GOAL_REWARD = 100.0
+"""A qualifier's reward this large is the paper's "goal" (Table 1: +100), said of reaching it."""
+
+
 def _qualifier_levels(
     vocabulary: Vocabulary,
 ) -> tuple[tuple[list[Meaning], list[Meaning]], tuple[list[Meaning], list[Meaning]]]:
     """(mild, strong) praise and (mild, strong) blame phrases from the vocabulary's rewards.
 
     Mild praise is the smallest positive reward ("good" +10), strong the next ("excellent" +50);
-    the largest ("goal" +100) is kept for reaching the goal and never used to judge a step.
+    the largest ("goal" +100) is kept for reaching the goal and never used to judge a step: the
+    largest of three levels or more, as in the paper's five categories, and the larger of two
+    when it is a goal's reward (:data:`GOAL_REWARD` or more: "good" +10 and "goal" +100).
     Blame is the mirror image.
     """
     quals = vocabulary.of_kind(MeaningKind.QUALIFIER)
@@ -399,7 +405,8 @@ def _qualifier_levels(
     neg = sorted({m.reward for m in quals if m.reward < 0}, reverse=True)
 
     def level(rewards: list[float], i: int) -> list[Meaning]:
-        if i >= len(rewards) or (i > 0 and i == len(rewards) - 1 and len(rewards) > 2):
+        top = i > 0 and i == len(rewards) - 1
+        if i >= len(rewards) or (top and (len(rewards) > 2 or abs(rewards[i]) >= GOAL_REWARD)):
             return []
         return [m for m in quals if m.reward == rewards[i]]
 
