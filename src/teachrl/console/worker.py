@@ -37,7 +37,14 @@ from teachrl.core.shaping import Credit
 from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
 from teachrl.errors import UserError
 from teachrl.session.conditions import get_condition
-from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession, WallPacer
+from teachrl.session.loop import (
+    EpisodeReport,
+    LoopConfig,
+    StepReport,
+    TeachingSession,
+    WallPacer,
+    env_control_period,
+)
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.session.training import practice, starting_learner
 from teachrl.tasks import Task, get_task, make_env
@@ -767,7 +774,11 @@ class ConsoleWorker:
         "stop" keeps the demonstration, "undo" discards it and starts again."""
         # What was said before the click and no step took is not a step of the demonstration.
         self.teacher.hand_over()
-        period = self.session.control_period if self.session is not None else 0.04
+        period = (
+            self.session.control_period
+            if self.session is not None
+            else env_control_period(self.env)
+        )
         demo = Teleoperation(self.task, self.env, self._demo_rng, self._next_seed(), period)
         self._demo = demo
         try:

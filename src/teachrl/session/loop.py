@@ -256,7 +256,7 @@ class TeachingSession:
             learner.config.alpha,
             learner.model if self.config.persistent_feedback else None,
         )
-        self.control_period = control_period or _control_period(env)
+        self.control_period = control_period or env_control_period(env)
         self.on_step = on_step
         """Called with every step's report (session records, live displays)."""
         self.episode = -1
@@ -821,8 +821,9 @@ class WallPacer:
             wallclock.sleep(wait)
 
 
-def _control_period(env: gym.Env[Any, Any]) -> float:
-    """Seconds of robot time per step: the env's ``control_period`` or ``dt``, else 1/fps."""
+def env_control_period(env: gym.Env[Any, Any]) -> float:
+    """Seconds of robot time per step: the env's ``control_period`` or ``dt``, else 1/fps
+    (the loop's, and its demonstrations' by keys, when the env reports no time of its own)."""
     base = env.unwrapped
     for name in ("control_period", "dt"):
         value = getattr(base, name, None)

@@ -20,6 +20,7 @@ from teachrl.core.demonstrations import Trace
 from teachrl.core.relational import RAction
 from teachrl.core.vocabulary import MeaningKind
 from teachrl.errors import UserError
+from teachrl.session.loop import env_control_period
 from teachrl.session.panels import RecordView
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.storage.vocabulary import load_vocabulary
@@ -92,7 +93,7 @@ def record_demonstrations(
         )
     rng = np.random.default_rng(config.seed)
     env = make_limited_env(task, env_name, config.steps)
-    period = _period(env)
+    period = env_control_period(env)
     keyboard = keyboard or KeyboardTeacher(vocabulary)
     view = RecordView(task, vocabulary, config.count, lambda: keyboard.typing)
     keyboard.on_heard = view.on_heard
@@ -118,15 +119,6 @@ def record_demonstrations(
         return None, []
     meta = {"demonstrator": "keyboard", "seed": config.seed, "count": len(traces)}
     return save_demonstrations(config.out, traces, task.name, env_name, meta=meta), traces
-
-
-def _period(env: Any) -> float:
-    base = env.unwrapped
-    for name in ("control_period", "dt"):
-        value = getattr(base, name, None)
-        if isinstance(value, (int, float)) and value > 0:
-            return float(value)
-    return 0.04
 
 
 def _one_demonstration(

@@ -27,7 +27,7 @@ class Teleoperation:
         env: the environment demonstrated on.
         rng: for instantiating r-actions into primitives.
         seed: the reset seed of the task demonstrated.
-        period: robot seconds per primitive step (the trace's timestamps).
+        period: robot seconds per primitive step, where the env reports no time of its own.
     """
 
     def __init__(
@@ -50,14 +50,17 @@ class Teleoperation:
 
     @property
     def time(self) -> float:
-        """Robot seconds so far."""
-        return self.steps * self.period
+        """Robot seconds so far (of motion: a demonstration is timed at full speed)."""
+        return self.times[-1]
 
     def step(self, atom: Atom) -> bool:
         """Execute the command ``atom`` as one primitive step; True when the episode ended."""
         command = self.task.instantiate(atom, self.frame, self.rng)
         obs, _, terminated, truncated, info = self.env.step(command.astype(np.float32))
-        t = self.time + self.period
+        # The env's own motion time when it reports one (on Fetch a primitive takes one to
+        # several control periods), else one period a step: the loop's clock, and the
+        # scripted demonstrations'.
+        t = float(info["robot_time"]) if "robot_time" in info else self.time + self.period
         self.frame = self.task.frame(obs, t)
         self.frames.append(self.frame)
         self.actions.append(command)
