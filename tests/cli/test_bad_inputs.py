@@ -264,6 +264,19 @@ CASES: list[Case] = [
         lambda w, t: ["experiment", "paper", "--out", f"{t}/x", "--teacher-option", "floor=nan"],
         "floor must be a finite number",
     ),
+    (
+        "the console's teacher without its console",  # it waited for answers nobody could give
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher",
+            "console",
+        ],  # fmt: skip
+        "teachrl console --condition hd-rl-fb",
+    ),
     # -- files whose contents are not what they claim
     (
         "vocabulary not UTF-8",
@@ -808,3 +821,32 @@ def test_demos_record_refuses_a_vocabulary_with_no_command(tmp_path: Path) -> No
     with pytest.raises(UserError, match="no command in the vocabulary"):
         record_demonstrations(RecordConfig(out=tmp_path / "d", vocabulary=words))
     assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["learn", "--env", "fetch", "--condition", "rl", "--episodes", "1", "--out", "p.json"],
+        ["experiment", "paper", "--env", "fetch", "--reps", "1", "--out", "exp"],
+    ],
+    ids=["learn", "experiment"],
+)
+def test_an_invalid_mujoco_gl_is_one_line(tmp_path: Path, command: list[str]) -> None:
+    """MuJoCo checks MUJOCO_GL when it is imported: a fresh process, as the user's."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MUJOCO_GL": "bogus"}
+    done = subprocess.run(
+        [sys.executable, "-c", "from teachrl.cli import main; main()", *command, "--no-record"]
+        if command[0] == "learn"
+        else [sys.executable, "-c", "from teachrl.cli import main; main()", *command],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().splitlines() == [
+        "error: invalid value for environment variable MUJOCO_GL: bogus: set it to egl or "
+        "osmesa, or leave it unset"
+    ]
+    assert list(tmp_path.iterdir()) == []  # nothing written: no policy, no experiment.json

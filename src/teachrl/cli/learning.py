@@ -451,7 +451,8 @@ def learn_command(
     teacher: Annotated[
         str | None,
         typer.Option(
-            help="Teacher for feedback: simulated, keyboard or console (default: simulated)."
+            help="Teacher for feedback: simulated or keyboard (default: simulated); to "
+            "teach from a web page, run teachrl console."
         ),
     ] = None,
     teacher_option: Annotated[
@@ -505,6 +506,11 @@ def learn_command(
     check_output_file(out)
     if config.teacher == "keyboard":
         require_terminal("learn --teacher keyboard")
+    if config.teacher == "console":  # its person is on the console's page, which learn has not
+        raise UserError(
+            "--teacher console is taught from the web console's page, which learn does not "
+            f"serve: run  teachrl console --condition {config.condition}  (it saves with --out)"
+        )
     check_teacher(config)
     if config.demos_from is not None:
         from teachrl.storage.datasets import check_demonstrated_task

@@ -220,6 +220,7 @@ def prepare(config: PaperConfig) -> Backend:
     if config.env not in envs:
         raise UserError(f"no environment {config.env!r}; choose from {', '.join(envs)}")
     check_teacher_options(config)  # before experiment.json: a refused run records nothing
+    check_environment(config)
     check_out(config.out)
     try:
         config.out.mkdir(parents=True, exist_ok=True)
@@ -266,6 +267,15 @@ def check_out(out: Path) -> None:
         )
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory; give another path")
+
+
+def check_environment(config: PaperConfig) -> None:
+    """Build the experiment's environment once and close it, so that what stops it being made
+    here (an invalid ``MUJOCO_GL``, a missing extra) is refused before anything is written; the
+    workers are spawned afresh, so nothing of it reaches them."""
+    from teachrl.tasks import get_task, make_env
+
+    make_env(get_task(config.task, **config.task_options), config.env).close()
 
 
 def check_teacher_options(config: PaperConfig) -> None:

@@ -76,7 +76,11 @@ def check_mujoco_version(version: str | None = None) -> None:
     >>> check_mujoco_version("3.11.0")
     """
     if version is None:
-        version = str(getattr(require("mujoco", "robotics"), "__version__", "0"))
+        try:
+            mujoco = require("mujoco", "robotics")
+        except RuntimeError as exc:  # MuJoCo checks MUJOCO_GL when it is imported
+            raise UserError(f"{exc}: set it to egl or osmesa, or leave it unset") from None
+        version = str(getattr(mujoco, "__version__", "0"))
     parts = []
     for piece in version.split(".")[:2]:
         digits = "".join(c for c in piece if c.isdigit())
