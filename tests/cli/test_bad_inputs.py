@@ -274,7 +274,7 @@ CASES: list[Case] = [
             "hd-rl-fb",
             "--teacher",
             "console",
-        ],  # fmt: skip
+        ],
         "teachrl console --condition hd-rl-fb",
     ),
     # -- files whose contents are not what they claim
