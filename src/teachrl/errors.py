@@ -7,6 +7,10 @@ class UserError(Exception):
     """Bad input from the user (a file, a flag, a word, a device); the message says what to do."""
 
 
+class NotFound(UserError):
+    """What the user named (a session, a file) is not there; the web console answers 404."""
+
+
 class TaskLacks(UserError, NotImplementedError):
     """A command needs something of a task that the task does not define (a user's task with
     no expert, demonstrator or renderer); the message names the method to add."""

@@ -132,6 +132,10 @@ def test_the_api_teaches_and_reports(tmp_path: Path, kit: Any) -> None:
         assert sessions[0]["id"] == server.worker.session_id
         detail = httpx.get(base + f"/api/sessions/{server.worker.session_id}", headers=auth)
         assert detail.json()["events"][0]["text"] == "Good!"
+        # A session that is not there is a 404; an id SQLite cannot hold, a 400 (it was a 500).
+        for sid, status in ((10**6, 404), (10**23, 400), (-1, 400)):
+            r = httpx.get(base + f"/api/sessions/{sid}", headers=auth)
+            assert r.status_code == status and "session" in r.json()["error"], (sid, r.text)
 
 
 def test_a_recording_is_heard_as_teachrl_hear_does(tmp_path: Path, kit: Any) -> None:

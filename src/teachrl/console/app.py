@@ -37,7 +37,7 @@ from teachrl.console.hearing import MAX_WAV_BYTES, ConsoleHearing
 from teachrl.console.hub import Client, Hub
 from teachrl.console.worker import ConsoleWorker
 from teachrl.core.vocabulary import MeaningKind
-from teachrl.errors import UserError
+from teachrl.errors import NotFound, UserError
 from teachrl.teachers.console import UnknownPhrase
 
 STATIC = Path(__file__).parent / "static"
@@ -284,7 +284,8 @@ def create_app(console: Console, token: str) -> Any:
         return bytes(data)
 
     def guarded(fn: Callable[..., Awaitable[Any]]) -> Callable[..., Awaitable[Any]]:
-        """Bad input is a 400 (413 for size) with a JSON error, never a crash."""
+        """Bad input is a 400 (413 for size, 404 for what is not there) with a JSON error,
+        never a crash."""
 
         @functools.wraps(fn)
         async def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -293,6 +294,8 @@ def create_app(console: Console, token: str) -> Any:
             except BadMessage as exc:
                 status = 413 if "too large" in str(exc) else 400
                 return error(status, str(exc))
+            except NotFound as exc:
+                return error(404, str(exc))
             except UserError as exc:
                 return error(400, str(exc))
 

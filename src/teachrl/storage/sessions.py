@@ -34,7 +34,7 @@ from typing import Any, Protocol, TypeVar
 
 from teachrl.core.shaping import Credit
 from teachrl.core.vocabulary import Meaning, MeaningKind
-from teachrl.errors import UserError
+from teachrl.errors import NotFound, UserError
 
 SCHEMA_VERSION = 2
 """Stored in ``PRAGMA user_version``; a newer database is refused, an older one upgraded in place
@@ -567,11 +567,13 @@ def load_session(session_id: int, path: str | Path | None = None) -> dict[str, A
     Raises:
         UserError: no such session.
     """
+    if not 0 <= session_id < 2**63:  # SQLite's integers; larger ones overflow in the query
+        raise UserError(f"a session id must be from 0 to 2^63-1, not {session_id}")
     conn = connect(path if path is not None else default_store(), create=False)
     try:
         row = conn.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
         if row is None:
-            raise UserError(f"no session {session_id} in {path or default_store()}")
+            raise NotFound(f"no session {session_id} in {path or default_store()}")
         session = dict(row)
         session["meta"] = _meta(session["meta"])
         session["status"] = session_status(session["ended"], session["meta"])
