@@ -116,6 +116,8 @@ def test_the_api_teaches_and_reports(tmp_path: Path, kit: Any) -> None:
         time.sleep(0.6)
         still = httpx.get(base + "/api/state", headers=auth).json()
         assert still["step"] == paused_at["step"] and still["episode"] == paused_at["episode"]
+        assert server.worker.session is not None  # the r-state the robot is in, not the last one
+        assert still["rstate"] == str(server.worker.session.rstate)
         httpx.post(base + "/api/control", headers=auth, json={"action": "step"})
         time.sleep(0.5)
         assert httpx.get(base + "/api/state", headers=auth).json()["step"] != still["step"]

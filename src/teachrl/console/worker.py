@@ -365,7 +365,9 @@ class ConsoleWorker:
             "session_id": self.session_id,
             "episode": session.episode if session is not None else -1,
             "step": self.last_step.get("step", 0),
-            "rstate": self.last_step.get("rstate", ""),
+            # Where the robot is now (what the last step led to), as the live page shows it;
+            # the rule is the one that took it there.
+            "rstate": self.last_step.get("next_rstate", self.last_step.get("rstate", "")),
             "rule": self.last_step.get("rule", ""),
             "how": self.last_step.get("how", ""),
             "episode_time": self.last_step.get("time", 0.0),
