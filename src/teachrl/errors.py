@@ -33,3 +33,15 @@ def require(module: str, extra: str) -> object:
         return importlib.import_module(module)
     except ImportError:
         raise MissingExtraError(module.split(".")[0], extra) from None
+
+
+def at_least(name: str, value: float, low: float) -> None:
+    """Refuse a setting below ``low``, naming it and its command-line flag (a config's fields
+    are the commands' options: ``test_episodes`` is ``--test-episodes``).
+
+    Raises:
+        ValueError: ``episodes (--episodes) must be at least 1, not 0``.
+    """
+    if value < low:
+        flag = "--" + name.replace("_", "-")
+        raise ValueError(f"{name} ({flag}) must be at least {low:g}, not {value:g}")

@@ -265,6 +265,11 @@ CASES: list[Case] = [
         "floor must be a finite number",
     ),
     (
+        "snapshot tasks 0",  # named by its flag, as the range checks name theirs
+        lambda w, t: ["experiment", "paper", "--out", f"{t}/x", "--snapshot-tasks", "0"],
+        "snapshot_tasks (--snapshot-tasks) must be at least 1, not 0",
+    ),
+    (
         "the console's teacher without its console",  # it waited for answers nobody could give
         lambda w, t: [
             "learn",

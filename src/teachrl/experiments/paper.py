@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.errors import UserError
+from teachrl.errors import UserError, at_least
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS, THRESHOLD
 from teachrl.experiments.records import (
     EpisodeRecord,
@@ -116,23 +116,16 @@ class PaperConfig:
     """Repetitions run at once (local pool size; CPUs of a local Ray instance)."""
 
     def __post_init__(self) -> None:
-        if self.reps < 1:
-            raise ValueError("reps must be >= 1")
-        if self.episodes < 1:
-            raise ValueError("episodes must be >= 1")
-        if self.snapshot_every < 1 or self.snapshot_tasks < 1:
-            raise ValueError("snapshot_every and snapshot_tasks must be >= 1")
+        for name in ("reps", "episodes", "snapshot_every", "snapshot_tasks"):
+            at_least(name, getattr(self, name), 1)
         self.loop_config()  # raises on a bad ask or command_margin
-        if self.demos < 1:
-            raise ValueError("demos must be >= 1")
-        if self.simulation_seconds < 0 or (self.practice_first or 0) < 0:
-            raise ValueError("simulation_seconds and practice_first must be >= 0")
-        if self.test_episodes < 1:
-            raise ValueError("test_episodes must be >= 1")
+        at_least("demos", self.demos, 1)
+        at_least("simulation_seconds", self.simulation_seconds, 0)
+        at_least("practice_first", self.practice_first or 0, 0)
+        at_least("test_episodes", self.test_episodes, 1)
         if self.window < 1 or not 0 < self.threshold <= 1:
             raise ValueError("window must be >= 1 and threshold in (0, 1]")
-        if self.workers < 1:
-            raise ValueError("workers must be >= 1")
+        at_least("workers", self.workers, 1)
         if not self.conditions:
             raise ValueError("conditions must not be empty")
         for name in self.conditions:

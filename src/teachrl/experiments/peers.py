@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.errors import UserError, require
+from teachrl.errors import UserError, at_least, require
 from teachrl.experiments.paper import DEFAULT_EPISODES, _plain, code_version, repetition_seed
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import write_bytes_atomic, write_json_atomic, write_text_atomic
@@ -128,12 +128,9 @@ class PeersConfig:
     """Where the RL peers' networks run (``cpu``, ``cuda``, ``auto``); BC and DAgger use the CPU."""
 
     def __post_init__(self) -> None:
-        if self.reps < 1 or self.workers < 1:
-            raise ValueError("reps and workers must be >= 1")
-        if self.budget_steps < 100:
-            raise ValueError("budget-steps must be >= 100")
-        if self.test_episodes < 1 or self.demos < 1 or self.teachrl_episodes < 1:
-            raise ValueError("test episodes, demos and teachrl episodes must be >= 1")
+        for name in ("reps", "workers", "test_episodes", "demos", "teachrl_episodes"):
+            at_least(name, getattr(self, name), 1)
+        at_least("budget_steps", self.budget_steps, 100)
         for name in self.methods:
             if name not in METHODS:
                 raise UserError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")

@@ -15,6 +15,7 @@ import numpy as np
 
 from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.errors import at_least
 from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
 from teachrl.session.training import Snapshot
 from teachrl.tasks import Task, make_env
@@ -45,8 +46,7 @@ class EvaluateConfig:
     """Give up a learned r-action that left the robot standing (:attr:`LoopConfig.stand_escape`)."""
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError("episodes must be >= 1")
+        at_least("episodes", self.episodes, 1)
         self.loop_config()  # raises on a bad escape setting
 
     def loop_config(self) -> LoopConfig:
