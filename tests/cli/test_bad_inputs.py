@@ -20,6 +20,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from checks import assert_one_line_error
 
 from teachrl.cli import main
 from teachrl.storage.datasets import save_demonstrations
@@ -98,15 +99,6 @@ def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
         main(args)
     code = exit_info.value.code
     return (code if isinstance(code, int) else 1), capsys.readouterr().err
-
-
-def assert_one_line_error(code: int, err: str, message: str) -> None:
-    lines = [line for line in err.strip().splitlines() if line.strip()]
-    assert code == 2, err
-    assert len(lines) == 1, err
-    assert lines[0].startswith("error: "), err
-    assert "Traceback" not in err and "╭" not in err
-    assert message in lines[0], lines[0]
 
 
 # -- how to break each kind of file ---------------------------------------------------------

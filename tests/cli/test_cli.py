@@ -167,7 +167,10 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
         (["evaluate", "--policy", "{tmp}/missing.json"], "no such policy file"),
         (["policy", "show", "{tmp}/missing.json"], "no such policy file"),
         (["evaluate", "--policy", "{policy}", "--env", "moon"], "no environment 'moon'"),
-        (["evaluate", "--policy", "{policy}", "--episodes", "0"], "episodes (--episodes) must be at least 1, not 0"),
+        (
+            ["evaluate", "--policy", "{policy}", "--episodes", "0"],
+            "episodes (--episodes) must be at least 1, not 0",
+        ),
         (["evaluate", "--policy", "{nav}"], "a policy for task 'juggling'"),
         (["learn", "--out", "{tmp}/p.json", "--env", "moon"], "no environment 'moon'"),
         (["learn", "--out", "{tmp}/p.json", "--condition", "magic"], "unknown condition 'magic'"),

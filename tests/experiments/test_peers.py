@@ -264,4 +264,7 @@ def test_bad_settings_are_one_line_errors(tmp_path: Path) -> None:
     result = runner.invoke(
         app, ["experiment", "peers", "--out", str(tmp_path), "--budget-steps", "3"]
     )
-    assert result.exit_code == 2 and "budget_steps (--budget-steps) must be at least 100" in result.output
+    assert (
+        result.exit_code == 2
+        and "budget_steps (--budget-steps) must be at least 100" in result.output
+    )

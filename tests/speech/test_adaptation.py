@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checks import assert_one_line_error
 
 from teachrl.core.vocabulary import Vocabulary
 from teachrl.speech.adaptation import (
@@ -173,10 +174,9 @@ def test_a_bad_profile_is_a_one_line_error(tmp_path: Path, corpus: list[CorpusIt
     bad = tmp_path / "bob.npz"
     bad.write_bytes(b"not a profile")
     result = CliRunner().invoke(app, ["hear", str(corpus[0].path), "--speaker", str(bad)])
-    assert result.exit_code == 2 and "not a teachrl speaker profile" in result.output
-    assert "Traceback" not in result.output
+    assert_one_line_error(result.exit_code, result.output, "not a teachrl speaker profile")
     result = CliRunner().invoke(app, ["teach", "--speaker", str(bad)])
-    assert result.exit_code == 2 and "--voice" in result.output
+    assert_one_line_error(result.exit_code, result.output, "--voice")
 
 
 def test_bad_settings_are_refused() -> None:

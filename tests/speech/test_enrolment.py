@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checks import assert_one_line_error
 from typer.testing import CliRunner
 
 from teachrl.cli import app
@@ -123,8 +124,7 @@ def test_bad_enrolment_arguments_are_one_line(
 ) -> None:
     monkeypatch.chdir(tmp_path)
     result = CliRunner().invoke(app, ["hear", *args])
-    assert result.exit_code == 2, result.output
-    assert message in result.output and "Traceback" not in result.output
+    assert_one_line_error(result.exit_code, result.output, message)
 
 
 def test_enrol_from_a_folder_without_phrases(tmp_path: Path) -> None:
@@ -140,7 +140,7 @@ def test_enrol_from_a_folder_without_phrases(tmp_path: Path) -> None:
             str(tmp_path / "rec"),
         ],
     )
-    assert result.exit_code == 2 and "no folder named after a phrase" in result.output
+    assert_one_line_error(result.exit_code, result.output, "no folder named after a phrase")
 
 
 def test_folders_that_name_no_phrase_are_told(tmp_path: Path) -> None:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checks import assert_one_line_error
 from typer.testing import CliRunner
 
 from teachrl.cli import app
@@ -71,8 +72,7 @@ def test_raw_from_a_named_pipe(tmp_path: Path) -> None:
 )
 def test_bad_stream_arguments_are_one_line(args: list[str], message: str) -> None:
     result = CliRunner().invoke(app, ["hear", *args], input=b"")
-    assert result.exit_code == 2
-    assert message in result.output and "Traceback" not in result.output
+    assert_one_line_error(result.exit_code, result.output, message)
 
 
 def test_missing_microphone_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -84,8 +84,7 @@ def test_missing_microphone_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None
 
     monkeypatch.setattr(microphone, "microphone_chunks", no_mic)
     result = CliRunner().invoke(app, ["hear", "--mic"])
-    assert result.exit_code == 2
-    assert "sounddevice" in result.output and "Traceback" not in result.output
+    assert_one_line_error(result.exit_code, result.output, "sounddevice")
 
 
 def _fake_rec(tmp_path: Path, body: str) -> str:

@@ -183,14 +183,18 @@ def _samples(audio) -> tuple[np.ndarray, int]:  # type: ignore[no-untyped-def]
 def test_rescoring_never_overturns_a_confident_grammar_result(
     vocabulary: Vocabulary, recognizer: Recognizer, corpus: list[CorpusItem]
 ) -> None:
-    from teachrl.speech.recognizer import RESCORE_KEEP_CONFIDENCE
-
+    # No clip here reaches the default threshold (0.995), so it is lowered to 0 for every
+    # result to count as confident: the rescorer must then leave each as the grammar chose it.
     plain = Recognizer(vocabulary, RecognizerConfig(rescore=False, adaptation=None))
+    sure = Recognizer(vocabulary, RecognizerConfig(rescore_keep_confidence=0.0, adaptation=None))
+    rescored = 0
     for item in corpus[::4]:
-        before, after = plain.recognize_file(item.path), recognizer.recognize_file(item.path)
+        before, kept = plain.recognize_file(item.path), sure.recognize_file(item.path)
+        assert kept.best == before.best and sure.last_rescored is None, item.phrase
+        after = recognizer.recognize_file(item.path)
         assert after.best in after.nbest and before.best in after.nbest
-        if before.confidence >= RESCORE_KEEP_CONFIDENCE:
-            assert after.best == before.best, item.phrase
+        rescored += recognizer.last_rescored is not None
+    assert rescored > 0  # at the default threshold the rescorer does see these clips
 
 
 def test_warped_decodes_leave_the_main_decoder_as_it_was(
@@ -215,7 +219,13 @@ def test_warped_decodes_leave_the_main_decoder_as_it_was(
 
 def test_one_decode_when_no_warps(vocabulary: Vocabulary, corpus: list[CorpusItem]) -> None:
     once = Recognizer(vocabulary, RecognizerConfig(warps=()))
+    rescored = 0
     for item in corpus[::8]:
         assert once.recognize_file(item.path).best in once.vocabulary.phrases
+        if once.last_rescored is not None:  # what the rescorer saw: the main decode alone
+            decodes, _ = once.last_rescored
+            assert len(decodes) == 1, item.phrase
+            rescored += 1
+    assert rescored > 0 and not once._warped_decoders  # none was even built
     with pytest.raises(ValueError, match="warps"):
         RecognizerConfig(warps=(0.0,))

@@ -7,6 +7,7 @@ import threading
 
 import numpy as np
 import pytest
+from checks import assert_one_line_error
 from typer.testing import CliRunner
 
 from teachrl.cli import app
@@ -79,6 +80,22 @@ def test_speech_channel_noise_is_deterministic(vocabulary: Vocabulary) -> None:
     a = SpeechChannel(vocabulary, cfg).hear("good", "en-us+f2", 160, 15.0)
     b = SpeechChannel(vocabulary, cfg).hear("good", "en-us+f2", 160, 15.0)
     assert a == b
+    clean = SpeechChannel(vocabulary, cfg).hear("good", "en-us+f2", 160)
+    assert a.confidence != clean.confidence  # the noise is there, and heard
+
+
+def test_noise_is_added_at_the_asked_signal_to_noise_ratio() -> None:
+    from teachrl.speech.corpus import add_noise
+    from teachrl.speech.loudness import loudness_dbfs
+
+    clip = synthesize("good", "en-us")
+    x = clip.samples.astype(np.float64)
+    for snr in (20.0, 10.0):
+        noisy = add_noise(clip.samples, snr, np.random.default_rng(1))
+        noise = noisy.astype(np.float64) - x
+        measured = loudness_dbfs(clip.samples, 16000) - 20 * np.log10(noise.std())
+        assert abs(measured - snr) < 0.5, (snr, measured)
+        assert np.array_equal(noisy, add_noise(clip.samples, snr, np.random.default_rng(1)))
 
 
 def test_cli_hear_json(corpus: list[CorpusItem], sox_file) -> None:  # type: ignore[no-untyped-def]
@@ -114,8 +131,7 @@ def test_cli_hear_bad_file_is_one_line(tmp_path) -> None:  # type: ignore[no-unt
     bad = tmp_path / "x.wav"
     bad.write_bytes(b"hello")
     result = CliRunner().invoke(app, ["hear", str(bad)])
-    assert result.exit_code == 2
-    assert "not a readable PCM WAV" in result.output and "Traceback" not in result.output
+    assert_one_line_error(result.exit_code, result.output, "not a readable PCM WAV")
 
 
 def test_cli_hear_with_own_vocabulary(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -127,9 +143,8 @@ def test_cli_hear_with_own_vocabulary(tmp_path) -> None:  # type: ignore[no-unty
         app, ["hear", str(tmp_path / "b.wav"), "--json", "--vocabulary", str(vocab)]
     )
     data = json.loads(result.output)
-    assert data["best"] == "banana"
-    if data["text"] is not None:
-        assert data["reward"] == 7.0
+    assert data["best"] == data["text"] == "banana"  # heard, and accepted (confidence 0.96)
+    assert data["reward"] == 7.0 and data["kind"] == "qualifier"
 
 
 @pytest.mark.parametrize("snr", [20.0])
