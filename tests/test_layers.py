@@ -33,15 +33,15 @@ def _imports_in(source: str, package: list[str]) -> list[tuple[int, str]]:
     resolved, so that none climbs the layers unseen."""
     found = []
     for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names = [node.module]
-        elif isinstance(node, ast.ImportFrom):  # from .x import y, from .. import z
-            base = package[: len(package) - (node.level - 1)]
-            names = (
-                [".".join([*base, node.module])]
-                if node.module
-                else [".".join([*base, a.name]) for a in node.names]
-            )
+        if isinstance(node, ast.ImportFrom):
+            # Each name imported counts as the module's own: `from teachrl import cli` imports
+            # teachrl.cli, `from teachrl.tasks import pickplace` a task (a symbol's extra part,
+            # teachrl.core.rq.RQConfig, changes neither its layer nor its task).
+            base = node.module or ""
+            if node.level:  # from .x import y, from .. import z
+                package_part = ".".join(package[: len(package) - (node.level - 1)])
+                base = f"{package_part}.{base}" if base else package_part
+            names = [f"{base}.{a.name}" for a in node.names]
         elif isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         else:
@@ -62,7 +62,11 @@ def _modules() -> list[tuple[str, Path]]:
 def test_relative_imports_are_resolved() -> None:
     source = "from ..session import loop\nfrom .rq import RQConfig\nfrom . import qtable\n"
     found = [name for _, name in _imports_in(source, ["teachrl", "core"])]
-    assert found == ["teachrl.session", "teachrl.core.rq", "teachrl.core.qtable"]
+    assert found == ["teachrl.session.loop", "teachrl.core.rq.RQConfig", "teachrl.core.qtable"]
+    # A layer imported by name from the package is that layer, as a task is that task.
+    source = "from teachrl import cli, errors\nfrom teachrl.tasks import pickplace\n"
+    found = [name for _, name in _imports_in(source, ["teachrl", "core"])]
+    assert found == ["teachrl.cli", "teachrl.errors", "teachrl.tasks.pickplace"]
 
 
 def test_every_layer_is_known() -> None:
