@@ -253,6 +253,7 @@ def kill_teach(tally: Tally, work: Path, rng: random.Random) -> None:
             acked_episodes[int(session)] = int(count) + 1
         elif kind == "events":
             acked_events[int(session)] = int(count)
+    tally.after_save += bool(acked_episodes)  # it had written episodes before it died
     lost = check != "ok"
     for session, count in acked_episodes.items():
         lost |= episodes.get(session, 0) < count

@@ -29,7 +29,7 @@ def test_kill_9_at_random_points_loses_nothing(command: str, tmp_path: Path) -> 
     for _ in range(2):
         kill_runs.KILLS[command](tally, tmp_path, rng)
     assert (tally.kills, tally.orphans, tally.leftovers, tally.lost) == (2, 0, 0, 0), tally.notes
-    if command in ("learn --store", "experiment paper"):  # a kill came after a save: resumed
+    if command in ("learn --store", "experiment paper", "teach"):  # a kill after some work
         assert tally.after_save >= 1, "no kill came after the first save"
 
 
