@@ -45,7 +45,7 @@ from teachrl.experiments.metrics import (
     snapshot_convergence,
 )
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
-from teachrl.session.loop import ASK_POLICIES, LoopConfig
+from teachrl.session.loop import ASK_POLICIES, LEARNING_LOOP, LoopConfig
 from teachrl.session.training import LearnConfig, learn
 
 EARLY = 50
@@ -180,8 +180,8 @@ def main() -> None:
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
     # The experiment's settings (PaperConfig); --ask unseen --command-margin 0 is the paper's.
-    parser.add_argument("--ask", default="unruled", choices=ASK_POLICIES)
-    parser.add_argument("--command-margin", type=float, default=5.0)
+    parser.add_argument("--ask", default=LEARNING_LOOP.ask, choices=ASK_POLICIES)
+    parser.add_argument("--command-margin", type=float, default=LEARNING_LOOP.command_margin)
     parser.add_argument(
         "--stand-escape",
         action="store_true",

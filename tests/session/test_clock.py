@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from teachrl.core.relational import Atom
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.core.vocabulary import MeaningKind
-from teachrl.session.loop import LoopConfig, TeachingSession
+from teachrl.session.loop import LEARNING_LOOP, LoopConfig, TeachingSession
 from teachrl.session.training import LearnConfig, learn
 from teachrl.storage.vocabulary import load_vocabulary
 from teachrl.tasks import get_task, make_env
@@ -117,8 +119,10 @@ def test_the_simulated_teacher_answers_with_a_human_latency() -> None:
     assert 1.0 < median < 3.0
     assert np.median(latencies) == pytest.approx(median, rel=0.1)
     assert max(latencies) <= config.max_answer
-    # In a learning run the answers' waits are in the episodes' robot time.
-    result = learn(LearnConfig(condition="hd-rl-fb", episodes=5, seed=1))
+    # In a learning run the answers' waits are in the episodes' robot time (asking in every
+    # unseen r-state, the paper's way: the default asks only where no rule applies, rarely).
+    loop = dataclasses.replace(LEARNING_LOOP, ask="unseen")
+    result = learn(LearnConfig(condition="hd-rl-fb", episodes=5, seed=1, loop=loop))
     asked = sum(e.interventions.get("asked", 0) for e in result.episodes)
     waited = sum(e.waiting_time for e in result.episodes)
     assert asked > 0 and waited >= asked * 0.5

@@ -158,11 +158,11 @@ def paper_command(
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
     ask: Annotated[
         str, typer.Option(help="Unseen r-states the robot asks about: unruled or unseen (paper).")
-    ] = "unruled",
+    ] = PaperConfig.ask,
     command_margin: Annotated[
         float,
         typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
-    ] = 5.0,
+    ] = PaperConfig.command_margin,
     rule_escape: Annotated[
         bool,
         typer.Option(help="Tests give up a generalized rule that gets the robot nowhere."),

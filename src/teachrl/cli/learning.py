@@ -28,7 +28,7 @@ from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import moving_success
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
-from teachrl.session.loop import EpisodeReport
+from teachrl.session.loop import LEARNING_LOOP, EpisodeReport
 from teachrl.session.training import (
     LearnConfig,
     LearnResult,
@@ -241,6 +241,8 @@ def resumed_settings(config: LearnConfig) -> dict[str, Any]:
         "teacher_settings": options,
         "simulation_seconds": config.simulation_seconds,
         "blend": config.rq.blend,
+        "ask": config.loop.ask,
+        "command_margin": config.loop.command_margin,
         "task_options": config.task_options,
     }
     return dict(json.loads(json.dumps(settings, default=str)))
@@ -475,6 +477,13 @@ def learn_command(
         ),
     ] = None,
     blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
+    ask: Annotated[
+        str, typer.Option(help="Unseen r-states the robot asks about: unruled or unseen (paper).")
+    ] = LEARNING_LOOP.ask,
+    command_margin: Annotated[
+        float,
+        typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
+    ] = LEARNING_LOOP.command_margin,
     resume: Annotated[
         bool,
         typer.Option(
@@ -488,6 +497,10 @@ def learn_command(
     """Learn a task on a robot environment and save the policy (kept as it goes: Ctrl-C or
     SIGTERM saves what was learned, and --resume continues it)."""
     _, env = task_and_env(task, env, rooms)  # fail before any demonstration is made
+    try:
+        loop = dataclasses.replace(LEARNING_LOOP, ask=ask, command_margin=command_margin)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     config = make_learn_config(
         task=task,
         task_options=task_options(task, rooms),
@@ -502,6 +515,7 @@ def learn_command(
         simulation_seconds=simulation_seconds,
         practice_first=practice_first,
         rq=dataclasses.replace(RQConfig(), blend=blend),
+        loop=loop,
     )
     check_output_file(out)
     if config.teacher == "keyboard":

@@ -34,7 +34,7 @@ from teachrl.experiments.records import (
     TestRecord,
 )
 from teachrl.session.conditions import CONDITIONS, Condition
-from teachrl.session.loop import LoopConfig
+from teachrl.session.loop import LEARNING_LOOP, LoopConfig
 
 PAPER_CONDITIONS = ("rl", "hd-rl", "hd-s-rl", "hd-s-rl-fb")
 """The paper's four conditions, in Figure 5's order."""
@@ -95,11 +95,11 @@ class PaperConfig:
     """Held-out tasks every snapshot is scored on (the same for all snapshots of a repetition)."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
     """Options of the simulated teacher in the feedback conditions."""
-    ask: str = "unruled"
+    ask: str = LEARNING_LOOP.ask
     """Which unseen r-states the robot asks its teacher about (:attr:`LoopConfig.ask`): only
     those no learned rule covers (``unseen``: every one, the paper's; each answer costs the
     robot a person's decision time on the robot clock)."""
-    command_margin: float = 5.0
+    command_margin: float = LEARNING_LOOP.command_margin
     """How strongly a command is taken as the teacher's preference
     (:attr:`LoopConfig.command_margin`; 0: executed and counted as shown, the paper's)."""
     rule_escape: bool = LoopConfig.rule_escape
@@ -138,8 +138,6 @@ class PaperConfig:
 
     def loop_config(self) -> LoopConfig:
         """The teaching loop's settings every repetition learns with."""
-        if not 0 <= self.command_margin < float("inf"):
-            raise ValueError("command_margin must be a finite number >= 0")
         return LoopConfig(
             ask=self.ask,
             command_margin=self.command_margin,

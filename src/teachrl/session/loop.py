@@ -96,6 +96,17 @@ class LoopConfig:
             raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
         if self.loop_escape < 0:
             raise ValueError("loop_escape must be >= 0 (0: off)")
+        if not 0 <= self.command_margin < float("inf"):
+            raise ValueError(
+                f"command_margin must be a finite number >= 0, not {self.command_margin}"
+            )
+
+
+LEARNING_LOOP = LoopConfig(ask="unruled", command_margin=5.0)
+"""The loop every measured run learns with (``teachrl learn``, ``learn()``, the paper's
+experiment, the benchmarks): ask only where no learned rule applies, and a command is the
+teacher's preference (the two changes of ``docs/experiments.md``). :class:`LoopConfig`'s own
+defaults are the paper's, which the terminal and the console keep (``docs/console.md``)."""
 
 
 @dataclass

@@ -20,7 +20,13 @@ from teachrl.core.demonstrations import Trace, tried_episodes
 from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.session.conditions import Condition, get_condition
-from teachrl.session.loop import EpisodeReport, LoopConfig, StepReport, TeachingSession
+from teachrl.session.loop import (
+    LEARNING_LOOP,
+    EpisodeReport,
+    LoopConfig,
+    StepReport,
+    TeachingSession,
+)
 from teachrl.tasks import Task, get_task, make_env
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackSource
 
@@ -49,8 +55,8 @@ class LearnConfig:
     """Seed of everything random in the run."""
     rq: RQConfig = field(default_factory=RQConfig)
     """rQ-learning hyper-parameters."""
-    loop: LoopConfig = field(default_factory=LoopConfig)
-    """Unknown-state and feedback handling."""
+    loop: LoopConfig = LEARNING_LOOP
+    """Unknown-state and feedback handling (that of the experiment's runs)."""
     teacher: str | None = None
     """Teacher for the feedback conditions (default ``simulated``); also allowed on others."""
     teacher_options: dict[str, Any] = field(default_factory=dict)
