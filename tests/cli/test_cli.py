@@ -51,11 +51,23 @@ def test_learn_writes_a_policy_and_a_summary(policy):
     )
 
 
+def _summary(output: str) -> dict[str, str]:
+    """``learn``'s summary table: each row's label and value."""
+    rows = [line.split("│") for line in output.splitlines() if line.count("│") == 3]
+    return {r[1].strip(): r[2].strip() for r in rows}
+
+
 def test_learn_prints_the_summary(tmp_path):
-    result = invoke("learn", "--episodes", "2", "--demos", "1", "--out", tmp_path / "p.json")
+    out = tmp_path / "p.json"
+    result = invoke("learn", "--episodes", "4", "--demos", "2", "--out", out)
     assert result.exit_code == 0, result.output
-    assert "episodes on the robot" in result.stdout
     assert "policy saved to" in result.stdout
+    # The summary's figures are the run's, as the saved policy records them.
+    table, meta = load_policy(out, get_task("pickplace"))
+    rows = _summary(result.stdout)
+    assert rows["episodes on the robot"] == "4" and rows["r-states learned"] == str(len(table))
+    assert rows["success, last 4"] == f"{meta['final_success']:.0%}"
+    assert rows["robot time"] == f"{meta['robot_time']:.1f} s" and meta["robot_time"] > 0
 
 
 def test_learn_from_the_example_csv_with_options(tmp_path):
@@ -80,6 +92,7 @@ def test_learn_from_the_example_csv_with_options(tmp_path):
     _, meta = load_policy(out, get_task("pickplace"))
     assert meta["demonstrations"] == 1 and meta["demos_from"].endswith("example_mocap.csv")
     assert "simulated practice" in result.stdout
+    assert meta["blend"] is True and (meta["ask"], meta["command_margin"]) == ("unruled", 5.0)
 
 
 def test_policy_show_prints_rules_best_first(policy):
@@ -284,6 +297,11 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
     so_far = json.loads(out.read_text())["meta"]["so_far"]
     assert (so_far["episodes"], so_far["demonstrations"], len(so_far["recent"])) == (3, 2, 3)
     assert so_far["robot_time"] > 0
+    # A checkpoint says what it is, where a finished policy gives its figures.
+    shown = invoke("policy", "show", out, "--top", "1")
+    assert "an interrupted learn run (3 of 5 episodes): teachrl learn --resume" in shown.stdout
+    tested = invoke("evaluate", "--policy", out, "--episodes", "2")
+    assert tested.exit_code == 0 and "holds an interrupted learn run (3 of 5" in tested.stderr
     monkeypatch.setattr(learning.Checkpoints, "after_episode", first)
     result = invoke(*args, "--resume")
     assert result.exit_code == 0, result.output

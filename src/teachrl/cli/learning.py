@@ -36,7 +36,12 @@ from teachrl.session.training import (
     learn,
     run_teacher,
 )
-from teachrl.storage.policies import load_policy_file, read_policy_document, save_policy
+from teachrl.storage.policies import (
+    load_policy_file,
+    read_policy_document,
+    save_policy,
+    unfinished_run,
+)
 from teachrl.tasks import get_task
 
 SUCCESS_WINDOW = 20
@@ -212,6 +217,10 @@ def policy_meta(config: LearnConfig, totals: RunTotals) -> dict[str, Any]:
         "task_options": config.task_options,
         "final_success": totals.success,
         "robot_time": totals.robot_time,
+        # How it learned, beyond the condition: what makes two policies comparable.
+        "blend": config.rq.blend,
+        "ask": config.loop.ask,
+        "command_margin": config.loop.command_margin,
     }
 
 
@@ -367,11 +376,8 @@ def refuse_unfinished(
         UserError: naming the episodes done and the two ways on.
     """
     meta = stored_meta(out) if meta is None else meta
-    if meta.get("complete", True) is False:
-        raise UserError(
-            f"{out} holds an interrupted learn run ({meta.get('episodes_done')} of "
-            f"{meta.get('episodes')} episodes): {way_on}, or remove the file to start again"
-        )
+    if (run := unfinished_run(meta)) is not None:
+        raise UserError(f"{out} holds {run}: {way_on}, or remove the file to start again")
 
 
 def setting_difference(key: str, was: Any, now: Any) -> str:
@@ -625,7 +631,9 @@ def evaluate_command(
 ) -> None:
     """Evaluate a saved policy on random tasks it never saw."""
     check_output_file(video, "--video")
-    loaded, table, _meta = load_policy_file(policy)
+    loaded, table, meta = load_policy_file(policy)
+    if (run := unfinished_run(meta)) is not None:  # a test of it is a test of part of a run
+        Console(stderr=True).print(f"[yellow]note: {policy} holds {run}[/yellow]")
     if task is not None and task != loaded.name:
         raise UserError(f"{policy} is a {loaded.name} policy, not {task}: drop --task or fix it")
     built, env = task_and_env(loaded.name, env, rooms)

@@ -14,7 +14,7 @@ import typer
 from teachrl.cli import app, user_errors
 from teachrl.core.qtable import Rule
 from teachrl.errors import UserError
-from teachrl.storage.policies import load_policy_file
+from teachrl.storage.policies import load_policy_file, unfinished_run
 
 policy_app = typer.Typer(help="Inspect saved policies.", no_args_is_help=True)
 app.add_typer(policy_app, name="policy")
@@ -45,6 +45,8 @@ def show_command(
     described = ", ".join(
         f"{k} {meta[k]}" for k in ("task", "condition", "env", "episodes", "seed") if k in meta
     )
+    if (run := unfinished_run(meta)) is not None:  # its episodes are what it was told to do
+        described += f"; {run}: teachrl learn --resume goes on"
     typer.echo(f"# {file.name}: {described}")
     # Plain lines, not a rich table: a rule must stay on one line to be read (and grepped).
     for rule in rules:

@@ -171,6 +171,16 @@ def check_table(table: QTable, task: Task, path: str | Path) -> None:
                 )
 
 
+def unfinished_run(meta: dict[str, Any]) -> str | None:
+    """What an interrupted ``learn`` run's checkpoint is ("an interrupted learn run (8 of 50
+    episodes)"), or None for a finished policy."""
+    if meta.get("complete", True) is not False:
+        return None
+    return (
+        f"an interrupted learn run ({meta.get('episodes_done')} of {meta.get('episodes')} episodes)"
+    )
+
+
 def load_policy_file(path: str | Path) -> tuple[Task, QTable, dict[str, Any]]:
     """The task (named by the file), Q-table and meta of the policy in ``path``.
 
