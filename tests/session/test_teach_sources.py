@@ -65,8 +65,12 @@ def test_a_command_the_robot_may_not_take_is_dropped_and_stop_ends_the_question(
 
 
 def test_no_answer_in_time_lets_the_robot_guess() -> None:
+    import time
+
     w = watched(Saying("speech", {}), Saying("keyboard", {}), timeout=0.2)
+    start = time.monotonic()
     assert w.ask(VIEW, [UP]) is None
+    assert 0.2 <= time.monotonic() - start < 2.0  # it waited the timeout, then guessed
 
 
 def test_keys_the_waiting_robot_cannot_take_are_shown_refused_at_once() -> None:
