@@ -129,6 +129,31 @@ def test_corrupt_table_is_refused(tmp_path, table, task):
         load_policy(path, task)
 
 
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda t: t.update(initial_q=float("inf")), "initial Q = inf"),
+        (lambda t: t["states"][0]["actions"][0].update(updates=-1), "a negative count"),
+        (lambda t: t.update(states=[{"rstate": "(", "actions": []}]), "a list of atoms"),
+        (lambda t: t.pop("states"), "no 'states' list"),
+        (
+            lambda t: t.update(generalization={"weights": [["fly(up)", None, 1.0]]}),
+            "the generalization has r-action fly(up)",
+        ),
+    ],
+    ids=["infinite initial Q", "negative updates", "r-state a string", "no states", "fly"],
+)
+def test_a_table_edited_out_of_shape_is_refused_naming_what(tmp_path, table, task, edit, message):
+    """Each loaded before with exit code 0, or was refused as a KeyError or "not an atom: '('"."""
+    path = save_policy(tmp_path / "p.json", table, task)
+    doc = json.loads(path.read_text())
+    edit(doc["table"])
+    path.write_text(json.dumps(doc))
+    with pytest.raises(UserError, match="corrupt policy table") as info:
+        load_policy(path, task)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
 def test_missing_file_is_refused(tmp_path, task):
     with pytest.raises(UserError, match="no such policy file"):
         load_policy(tmp_path / "nope.json", task)

@@ -161,9 +161,12 @@ def test_an_edited_policy_loads_or_is_refused_on_one_line(
         table, meta = loaded
         assert isinstance(meta, dict)
         known = {a.atom.name for a in task.actions}
+        assert math.isfinite(table.initial_q)
         for state in table.states():
             for action, q in table.row(state).items():
                 assert math.isfinite(q) and action.atom.name in known
+                entry = table.entry(state, action)
+                assert entry is not None and entry.updates >= 0 and entry.shown >= 0
 
 
 @FUZZ

@@ -28,6 +28,7 @@ True
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import Any
 
@@ -91,6 +92,14 @@ class AtomModel:
         scored = [(a, self.predict(state, a)) for a in trusted]
         scored.sort(key=lambda item: -item[1])
         return scored
+
+    def actions(self) -> list[Atom]:
+        """The action atoms the model values (those it was fitted on)."""
+        return list(self._w)
+
+    def finite(self) -> bool:
+        """Whether every weight is a finite number (a loaded model's check)."""
+        return all(math.isfinite(w) for row in self._w.values() for w in row.values())
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready representation (atoms in printed form; ``null`` for the action's bias)."""

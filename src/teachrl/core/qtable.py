@@ -229,7 +229,13 @@ class QTable:
             float(data.get("initial_q", 0.0)),
             AtomModel.from_dict(gen) if gen is not None else None,
         )
+        if "states" not in data:
+            raise ValueError("no 'states' list")
         for item in data["states"]:
+            if not isinstance(item.get("rstate"), list) or not isinstance(
+                item.get("actions"), list
+            ):
+                raise ValueError(f"an r-state is a list of atoms with a list of actions: {item!r}")
             state = RState.of(parse_atom(t) for t in item["rstate"])
             table.add_state(state)
             for act in item["actions"]:

@@ -155,10 +155,23 @@ def check_table(table: QTable, task: Task, path: str | Path) -> None:
                     f"{task.name}'s predicates: {', '.join(task.predicates.names)})"
                 )
 
+    if not math.isfinite(table.initial_q):
+        raise UserError(f"{path}: corrupt policy table (initial Q = {table.initial_q})")
+    model = table.generalization
+    if model is not None:
+        strange = [a for a in model.actions() if known and a.name not in known]
+        if strange or not model.finite():
+            what = f"r-action {strange[0]}" if strange else "a weight that is not finite"
+            raise UserError(f"{path}: corrupt policy table (the generalization has {what})")
     for rstate in table.states():
         check_atoms(rstate, "r-state")
         for raction, q in table.row(rstate).items():
             check_atoms(raction.preconditions, f"{raction}'s precondition")
+            entry = table.entry(rstate, raction)
+            if entry is not None and min(entry.updates, entry.shown) < 0:
+                raise UserError(
+                    f"{path}: corrupt policy table (a negative count for {raction} in {rstate})"
+                )
             if not math.isfinite(q):
                 raise UserError(
                     f"{path}: corrupt policy table (Q = {q} for {raction} in {rstate}); "
