@@ -807,6 +807,15 @@ def test_a_ctrl_c_no_command_reports_itself_still_gets_its_line(
     monkeypatch.setattr(learning, "evaluate", stopped)
     code, err = run(["evaluate", "--policy", str(world["policy"]), "--episodes", "3"], capsys)
     assert (code, err.strip()) == (130, "interrupted: stopped before it finished")
+    # demos make says what it kept: nothing, as it writes its dataset whole at the end.
+    import teachrl.cli.demos as demos
+
+    monkeypatch.setattr(demos, "make_demonstrations", stopped)
+    code, err = run(["demos", "make", "--out", "d"], capsys)
+    assert (code, err.strip()) == (
+        130,
+        "interrupted: nothing was saved to d: the demonstrations are written when all are made",
+    )
 
 
 def test_demos_record_refuses_a_vocabulary_with_no_command(tmp_path: Path) -> None:

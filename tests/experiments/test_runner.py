@@ -220,6 +220,9 @@ def test_an_interrupted_invocation_keeps_its_wall_time(tiny, monkeypatch):
         run_experiment(tiny)
     sessions = json.loads((tiny.out / "experiment.json").read_text())["sessions"]
     assert [s["ran"] for s in sessions] == [1] and sessions[0]["wall_s"] > 0
+    from teachrl.cli.experiment import kept_repetitions  # what its interrupted line says
+
+    assert kept_repetitions(tiny).startswith(f"1 finished repetition is kept in {tiny.out}")
 
 
 def _wait_for(predicate, timeout: float) -> bool:

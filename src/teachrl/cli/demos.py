@@ -17,7 +17,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from teachrl.cli import app, user_errors
+from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.output import table_console
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
 from teachrl.cli.validate import check_output_dir
@@ -121,7 +121,10 @@ def make_command(
     rooms: RoomsOption = None,
 ) -> None:
     """Record demonstrations by the scripted (noisy, non-expert) demonstrator."""
-    path = make_demonstrations(count, seed, out, env, task, rooms)
+    try:
+        path = make_demonstrations(count, seed, out, env, task, rooms)
+    except KeyboardInterrupt:  # the dataset is written whole at the end, or not at all
+        interrupted(f"nothing was saved to {out}: the demonstrations are written when all are made")
     typer.echo(f"{count} demonstrations saved to {path}")
 
 

@@ -31,7 +31,7 @@ from teachrl.experiments.paper import (
 )
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.render import ratio_text
-from teachrl.experiments.runner import ExperimentResult, prepare, run_experiment
+from teachrl.experiments.runner import REPS_DIR, ExperimentResult, prepare, run_experiment
 from teachrl.tasks import get_task
 
 experiment_app = typer.Typer(help="Reproduce the paper's experiments.", no_args_is_help=True)
@@ -54,6 +54,15 @@ def default_out(prefix: str = "paper") -> Path:
     if name.exists() or not (before / "experiment.json").is_file():
         return name
     return name if (before / "results.json").exists() else before
+
+
+def kept_repetitions(config: PaperConfig) -> str:
+    """What an interrupted experiment kept: how many finished repetitions, and how to go on."""
+    done = len(list((config.out / REPS_DIR).glob("*.json")))
+    if not done:
+        return f"no repetition had finished, none is kept in {config.out}; {RESUME}"
+    kept = "1 finished repetition is" if done == 1 else f"{done} finished repetitions are"
+    return f"{kept} kept in {config.out}; {RESUME}"
 
 
 def make_paper_config(**fields: Any) -> PaperConfig:
@@ -225,7 +234,7 @@ def paper_command(
     try:
         result = run_with_progress(config, Console(stderr=True))
     except KeyboardInterrupt:
-        interrupted(f"the finished repetitions are kept in {config.out}; {RESUME}")
+        interrupted(kept_repetitions(config))
     table_console().print(results_table(result.results))
     typer.echo(
         f"{result.ran} repetitions run, {len(result.records) - result.ran} resumed; "
@@ -306,7 +315,7 @@ def run_main(console: Console | None = None, config: Any | None = None) -> dict[
     try:
         result = run_with_progress(config, Console(stderr=True))
     except KeyboardInterrupt:
-        interrupted(f"the finished repetitions are kept in {config.out}; {RESUME}")
+        interrupted(kept_repetitions(config))
     console.print(results_table(result.results))
     console.print(f"report: {config.out / 'report.md'} (figure5.png, table2.md, results.json)")
     return result.results
