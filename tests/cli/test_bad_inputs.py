@@ -856,3 +856,21 @@ def test_an_invalid_mujoco_gl_is_one_line(tmp_path: Path, command: list[str]) ->
         "osmesa, or leave it unset"
     ]
     assert list(tmp_path.iterdir()) == []  # nothing written: no policy, no experiment.json
+
+
+def test_a_failed_offscreen_context_is_one_line(world: dict[str, Path], tmp_path: Path) -> None:
+    """Rendering on a GPU that is not there: the one line, without the half-made GL objects'
+    teardown tracebacks that used to follow it."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MUJOCO_GL": "egl", "MUJOCO_EGL_DEVICE_ID": "99"}
+    args = ["evaluate", "--policy", str(world["policy"]), "--env", "fetch", "--episodes", "1"]
+    done = subprocess.run(
+        [sys.executable, "-c", "from teachrl.cli import main; main()", *args,
+         "--video", str(tmp_path / "v.mp4")],
+        env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert_one_line_error(done.returncode, done.stderr, "offscreen rendering failed")
+    assert not (tmp_path / "v.mp4").exists()

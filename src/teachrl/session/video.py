@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -148,6 +149,7 @@ def record_evaluation(
         except UserError:
             raise
         except Exception as error:  # an OpenGL failure surfaces as many kinds of error
+            _quiet_half_made_gl()
             backend = os.environ.get("MUJOCO_GL", "unset")
             raise UserError(
                 f"offscreen rendering failed with MUJOCO_GL={backend} ({error}); try "
@@ -159,3 +161,19 @@ def record_evaluation(
     result = evaluate(table, task, config, on_step=on_step)
     recorder.save()
     return result
+
+
+def _quiet_half_made_gl() -> None:
+    """After a failed offscreen context, keep its half-made objects' teardown quiet: their
+    ``__del__`` raises AttributeErrors that Python prints below the one-line error."""
+    previous = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        module = getattr(unraisable.object, "__module__", None) or ""
+        if isinstance(unraisable.exc_value, AttributeError) and module.startswith(
+            ("mujoco", "gymnasium.envs.mujoco")
+        ):
+            return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
