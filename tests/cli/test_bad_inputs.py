@@ -824,8 +824,9 @@ def test_demos_record_refuses_a_vocabulary_with_no_command(tmp_path: Path) -> No
     from teachrl.session.recording import RecordConfig, record_demonstrations
 
     words = vocabulary(tmp_path, QUALIFIER.format(10))
-    with pytest.raises(UserError, match="no command in the vocabulary"):
+    with pytest.raises(UserError, match="no command for any of the r-actions") as info:
         record_demonstrations(RecordConfig(out=tmp_path / "d", vocabulary=words))
+    assert str(info.value).startswith(f"{words}: ") and "move(up)" in str(info.value)
     assert not (tmp_path / "d").exists()
 
 

@@ -42,7 +42,9 @@ def traces(task):
 
 
 def test_minari_round_trip_restores_traces_exactly(tmp_path, traces):
-    path = save_demonstrations(tmp_path / "demos", traces, "pickplace", meta={"seed": 7})
+    path = save_demonstrations(
+        tmp_path / "demos", traces, "pickplace", "kinematic", meta={"seed": 7}
+    )
     loaded = load_demonstrations(path)
     assert traces_equal(loaded, traces)
     assert [t.meta["strategy"] for t in loaded] == [t.meta["strategy"] for t in traces]
@@ -50,6 +52,11 @@ def test_minari_round_trip_restores_traces_exactly(tmp_path, traces):
     assert (info.task, info.env, info.episodes) == ("pickplace", "kinematic", 3)
     assert info.steps == sum(len(t) for t in traces)
     assert info.meta == {"seed": 7}
+
+
+def test_a_dataset_of_an_unnamed_environment_does_not_claim_one(tmp_path, traces):
+    path = save_demonstrations(tmp_path / "d", traces, "pickplace")  # it said kinematic
+    assert dataset_info(path).env == "unknown"
 
 
 def test_round_trip_detects_a_changed_number(tmp_path, traces):

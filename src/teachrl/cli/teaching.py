@@ -202,7 +202,7 @@ def record_command(
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the tasks.")] = 0,
 ) -> None:
-    """Demonstrate the task yourself with keys (directions, grab, release); save a dataset."""
+    """Demonstrate the task yourself with keys (the vocabulary's commands); save a dataset."""
     task_and_env(task, env, rooms)
     check_output_dir(out)
     require_terminal("demos record")

@@ -79,9 +79,14 @@ def record_demonstrations(
         )
     vocabulary = load_vocabulary(config.vocabulary, task)
     if not any(m.kind is MeaningKind.COMMAND for m in vocabulary):
+        # A task without a vocabulary of its own gets the shipped one's commands that are its
+        # r-actions: none, for a task whose r-actions are all its own.
+        where = config.vocabulary or f"task {task.name}'s vocabulary"
+        names = ", ".join(str(a.atom) for a in task.actions)
         raise UserError(
-            f"{config.vocabulary}: no command in the vocabulary, so no key could move the "
-            "robot; add entries of kind command (docs/feedback.md)"
+            f"{where}: no command for any of the r-actions ({names}), so no key could move the "
+            "robot; add entries of kind command with their keys (docs/feedback.md), and give "
+            "the file with --vocabulary"
         )
     frame_codec(task.name)  # a task that cannot store its frames says so before the work
     unkeyed = [str(a.atom) for a in task.actions if not vocabulary.commands_for(a.atom)]

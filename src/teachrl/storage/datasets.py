@@ -125,7 +125,7 @@ def save_demonstrations(
     path: str | Path,
     traces: Sequence[Trace],
     task_name: str,
-    env_name: str = "kinematic",
+    env_name: str | None = None,
     meta: dict[str, Any] | None = None,
     overwrite: bool = False,
 ) -> Path:
@@ -138,7 +138,8 @@ def save_demonstrations(
         path: the dataset directory (created; must not exist unless ``overwrite``).
         traces: the demonstrations.
         task_name: the task they demonstrate (``pickplace``); decides the observation layout.
-        env_name: the environment they were recorded on (``kinematic``, ``fetch``, ``mocap``).
+        env_name: the environment they were recorded on (``kinematic``, ``fetch``, ``mocap``);
+            None: not known (it was recorded as ``kinematic``, whatever the task).
         meta: dataset-level information (author, seed, ...), stored as JSON.
         overwrite: replace an existing dataset at ``path``.
 
@@ -209,11 +210,14 @@ def save_demonstrations(
             {
                 "dataset_id": _dataset_id(path),
                 "minari_version": minari_version,
-                "description": f"teachrl demonstrations of {task_name} on {env_name}",
+                "description": (
+                    f"teachrl demonstrations of {task_name} on "
+                    f"{env_name or 'an unnamed environment'}"
+                ),
                 "algorithm_name": "human or scripted demonstrations",
                 "teachrl_format": FORMAT_VERSION,
                 "teachrl_task": task_name,
-                "teachrl_env": env_name,
+                "teachrl_env": env_name or "unknown",  # as it reads back a dataset without
                 "teachrl_meta": json.dumps(meta or {}, default=str),
             }
         )
@@ -602,7 +606,7 @@ class DemonstrationRecorder(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.n
             )
         self._frames, self._actions, self._times = [], [], []
 
-    def save(self, path: str | Path, env_name: str = "kinematic", **kwargs: Any) -> Path:
+    def save(self, path: str | Path, env_name: str | None = None, **kwargs: Any) -> Path:
         """Write the recorded traces (an episode in progress is kept, as truncated)."""
         self._finish(success=False)
         return save_demonstrations(path, self.traces, self.task_name, env_name, **kwargs)
