@@ -145,9 +145,13 @@ def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
     # pick-and-place figures beside ours.
     report = (out / "report.md").read_text()
     assert "practice simulator" in report and "outside the room, past a door" in report
+    said = (out / "interventions.md").read_text()
     for pickplace in ("kinematic", "object is placed", "Paper RL", "*paper (full system)*", "88%"):
         assert pickplace not in report, pickplace
     assert "Paper RL" not in (out / "table2.md").read_text()
+    assert "HD + S + RL + FB" in said  # the teacher's shares, without the paper's 60/40
+    for pickplace in ("| *paper* |", "paper: about"):
+        assert pickplace not in said and pickplace not in report, pickplace
 
 
 @pytest.mark.parametrize(

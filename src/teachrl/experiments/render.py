@@ -133,8 +133,9 @@ def tests_markdown(results: dict[str, Any], paper: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
-def interventions_markdown(results: dict[str, Any]) -> str:
-    """Who said what: shares of commands and qualifiers, with and without demonstrations."""
+def interventions_markdown(results: dict[str, Any], paper: bool = True) -> str:
+    """Who said what: shares of commands and qualifiers, with and without demonstrations (with
+    ``paper``, the paper's figures beside them: its are of pick-and-place)."""
     analysis = results["interventions"]
     lines = [
         "| Condition | Commands | Qualifiers | Control | Unheard | Answers to questions "
@@ -150,7 +151,8 @@ def interventions_markdown(results: dict[str, Any]) -> str:
             f"| {a['qualifier_share']:.0%} | {a['per_repetition_until_convergence']:.1f} "
             f"| {a['unasked_per_repetition_until_convergence']:.1f} | {a['per_episode']:.2f} |"
         )
-    lines.append("| *paper* | | | | | | 60% | 40% | | | |")
+    if paper:
+        lines.append("| *paper* | | | | | | 60% | 40% | | | |")
     text = "\n".join(lines) + "\n"
     for with_, w in analysis.get("with_vs_without_demonstrations", {}).items():
         r1, r2 = w["ratio_until_convergence"], w["ratio_per_episode"]
@@ -159,8 +161,8 @@ def interventions_markdown(results: dict[str, Any]) -> str:
         text += (
             f"\n{a} over {b}"
             f": interventions until convergence x{_fmt(r1)}, per episode x{_fmt(r2)}; unasked "
-            f"ones until convergence x{_fmt(r3)}, over the whole run x{_fmt(r4)} "
-            "(paper: about x0.5).\n"
+            f"ones until convergence x{_fmt(r3)}, over the whole run x{_fmt(r4)}"
+            + (" (paper: about x0.5).\n" if paper else ".\n")
         )
     return text
 
@@ -226,7 +228,7 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
         tests_markdown(results, task.paper_figures),
         f"\n{task.outcomes} Means over repetitions of each policy's share of its tests.\n",
         "\n## Interventions\n",
-        interventions_markdown(results),
+        interventions_markdown(results, task.paper_figures),
         "\nCommands and qualifiers are what the simulated teacher said of its own accord; "
         "answers to questions are its replies when the robot asked what to do in an r-state "
         "never seen before (commands too, counted apart).\n",

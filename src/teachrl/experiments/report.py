@@ -39,7 +39,7 @@ def write_report(
     plot_figure5(results["curves"], out / "figure5.png")
     (out / "table2.md").write_text(table2_markdown(results, paper), encoding="utf-8")
     (out / "tests.md").write_text(tests_markdown(results, paper), encoding="utf-8")
-    (out / "interventions.md").write_text(interventions_markdown(results), encoding="utf-8")
+    (out / "interventions.md").write_text(interventions_markdown(results, paper), encoding="utf-8")
     (out / "report.md").write_text(report_markdown(config, results, task), encoding="utf-8")
     for record in records:
         if record.policy:
