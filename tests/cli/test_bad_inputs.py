@@ -165,6 +165,13 @@ def vocabulary(tmp: Path, text: str | bytes) -> Path:
     return path
 
 
+def learn_with_teacher(name: str) -> Callable[[dict[str, Path], Path], list[str]]:
+    """``learn`` with a feedback condition and ``--teacher name``."""
+    return lambda w, t: [
+        "learn", "--out", f"{t}/p.json", "--condition", "hd-rl-fb", "--teacher", name
+    ]  # fmt: skip
+
+
 def learn_with_teacher_option(option: str) -> Callable[[dict[str, Path], Path], list[str]]:
     """``learn`` with the simulated teacher and one ``--teacher-option``."""
     return lambda w, t: [
@@ -263,15 +270,7 @@ CASES: list[Case] = [
     ),
     (
         "the console's teacher without its console",  # it waited for answers nobody could give
-        lambda w, t: [
-            "learn",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-rl-fb",
-            "--teacher",
-            "console",
-        ],
+        learn_with_teacher("console"),
         "teachrl console --condition hd-rl-fb",
     ),
     # -- files whose contents are not what they claim
@@ -664,15 +663,7 @@ CASES: list[Case] = [
     ),
     (
         "learn --teacher keyboard without a terminal",
-        lambda w, t: [
-            "learn",
-            "--out",
-            f"{t}/p.json",
-            "--condition",
-            "hd-rl-fb",
-            "--teacher",
-            "keyboard",
-        ],
+        learn_with_teacher("keyboard"),
         "not a terminal",
     ),
 ]

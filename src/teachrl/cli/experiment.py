@@ -19,7 +19,14 @@ from rich.table import Table
 from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.output import table_console
 from teachrl.cli.progress import progress_bar
-from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env, task_options
+from teachrl.cli.tasks import (
+    AskOption,
+    CommandMarginOption,
+    RoomsOption,
+    TaskOption,
+    task_and_env,
+    task_options,
+)
 from teachrl.cli.validate import parse_options
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
@@ -165,13 +172,8 @@ def paper_command(
         int, typer.Option(help="Held-out tasks each policy snapshot is scored on.")
     ] = SNAPSHOT_TASKS,
     demos: Annotated[int, typer.Option(help="Scripted demonstrations per repetition.")] = 5,
-    ask: Annotated[
-        str, typer.Option(help="Unseen r-states the robot asks about: unruled or unseen (paper).")
-    ] = PaperConfig.ask,
-    command_margin: Annotated[
-        float,
-        typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
-    ] = PaperConfig.command_margin,
+    ask: AskOption = PaperConfig.ask,
+    command_margin: CommandMarginOption = PaperConfig.command_margin,
     rule_escape: Annotated[
         bool,
         typer.Option(help="Tests give up a generalized rule that gets the robot nowhere."),

@@ -22,7 +22,15 @@ from rich.table import Table
 from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.output import table_console
 from teachrl.cli.progress import progress_bar
-from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
+from teachrl.cli.tasks import (
+    AskOption,
+    CommandMarginOption,
+    EnvOption,
+    RoomsOption,
+    TaskOption,
+    task_and_env,
+    task_options,
+)
 from teachrl.cli.validate import check_output_file, parse_options, require_terminal
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
@@ -483,13 +491,8 @@ def learn_command(
         ),
     ] = None,
     blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
-    ask: Annotated[
-        str, typer.Option(help="Unseen r-states the robot asks about: unruled or unseen (paper).")
-    ] = LEARNING_LOOP.ask,
-    command_margin: Annotated[
-        float,
-        typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
-    ] = LEARNING_LOOP.command_margin,
+    ask: AskOption = LEARNING_LOOP.ask,
+    command_margin: CommandMarginOption = LEARNING_LOOP.command_margin,
     resume: Annotated[
         bool,
         typer.Option(

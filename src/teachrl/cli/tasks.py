@@ -1,4 +1,5 @@
-"""The ``--task`` and ``--rooms`` options every task-aware command shares.
+"""The ``--task`` and ``--rooms`` options every task-aware command shares (and the two of the
+learning loop that ``learn`` and ``experiment paper`` share).
 
 ``--task`` names a task in the registry (:data:`teachrl.tasks.TASKS`); each task has its own
 default ``--env`` (pick-and-place: ``kinematic``; navigation: ``irsim``). ``--rooms`` is the
@@ -34,6 +35,15 @@ RoomsOption = Annotated[
         help="navigation: rooms to use, a family (plain, furnished, l-shaped, many-doors) or a "
         "room file (.yaml)."
     ),
+]
+
+# How the robot learns with its teacher: learn and experiment paper share these two flags.
+AskOption = Annotated[
+    str, typer.Option(help="Unseen r-states the robot asks about: unruled or unseen (paper).")
+]
+CommandMarginOption = Annotated[
+    float,
+    typer.Option(help="A command's Q-value raised this much over the best other (paper: 0)."),
 ]
 
 
