@@ -182,3 +182,11 @@ def test_a_step_limit_cuts_a_users_environment_that_takes_no_option() -> None:
     assert ends == [False, False, True]
     shipped = make_limited_env(get_task("pickplace"), "kinematic", 7)
     assert shipped.unwrapped.max_episode_steps == 7  # its own limit, not a wrapper over it
+
+
+def test_a_users_frame_is_described_in_three_decimals_arrays_too() -> None:
+    import numpy as np
+
+    module = corridor("corridor_task_describe")
+    frame = {"x": 9.703206539154053, "pos": np.array([3.67882265, 6.61919043]), "n": 3}
+    assert module.CorridorTask().describe(frame) == "x=9.703, pos=[3.679 6.619], n=3"

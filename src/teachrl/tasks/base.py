@@ -356,11 +356,17 @@ class BaseTask:
         return SuccessTracker()
 
     def describe(self, frame: Frame) -> str:
-        """The frame's readings, one line (numbers to 3 decimals: ``x=9.703``, not
-        ``x=9.703206539154053``)."""
-        return ", ".join(
-            f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in frame.items()
-        )
+        """The frame's readings, one line (numbers to 3 decimals, in arrays too: ``x=9.703``,
+        ``pos=[3.679 6.619]``, not ``x=9.703206539154053``)."""
+
+        def text(value: Any) -> str:
+            if isinstance(value, float | np.floating):
+                return f"{value:.3f}"
+            if isinstance(value, np.ndarray) and np.issubdtype(value.dtype, np.floating):
+                return np.array2string(value, precision=3, suppress_small=True)
+            return str(value)
+
+        return ", ".join(f"{k}={text(v)}" for k, v in frame.items())
 
     def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
         """The weighted sum of the commands, clipped to [-1, 1]."""
