@@ -190,3 +190,40 @@ def test_a_users_frame_is_described_in_three_decimals_arrays_too() -> None:
     module = corridor("corridor_task_describe")
     frame = {"x": 9.703206539154053, "pos": np.array([3.67882265, 6.61919043]), "n": 3}
     assert module.CorridorTask().describe(frame) == "x=9.703, pos=[3.679 6.619], n=3"
+
+
+def test_a_users_task_that_returns_the_wrong_kind_is_told_what_to_return() -> None:
+    """Each ended in a traceback deep in the loop (a scalar has no astype; a string no name),
+    or a StopIteration for a task with no environment."""
+    from teachrl.errors import TaskLacks
+    from teachrl.session.training import LearnConfig, learn
+    from teachrl.tasks import register_task
+
+    module = corridor("corridor_task_kinds")
+
+    class Scalar(module.CorridorTask):  # type: ignore[name-defined,misc]
+        name = "corridor-scalar"
+
+        def instantiate(self, atom, frame, rng):  # type: ignore[no-untyped-def]
+            return 1.0
+
+    class Named(module.CorridorTask):  # type: ignore[name-defined,misc]
+        name = "corridor-named"
+
+        def abstract_action(self, frame, command):  # type: ignore[no-untyped-def]
+            return "dock"
+
+    class Nowhere(module.CorridorTask):  # type: ignore[name-defined,misc]
+        name = "corridor-nowhere"
+        envs: dict[str, object] = {}
+
+    for task in (Scalar, Named, Nowhere):
+        register_task(task.name, task)
+    cases = {
+        "corridor-scalar": "gave 1.0, where the environment takes an array of shape",
+        "corridor-named": "abstract_action returned 'dock'; return an Atom",
+        "corridor-nowhere": "has no environment: give its class envs",
+    }
+    for name, message in cases.items():
+        with pytest.raises(TaskLacks, match=message):
+            learn(LearnConfig(task=name, condition="rl", demos=0, episodes=2, seed=0))

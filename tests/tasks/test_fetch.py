@@ -18,7 +18,7 @@ pytest.importorskip("gymnasium_robotics")
 from gymnasium.utils.env_checker import check_env
 
 from teachrl.errors import UserError
-from teachrl.session.loop import _control_period
+from teachrl.session.loop import env_control_period
 from teachrl.session.video import VideoRecorder
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
@@ -102,7 +102,7 @@ def test_frame_constants_match_fetch(env: gym.Env[np.ndarray, np.ndarray]) -> No
 
 def test_control_period_is_read_from_fetch(env: gym.Env[np.ndarray, np.ndarray]) -> None:
     assert env.get_wrapper_attr("control_period") == pytest.approx(0.04)
-    assert _control_period(env) == pytest.approx(0.04)
+    assert env_control_period(env) == pytest.approx(0.04)
     assert env.get_wrapper_attr("max_episode_steps") == 100
 
 

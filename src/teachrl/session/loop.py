@@ -34,6 +34,7 @@ from teachrl.core.relational import Atom, RAction, RState, Transition
 from teachrl.core.rq import RQLearner
 from teachrl.core.shaping import Credit, Shaper, ShapingConfig
 from teachrl.core.vocabulary import MeaningKind
+from teachrl.errors import TaskLacks
 from teachrl.tasks.base import Outcome, OutcomeTracker, Task
 from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
 
@@ -268,6 +269,8 @@ class TeachingSession:
             learner.model if self.config.persistent_feedback else None,
         )
         self.control_period = control_period or env_control_period(env)
+        self._action_shape: tuple[int, ...] | None = getattr(env.action_space, "shape", None)
+        """What a primitive command must be (a task's instantiate is checked against it)."""
         self.on_step = on_step
         """Called with every step's report (session records, live displays)."""
         self.episode = -1
@@ -497,6 +500,7 @@ class TeachingSession:
             self._ep.counts["refused"] += len(self._ep.not_answers)
             self._ep.not_answers = []
         acting = self._ep.current[0][0]
+        self._check_primitive(command, f"instantiate gave {command!r} for {acting}")
         obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
         self._ep.step += 1
         if "robot_time" in info:
@@ -561,6 +565,17 @@ class TeachingSession:
 
     def _continues(self, s: RState) -> bool:
         return bool(self._ep.current) and s == self._ep.origin and self._persistent()
+
+    def _check_primitive(self, command: object, what: str) -> None:
+        """Refuse a primitive command the environment cannot take (a user's task returning a
+        number or a list): one line naming the method, not a traceback deep in the step."""
+        if not isinstance(command, np.ndarray) or (
+            self._action_shape is not None and command.shape != self._action_shape
+        ):
+            raise TaskLacks(
+                f"task {self.task.name}: {what}, where the environment takes an array of shape "
+                f"{self._action_shape}"
+            )
 
     def _instantiate(self, weighted: list[tuple[RAction, float]]) -> np.ndarray:
         if len(weighted) == 1:
@@ -629,7 +644,13 @@ class TeachingSession:
             table.add(s, action)  # an exploratory pick may be new here
         if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
+            self._check_primitive(command, f"random_primitive gave {command!r}")
             atom = self.task.abstract_action(frame, command)
+            if atom is not None and not isinstance(atom, Atom):
+                raise TaskLacks(
+                    f"task {self.task.name}: abstract_action returned {atom!r}; return an Atom, "
+                    'e.g. Atom("move", ("left",)), or None for no motion'
+                )
             if atom is None:  # a primitive with no motion: nothing to learn from it
                 atom = self.task.actions[0].atom
                 command = self.task.instantiate(atom, frame, self.rng)

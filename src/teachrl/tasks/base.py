@@ -291,17 +291,25 @@ class BaseTask:
     @property
     def default_env(self) -> str:
         """By default the first environment."""
-        return next(iter(self.envs))
+        return self._envs()[0]
 
     @property
     def simulator(self) -> str:
         """By default the first environment is the cheap one."""
-        return next(iter(self.envs))
+        return self._envs()[0]
 
     @property
     def robot(self) -> str:
         """By default the last environment is the robot."""
-        return list(self.envs)[-1]
+        return self._envs()[-1]
+
+    def _envs(self) -> list[str]:
+        if not self.envs:
+            raise TaskLacks(
+                f"task {self.name} has no environment: give its class envs = "
+                '{"sim": YourGymnasiumEnv} (any factory of a Gymnasium env)'
+            )
+        return list(self.envs)
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an observation: by default the observation is already a mapping."""
