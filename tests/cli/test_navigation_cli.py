@@ -101,7 +101,13 @@ def test_demos_make_and_show(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     result = invoke("demos", "show", out, "--rules")
     assert result.exit_code == 0, result.output
-    assert "turn(" in result.output or "forward" in result.output
+    # Two demonstrations, each read as the navigation's r-steps: in the room, then out.
+    assert "demonstration 0:" in result.output and "demonstration 1:" in result.output
+    assert "demonstration 2:" not in result.output
+    steps = [line for line in result.output.splitlines() if " -> " in line]
+    assert steps and all("place(" in line for line in steps)
+    assert any("-> forward" in line for line in steps)
+    assert any("-> turn(" in line for line in steps)
 
 
 def test_experiment_paper_on_navigation(tmp_path: Path) -> None:

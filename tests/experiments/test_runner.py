@@ -25,7 +25,7 @@ from teachrl.experiments.paper import (
 )
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.experiments.runner import jobs_of, repetition_path, run_experiment
-from teachrl.experiments.summary import convergence
+from teachrl.experiments.summary import KINDS, convergence
 
 
 def test_repetitions_are_independent_and_paired():
@@ -65,8 +65,10 @@ def test_a_repetition_records_every_episode_and_its_test(tiny):
         sum(e.robot_time for e in record.episodes)
     )
     # The simulated teacher spoke in a feedback condition, and it is counted by kind.
-    said = sum(sum(e.interventions.values()) for e in record.episodes)
-    assert said > 0
+    said = Counter()
+    for e in record.episodes:
+        said.update(e.interventions)
+    assert set(said) <= set(KINDS) | {"refused"} and said["command"] + said["qualifier"] > 0
     # What goes to disk reads back the same.
     assert RepetitionRecord.from_dict(json.loads(json.dumps(record.to_dict()))) == record
     # Same config, same record (but for the wall clock).
