@@ -107,6 +107,12 @@ def test_the_command_finds_a_users_task_named_in_teachrl_tasks(tmp_path: Path) -
     assert learned.returncode == 0, learned.stderr
     shown = teachrl("policy", "show", "hall.json", **alias)
     assert shown.returncode == 0 and "task hall" in shown.stdout, shown.stderr
+    # A factory function named without a name: its tasks' own name finds the task.
+    (tmp_path / "hall_factory.py").write_text(
+        "from corridor_task import CorridorTask\ndef make_hall():\n    return CorridorTask()\n"
+    )
+    shown = teachrl("policy", "show", "p.json", TEACHRL_TASKS="hall_factory:make_hall")
+    assert shown.returncode == 0 and "task corridor" in shown.stdout, shown.stderr
     # A name that is no class or factory is no task, and the unknown task's line says why.
     constant = teachrl("policy", "show", "hall.json", TEACHRL_TASKS="hall=corridor_task:STEP")
     assert constant.returncode == 2 and "is a dict, not a task class or factory" in (
@@ -180,6 +186,14 @@ def test_a_step_limit_cuts_a_users_environment_that_takes_no_option() -> None:
     env.reset(seed=0)
     ends = [env.step(np.array([0.01, -1.0]))[3] for _ in range(3)]
     assert ends == [False, False, True]
+
+    # A factory of **options that its env does not take is cut by the wrapper too.
+    class Forwarding(type(get_task("corridor"))):  # type: ignore[misc]
+        envs = {"sim": lambda **options: type(env.unwrapped)(**options)}
+
+    forwarded = make_limited_env(Forwarding(), "sim", 2)
+    forwarded.reset(seed=0)
+    assert [forwarded.step(np.array([0.01, -1.0]))[3] for _ in range(2)] == [False, True]
     shipped = make_limited_env(get_task("pickplace"), "kinematic", 7)
     assert shipped.unwrapped.max_episode_steps == 7  # its own limit, not a wrapper over it
 
@@ -227,3 +241,14 @@ def test_a_users_task_that_returns_the_wrong_kind_is_told_what_to_return() -> No
     for name, message in cases.items():
         with pytest.raises(TaskLacks, match=message):
             learn(LearnConfig(task=name, condition="rl", demos=0, episodes=2, seed=0))
+
+
+def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
+    from teachrl.tasks import get_task, register_task
+
+    module = corridor("corridor_task_shared")
+    shared = module.CorridorTask()
+    register_task("hall-a", lambda: shared)
+    register_task("hall-b", lambda: shared)
+    assert (get_task("hall-a").name, get_task("hall-b").name) == ("hall-a", "hall-b")
+    assert shared.name == "corridor"  # renamed copies, not the factory's own object

@@ -35,13 +35,13 @@ def require(module: str, extra: str) -> object:
         raise MissingExtraError(module.split(".")[0], extra) from None
 
 
-def at_least(name: str, value: float, low: float) -> None:
-    """Refuse a setting below ``low``, naming it and its command-line flag (a config's fields
-    are the commands' options: ``test_episodes`` is ``--test-episodes``).
+def at_least(name: str, value: float, low: float, flag: bool = True) -> None:
+    """Refuse a setting below ``low``, naming it and, with ``flag``, its command-line flag (a
+    config's fields are the commands' options: ``test_episodes`` is ``--test-episodes``).
 
     Raises:
         ValueError: ``episodes (--episodes) must be at least 1, not 0``.
     """
     if value < low:
-        flag = "--" + name.replace("_", "-")
-        raise ValueError(f"{name} ({flag}) must be at least {low:g}, not {value:g}")
+        named = f"{name} (--{name.replace('_', '-')})" if flag else name
+        raise ValueError(f"{named} must be at least {low:g}, not {value:g}")

@@ -314,6 +314,36 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
     assert meta["robot_time"] > so_far["robot_time"]
 
 
+def test_a_checkpoint_from_before_the_learning_loop_resumes_only_with_the_papers(
+    tmp_path, monkeypatch
+):
+    """A checkpoint that names no loop was learned with the paper's (ask in every unseen
+    r-state, no command margin): resuming it with today's defaults would change the loop in
+    the middle of the run."""
+    from teachrl.cli import learning
+
+    out = tmp_path / "p.json"
+    args = ["learn", "--episodes", "3", "--demos", "1", "--out", out, "--no-record"]
+    first = learning.Checkpoints.after_episode
+
+    def stopped_after_one(self, report):
+        first(self, report)
+        if self.done == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(learning.Checkpoints, "after_episode", stopped_after_one)
+    assert invoke(*args, "--checkpoint-every", "1").exit_code == 130
+    monkeypatch.setattr(learning.Checkpoints, "after_episode", first)
+    doc = json.loads(out.read_text())
+    for key in ("ask", "command_margin"):  # as an older teachrl wrote it
+        del doc["meta"][key]
+    out.write_text(json.dumps(doc))
+    refused = invoke(*args, "--resume")
+    assert refused.exit_code == 2 and "--ask unseen, not unruled" in refused.output
+    resumed = invoke(*args, "--resume", "--ask", "unseen", "--command-margin", "0")
+    assert resumed.exit_code == 0, resumed.output
+
+
 def test_the_default_experiment_directory_resumes_across_midnight(tmp_path, monkeypatch):
     """``runs/<prefix>-<date>``, or when today has none yesterday's left unfinished."""
     import datetime as dt

@@ -322,6 +322,8 @@ def test_recording_a_demonstration_stops_the_episode_and_takes_the_next_command(
         _until(lambda: worker.demo_steps >= 1 and bool(_episode_rows(server)))
         # The command drove the demonstration; it did not answer the episode's question.
         assert worker.demo_steps == 1
+        assert worker._demo is not None  # the state shows where the demonstration is
+        assert worker.state()["rstate"] == str(worker.task.predicates.rstate(worker._demo.frame))
         assert worker.teacher.question is None and worker.teacher.last_answer is None
         ((episode, _, stopped),) = _episode_rows(server)
         assert (episode, stopped) == (left, 1), "the episode left behind has its row, stopped"

@@ -37,6 +37,8 @@ def test_wrong_arity_and_duplicate_names_are_refused() -> None:
 def test_a_numpy_bool_is_a_proposition_and_other_returns_are_named() -> None:
     near_enough = Predicate("close", (), lambda f: np.float64(f["d"]) < 1.5)
     assert near_enough.atoms({"d": 1.0}) == [Atom("close")] and near_enough.atoms({"d": 2}) == []
+    rows = Predicate("near", ("A", "B"), lambda f: np.array([["a", "b"], ["b", "c"]]))
+    assert rows.atoms({}) == [Atom("near", ("a", "b")), Atom("near", ("b", "c"))]  # numpy rows
     # A bare string would ground one atom per letter; None, a number or a list of strings
     # are no bindings: each is refused naming the predicate and what to return.
     for got, what in (

@@ -173,6 +173,7 @@ def test_inconsistency_reverses_some_judgements() -> None:
         ({"good": 10, "goal": 100, "bad": -10}, {10.0, -10.0}),  # two levels: "goal" kept back
         ({"good": 10, "excellent": 50, "bad": -10}, {10.0, 50.0, -10.0}),  # both judge steps
         ({"good": 10, "excellent": 50, "goal": 100, "bad": -10}, {10.0, 50.0, -10.0}),
+        ({"goal": 100, "bad": -10, "awful": -100}, {-10.0, -100.0}),  # blame keeps both
     ],
 )
 def test_the_goals_praise_never_judges_a_step(

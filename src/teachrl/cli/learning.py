@@ -36,7 +36,7 @@ from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import moving_success
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
-from teachrl.session.loop import LEARNING_LOOP, EpisodeReport
+from teachrl.session.loop import LEARNING_LOOP, EpisodeReport, LoopConfig
 from teachrl.session.training import (
     LearnConfig,
     LearnResult,
@@ -421,6 +421,10 @@ def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int, RunTot
     stored = dict(meta)
     if "teacher" in stored:  # older checkpoints kept --teacher as given: None for the default
         stored["teacher"] = stored["teacher"] or settings["teacher"]
+    # A checkpoint from before learn took the experiment's loop learned with the paper's.
+    paper = LoopConfig()
+    stored.setdefault("ask", paper.ask)
+    stored.setdefault("command_margin", paper.command_margin)
     for key, value in settings.items():
         if (key in stored or key in REQUIRED_SETTINGS) and stored.get(key) != value:
             raise UserError(

@@ -826,6 +826,7 @@ class ConsoleWorker:
         self.last_step = {
             **self.last_step,
             "rstate": rstate,
+            "next_rstate": rstate,  # where the demonstration is: what the state shows
             "rule": "",
             "how": "demonstrated",
             "raction": last,

@@ -65,7 +65,7 @@ class Predicate:
             self._refuse(result, "no list of argument tuples")
         atoms = []
         for args in result:
-            if isinstance(args, str | bytes) or not isinstance(args, Sequence):
+            if isinstance(args, str | bytes) or not isinstance(args, Sequence | np.ndarray):
                 self._refuse(args, "no tuple of arguments")
             if len(args) != len(self.params):
                 self._refuse(args, f"{len(args)} arguments, not {len(self.params)}")

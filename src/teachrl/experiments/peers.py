@@ -128,8 +128,10 @@ class PeersConfig:
     """Where the RL peers' networks run (``cpu``, ``cuda``, ``auto``); BC and DAgger use the CPU."""
 
     def __post_init__(self) -> None:
-        for name in ("reps", "workers", "test_episodes", "demos", "teachrl_episodes"):
+        for name in ("reps", "workers"):
             at_least(name, getattr(self, name), 1)
+        for name in ("test_episodes", "demos", "teachrl_episodes"):  # no flags: Python only
+            at_least(name, getattr(self, name), 1, flag=False)
         at_least("budget_steps", self.budget_steps, 100)
         for name in self.methods:
             if name not in METHODS:

@@ -271,8 +271,9 @@ def check_out(out: Path) -> None:
 
 def check_environment(config: PaperConfig) -> None:
     """Build the experiment's environment once and close it, so that what stops it being made
-    here (an invalid ``MUJOCO_GL``, a missing extra) is refused before anything is written; the
-    workers are spawned afresh, so nothing of it reaches them."""
+    here (an invalid ``MUJOCO_GL``, a missing extra) is refused before anything is written. The
+    workers are spawned afresh; with one worker the repetitions run in this process, where the
+    closed environment leaves nothing a repetition reads."""
     from teachrl.tasks import get_task, make_env
 
     make_env(get_task(config.task, **config.task_options), config.env).close()

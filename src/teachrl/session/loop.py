@@ -269,8 +269,13 @@ class TeachingSession:
             learner.model if self.config.persistent_feedback else None,
         )
         self.control_period = control_period or env_control_period(env)
-        self._action_shape: tuple[int, ...] | None = getattr(env.action_space, "shape", None)
-        """What a primitive command must be (a task's instantiate is checked against it)."""
+        # A task written to the protocol before it had lasts(): its r-actions last, as
+        # BaseTask's do.
+        self._lasts: Callable[[RAction], bool] = getattr(task, "lasts", lambda action: True)
+        box = isinstance(env.action_space, gym.spaces.Box)
+        self._action_shape: tuple[int, ...] | None = env.action_space.shape if box else None
+        """The array a primitive command must be, for a Box action space (the others' commands
+        go to the environment unchecked)."""
         self.on_step = on_step
         """Called with every step's report (session records, live displays)."""
         self.episode = -1
@@ -500,7 +505,9 @@ class TeachingSession:
             self._ep.counts["refused"] += len(self._ep.not_answers)
             self._ep.not_answers = []
         acting = self._ep.current[0][0]
-        self._check_primitive(command, f"instantiate gave {command!r} for {acting}")
+        self._check_primitive(
+            command, f"the primitive for {acting} (instantiate's, or blend's) is {command!r}"
+        )
         obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
         self._ep.step += 1
         if "robot_time" in info:
@@ -559,7 +566,7 @@ class TeachingSession:
         return (
             self.config.raction_lasts
             and len(self._ep.current) > 0
-            and all(self.task.lasts(a) for a, _ in self._ep.current)
+            and all(self._lasts(a) for a, _ in self._ep.current)
             and self._ep.acc_steps < self.config.max_raction_steps
         )
 
@@ -569,8 +576,8 @@ class TeachingSession:
     def _check_primitive(self, command: object, what: str) -> None:
         """Refuse a primitive command the environment cannot take (a user's task returning a
         number or a list): one line naming the method, not a traceback deep in the step."""
-        if not isinstance(command, np.ndarray) or (
-            self._action_shape is not None and command.shape != self._action_shape
+        if self._action_shape is not None and (
+            not isinstance(command, np.ndarray) or command.shape != self._action_shape
         ):
             raise TaskLacks(
                 f"task {self.task.name}: {what}, where the environment takes an array of shape "

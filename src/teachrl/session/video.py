@@ -165,8 +165,12 @@ def record_evaluation(
 
 def _quiet_half_made_gl() -> None:
     """After a failed offscreen context, keep its half-made objects' teardown quiet: their
-    ``__del__`` raises AttributeErrors that Python prints below the one-line error."""
+    ``__del__`` raises AttributeErrors that Python prints below the one-line error. Installed
+    once per process: a command that fails so ends; a long-lived one keeps one hook, not one
+    per failure."""
     previous = sys.unraisablehook
+    if getattr(previous, "quiets_half_made_gl", False):
+        return
 
     def hook(unraisable: Any) -> None:
         module = getattr(unraisable.object, "__module__", None) or ""
@@ -176,4 +180,5 @@ def _quiet_half_made_gl() -> None:
             return
         previous(unraisable)
 
+    hook.quiets_half_made_gl = True  # type: ignore[attr-defined]
     sys.unraisablehook = hook

@@ -17,6 +17,7 @@ are registered here. A user's task joins it in one of three ways, and is then fo
 
 from __future__ import annotations
 
+import copy
 import importlib
 import inspect
 import os
@@ -85,6 +86,19 @@ def _import(spec: str) -> Callable[..., Task]:
     return factory
 
 
+def _own_name(factory: Callable[..., Task]) -> str | None:
+    """The name a factory's tasks have: a task class's own, or (a function) that of a task it
+    makes with no options; None when it cannot make one so."""
+    name = getattr(factory, "name", None)
+    if isinstance(name, str) and name:
+        return name
+    try:
+        name = getattr(factory(), "name", None)
+    except Exception:  # it needs options, or fails: the caller keys it by its module:name
+        return None
+    return name if isinstance(name, str) and name else None
+
+
 def _lazy(load: Callable[[], Callable[..., Task]]) -> Callable[..., Task]:
     """A factory that imports the real one when a task is first built."""
 
@@ -112,7 +126,7 @@ def load_plugins() -> None:
         name, _, target = spec.rpartition("=")  # ("", "", spec) when no name is given
         try:
             factory = _import(target)
-            TASKS[name or str(getattr(factory, "name", "") or target)] = factory
+            TASKS[name or _own_name(factory) or target] = factory
         except Exception as exc:  # any import error of a user's module
             PLUGIN_PROBLEMS.append(f"{ENV_VAR}: cannot load {target} ({exc})")
     try:
@@ -150,8 +164,10 @@ def get_task(name: str, **options: Any) -> Task:
         raise UserError(f"task {name}: cannot load it ({exc})") from None
     if getattr(task, "name", None) != name:
         # Registered under another name (name=module:Factory, an entry point's own name): the
-        # task takes it, so the files it writes name what finds it again.
+        # task takes it, so the files it writes name what finds it again. A copy: a factory
+        # may hand out one object under several names.
         try:
+            task = copy.copy(task)
             task.name = name
         except (AttributeError, TypeError):
             raise UserError(
@@ -188,7 +204,11 @@ def make_limited_env(task: Task, env: str | None, steps: int | None) -> gym.Env[
         p.name == "max_episode_steps" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params
     )
     if takes:
-        return make_env(task, env, max_episode_steps=steps)
+        try:
+            return make_env(task, env, max_episode_steps=steps)
+        except TypeError as exc:  # **options passed on to an env that knows no such option
+            if "max_episode_steps" not in str(exc):
+                raise
     return gym.wrappers.TimeLimit(make_env(task, env), max_episode_steps=steps)
 
 

@@ -387,7 +387,7 @@ class BaseTask:
         raise TaskLacks(
             f"task {self.name} has no scripted demonstrator: define demonstrate(env, count, rng), "
             "give learn --demos-from DIR (recorded with teachrl demos record) or --demos 0, or "
-            "choose conditions without demonstrations (rl, rl-fb)"
+            "choose conditions without demonstrations (rl; rl-fb for a task with an expert)"
         )
 
     def draw(self, frame: Frame) -> np.ndarray:

@@ -395,20 +395,17 @@ def _qualifier_levels(
     """(mild, strong) praise and (mild, strong) blame phrases from the vocabulary's rewards.
 
     Mild praise is the smallest positive reward ("good" +10), strong the next ("excellent" +50);
-    the largest ("goal" +100) is kept for reaching the goal and never used to judge a step: the
-    largest of three levels or more, as in the paper's five categories, and the larger of two
-    when it is a goal's reward (:data:`GOAL_REWARD` or more: "good" +10 and "goal" +100).
-    Blame is the mirror image.
+    a goal's reward (:data:`GOAL_REWARD` or more: "goal" +100) is kept for reaching the goal
+    and never used to judge a step, whatever the other levels (with "good" +10 and "goal" +100
+    only, steps are praised "good" alone). Blame is the mirror image, with no level kept back:
+    the least blame is mild ("bad" -10), the next strong ("terrible" -50).
     """
     quals = vocabulary.of_kind(MeaningKind.QUALIFIER)
-    pos = sorted({m.reward for m in quals if m.reward > 0})
+    pos = sorted({m.reward for m in quals if 0 < m.reward < GOAL_REWARD})
     neg = sorted({m.reward for m in quals if m.reward < 0}, reverse=True)
 
     def level(rewards: list[float], i: int) -> list[Meaning]:
-        top = i > 0 and i == len(rewards) - 1
-        if i >= len(rewards) or (top and (len(rewards) > 2 or abs(rewards[i]) >= GOAL_REWARD)):
-            return []
-        return [m for m in quals if m.reward == rewards[i]]
+        return [m for m in quals if m.reward == rewards[i]] if i < len(rewards) else []
 
     return (level(pos, 0), level(pos, 1)), (level(neg, 0), level(neg, 1))
 

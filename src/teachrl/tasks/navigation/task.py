@@ -110,7 +110,8 @@ class NavigationTask(RulesTask):
         return P.blend_group(action)
 
     def lasts(self, action: RAction) -> bool:
-        """Motions last; the gripper's and other one-step r-actions do not."""
+        """Driving and turning last until the r-state changes; any other r-action (none of
+        the shipped three) would be one step."""
         return P.blend_group(action) is not None
 
     def demonstrate(

@@ -107,7 +107,7 @@ class PickPlaceTask(RulesTask):
         return P.blend_group(action)
 
     def lasts(self, action: RAction) -> bool:
-        """Motions last; the gripper's and other one-step r-actions do not."""
+        """The six moves last until the r-state changes; grasp and release are one step."""
         return P.blend_group(action) is not None
 
     def blend(self, primitives: Sequence[np.ndarray], weights: Sequence[float]) -> np.ndarray:
