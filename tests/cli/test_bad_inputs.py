@@ -336,7 +336,7 @@ CASES: list[Case] = [
             "--policy",
             str(edited_policy(w, t, lambda d: d["table"]["states"][0].update(rstate="oops"))),
         ],
-        "r-state atom o is none of task pickplace's predicates",
+        "an r-state is a list of atoms, not 'oops'",
     ),
     (
         "policy precondition a string",

@@ -232,10 +232,11 @@ class QTable:
         if "states" not in data:
             raise ValueError("no 'states' list")
         for item in data["states"]:
-            if not isinstance(item.get("rstate"), list) or not isinstance(
-                item.get("actions"), list
-            ):
-                raise ValueError(f"an r-state is a list of atoms with a list of actions: {item!r}")
+            if not isinstance(item, dict) or not isinstance(item.get("rstate"), list):
+                got = item.get("rstate") if isinstance(item, dict) else item
+                raise ValueError(f"an r-state is a list of atoms, not {got!r}")
+            if not isinstance(item.get("actions"), list):
+                raise ValueError(f"an r-state's actions are a list, not {item.get('actions')!r}")
             state = RState.of(parse_atom(t) for t in item["rstate"])
             table.add_state(state)
             for act in item["actions"]:
