@@ -234,7 +234,7 @@ def test_a_users_task_that_returns_the_wrong_kind_is_told_what_to_return() -> No
     for task in (Scalar, Named, Nowhere):
         register_task(task.name, task)
     cases = {
-        "corridor-scalar": "gave 1.0, where the environment takes an array of shape",
+        "corridor-scalar": "random_primitive's command is 1.0, where the environment takes",
         "corridor-named": "abstract_action returned 'dock'; return an Atom",
         "corridor-nowhere": "has no environment: give its class envs",
     }

@@ -277,23 +277,30 @@ def test_resume_refuses_other_teacher_settings(tmp_path):
         assert resume_point(out, dataclasses.replace(config, **same))[1] == 4
 
 
+def _interrupted_learn(monkeypatch, args, after: int) -> None:
+    """Run ``learn`` with ``args`` and stop it by Ctrl-C after ``after`` episodes; the
+    checkpoints then save as before, for the resume."""
+    from teachrl.cli import learning
+
+    first = learning.Checkpoints.after_episode
+
+    def stopped(self, report):
+        first(self, report)
+        if self.done == after:
+            raise KeyboardInterrupt
+
+    with monkeypatch.context() as patched:
+        patched.setattr(learning.Checkpoints, "after_episode", stopped)
+        assert invoke(*args).exit_code == 130
+
+
 def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch):
     """A run stopped after 3 of 5 episodes and resumed: its summary and policy count all five
     episodes, their robot time and the demonstrations that seeded it, not the last two alone."""
-    from teachrl.cli import learning
-
     out = tmp_path / "p.json"
     args = ["learn", "--episodes", "5", "--demos", "2", "--out", out, "--no-record"]
     args += ["--checkpoint-every", "1"]
-    first = learning.Checkpoints.after_episode
-
-    def stopped_after_three(self, report):
-        first(self, report)
-        if self.done == 3:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(learning.Checkpoints, "after_episode", stopped_after_three)
-    assert invoke(*args).exit_code == 130
+    _interrupted_learn(monkeypatch, args, after=3)
     so_far = json.loads(out.read_text())["meta"]["so_far"]
     assert (so_far["episodes"], so_far["demonstrations"], len(so_far["recent"])) == (3, 2, 3)
     assert so_far["robot_time"] > 0
@@ -302,7 +309,6 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
     assert "an interrupted learn run (3 of 5 episodes): teachrl learn --resume" in shown.stdout
     tested = invoke("evaluate", "--policy", out, "--episodes", "2")
     assert tested.exit_code == 0 and "holds an interrupted learn run (3 of 5" in tested.stderr
-    monkeypatch.setattr(learning.Checkpoints, "after_episode", first)
     result = invoke(*args, "--resume")
     assert result.exit_code == 0, result.output
     lines = {line.split("│")[1].strip(): line for line in result.output.splitlines() if "│" in line}
@@ -320,20 +326,9 @@ def test_a_checkpoint_from_before_the_learning_loop_resumes_only_with_the_papers
     """A checkpoint that names no loop was learned with the paper's (ask in every unseen
     r-state, no command margin): resuming it with today's defaults would change the loop in
     the middle of the run."""
-    from teachrl.cli import learning
-
     out = tmp_path / "p.json"
     args = ["learn", "--episodes", "3", "--demos", "1", "--out", out, "--no-record"]
-    first = learning.Checkpoints.after_episode
-
-    def stopped_after_one(self, report):
-        first(self, report)
-        if self.done == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(learning.Checkpoints, "after_episode", stopped_after_one)
-    assert invoke(*args, "--checkpoint-every", "1").exit_code == 130
-    monkeypatch.setattr(learning.Checkpoints, "after_episode", first)
+    _interrupted_learn(monkeypatch, [*args, "--checkpoint-every", "1"], after=1)
     doc = json.loads(out.read_text())
     for key in ("ask", "command_margin"):  # as an older teachrl wrote it
         del doc["meta"][key]

@@ -225,7 +225,14 @@ def policy_meta(config: LearnConfig, totals: RunTotals) -> dict[str, Any]:
         "task_options": config.task_options,
         "final_success": totals.success,
         "robot_time": totals.robot_time,
-        # How it learned, beyond the condition: what makes two policies comparable.
+        **how_it_learns(config),
+    }
+
+
+def how_it_learns(config: LearnConfig) -> dict[str, Any]:
+    """How a run learns beyond its condition: what makes two policies comparable, and what a
+    resumed run must keep."""
+    return {
         "blend": config.rq.blend,
         "ask": config.loop.ask,
         "command_margin": config.loop.command_margin,
@@ -257,9 +264,7 @@ def resumed_settings(config: LearnConfig) -> dict[str, Any]:
         "teacher": teacher,
         "teacher_settings": options,
         "simulation_seconds": config.simulation_seconds,
-        "blend": config.rq.blend,
-        "ask": config.loop.ask,
-        "command_margin": config.loop.command_margin,
+        **how_it_learns(config),
         "task_options": config.task_options,
     }
     return dict(json.loads(json.dumps(settings, default=str)))

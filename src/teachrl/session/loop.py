@@ -505,9 +505,7 @@ class TeachingSession:
             self._ep.counts["refused"] += len(self._ep.not_answers)
             self._ep.not_answers = []
         acting = self._ep.current[0][0]
-        self._check_primitive(
-            command, f"the primitive for {acting} (instantiate's, or blend's) is {command!r}"
-        )
+        self._check_primitive(command, "instantiate's (or blend's)", acting)
         obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
         self._ep.step += 1
         if "robot_time" in info:
@@ -573,15 +571,20 @@ class TeachingSession:
     def _continues(self, s: RState) -> bool:
         return bool(self._ep.current) and s == self._ep.origin and self._persistent()
 
-    def _check_primitive(self, command: object, what: str) -> None:
+    def _check_primitive(
+        self, command: object, made_by: str, acting: RAction | None = None
+    ) -> None:
         """Refuse a primitive command the environment cannot take (a user's task returning a
-        number or a list): one line naming the method, not a traceback deep in the step."""
+        number or a list): one line naming the method that made it (``made_by``), not a
+        traceback deep in the step. Every step passes here: the message is made only when a
+        command is refused."""
         if self._action_shape is not None and (
             not isinstance(command, np.ndarray) or command.shape != self._action_shape
         ):
+            what = f"{made_by} primitive for {acting}" if acting is not None else made_by
             raise TaskLacks(
-                f"task {self.task.name}: {what}, where the environment takes an array of shape "
-                f"{self._action_shape}"
+                f"task {self.task.name}: {what} is {command!r}, where the environment takes "
+                f"an array of shape {self._action_shape}"
             )
 
     def _instantiate(self, weighted: list[tuple[RAction, float]]) -> np.ndarray:
@@ -651,7 +654,7 @@ class TeachingSession:
             table.add(s, action)  # an exploratory pick may be new here
         if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
-            self._check_primitive(command, f"random_primitive gave {command!r}")
+            self._check_primitive(command, "random_primitive's command")
             atom = self.task.abstract_action(frame, command)
             if atom is not None and not isinstance(atom, Atom):
                 raise TaskLacks(

@@ -192,23 +192,15 @@ def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, 
 def make_limited_env(task: Task, env: str | None, steps: int | None) -> gym.Env[Any, Any]:
     """:func:`make_env`, its episodes cut at ``steps`` primitive steps when given: by the
     factory's own ``max_episode_steps`` when it takes one (the shipped tasks'), else by
-    gymnasium's ``TimeLimit`` (a user's environment need not know the option)."""
+    gymnasium's ``TimeLimit`` (a user's environment need not know the option: the call that
+    refuses it is answered with the wrapper)."""
     if steps is None:
         return make_env(task, env)
-    factory = task.envs.get(env or task.default_env)
     try:
-        params = inspect.signature(factory).parameters.values() if factory is not None else ()
-    except (TypeError, ValueError):  # a callable with no signature to read
-        params = ()
-    takes = any(
-        p.name == "max_episode_steps" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params
-    )
-    if takes:
-        try:
-            return make_env(task, env, max_episode_steps=steps)
-        except TypeError as exc:  # **options passed on to an env that knows no such option
-            if "max_episode_steps" not in str(exc):
-                raise
+        return make_env(task, env, max_episode_steps=steps)
+    except TypeError as exc:  # a factory, or the env it passes options on to, without it
+        if "max_episode_steps" not in str(exc):
+            raise
     return gym.wrappers.TimeLimit(make_env(task, env), max_episode_steps=steps)
 
 
