@@ -180,7 +180,7 @@ def test_greedy_policy_gives_up_a_learned_raction_that_leaves_it_standing(stand:
     decided = []
     for _ in range(20):
         report = session.step()
-        if not decided or report.step % loop.max_raction_steps == 1:
+        if not decided or report.step % task.raction_steps == 1:
             decided.append(report.raction)
     assert len(decided) == 4
     assert decided == (moves + moves[:1] if stand else [moves[0]] * 4)

@@ -35,7 +35,8 @@ from teachrl.core.rq import RQLearner
 from teachrl.core.shaping import Credit, Shaper, ShapingConfig
 from teachrl.core.vocabulary import MeaningKind
 from teachrl.errors import TaskLacks
-from teachrl.tasks.base import Outcome, OutcomeTracker, Task
+from teachrl.session.primitives import PrimitiveForm
+from teachrl.tasks.base import RACTION_STEPS, Outcome, OutcomeTracker, Task
 from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
 
 ASK_POLICIES = ("unseen", "unruled")
@@ -77,8 +78,9 @@ class LoopConfig:
     """Where the greedy policy acts on what it learned: when its r-action left the robot
     standing in the r-state, nothing moved (a hand pressing down on the block), it takes the
     next-best r-action there, as :attr:`rule_escape` does for a rule; off, it is repeated."""
-    max_raction_steps: int = 5
-    """Longest an r-action lasts, in primitive steps, before the robot decides again."""
+    max_raction_steps: int | None = None
+    """Longest an r-action lasts, in primitive steps, before the robot decides again; None:
+    the task's own (:attr:`~teachrl.tasks.base.Task.raction_steps`, 5 by default)."""
     command_margin: float = 0.0
     """0 (the paper): a command is executed and counted as demonstrated. Above 0 it is also
     the teacher's preference: the commanded r-action's Q-value is raised to this much above
@@ -95,6 +97,8 @@ class LoopConfig:
             raise ValueError("speed must be in (0, 100]")
         if self.ask not in ASK_POLICIES:
             raise ValueError(f"ask must be one of {', '.join(ASK_POLICIES)}, not {self.ask!r}")
+        if self.max_raction_steps is not None and self.max_raction_steps < 1:
+            raise ValueError("max_raction_steps must be >= 1 (None: the task's own)")
         if self.loop_escape < 0:
             raise ValueError("loop_escape must be >= 0 (0: off)")
         if not 0 <= self.command_margin < float("inf"):
@@ -272,10 +276,10 @@ class TeachingSession:
         # A task written to the protocol before it had lasts(): its r-actions last, as
         # BaseTask's do.
         self._lasts: Callable[[RAction], bool] = getattr(task, "lasts", lambda action: True)
-        box = isinstance(env.action_space, gym.spaces.Box)
-        self._action_shape: tuple[int, ...] | None = env.action_space.shape if box else None
-        """The array a primitive command must be, for a Box action space (the others' commands
-        go to the environment unchecked)."""
+        self._task_steps = int(getattr(task, "raction_steps", RACTION_STEPS))
+        """The task's longest r-step (a task written before it had ``raction_steps``: 5)."""
+        self._primitives = PrimitiveForm(task.name, env.action_space)
+        """What a primitive command must be for the environment (an array, an index)."""
         self.on_step = on_step
         """Called with every step's report (session records, live displays)."""
         self.episode = -1
@@ -505,8 +509,9 @@ class TeachingSession:
             self._ep.counts["refused"] += len(self._ep.not_answers)
             self._ep.not_answers = []
         acting = self._ep.current[0][0]
-        self._check_primitive(command, "instantiate's (or blend's)", acting)
-        obs, reward, terminated, truncated, info = self.env.step(command.astype(np.float32))
+        obs, reward, terminated, truncated, info = self.env.step(
+            self._primitives.to_env(command, "instantiate's (or blend's)", acting)
+        )
         self._ep.step += 1
         if "robot_time" in info:
             self._ep.robot_time = float(info["robot_time"])
@@ -565,27 +570,11 @@ class TeachingSession:
             self.config.raction_lasts
             and len(self._ep.current) > 0
             and all(self._lasts(a) for a, _ in self._ep.current)
-            and self._ep.acc_steps < self.config.max_raction_steps
+            and self._ep.acc_steps < (self.config.max_raction_steps or self._task_steps)
         )
 
     def _continues(self, s: RState) -> bool:
         return bool(self._ep.current) and s == self._ep.origin and self._persistent()
-
-    def _check_primitive(
-        self, command: object, made_by: str, acting: RAction | None = None
-    ) -> None:
-        """Refuse a primitive command the environment cannot take (a user's task returning a
-        number or a list): one line naming the method that made it (``made_by``), not a
-        traceback deep in the step. Every step passes here: the message is made only when a
-        command is refused."""
-        if self._action_shape is not None and (
-            not isinstance(command, np.ndarray) or command.shape != self._action_shape
-        ):
-            what = f"{made_by} primitive for {acting}" if acting is not None else made_by
-            raise TaskLacks(
-                f"task {self.task.name}: {what} is {command!r}, where the environment takes "
-                f"an array of shape {self._action_shape}"
-            )
 
     def _instantiate(self, weighted: list[tuple[RAction, float]]) -> np.ndarray:
         if len(weighted) == 1:
@@ -654,7 +643,7 @@ class TeachingSession:
             table.add(s, action)  # an exploratory pick may be new here
         if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
-            self._check_primitive(command, "random_primitive's command")
+            self._primitives.to_env(command, "random_primitive's command")
             atom = self.task.abstract_action(frame, command)
             if atom is not None and not isinstance(atom, Atom):
                 raise TaskLacks(

@@ -15,6 +15,7 @@ from teachrl.core.demonstrations import Trace
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
 from teachrl.core.vocabulary import MeaningKind
+from teachrl.session.primitives import PrimitiveForm
 from teachrl.tasks.base import Task
 from teachrl.teachers.protocol import FeedbackEvent
 
@@ -34,6 +35,7 @@ class Teleoperation:
         self, task: Task, env: Any, rng: np.random.Generator, seed: int, period: float
     ) -> None:
         self.task, self.env, self.rng, self.period = task, env, rng, period
+        self._primitives = PrimitiveForm(task.name, env.action_space)
         obs, _ = env.reset(seed=seed)
         self.frame: Frame = task.frame(obs, 0.0)
         self.frames: list[Frame] = [self.frame]
@@ -56,14 +58,16 @@ class Teleoperation:
     def step(self, atom: Atom) -> bool:
         """Execute the command ``atom`` as one primitive step; True when the episode ended."""
         command = self.task.instantiate(atom, self.frame, self.rng)
-        obs, _, terminated, truncated, info = self.env.step(command.astype(np.float32))
+        obs, _, terminated, truncated, info = self.env.step(
+            self._primitives.to_env(command, "instantiate's", atom)
+        )
         # The env's own motion time when it reports one (on Fetch a primitive takes one to
         # several control periods), else one period a step: the loop's clock, and the
         # scripted demonstrations'.
         t = float(info["robot_time"]) if "robot_time" in info else self.time + self.period
         self.frame = self.task.frame(obs, t)
         self.frames.append(self.frame)
-        self.actions.append(command)
+        self.actions.append(self._primitives.recorded(command))
         self.times.append(t)
         if terminated or truncated:
             self.ended = True

@@ -46,7 +46,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from teachrl.core.demonstrations import Trace, TrackedMotion
+from teachrl.core.demonstrations import Trace, TrackedMotion, step_reward
 from teachrl.core.predicates import Frame
 from teachrl.errors import UserError
 from teachrl.storage.files import staging_path, sweep_staging
@@ -102,9 +102,9 @@ def _task_rewards(trace: Trace, task_name: str) -> tuple[list[float], list[bool]
     task = get_task(task_name)
     rewards, terminations = [], []
     for i in range(len(trace.actions)):
-        reward, done = task.task_reward(trace.frames[i], trace.frames[i + 1])
-        rewards.append(float(reward))
-        terminations.append(bool(done))
+        reward, done = step_reward(task, trace.frames[i], trace.frames[i + 1])
+        rewards.append(reward)
+        terminations.append(done)
     return rewards, terminations
 
 
@@ -164,13 +164,24 @@ def save_demonstrations(
     for n, trace in enumerate(traces):
         try:
             observations = np.stack([codec.encode(f) for f in trace.frames]).astype(np.float64)
-            actions = np.stack([np.asarray(a, dtype=np.float64) for a in trace.actions])
+            actions = np.stack(
+                [np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in trace.actions]
+            )
         except (KeyError, ValueError, TypeError) as exc:
             raise UserError(
                 f"demonstration {n}: frames do not fit task {task_name}: {exc}"
             ) from None
-        if observations.shape[1] != codec.size or actions.shape[1:] != (codec.action_size,):
-            raise UserError(f"demonstration {n}: wrong observation or action size")
+        if observations.shape[1] != codec.size:
+            raise UserError(
+                f"demonstration {n}: its frames encode to {observations.shape[1]} numbers, "
+                f"where task {task_name}'s observation_size is {codec.size}"
+            )
+        if actions.shape[1:] != (codec.action_size,):
+            raise UserError(
+                f"demonstration {n}: its actions have shape {actions.shape[1:]}, where task "
+                f"{task_name}'s action_size is {codec.action_size}: give each step's primitive "
+                "as an array"
+            )
         rewards, terminations = _task_rewards(trace, task_name)
         truncations = [False] * len(rewards)
         if not any(terminations):
@@ -593,7 +604,8 @@ class DemonstrationRecorder(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.n
         obs, reward, terminated, truncated, info = self.env.step(action)
         t = float(info.get("robot_time", len(self._frames) * self.period))
         self._frames.append(self._codec.decode(np.asarray(obs), t))
-        self._actions.append(np.asarray(action, dtype=np.float64).copy())
+        # An action index (a Discrete space) is kept as a 1-array, as the datasets store it.
+        self._actions.append(np.atleast_1d(np.asarray(action, dtype=np.float64)).copy())
         self._times.append(t)
         if terminated or truncated:
             self._finish(success=bool(info.get("is_success", terminated)))

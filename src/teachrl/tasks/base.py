@@ -18,13 +18,16 @@ from teachrl.core.blending import combine
 from teachrl.core.demonstrations import Trace, TrackedMotion
 from teachrl.core.predicates import Frame, PredicateSet
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.errors import TaskLacks
+from teachrl.errors import TaskLacks, UserError
 
 STORE_FRAMES = (
     "set observation_size and action_size and define encode_frame(frame) -> a vector and "
     "decode_frame(vector, time) -> a frame"
 )
 """What a task defines so that its demonstrations can be saved (``storage.datasets``)."""
+
+RACTION_STEPS = 5
+"""A task's :attr:`Task.raction_steps` unless it says otherwise."""
 
 
 @dataclass
@@ -146,6 +149,11 @@ class Task(Protocol):
     paper_figures: bool
     """Whether the paper's published figures (its Table 2, test and speed-up) are of this task,
     so that a report may set them beside ours."""
+    raction_steps: int
+    """Longest a lasting r-action goes on, in primitive steps, before the robot decides again
+    (:data:`RACTION_STEPS` by default: pick-and-place's moves of up to 5 cm a step cross a band
+    of its predicates in a few). A task whose primitive is one step of a slow system (a physics
+    step of MountainCar) wants more, or an environment that repeats its action."""
     practice_first: float
     """Seconds of simulated robot time the robot practises in ``simulator`` after its
     demonstrations and before its first real episode, in the conditions with simulation (0:
@@ -287,6 +295,7 @@ class BaseTask:
     )
     paper_figures = False
     practice_first = 0.0
+    raction_steps = RACTION_STEPS
 
     @property
     def default_env(self) -> str:
@@ -313,16 +322,28 @@ class BaseTask:
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an observation: by default the observation is already a mapping."""
-        return dict(observation)
+        try:
+            return dict(observation)
+        except (TypeError, ValueError):
+            raise TaskLacks(
+                f"task {self.name}: its environment's observation, of type "
+                f"{type(observation).__name__}, is no mapping; define frame(observation, time) "
+                "returning a dict of what its predicates read"
+            ) from None
 
     def abstract_action(self, frame: Frame, command: np.ndarray) -> Atom | None:
-        raise NotImplementedError
+        raise self._lacks("abstract_action(frame, command) -> the Atom of a primitive command")
 
     def instantiate(self, atom: Atom, frame: Frame, rng: np.random.Generator) -> np.ndarray:
-        raise NotImplementedError
+        raise self._lacks("instantiate(atom, frame, rng) -> a primitive command for an r-action")
 
     def task_reward(self, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
-        raise NotImplementedError
+        raise self._lacks("task_reward(frame, next_frame) -> (reward, done) of a step")
+
+    def _lacks(self, method: str) -> TaskLacks:
+        return TaskLacks(
+            f"task {self.name} has no {method}; define it (examples/corridor_task.py has one)"
+        )
 
     def random_primitive(self, frame: Frame, rng: np.random.Generator) -> np.ndarray:
         """A random applicable r-action, instantiated."""
@@ -356,7 +377,7 @@ class BaseTask:
 
     def lasts(self, action: RAction) -> bool:
         """By default every r-action lasts until the r-state changes (at most
-        ``LoopConfig.max_raction_steps`` steps), as demonstrations are merged."""
+        :attr:`raction_steps` steps)."""
         return True
 
     def outcome_tracker(self) -> OutcomeTracker:
@@ -448,3 +469,17 @@ class RulesTask(BaseTask):
 
     def applicable(self, atom: Atom, state: RState) -> bool:
         return bool(self.rules.applicable(atom, state))
+
+
+def scripted_demonstrations(
+    task: Task, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
+) -> list[Trace]:
+    """``task.demonstrate``'s traces, checked: a list of :class:`Trace` (one line naming the
+    method when a user's task returns anything else, not a traceback where they are read)."""
+    traces = task.demonstrate(env, count, rng)
+    if not isinstance(traces, list | tuple) or not all(isinstance(t, Trace) for t in traces):
+        raise UserError(  # not TaskLacks: the task has a demonstrator, a wrong one
+            f"task {task.name}: demonstrate returned {type(traces).__name__}; return a list of "
+            "Trace, one per demonstration"
+        )
+    return list(traces)
