@@ -252,3 +252,70 @@ def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
     register_task("hall-b", lambda: shared)
     assert (get_task("hall-a").name, get_task("hall-b").name) == ("hall-a", "hall-b")
     assert shared.name == "corridor"  # renamed copies, not the factory's own object
+
+
+def test_a_users_task_defined_wrong_is_told_what_to_define() -> None:
+    """Each ended in a traceback (a dict() of an array, a bare NotImplementedError, a float
+    unpacked, a string with no .atom, a Trace iterated), or, for an expert naming no r-action,
+    in a run whose simulated teacher blamed every step, silently."""
+    import numpy as np
+
+    from teachrl.core import Atom, RAction, TaskDefinitionError
+    from teachrl.core.demonstrations import Trace, tried_episode
+    from teachrl.errors import TaskLacks, UserError
+    from teachrl.session.training import LearnConfig, learn
+    from teachrl.tasks import get_task, make_env, register_task
+    from teachrl.tasks.base import BaseTask, scripted_demonstrations
+
+    module = corridor("corridor_task_defined")
+    base = module.CorridorTask
+
+    class NoFrame(base):  # type: ignore[valid-type,misc]
+        name = "corridor-noframe"
+        frame = BaseTask.frame
+
+    class NoReward(base):  # type: ignore[valid-type,misc]
+        name = "corridor-noreward"
+        task_reward = BaseTask.task_reward
+
+    class NumberReward(base):  # type: ignore[valid-type,misc]
+        name = "corridor-number"
+
+        def task_reward(self, frame, next_frame):  # type: ignore[no-untyped-def]
+            return -1.0
+
+    class Strings(base):  # type: ignore[valid-type,misc]
+        name = "corridor-strings"
+        actions = ("move(left)", "move(right)", "dock")
+
+    class OneTrace(base):  # type: ignore[valid-type,misc]
+        name = "corridor-onetrace"
+
+        def demonstrate(self, env, count, rng):  # type: ignore[no-untyped-def]
+            return Trace([{"x": 0.0, "dock": 3.0}], [], [0.0])
+
+    class Lost(base):  # type: ignore[valid-type,misc]
+        name = "corridor-lost"
+
+        def expert(self, frame):  # type: ignore[no-untyped-def]
+            return "dock"
+
+    for task in (NoFrame, NoReward, NumberReward, Strings, OneTrace, Lost):
+        register_task(task.name, task)
+    with pytest.raises(TaskLacks, match="observation, of type ndarray, is no mapping; define fr"):
+        learn(LearnConfig(task="corridor-noframe", condition="rl", demos=0, episodes=1))
+    frame = {"x": 0.0, "dock": 3.0}
+    with pytest.raises(TaskLacks, match=r"has no task_reward\(frame, next_frame\)"):
+        get_task("corridor-noreward").task_reward(frame, frame)
+    moved = Trace([frame, {"x": 1.0, "dock": 3.0}], [np.array([1.0, -1.0])], [0.0, 0.04])
+    with pytest.raises(TaskDefinitionError, match=r"returned -1.0; return a pair \(reward, do"):
+        tried_episode(moved, get_task("corridor-number"))
+    with pytest.raises(UserError, match=r"hold 'move\(left\)', a str; .*RAction.parse\('move"):
+        get_task("corridor-strings")
+    one = get_task("corridor-onetrace")
+    with pytest.raises(UserError, match="demonstrate returned Trace; return a list of Trace"):
+        scripted_demonstrations(one, make_env(one), 1, np.random.default_rng(0))
+    with pytest.raises(TaskLacks, match="expert returned 'dock', which is none of its r-actions"):
+        learn(LearnConfig(task="corridor-lost", condition="rl-fb", demos=0, episodes=3))
+    # What they should be still works: the right kinds are accepted.
+    assert get_task("corridor").actions[2] == RAction(Atom("dock"))

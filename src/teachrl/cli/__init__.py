@@ -16,8 +16,9 @@ from typing import Any, NoReturn, TypeVar
 
 import typer
 
-from teachrl.core.predicates import PredicateError
+from teachrl.core.predicates import TaskDefinitionError
 from teachrl.errors import UserError
+from teachrl.stopping import STOPS
 
 app = typer.Typer(
     name="teachrl",
@@ -89,7 +90,7 @@ def user_errors(fn: F) -> F:
         try:
             check_options(kwargs)
             return fn(*args, **kwargs)
-        except (UserError, PredicateError) as exc:  # a predicate of a user's task is input too
+        except (UserError, TaskDefinitionError) as exc:  # a user's task's mistake is input too
             typer.secho(f"error: {exc}", err=True, fg="red")
             raise typer.Exit(2) from None
         except KeyboardInterrupt:
@@ -150,11 +151,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     Ctrl-C and SIGTERM exit with 130 after the command has said what it kept."""
     previous = signal.getsignal(signal.SIGTERM)
     _interrupt_on_sigterm()
+    stopped = False
     try:
         _run(list(sys.argv[1:] if argv is None else argv))
+    except SystemExit as exc:
+        stopped = exc.code == 130
+        raise
     finally:
         with contextlib.suppress(ValueError, TypeError):
-            signal.signal(signal.SIGTERM, previous)
+            if stopped and argv is None:
+                # The process ends now, having said what it kept: a second Ctrl-C or SIGTERM
+                # while it shuts down (joining worker processes) must not change its status.
+                for s in STOPS:
+                    signal.signal(s, signal.SIG_IGN)
+            else:
+                signal.signal(signal.SIGTERM, previous)
 
 
 def _run(args: list[str]) -> None:

@@ -30,6 +30,7 @@ from teachrl.storage.datasets import (
     save_demonstrations,
 )
 from teachrl.tasks import Task, get_task, make_env
+from teachrl.tasks.base import scripted_demonstrations
 
 demos_app = typer.Typer(help="Make, inspect and import demonstrations.", no_args_is_help=True)
 app.add_typer(demos_app, name="demos")
@@ -55,7 +56,7 @@ def make_demonstrations(
     env = make_env(task, env_name)
     try:
         try:
-            traces = task.demonstrate(env, count, np.random.default_rng(seed))
+            traces = scripted_demonstrations(task, env, count, np.random.default_rng(seed))
         except TaskLacks:  # the learners' way on (--demos-from, --demos 0) is not this one
             raise UserError(
                 f"task {task.name} has no scripted demonstrator: define demonstrate(env, count, "

@@ -1,7 +1,14 @@
 """The pure core: predicates, relational abstraction, Q-table, rQ-learner, blending, vocabulary,
 reward shaping and demonstrations. Standard library and numpy only; no I/O, clocks or devices."""
 
-from teachrl.core.predicates import Frame, Predicate, PredicateError, PredicateSet, predicate
+from teachrl.core.predicates import (
+    Frame,
+    Predicate,
+    PredicateError,
+    PredicateSet,
+    TaskDefinitionError,
+    predicate,
+)
 from teachrl.core.qtable import QTable, Rule
 from teachrl.core.relational import Atom, RAction, RState, Transition, parse_atom
 from teachrl.core.rq import RQConfig, RQLearner
@@ -18,6 +25,7 @@ __all__ = [
     "RQLearner",
     "RState",
     "Rule",
+    "TaskDefinitionError",
     "Transition",
     "parse_atom",
     "predicate",

@@ -14,7 +14,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from teachrl.core.predicates import Frame, PredicateSet
+from teachrl.core.predicates import Frame, PredicateSet, TaskDefinitionError
 from teachrl.core.relational import Atom, RAction, RState, Transition
 
 
@@ -81,6 +81,20 @@ class Abstraction(Protocol):
         ...
 
 
+def step_reward(abstraction: Abstraction, frame: Frame, next_frame: Frame) -> tuple[float, bool]:
+    """The task's R_task of a step and whether it ended the episode, or a
+    :class:`TaskDefinitionError` when its ``task_reward`` returns no such pair."""
+    result = abstraction.task_reward(frame, next_frame)
+    try:
+        reward, done = result
+        return float(reward), bool(done)
+    except (TypeError, ValueError):
+        raise TaskDefinitionError(
+            f"the task's task_reward returned {result!r}; return a pair (reward, done), "
+            "e.g. (-1.0, False)"
+        ) from None
+
+
 def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -> list[Transition]:
     """Algorithm 1 for one trace: the r-state/r-action pairs as a tried episode.
 
@@ -103,7 +117,7 @@ def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -
         end = pairs[n + 1][0] if n + 1 < len(pairs) else len(trace.actions)
         reward, terminal = 0.0, False
         for k, j in enumerate(range(i, end)):
-            r, done = abstraction.task_reward(trace.frames[j], trace.frames[j + 1])
+            r, done = step_reward(abstraction, trace.frames[j], trace.frames[j + 1])
             reward += gamma**k * r
             if done:  # the episode ended inside this r-step (goal reached, or failed)
                 terminal, end = True, j + 1

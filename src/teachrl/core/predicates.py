@@ -18,6 +18,7 @@ few lines:
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NoReturn
@@ -30,7 +31,12 @@ Frame = Mapping[str, Any]
 """Named low-level readings of one time step (sensors, actuator state, timestamp)."""
 
 
-class PredicateError(TypeError):
+class TaskDefinitionError(TypeError):
+    """A user's task gave the core something it cannot use (the message names the method or
+    predicate, what it returned and what it should): input, reported in one line."""
+
+
+class PredicateError(TaskDefinitionError):
     """A predicate's function returned something that is no binding (a user's task's mistake:
     the message names the predicate, what it returned and what it should)."""
 
@@ -66,7 +72,8 @@ class Predicate:
         atoms = []
         for args in result:
             if isinstance(args, str | bytes) or not isinstance(args, Sequence | np.ndarray):
-                self._refuse(args, "no tuple of arguments")
+                # ("left",) alone: one tuple where a list of them belongs; say what came back.
+                self._refuse(result, f"it holds {args!r}, which is no tuple of arguments")
             if len(args) != len(self.params):
                 self._refuse(args, f"{len(args)} arguments, not {len(self.params)}")
             atoms.append(Atom(self.name, tuple(str(a) for a in args)))
@@ -76,7 +83,8 @@ class Predicate:
         example = (
             "True or False" if not self.params else f"[({', '.join(['...'] * len(self.params))},)]"
         )
-        raise PredicateError(f"predicate {self} returned {got!r}: {what}; return {example}")
+        shown = reprlib.repr(got)  # a long list would fill the terminal
+        raise PredicateError(f"predicate {self} returned {shown}: {what}; return {example}")
 
     def __str__(self) -> str:
         return f"{self.name}({', '.join(self.params)})" if self.params else self.name

@@ -28,6 +28,7 @@ from teachrl.session.loop import (
     TeachingSession,
 )
 from teachrl.tasks import Task, get_task, make_env
+from teachrl.tasks.base import scripted_demonstrations
 from teachrl.teachers.protocol import TEACHING_SPEED, FeedbackSource
 
 
@@ -155,7 +156,7 @@ def load_or_make_demonstrations(
         return []
     env = make_env(task, task.simulator)
     try:
-        return task.demonstrate(env, count, rng)
+        return scripted_demonstrations(task, env, count, rng)
     finally:
         env.close()
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from teachrl.core.relational import RAction
 from teachrl.errors import UserError
 from teachrl.tasks.base import Outcome, Task
 from teachrl.tasks.navigation.task import NavigationTask
@@ -174,7 +175,26 @@ def get_task(name: str, **options: Any) -> Task:
                 f"task {name}: its factory makes task {getattr(task, 'name', None)!r}, "
                 "whose name cannot be changed; register it under that name"
             ) from None
+    _check_actions(task)
     return task
+
+
+def _check_actions(task: Task) -> None:
+    """Refuse, in one line, a task whose ``actions`` are no r-actions (strings, atoms, none),
+    which would otherwise fail deep in the first episode."""
+    actions = getattr(task, "actions", None)
+    if not isinstance(actions, tuple | list) or not actions:
+        raise UserError(
+            f"task {task.name}: give it actions, a tuple of its r-actions, e.g. "
+            '(RAction.parse("move(left)"), RAction.parse("move(right)"))'
+        )
+    for action in actions:
+        if not isinstance(action, RAction):
+            hint = f"RAction.parse({action!r})" if isinstance(action, str) else "RAction.parse(...)"
+            raise UserError(
+                f"task {task.name}: its actions hold {action!r}, a {type(action).__name__}; "
+                f"give r-actions, e.g. {hint}"
+            )
 
 
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:

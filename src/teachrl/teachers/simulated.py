@@ -41,7 +41,7 @@ import numpy as np
 
 from teachrl.core.relational import Atom
 from teachrl.core.vocabulary import Meaning, MeaningKind, Vocabulary
-from teachrl.errors import UserError
+from teachrl.errors import TaskLacks, UserError
 from teachrl.tasks.base import Task
 from teachrl.teachers.protocol import BaseFeedbackSource, FeedbackEvent, StepView
 
@@ -230,6 +230,7 @@ class SimulatedTeacher(BaseFeedbackSource):
         self.rng = rng
         self.config = config or SimulatedTeacherConfig()
         self.vocabulary = vocabulary
+        self._atoms = tuple(dict.fromkeys(a.atom for a in task.actions))
         self._phrases = list(vocabulary)
         self._praise, self._blame = _qualifier_levels(vocabulary)
         self._channel: Any = None
@@ -280,13 +281,25 @@ class SimulatedTeacher(BaseFeedbackSource):
         median = c.answer_median(len(options))
         spread = math.exp(c.answer_spread * float(self.rng.standard_normal()))
         self.last_latency = min(median * spread, c.max_answer)
-        meaning = self._command_phrase(self.task.expert(view.frame))
+        meaning = self._command_phrase(self._expert(view.frame))
         if meaning is None:
             return None
         heard, _, _ = self._transmit(meaning)
         if heard is None or heard.kind is not MeaningKind.COMMAND or heard.command not in options:
             return None
         return heard.command
+
+    def _expert(self, frame: Any) -> Atom:
+        """The task's expert r-action for ``frame``, checked: a user's expert that names no
+        r-action of the task would have the teacher blame every step, silently."""
+        atom = self.task.expert(frame)
+        if atom not in self._atoms:
+            raise TaskLacks(
+                f"task {self.task.name}: expert returned {atom!r}, which is none of its "
+                f"r-actions ({', '.join(str(a) for a in self._atoms)}); return one of their "
+                "Atoms, e.g. task.actions[0].atom"
+            )
+        return atom
 
     # -- watching and deciding -------------------------------------------------------------
     def _watch(self, before: StepView, now: StepView) -> None:
@@ -309,7 +322,7 @@ class SimulatedTeacher(BaseFeedbackSource):
             # person who calls the robot's r-action right there does not order another one.
             atom = now.raction.atom
             if atom not in self.task.acceptable(now.frame):
-                atom = self.task.expert(now.frame)
+                atom = self._expert(now.frame)
             if wrong:
                 others = [a.atom for a in self.task.actions if a.atom != atom]
                 atom = others[int(self.rng.integers(len(others)))] if others else atom
