@@ -419,6 +419,19 @@ CASES: list[Case] = [
         "condition hd-rl has no teacher",
     ),
     (
+        "--demos-from for a condition without demonstrations",  # it was ignored, even missing
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "rl",
+            "--demos-from",
+            f"{t}/nowhere",
+        ],
+        "condition rl learns without demonstrations",
+    ),
+    (
         "teach over an interrupted learn run",  # it was called a taught policy
         lambda w, t: ["teach", "--out", str(checkpoint(w, t))],
         "continue it with teachrl learn --resume",

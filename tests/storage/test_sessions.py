@@ -283,3 +283,19 @@ def test_a_schema_1_database_is_upgraded_in_place_and_keeps_its_records(tmp_path
     assert len(load_session(second["id"], db)["episodes"]) == 1
     with sqlite3.connect(db) as conn:
         assert conn.execute("PRAGMA user_version").fetchone()[0] == 2
+
+
+def test_a_session_an_error_ended_is_listed_failed_with_its_error(tmp_path: Path) -> None:
+    """It was listed as interrupted, like a Ctrl-C."""
+    db = tmp_path / "s.sqlite"
+    with pytest.raises(ValueError), SessionRecorder(db, {"command": "learn"}):
+        raise ValueError("a task's mistake")
+    with pytest.raises(KeyboardInterrupt), SessionRecorder(db, {"command": "learn"}):
+        raise KeyboardInterrupt
+    with SessionRecorder(db, {"command": "learn"}):
+        pass
+    rows = sorted(list_sessions(db), key=lambda r: r["id"])
+    assert [r["status"] for r in rows] == ["failed", "interrupted", "finished"]
+    failed = load_session(rows[0]["id"], db)
+    assert failed["meta"]["error"] == "ValueError: a task's mistake"
+    assert "error" not in load_session(rows[2]["id"], db)["meta"]

@@ -44,6 +44,7 @@ from teachrl.session.training import (
     learn,
     run_teacher,
 )
+from teachrl.stopping import stops_held
 from teachrl.storage.policies import (
     load_policy_file,
     read_policy_document,
@@ -130,6 +131,10 @@ def learn_with_progress(
             )
             finished = True
             return result
+    except BaseException as exc:  # Ctrl-C or SIGTERM: interrupted; anything else: failed
+        if recorder is not None:
+            recorder.close(failed=exc)
+        raise
     finally:
         if recorder is not None:
             recorder.close(interrupted=not finished)
@@ -314,7 +319,8 @@ class Checkpoints:
         self.done += 1
         self.counted.append(report)
         if self.done - self.saved_at >= self.every:
-            self.save()
+            with stops_held():  # a stop during the save acts after it, on a whole file
+                self.save()
 
     def save(self) -> Path:
         """Write the policy so far (atomically) and return its path."""
@@ -545,7 +551,15 @@ def learn_command(
         )
     check_teacher(config)
     if config.demos_from is not None:
+        from teachrl.session.conditions import CONDITIONS, get_condition
         from teachrl.storage.datasets import check_demonstrated_task
+
+        if not get_condition(config.condition).demonstrations:  # learned from nothing: a slip?
+            shown = ", ".join(c for c, condition in CONDITIONS.items() if condition.demonstrations)
+            raise UserError(
+                f"--demos-from: condition {config.condition} learns without demonstrations; "
+                f"drop it, or choose a condition with them ({shown})"
+            )
 
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
@@ -571,7 +585,8 @@ def learn_command(
                 raise
             kept = f"{out} is as it was" if out.exists() else "nothing was saved"
             interrupted(f"no episode ended, {kept}; run the same command again")
-        checkpoints.save()
+        with stops_held(then_stop=False):  # a second Ctrl-C must not cut this save short
+            checkpoints.save()
         kept = (
             f"the policy after {checkpoints.done} of {config.episodes} episodes is saved to "
             f"{out}; continue with the same command and --resume"
@@ -583,7 +598,8 @@ def learn_command(
     table_console().print(summary_table(result, totals))
     meta = policy_meta(config, totals)
     meta.update(episodes_done=config.episodes, complete=True)
-    path = save_policy(out, result.learner.table, result.task, meta)
+    with stops_held(then_stop=False):  # learning is over: the whole policy is written
+        path = save_policy(out, result.learner.table, result.task, meta)
     typer.echo(f"policy saved to {path}")
 
 

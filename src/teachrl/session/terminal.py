@@ -38,6 +38,7 @@ from teachrl.session.loop import (
 )
 from teachrl.session.panels import TeachView
 from teachrl.session.training import starting_learner
+from teachrl.stopping import stops_held
 from teachrl.storage.vocabulary import load_vocabulary
 from teachrl.tasks import Task, get_task, make_limited_env
 from teachrl.teachers.keyboard import KeyboardTeacher
@@ -307,6 +308,7 @@ def teach(
     session = TeachingSession(task, env, learner, learn_rng, watched, loop, on_step=on_step)
     reports: list[EpisodeReport] = []
     interrupted = completed = False
+    failure: BaseException | None = None
     try:
         watched.open()
         with live:
@@ -326,7 +328,8 @@ def teach(
                 if recorder is not None:
                     recorder.on_episode(report)
                 if config.out is not None:  # a checkpoint: a dying session keeps its episodes
-                    _save_taught(config, env_name, learner.table, task, len(reports))
+                    with stops_held():  # a Ctrl-C during the save stops after it
+                        _save_taught(config, env_name, learner.table, task, len(reports))
                 view.status = (
                     f"episode {n + 1}: {report.outcome}"
                     + (" (stopped)" if report.stopped else "")
@@ -339,15 +342,19 @@ def teach(
         interrupted = True
         with contextlib.suppress(Exception):  # the policy must still be saved below
             session.settle()  # what was said while the robot waited goes into the record
+    except Exception as exc:  # recorded as failed, then reported as it is
+        failure = exc
+        raise
     finally:
         watched.close()
         env.close()
         session_id = getattr(recorder, "session_id", None)
         if own_recorder and recorder is not None:
-            recorder.close(interrupted=interrupted or not completed)
+            recorder.close(interrupted=interrupted or not completed, failed=failure)
     saved = None
     if config.out is not None:
-        saved = _save_taught(config, env_name, learner.table, task, len(reports))
+        with stops_held(then_stop=False):  # stopping already: a second Ctrl-C waits for it
+            saved = _save_taught(config, env_name, learner.table, task, len(reports))
     return TeachResult(learner.table, task, reports, saved, session_id, interrupted)
 
 

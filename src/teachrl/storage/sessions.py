@@ -15,7 +15,8 @@ The database (stdlib :mod:`sqlite3`, WAL mode, so a reader never blocks the writ
 
 Rows are committed after every step that brought feedback and after every episode, so a killed
 process loses no event it had shown and no episode it had finished. A session that did not end
-normally (Ctrl-C, SIGTERM, kill -9) is listed as interrupted. A database locked by another
+normally (Ctrl-C, SIGTERM, kill -9) is listed as interrupted, one an error ended as failed
+(with the error in its meta). A database locked by another
 program is waited for (see :data:`LOCK_PATIENCE`), not a reason to lose a learning run.
 """
 
@@ -404,18 +405,31 @@ class SessionRecorder:
         it is on disk, so a killed process loses nothing a person saw applied)."""
         self._conn.commit()
 
-    def close(self, interrupted: bool = False) -> None:
-        """Mark the session ended (``interrupted``: by Ctrl-C, SIGTERM or an error) and close
-        the database (idempotent)."""
+    def close(self, interrupted: bool = False, failed: BaseException | None = None) -> None:
+        """Mark the session ended and close the database (idempotent): ``interrupted`` by
+        Ctrl-C or SIGTERM, or ``failed`` with that error (kept in its meta as ``error``)."""
         if self._closed:
             return
         self._closed = True
+        if failed is not None and not isinstance(failed, KeyboardInterrupt):
+            status, error = "failed", f"{type(failed).__name__}: {failed}"[:500]
+        else:
+            status = "interrupted" if interrupted or failed is not None else "finished"
+            error = None
 
         def end() -> None:
-            self._conn.execute(
-                "UPDATE sessions SET ended = ?, meta = json_set(meta, '$.status', ?) WHERE id = ?",
-                (_now(), "interrupted" if interrupted else "finished", self.session_id),
-            )
+            if error is None:
+                self._conn.execute(
+                    "UPDATE sessions SET ended = ?, meta = json_set(meta, '$.status', ?) "
+                    "WHERE id = ?",
+                    (_now(), status, self.session_id),
+                )
+            else:
+                self._conn.execute(
+                    "UPDATE sessions SET ended = ?, meta = json_set(meta, '$.status', ?, "
+                    "'$.error', ?) WHERE id = ?",
+                    (_now(), status, error, self.session_id),
+                )
             self._conn.commit()
 
         try:
@@ -432,7 +446,7 @@ class SessionRecorder:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close(interrupted=exc_type is not None)
+        self.close(failed=exc if exc is not None else None)
 
     # -- internals -------------------------------------------------------------------------
     def _credit_for(self, event: RecordedEvent, credits: list[Credit]) -> Credit | None:
@@ -548,13 +562,14 @@ def _meta(meta_text: str | None) -> dict[str, Any]:
 
 
 def session_status(ended: str | None, meta: dict[str, Any]) -> str:
-    """``finished``, ``interrupted`` (Ctrl-C, SIGTERM, an error, or a process that died) or
-    ``running`` (not ended, and the process that records it is alive); ``meta``: the session's
-    (:func:`_meta`)."""
+    """``finished``, ``interrupted`` (Ctrl-C, SIGTERM, or a process that died), ``failed`` (an
+    error ended it: its meta's ``error`` says which) or ``running`` (not ended, and the process
+    that records it is alive); ``meta``: the session's (:func:`_meta`)."""
     from teachrl.storage.files import process_alive
 
     if ended is not None:
-        return "interrupted" if meta.get("status") == "interrupted" else "finished"
+        status = meta.get("status")
+        return status if status in ("interrupted", "failed") else "finished"
     pid = meta.get("pid")
     if isinstance(pid, int) and pid > 0 and process_alive(pid):
         return "running"
