@@ -254,11 +254,12 @@ def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
     assert shared.name == "corridor"  # renamed copies, not the factory's own object
 
 
-def test_a_users_task_defined_wrong_is_told_what_to_define() -> None:
+def test_a_users_task_defined_wrong_is_told_what_to_define(tmp_path: Path) -> None:
     """Each ended in a traceback (a dict() of an array, a bare NotImplementedError, a float
     unpacked, a string with no .atom, a Trace iterated), or, for an expert naming no r-action,
     in a run whose simulated teacher blamed every step, silently."""
     import numpy as np
+    from checks import assert_one_line_error
 
     from teachrl.core import Atom, RAction, TaskDefinitionError
     from teachrl.core.demonstrations import Trace, tried_episode
@@ -300,7 +301,13 @@ def test_a_users_task_defined_wrong_is_told_what_to_define() -> None:
         def expert(self, frame):  # type: ignore[no-untyped-def]
             return "dock"
 
-    for task in (NoFrame, NoReward, NumberReward, Strings, OneTrace, Lost):
+    class ShowsNoFrame(NoFrame):
+        name = "corridor-showsnoframe"
+
+        def demonstrate(self, env, count, rng):  # type: ignore[no-untyped-def]
+            return [self.frame(env.reset()[0], 0.0)]
+
+    for task in (NoFrame, NoReward, NumberReward, Strings, OneTrace, Lost, ShowsNoFrame):
         register_task(task.name, task)
     with pytest.raises(TaskLacks, match="observation, of type ndarray, is no mapping; define fr"):
         learn(LearnConfig(task="corridor-noframe", condition="rl", demos=0, episodes=1))
@@ -317,5 +324,28 @@ def test_a_users_task_defined_wrong_is_told_what_to_define() -> None:
         scripted_demonstrations(one, make_env(one), 1, np.random.default_rng(0))
     with pytest.raises(TaskLacks, match="expert returned 'dock', which is none of its r-actions"):
         learn(LearnConfig(task="corridor-lost", condition="rl-fb", demos=0, episodes=3))
+    # From the command: one line, and its session is recorded as failed, with the error.
+    from typer.testing import CliRunner
+
+    from teachrl.cli import app
+    from teachrl.storage.sessions import list_sessions
+
+    db = tmp_path / "s.sqlite"
+    run = CliRunner().invoke(
+        app,
+        [
+            *("learn", "--task", "corridor-lost", "--condition", "rl-fb", "--demos", "0"),
+            *("--episodes", "3", "--out", str(tmp_path / "p.json"), "--store", str(db)),
+        ],
+    )
+    assert_one_line_error(run.exit_code, run.output, "expert returned 'dock'")
+    (session,) = list_sessions(db)
+    assert session["status"] == "failed"
+    # A demonstrator that fails is not called missing (demos make said "no demonstrator").
+    out = str(tmp_path / "d")
+    run = CliRunner().invoke(
+        app, ["demos", "make", "--task", "corridor-showsnoframe", "--out", out]
+    )
+    assert_one_line_error(run.exit_code, run.output, "is no mapping; define frame(observation")
     # What they should be still works: the right kinds are accepted.
     assert get_task("corridor").actions[2] == RAction(Atom("dock"))

@@ -39,3 +39,14 @@ def test_a_stop_during_a_save_acts_after_it(tmp_path: Path, then_stop: bool) -> 
             os.kill(os.getpid(), signal.SIGTERM)  # the handler runs as the call returns
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_an_ignored_stop_stays_ignored() -> None:
+    """A background job's SIGINT is ignored: a save must not make it a stop."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with stops_held():
+            os.kill(os.getpid(), signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -16,6 +16,11 @@ class TaskLacks(UserError, NotImplementedError):
     no expert, demonstrator or renderer); the message names the method to add."""
 
 
+class NoDemonstrator(TaskLacks):
+    """The task has no scripted demonstrator (``demonstrate``): ``demos make`` names the other
+    ways to demonstrate (one raised from inside a demonstrator is another :class:`TaskLacks`)."""
+
+
 class MissingExtraError(UserError):
     """An optional dependency is not installed."""
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import signal
 from collections.abc import Iterator
+from typing import Any
 
 STOPS = (signal.SIGINT, signal.SIGTERM)
 """The signals that stop a command (Ctrl-C, a scheduler's or ``kill``'s SIGTERM)."""
@@ -19,14 +20,35 @@ def stops_held(then_stop: bool = True) -> Iterator[None]:
     came meanwhile acts when the block has ended (``then_stop``: as a Ctrl-C; else it is
     dropped, for a command that is stopping already)."""
     came: list[int] = []
+    previous: dict[signal.Signals, Any] = {}
+
+    def hold(signum: int, frame: object) -> None:
+        came.append(signum)
+
     try:
-        previous = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in STOPS}
-    except ValueError:  # not the main thread (an embedding program): signals are its own
-        previous = {}
+        with _blocked():  # a stop between two swaps would leave one swapped for good
+            try:
+                for s in STOPS:
+                    handler = signal.getsignal(s)
+                    if handler is not signal.SIG_IGN:  # ignored (a background job's SIGINT)
+                        previous[s] = handler
+                        signal.signal(s, hold)
+            except ValueError:  # not the main thread (an embedding program): its own signals
+                pass
+        yield
+    finally:
+        with _blocked():  # one that came meanwhile goes to the handler handed back
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    if came and then_stop:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _blocked() -> Iterator[None]:
+    """The stops held by the kernel for the block (delivered when it ends)."""
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, STOPS)
     try:
         yield
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    if came and then_stop:
-        raise KeyboardInterrupt
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)

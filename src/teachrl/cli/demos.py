@@ -22,7 +22,7 @@ from teachrl.cli.output import table_console
 from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
 from teachrl.cli.validate import check_output_dir
 from teachrl.core.demonstrations import Trace, tried_episode
-from teachrl.errors import TaskLacks, UserError
+from teachrl.errors import NoDemonstrator, UserError
 from teachrl.storage.datasets import (
     dataset_info,
     load_demonstrations,
@@ -57,7 +57,7 @@ def make_demonstrations(
     try:
         try:
             traces = scripted_demonstrations(task, env, count, np.random.default_rng(seed))
-        except TaskLacks:  # the learners' way on (--demos-from, --demos 0) is not this one
+        except NoDemonstrator:  # the learners' way on (--demos-from, --demos 0) is not this one
             raise UserError(
                 f"task {task.name} has no scripted demonstrator: define demonstrate(env, count, "
                 f"rng) on it, or record demonstrations by keys (teachrl demos record --task "

@@ -425,14 +425,16 @@ class ConsoleWorker:
             self.error = str(exc)
             self._ready.set()
             return
+        failure: Exception | None = None
         try:
             self._run()
         except Exception as exc:  # kept for the page: a thread cannot raise to the server
+            failure = exc
             self.error = f"the robot stopped: {type(exc).__name__}: {exc}"
             self._publish({"type": "error", "message": self.error})
             raise
         finally:
-            self._close()
+            self._close(failure)
 
     def _open(self) -> None:
         config = self.config
@@ -493,13 +495,13 @@ class ConsoleWorker:
         self._publish({"type": "episode", "point": None, "rules": self.rules()})
         self._ready.set()
 
-    def _close(self) -> None:
+    def _close(self, failure: Exception | None = None) -> None:
         self.save_out()  # what practice or demonstrations taught since the last episode
         self.teacher.close()
         if self.pictures is not None:
             self.pictures.stop()
         if self.recorder is not None and self._recorder_arg is None:
-            self.recorder.close()
+            self.recorder.close(failed=failure)  # listed failed when an error stopped the robot
         self.env.close()
         if self.sim_session is not None:
             self.sim_env.close()

@@ -18,7 +18,7 @@ from teachrl.core.blending import combine
 from teachrl.core.demonstrations import Trace, TrackedMotion
 from teachrl.core.predicates import Frame, PredicateSet
 from teachrl.core.relational import Atom, RAction, RState
-from teachrl.errors import TaskLacks, UserError
+from teachrl.errors import NoDemonstrator, TaskLacks, UserError
 
 STORE_FRAMES = (
     "set observation_size and action_size and define encode_frame(frame) -> a vector and "
@@ -405,7 +405,7 @@ class BaseTask:
         self, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
     ) -> list[Trace]:
         """A task without a scripted demonstrator is taught by people only."""
-        raise TaskLacks(
+        raise NoDemonstrator(
             f"task {self.name} has no scripted demonstrator: define demonstrate(env, count, rng), "
             "give learn --demos-from DIR (recorded with teachrl demos record) or --demos 0, or "
             "choose conditions without demonstrations (rl; rl-fb for a task with an expert)"
