@@ -15,7 +15,6 @@ from teachrl.cli import app
 from teachrl.errors import MissingExtraError
 from teachrl.experiments import peers
 from teachrl.experiments.peers import METHODS, PeersConfig
-from teachrl.teachers.protocol import TEACHING_SPEED
 
 runner = CliRunner()
 needs_peers = pytest.mark.skipif(
@@ -49,17 +48,23 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
         assert all(0 <= p["success"] <= 1 for p in curve), name
         assert entry["wall_time"] > 0 and entry["cpu_time"] > 0, name
         assert {"to_50", "to_95"} <= set(entry)
-    # The RL peers were tested at the budget, on the one robot clock: Fetch's 40 ms steps at
-    # the teaching speed, as teachrl's.
+    # The RL peers were tested at the budget, on the one robot clock. Written out, not computed
+    # from the code's constants: a Fetch control period is 40 ms (gymnasium-robotics: 20 MuJoCo
+    # substeps of 2 ms), and the robot moves at a quarter of the simulator's speed while it
+    # learns (ISO 10218-1's reduced speed, teachers/protocol.py), so each is 0.16 s of robot time.
     for name in ("tqc-her", "sac-her"):
         last = results["methods"][name]["final"]
         assert last["steps"] == 200
-        assert last["robot_time"] == pytest.approx(200 * 0.04 / TEACHING_SPEED)
+        assert last["robot_time"] == pytest.approx(200 * 0.16)
     # BC costs only the demonstrations' time; DAgger adds its robot episodes.
     bc, dagger = results["methods"]["bc"]["curve"], results["methods"]["dagger"]["curve"]
     assert len(bc) == 1 and bc[0]["steps"] == 0 and bc[0]["robot_time"] > 0
     assert dagger[0]["robot_time"] == pytest.approx(bc[0]["robot_time"])
     assert dagger[-1]["steps"] >= 200 and dagger[-1]["robot_time"] > dagger[0]["robot_time"]
+    # imitation's LinearBetaSchedule starts at round 0 with beta = 1: the expert drives all of
+    # DAgger's first round, then 14/15 of the second.
+    rounds = peers.load_checkpoints(out / "checkpoints" / "dagger-00")
+    assert [(p["round"], p["beta"]) for p in rounds[1:3]] == [(1, 1.0), (2, pytest.approx(14 / 15))]
     report = (out / "report.md").read_text()
     assert "robot time to 95%" in report and "## Targets" in report
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
@@ -136,10 +141,20 @@ def test_a_run_killed_between_checkpoints_resumes_from_its_last_save(
             raise KeyboardInterrupt  # the process is killed right after this save
 
     monkeypatch.setattr(peers.SavedState, "save", save_then_die)
+    # 3 test tasks, as --quick has: each is up to 600 control periods.
+    config = PeersConfig(out=out, quick=True, budget_steps=200, test_episodes=3, workers=1)
+    # Tested with the horizon BC, DAgger and teachrl get on the adapter (100 primitives of at
+    # most 6 control periods), not raw Fetch's 50 control periods.
+    testing = peers.goal_success
+    horizons: list[int] = []
+
+    def goal_success(predict: Any, env: Any, seeds: Any) -> float:
+        horizons.append(env.spec.max_episode_steps)
+        return testing(predict, env, seeds)
+
+    monkeypatch.setattr(peers, "goal_success", goal_success)
     with pytest.raises(KeyboardInterrupt):
-        peers.run_sb3(
-            PeersConfig(out=out, quick=True, budget_steps=200, workers=1), METHODS["tqc-her"], 0
-        )
+        peers.run_sb3(config, METHODS["tqc-her"], 0)
     state = out / "checkpoints" / "tqc-her-00" / "state"
     assert saves == [50, 100, 150]
     assert sorted(p.name for p in state.iterdir()) == [
@@ -149,13 +164,12 @@ def test_a_run_killed_between_checkpoints_resumes_from_its_last_save(
     ]
     clock = json.loads((state / "clock-000000150.json").read_text())
     saves.clear()
-    peers.run_sb3(
-        PeersConfig(out=out, quick=True, budget_steps=200, workers=1), METHODS["tqc-her"], 0
-    )
+    peers.run_sb3(config, METHODS["tqc-her"], 0)
     assert saves == [200]
     points = peers.load_checkpoints(out / "checkpoints" / "tqc-her-00")
     assert [p["steps"] for p in points] == [100, 200]
     assert points[1]["cpu_time"] > clock["cpu_time"] > points[0]["cpu_time"]
+    assert horizons == [600, 600] and [p["test_horizon"] for p in points] == [600, 600]
     assert not list((tmp_path / "tmp").glob("SB3-*"))
 
 
@@ -176,13 +190,58 @@ def test_cloning_learns_from_centimetres_on_top_of_metres() -> None:
 
 
 @needs_peers
-def test_every_method_is_tested_on_the_same_tasks() -> None:
-    """The standard env's reset with a held-out seed poses the adapter's block and goal."""
+def test_every_method_is_tested_on_the_same_tasks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The peers' held-out seeds are the tasks the paper experiment's run_repetition tests
+    teachrl on (the seeds its test resets the robot with), and the standard env's reset with
+    each poses the adapter's block and goal. teachrl's checkpoint has the repetition's robot
+    time: its demonstrations on the robot clock and its real episodes."""
+    from teachrl.experiments import paper
+    from teachrl.session import evaluation
     from teachrl.session.training import LearnConfig
     from teachrl.tasks import get_task, make_env
 
-    config = PeersConfig(out=Path("unused"), test_episodes=4)
+    config = PeersConfig(out=tmp_path / "peers", test_episodes=4, teachrl_episodes=1)
+    evaluating, repeating = evaluation.evaluate, paper.run_repetition
+    resets: list[list[int]] = []  # one list per call of evaluate, in order
+    records: list[Any] = []
+
+    def evaluate(table: Any, task: Any, cfg: Any, *args: Any, env: Any = None, **kw: Any) -> Any:
+        own = env is None
+        env = make_env(task, cfg.env, **cfg.env_options) if own else env
+        seeds: list[int] = []
+        reset = env.reset
+
+        def recorded(*a: Any, seed: Any = None, **k: Any) -> Any:
+            seeds.append(seed)
+            return reset(*a, seed=seed, **k)
+
+        env.reset = recorded
+        try:
+            return evaluating(table, task, cfg, *args, env=env, **kw)
+        finally:
+            del env.reset
+            resets.append(seeds)
+            if own:
+                env.close()
+
+    def run_repetition(*args: Any) -> Any:
+        records.append(repeating(*args))
+        return records[-1]
+
+    monkeypatch.setattr(evaluation, "evaluate", evaluate)
+    monkeypatch.setattr(paper, "run_repetition", run_repetition)
+    peers.run_teachrl(config, METHODS["hd-rl"], 0)
     seeds = peers.held_out_seeds(config, 0)
+    assert len(seeds) == 4 and resets and resets[-1] == seeds  # the final test is the last
+    (record,) = records
+    (point,) = peers.load_checkpoints(peers.run_dir(config.out, "hd-rl", 0))
+    assert point["demo_time"] == record.demo_time > 0
+    # 4 robot seconds per simulated second of demonstration (the teaching speed is a quarter).
+    episodes = sum(e.robot_time for e in record.episodes)
+    assert point["robot_time"] == pytest.approx(4 * record.demo_time + episodes)
+
     task = get_task(LearnConfig().task)
     standard, robot = peers.benchmark_of(config).make(), make_env(task, "fetch")
     try:
@@ -211,6 +270,30 @@ def test_the_zoo_settings_are_read_from_rl_zoo3() -> None:
     assert isinstance(kwargs["replay_buffer_kwargs"], dict)
     assert kwargs["buffer_size"] == 5000  # capped: a buffer that never fills holds the same
     assert not set(peers.ENTRY_KEYS_NOT_FOR_THE_CONSTRUCTOR) & set(kwargs)
+
+
+def test_robot_time_counts_the_demonstrations_on_the_robot_clock() -> None:
+    """2 s of demonstration at the teaching speed (a quarter of the simulator's) are 8 s of
+    robot time, beside 3 s and 4.5 s of real episodes (already on the robot clock)."""
+    from types import SimpleNamespace
+
+    episodes = [SimpleNamespace(robot_time=3.0), SimpleNamespace(robot_time=4.5)]
+    record: Any = SimpleNamespace(demo_time=2.0, episodes=episodes)
+    assert peers.robot_time_of(record) == pytest.approx(15.5)
+    nothing: Any = SimpleNamespace(demo_time=0.0, episodes=[])
+    assert peers.robot_time_of(nothing) == 0.0
+
+
+@needs_peers
+def test_bc_costs_its_demonstrations_on_the_robot_clock(tmp_path: Path) -> None:
+    config = PeersConfig(out=tmp_path / "peers", quick=True, test_episodes=2)
+    _, traces = peers.demonstrations_of(config, 0)
+    demo_time = sum(t.times[-1] - t.times[0] for t in traces)  # their timestamps: simulator's
+    peers.run_cloning(config, METHODS["bc"], 0)
+    (point,) = peers.load_checkpoints(peers.run_dir(config.out, "bc", 0))
+    assert demo_time > 0 and point["steps"] == 0
+    assert point["demo_time"] == pytest.approx(demo_time)
+    assert point["robot_time"] == pytest.approx(4 * demo_time)  # a quarter of the speed
 
 
 def test_a_missing_extra_names_it(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

@@ -13,10 +13,12 @@
 Every method is evaluated at checkpoints along its robot time, with no teacher and a
 deterministic policy, on the same held-out tasks (the reset seeds of
 :func:`teachrl.session.evaluation.evaluation_seeds` for the repetition's seed, which pose the
-same block and goal on the standard environment and on the adapter). Each checkpoint is written
-atomically to ``DIR/checkpoints/<method>-<rep>/<index>.json`` the moment it is measured, with the
-model state it continues from (``state/``, also saved every :data:`STATE_EVERY` steps between
-checkpoints, with the run's clock), so a killed run resumes where it stopped. The report
+same block and goal on the standard environment and on the adapter; TQC and SAC get the
+adapter's horizon there, :func:`test_horizon`). Robot time is one clock: every method's motion,
+its demonstrations' included, at the teaching speed (:func:`on_robot_clock`). Each checkpoint is
+written atomically to ``DIR/checkpoints/<method>-<rep>/<index>.json`` the moment it is measured,
+with the model state it continues from (``state/``, also saved every :data:`STATE_EVERY` steps
+between checkpoints, with the run's clock), so a killed run resumes where it stopped. The report
 (``report.md``, ``figure.png``, ``results.json``) is rewritten from the files after every
 checkpoint, so it is current even for a run that was stopped.
 
@@ -87,8 +89,9 @@ BC_BATCH = 32
 BC_ENT_WEIGHT = 1e-3
 BC_LR = 1e-3
 DAGGER_RAMPDOWN = 15
-"""imitation's ``LinearBetaSchedule`` default: the expert drives with probability
-``1 - round / 15``, and never from round 15 on."""
+"""imitation's ``LinearBetaSchedule`` default: in collection round ``r`` (counted from 0, as
+imitation's ``round_num``) the expert drives with probability ``1 - r / 15``, so the first round
+is all the expert's, and never from round 15 on."""
 DAGGER_MIN_EPISODES = 3
 DAGGER_MIN_STEPS = 500
 """imitation's ``SimpleDAggerTrainer`` defaults: each round collects at least 3 episodes and 500
@@ -381,6 +384,22 @@ def grow_buffer(buffer: Any, size: int) -> None:
     buffer.buffer_size = size
 
 
+def test_horizon(config: PeersConfig) -> int:
+    """Control periods an RL peer gets per held-out task on the standard environment: as many as
+    the longest episode of the robot adapter that BC, DAgger and teachrl are tested on (its
+    ``max_episode_steps`` primitives of at most 6 control periods each, its
+    ``max_control_periods``: 100 x 6 = 600), not the standard environment's own 50, which the
+    peers train with."""
+    from teachrl.session.training import LearnConfig
+    from teachrl.tasks import get_task, make_env
+
+    robot = make_env(get_task(LearnConfig().task), config.env)
+    try:
+        return int(robot.get_wrapper_attr("max_control_periods"))
+    finally:
+        robot.close()
+
+
 def goal_success(predict: Callable[[Any], np.ndarray], env: Any, seeds: Sequence[int]) -> float:
     """Share of tasks (reset seeds) on the standard environment in which the policy brings the
     block within the env's threshold of the goal at some step (the adapter's success ends the
@@ -411,7 +430,8 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
     entry = zoo_entry(method.algorithm, benchmark.zoo_id)
     cls = contrib.TQC if method.algorithm == "tqc" else sb3.SAC
     env = benchmark.make()
-    test_env = benchmark.make()
+    horizon = test_horizon(config)
+    test_env = benchmark.make(max_episode_steps=horizon)  # the adapter's horizon, not Fetch's 50
     dt = float(env.unwrapped.dt)
     state = SavedState(recorder.state_dir)
     saved = state.latest()
@@ -448,7 +468,12 @@ def run_sb3(config: PeersConfig, method: Method, rep: int) -> None:
             model.learn(upto - model.num_timesteps, reset_num_timesteps=False)
             state.save(model, recorder.clock())
         success = goal_success(lambda o: model.predict(o, deterministic=True)[0], test_env, seeds)
-        recorder.record(model.num_timesteps, on_robot_clock(model.num_timesteps * dt), success)
+        recorder.record(
+            model.num_timesteps,
+            on_robot_clock(model.num_timesteps * dt),
+            success,
+            test_horizon=horizon,
+        )
     env.close()
     test_env.close()
 
@@ -586,7 +611,7 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
         return  # finished before
     rounds_to_test = set(checkpoint_steps(10**9, 1)) | {0}
     task, traces = demonstrations_of(config, rep)
-    demo_time = float(sum(t.duration for t in traces))
+    demo_time = float(sum(t.duration for t in traces))  # their timestamps: the simulator's clock
     obs = [frame_vector(f) for t in traces for f in t.frames[:-1]]
     acts = [np.asarray(a, dtype=float) for t in traces for a in t.actions]
     seed = repetition_seed(config.seed, rep) % 2**31
@@ -595,9 +620,11 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
     policy.train(np.array(obs), np.array(acts), epochs)
     env = make_env(task, config.env)
     seeds = held_out_seeds(config, rep)
-    steps, robot_time, round_ = 0, demo_time, 0
+    steps, robot_time, round_ = 0, demonstrations_robot_time(demo_time), 0
     # An unfinished run is cheap next to the RL peers: it is redone from the start, identically.
     recorder.restart()
+    # demo_time as the traces' timestamps give it (the simulator's clock); robot_time has it on
+    # the robot clock.
     extra = {"demo_time": demo_time, "demonstration_pairs": len(obs)}
     recorder.record(0, robot_time, robot_success(policy.act, task, env, seeds), round=0, **extra)
     if method.kind == "bc":
@@ -606,8 +633,11 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
     rng = np.random.default_rng(seed)
     min_steps = 50 if config.quick else DAGGER_MIN_STEPS
     while steps < config.budget_steps:
-        round_ += 1
+        # imitation's LinearBetaSchedule of its round_num, which counts collection rounds from
+        # 0 (β = 1: the first round is the expert's); ``round_`` counts them from 1 (round 0 is
+        # the policy cloned from the demonstrations alone).
         beta = min(1.0, max(0.0, (DAGGER_RAMPDOWN - round_) / DAGGER_RAMPDOWN))
+        round_ += 1
         collected = episodes = 0
         while (episodes < DAGGER_MIN_EPISODES or collected < min_steps) and (
             steps + collected < config.budget_steps
@@ -645,18 +675,31 @@ def teachrl_checkpoints(config: PeersConfig) -> list[int]:
 
 
 def on_robot_clock(motion: float) -> float:
-    """Seconds of a peer's simulated motion on the one robot clock that teachrl's records use
-    (:attr:`teachrl.session.loop.LoopConfig.speed`): every method's robot moves at the teaching
-    speed, so that robot times compare."""
+    """Seconds of simulated motion (at the simulator's own speed) on the one robot clock that
+    teachrl's records use (:attr:`teachrl.session.loop.LoopConfig.speed`): every method's robot
+    moves at the teaching speed, so that robot times compare. A demonstration is motion too (a
+    person moves the robot at the teaching speed): every method's demonstrations pass here."""
     return motion / TEACHING_SPEED
 
 
+def demonstrations_robot_time(demo_time: float) -> float:
+    """The robot time of demonstrations whose own timestamps span ``demo_time`` seconds.
+
+    ``demo_time`` (``Trace.duration`` summed, ``LearnResult.demo_time``,
+    ``RepetitionRecord.demo_time`` and the checkpoints' ``demo_time``) is on the simulator's
+    clock: the scripted demonstrator's frames are stamped at the simulator's speed. On the robot
+    clock every other motion is on, it is :func:`on_robot_clock` of that.
+    """
+    return on_robot_clock(demo_time)
+
+
 def robot_time_of(record: RepetitionRecord) -> float:
-    """The robot time a paper repetition cost: its demonstrations and its real episodes (the
-    paper experiment's one robot clock: ``robot_time`` of every episode, the robot's waits for
-    its teacher included). Simulated practice runs on another machine and is reported beside
-    it, not in it, as the peers' training is."""
-    return record.demo_time + sum(e.robot_time for e in record.episodes)
+    """The robot time a paper repetition cost: its demonstrations, on the robot clock
+    (:func:`demonstrations_robot_time`: ``record.demo_time`` is at the simulator's speed), and
+    its real episodes (the paper experiment's one robot clock: ``robot_time`` of every episode,
+    the robot's waits for its teacher included). Simulated practice runs on another machine and
+    is reported beside it, not in it, as the peers' training is."""
+    return demonstrations_robot_time(record.demo_time) + sum(e.robot_time for e in record.episodes)
 
 
 def run_teachrl(config: PeersConfig, method: Method, rep: int) -> None:
@@ -684,7 +727,7 @@ def run_teachrl(config: PeersConfig, method: Method, rep: int) -> None:
             robot_time_of(record),
             record.test.success,
             episodes=episodes,
-            demo_time=record.demo_time,
+            demo_time=record.demo_time,  # the simulator's clock; robot_time has it on the robot's
             simulation_time=record.simulation_time,
             simulation_wall=record.simulation_wall,
         )

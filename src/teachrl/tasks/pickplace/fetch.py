@@ -333,6 +333,9 @@ class FetchPickAndPlace(
         super().__init__(env)
         self.max_episode_steps = max_episode_steps
         self.control_period = float(env.unwrapped.dt)  # type: ignore[attr-defined]
+        self.max_control_periods = max_episode_steps * MAX_CONTROL_STEPS
+        """The longest an episode lasts in control periods (what a test of the standard
+        environment's policies is given, to be tested as long as the adapter's)."""
 
 
 def make_goal_env(**kwargs: Any) -> gym.Env[Any, Any]:
