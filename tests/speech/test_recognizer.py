@@ -149,6 +149,18 @@ def test_louder_weighs_more(recognizer: Recognizer) -> None:
     assert loud.best == soft.best == "terrible"
 
 
+def test_silence_around_a_word_does_not_make_it_weigh_less(recognizer: Recognizer) -> None:
+    """The level was the loudest half of the whole recording, so a push-to-talk "good" held two
+    seconds longer was worth half (intensity 0.90 -> 0.50)."""
+    x, rate = _samples(synthesize("good", "en-us", 160))
+    noise = np.random.default_rng(0).normal(0.0, 1e-3, 2 * rate).astype(np.float32)  # -60 dBFS
+    alone = recognizer.recognize(x, rate)
+    padded = recognizer.recognize(np.concatenate([noise, x, noise]), rate)
+    assert alone.best == padded.best == "good"
+    assert padded.loudness == pytest.approx(alone.loudness, abs=1.0)
+    assert padded.intensity >= 0.9 * alone.intensity
+
+
 def test_an_edited_vocabulary_is_recognized_without_code(tmp_path: Path) -> None:
     vocab = parse_vocabulary(
         '[[entry]]\nphrase = "banana"\nkind = "qualifier"\nreward = 5\n'

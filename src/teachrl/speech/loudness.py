@@ -1,8 +1,9 @@
 """How loud and urgent an utterance is, turned into an ``intensity`` that scales its reward.
 
 Beyond the paper (its future work: "it is not the same to shout stop! ... than to tell gently the
-robot to stop"). Loudness is the RMS level, in dBFS, of the loudest part of the utterance (so
-leading and trailing silence do not dilute it); urgency is the speaking rate. Both are compared to
+robot to stop"). Loudness is the RMS level, in dBFS, of the loudest half of the speech (the
+recognizer cuts the silence before and after it first, ``speech_bounds``, so that a long
+recording does not dilute it); urgency is the speaking rate. Both are compared to
 a reference and combined into one factor clamped to configurable bounds.
 """
 

@@ -735,10 +735,14 @@ class Recognizer:
         start = (time.perf_counter(), time.thread_time())
         self.last_rescored = None
         x = resample(np.asarray(samples, dtype=np.float32), rate, MODEL_RATE)
-        loud = loudness_dbfs(x, MODEL_RATE)
+        loud = loudness_dbfs(x, MODEL_RATE)  # whether there is speech at all (the gates below)
+        # The level a qualifier's intensity is judged by is the speech's own: a push-to-talk
+        # button held a second longer must not make "good" worth less.
+        first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
+        spoken = loudness_dbfs(x[first:end], MODEL_RATE) if end > first else loud
         duration = len(x) / MODEL_RATE
         if len(x) < MODEL_RATE // 10:  # under 0.1 s: too short for any phrase
-            return self._result(None, 0.0, (), loud, None, duration, start)
+            return self._result(None, 0.0, (), spoken, None, duration, start)
         keyword, similarity = self._keyword_probabilities(x)
         unlike: str | None = None  # an enrolled word the utterance is unlike
         similar: float | None = None
@@ -753,14 +757,14 @@ class Recognizer:
             elif similar is not None and similar >= self.config.keyword_enrolled_similar:
                 accept = self.config.keyword_enrolled_accept
             if keyword[word] >= accept:
-                return self._keyword_result(x, word, keyword, loud, duration, start)
+                return self._keyword_result(x, word, keyword, spoken, duration, start)
         pcm = self._decoded_pcm(x)
         with self._lock:
             _, frames = self._decode(pcm, "phrase")
             best, score, scores = self._nbest(self._decoder)
             best_path, filler_score = best, self._filler_score
             if best in self.config.fillers and not scores:  # a filler alone: nothing meant
-                return self._result(best, 0.0, (), loud, None, duration, start)
+                return self._result(best, 0.0, (), spoken, None, duration, start)
             phrases = set(self.vocabulary.phrases)
             # Speech frames of the best path (its words, not silence): for the speaking rate.
             speech_frames = sum(
@@ -770,7 +774,7 @@ class Recognizer:
             )
             phone_hyp, _ = self._decode(pcm, "phones")
             if not scores:
-                return self._result(None, 0.0, (), loud, None, duration, start)
+                return self._result(None, 0.0, (), spoken, None, duration, start)
             heard = phones_heard(phone_hyp.hypstr) if phone_hyp is not None else ()
             phone_score = phone_hyp.score if phone_hyp is not None else 1.0
             # The grammar's own choice: its best path, or the first complete n-best phrase.
@@ -848,7 +852,7 @@ class Recognizer:
         if self._adapter is not None:
             self._adapt(pcm, best, confidence)
         return self._result(
-            best, confidence, tuple(nbest), loud, rate_pps, duration, start, evidence
+            best, confidence, tuple(nbest), spoken, rate_pps, duration, start, evidence
         )
 
     def _keyword_probabilities(
