@@ -77,6 +77,10 @@ def test_long_silence_decodes_in_a_fraction_of_its_length(
         # is loose because the machine is shared.
         assert time.perf_counter() - start < 20, name
         assert result.exit_code == 0 and "no speech found in 60.0 s" in result.output
+    # With --json it is said on stderr (it printed nothing), and stdout holds no line.
+    as_json = CliRunner().invoke(app, ["hear", str(path), "--json"])
+    assert as_json.exit_code == 0 and as_json.stdout == ""
+    assert "no speech found in 60.0 s" in as_json.stderr
 
 
 def test_a_short_recording_is_still_one_result(recognizer: Recognizer) -> None:

@@ -134,8 +134,8 @@ def hear(
             return
         # A long recording is heard as a stream: a line per utterance, with where it starts.
         heard = recognizer.recognize_recording(audio)
-        if not heard and not json_output:
-            typer.echo(f"(no speech found in {audio.duration:.1f} s of audio)")
+        if not heard:  # with --json on stderr: stdout stays a JSON line per utterance, none
+            typer.echo(f"(no speech found in {audio.duration:.1f} s of audio)", err=json_output)
         for start, result in heard:
             if json_output:
                 typer.echo(json.dumps({"start": round(start, 2), **result.to_dict()}))

@@ -82,8 +82,9 @@ def read_wav(path: str | Path) -> Audio:
         parsed = _read_extensible(p, p.read_bytes()) if "65534" in str(exc) else None
         if parsed is None:
             raise UserError(
-                f"{p} is not a readable PCM WAV file ({exc}); convert it, e.g. "
-                f"sox '{p}' -b 16 out.wav"
+                f"{p} is not a readable PCM WAV file ({exc}); convert it to 16-bit PCM WAV, "
+                f"e.g. ffmpeg -i '{p}' -acodec pcm_s16le out.wav (sox reads no mp3 without "
+                "its mp3 handler)"
             ) from None
         channels, width, rate, raw = parsed
     except EOFError:  # the wave module's EOFError has no message
