@@ -325,6 +325,11 @@ def test_recording_a_demonstration_stops_the_episode_and_takes_the_next_command(
         assert worker._demo is not None  # the state shows where the demonstration is
         assert worker.state()["rstate"] == str(worker.task.predicates.rstate(worker._demo.frame))
         assert worker.teacher.question is None and worker.teacher.last_answer is None
+        # The page's timeline is told what the queued "up" became (it stayed "queued").
+        demo = [m for m in worker.hub.timeline if m.get("demo")]
+        assert [(m["text"], m["outcome"], m["command"]) for m in demo] == [
+            ("up", "demonstrated", "move(up)")
+        ]
         ((episode, _, stopped),) = _episode_rows(server)
         assert (episode, stopped) == (left, 1), "the episode left behind has its row, stopped"
         events = kit.events(server)

@@ -116,6 +116,9 @@ def test_a_demonstration_recorded_and_learned_from(tmp_path: Path, browser: Any,
                 break
         assert kept, "the demonstration did not end"
         assert server.worker.demonstrations[0].meta["success"]
+        # Every click is shown as what it became, none left "queued" (they all stayed so).
+        page.wait_for_selector("#timeline li:has-text('demonstrated move(')")
+        assert not page.query_selector_all("#timeline li[data-outcome='queued']")
         kit.shot(page, "console-demonstration")
         page.click("#demo-save")
         page.wait_for_selector("#demo-status:has-text('saved 1')")

@@ -807,6 +807,7 @@ class ConsoleWorker:
                 continue
             for event in events:
                 what = demo.take(event)
+                self._publish_demo_outcome(event, what, demo)
                 if what in ("stop", "undo"):
                     if what == "undo" or not demo.steps:
                         self._publish({"type": "demo", "event": "discarded"})
@@ -822,6 +823,32 @@ class ConsoleWorker:
                     self._keep(demo.trace("ended"))
                     return
                 break  # one step per poll: the next command acts on the new frame
+
+    def _publish_demo_outcome(self, event: FeedbackEvent, what: str | None, demo: Any) -> None:
+        """What a queued word became in a demonstration, for the page's timeline (it stayed
+        "queued" there): a step, the end that kept or discarded it, or nothing."""
+        meaning = event.meaning
+        if what in ("step", "ended"):
+            outcome = "demonstrated"
+        elif what == "stop":
+            outcome = "kept" if demo.steps else "discarded"
+        elif what == "undo":
+            outcome = "discarded"
+        else:
+            outcome = "ignored"  # a qualifier or an unknown word: no step of a demonstration
+        self._publish(
+            {
+                "type": "applied",
+                "id": event.extra.get("console_id"),
+                "text": event.text,
+                "input": event.extra.get("input", event.source),
+                "source": event.source,
+                "outcome": outcome,
+                "command": str(meaning.command) if meaning and meaning.command else "",
+                "demo": True,
+                "step": demo.steps,
+            }
+        )
 
     def _publish_demo_step(self, frame: Any, last: str) -> None:
         rstate = str(self.task.predicates.rstate(frame))

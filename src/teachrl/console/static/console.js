@@ -159,7 +159,8 @@ function showRules(rules) {
 function showDemo(m) {
   if (m.count !== undefined) $("demo-status").textContent = `${m.count} recorded`;
   if (m.event === "step") {
-    $("demo-status").textContent = `demonstrating: ${m.steps} steps (stop keeps it, undo discards it)`;
+    const kept = $("demo-status").dataset.count || "0";  // the one just kept stays in view
+    $("demo-status").textContent = `${kept} recorded; demonstrating: ${m.steps} steps (stop keeps it, undo discards it)`;
     $("demo-status").dataset.steps = m.steps;
     $("view").dataset.frame = JSON.stringify(m.frame);
     $("rstate").textContent = m.rstate; $("rule").textContent = m.last ? `you: ${m.last}` : "-";
@@ -194,7 +195,12 @@ function addApplied(m) {
   if (m.outcome === "answer") what = `answered ${m.command}`;
   if (m.outcome === "refused") what = `refused: ${m.command} cannot apply here`;
   if (m.outcome === "undone") what = `undone (${m.reward >= 0 ? "+" : ""}${m.reward.toFixed(1)})`;
-  li.textContent = `${m.episode + 1}:${m.step} '${m.text}' (${m.input}) → ${what}`;
+  if (m.outcome === "demonstrated") what = `demonstrated ${m.command}`;
+  if (m.outcome === "kept") what = "demonstration kept";
+  if (m.outcome === "discarded") what = "demonstration discarded";
+  if (m.outcome === "ignored") what = "ignored: not a step of a demonstration";
+  const at = m.demo ? `demo:${m.step}` : `${m.episode + 1}:${m.step}`;
+  li.textContent = `${at} '${m.text}' (${m.input}) → ${what}`;
 }
 
 function addHeard(m) {
