@@ -325,6 +325,17 @@ def test_room_file_loads_and_bad_files_are_one_line_errors(tmp_path: Path) -> No
         load_room_file(in_wall)
     with pytest.raises(UserError, match="neither a family"):
         get_task("navigation", rooms="castle")
+    # A door that is no gap in a wall: on the floor of a closed room (crossed by driving over
+    # it, a success never earned) or outside it (never reached): both were accepted.
+    closed = "  - shape: {name: linestring, vertices: [[0, 0], [5, 0], [5, 5], [0, 5], [0, 0]]}\n"
+    for exit_line in ("  - [[2.0, 3.0], [3.0, 3.0]]", "  - [[8.0, 8.0], [9.0, 8.0]]"):
+        sealed = tmp_path / "sealed.yaml"
+        sealed.write_text(
+            "robot:\n  - kinematics: {name: diff}\n    shape: {name: circle, radius: 0.2}\n"
+            f"    state: [1.0, 1.0, 0.0]\nobstacle:\n{closed}exits:\n{exit_line}\n"
+        )
+        with pytest.raises(UserError, match="is no gap in a wall"):
+            load_room_file(sealed)
     # Values of the wrong kind are named, with the file, not taken for a missing option.
     for old, bad, message in [
         ("state: [2.0, 2.0, 0.0]", "state: [a, b, c]", "the robot's state"),
@@ -388,3 +399,17 @@ def test_hd_rl_learns_to_exit_plain_rooms_on_a_fixed_seed() -> None:
     )
     test = evaluate(result.learner.table, result.task, EvaluateConfig(env="practice", episodes=30))
     assert test.success >= 0.8
+
+
+def test_the_default_family_named_is_the_run_without_it() -> None:
+    """--rooms plain refused to resume a run started without --rooms, and the reverse."""
+    from teachrl.experiments.paper import PaperConfig
+    from teachrl.tasks import plain_options
+
+    assert plain_options("navigation", {"rooms": "plain"}) == {}
+    assert plain_options("navigation", {"rooms": "l-shaped"}) == {"rooms": "l-shaped"}
+    config = PaperConfig(task="navigation")
+    assert config.comparable("task_options", {"rooms": "plain"}) == config.comparable(
+        "task_options", {}
+    )
+    assert config.comparable("task_options", {"rooms": "furnished"}) != {}

@@ -51,7 +51,7 @@ from teachrl.storage.policies import (
     save_policy,
     unfinished_run,
 )
-from teachrl.tasks import get_task
+from teachrl.tasks import get_task, plain_options
 
 SUCCESS_WINDOW = 20
 """Episodes in the moving success rate shown while learning."""
@@ -436,6 +436,9 @@ def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int, RunTot
     paper = LoopConfig()
     stored.setdefault("ask", paper.ask)
     stored.setdefault("command_margin", paper.command_margin)
+    if "task_options" in stored:  # --rooms plain is the run without --rooms
+        stored["task_options"] = plain_options(config.task, stored["task_options"])
+        settings["task_options"] = plain_options(config.task, settings["task_options"])
     for key, value in settings.items():
         if (key in stored or key in REQUIRED_SETTINGS) and stored.get(key) != value:
             raise UserError(

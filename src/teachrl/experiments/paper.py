@@ -166,8 +166,7 @@ class PaperConfig:
         }
         return {**fields, "practice_first": self.first_practice()}
 
-    @staticmethod
-    def comparable(key: str, value: Any) -> Any:
+    def comparable(self, key: str, value: Any) -> Any:
         """A recorded setting as it decides the results, for comparing a resumed run's with
         the recorded one's: conditions in the paper's order (they always run in it), and the
         simulated teacher's options resolved (``max-answer=4`` is ``max_answer=4``, and a
@@ -175,6 +174,10 @@ class PaperConfig:
         if key == "conditions" and isinstance(value, list):
             order = list(EXPERIMENT_CONDITIONS)
             return sorted(value, key=lambda c: order.index(c) if c in order else len(order))
+        if key == "task_options":  # --rooms plain is the run without --rooms
+            from teachrl.tasks import plain_options
+
+            return plain_options(self.task, value)
         if key == "teacher_options" and isinstance(value, dict):
             from teachrl.teachers.simulated import resolved_options
 

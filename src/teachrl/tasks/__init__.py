@@ -197,6 +197,25 @@ def _check_actions(task: Task) -> None:
             )
 
 
+def plain_options(name: str, options: Any) -> Any:
+    """Task ``name``'s ``options`` without those given at its factory's own default
+    (navigation's ``rooms="plain"`` is the run without ``--rooms``): what a resumed run's
+    options are compared as. Anything but a mapping is given back as it is."""
+    if not isinstance(options, dict):
+        return options
+    try:
+        params = inspect.signature(TASKS[name]).parameters
+    except (KeyError, TypeError, ValueError):  # unknown, or no signature to read
+        return dict(options)
+    return {
+        key: value
+        for key, value in options.items()
+        if key not in params
+        or params[key].default is inspect.Parameter.empty
+        or params[key].default != value
+    }
+
+
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:
     """Build the environment ``env`` of ``task`` (its default environment when None)."""
     env = env or task.default_env
@@ -232,6 +251,7 @@ __all__ = [
     "load_plugins",
     "make_env",
     "make_limited_env",
+    "plain_options",
     "register_task",
     "where_tasks_come_from",
 ]

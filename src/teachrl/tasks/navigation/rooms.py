@@ -385,6 +385,20 @@ def room_from_world(world: dict[str, Any], path: Path) -> Room:
     return room
 
 
+EXIT_ON_WALL = 0.05
+"""How far (m) an exit's ends may lie from a wall: a door's ends are where its walls stop."""
+
+
+def _distance_to_walls(q: np.ndarray, walls: np.ndarray) -> float:
+    """The distance from point ``q`` to the nearest of the wall segments."""
+    a, b = walls[:, 0], walls[:, 1]
+    d = b - a
+    t = np.clip(
+        np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1
+    )
+    return float(np.min(np.linalg.norm(a + t[:, None] * d - q, axis=1)))
+
+
 def validate_room(room: Room, where: str) -> None:
     """Refuse a room the robot could not start in or leave, with a one-line UserError."""
     p = room.start[:2]
@@ -395,6 +409,16 @@ def validate_room(room: Room, where: str) -> None:
     for a, b in room.exits:
         if np.linalg.norm(b - a) < 2 * ROBOT_RADIUS + 0.1:
             raise UserError(f"{where}: the exit {a.tolist()}-{b.tolist()} is too narrow to pass")
+        # A door is a gap in a wall: its two ends are where the wall stops. One floating in the
+        # room (crossed by driving over the floor) or outside it would be a success never earned.
+        if (
+            len(room.walls)
+            and max(_distance_to_walls(q, room.walls) for q in (a, b)) > EXIT_ON_WALL
+        ):
+            raise UserError(
+                f"{where}: the exit {a.tolist()}-{b.tolist()} is no gap in a wall: put its two "
+                "ends where a wall stops on either side of the doorway"
+            )
         inner = np.array([a + 0.1 * (b - a), b - 0.1 * (b - a)])
         if _blocked(inner[0], inner[1], room.walls):
             raise UserError(f"{where}: a wall crosses the exit {a.tolist()}-{b.tolist()}")
