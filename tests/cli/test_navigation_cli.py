@@ -158,6 +158,9 @@ def test_experiment_paper_on_navigation(tmp_path: Path) -> None:
     assert "HD + S + RL + FB" in said  # the teacher's shares, without the paper's 60/40
     for pickplace in ("| *paper* |", "paper: about"):
         assert pickplace not in said and pickplace not in report, pickplace
+    # Nor in results.json, where the Fetch study's Table 2 and 88% read as this task's baselines.
+    results = json.loads((out / "results.json").read_text())
+    assert "paper" not in results and not {"paper_rl", "paper_total"} & set(results["speedup"])
 
 
 @pytest.mark.parametrize(

@@ -33,9 +33,9 @@ def write_report(
     from teachrl.tasks import get_task
 
     out = config.out
-    results = summarize(config, records, wall_time)
     task = get_task(config.task)
     paper = task.paper_figures  # the paper's figures are of pick-and-place
+    results = summarize(config, records, wall_time, paper)
     plot_figure5(results["curves"], out / "figure5.png")
     (out / "table2.md").write_text(table2_markdown(results, paper), encoding="utf-8")
     (out / "tests.md").write_text(tests_markdown(results, paper), encoding="utf-8")

@@ -222,8 +222,9 @@ def _ratio(a: float, b: float) -> float | None:
     return a / b if b else None
 
 
-def speedup(conditions: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Robot time to convergence of RL over that of HD + S + RL + FB, and what bounds it.
+def speedup(conditions: dict[str, dict[str, Any]], paper: bool = True) -> dict[str, Any]:
+    """Robot time to convergence of RL over that of HD + S + RL + FB, and what bounds it (with
+    ``paper``, the paper's own ratios beside them).
 
     With unconverged RL repetitions the RL time is a lower bound, so the ratio is one too; with
     unconverged HD + S + RL + FB repetitions its time is a lower bound and the ratio has none;
@@ -253,15 +254,18 @@ def speedup(conditions: dict[str, dict[str, Any]]) -> dict[str, Any]:
             rl["moving_success"]["robot_time_s"], fb["moving_success"]["robot_time_s"]
         ),
         "bound": bound,
-        "paper_total": PAPER["ratio_total"],
-        "paper_rl": PAPER["ratio_rl"],
+        **({"paper_total": PAPER["ratio_total"], "paper_rl": PAPER["ratio_rl"]} if paper else {}),
     }
 
 
 def summarize(
-    config: PaperConfig, records: Sequence[RepetitionRecord], wall_time: float | None = None
+    config: PaperConfig,
+    records: Sequence[RepetitionRecord],
+    wall_time: float | None = None,
+    paper_figures: bool = True,
 ) -> dict[str, Any]:
-    """What ``results.json`` holds."""
+    """What ``results.json`` holds; ``paper_figures``: the task is the paper's, whose published
+    figures (its Table 2, test, speed-ups) are set beside ours (another task's has none)."""
     by: dict[str, list[RepetitionRecord]] = {}
     for r in records:
         by.setdefault(r.condition, []).append(r)
@@ -293,12 +297,12 @@ def summarize(
             ),
         },
         "conditions": conditions,
-        "speedup": speedup(conditions),
+        "speedup": speedup(conditions, paper_figures),
         "interventions": intervention_analysis(conditions),
         "wall_time_s": wall_time,
         "repetitions_wall_s": float(sum(r.wall_time for r in records)),
         "repetitions_cpu_s": float(sum(r.cpu_time for r in records)),
-        "paper": PAPER,
+        **({"paper": PAPER} if paper_figures else {}),
         "curves": figure_series(by),
     }
 

@@ -447,7 +447,10 @@ def _mocap_task(task_name: str) -> Any:
 
     task = get_task(task_name)
     if not task.mocap_points:
-        raise UserError(f"task {task_name!r} has no motion-capture format; record demos instead")
+        raise UserError(
+            f"task {task_name!r} has no motion-capture format, so a file is no demonstrations "
+            "of it: give the directory teachrl demos make or demos record wrote"
+        )
     return task
 
 
