@@ -413,3 +413,29 @@ def test_the_default_family_named_is_the_run_without_it() -> None:
         "task_options", {}
     )
     assert config.comparable("task_options", {"rooms": "furnished"}) != {}
+
+
+def test_a_room_file_edited_between_two_runs_is_not_resumed_as_the_same(tmp_path: Path) -> None:
+    """Only the path was kept: a resumed experiment or learn run went on in another room."""
+    from teachrl.cli.learning import resumed_settings, setting_difference
+    from teachrl.experiments.paper import PaperConfig
+    from teachrl.experiments.runner import check_experiment
+    from teachrl.session.training import LearnConfig
+
+    room = tmp_path / "room.yaml"
+    room.write_text(EXAMPLE_ROOM.read_text())
+    config = PaperConfig(task="navigation", task_options={"rooms": str(room)}, out=tmp_path / "x")
+    check_experiment(config)
+    check_experiment(config)  # the same file: resumed
+    learned = resumed_settings(LearnConfig(task="navigation", task_options={"rooms": str(room)}))
+    room.write_text(
+        EXAMPLE_ROOM.read_text().replace("state: [2.0, 2.0, 0.0]", "state: [2.5, 2.0, 0.0]")
+    )
+    with pytest.raises(UserError, match="whose rooms file has been edited since: restore it"):
+        check_experiment(config)
+    now = resumed_settings(LearnConfig(task="navigation", task_options={"rooms": str(room)}))
+    assert learned["task_files"] != now["task_files"]
+    assert "another --rooms file" in setting_difference(
+        "task_files", learned["task_files"], now["task_files"]
+    )
+    assert not resumed_settings(LearnConfig(task="navigation"))["task_files"]  # a family

@@ -51,7 +51,7 @@ from teachrl.storage.policies import (
     save_policy,
     unfinished_run,
 )
-from teachrl.tasks import get_task, plain_options
+from teachrl.tasks import get_task, option_files, plain_options
 
 SUCCESS_WINDOW = 20
 """Episodes in the moving success rate shown while learning."""
@@ -271,6 +271,7 @@ def resumed_settings(config: LearnConfig) -> dict[str, Any]:
         "simulation_seconds": config.simulation_seconds,
         **how_it_learns(config),
         "task_options": config.task_options,
+        "task_files": option_files(config.task_options),  # a room file edited is another task
     }
     return dict(json.loads(json.dumps(settings, default=str)))
 
@@ -401,6 +402,11 @@ def refuse_unfinished(
 
 def setting_difference(key: str, was: Any, now: Any) -> str:
     """How a resumed run's setting differs from its checkpoint's, as the user would type it."""
+    if key == "task_files":  # the file named is the same, what it holds is not
+        changed = sorted(
+            k for k in set(was or {}) | set(now or {}) if (was or {}).get(k) != (now or {}).get(k)
+        )
+        return f"another --{'/--'.join(changed)} file: it has been edited since"
     flag = {"teacher_settings": "--teacher-option", "task_options": "--rooms"}.get(
         key, "--" + key.replace("_", "-")
     )

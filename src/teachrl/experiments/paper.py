@@ -164,7 +164,14 @@ class PaperConfig:
             for f in dataclasses.fields(self)
             if f.name not in skip
         }
-        return {**fields, "practice_first": self.first_practice()}
+        from teachrl.tasks import option_files
+
+        files = option_files(self.task_options)  # a room file edited is another experiment
+        return {
+            **fields,
+            "practice_first": self.first_practice(),
+            **({"task_files": files} if files else {}),
+        }
 
     def comparable(self, key: str, value: Any) -> Any:
         """A recorded setting as it decides the results, for comparing a resumed run's with

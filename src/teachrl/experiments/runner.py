@@ -34,6 +34,8 @@ REPS_DIR = "reps"
 """Where finished repetitions are kept."""
 ABSENT: dict[str, Any] = {"practice_first": 0.0}
 """What a setting added since was in experiments written before it (none of it)."""
+UNKNOWN_BEFORE = frozenset({"task_files"})
+"""Settings added since whose value an older experiment did not keep: not compared with one."""
 
 
 @dataclass
@@ -91,6 +93,13 @@ def check_experiment(config: PaperConfig, raisable: tuple[str, ...] = ()) -> Non
             old, new = stored.get(key, ABSENT.get(key)), identity.get(key)
             if old == new or comparable(key, old) == comparable(key, new):
                 continue
+            if key in UNKNOWN_BEFORE and key not in stored:
+                continue  # written before it was kept: the file is taken on trust, as it was
+            if key == "task_files":
+                raise UserError(
+                    f"{config.out} holds an experiment whose {'/'.join(sorted(new or old))} "
+                    "file has been edited since: restore it to resume, or use another --out"
+                )
             if key in raisable and isinstance(old, int) and isinstance(new, int) and new > old:
                 raised.append({"setting": key, "from": old, "to": new, "code": code_version()})
                 continue

@@ -216,6 +216,20 @@ def plain_options(name: str, options: Any) -> Any:
     }
 
 
+def option_files(options: Any) -> dict[str, str]:
+    """What each task option that names a file holds (a digest of its bytes), by option:
+    navigation's ``rooms`` file. A resumed run records and compares it, so that a room file
+    edited between two invocations is not taken for the same task."""
+    import hashlib
+    from pathlib import Path
+
+    digests = {}
+    for key, value in options.items() if isinstance(options, dict) else ():
+        if isinstance(value, str | Path) and str(value) and Path(value).is_file():
+            digests[key] = hashlib.sha256(Path(value).read_bytes()).hexdigest()[:16]
+    return digests
+
+
 def make_env(task: Task, env: str | None = None, **kwargs: Any) -> gym.Env[Any, Any]:
     """Build the environment ``env`` of ``task`` (its default environment when None)."""
     env = env or task.default_env
@@ -251,6 +265,7 @@ __all__ = [
     "load_plugins",
     "make_env",
     "make_limited_env",
+    "option_files",
     "plain_options",
     "register_task",
     "where_tasks_come_from",
