@@ -439,3 +439,28 @@ def test_a_room_file_edited_between_two_runs_is_not_resumed_as_the_same(tmp_path
         "task_files", learned["task_files"], now["task_files"]
     )
     assert not resumed_settings(LearnConfig(task="navigation"))["task_files"]  # a family
+
+
+def test_a_door_between_furniture_jambs_is_a_door_and_a_family_is_no_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two checks of the twenty-fourth stop went too far: an exit's ends were measured against
+    the walls alone, and a family's name was digested as the file of that name beside it."""
+    from teachrl.tasks import option_files
+
+    text = EXAMPLE_ROOM.read_text()
+    outline = "[[6.0, 4.0], [6.0, 7.0], [0.0, 7.0], [0.0, 0.0], [6.0, 0.0], [6.0, 3.0]]"
+    assert outline in text
+    pillars = (
+        "  - shape: {name: polygon, vertices: [[5.9, 2.5], [6.1, 2.5], [6.1, 3.0], [5.9, 3.0]]}\n"
+        "  - shape: {name: polygon, vertices: [[5.9, 4.0], [6.1, 4.0], [6.1, 4.5], [5.9, 4.5]]}\n"
+    )
+    # The wall's gap widened to 2.5-4.5, two pillars in it: the door between them, 3-4.
+    framed = text.replace(outline, outline.replace("4.0]", "4.5]", 1).replace("3.0]]", "2.5]]"))
+    room = tmp_path / "framed.yaml"
+    room.write_text(framed.replace("\nexits:", "\n" + pillars + "exits:"))
+    assert len(load_room_file(room).exits) == 1
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "plain").write_text("not a room")
+    assert option_files({"rooms": "plain"}) == {}
+    assert set(option_files({"rooms": str(room)})) == {"rooms"}

@@ -225,8 +225,11 @@ def option_files(options: Any) -> dict[str, str]:
 
     digests = {}
     for key, value in options.items() if isinstance(options, dict) else ():
-        if isinstance(value, str | Path) and str(value) and Path(value).is_file():
-            digests[key] = hashlib.sha256(Path(value).read_bytes()).hexdigest()[:16]
+        # A path (a suffix or a directory in it): a bare word is a name, as navigation's
+        # family "plain" is even where a file of that name lies in the working directory.
+        path = Path(value) if isinstance(value, str | Path) and str(value) else None
+        if path is not None and (path.suffix or len(path.parts) > 1) and path.is_file():
+            digests[key] = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     return digests
 
 

@@ -93,6 +93,7 @@ function showState(s) {
   $("rule").textContent = s.rule;
   $("view").dataset.frame = JSON.stringify(s.frame || {});
   $("demo-status").textContent = `${s.demonstrations} recorded`;
+  $("demo-status").dataset.count = s.demonstrations;
   if (s.view_error) showViewError(s.view_error);
   showControls(s); updateSuccess();
 }

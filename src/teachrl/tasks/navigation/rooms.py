@@ -385,12 +385,13 @@ def room_from_world(world: dict[str, Any], path: Path) -> Room:
     return room
 
 
-EXIT_ON_WALL = 0.05
-"""How far (m) an exit's ends may lie from a wall: a door's ends are where its walls stop."""
+EXIT_ON_WALL = 0.1
+"""How far (m) an exit's ends may lie from a wall or furniture (a jamb): a door's ends are
+where its walls stop, and a wall's face is half its thickness off its line."""
 
 
 def _distance_to_walls(q: np.ndarray, walls: np.ndarray) -> float:
-    """The distance from point ``q`` to the nearest of the wall segments."""
+    """The distance from point ``q`` to the nearest of the segments (walls, furniture edges)."""
     a, b = walls[:, 0], walls[:, 1]
     d = b - a
     t = np.clip(
@@ -412,8 +413,8 @@ def validate_room(room: Room, where: str) -> None:
         # A door is a gap in a wall: its two ends are where the wall stops. One floating in the
         # room (crossed by driving over the floor) or outside it would be a success never earned.
         if (
-            len(room.walls)
-            and max(_distance_to_walls(q, room.walls) for q in (a, b)) > EXIT_ON_WALL
+            len(room.obstacles)
+            and max(_distance_to_walls(q, room.obstacles) for q in (a, b)) > EXIT_ON_WALL
         ):
             raise UserError(
                 f"{where}: the exit {a.tolist()}-{b.tolist()} is no gap in a wall: put its two "
