@@ -403,9 +403,8 @@ def refuse_unfinished(
 def setting_difference(key: str, was: Any, now: Any) -> str:
     """How a resumed run's setting differs from its checkpoint's, as the user would type it."""
     if key == "task_files":  # the file named is the same, what it holds is not
-        changed = sorted(
-            k for k in set(was or {}) | set(now or {}) if (was or {}).get(k) != (now or {}).get(k)
-        )
+        was, now = was or {}, now or {}
+        changed = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
         return f"another --{'/--'.join(changed)} file: it has been edited since"
     flag = {"teacher_settings": "--teacher-option", "task_options": "--rooms"}.get(
         key, "--" + key.replace("_", "-")

@@ -126,6 +126,18 @@ class ConsoleConfig:
             raise UserError("--episodes must be at least 1")
 
 
+def event_entry(event: FeedbackEvent) -> dict[str, Any]:
+    """What the page's timeline shows of any feedback event, whatever it became."""
+    return {
+        "id": event.extra.get("console_id"),
+        "text": event.text,
+        "input": event.extra.get("input", event.source),
+        "source": event.source,
+        "time": round(event.time, 3),
+        "confidence": round(event.confidence, 3),
+    }
+
+
 def event_outcomes(report: StepReport, learning: bool) -> list[dict[str, Any]]:
     """What each feedback event of a step became: reward, command, refused, undone, stop.
 
@@ -143,16 +155,7 @@ def event_outcomes(report: StepReport, learning: bool) -> list[dict[str, Any]]:
     out = []
     for event in report.events:
         meaning = event.meaning
-        entry: dict[str, Any] = {
-            "id": event.extra.get("console_id"),
-            "text": event.text,
-            "input": event.extra.get("input", event.source),
-            "source": event.source,
-            "time": round(event.time, 3),
-            "confidence": round(event.confidence, 3),
-            "episode": report.episode,
-            "step": report.step,
-        }
+        entry = {**event_entry(event), "episode": report.episode, "step": report.step}
         if meaning is None:
             entry.update(kind="unknown", outcome="unknown")
         elif meaning.kind is MeaningKind.QUALIFIER:
@@ -839,10 +842,7 @@ class ConsoleWorker:
         self._publish(
             {
                 "type": "applied",
-                "id": event.extra.get("console_id"),
-                "text": event.text,
-                "input": event.extra.get("input", event.source),
-                "source": event.source,
+                **event_entry(event),
                 "outcome": outcome,
                 "command": str(meaning.command) if meaning and meaning.command else "",
                 "demo": True,

@@ -620,7 +620,7 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
     policy.train(np.array(obs), np.array(acts), epochs)
     env = make_env(task, config.env)
     seeds = held_out_seeds(config, rep)
-    steps, robot_time, round_ = 0, demonstrations_robot_time(demo_time), 0
+    steps, robot_time, round_ = 0, on_robot_clock(demo_time), 0
     # An unfinished run is cheap next to the RL peers: it is redone from the start, identically.
     recorder.restart()
     # demo_time as the traces' timestamps give it (the simulator's clock); robot_time has it on
@@ -678,28 +678,19 @@ def on_robot_clock(motion: float) -> float:
     """Seconds of simulated motion (at the simulator's own speed) on the one robot clock that
     teachrl's records use (:attr:`teachrl.session.loop.LoopConfig.speed`): every method's robot
     moves at the teaching speed, so that robot times compare. A demonstration is motion too (a
-    person moves the robot at the teaching speed): every method's demonstrations pass here."""
+    person moves the robot at the teaching speed): every method's demonstrations pass here, as
+    ``demo_time`` (``Trace.duration`` summed, the records' and checkpoints' ``demo_time``) is
+    stamped at the simulator's speed."""
     return motion / TEACHING_SPEED
-
-
-def demonstrations_robot_time(demo_time: float) -> float:
-    """The robot time of demonstrations whose own timestamps span ``demo_time`` seconds.
-
-    ``demo_time`` (``Trace.duration`` summed, ``LearnResult.demo_time``,
-    ``RepetitionRecord.demo_time`` and the checkpoints' ``demo_time``) is on the simulator's
-    clock: the scripted demonstrator's frames are stamped at the simulator's speed. On the robot
-    clock every other motion is on, it is :func:`on_robot_clock` of that.
-    """
-    return on_robot_clock(demo_time)
 
 
 def robot_time_of(record: RepetitionRecord) -> float:
     """The robot time a paper repetition cost: its demonstrations, on the robot clock
-    (:func:`demonstrations_robot_time`: ``record.demo_time`` is at the simulator's speed), and
+    (:func:`on_robot_clock`: ``record.demo_time`` is at the simulator's speed), and
     its real episodes (the paper experiment's one robot clock: ``robot_time`` of every episode,
     the robot's waits for its teacher included). Simulated practice runs on another machine and
     is reported beside it, not in it, as the peers' training is."""
-    return demonstrations_robot_time(record.demo_time) + sum(e.robot_time for e in record.episodes)
+    return on_robot_clock(record.demo_time) + sum(e.robot_time for e in record.episodes)
 
 
 def run_teachrl(config: PeersConfig, method: Method, rep: int) -> None:

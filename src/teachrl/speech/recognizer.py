@@ -757,7 +757,8 @@ class Recognizer:
             elif similar is not None and similar >= self.config.keyword_enrolled_similar:
                 accept = self.config.keyword_enrolled_accept
             if keyword[word] >= accept:
-                return self._keyword_result(x, word, keyword, spoken, duration, start)
+                seconds = (end - first) / MODEL_RATE  # the stretch of speech, found above
+                return self._keyword_result(x, word, keyword, spoken, seconds, duration, start)
         pcm = self._decoded_pcm(x)
         with self._lock:
             _, frames = self._decode(pcm, "phrase")
@@ -911,13 +912,12 @@ class Recognizer:
         word: str,
         keyword: Mapping[str, float],
         loud: float,
+        seconds: float,
         duration: float,
         start: tuple[float, float],
     ) -> Recognition:
         """The result when the keyword classifier is sure of ``word`` (pocketsphinx not run;
-        the speaking rate from the stretch of speech)."""
-        first, end = speech_bounds(x, MODEL_RATE, lead=0.0, trail=0.0, slack=0.0)
-        seconds = (end - first) / MODEL_RATE
+        the speaking rate from the ``seconds`` of speech, as :meth:`recognize` cut them)."""
         rate_pps = self._phones[word] / seconds if seconds > 0 else None
         # The classifier's own acceptance threshold decided, and it may lie under the default
         # min_confidence (keyword_accept 0.4, and an enrolled word's keyword_enrolled_accept 0.3,
