@@ -16,7 +16,9 @@ The final policy is then scored greedily on 100 random tasks from seeds it never
 misrecognition raised to 40%, to see whether learning still converges.
 
 With ``--without-demonstrations`` it compares ``rl`` with ``rl-fb`` instead: what the teacher
-buys where nobody showed the task first.
+buys where nobody showed the task first. ``--peers`` adds ``tamer`` and ``coach``
+(:mod:`teachrl.core.human_reward`): the same teacher, clock and r-states, learned from the
+teacher's judgements alone, judged by the same convergence.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 (``--teacher-option misrecognition=0`` and the like change the simulated teacher of the
@@ -44,6 +46,7 @@ from teachrl.experiments.metrics import (
     ratio_interval,
     snapshot_convergence,
 )
+from teachrl.session.conditions import get_condition
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.loop import ASK_POLICIES, LEARNING_LOOP, LoopConfig
 from teachrl.session.training import LearnConfig, learn
@@ -52,13 +55,19 @@ EARLY = 50
 """Episodes in which failures are counted."""
 
 
-def variants(base: str) -> dict[str, tuple[str, dict[str, Any]]]:
+PEERS = ("tamer", "coach")
+"""The human-reward learners ``--peers`` adds."""
+
+
+def variants(base: str, peers: bool = False) -> dict[str, tuple[str, dict[str, Any]]]:
     """The conditions compared, by name: ``base`` (``hd-rl``, or ``rl`` without demonstrations),
-    the same with the simulated teacher, and with the teacher misheard 40% of the time."""
+    the same with the simulated teacher, and with the teacher misheard 40% of the time; with
+    ``peers``, TAMER and COACH with the same teacher."""
     return {
         base: (base, {}),
         f"{base}-fb": (f"{base}-fb", {}),
         f"{base}-fb (40% misheard)": (f"{base}-fb", {"misrecognition": 0.4}),
+        **({name: (name, {}) for name in PEERS} if peers else {}),
     }
 
 
@@ -108,6 +117,7 @@ def run_one(settings: Settings, job: tuple[str, tuple[str, dict[str, Any]], int]
     escape, stand, teacher = settings.rule_escape, settings.stand_escape, settings.teacher
     condition, options = spec
     options = {**teacher, **options}  # a variant's own option (40% misheard) stays its own
+    kind = get_condition(condition).learner  # whose greedy choice the tests use
     start = time.perf_counter()
     result = learn(
         LearnConfig(
@@ -127,14 +137,16 @@ def run_one(settings: Settings, job: tuple[str, tuple[str, dict[str, Any]], int]
         score_snapshots(
             result.snapshots,
             result.task,
-            EvaluateConfig(episodes=tasks, seed=seed, rule_escape=escape, stand_escape=stand),
+            EvaluateConfig(
+                episodes=tasks, seed=seed, rule_escape=escape, stand_escape=stand, learner=kind
+            ),
         ),
         THRESHOLD,
     )
     final = evaluate(
         result.learner.table,
         result.task,
-        EvaluateConfig(seed=10_000 + seed, rule_escape=escape, stand_escape=stand),
+        EvaluateConfig(seed=10_000 + seed, rule_escape=escape, stand_escape=stand, learner=kind),
     )
     interventions = sum(
         v for r in result.episodes for k, v in r.interventions.items() if k != "asked"
@@ -176,6 +188,11 @@ def main() -> None:
         "--without-demonstrations",
         action="store_true",
         help="compare rl with rl-fb instead: feedback where nobody showed the task",
+    )
+    parser.add_argument(
+        "--peers",
+        action="store_true",
+        help="also run TAMER and COACH with the same teacher (learning from its judgements alone)",
     )
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)
@@ -221,7 +238,7 @@ def main() -> None:
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     base = "rl" if args.without_demonstrations else "hd-rl"
     fb, noisy_name = f"{base}-fb", f"{base}-fb (40% misheard)"
-    compared = variants(base)
+    compared = variants(base, args.peers)
     settings = Settings(
         episodes=args.episodes,
         snapshot_every=args.snapshot_every,
@@ -250,7 +267,7 @@ def main() -> None:
     per_seed.add_column("seed", justify="right")
     for v in compared:
         per_seed.add_column(v, justify="right")
-    per_seed.add_column(f"final ({base} / fb / fb 40%)", justify="right")
+    per_seed.add_column(f"final ({' / '.join(compared)})", justify="right")
     for i, seed in enumerate(seeds):
         cells = []
         for v in compared:
@@ -267,8 +284,8 @@ def main() -> None:
     def mean_of(v: str, field: str = "to_target") -> float:
         return float(np.mean(values(v, field)))
 
-    def interval(field: str) -> str:
-        lo, hi = ratio_interval(values(fb, field), values(base, field))
+    def interval(field: str, of: str = fb, to: str = base) -> str:
+        lo, hi = ratio_interval(values(of, field), values(to, field))
         low = "-" if lo is None else f"{lo:.2f}"
         return f"[{low}, {'unbounded' if hi is None else f'{hi:.2f}'}]"
 
@@ -325,6 +342,15 @@ def main() -> None:
         f"40% misrecognition: converged in {converged}/{len(noisy)} runs, "
         f"final success {np.mean([r.final_success for r in noisy]):.1%}"
     )
+    for peer in (p for p in PEERS if p in compared):
+        console.print(
+            f"{peer} / {fb}: episodes {mean_of(peer) / mean_of(fb):.2f} "
+            f"{interval('to_target', peer, fb)}, robot time "
+            f"{mean_of(peer, 'robot_time') / mean_of(fb, 'robot_time'):.2f} "
+            f"{interval('robot_time', peer, fb)}; converged in "
+            f"{sum(r.to_target is not None for r in by[peer])}/{len(by[peer])} runs "
+            "(a run that never converged counts as the budget)"
+        )
 
 
 if __name__ == "__main__":

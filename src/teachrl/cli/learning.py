@@ -35,6 +35,7 @@ from teachrl.cli.validate import check_output_file, parse_options, require_termi
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import moving_success
+from teachrl.session.conditions import get_condition, make_learner
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import LEARNING_LOOP, EpisodeReport, LoopConfig
 from teachrl.session.training import (
@@ -458,7 +459,8 @@ def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int, RunTot
             f"--resume: {out} already has {done} of --episodes {config.episodes}; "
             "give more --episodes"
         )
-    return RQLearner(config.rq, table), done, RunTotals.from_meta(meta)
+    kind = get_condition(config.condition).learner
+    return make_learner(kind, config.rq, table), done, RunTotals.from_meta(meta)
 
 
 # Flag values are checked by the configs, not by click, so that every bad value a user can type
@@ -479,7 +481,11 @@ def learn_command(
     env: EnvOption = None,
     rooms: RoomsOption = None,
     condition: Annotated[
-        str, typer.Option(help="rl, hd-rl, hd-rl-fb, hd-s-rl, hd-s-rl-fb or rl-fb.")
+        str,
+        typer.Option(
+            help="rl, hd-rl, hd-rl-fb, hd-s-rl, hd-s-rl-fb or rl-fb (the paper's); tamer or "
+            "coach (learning from the teacher's judgements alone, for comparison)."
+        ),
     ] = "hd-rl",
     demos: Annotated[int, typer.Option(help="Scripted demonstrations.")] = 5,
     episodes: Annotated[int, typer.Option(help="Real episodes.")] = 100,
@@ -559,7 +565,7 @@ def learn_command(
         )
     check_teacher(config)
     if config.demos_from is not None:
-        from teachrl.session.conditions import CONDITIONS, get_condition
+        from teachrl.session.conditions import CONDITIONS
         from teachrl.storage.datasets import check_demonstrated_task
 
         if not get_condition(config.condition).demonstrations:  # learned from nothing: a slip?
@@ -573,7 +579,9 @@ def learn_command(
     if not resume:
         refuse_unfinished(out)
     learner, done, before = (
-        resume_point(out, config) if resume else (RQLearner(config.rq), 0, RunTotals())
+        resume_point(out, config)
+        if resume
+        else (make_learner(get_condition(config.condition).learner, config.rq), 0, RunTotals())
     )
     checkpoints = Checkpoints(out, config, learner, checkpoint_every, done, before)
     console = Console(stderr=True)
@@ -629,6 +637,15 @@ def evaluation_table(evaluation: Evaluation, title: str) -> Table:
     return table
 
 
+def policy_learner(meta: dict[str, Any]) -> str:
+    """The learner whose greedy choice a saved policy is tested with: its condition's (a
+    TAMER policy breaks ties as TAMER does), rQ-learning's for any other file."""
+    from teachrl.session.conditions import CONDITIONS
+
+    condition = CONDITIONS.get(str(meta.get("condition")))
+    return condition.learner if condition is not None else "rq"
+
+
 def evaluate_with_progress(
     table: Any, task: Any, config: EvaluateConfig, console: Console, video: Path | None = None
 ) -> Evaluation:
@@ -681,6 +698,7 @@ def evaluate_command(
             env_options=task_options(loaded.name, rooms),
             rule_escape=rule_escape,
             loop_escape=loop_escape,
+            learner=policy_learner(meta),
         )
     except ValueError as exc:
         raise UserError(str(exc)) from None

@@ -278,6 +278,7 @@ class ConsoleWorker:
             config.policy,
             config.demos if demonstrated else 0,
             config.demos_from if demonstrated else None,
+            self.condition.learner,
         )
 
     # -- life cycle (any thread) -----------------------------------------------------------

@@ -30,6 +30,7 @@ from teachrl.core.generalization import AtomModel
 from teachrl.core.model import RelationalModel
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import RAction, RState, Transition
+from teachrl.core.shaping import additive_rule
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,13 @@ class RQConfig:
 
 class RQLearner:
     """rQ-learning with epsilon-greedy choice among the r-actions known in each r-state."""
+
+    feedback_rule = staticmethod(additive_rule)
+    """How a qualifier's credited share changes the table: dynamic reward shaping's addition
+    (the human-reward learners of :mod:`teachrl.core.human_reward` give their own)."""
+    human_reward_only = False
+    """True for a learner of the person's judgements alone: it never asks what to do, and a
+    command moves the robot without being learned as a demonstration."""
 
     def __init__(self, config: RQConfig | None = None, table: QTable | None = None) -> None:
         self.config = config or RQConfig()

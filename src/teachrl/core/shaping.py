@@ -17,7 +17,7 @@ recorded, so "undo" can take the last event's effect off the table exactly.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from teachrl.core.model import RelationalModel
@@ -84,6 +84,22 @@ def scaled_reward(reward: float, intensity: float, config: ShapingConfig) -> flo
     return reward * min(hi, max(lo, intensity))
 
 
+Change = tuple[RState, RAction, float]
+"""(r-state, r-action, amount added to its value)."""
+
+FeedbackRule = Callable[[QTable, RState, RAction, float, float, float], list[Change]]
+"""How a credited step's share of a user reward changes the table: called with the table, the
+step's r-state and r-action, its credit weight, the reward and the step size; returns what to
+add to which cells (the learner's, :attr:`teachrl.core.rq.RQLearner.feedback_rule`)."""
+
+
+def additive_rule(
+    table: QTable, state: RState, action: RAction, weight: float, reward: float, step: float
+) -> list[Change]:
+    """Dynamic reward shaping's update: ``Q(s, a) += step * weight * R_user``."""
+    return [(state, action, step * weight * reward)]
+
+
 @dataclass
 class StepRecord:
     """A step the user may judge: when it happened and which Q cell it touched."""
@@ -121,12 +137,15 @@ class Shaper:
         config: ShapingConfig | None = None,
         alpha: float = 0.3,
         model: RelationalModel | None = None,
+        rule: FeedbackRule = additive_rule,
     ) -> None:
         self.config = config or ShapingConfig()
         self.alpha = alpha
         self.model = model
         """When the learner plans, user rewards also enter the model's R(s, a), so planning
         keeps them (R = R_task + R_user) instead of washing them out."""
+        self.rule = rule
+        """What a credited share does to the table (shaping's addition; TAMER's, COACH's)."""
         self.steps: list[StepRecord] = []
         self.history: list[Credit] = []
         self._next_id = 0
@@ -153,12 +172,18 @@ class Shaper:
         times = [s.time for s in self.steps]
         for index, weight in credit_weights(event_time, times, self.config):
             step = self.steps[index]
-            delta = self.alpha * weight * r
-            table.set(step.rstate, step.raction, table.q(step.rstate, step.raction) + delta)
-            if self.model is not None:
-                self.model.add_user_reward(step.rstate, step.raction, weight * r)
-            credit.changes.append((step.rstate, step.raction, delta, weight * r))
-            credit.times.append(step.time)
+            for rstate, raction, delta in self.rule(
+                table, step.rstate, step.raction, weight, r, self.alpha
+            ):
+                # The share is the credited step's; COACH's changes to the other r-actions of
+                # its r-state carry none.
+                own = rstate == step.rstate and raction == step.raction
+                share = weight * r if own else 0.0
+                table.set(rstate, raction, table.q(rstate, raction) + delta)
+                if self.model is not None and own:
+                    self.model.add_user_reward(rstate, raction, share)
+                credit.changes.append((rstate, raction, delta, share))
+                credit.times.append(step.time)
         self.history.append(credit)
         return credit
 
@@ -203,7 +228,7 @@ class Shaper:
         credit = self.history.pop()
         for rstate, raction, delta, share in credit.changes:
             table.set(rstate, raction, table.q(rstate, raction) - delta)
-            if self.model is not None:
+            if self.model is not None and share:
                 self.model.add_user_reward(rstate, raction, -share)
         for rstate, raction in credit.shown:
             entry = table.entry(rstate, raction)

@@ -7,7 +7,10 @@
   between them;
 - ``hd-s-rl-fb``: the same with the user's feedback (the paper's HD+S+RL+FB);
 - ``rl-fb``: RL with the user's feedback but no demonstrations (the paper's "interventions with
-  and without demonstrations" compares it with ``hd-rl-fb``).
+  and without demonstrations" compares it with ``hd-rl-fb``);
+- ``tamer`` and ``coach``: not the paper's; the two learners from a person's judgements alone
+  that users compare teachrl with (:mod:`teachrl.core.human_reward`), on the same r-states, with
+  the same teacher and clock as ``rl-fb``.
 
 This is the one table of conditions: ``teachrl learn``, the console and the paper experiment
 (:mod:`teachrl.experiments.paper`, which only chooses which of them to run and in what order)
@@ -18,6 +21,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from teachrl.core.human_reward import LEARNERS
+from teachrl.core.qtable import QTable
+from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 
 
@@ -31,6 +37,8 @@ class Condition:
     feedback: bool
     label: str
     """How the paper's Figure 5 names it."""
+    learner: str = "rq"
+    """``rq`` (rQ-learning), or a learner of :data:`teachrl.core.human_reward.LEARNERS`."""
 
 
 CONDITIONS: dict[str, Condition] = {
@@ -42,6 +50,8 @@ CONDITIONS: dict[str, Condition] = {
         Condition("hd-s-rl", True, True, False, "HD + S + RL"),
         Condition("hd-s-rl-fb", True, True, True, "HD + S + RL + FB"),
         Condition("rl-fb", False, False, True, "RL + FB"),
+        Condition("tamer", False, False, True, "TAMER", "tamer"),
+        Condition("coach", False, False, True, "COACH", "coach"),
     )
 }
 
@@ -54,3 +64,11 @@ def get_condition(name: str) -> Condition:
         raise UserError(
             f"unknown condition {name!r}; choose from {', '.join(CONDITIONS)}"
         ) from None
+
+
+def make_learner(kind: str, rq: RQConfig, table: QTable | None = None) -> RQLearner:
+    """The learner a condition names (:attr:`Condition.learner`), around ``table`` when given;
+    ``rq`` configures rQ-learning (TAMER and COACH have their own step sizes)."""
+    if kind == "rq":
+        return RQLearner(rq, table)
+    return LEARNERS[kind](table)

@@ -13,9 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from teachrl.core.human_reward import LEARNERS
 from teachrl.core.qtable import QTable
-from teachrl.core.rq import RQConfig, RQLearner
-from teachrl.errors import at_least
+from teachrl.core.rq import RQConfig
+from teachrl.errors import UserError, at_least
+from teachrl.session.conditions import make_learner
 from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
 from teachrl.session.training import Snapshot
 from teachrl.tasks import Task, make_env
@@ -44,9 +46,17 @@ class EvaluateConfig:
 
     stand_escape: bool = LoopConfig.stand_escape
     """Give up a learned r-action that left the robot standing (:attr:`LoopConfig.stand_escape`)."""
+    learner: str = "rq"
+    """Whose greedy choice acts on the table: ``rq`` (rQ-learning's), or that of the learner a
+    condition names (:attr:`teachrl.session.conditions.Condition.learner`: TAMER and COACH
+    break ties at random)."""
 
     def __post_init__(self) -> None:
         at_least("episodes", self.episodes, 1)
+        if self.learner != "rq" and self.learner not in LEARNERS:
+            raise UserError(
+                f"unknown learner {self.learner!r}; choose from rq, {', '.join(LEARNERS)}"
+            )
         self.loop_config()  # raises on a bad escape setting
 
     def loop_config(self) -> LoopConfig:
@@ -113,7 +123,7 @@ def evaluate(
     own_env = env is None
     if env is None:
         env = make_env(task, config.env, **config.env_options)
-    learner = RQLearner(RQConfig(epsilon=0.0, explore_new=0.0), table)
+    learner = make_learner(config.learner, RQConfig(epsilon=0.0, explore_new=0.0), table)
     rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, config.seed, 1]))
     session = TeachingSession(task, env, learner, rng, None, config.loop_config())
     reports = []

@@ -271,6 +271,7 @@ class TeachingSession:
             self.config.shaping,
             learner.config.alpha,
             learner.model if self.config.persistent_feedback else None,
+            learner.feedback_rule,
         )
         self.control_period = control_period or env_control_period(env)
         # A task written to the protocol before it had lasts(): its r-actions last, as
@@ -610,7 +611,8 @@ class TeachingSession:
         frame = self._ep.frame
         if commanded is not None:
             if self.learn:
-                self.shaper.command(table, s, commanded, self.config.command_margin)
+                margin = 0.0 if self.learner.human_reward_only else self.config.command_margin
+                self.shaper.command(table, s, commanded, margin)
             return (
                 "commanded",
                 [(commanded, 1.0)],
@@ -705,6 +707,8 @@ class TeachingSession:
 
     def _ask(self, s: RState) -> RAction | None:
         if self.teacher is None or not self.config.ask_when_unknown:
+            return None
+        if self.learner.human_reward_only:  # TAMER and COACH have no such question
             return None
         self._ep.counts["asked"] += 1
         # Only applicable r-actions are offered: a misheard answer ("release" for "left") that the

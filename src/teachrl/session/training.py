@@ -19,7 +19,7 @@ import numpy as np
 from teachrl.core.demonstrations import Trace, tried_episodes
 from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig, RQLearner
-from teachrl.session.conditions import Condition, get_condition
+from teachrl.session.conditions import Condition, get_condition, make_learner
 from teachrl.session.loop import (
     LEARNING_LOOP,
     EpisodeReport,
@@ -168,15 +168,17 @@ def starting_learner(
     policy: Path | None = None,
     demos: int = 0,
     demos_from: Path | None = None,
+    kind: str = "rq",
 ) -> RQLearner:
     """The robot's knowledge before a live session: a saved ``policy``, else a table seeded from
-    demonstrations (``demos_from``, or ``demos`` scripted ones), else nothing."""
+    demonstrations (``demos_from``, or ``demos`` scripted ones), else nothing; learned on by
+    the learner ``kind`` names (:func:`teachrl.session.conditions.make_learner`)."""
     if policy is not None:
         from teachrl.storage.policies import load_policy
 
         table, _ = load_policy(policy, task)
-        return RQLearner(rq, table)
-    learner = RQLearner(rq)
+        return make_learner(kind, rq, table)
+    learner = make_learner(kind, rq)
     if demos or demos_from is not None:
         traces = load_or_make_demonstrations(task, demos, rng, demos_from)
         learner.seed_from_demonstrations(tried_episodes(traces, task, rq.gamma))
@@ -255,7 +257,7 @@ def learn(
     seeds = np.random.SeedSequence(config.seed).spawn(4)
     demo_rng, learn_rng, sim_rng, teacher_rng = (np.random.default_rng(s) for s in seeds)
     resumed = learner is not None and len(learner.table) > 0
-    learner = learner if learner is not None else RQLearner(config.rq)
+    learner = learner if learner is not None else make_learner(condition.learner, config.rq)
     traces: list[Trace] = []
     if condition.demonstrations and not resumed:
         traces = (

@@ -1,0 +1,209 @@
+"""TAMER and COACH: learners from the person's reward alone, on the same relational states.
+
+Users compare teachrl with these two ways of learning from a person's judgements, so they are
+built here on teachrl's own representation, teacher and clock, and only the learning differs:
+
+- **TAMER** (Knox and Stone, "Interactively shaping agents via human reinforcement", K-CAP
+  2009): the robot learns a model H(s, a) of the reward the person gives, and acts greedily on
+  it. Each credited step moves H(s, a) towards the reward, by its credit weight (TAMER's credit
+  assignment over a reaction-time window, the same kernel as :mod:`teachrl.core.shaping`).
+  The task's reward is not used: the person's judgements are the only signal.
+- **COACH** (MacGlashan et al., "Interactive learning from policy-dependent human feedback",
+  ICML 2017): the robot's policy is a softmax over preferences θ(s, ·), and a judgement f is
+  taken as the advantage of what was done: θ(s, ·) += step · w · f · ∇ log π(a | s), where
+  ∇ log π(a | s) is 1 for a and minus π(b | s) for every r-action b. The credit weights w play
+  the part of real-time COACH's eligibility trace over the person's delay. The robot samples
+  from π while it learns; its greedy policy takes the most preferred r-action.
+
+Both keep their values in a :class:`~teachrl.core.qtable.QTable` (H for TAMER, θ for COACH), so
+snapshots, tests, saved policies and the greedy choice are those of rQ-learning. Neither uses
+demonstrations, planning, generalization or the robot's questions: the session carries out a
+person's commands (the robot moves as told), and they teach only through the judgements that
+follow them.
+
+>>> from teachrl.core.relational import Atom, RAction, RState
+>>> s = RState.of([Atom("far")])
+>>> up, down = RAction.parse("move(up)"), RAction.parse("move(down)")
+>>> table = QTable()
+>>> table.add(s, up); table.add(s, down)
+True
+True
+>>> [d for _, _, d in tamer_rule(table, s, up, 0.5, 10.0, 0.2)]  # a tenth of the way to 10
+[1.0]
+>>> [round(d, 3) for _, _, d in coach_rule(table, s, up, 1.0, 10.0, 0.05)]  # pi = (0.5, 0.5)
+[0.25, -0.25]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from teachrl.core.qtable import QTable
+from teachrl.core.relational import RAction, RState, Transition
+from teachrl.core.rq import RQConfig, RQLearner
+from teachrl.core.shaping import Change
+
+TAMER_STEP = 1.0
+"""TAMER's step size towards a credited reward: a step credited in full takes the reward it was
+given. Chosen on the feedback benchmark's tuning seeds 100-103 (final policy 29% against 18%
+with rQ-learning's 0.3; ``docs/feedback.md``)."""
+COACH_STEP = 0.05
+"""COACH's step size for θ, in the vocabulary's reward units ("good" is 10). Chosen on the same
+tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
+
+
+def tamer_rule(
+    table: QTable, state: RState, action: RAction, weight: float, reward: float, step: float
+) -> list[Change]:
+    """TAMER's update of H(s, a) for one credited step: towards ``reward`` by ``step * weight``."""
+    return [(state, action, step * weight * (reward - table.q(state, action)))]
+
+
+def softmax(values: Sequence[float]) -> np.ndarray:
+    """π over a row of preferences (shifted by its maximum, so large values do not overflow)."""
+    v = np.asarray(values, dtype=float)
+    e = np.exp(v - v.max())
+    return np.asarray(e / e.sum())
+
+
+def coach_rule(
+    table: QTable, state: RState, action: RAction, weight: float, reward: float, step: float
+) -> list[Change]:
+    """COACH's update of θ(s, ·) for one credited step: the judgement times ∇ log π(a | s)."""
+    row = table.row(state)
+    if action not in row:
+        row[action] = table.q(state, action)
+    actions = list(row)
+    pi = softmax([row[a] for a in actions])
+    return [
+        (state, b, step * weight * reward * ((1.0 if b == action else 0.0) - float(p)))
+        for b, p in zip(actions, pi, strict=True)
+    ]
+
+
+class HumanRewardLearner(RQLearner):
+    """What TAMER and COACH share: a table the person's judgements alone change.
+
+    The task's reward and the r-transitions teach nothing (they only enter the r-actions the
+    robot met into the table, so that its greedy policy knows them), and nothing is planned or
+    generalized. Subclasses choose while learning and give the shaper their update.
+    """
+
+    human_reward_only = True
+
+    def __init__(self, step: float, table: QTable | None = None) -> None:
+        config = replace(
+            RQConfig(),
+            alpha=step,
+            epsilon=0.0,
+            epsilon_min=0.0,
+            explore_new=0.0,
+            planning_sweeps=0,
+            seed_sweeps=0,
+            episode_replay=False,
+            generalize=False,
+        )
+        super().__init__(config, table)
+
+    def update(
+        self,
+        state: RState,
+        action: RAction,
+        reward: float,
+        next_state: RState,
+        terminal: bool,
+        weight: float = 1.0,
+        alpha: float | None = None,
+        steps: int = 1,
+    ) -> float:
+        """No value changes from the task's reward; the cell is entered as tried."""
+        self.table.cell(state, action).suggested = False
+        return 0.0
+
+    def learn(self, t: Transition, weight: float = 1.0) -> float:
+        """An r-transition only enters its cell (the person's reward comes through the shaper)."""
+        return self.update(t.rstate, t.raction, t.reward, t.next_rstate, t.terminal, weight)
+
+    def end_episode(
+        self, transitions: Sequence[Transition] = (), weights: Sequence[float] | None = None
+    ) -> None:
+        """Nothing to learn between episodes."""
+
+    def choose(
+        self,
+        state: RState,
+        rng: np.random.Generator,
+        greedy: bool = False,
+        candidates: Sequence[RAction] = (),
+        restrict: bool = False,
+    ) -> RAction | None:
+        """While learning, the learner's own choice among the applicable r-actions
+        (``candidates``), which all join the r-state's row; when ``greedy``, the most valued
+        of those known here, ties broken at random (None when none is known)."""
+        allowed = {c.atom for c in candidates} if (restrict or not greedy) else None
+        if not greedy:
+            for c in candidates:
+                self.table.add(state, c)
+        row = {
+            a: v for a, v in self.table.row(state).items() if allowed is None or a.atom in allowed
+        }
+        if not row:
+            return None
+        return greedy_pick(row, rng) if greedy else self.pick(row, rng)
+
+    def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
+        """The r-action to take while learning, from the applicable part of the row."""
+        raise NotImplementedError
+
+
+def greedy_pick(row: dict[RAction, float], rng: np.random.Generator) -> RAction:
+    """The most valued r-action of ``row``, ties broken at random."""
+    top = max(row.values())
+    best = [a for a, v in row.items() if math.isclose(v, top, abs_tol=1e-12)]
+    return best[int(rng.integers(len(best)))]
+
+
+class TamerLearner(HumanRewardLearner):
+    """TAMER: greedy on the learned model H of the person's reward (ties broken at random)."""
+
+    feedback_rule = staticmethod(tamer_rule)
+
+    def __init__(self, table: QTable | None = None, step: float | None = None) -> None:
+        super().__init__(TAMER_STEP if step is None else step, table)
+
+    def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
+        return greedy_pick(row, rng)
+
+
+class CoachLearner(HumanRewardLearner):
+    """COACH: samples its softmax policy over the preferences θ while it learns."""
+
+    feedback_rule = staticmethod(coach_rule)
+
+    def __init__(self, table: QTable | None = None, step: float | None = None) -> None:
+        super().__init__(COACH_STEP if step is None else step, table)
+
+    def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
+        actions = list(row)
+        pi = softmax([row[a] for a in actions])
+        return actions[int(rng.choice(len(actions), p=pi))]
+
+
+LEARNERS: dict[str, type[HumanRewardLearner]] = {"tamer": TamerLearner, "coach": CoachLearner}
+"""The human-reward learners by the name a condition gives them."""
+
+
+__all__ = [
+    "COACH_STEP",
+    "LEARNERS",
+    "TAMER_STEP",
+    "CoachLearner",
+    "HumanRewardLearner",
+    "TamerLearner",
+    "coach_rule",
+    "tamer_rule",
+]

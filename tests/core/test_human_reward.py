@@ -1,0 +1,92 @@
+"""TAMER's and COACH's updates, and what their learners leave alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teachrl.core import Atom, QTable, RAction, RState, Transition
+from teachrl.core.human_reward import (
+    CoachLearner,
+    TamerLearner,
+    coach_rule,
+    softmax,
+    tamer_rule,
+)
+from teachrl.core.shaping import Shaper, additive_rule
+
+S = RState.of([Atom("far")])
+UP, DOWN, LEFT = (RAction.parse(f"move({d})") for d in ("up", "down", "left"))
+
+
+def table_with(*actions: RAction) -> QTable:
+    table = QTable()
+    for a in actions:
+        table.add(S, a)
+    return table
+
+
+def apply(table: QTable, rule, action: RAction, reward: float, step: float, times: int) -> None:  # type: ignore[no-untyped-def]
+    for _ in range(times):
+        for s, a, delta in rule(table, S, action, 1.0, reward, step):
+            table.set(s, a, table.q(s, a) + delta)
+
+
+def test_tamer_learns_the_reward_a_person_gives_not_its_sum() -> None:
+    tamer, shaping = table_with(UP), table_with(UP)
+    apply(tamer, tamer_rule, UP, 10.0, 0.3, 40)
+    apply(shaping, additive_rule, UP, 10.0, 0.3, 40)
+    assert tamer.q(S, UP) == pytest.approx(10.0, abs=1e-4)  # H models the reward
+    assert shaping.q(S, UP) == pytest.approx(120.0)  # shaping adds every judgement up
+    apply(tamer, tamer_rule, UP, -10.0, 0.3, 40)  # the person changed their mind
+    assert tamer.q(S, UP) == pytest.approx(-10.0, abs=1e-3)
+
+
+def test_coach_moves_the_policy_towards_a_praised_action_and_away_from_a_blamed_one() -> None:
+    table = table_with(UP, DOWN, LEFT)
+    changes = coach_rule(table, S, UP, 0.5, 10.0, 0.05)
+    assert {a for _, a, _ in changes} == {UP, DOWN, LEFT}  # the whole row: grad log pi
+    assert sum(d for _, _, d in changes) == pytest.approx(0.0)
+    before = softmax(list(table.row(S).values()))[0]
+    apply(table, coach_rule, UP, 10.0, 0.05, 5)
+    praised = softmax(list(table.row(S).values()))[0]
+    apply(table, coach_rule, UP, -10.0, 0.05, 10)
+    blamed = softmax(list(table.row(S).values()))[0]
+    assert before == pytest.approx(1 / 3) and praised > 0.6 and blamed < before
+
+
+def test_an_undo_takes_a_coach_judgement_off_the_whole_row() -> None:
+    table = table_with(UP, DOWN)
+    table.set(S, DOWN, 2.0)
+    shaper = Shaper(alpha=0.05, rule=coach_rule)
+    shaper.record_step(0.0, S, UP)
+    credit = shaper.apply(table, 1.0, 10.0)
+    assert len(credit.changes) == 2 and table.q(S, UP) > 0 > table.q(S, DOWN) - 2.0
+    assert credit.given == 10.0 and sorted(c[3] for c in credit.changes) == [0.0, 10.0]
+    shaper.undo(table)
+    assert table.q(S, UP) == pytest.approx(0.0) and table.q(S, DOWN) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("learner", [TamerLearner(), CoachLearner()], ids=["tamer", "coach"])
+def test_the_task_reward_teaches_the_human_reward_learners_nothing(learner) -> None:  # type: ignore[no-untyped-def]
+    s2 = RState.of([Atom("close")])
+    for _ in range(3):
+        learner.learn(Transition(S, UP, 100.0, s2, True, 1))
+        learner.end_episode([Transition(S, UP, 100.0, s2, True, 1)])
+    assert learner.table.q(S, UP) == 0.0  # rQ-learning would have moved it towards 100
+    assert learner.table.experienced(S)  # but the robot knows it tried it
+    assert learner.model is None and learner.atoms is None and learner.human_reward_only
+
+
+def test_their_greedy_choice_breaks_ties_at_random_among_what_applies() -> None:
+    learner = TamerLearner(table_with(UP, DOWN, LEFT))
+    learner.table.set(S, LEFT, -5.0)  # blamed
+    rng = np.random.default_rng(0)
+    picks = {learner.choose(S, rng, greedy=True, candidates=[UP, DOWN, LEFT]) for _ in range(40)}
+    assert picks == {UP, DOWN}
+    only_down = learner.choose(S, rng, greedy=True, candidates=[DOWN, LEFT], restrict=True)
+    assert only_down == DOWN
+    new = RState.of([Atom("new")])
+    assert learner.choose(new, rng, greedy=True, candidates=[UP]) is None  # nothing known there
+    while_learning = learner.choose(new, rng, candidates=[UP, DOWN])
+    assert while_learning in (UP, DOWN) and set(learner.table.actions(new)) == {UP, DOWN}

@@ -1,0 +1,78 @@
+"""TAMER and COACH in the teaching loop: they learn a task from a teacher's judgements alone,
+never ask, and learn nothing from a command or the task's reward."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from teachrl.errors import UserError
+from teachrl.session.conditions import get_condition
+from teachrl.session.evaluation import EvaluateConfig, evaluate
+from teachrl.session.training import LearnConfig, learn
+from teachrl.tasks import register_task
+
+
+def chain() -> ModuleType:
+    """The Discrete chain of ``test_primitives.py`` (its expert always moves on)."""
+    path = Path(__file__).with_name("test_primitives.py")
+    spec = importlib.util.spec_from_file_location("chain_for_human_reward", path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    register_task("chain", module.ChainTask)
+    return module
+
+
+JUDGEMENTS_ONLY = {"command_share": 0.0, "misrecognition": 0.0, "half_life": 1000.0}
+
+
+@pytest.mark.parametrize("condition", ["tamer", "coach"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_they_learn_the_chain_from_the_teachers_judgements(condition: str, seed: int) -> None:
+    chain()
+    result = learn(
+        LearnConfig(
+            task="chain",
+            env="sim",
+            condition=condition,
+            episodes=20,
+            seed=seed,
+            teacher_options=JUDGEMENTS_ONLY,
+        )
+    )
+    assert not any(e.interventions.get("asked") for e in result.episodes)  # no questions
+    assert sum(e.interventions.get("qualifier", 0) for e in result.episodes) > 0
+    score = evaluate(
+        result.learner.table,
+        result.task,
+        EvaluateConfig(env="sim", episodes=20, seed=100 + seed, learner=condition),
+    )
+    assert score.success >= 0.95
+
+
+@pytest.mark.parametrize("condition", ["tamer", "coach"])
+def test_commands_and_the_task_reward_teach_them_nothing(condition: str) -> None:
+    chain()
+    commands_only = {**JUDGEMENTS_ONLY, "command_share": 1.0}
+    config = LearnConfig(
+        task="chain", env="sim", episodes=10, seed=0, teacher_options=commands_only
+    )
+    result = learn(dataclasses.replace(config, condition=condition))
+    assert sum(e.interventions.get("command", 0) for e in result.episodes) > 0
+    table = result.learner.table
+    values = [v for s in table.states() for v in table.row(s).values()]
+    assert values and all(v == 0.0 for v in values)
+    rq = learn(dataclasses.replace(config, condition="rl-fb")).learner.table  # rQ-learning
+    assert any(v != 0.0 for s in rq.states() for v in rq.row(s).values())
+
+
+def test_the_conditions_name_their_learners_and_a_test_refuses_an_unknown_one() -> None:
+    assert get_condition("tamer").learner == "tamer" and get_condition("rl-fb").learner == "rq"
+    assert not get_condition("coach").demonstrations and get_condition("coach").feedback
+    with pytest.raises(UserError, match="unknown learner 'tamr'; choose from rq, tamer, coach"):
+        EvaluateConfig(learner="tamr")
