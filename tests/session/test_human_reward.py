@@ -76,3 +76,12 @@ def test_the_conditions_name_their_learners_and_a_test_refuses_an_unknown_one() 
     assert not get_condition("coach").demonstrations and get_condition("coach").feedback
     with pytest.raises(UserError, match="unknown learner 'tamr'; choose from rq, tamer, coach"):
         EvaluateConfig(learner="tamr")
+
+
+def test_a_saved_policy_is_tested_with_its_conditions_learner() -> None:
+    from teachrl.cli.learning import policy_learner
+
+    assert policy_learner({"condition": "coach"}) == "coach"
+    assert policy_learner({"condition": "hd-rl"}) == "rq"
+    assert policy_learner({"condition": "teach"}) == "rq"  # a live session's policy
+    assert policy_learner({}) == "rq"

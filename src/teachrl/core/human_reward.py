@@ -109,24 +109,22 @@ class HumanRewardLearner(RQLearner):
         )
         super().__init__(config, table)
 
-    def update(
-        self,
-        state: RState,
-        action: RAction,
-        reward: float,
-        next_state: RState,
-        terminal: bool,
-        weight: float = 1.0,
-        alpha: float | None = None,
-        steps: int = 1,
-    ) -> float:
-        """No value changes from the task's reward; the cell is entered as tried."""
-        self.table.cell(state, action).suggested = False
+    def learn(self, t: Transition, weight: float = 1.0) -> float:
+        """An r-transition only enters its cell, as tried: the person's reward comes through
+        the shaper, and the task's teaches nothing."""
+        self.table.cell(t.rstate, t.raction).suggested = False
         return 0.0
 
-    def learn(self, t: Transition, weight: float = 1.0) -> float:
-        """An r-transition only enters its cell (the person's reward comes through the shaper)."""
-        return self.update(t.rstate, t.raction, t.reward, t.next_rstate, t.terminal, weight)
+    def replay(
+        self,
+        episode: Sequence[Transition],
+        alpha: float | None = None,
+        weights: Sequence[float] | None = None,
+    ) -> int:
+        """Replaying an episode (a demonstration's) only enters its cells."""
+        for t in episode:
+            self.learn(t)
+        return len(episode)
 
     def end_episode(
         self, transitions: Sequence[Transition] = (), weights: Sequence[float] | None = None
