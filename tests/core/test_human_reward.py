@@ -75,7 +75,8 @@ def test_the_task_reward_teaches_the_human_reward_learners_nothing(learner) -> N
         learner.end_episode([Transition(S, UP, 100.0, s2, True, 1)])
     assert learner.table.q(S, UP) == 0.0  # rQ-learning would have moved it towards 100
     assert learner.table.experienced(S)  # but the robot knows it tried it
-    assert learner.model is None and learner.atoms is None and learner.human_reward_only
+    assert learner.model is None and learner.human_reward_only  # nothing planned
+    assert learner.atoms is None or len(learner.atoms) == 0  # nor generalized from it
 
 
 def test_their_greedy_choice_breaks_ties_at_random_among_what_applies() -> None:

@@ -51,6 +51,9 @@ TAMER_STEP = 1.0
 """TAMER's step size towards a credited reward: a step credited in full takes the reward it was
 given. Chosen on the feedback benchmark's tuning seeds 100-103 (final policy 29% against 18%
 with rQ-learning's 0.3; ``docs/feedback.md``)."""
+TAMER_GENERALIZES = True
+"""TAMER's H is also a linear model over the r-states' atoms (teachrl's generalization), as
+Knox and Stone's is over state features: it values r-actions nobody judged."""
 COACH_STEP = 0.05
 """COACH's step size for θ, in the vocabulary's reward units ("good" is 10). Chosen on the same
 tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
@@ -59,7 +62,13 @@ tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
 def tamer_rule(
     table: QTable, state: RState, action: RAction, weight: float, reward: float, step: float
 ) -> list[Change]:
-    """TAMER's update of H(s, a) for one credited step: towards ``reward`` by ``step * weight``."""
+    """TAMER's update of H(s, a) for one credited step: towards ``reward`` by ``step * weight``.
+
+    With a linear model over the r-state's atoms (the table's generalization), it is fitted on
+    the same (s, a, reward, weight), as TAMER fits its function approximator, so the judgement
+    reaches r-states nobody judged; an undo takes it off the table, not off that model."""
+    if table.generalization is not None:
+        table.generalization.fit(state, action, reward, weight)
     return [(state, action, step * weight * (reward - table.q(state, action)))]
 
 
@@ -95,7 +104,7 @@ class HumanRewardLearner(RQLearner):
 
     human_reward_only = True
 
-    def __init__(self, step: float, table: QTable | None = None) -> None:
+    def __init__(self, step: float, table: QTable | None = None, generalize: bool = False) -> None:
         config = replace(
             RQConfig(),
             alpha=step,
@@ -105,14 +114,15 @@ class HumanRewardLearner(RQLearner):
             planning_sweeps=0,
             seed_sweeps=0,
             episode_replay=False,
-            generalize=False,
+            generalize=generalize,
         )
         super().__init__(config, table)
 
     def learn(self, t: Transition, weight: float = 1.0) -> float:
-        """An r-transition only enters its cell, as tried: the person's reward comes through
-        the shaper, and the task's teaches nothing."""
-        self.table.cell(t.rstate, t.raction).suggested = False
+        """An r-transition only enters its cell: the person's reward comes through the shaper,
+        and the task's teaches nothing. A cell valued by the linear model stays so until it is
+        judged."""
+        self.table.add(t.rstate, t.raction)
         return 0.0
 
     def replay(
@@ -143,15 +153,33 @@ class HumanRewardLearner(RQLearner):
         (``candidates``), which all join the r-state's row; when ``greedy``, the most valued
         of those known here, ties broken at random (None when none is known)."""
         allowed = {c.atom for c in candidates} if (restrict or not greedy) else None
+        table, atoms = self.table, self.atoms
         if not greedy:
             for c in candidates:
-                self.table.add(state, c)
+                if atoms is None:
+                    table.add(state, c)
+                elif table.entry(state, c) is None:
+                    table.add_suggested(state, c, atoms.predict(state, c))
         row = {
-            a: v for a, v in self.table.row(state).items() if allowed is None or a.atom in allowed
+            a: self.value(state, a)
+            for a in table.actions(state)
+            if allowed is None or a.atom in allowed
         }
         if not row:
             return None
         return greedy_pick(row, rng) if greedy else self.pick(row, rng)
+
+    def value(self, state: RState, action: RAction) -> float:
+        """The cell's value: its own once judged, the linear model's (when there is one) until
+        then."""
+        entry = self.table.entry(state, action)
+        if entry is not None and not entry.suggested:
+            return entry.q
+        return (
+            self.atoms.predict(state, action)
+            if self.atoms is not None
+            else self.table.q(state, action)
+        )
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         """The r-action to take while learning, from the applicable part of the row."""
@@ -170,8 +198,14 @@ class TamerLearner(HumanRewardLearner):
 
     feedback_rule = staticmethod(tamer_rule)
 
-    def __init__(self, table: QTable | None = None, step: float | None = None) -> None:
-        super().__init__(TAMER_STEP if step is None else step, table)
+    def __init__(
+        self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
+    ) -> None:
+        super().__init__(
+            TAMER_STEP if step is None else step,
+            table,
+            TAMER_GENERALIZES if generalize is None else generalize,
+        )
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         return greedy_pick(row, rng)
