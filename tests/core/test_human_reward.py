@@ -91,3 +91,21 @@ def test_their_greedy_choice_breaks_ties_at_random_among_what_applies() -> None:
     assert learner.choose(new, rng, greedy=True, candidates=[UP]) is None  # nothing known there
     while_learning = learner.choose(new, rng, candidates=[UP, DOWN])
     assert while_learning in (UP, DOWN) and set(learner.table.actions(new)) == {UP, DOWN}
+
+
+def test_tamers_linear_model_carries_a_judgement_to_an_r_state_nobody_judged() -> None:
+    holding = Atom("holding")
+    judged, unjudged = RState.of([Atom("far"), holding]), RState.of([Atom("close"), holding])
+    learner, tabular = TamerLearner(), TamerLearner(generalize=False)
+    rng = np.random.default_rng(0)
+    for each in (learner, tabular):
+        shaper = Shaper(alpha=1.0, rule=each.feedback_rule)
+        for _ in range(5):
+            assert each.choose(judged, rng, candidates=[UP, DOWN]) is not None
+            shaper.record_step(0.0, judged, UP)
+            shaper.apply(each.table, 1.0, 10.0)  # "good" for up while holding
+        each.choose(unjudged, rng, candidates=[UP, DOWN])  # the robot comes to a new r-state
+    assert learner.value(unjudged, UP) > 5.0 > learner.value(unjudged, DOWN)
+    picks = {learner.choose(unjudged, rng, greedy=True, candidates=[UP, DOWN]) for _ in range(20)}
+    assert picks == {UP}  # judged nowhere here, chosen by what was judged elsewhere
+    assert tabular.value(unjudged, UP) == tabular.value(unjudged, DOWN) == 0.0
