@@ -350,3 +350,20 @@ def test_recording_while_paused_takes_no_step_more(tmp_path: Path, kit: Any) -> 
         _until(lambda: bool(_episode_rows(server)))
         ((_, steps, stopped),) = _episode_rows(server)
         assert (steps, stopped) == (paused_at, 1)
+
+
+def test_a_console_session_of_tamer_learns_from_judgements_and_never_asks(
+    tmp_path: Path, kit: Any
+) -> None:
+    from teachrl.core.human_reward import TamerLearner
+
+    # rl-fb with no demonstrations asks at once (above); TAMER has no such question.
+    with kit.served(tmp_path, condition="tamer", demos=0, ask_timeout=60.0) as server:
+        worker = server.worker
+        assert isinstance(worker.learner, TamerLearner)
+        _until(lambda: worker.session is not None and worker.session._ep.step >= 3)
+        assert worker.teacher.question is None, "TAMER asked"
+        worker.teacher.say("good", "typed")
+        _until(lambda: bool(kit.events(server)))
+        (good,) = kit.events(server)
+        assert good["reward"] is not None and good["reward"] > 0, good

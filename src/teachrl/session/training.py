@@ -45,7 +45,8 @@ class LearnConfig:
     """Options of the task (navigation: ``{"rooms": "plain"}``); its demonstrations, practice
     and robot environments all follow them."""
     condition: str = "hd-rl"
-    """rl, hd-rl, hd-rl-fb, hd-s-rl or hd-s-rl-fb."""
+    """A name of :data:`teachrl.session.conditions.CONDITIONS`: the paper's rl, hd-rl,
+    hd-rl-fb, hd-s-rl, hd-s-rl-fb, rl-fb; tamer or coach for comparison."""
     demos: int = 5
     """Number of scripted (noisy, non-expert) demonstrations, when the condition uses them."""
     demos_from: Path | None = None
