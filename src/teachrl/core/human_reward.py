@@ -6,8 +6,10 @@ built here on teachrl's own representation, teacher and clock, and only the lear
 - **TAMER** (Knox and Stone, "Interactively shaping agents via human reinforcement", K-CAP
   2009): the robot learns a model H(s, a) of the reward the person gives, and acts greedily on
   it. Each credited step moves H(s, a) towards the reward, by its credit weight (TAMER's credit
-  assignment over a reaction-time window, the same kernel as :mod:`teachrl.core.shaping`).
-  The task's reward is not used: the person's judgements are the only signal.
+  assignment over a reaction-time window, the same kernel as :mod:`teachrl.core.shaping`),
+  and fits a linear model over the r-state's atoms on the same sample (TAMER's function
+  approximator), which values the r-actions nobody judged. The task's reward is not used: the
+  person's judgements are the only signal.
 - **COACH** (MacGlashan et al., "Interactive learning from policy-dependent human feedback",
   ICML 2017): the robot's policy is a softmax over preferences θ(s, ·), and a judgement f is
   taken as the advantage of what was done: θ(s, ·) += step · w · f · ∇ log π(a | s), where
@@ -16,8 +18,8 @@ built here on teachrl's own representation, teacher and clock, and only the lear
   from π while it learns; its greedy policy takes the most preferred r-action.
 
 Both keep their values in a :class:`~teachrl.core.qtable.QTable` (H for TAMER, θ for COACH), so
-snapshots, tests, saved policies and the greedy choice are those of rQ-learning. Neither uses
-demonstrations, planning, generalization or the robot's questions: the session carries out a
+snapshots, tests and saved policies are those of rQ-learning. Neither uses demonstrations,
+planning, the task's reward or the robot's questions: the session carries out a
 person's commands (the robot moves as told), and they teach only through the judgements that
 follow them.
 
@@ -49,11 +51,12 @@ from teachrl.core.shaping import Change
 
 TAMER_STEP = 1.0
 """TAMER's step size towards a credited reward: a step credited in full takes the reward it was
-given. Chosen on the feedback benchmark's tuning seeds 100-103 (final policy 29% against 18%
-with rQ-learning's 0.3; ``docs/feedback.md``)."""
+given. Chosen on the feedback benchmark's tuning seeds 100-103 (final policy 31% against 7%
+with rQ-learning's 0.3, 29% against 18% without the linear model; ``docs/feedback.md``)."""
 TAMER_GENERALIZES = True
 """TAMER's H is also a linear model over the r-states' atoms (teachrl's generalization), as
-Knox and Stone's is over state features: it values r-actions nobody judged."""
+Knox and Stone's is over state features: it values r-actions nobody judged. Kept on a tie on
+the tuning seeds (31% against 29%), because the original has one."""
 COACH_STEP = 0.05
 """COACH's step size for θ, in the vocabulary's reward units ("good" is 10). Chosen on the same
 tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
@@ -98,8 +101,10 @@ class HumanRewardLearner(RQLearner):
     """What TAMER and COACH share: a table the person's judgements alone change.
 
     The task's reward and the r-transitions teach nothing (they only enter the r-actions the
-    robot met into the table, so that its greedy policy knows them), and nothing is planned or
-    generalized. Subclasses choose while learning and give the shaper their update.
+    robot met into the table, so that its greedy policy knows them), and nothing is planned.
+    With ``generalize``, the table's linear model over the atoms (fitted by the feedback rule)
+    values the cells not judged yet. Subclasses choose while learning and give the shaper their
+    update.
     """
 
     human_reward_only = True
