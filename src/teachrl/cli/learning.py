@@ -35,7 +35,7 @@ from teachrl.cli.validate import check_output_file, parse_options, require_termi
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import moving_success
-from teachrl.session.conditions import get_condition, make_learner
+from teachrl.session.conditions import CONDITIONS, get_condition, make_learner
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import LEARNING_LOOP, EpisodeReport, LoopConfig
 from teachrl.session.training import (
@@ -349,8 +349,6 @@ def check_teacher(config: LearnConfig) -> None:
 
     name = run_teacher(config)
     if name is None and config.teacher_options:  # given for nothing: a mistaken condition?
-        from teachrl.session.conditions import CONDITIONS
-
         fed = ", ".join(c for c, condition in CONDITIONS.items() if condition.feedback)
         raise UserError(
             f"--teacher-option: condition {config.condition} has no teacher; drop it, or "
@@ -565,7 +563,6 @@ def learn_command(
         )
     check_teacher(config)
     if config.demos_from is not None:
-        from teachrl.session.conditions import CONDITIONS
         from teachrl.storage.datasets import check_demonstrated_task
 
         if not get_condition(config.condition).demonstrations:  # learned from nothing: a slip?
@@ -640,8 +637,6 @@ def evaluation_table(evaluation: Evaluation, title: str) -> Table:
 def policy_learner(meta: dict[str, Any]) -> str:
     """The learner whose greedy choice a saved policy is tested with: its condition's (a
     TAMER policy breaks ties as TAMER does), rQ-learning's for any other file."""
-    from teachrl.session.conditions import CONDITIONS
-
     condition = CONDITIONS.get(str(meta.get("condition")))
     return condition.learner if condition is not None else "rq"
 
