@@ -169,7 +169,7 @@ def run_one(settings: Settings, job: tuple[str, tuple[str, dict[str, Any]], int]
 
 def main() -> None:
     """Run the benchmark and print its tables."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=12)
     parser.add_argument(
         "--first-seed",

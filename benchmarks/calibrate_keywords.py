@@ -432,7 +432,7 @@ def phrase_confidence(rows: list[dict[str, Any]], bars: list[float], words: set[
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--folds", type=Path, required=True, help="train_keywords.py --fold-dir")
     parser.add_argument("--cache", type=Path, required=True, help="a JSON file of decodes")
     parser.add_argument("--root", type=Path, default=None)

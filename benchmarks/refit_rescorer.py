@@ -91,7 +91,7 @@ def right(it: dict[str, Any], w: np.ndarray) -> bool:
 
 def main() -> None:
     """Decode (or read the cache), fit, print."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cache", type=Path, required=True)
     parser.add_argument("--l2", type=float, default=10.0)
     parser.add_argument(
