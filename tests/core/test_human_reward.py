@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from teachrl.core import Atom, QTable, RAction, RState, Transition
+from teachrl.core.generalization import AtomModel
 from teachrl.core.human_reward import (
     CoachLearner,
     TamerLearner,
@@ -93,19 +94,33 @@ def test_their_greedy_choice_breaks_ties_at_random_among_what_applies() -> None:
     assert while_learning in (UP, DOWN) and set(learner.table.actions(new)) == {UP, DOWN}
 
 
-def test_tamers_linear_model_carries_a_judgement_to_an_r_state_nobody_judged() -> None:
+@pytest.mark.parametrize(
+    ("make", "least"),
+    [(TamerLearner, 5.0), (lambda **kw: CoachLearner(**{"generalize": True, **kw}), 0.5)],
+    ids=["tamer", "coach"],
+)
+def test_a_linear_model_carries_a_judgement_to_an_r_state_nobody_judged(make, least) -> None:  # type: ignore[no-untyped-def]
     holding = Atom("holding")
     judged, unjudged = RState.of([Atom("far"), holding]), RState.of([Atom("close"), holding])
-    learner, tabular = TamerLearner(), TamerLearner(generalize=False)
+    learner, tabular = make(), make(generalize=False)
     rng = np.random.default_rng(0)
     for each in (learner, tabular):
-        shaper = Shaper(alpha=1.0, rule=each.feedback_rule)
+        shaper = Shaper(alpha=each.config.alpha, rule=each.feedback_rule)
         for _ in range(5):
             assert each.choose(judged, rng, candidates=[UP, DOWN]) is not None
             shaper.record_step(0.0, judged, UP)
             shaper.apply(each.table, 1.0, 10.0)  # "good" for up while holding
         each.choose(unjudged, rng, candidates=[UP, DOWN])  # the robot comes to a new r-state
-    assert learner.value(unjudged, UP) > 5.0 > learner.value(unjudged, DOWN)
+    assert learner.value(unjudged, UP) > least > learner.value(unjudged, DOWN)
     picks = {learner.choose(unjudged, rng, greedy=True, candidates=[UP, DOWN]) for _ in range(20)}
     assert picks == {UP}  # judged nowhere here, chosen by what was judged elsewhere
     assert tabular.value(unjudged, UP) == tabular.value(unjudged, DOWN) == 0.0
+
+
+def test_a_nudge_moves_the_linear_estimate_by_its_delta_and_a_fit_is_a_nudge() -> None:
+    model, s = AtomModel(0.5), RState.of([Atom("far"), Atom("holding")])
+    model.nudge(s, UP, 3.0)
+    assert model.predict(s, UP) == pytest.approx(3.0) and model.known(UP)
+    assert model.predict(RState.of([Atom("far")]), UP) == pytest.approx(2.0)  # 2 of 3 features
+    assert model.fit(s, UP, 7.0) == pytest.approx(4.0)  # the error before
+    assert model.predict(s, UP) == pytest.approx(5.0)  # half way, at rate 0.5

@@ -63,16 +63,20 @@ class AtomModel:
 
     def fit(self, state: RState, action: RAction, target: float, weight: float = 1.0) -> float:
         """One normalized LMS step of Q_hat(s, a) towards ``target``; returns the error before."""
+        error = target - self.predict(state, action)
+        self.nudge(state, action, self.rate * weight * error)
+        return error
+
+    def nudge(self, state: RState, action: RAction, delta: float) -> None:
+        """Move Q_hat(s, a) by ``delta``, spread evenly over its features: a gradient step on a
+        linear policy's preferences (COACH's actor), where :meth:`fit` steps towards a target."""
         w = self._w.setdefault(action.atom, {})
-        atoms = state.atoms
+        step = delta / (len(state.atoms) + 1)
         get = w.get
-        error = target - (get(None, 0.0) + sum(get(p, 0.0) for p in atoms))
-        step = self.rate * weight * error / (len(atoms) + 1)
         w[None] = get(None, 0.0) + step
-        for p in atoms:
+        for p in state.atoms:
             w[p] = get(p, 0.0) + step
         self._n[action.atom] = self._n.get(action.atom, 0) + 1
-        return error
 
     def supported(self, action: RAction) -> bool:
         """True when every precondition atom of ``action`` was seen with it in training.

@@ -15,7 +15,8 @@ built here on teachrl's own representation, teacher and clock, and only the lear
   taken as the advantage of what was done: θ(s, ·) += step · w · f · ∇ log π(a | s), where
   ∇ log π(a | s) is 1 for a and minus π(b | s) for every r-action b. The credit weights w play
   the part of real-time COACH's eligibility trace over the person's delay. The robot samples
-  from π while it learns; its greedy policy takes the most preferred r-action.
+  from π while it learns; its greedy policy takes the most preferred r-action. A linear actor
+  over the atoms (``generalize``) is built and measured, and off (:data:`COACH_GENERALIZES`).
 
 Both keep their values in a :class:`~teachrl.core.qtable.QTable` (H for TAMER, θ for COACH), so
 snapshots, tests and saved policies are those of rQ-learning. Neither uses demonstrations,
@@ -60,6 +61,11 @@ the tuning seeds (31% against 29%), because the original has one."""
 COACH_STEP = 0.05
 """COACH's step size for θ, in the vocabulary's reward units ("good" is 10). Chosen on the same
 tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
+COACH_GENERALIZES = False
+"""COACH's preferences are also a linear model over the atoms (its linear actor, as the
+original's over state features). Off: on the same tuning seeds the linear actor's final policy
+was 3.5% against the table's 11% (steps 0.01 and 0.2: 5.8%, 1.8%), and 1.3% against 8.5% with a
+teacher that only judges and never fades."""
 
 
 def tamer_rule(
@@ -85,16 +91,24 @@ def softmax(values: Sequence[float]) -> np.ndarray:
 def coach_rule(
     table: QTable, state: RState, action: RAction, weight: float, reward: float, step: float
 ) -> list[Change]:
-    """COACH's update of θ(s, ·) for one credited step: the judgement times ∇ log π(a | s)."""
+    """COACH's update of θ(s, ·) for one credited step: the judgement times ∇ log π(a | s).
+
+    With a linear model over the r-state's atoms (the table's generalization), the same
+    gradient step moves that model's preferences too (COACH's linear actor), so the judgement
+    reaches r-states nobody judged; an undo takes it off the table, not off that model."""
     row = table.row(state)
     if action not in row:
         row[action] = table.q(state, action)
     actions = list(row)
     pi = softmax([row[a] for a in actions])
-    return [
+    changes: list[Change] = [
         (state, b, step * weight * reward * ((1.0 if b == action else 0.0) - float(p)))
         for b, p in zip(actions, pi, strict=True)
     ]
+    if table.generalization is not None:
+        for _, b, delta in changes:
+            table.generalization.nudge(state, b, delta)
+    return changes
 
 
 class HumanRewardLearner(RQLearner):
@@ -221,8 +235,14 @@ class CoachLearner(HumanRewardLearner):
 
     feedback_rule = staticmethod(coach_rule)
 
-    def __init__(self, table: QTable | None = None, step: float | None = None) -> None:
-        super().__init__(COACH_STEP if step is None else step, table)
+    def __init__(
+        self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
+    ) -> None:
+        super().__init__(
+            COACH_STEP if step is None else step,
+            table,
+            COACH_GENERALIZES if generalize is None else generalize,
+        )
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         actions = list(row)
@@ -235,6 +255,7 @@ LEARNERS: dict[str, type[HumanRewardLearner]] = {"tamer": TamerLearner, "coach":
 
 
 __all__ = [
+    "COACH_GENERALIZES",
     "COACH_STEP",
     "LEARNERS",
     "TAMER_STEP",
