@@ -24,6 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
+from teachrl.session.conditions import get_condition
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.training import LearnConfig, learn
 
@@ -41,16 +42,19 @@ def one(args: tuple[str, str, int, int, int, int, bool]) -> dict[str, Any]:
             snapshot_every=every,
         )
     )
+    kind = get_condition(condition).learner  # whose greedy choice the tests use
     score = evaluate(
         result.learner.table,
         result.task,
-        EvaluateConfig(env=env, episodes=100, seed=1000 + seed, rule_escape=escape),
+        EvaluateConfig(env=env, episodes=100, seed=1000 + seed, rule_escape=escape, learner=kind),
     )
     judged = snapshot_convergence(
         score_snapshots(
             result.snapshots,
             result.task,
-            EvaluateConfig(env=env, episodes=SNAPSHOT_TASKS, seed=seed, rule_escape=escape),
+            EvaluateConfig(
+                env=env, episodes=SNAPSHOT_TASKS, seed=seed, rule_escape=escape, learner=kind
+            ),
         ),
         THRESHOLD,
     )

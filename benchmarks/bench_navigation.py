@@ -1,4 +1,5 @@
-"""Room-exit benchmarks: the paper's door detector, the wrapper's cost, and what hd-rl and rl learn.
+"""Room-exit benchmarks: the paper's door detector, the wrapper's cost, and what hd-rl and rl learn
+(or any condition, TAMER and COACH included).
 
 Prints three tables:
 
@@ -221,6 +222,7 @@ def bench_learning(
     from dataclasses import replace
 
     from teachrl.core.rq import RQConfig
+    from teachrl.session.conditions import get_condition
     from teachrl.session.evaluation import evaluate
     from teachrl.session.training import LearnConfig, learn
 
@@ -261,6 +263,7 @@ def bench_learning(
                         seed=run_seed,
                         env_options={"rooms": family},
                         loop_escape=loop_escape,
+                        learner=get_condition(condition).learner,  # TAMER's own greedy choice
                     ),
                     stream=stream,
                 )
@@ -287,7 +290,7 @@ def bench_learning(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", choices=("doors", "overhead", "learning"))
     parser.add_argument("--scans", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=1000)
