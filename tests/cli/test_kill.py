@@ -110,6 +110,37 @@ def _hears_ctrl_c() -> None:
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_while_the_commands_load_is_one_line(signum: int) -> None:
+    """Loading the commands takes a second or more on a busy machine; a Ctrl-C then printed
+    Python's traceback. The import is held at that point here, so the stop lands in it."""
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\n"
+            "class Slow:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'teachrl.cli':\n"
+            "            print('loading', flush=True)\n"
+            "            time.sleep(60)\n"
+            "sys.meta_path.insert(0, Slow())\n"
+            "sys.argv = ['teachrl', 'learn', '--out', 'never.json']\n"
+            "from teachrl.__main__ import main\n"
+            "main()\n",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_hears_ctrl_c,
+    )
+    assert process.stdout is not None and process.stdout.readline().strip() == "loading"
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert err.splitlines() == ["interrupted: stopped while starting, before doing anything"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupted_learn_keeps_its_policy_and_resumes(tmp_path: Path, signum: int) -> None:
     out = tmp_path / "p.json"
     process = subprocess.Popen(
