@@ -243,6 +243,25 @@ def test_a_users_task_that_returns_the_wrong_kind_is_told_what_to_return() -> No
             learn(LearnConfig(task=name, condition="rl", demos=0, episodes=2, seed=0))
 
 
+@pytest.mark.parametrize("condition", ["tamer", "coach", "rl-fb"])
+def test_a_task_without_an_expert_is_refused_before_an_episode_ends(condition: str) -> None:
+    """The README's corridor has no expert. TAMER never asks, so its simulated teacher used to
+    find that out only when it first spoke, an episode or two in on some seeds, and the
+    interrupted run's checkpoint told the user to resume into the same error."""
+    from teachrl.errors import TaskLacks
+    from teachrl.session.training import LearnConfig, learn
+
+    corridor("corridor_task_no_expert")
+    ended: list[object] = []
+    for seed in range(3):
+        with pytest.raises(TaskLacks, match="has no expert"):
+            learn(
+                LearnConfig(task="corridor", condition=condition, demos=0, episodes=3, seed=seed),
+                on_episode=ended.append,
+            )
+    assert ended == []
+
+
 def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
     from teachrl.tasks import get_task, register_task
 

@@ -256,6 +256,10 @@ class SimulatedTeacher(BaseFeedbackSource):
     def poll(self, view: StepView) -> list[FeedbackEvent]:
         """What the teacher says by ``view.time``: utterances decided earlier, now due."""
         if view.episode != self._episode:
+            if self._episode < 0:
+                # A task without an expert fails here, before anything is learned, not at
+                # the first mistake this teacher would have spoken about.
+                self._expert(view.frame)
             # Words meant for the last episode are lost: the robot has moved on.
             self._episode = view.episode
             self._queue.clear()
