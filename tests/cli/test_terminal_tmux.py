@@ -151,3 +151,43 @@ def test_demos_record_stopped_by_ctrl_c_says_what_it_kept(
     screen = terminal.wait_for("exit=", timeout=60)
     assert f"interrupted: 1 of 2 saved to {out}" in " ".join(screen.split()), screen
     assert "exit=130" in screen
+
+
+def test_teach_from_a_policy_stopped_by_ctrl_c_names_the_command_that_goes_on(
+    terminal: Terminal, tmp_path: Path
+) -> None:
+    """Its advice was "the same command and --resume", which --resume refuses while --policy is
+    given: the advice now drops --policy, and the advised command goes on teaching."""
+    start, out, store = tmp_path / "start.json", tmp_path / "more.json", tmp_path / "s.sqlite"
+    subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from teachrl.cli import main; main()",
+            "learn",
+            "--episodes",
+            "1",
+            "--demos",
+            "1",
+            "--out",
+            str(start),
+            "--no-record",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    terminal.start(
+        f"teach --policy {start} --episodes 3 --steps 25 --speed 1 --ask-timeout 4 "
+        f"--out {out} --store {store}; echo exit=$?"
+    )
+    terminal.wait_for("keys:", timeout=60)
+    terminal.keys("C-c")
+    terminal.wait_for("exit=", timeout=60)
+    screen = " ".join(terminal.tmux("capture-pane", "-p", "-J", "-t", "t").split())
+    assert "exit=130" in screen and "without --policy, and --resume" in screen, screen
+    terminal.tmux("kill-session", "-t", "t")
+    terminal.start(
+        f"teach --episodes 1 --steps 10 --speed 1 --ask-timeout 1 --out {out} --resume "
+        f"--store {store}"
+    )
+    terminal.wait_for("policy saved to", timeout=90, between=lambda: terminal.keys("f"))

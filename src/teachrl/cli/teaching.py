@@ -150,7 +150,11 @@ def teach_command(
     if result.interrupted:
         kept = (
             f"the policy after {len(result.episodes)} episode(s) is saved to {result.saved}; "
-            "continue with the same command and --resume"
+            + (
+                "continue with the same command, without --policy, and --resume"
+                if policy is not None and not resume
+                else "continue with the same command and --resume"
+            )
             if result.saved is not None
             else "nothing was learned yet, so nothing was saved"
             if out is not None
