@@ -35,6 +35,15 @@ def test_raw_stdin_gives_one_json_line_per_utterance() -> None:
     assert lines[0]["kind"] == "qualifier" and lines[1]["command"] == "move(up)"
 
 
+def test_an_empty_or_silent_stream_is_said_so() -> None:
+    """It printed nothing and exited 0, where a silent recording says what it found."""
+    empty = CliRunner().invoke(app, ["hear", "--raw", "-"], input=b"")
+    assert (empty.exit_code, empty.output.strip()) == (0, "(no speech found in 0.0 s of audio)")
+    silent = CliRunner().invoke(app, ["hear", "--raw", "-", "--json"], input=bytes(2 * 16000))
+    assert silent.exit_code == 0 and silent.stdout == ""  # stdout stays JSON lines: none
+    assert silent.stderr.strip() == "(no speech found in 1.0 s of audio)"
+
+
 @pytest.mark.parametrize(("rate", "phrase"), [(8000, "move forward"), (44100, "stop")])
 def test_raw_file_at_another_rate(tmp_path: Path, rate: int, phrase: str) -> None:
     path = tmp_path / "s.raw"

@@ -158,10 +158,21 @@ def hear(
             if file.is_dir():
                 raise UserError(f"{file}: is a directory; give a raw PCM file, or - for stdin")
             chunks = read_chunks(stack.enter_context(file.open("rb")))
+        read, found = [0], 0
+
+        def counted(chunks: Iterator[bytes]) -> Iterator[bytes]:
+            for chunk in chunks:
+                read[0] += len(chunk)
+                yield chunk
+
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C ends listening, quietly
-            for utterance in segment_utterances(chunks, rate):
+            for utterance in segment_utterances(counted(chunks), rate):
+                found += 1
                 result = recognizer.recognize_pcm(utterance, rate)
                 typer.echo(to_json(result) if json_output else describe(result))
+        if not found:  # as for a long recording: an empty or silent stream is said so
+            seconds = read[0] / 2 / rate  # 16-bit samples
+            typer.echo(f"(no speech found in {seconds:.1f} s of audio)", err=json_output)
 
 
 def enroll_speaker(
