@@ -262,6 +262,22 @@ def test_a_task_without_an_expert_is_refused_before_an_episode_ends(condition: s
     assert ended == []
 
 
+def test_an_experiment_on_a_task_without_a_demonstrator_names_its_own_way_on(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The advice was learn's (``--demos-from``), an option the experiment does not have."""
+    from checks import assert_one_line_error
+
+    from teachrl.cli import main
+
+    corridor("corridor_task_experiment")
+    args = ["experiment", "paper", "--task", "corridor", "--reps", "1", "--episodes", "2"]
+    with pytest.raises(SystemExit) as stop:
+        main([*args, "--conditions", "rl,hd-rl", "--workers", "1", "--out", str(tmp_path / "x")])
+    message = "has no scripted demonstrator: define demonstrate(env, count, rng) on it, or "
+    assert_one_line_error(int(str(stop.value.code)), capsys.readouterr().err, message)
+
+
 def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
     from teachrl.tasks import get_task, register_task
 

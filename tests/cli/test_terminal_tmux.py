@@ -191,3 +191,20 @@ def test_teach_from_a_policy_stopped_by_ctrl_c_names_the_command_that_goes_on(
         f"--store {store}"
     )
     terminal.wait_for("policy saved to", timeout=90, between=lambda: terminal.keys("f"))
+
+
+def test_teach_of_a_task_without_a_demonstrator_names_teachs_own_way_on(
+    terminal: Terminal, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The README's corridor has no scripted demonstrator; the advice was learn's
+    (--demos-from, other conditions), options teach does not have."""
+    examples = Path(__file__).parents[2] / "examples"
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join([str(examples), os.environ.get("PYTHONPATH", "")])
+    )
+    monkeypatch.setenv("TEACHRL_TASKS", "corridor_task:CorridorTask")
+    terminal.start(f"teach --task corridor --episodes 1 --out {tmp_path / 'c.json'}; echo exit=$?")
+    terminal.wait_for("exit=", timeout=60)
+    screen = " ".join(terminal.tmux("capture-pane", "-p", "-J", "-t", "t").split())
+    assert "exit=2" in screen and "has no scripted demonstrator: give --demos 0" in screen, screen
+    assert "--demos-from DIR (recorded" not in screen  # learn's advice

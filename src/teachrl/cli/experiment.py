@@ -28,7 +28,7 @@ from teachrl.cli.tasks import (
     task_options,
 )
 from teachrl.cli.validate import parse_options
-from teachrl.errors import UserError
+from teachrl.errors import NoDemonstrator, UserError
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
 from teachrl.experiments.paper import (
     DEFAULT_CONDITIONS,
@@ -237,6 +237,12 @@ def paper_command(
         result = run_with_progress(config, Console(stderr=True))
     except KeyboardInterrupt:
         interrupted(kept_repetitions(config))
+    except NoDemonstrator:  # learn's way on (--demos-from) is not the experiment's
+        raise UserError(
+            f"task {task} has no scripted demonstrator: define demonstrate(env, count, rng) on "
+            "it, or choose --conditions without demonstrations (rl; rl-fb for a task with an "
+            "expert)"
+        ) from None
     table_console().print(results_table(result.results))
     typer.echo(
         f"{result.ran} repetitions run, {len(result.records) - result.ran} resumed; "

@@ -22,7 +22,7 @@ from teachrl.cli.validate import (
     check_speaker_file,
     require_terminal,
 )
-from teachrl.errors import UserError
+from teachrl.errors import NoDemonstrator, UserError
 from teachrl.session.panels import summary
 from teachrl.session.recording import RecordConfig, record_demonstrations
 from teachrl.session.terminal import TeachConfig, teach
@@ -146,7 +146,14 @@ def teach_command(
         from teachrl.cli.hearing import enroll_speaker
 
         enroll_speaker(vocabulary, speaker if voice else None)
-    result = teach(config)
+    try:
+        result = teach(config)
+    except NoDemonstrator:  # learn's way on (--demos-from, other conditions) is not teach's
+        raise UserError(
+            f"task {config.task} has no scripted demonstrator: give --demos 0 to teach it from "
+            "scratch, or --policy FILE to go on from a policy (teachrl learn --demos-from DIR, "
+            "with demonstrations recorded by teachrl demos record)"
+        ) from None
     if result.interrupted:
         kept = (
             f"the policy after {len(result.episodes)} episode(s) is saved to {result.saved}; "
