@@ -21,9 +21,12 @@ def test_a_log_gets_a_line_every_so_often_and_no_blank_line() -> None:
         update("success 30%")  # too soon after the last line
         now[0] += LOG_EVERY
         update("success 90%", 9)
+        now[0] += 1
+        update("success 100%")  # too soon, but the last: a log must not end at 9/10
     assert out.getvalue().splitlines() == [
         f"learning: 2/10 success 20% ({LOG_EVERY + 1:.0f} s)",
         f"learning: 9/10 success 90% ({2 * LOG_EVERY + 2:.0f} s)",
+        f"learning: 10/10 success 100% ({2 * LOG_EVERY + 3:.0f} s)",
     ]
 
 

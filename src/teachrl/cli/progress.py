@@ -70,7 +70,7 @@ def progress_bar(
         count = count + 1 if done is None else done
         of = total or of
         now = clock()
-        if now - last >= LOG_EVERY:
+        if now - last >= LOG_EVERY or (of and count >= of):  # the last one always shows
             last = now
             shown = f"{count}/{of}" if of else str(count)
             console.print(
