@@ -218,6 +218,19 @@ def test_user_errors_exit_2_with_one_line(tmp_path, policy, args, message):
     assert result.stdout == ""
 
 
+def test_demonstrations_that_cannot_be_are_refused_before_a_session_is_recorded(tmp_path, policy):
+    """A missing path or a policy given as demonstrations left a 'failed' session behind."""
+    from teachrl.storage.sessions import list_sessions
+
+    store = tmp_path / "s.sqlite"
+    for given, message in ((tmp_path / "none", "no such file"), (policy, "is a JSON file")):
+        result = invoke(
+            "learn", "--out", tmp_path / "p.json", "--demos-from", given, "--store", store
+        )
+        assert result.exit_code == 2 and message in result.stderr, result.output
+        assert not store.exists() or list_sessions(store) == []
+
+
 def test_sessions_are_recorded_by_default_to_store_or_not_at_all(tmp_path):
     args = ["learn", "--episodes", "1", "--demos", "1", "--out", tmp_path / "p.json"]
     store = tmp_path / "sessions.sqlite"

@@ -326,14 +326,28 @@ def dataset_info(path: str | Path) -> DatasetInfo:
 
 
 def check_demonstrated_task(path: str | Path, wanted: str) -> None:
-    """Refuse a dataset directory of another task than ``wanted`` (a CSV is read as any task's),
-    before any work starts.
+    """Refuse, before any work starts (and before a session is recorded), a dataset directory
+    of another task than ``wanted`` (a CSV is read as any task's), or a path that cannot hold
+    demonstrations: nothing there, or a JSON file.
 
     Raises:
-        UserError: naming the dataset's task and what to do.
+        UserError: naming the dataset's task, or the path, and what to do.
     """
     if Path(path).is_dir():
         _same_task(Path(path).absolute(), dataset_info(path).task, wanted)
+    else:
+        _demonstrations_file(Path(path).absolute())
+
+
+def _demonstrations_file(path: Path) -> None:
+    """Refuse what cannot be a motion-capture file: nothing there, or a JSON file."""
+    if not path.exists():
+        raise UserError(f"{path}: no such file or directory")
+    if path.suffix.lower() == ".json":  # most likely a policy given for demonstrations
+        raise UserError(
+            f"{path} is a JSON file, not demonstrations: give a dataset directory (teachrl "
+            "demos make/record) or a motion-capture CSV (a policy is given with --policy)"
+        )
 
 
 def _same_task(path: Path, stored: str, wanted: str | None) -> None:
@@ -420,13 +434,7 @@ def load_demonstrations(path: str | Path, task_name: str | None = None) -> list[
     path = Path(path).absolute()  # Minari doubles a relative data path
     if path.is_dir():
         return _load_dataset(path, task_name)
-    if not path.exists():
-        raise UserError(f"{path}: no such file or directory")
-    if path.suffix.lower() == ".json":  # most likely a policy given for demonstrations
-        raise UserError(
-            f"{path} is a JSON file, not demonstrations: give a dataset directory (teachrl "
-            "demos make/record) or a motion-capture CSV (a policy is given with --policy)"
-        )
+    _demonstrations_file(path)
     return [load_mocap_csv(path, task_name or "pickplace")]
 
 
