@@ -613,6 +613,18 @@ CASES: list[Case] = [
         ],
         "experiment file",
     ),
+    (
+        "experiment.json cut off",
+        lambda w, t: [
+            "experiment",
+            "paper",
+            "--env",
+            "kinematic",
+            "--out",
+            str(_experiment_dir(t, '{"identity": {"seed"')),
+        ],
+        "at line 1); restore it, or give another --out",
+    ),
     # -- output paths, checked before the work
     ("--out an existing directory", lambda w, t: ["learn", "--out", str(t)], "is a directory"),
     ("--out empty", lambda w, t: ["learn", "--out", ""], "empty file name"),

@@ -125,7 +125,10 @@ def read_experiment(path: Path) -> dict[str, Any]:
     Raises:
         UserError: naming the file and what is wrong.
     """
-    document = read_json(path, "experiment file")
+    try:
+        document = read_json(path, "experiment file")
+    except UserError as exc:  # a cut-off or hand-broken file: say the way on, as below
+        raise UserError(f"{exc}; restore it, or give another --out") from None
     sessions = document.get("sessions", []) if isinstance(document, dict) else None
     if (
         not isinstance(document, dict)
