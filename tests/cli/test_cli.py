@@ -191,6 +191,8 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
         (["learn", "--out", "{tmp}/p.json", "--demos-from", "{tmp}/none.csv"], "no such file"),
         (["learn", "--out", "{tmp}/p.json", "--demos-from", "{bad}"], "demo.csv line 12: time"),
         (["learn", "--out", "{tmp}/p.json", "--teacher-option", "oops"], "not key=value"),
+        (["learn", "--out", "{tmp}/p.json", "--ask", "often"], "--ask must be one of unseen,"),
+        (["experiment", "paper", "--loop-escape", "-1", "--out", "{tmp}/x"], "--loop-escape must"),
         (["demos", "show", "{bad}"], "demo.csv line 12: time goes backwards (0.01 after 0.20)"),
         (["demos", "import", "{bad}", "--out", "{tmp}/d"], "demo.csv line 12"),
         (["demos", "make", "--count", "0", "--out", "{tmp}/d"], "--count 0: the number"),

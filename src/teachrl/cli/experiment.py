@@ -27,7 +27,7 @@ from teachrl.cli.tasks import (
     task_and_env,
     task_options,
 )
-from teachrl.cli.validate import parse_options
+from teachrl.cli.validate import config_error, parse_options
 from teachrl.errors import NoDemonstrator, UserError
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
 from teachrl.experiments.paper import (
@@ -77,7 +77,7 @@ def make_paper_config(**fields: Any) -> PaperConfig:
     try:
         return PaperConfig(**fields)
     except ValueError as exc:
-        raise UserError(str(exc)) from None
+        raise config_error(exc, fields) from None
 
 
 def run_with_progress(config: PaperConfig, console: Console) -> ExperimentResult:
@@ -290,7 +290,7 @@ def peers_command(
     try:
         config = peers.PeersConfig(**fields)
     except ValueError as exc:
-        raise UserError(str(exc)) from None
+        raise config_error(exc, fields) from None
     with progress_bar(Console(stderr=True), None, "methods") as update:
 
         def on_job(done: int, total: int, method: str, rep: int) -> None:

@@ -31,7 +31,12 @@ from teachrl.cli.tasks import (
     task_and_env,
     task_options,
 )
-from teachrl.cli.validate import check_output_file, parse_options, require_terminal
+from teachrl.cli.validate import (
+    check_output_file,
+    config_error,
+    parse_options,
+    require_terminal,
+)
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
 from teachrl.experiments.metrics import moving_success
@@ -468,7 +473,7 @@ def make_learn_config(**fields: Any) -> LearnConfig:
     try:
         return LearnConfig(**fields)
     except ValueError as exc:
-        raise UserError(str(exc)) from None
+        raise config_error(exc, fields) from None
 
 
 @app.command("learn")
@@ -536,7 +541,7 @@ def learn_command(
     try:
         loop = dataclasses.replace(LEARNING_LOOP, ask=ask, command_margin=command_margin)
     except ValueError as exc:
-        raise UserError(str(exc)) from None
+        raise config_error(exc, ("ask", "command_margin")) from None
     config = make_learn_config(
         task=task,
         task_options=task_options(task, rooms),
@@ -696,7 +701,7 @@ def evaluate_command(
             learner=policy_learner(meta),
         )
     except ValueError as exc:
-        raise UserError(str(exc)) from None
+        raise config_error(exc, ("episodes", "seed", "rule_escape", "loop_escape")) from None
     # Progress goes to stderr so that --json leaves stdout to the one JSON object.
     evaluation = evaluate_with_progress(table, built, config, Console(stderr=True), video)
     if as_json:

@@ -17,7 +17,7 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -84,6 +84,16 @@ ANY_FLOAT = Range(-math.inf, math.inf, "a number")
 def flag_of(name: str) -> str:
     """The command-line spelling of an option's Python name (``ID`` for a session id)."""
     return "ID" if name == "session_id" else "--" + name.replace("_", "-")
+
+
+def config_error(exc: ValueError, options: Iterable[str]) -> UserError:
+    """A config's refusal of a value the user typed, as a user error naming the flag: a config
+    says ``loop_escape must be >= 0``, the user typed ``--loop-escape``."""
+    message = str(exc)
+    name = message.split(" ", 1)[0]
+    if name in set(options) and flag_of(name) not in message:  # some name their flag
+        message = flag_of(name) + message[len(name) :]
+    return UserError(message)
 
 
 def check_options(options: dict[str, Any]) -> None:
