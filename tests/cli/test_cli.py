@@ -174,6 +174,14 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
     return path
 
 
+def _taskless_policy(tmp_path, policy):
+    doc = json.loads(policy.read_text())
+    del doc["task"]  # it said "a policy for task None"
+    path = tmp_path / "notask.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -185,6 +193,7 @@ def _other_task_policy(tmp_path: Path, policy: Path) -> Path:
             "episodes (--episodes) must be at least 1, not 0",
         ),
         (["evaluate", "--policy", "{nav}"], "a policy for task 'juggling'"),
+        (["evaluate", "--policy", "{notask}"], 'corrupt policy file (no "task" names'),
         (["learn", "--out", "{tmp}/p.json", "--env", "moon"], "no environment 'moon'"),
         (["learn", "--out", "{tmp}/p.json", "--condition", "magic"], "unknown condition 'magic'"),
         (["learn", "--out", "{tmp}/p.json", "--episodes", "-1"], "must be from 0 to"),
@@ -207,6 +216,7 @@ def test_user_errors_exit_2_with_one_line(tmp_path, policy, args, message):
         "policy": policy,
         "bad": _bad_csv(tmp_path),
         "nav": _other_task_policy(tmp_path, policy),
+        "notask": _taskless_policy(tmp_path, policy),
     }
     result = invoke(*(a.format(**values) for a in args))
     assert result.exit_code == 2, result.output

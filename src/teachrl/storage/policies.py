@@ -100,6 +100,8 @@ def read_policy_document(path: str | Path) -> dict[str, Any]:
             f"{path}: policy format version {version} is newer than this teachrl reads "
             f"({VERSION}); upgrade teachrl"
         )
+    if not isinstance(doc.get("task"), str) or not doc["task"]:
+        raise UserError(f'{path}: corrupt policy file (no "task" names what it was learned on)')
     return doc
 
 
