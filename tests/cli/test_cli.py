@@ -243,6 +243,25 @@ def test_demonstrations_that_cannot_be_are_refused_before_a_session_is_recorded(
         assert not store.exists() or list_sessions(store) == []
 
 
+@pytest.mark.parametrize(
+    "meta", [{"condition": "teach"}, {"condition": "hd-rl-fb", "taught_from": "teachrl console"}]
+)
+def test_learn_does_not_write_over_a_policy_a_person_taught(tmp_path, policy, meta):
+    """It replaced one silently, where teach and the console refuse to write over anything."""
+    doc = json.loads(policy.read_text())
+    doc["meta"].update(meta, episodes=12)
+    taught = tmp_path / "taught.json"
+    taught.write_text(json.dumps(doc))
+    kept = taught.read_bytes()
+    result = invoke("learn", "--episodes", "1", "--demos", "1", "--out", taught, "--no-record")
+    assert result.exit_code == 2 and "holds a policy a person taught (12" in result.stderr
+    assert taught.read_bytes() == kept
+    learned = tmp_path / "learned.json"
+    learned.write_bytes(policy.read_bytes())
+    again = invoke("learn", "--episodes", "1", "--demos", "1", "--out", learned, "--no-record")
+    assert again.exit_code == 0, again.output  # a learned one is made again by its command
+
+
 def test_sessions_are_recorded_by_default_to_store_or_not_at_all(tmp_path):
     args = ["learn", "--episodes", "1", "--demos", "1", "--out", tmp_path / "p.json"]
     store = tmp_path / "sessions.sqlite"

@@ -404,6 +404,22 @@ def refuse_unfinished(
         raise UserError(f"{out} holds {run}: {way_on}, or remove the file to start again")
 
 
+def refuse_taught(out: Path) -> None:
+    """Refuse to write a learned policy over one a person taught (``teach``, the console): it
+    holds their time, where a learned one is made again by its command. A learned policy is
+    overwritten as before.
+
+    Raises:
+        UserError: naming the file and the ways on.
+    """
+    meta = stored_meta(out)
+    if meta.get("condition") == "teach" or meta.get("taught_from") == "teachrl console":
+        raise UserError(
+            f"{out} holds a policy a person taught ({meta.get('episodes', '?')} episodes): "
+            "give another --out, or remove the file to learn over it"
+        )
+
+
 def setting_difference(key: str, was: Any, now: Any) -> str:
     """How a resumed run's setting differs from its checkpoint's, as the user would type it."""
     if key == "task_files":  # the file named is the same, what it holds is not
@@ -580,6 +596,7 @@ def learn_command(
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
         refuse_unfinished(out)
+        refuse_taught(out)
     learner, done, before = (
         resume_point(out, config)
         if resume
