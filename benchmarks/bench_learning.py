@@ -9,7 +9,9 @@ snapshot, scored greedily with no teacher on held-out tasks, reaches 95%) and it
 the one robot clock, and wall time.
 
 Run: ``.venv/bin/python benchmarks/bench_learning.py [--env kinematic] [--seeds 12]
-[--conditions hd-rl,rl] [--episodes 100] [--demos 5] [--snapshot-every 5]``
+[--first-seed 0] [--conditions hd-rl,rl] [--episodes 100] [--demos 5] [--snapshot-every 5]``
+(any condition: ``--conditions rl-fb,tamer,coach`` compares TAMER and COACH with teachrl's
+feedback learner, each tested with its own greedy choice).
 """
 
 from __future__ import annotations
@@ -64,6 +66,9 @@ def one(args: tuple[str, str, int, int, int, int, bool]) -> dict[str, Any]:
         **score.to_dict(),
         "reached": judged["episode"] if judged["converged"] else None,
         "robot_time": judged["robot_time"],
+        "feedback": sum(
+            v for e in result.episodes for k, v in e.interventions.items() if k != "asked"
+        ),
         "wall": time.perf_counter() - start,
     }
 
@@ -72,6 +77,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="kinematic")
     parser.add_argument("--seeds", type=int, default=12)
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed, ...")
     parser.add_argument("--conditions", default="hd-rl,rl")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--demos", type=int, default=5)
@@ -85,13 +91,13 @@ def main() -> None:
     jobs = [
         (args.env, c, args.demos, args.episodes, s, args.snapshot_every, not args.no_rule_escape)
         for c in args.conditions.split(",")
-        for s in range(args.seeds)
+        for s in range(args.first_seed, args.first_seed + args.seeds)
     ]
     with ProcessPoolExecutor(2) as pool:
         rows = list(pool.map(one, jobs))
     table = Table(
         title=f"{args.env}: {args.demos} demonstrations, {args.episodes} episodes, "
-        f"{args.seeds} seeds, 100 unseen tasks each"
+        f"{args.seeds} seeds from {args.first_seed}, 100 unseen tasks each"
     )
     for col in (
         "condition",
@@ -101,6 +107,7 @@ def main() -> None:
         "failed",
         "converged at (policy)",
         "robot s to it",
+        "feedback/run",
         "wall s/run",
     ):
         table.add_column(col, justify="right")
@@ -116,6 +123,7 @@ def main() -> None:
             f"median {np.median(reached):.0f} ({len(reached)}/{len(mine)})" if reached else "never",
             f"{np.mean([r['robot_time'] for r in mine]):.0f}"
             + ("" if len(reached) == len(mine) else " (≥)"),
+            f"{np.mean([r['feedback'] for r in mine]):.0f}",
             f"{np.mean([r['wall'] for r in mine]):.1f}",
         )
     Console(width=120).print(table)
