@@ -159,20 +159,9 @@ def test_teach_from_a_policy_stopped_by_ctrl_c_names_the_command_that_goes_on(
     """Its advice was "the same command and --resume", which --resume refuses while --policy is
     given: the advice now drops --policy, and the advised command goes on teaching."""
     start, out, store = tmp_path / "start.json", tmp_path / "more.json", tmp_path / "s.sqlite"
+    learn = f"learn --episodes 1 --demos 1 --no-record --out {start}".split()
     subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            "from teachrl.cli import main; main()",
-            "learn",
-            "--episodes",
-            "1",
-            "--demos",
-            "1",
-            "--out",
-            str(start),
-            "--no-record",
-        ],
+        [sys.executable, "-c", "from teachrl.cli import main; main()", *learn],
         check=True,
         capture_output=True,
     )
