@@ -703,7 +703,7 @@ def evaluate_command(
     check_output_file(video, "--video")
     loaded, table, meta = load_policy_file(policy)
     if (run := unfinished_run(meta)) is not None:  # a test of it is a test of part of a run
-        Console(stderr=True).print(f"[yellow]note: {policy} holds {run}[/yellow]")
+        typer.secho(f"note: {policy} holds {run}", err=True, fg="yellow")  # one line, unwrapped
     if task is not None and task != loaded.name:
         raise UserError(f"{policy} is a {loaded.name} policy, not {task}: drop --task or fix it")
     built, env = task_and_env(loaded.name, env, rooms)

@@ -19,9 +19,9 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from teachrl.errors import UserError, require
-from teachrl.experiments.lifeline import die_with_parent
 from teachrl.experiments.paper import PaperConfig, run_repetition
 from teachrl.experiments.records import RepetitionRecord
+from teachrl.lifeline import die_with_parent
 from teachrl.tasks import ENV_VAR
 
 Job = tuple[str, int]
