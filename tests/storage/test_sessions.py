@@ -211,6 +211,12 @@ def test_a_damaged_or_foreign_store_is_refused_before_it_is_written(tmp_path: Pa
                 refused += 1
     assert refused >= pages  # most pages hold records: their loss is seen
 
+    cut = tmp_path / "cut.sqlite"  # cut off half way: it was "not a teachrl session database"
+    cut.write_bytes(good.read_bytes()[: pages // 2 * page])
+    for open_it in (list_sessions, SessionRecorder):
+        with pytest.raises(UserError, match=r"the session records are damaged .*\.recover"):
+            open_it(cut)
+
 
 def test_sessions_cli_lists_and_shows(tmp_path: Path) -> None:
     db = tmp_path / "s.sqlite"

@@ -157,6 +157,15 @@ def _schema_columns() -> dict[str, frozenset[str]]:
         conn.close()
 
 
+def _damaged(path: Path, detail: str) -> UserError:
+    """A session store SQLite finds damaged, and how to recover what is left of it."""
+    detail = " ".join(detail.split())[:160]
+    return UserError(
+        f"{path}: the session records are damaged ({detail}); give another --store, or "
+        f"recover what is left: sqlite3 {path} .recover | sqlite3 recovered.sqlite"
+    )
+
+
 def _check_store(conn: sqlite3.Connection, path: Path, create: bool) -> None:
     """Refuse a damaged file, or one whose tables are not a session database's (another
     program's ``sessions`` table), before anything is written to it. With ``create``, tables
@@ -168,11 +177,7 @@ def _check_store(conn: sqlite3.Connection, path: Path, create: bool) -> None:
             raise
         verdict = str(exc)
     if verdict != "ok":
-        detail = " ".join(verdict.split())[:160]
-        raise UserError(
-            f"{path}: the session records are damaged ({detail}); give another --store, or "
-            f"recover what is left: sqlite3 {path} .recover | sqlite3 recovered.sqlite"
-        )
+        raise _damaged(path, verdict)
     tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     tables -= {t for t in tables if t.startswith("sqlite_")}
     if create and tables and not tables & set(_schema_columns()):
@@ -245,6 +250,8 @@ def connect(path: str | Path, create: bool = True) -> sqlite3.Connection:
             ) from None
         raise UserError(f"{path}: not a teachrl session database ({exc})") from None
     except sqlite3.DatabaseError as exc:
+        if "malformed" in str(exc):  # a store cut off: damaged, not another program's file
+            raise _damaged(path, str(exc)) from None
         raise UserError(f"{path}: not a teachrl session database ({exc})") from None
     except OSError as exc:
         raise UserError(
