@@ -319,6 +319,10 @@ def test_room_file_loads_and_bad_files_are_one_line_errors(tmp_path: Path) -> No
     no_door.write_text(text.split("exits:")[0])
     with pytest.raises(UserError, match="no door"):
         load_room_file(no_door)
+    policy = tmp_path / "policy.json"  # JSON is YAML: a policy read as a room had "no door"
+    policy.write_text('{"format": "teachrl-policy", "version": 1, "task": "navigation"}')
+    with pytest.raises(UserError, match="not a room file"):
+        load_room_file(policy)
     in_wall = tmp_path / "wall.yaml"
     in_wall.write_text(text.replace("state: [2.0, 2.0, 0.0]", "state: [0.0, 2.0, 0.0]"))
     with pytest.raises(UserError, match="inside a wall"):

@@ -349,6 +349,11 @@ def room_from_world(world: dict[str, Any], path: Path) -> Room:
     """A room from a parsed ir-sim world YAML with ``exits``; raises a one-line UserError."""
     if not isinstance(world, dict):
         raise UserError(f"{path}: not an ir-sim world (expected a mapping at the top)")
+    if not {"exits", "obstacle", "robot", "world"} & set(world):  # a policy given as a room
+        raise UserError(
+            f"{path}: not a room file (no 'obstacle', 'exits', 'robot' or 'world'); give an "
+            "ir-sim world YAML with its doors under 'exits', or a family name"
+        )
     exits_raw = _listed(world.get("exits"), "'exits' (each exit a pair of [x, y] points)", path)
     if not exits_raw:
         raise UserError(f"{path}: the room has no door: mark its doors under 'exits'")
