@@ -102,3 +102,20 @@ def test_no_file_outside_a_task_names_it() -> None:
             if names_a_task and not inside:
                 named.append(f"{rel}:{line} imports {name}")
     assert not named, "\n".join(named)
+
+
+def test_the_modules_beside_the_layers_import_none() -> None:
+    """``errors``, ``stopping`` and ``lifeline`` may be imported by every layer, so they import
+    no layer themselves (``lifeline`` must stay light: a spawned worker imports it first).
+    ``__main__`` is the command's entry: it loads ``cli`` and nothing before it."""
+    beside = sorted(p for p in ROOT.glob("*.py") if p.name not in ("__init__.py", "__main__.py"))
+    assert {p.stem for p in beside} >= {"errors", "stopping", "lifeline"}
+    found = [
+        f"{path.name}:{line} imports {name}"
+        for path in beside
+        for line, name in _imports(path)
+        if name.split(".")[1] in LAYERS
+    ]
+    assert not found, "\n".join(found)
+    entry = [name for _, name in _imports(ROOT / "__main__.py")]
+    assert entry == ["teachrl.cli.main"], entry
