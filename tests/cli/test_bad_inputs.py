@@ -591,38 +591,17 @@ CASES: list[Case] = [
     ),
     (
         "experiment.json edited by hand",
-        lambda w, t: [
-            "experiment",
-            "paper",
-            "--env",
-            "kinematic",
-            "--out",
-            str(_experiment_dir(t, {"identity": ["seed", 0], "sessions": "many"})),
-        ],
+        lambda w, t: _paper_over(t, {"identity": ["seed", 0], "sessions": "many"}),
         "not an experiment file",
     ),
     (
         "experiment.json 100,000 deep",
-        lambda w, t: [
-            "experiment",
-            "paper",
-            "--env",
-            "kinematic",
-            "--out",
-            str(_experiment_dir(t, "[" * 100_000)),
-        ],
+        lambda w, t: _paper_over(t, "[" * 100_000),
         "experiment file",
     ),
     (
         "experiment.json cut off",
-        lambda w, t: [
-            "experiment",
-            "paper",
-            "--env",
-            "kinematic",
-            "--out",
-            str(_experiment_dir(t, '{"identity": {"seed"')),
-        ],
+        lambda w, t: _paper_over(t, '{"identity": {"seed"'),
         "at line 1); restore it, or give another --out",
     ),
     # -- output paths, checked before the work
@@ -692,6 +671,18 @@ CASES: list[Case] = [
         "not a terminal",
     ),
 ]
+
+
+def _paper_over(tmp: Path, document: object) -> list[str]:
+    """``experiment paper`` into a directory whose ``experiment.json`` holds ``document``."""
+    return [
+        "experiment",
+        "paper",
+        "--env",
+        "kinematic",
+        "--out",
+        str(_experiment_dir(tmp, document)),
+    ]
 
 
 def _experiment_dir(tmp: Path, document: object) -> Path:
