@@ -122,18 +122,24 @@ class HumanRewardLearner(RQLearner):
     """
 
     human_reward_only = True
+    step: float = 1.0
+    """The learner's step size (its own constant: :data:`TAMER_STEP`, :data:`COACH_STEP`)."""
+    generalizes: bool = False
+    """Whether it also keeps the linear model over the atoms, unless told otherwise."""
 
-    def __init__(self, step: float, table: QTable | None = None, generalize: bool = False) -> None:
+    def __init__(
+        self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
+    ) -> None:
         config = replace(
             RQConfig(),
-            alpha=step,
+            alpha=self.step if step is None else step,
             epsilon=0.0,
             epsilon_min=0.0,
             explore_new=0.0,
             planning_sweeps=0,
             seed_sweeps=0,
             episode_replay=False,
-            generalize=generalize,
+            generalize=self.generalizes if generalize is None else generalize,
         )
         super().__init__(config, table)
 
@@ -216,15 +222,8 @@ class TamerLearner(HumanRewardLearner):
     """TAMER: greedy on the learned model H of the person's reward (ties broken at random)."""
 
     feedback_rule = staticmethod(tamer_rule)
-
-    def __init__(
-        self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
-    ) -> None:
-        super().__init__(
-            TAMER_STEP if step is None else step,
-            table,
-            TAMER_GENERALIZES if generalize is None else generalize,
-        )
+    step = TAMER_STEP
+    generalizes = TAMER_GENERALIZES
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         return greedy_pick(row, rng)
@@ -234,15 +233,8 @@ class CoachLearner(HumanRewardLearner):
     """COACH: samples its softmax policy over the preferences θ while it learns."""
 
     feedback_rule = staticmethod(coach_rule)
-
-    def __init__(
-        self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
-    ) -> None:
-        super().__init__(
-            COACH_STEP if step is None else step,
-            table,
-            COACH_GENERALIZES if generalize is None else generalize,
-        )
+    step = COACH_STEP
+    generalizes = COACH_GENERALIZES
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         actions = list(row)
