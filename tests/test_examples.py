@@ -278,6 +278,36 @@ def test_an_experiment_on_a_task_without_a_demonstrator_names_its_own_way_on(
     assert_one_line_error(int(str(stop.value.code)), capsys.readouterr().err, message)
 
 
+def test_a_wrong_factory_in_teachrl_tasks_is_said_even_when_its_module_registers_the_task(
+    tmp_path: Path,
+) -> None:
+    """``corridor_task:Nope`` imports the module, which registers ``corridor`` itself, so the
+    task was found and the wrong name never said."""
+    import os
+    import subprocess
+    import sys
+
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(CORRIDOR.parent), os.environ.get("PYTHONPATH", "")]),
+        "TEACHRL_TASKS": "corridor_task:Nope",
+    }
+    args = ["learn", "--task", "corridor", "--condition", "rl", "--episodes", "1", "--no-record"]
+    done = subprocess.run(
+        [sys.executable, "-m", "teachrl", *args, "--out", str(tmp_path / "c.json")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    notes = [line for line in done.stderr.splitlines() if line.startswith("note: ")]
+    assert notes == [
+        "note: TEACHRL_TASKS: cannot load corridor_task:Nope (module 'corridor_task' has no "
+        "attribute 'Nope')"
+    ], done.stderr
+
+
 def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
     from teachrl.tasks import get_task, register_task
 

@@ -14,7 +14,7 @@ from typing import Annotated, Any
 import typer
 
 from teachrl.errors import UserError
-from teachrl.tasks import TASKS, Task, get_task
+from teachrl.tasks import PLUGIN_PROBLEMS, TASKS, Task, get_task
 
 TaskOption = Annotated[
     str,
@@ -52,6 +52,19 @@ def task_options(task: str, rooms: str | None) -> dict[str, Any]:
     return {} if rooms is None else {"rooms": rooms}
 
 
+_told: set[str] = set()
+
+
+def tell_plugin_problems() -> None:
+    """Say once, on stderr, each user's task that could not be loaded (``TEACHRL_TASKS=
+    module:Wrong``): the task found may come from the module itself, which registered it on
+    import, and the entry's mistake was then never said."""
+    for problem in PLUGIN_PROBLEMS:
+        if problem not in _told:
+            _told.add(problem)
+            typer.secho(f"note: {problem}", err=True, fg="yellow")
+
+
 def task_and_env(
     task: str, env: str | None, rooms: str | None, robot: bool = False
 ) -> tuple[Task, str]:
@@ -64,6 +77,7 @@ def task_and_env(
         if rooms is not None and "takes no option" in str(exc):
             raise UserError(f"--rooms is not an option of task {task}") from None
         raise
+    tell_plugin_problems()
     name = env or (built.robot if robot else built.default_env)
     if name not in built.envs:
         raise UserError(
