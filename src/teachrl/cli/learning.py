@@ -404,15 +404,15 @@ def refuse_unfinished(
         raise UserError(f"{out} holds {run}: {way_on}, or remove the file to start again")
 
 
-def refuse_taught(out: Path) -> None:
+def refuse_taught(out: Path, meta: dict[str, Any] | None = None) -> None:
     """Refuse to write a learned policy over one a person taught (``teach``, the console): it
     holds their time, where a learned one is made again by its command. A learned policy is
-    overwritten as before.
+    overwritten as before. ``meta``: the file's, when the caller has read it already.
 
     Raises:
         UserError: naming the file and the ways on.
     """
-    meta = stored_meta(out)
+    meta = stored_meta(out) if meta is None else meta
     if meta.get("condition") == "teach" or meta.get("taught_from") == "teachrl console":
         raise UserError(
             f"{out} holds a policy a person taught ({meta.get('episodes', '?')} episodes): "
@@ -595,8 +595,9 @@ def learn_command(
 
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
-        refuse_unfinished(out)
-        refuse_taught(out)
+        stored = stored_meta(out)  # read once for both refusals
+        refuse_unfinished(out, meta=stored)
+        refuse_taught(out, stored)
     learner, done, before = (
         resume_point(out, config)
         if resume

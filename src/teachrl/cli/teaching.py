@@ -155,13 +155,11 @@ def teach_command(
             "with demonstrations recorded by teachrl demos record)"
         ) from None
     if result.interrupted:
+        # --resume starts from --out and refuses --policy beside it.
+        without = ", without --policy," if policy is not None and not resume else ""
         kept = (
             f"the policy after {len(result.episodes)} episode(s) is saved to {result.saved}; "
-            + (
-                "continue with the same command, without --policy, and --resume"
-                if policy is not None and not resume
-                else "continue with the same command and --resume"
-            )
+            f"continue with the same command{without} and --resume"
             if result.saved is not None
             else "nothing was learned yet, so nothing was saved"
             if out is not None

@@ -66,6 +66,10 @@ def get_condition(name: str) -> Condition:
         ) from None
 
 
+LEARNER_KINDS = ("rq", *LEARNERS)
+"""What :attr:`Condition.learner` may name: rQ-learning, or a learner from judgements alone."""
+
+
 def make_learner(kind: str, rq: RQConfig, table: QTable | None = None) -> RQLearner:
     """The learner a condition names (:attr:`Condition.learner`), around ``table`` when given;
     ``rq`` configures rQ-learning (TAMER and COACH have their own step sizes)."""

@@ -13,11 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.core.human_reward import LEARNERS
 from teachrl.core.qtable import QTable
 from teachrl.core.rq import RQConfig
 from teachrl.errors import UserError, at_least
-from teachrl.session.conditions import make_learner
+from teachrl.session.conditions import LEARNER_KINDS, make_learner
 from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
 from teachrl.session.training import Snapshot
 from teachrl.tasks import Task, make_env
@@ -53,9 +52,9 @@ class EvaluateConfig:
 
     def __post_init__(self) -> None:
         at_least("episodes", self.episodes, 1)
-        if self.learner != "rq" and self.learner not in LEARNERS:
+        if self.learner not in LEARNER_KINDS:
             raise UserError(
-                f"unknown learner {self.learner!r}; choose from rq, {', '.join(LEARNERS)}"
+                f"unknown learner {self.learner!r}; choose from {', '.join(LEARNER_KINDS)}"
             )
         self.loop_config()  # raises on a bad escape setting
 
