@@ -10,10 +10,13 @@ the same classes with other examples.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import sqlite3
-from collections.abc import Callable
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
 from importlib import resources
 from pathlib import Path
 
@@ -747,22 +750,17 @@ def test_a_refused_experiment_writes_no_experiment_json(
     assert not (out / "experiment.json").exists()
 
 
-def test_two_experiments_into_one_out_are_refused(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """A directory another run holds (its lock) is refused on one line; its files untouched."""
-    import subprocess
-    import sys
-
-    out = tmp_path / "exp"
-    out.mkdir()
+@contextlib.contextmanager
+def lock_held(make_lock: str) -> Iterator[subprocess.Popen[str]]:
+    """Another process holding the lock that the Python expression ``make_lock`` builds."""
     holder = subprocess.Popen(
         [
             sys.executable,
             "-c",
             "import sys, time\n"
-            "from teachrl.storage.files import DirectoryLock\n"
-            f"DirectoryLock({str(out)!r}).acquire()\n"
+            "from pathlib import Path\n"
+            "from teachrl.storage.files import DirectoryLock, output_lock\n"
+            f"{make_lock}.acquire()\n"
             "print('locked', flush=True)\n"
             "time.sleep(30)\n",
         ],
@@ -771,13 +769,58 @@ def test_two_experiments_into_one_out_are_refused(
     )
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        yield holder
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_two_experiments_into_one_out_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A directory another run holds (its lock) is refused on one line; its files untouched."""
+    out = tmp_path / "exp"
+    out.mkdir()
+    with lock_held(f"DirectoryLock({str(out)!r})"):
         before = snapshot(out)
         code, err = run(["experiment", "paper", "--env", "kinematic", "--out", str(out)], capsys)
         assert_one_line_error(code, err, "another experiment is running there")
         assert snapshot(out) == before
-    finally:
-        holder.kill()
-        holder.wait()
+
+
+@pytest.mark.parametrize(
+    "command",
+    [["learn", "--episodes", "1", "--demos", "1", "--no-record"], ["teach"], ["console"]],
+    ids=["learn", "teach", "console"],
+)
+def test_two_runs_saving_one_policy_are_refused(
+    command: list[str], world: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A policy file another run is saving to is refused on one line, before any work (two
+    learns into one --out both ran, and the last to save won); the file is untouched."""
+    out = tmp_path / "policy.json"
+    out.write_bytes(world["policy"].read_bytes())  # a learned policy: learn would replace it
+    before = snapshot(tmp_path)
+    with lock_held(f"output_lock(Path({str(out)!r}))"):
+        code, err = run([*command, "--out", str(out)], capsys)
+        assert_one_line_error(code, err, "another run (learn, teach or console) is saving to it")
+        assert snapshot(tmp_path) == before
+
+
+def test_a_killed_runs_output_lock_is_taken_over_and_removed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The lock a killed run leaves beside its --out does not block the next run, which
+    removes it when done; a run saving to another file in the same directory is not blocked."""
+    out = tmp_path / "policy.json"
+    args = ["learn", "--episodes", "1", "--demos", "1", "--no-record"]
+    with lock_held(f"output_lock(Path({str(out)!r}))"):
+        assert run([*args, "--out", str(tmp_path / "other.json")], capsys)[0] == 0
+    # the holder was killed (kill -9): its lock file stays, its lock is gone
+    assert (tmp_path / ".policy.json.lock").exists()
+    assert run([*args, "--out", str(out)], capsys)[0] == 0
+    assert out.is_file()
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
 def test_the_store_stays_readable_after_each_failure(

@@ -85,7 +85,7 @@ def user_errors(fn: F) -> F:
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from teachrl.cli.validate import check_options
+        from teachrl.cli.validate import check_options, release_outputs
 
         try:
             check_options(kwargs)
@@ -95,6 +95,8 @@ def user_errors(fn: F) -> F:
             raise typer.Exit(2) from None
         except KeyboardInterrupt:
             interrupted("stopped before it finished")
+        finally:
+            release_outputs()
 
     return wrapper  # type: ignore[return-value]
 

@@ -86,12 +86,13 @@ def console_command(
     """Teach in the browser: watch the robot, click, type or speak, see it learn."""
     require("fastapi", "web")
     require("uvicorn", "web")
-    from teachrl.cli.validate import check_output_file, check_speaker_file
+    from teachrl.cli.validate import check_output_file, check_speaker_file, hold_output
     from teachrl.console.server import ServeConfig, serve
     from teachrl.console.worker import ConsoleConfig
 
     check_speaker_file(speaker)
     check_output_file(out)
+    hold_output(out)  # before its contents are judged: two runs would both save there
     if out is not None and out.exists() and (policy is None or out.resolve() != policy.resolve()):
         raise UserError(
             f"{out} holds a policy: give it as --policy too to go on teaching it, or give "

@@ -34,6 +34,7 @@ from teachrl.cli.tasks import (
 from teachrl.cli.validate import (
     check_output_file,
     config_error,
+    hold_output,
     parse_options,
     require_terminal,
 )
@@ -575,6 +576,7 @@ def learn_command(
         loop=loop,
     )
     check_output_file(out)
+    hold_output(out)  # before its contents are judged: two runs would both save there
     if config.teacher == "keyboard":
         require_terminal("learn --teacher keyboard")
     if config.teacher == "console":  # its person is on the console's page, which learn has not

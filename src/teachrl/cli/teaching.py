@@ -20,6 +20,7 @@ from teachrl.cli.validate import (
     check_output_dir,
     check_output_file,
     check_speaker_file,
+    hold_output,
     require_terminal,
 )
 from teachrl.errors import NoDemonstrator, UserError
@@ -104,6 +105,7 @@ def teach_command(
         task = (stored_task(start_from) if start_from is not None else None) or "pickplace"
     task_and_env(task, env, rooms)
     check_output_file(out)
+    hold_output(out)  # before its contents are judged: two runs would both save there
     options = task_options(task, rooms)
     resumed: dict[str, Any] = {}
     if resume:

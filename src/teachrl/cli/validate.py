@@ -8,7 +8,8 @@ its own; every broken rule is a :class:`~teachrl.errors.UserError` (one ``error:
 What a rule refuses is what would otherwise reach a library and fail there (numpy refuses a
 negative seed, SQLite an integer of 2^63 or more) or run for ever (``--episodes 10**12``,
 ``--simulation-seconds inf``). Output paths and the terminal are checked by the commands that
-need them, before any work (:func:`check_output_file`, :func:`require_terminal`).
+need them, before any work (:func:`check_output_file`, :func:`hold_output`,
+:func:`require_terminal`).
 """
 
 from __future__ import annotations
@@ -142,6 +143,37 @@ def check_output_file(path: Path | None, flag: str = "--out") -> None:
     if target.exists() and not os.access(target, os.W_OK):
         raise UserError(f"{flag} {path}: the file is not writable; give another path")
     probe_directory(target.parent, f"{flag} {path}")
+
+
+_OUTPUT_LOCKS: list[Any] = []
+"""The output locks the running command holds (:func:`hold_output`)."""
+
+
+def hold_output(out: Path | None) -> None:
+    """Hold the lock of the output file ``out`` until the command ends (:func:`release_outputs`,
+    which every command's :func:`teachrl.cli.user_errors` calls; the kernel drops it when the
+    process dies).
+
+    Two runs saving one policy would each write over the other's, the last silently winning;
+    the second is refused instead.
+
+    Raises:
+        UserError: another run is saving to ``out``.
+    """
+    if out is None:
+        return
+    from teachrl.storage.files import output_lock
+
+    lock = output_lock(out)
+    lock.acquire()
+    _OUTPUT_LOCKS.append(lock)
+
+
+def release_outputs() -> None:
+    """Give back the output locks the command took: in one process (tests, a library caller)
+    the next command may save there."""
+    while _OUTPUT_LOCKS:
+        _OUTPUT_LOCKS.pop().release()
 
 
 def check_speaker_file(path: Path | None, flag: str = "--speaker") -> None:

@@ -196,43 +196,77 @@ def read_json(path: str | Path, what: str = "file") -> Any:
     return parse_json(text, str(path), what)
 
 
-class DirectoryLock:
-    """An exclusive lock on a directory (``<dir>/.lock``, ``flock``), held until the process
-    ends or :meth:`release`; the kernel drops it when a process dies, even by kill -9.
+class FileLock:
+    """An exclusive lock (``flock`` on the file ``path``), held until the process ends or
+    :meth:`release`; the kernel drops it when a process dies, even by kill -9.
 
     Taking a lock this process already holds is a no-op, so a command may check twice.
+    ``busy`` is the one-line refusal when another process holds it. With ``remove``, the
+    lock's file is deleted on release (one a killed process left is taken over as it is).
     """
 
     _held: dict[Path, Any] = {}
 
-    def __init__(self, directory: str | Path, what: str = "directory") -> None:
-        self.path = Path(directory).absolute() / ".lock"
-        self.what = what
+    def __init__(self, path: str | Path, busy: str, remove: bool = False) -> None:
+        self.path = Path(path).absolute()
+        self.busy = busy
+        self.remove = remove
 
     def acquire(self) -> None:
         """Take the lock or raise a :class:`UserError` saying another run holds it."""
-        if self.path in DirectoryLock._held:
+        if self.path in FileLock._held:
             return
         if sys.platform == "win32":  # pragma: no cover - no flock
             return
         import fcntl
 
-        try:
-            handle = open(self.path, "a+")  # noqa: SIM115 - held open as long as the lock
-        except OSError as exc:
-            raise UserError(f"{self.path}: cannot lock ({exc.strerror or exc})") from None
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+        while True:
+            try:
+                handle = open(self.path, "a+")  # noqa: SIM115 - held open as long as the lock
+            except OSError as exc:
+                raise UserError(f"{self.path}: cannot lock ({exc.strerror or exc})") from None
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.close()
+                raise UserError(self.busy) from None
+            try:  # a holder that removed the file as we opened it: lock the new one instead
+                if os.stat(self.path).st_ino == os.fstat(handle.fileno()).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
             handle.close()
-            raise UserError(
-                f"{self.path.parent}: another {self.what} is running there; wait for it to "
-                "finish, or give another --out"
-            ) from None
-        DirectoryLock._held[self.path] = handle
+        FileLock._held[self.path] = handle
 
     def release(self) -> None:
         """Give the lock back (idempotent)."""
-        handle = DirectoryLock._held.pop(self.path, None)
+        handle = FileLock._held.pop(self.path, None)
         if handle is not None:
+            if self.remove:  # still locked while it goes: no one else can hold this file
+                with contextlib.suppress(OSError):
+                    self.path.unlink()
             handle.close()
+
+
+class DirectoryLock(FileLock):
+    """The lock of a run's directory (``<dir>/.lock``): one experiment writes there at a time."""
+
+    def __init__(self, directory: str | Path, what: str = "directory") -> None:
+        directory = Path(directory).absolute()
+        super().__init__(
+            directory / ".lock",
+            f"{directory}: another {what} is running there; wait for it to finish, or give "
+            "another --out",
+        )
+
+
+def output_lock(out: Path) -> FileLock:
+    """The lock of the output file ``out`` (``.<name>.lock`` beside it; the file itself is
+    replaced whole on every save, so it cannot hold one). A link is locked at its target."""
+    target = out.resolve()
+    return FileLock(
+        target.parent / f".{target.name}.lock",
+        f"{out}: another run (learn, teach or console) is saving to it; wait for it to finish, "
+        "or give another --out",
+        remove=True,
+    )
