@@ -188,10 +188,11 @@ def _taskless_policy(tmp_path, policy):
         (["evaluate", "--policy", "{tmp}/missing.json"], "no such policy file"),
         (["policy", "show", "{tmp}/missing.json"], "no such policy file"),
         (["evaluate", "--policy", "{policy}", "--env", "moon"], "no environment 'moon'"),
-        (
-            ["evaluate", "--policy", "{policy}", "--episodes", "0"],
-            "episodes (--episodes) must be at least 1, not 0",
-        ),
+        # -1 and 0 are refused in the same words where 0 episodes would do nothing
+        (["evaluate", "--policy", "{policy}", "--episodes", "0"], "--episodes 0: the number of "),
+        (["evaluate", "--policy", "{policy}", "--episodes", "-1"], "must be from 1 to"),
+        (["teach", "--episodes", "0"], "--episodes 0: the number of episodes must be from 1 to"),
+        (["experiment", "paper", "--episodes", "0", "--out", "{tmp}/x"], "must be from 1 to"),
         (["evaluate", "--policy", "{nav}"], "a policy for task 'juggling'"),
         (["evaluate", "--policy", "{notask}"], 'corrupt policy file (no "task" names'),
         (["learn", "--out", "{tmp}/p.json", "--env", "moon"], "no environment 'moon'"),

@@ -88,7 +88,7 @@ def user_errors(fn: F) -> F:
         from teachrl.cli.validate import check_options, release_outputs
 
         try:
-            check_options(kwargs)
+            check_options(kwargs, getattr(fn, "option_rules", None))
             return fn(*args, **kwargs)
         except (UserError, TaskDefinitionError) as exc:  # a user's task's mistake is input too
             typer.secho(f"error: {exc}", err=True, fg="red")

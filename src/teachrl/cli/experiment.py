@@ -27,7 +27,7 @@ from teachrl.cli.tasks import (
     task_and_env,
     task_options,
 )
-from teachrl.cli.validate import config_error, parse_options
+from teachrl.cli.validate import AT_LEAST_ONE_EPISODE, config_error, parse_options, ranges
 from teachrl.errors import NoDemonstrator, UserError
 from teachrl.experiments.metrics import SNAPSHOT_EVERY, SNAPSHOT_TASKS
 from teachrl.experiments.paper import (
@@ -149,6 +149,7 @@ def parse_conditions(text: str) -> tuple[str, ...]:
 
 @experiment_app.command("paper")
 @user_errors
+@ranges(episodes=AT_LEAST_ONE_EPISODE)
 def paper_command(
     task: TaskOption = "pickplace",
     env: Annotated[

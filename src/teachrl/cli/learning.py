@@ -32,10 +32,12 @@ from teachrl.cli.tasks import (
     task_options,
 )
 from teachrl.cli.validate import (
+    AT_LEAST_ONE_EPISODE,
     check_output_file,
     config_error,
     hold_output,
     parse_options,
+    ranges,
     require_terminal,
 )
 from teachrl.core.rq import RQConfig, RQLearner
@@ -680,6 +682,7 @@ def evaluate_with_progress(
 
 @app.command("evaluate")
 @user_errors
+@ranges(episodes=AT_LEAST_ONE_EPISODE)
 def evaluate_command(
     policy: Annotated[Path, typer.Option(help="The policy file (JSON) to evaluate.")],
     task: Annotated[

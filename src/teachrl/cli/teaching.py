@@ -17,10 +17,12 @@ from teachrl.cli.learning import refuse_unfinished, setting_difference, stored_m
 from teachrl.cli.output import table_console
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
 from teachrl.cli.validate import (
+    AT_LEAST_ONE_EPISODE,
     check_output_dir,
     check_output_file,
     check_speaker_file,
     hold_output,
+    ranges,
     require_terminal,
 )
 from teachrl.errors import NoDemonstrator, UserError
@@ -32,6 +34,7 @@ from teachrl.teachers.protocol import TEACHING_SPEED
 
 @app.command("teach")
 @user_errors
+@ranges(episodes=AT_LEAST_ONE_EPISODE)
 def teach_command(
     task: Annotated[
         str | None,

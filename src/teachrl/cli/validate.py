@@ -21,9 +21,11 @@ import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from teachrl.errors import UserError
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 INT_LIMIT = 2**63
 """Integers must stay below this (SQLite's and numpy's 64-bit integers)."""
@@ -78,6 +80,9 @@ RULES: dict[str, Range] = {
     "top": Range(1, INT_LIMIT - 1, "the number of rules"),
 }
 """Rules by the option's Python name (``--rl-episodes`` is ``rl_episodes``)."""
+AT_LEAST_ONE_EPISODE = Range(1, MAX_EPISODES, "the number of episodes")
+"""``--episodes`` of a command for which 0 episodes would do nothing (learn's 0 keeps the
+demonstrations alone): see :func:`ranges`."""
 ANY_INT = Range(-(INT_LIMIT - 1), INT_LIMIT - 1, "an integer")
 ANY_FLOAT = Range(-math.inf, math.inf, "a number")
 
@@ -97,9 +102,21 @@ def config_error(exc: ValueError, options: Iterable[str]) -> UserError:
     return UserError(message)
 
 
-def check_options(options: dict[str, Any]) -> None:
-    """Check every option a command was given against :data:`RULES` (and, for every number,
-    that it is finite and fits in 64 bits).
+def ranges(**rules: Range) -> Callable[[F], F]:
+    """Decorate a command whose option needs another range than :data:`RULES` gives every
+    command (under :func:`teachrl.cli.user_errors`, which reads them), so that each of its
+    out-of-range values is refused with the same words."""
+
+    def mark(fn: F) -> F:
+        fn.option_rules = rules  # type: ignore[attr-defined]
+        return fn
+
+    return mark
+
+
+def check_options(options: dict[str, Any], own: dict[str, Range] | None = None) -> None:
+    """Check every option a command was given against its ``own`` rules, then :data:`RULES`
+    (and, for every number, that it is finite and fits in 64 bits).
 
     Raises:
         UserError: naming the option, its value and the range it must be in.
@@ -107,7 +124,8 @@ def check_options(options: dict[str, Any]) -> None:
     for name, value in options.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             continue
-        rule = RULES.get(name, ANY_INT if isinstance(value, int) else ANY_FLOAT)
+        default = ANY_INT if isinstance(value, int) else ANY_FLOAT
+        rule = (own or {}).get(name) or RULES.get(name, default)
         rule.check(flag_of(name), value)
 
 
