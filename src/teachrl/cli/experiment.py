@@ -270,7 +270,8 @@ def peers_command(
     methods: Annotated[str | None, typer.Option(help="Comma-separated methods to run.")] = None,
     workers: Annotated[int, typer.Option(help="Runs at once (one core each).")] = 2,
     quick: Annotated[
-        bool, typer.Option(help="A tiny run that checks the report's shape (not results).")
+        bool,
+        typer.Option("--quick", help="A tiny run that checks the report's shape (not results)."),
     ] = False,
     device: Annotated[
         str, typer.Option(help="Where TQC/SAC's networks run: cpu, cuda, mps or auto.")

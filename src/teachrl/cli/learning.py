@@ -541,7 +541,9 @@ def learn_command(
             help="Simulated practice before the first episode (robot s; default: the task's)."
         ),
     ] = None,
-    blend: Annotated[bool, typer.Option(help="Blend the best moves (greedy steps).")] = False,
+    blend: Annotated[
+        bool, typer.Option("--blend", help="Blend the best moves (greedy steps).")
+    ] = False,
     ask: AskOption = LEARNING_LOOP.ask,
     command_margin: CommandMarginOption = LEARNING_LOOP.command_margin,
     resume: Annotated[
