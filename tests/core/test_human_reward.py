@@ -124,3 +124,19 @@ def test_a_nudge_moves_the_linear_estimate_by_its_delta_and_a_fit_is_a_nudge() -
     assert model.predict(RState.of([Atom("far")]), UP) == pytest.approx(2.0)  # 2 of 3 features
     assert model.fit(s, UP, 7.0) == pytest.approx(4.0)  # the error before
     assert model.predict(s, UP) == pytest.approx(5.0)  # half way, at rate 0.5
+
+
+@pytest.mark.parametrize("rule", [tamer_rule, coach_rule], ids=["tamer", "coach"])
+def test_a_command_as_advice_is_judged_by_the_learners_rule_and_undone(rule) -> None:  # type: ignore[no-untyped-def]
+    """A command credits its r-action the advice in full, by the learner's own rule (what the
+    same judgement said of the step would do), and an undo takes it off again."""
+    table, judged = table_with(UP, DOWN), table_with(UP, DOWN)
+    shaper = Shaper(alpha=0.5, rule=rule)
+    credit = shaper.command(table, S, UP, advice=10.0)
+    apply(judged, rule, UP, 10.0, 0.5, 1)
+    assert table.row(S) == judged.row(S) and table.q(S, UP) > 0
+    assert table.entry(S, UP).shown == 1 and credit.changes
+    shaper.undo(table)
+    assert table.q(S, UP) == 0.0 and table.q(S, DOWN) == 0.0 and table.entry(S, UP).shown == 0
+    shaper.command(table, S, UP)  # no advice: shown, nothing valued
+    assert table.q(S, UP) == 0.0

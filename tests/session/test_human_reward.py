@@ -1,5 +1,5 @@
-"""TAMER and COACH in the teaching loop: they learn a task from a teacher's judgements alone,
-never ask, and learn nothing from a command or the task's reward."""
+"""TAMER and COACH in the teaching loop: they learn a task from a teacher's judgements and
+commands (as action advice), never ask, and learn nothing from the task's reward."""
 
 from __future__ import annotations
 
@@ -55,16 +55,69 @@ def test_they_learn_the_chain_from_the_teachers_judgements(condition: str, seed:
     assert score.success >= 0.95
 
 
+CHAIN_WORDS = """
+[[entry]]
+phrase = "good"
+kind = "qualifier"
+reward = 10
+
+[[entry]]
+phrase = "bad"
+kind = "qualifier"
+reward = -10
+
+[[entry]]
+phrase = "go on"
+kind = "command"
+command = "move(on)"
+
+[[entry]]
+phrase = "go back"
+kind = "command"
+command = "move(back)"
+"""
+
+
+def advised_chain(tmp_path: Path) -> str:
+    """The chain with words for both its moves (the shipped vocabulary has none for "on")."""
+    module = chain()
+    words = tmp_path / "chain.toml"
+    words.write_text(CHAIN_WORDS)
+
+    class WordedChain(module.ChainTask):  # type: ignore[name-defined,misc]
+        name = "worded-chain"
+        vocabulary = words
+
+    register_task("worded-chain", WordedChain)
+    return "worded-chain"
+
+
 @pytest.mark.parametrize("condition", ["tamer", "coach"])
-def test_commands_and_the_task_reward_teach_them_nothing(condition: str) -> None:
-    chain()
+def test_a_command_teaches_them_as_advice_and_the_task_reward_nothing(
+    condition: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Commands alone (no judgement; the task's reward ignored): with action advice they learn
+    the chain from them; without it, the same run leaves every value at 0."""
     commands_only = {**JUDGEMENTS_ONLY, "command_share": 1.0}
     config = LearnConfig(
-        task="chain", env="sim", episodes=10, seed=0, teacher_options=commands_only
+        task=advised_chain(tmp_path),
+        env="sim",
+        condition=condition,
+        episodes=10,
+        seed=0,
+        teacher_options=commands_only,
     )
-    result = learn(dataclasses.replace(config, condition=condition))
+    result = learn(config)
     assert sum(e.interventions.get("command", 0) for e in result.episodes) > 0
-    table = result.learner.table
+    assert sum(e.interventions.get("qualifier", 0) for e in result.episodes) == 0
+    score = evaluate(
+        result.learner.table,
+        result.task,
+        EvaluateConfig(env="sim", episodes=20, seed=100, learner=condition),
+    )
+    assert score.success >= 0.95
+    monkeypatch.setattr(type(result.learner), "advice", 0.0)  # a command only moves the robot
+    table = learn(config).learner.table
     values = [v for s in table.states() for v in table.row(s).values()]
     assert values and all(v == 0.0 for v in values)
     rq = learn(dataclasses.replace(config, condition="rl-fb")).learner.table  # rQ-learning

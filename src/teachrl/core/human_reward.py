@@ -20,9 +20,10 @@ built here on teachrl's own representation, teacher and clock, and only the lear
 
 Both keep their values in a :class:`~teachrl.core.qtable.QTable` (H for TAMER, θ for COACH), so
 snapshots, tests and saved policies are those of rQ-learning. Neither uses demonstrations,
-planning, the task's reward or the robot's questions: the session carries out a
-person's commands (the robot moves as told), and they teach only through the judgements that
-follow them.
+planning, the task's reward or the robot's questions. The session carries out a person's
+commands (the robot moves as told), and each learner takes a command as *action advice*: a
+judgement of :data:`ADVICE` of the r-action named, by its own rule, as TAMER with action advice
+and COACH's own feedback would take "do this".
 
 >>> from teachrl.core.relational import Atom, RAction, RState
 >>> s = RState.of([Atom("far")])
@@ -61,6 +62,13 @@ the tuning seeds (31% against 29%), because the original has one."""
 COACH_STEP = 0.05
 """COACH's step size for θ, in the vocabulary's reward units ("good" is 10). Chosen on the same
 tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
+ADVICE = 200.0
+"""The judgement a command is taken as, for TAMER and for COACH (action advice: "do this" is
+praise of the r-action named, credited in full to it in the r-state the robot is in). Without
+it a command only moved the robot, and they learned from the judgements alone. Chosen on the
+feedback benchmark's tuning seeds 100-103 (no demonstrations, 150 episodes, final policy) among
+0, 10 ("good"), 50 ("very good"), 100, 200 and 1000: TAMER 31%, 72%, 92%, 96%, **99%**, 92%;
+COACH 11%, 22%, 44%, 48%, **51%**, 49% (``docs/feedback.md``)."""
 COACH_GENERALIZES = False
 """COACH's preferences are also a linear model over the atoms (its linear actor, as the
 original's over state features). Off: on the same tuning seeds the linear actor's final policy
@@ -126,6 +134,9 @@ class HumanRewardLearner(RQLearner):
     """The learner's step size (its own constant: :data:`TAMER_STEP`, :data:`COACH_STEP`)."""
     generalizes: bool = False
     """Whether it also keeps the linear model over the atoms, unless told otherwise."""
+    advice: float = ADVICE
+    """The reward a command credits to the r-action it names (action advice; 0: a command only
+    moves the robot, and the judgements that follow it teach)."""
 
     def __init__(
         self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
@@ -247,6 +258,7 @@ LEARNERS: dict[str, type[HumanRewardLearner]] = {"tamer": TamerLearner, "coach":
 
 
 __all__ = [
+    "ADVICE",
     "COACH_GENERALIZES",
     "COACH_STEP",
     "LEARNERS",

@@ -109,7 +109,11 @@ class RQLearner:
     (the human-reward learners of :mod:`teachrl.core.human_reward` give their own)."""
     human_reward_only = False
     """True for a learner of the person's judgements alone: it never asks what to do, and a
-    command moves the robot without being learned as a demonstration."""
+    command is not learned as a demonstration: it moves the robot, and is judged as
+    :attr:`advice` says."""
+    advice = 0.0
+    """The judgement a command is taken as, for a learner of judgements alone (rQ-learning
+    takes a command as a demonstration, with its margin, instead)."""
 
     def __init__(self, config: RQConfig | None = None, table: QTable | None = None) -> None:
         self.config = config or RQConfig()

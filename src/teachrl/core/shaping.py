@@ -187,7 +187,14 @@ class Shaper:
         self.history.append(credit)
         return credit
 
-    def command(self, table: QTable, state: RState, action: RAction, margin: float = 0.0) -> Credit:
+    def command(
+        self,
+        table: QTable,
+        state: RState,
+        action: RAction,
+        margin: float = 0.0,
+        advice: float = 0.0,
+    ) -> Credit:
         """Count a command as a demonstration of ``action`` in ``state``, undoably.
 
         The motion itself cannot be undone (the robot moved), and what it led to is experience
@@ -195,7 +202,9 @@ class Shaper:
         command is also taken as the person's preference: ``action``'s Q-value is raised to
         ``margin`` above the best other r-action's in ``state`` (a large-margin step, as
         learning from demonstrations with a margin does), so the greedy policy follows it until
-        experience says otherwise.
+        experience says otherwise. With ``advice`` != 0 the command is also a judgement of
+        ``action`` in ``state``: the learner's rule credits it that reward in full, as if the
+        person had said it of the step (TAMER's and COACH's action advice).
 
         >>> from teachrl.core.relational import Atom, RAction, RState
         >>> table, s = QTable(), RState.of([Atom("far")])
@@ -217,6 +226,10 @@ class Shaper:
             if delta > 0:
                 table.set(state, action, table.q(state, action) + delta)
                 credit.changes.append((state, action, delta, 0.0))
+        if advice:
+            for rstate, raction, change in self.rule(table, state, action, 1.0, advice, self.alpha):
+                table.set(rstate, raction, table.q(rstate, raction) + change)
+                credit.changes.append((rstate, raction, change, 0.0))
         self._next_id += 1
         self.history.append(credit)
         return credit

@@ -611,8 +611,10 @@ class TeachingSession:
         frame = self._ep.frame
         if commanded is not None:
             if self.learn:
-                margin = 0.0 if self.learner.human_reward_only else self.config.command_margin
-                self.shaper.command(table, s, commanded, margin)
+                if self.learner.human_reward_only:  # no Q-values: the command is advice
+                    self.shaper.command(table, s, commanded, advice=self.learner.advice)
+                else:
+                    self.shaper.command(table, s, commanded, self.config.command_margin)
             return (
                 "commanded",
                 [(commanded, 1.0)],
