@@ -18,7 +18,7 @@ misrecognition raised to 40%, to see whether learning still converges.
 With ``--without-demonstrations`` it compares ``rl`` with ``rl-fb`` instead: what the teacher
 buys where nobody showed the task first. ``--peers`` adds ``tamer`` and ``coach``
 (:mod:`teachrl.core.human_reward`): the same teacher, clock and r-states, learned from the
-teacher's judgements alone, judged by the same convergence.
+teacher's words alone (judgements, and commands as advice), judged by the same convergence.
 
 Run: ``.venv/bin/python benchmarks/bench_feedback.py [--seeds 12] [--episodes 300]``
 (``--teacher-option misrecognition=0`` and the like change the simulated teacher of the
@@ -192,7 +192,7 @@ def main() -> None:
     parser.add_argument(
         "--peers",
         action="store_true",
-        help="also run TAMER and COACH with the same teacher (learning from its judgements alone)",
+        help="also run TAMER and COACH with the same teacher (learning from its words alone)",
     )
     parser.add_argument("--snapshot-every", type=int, default=5)
     parser.add_argument("--snapshot-tasks", type=int, default=SNAPSHOT_TASKS)

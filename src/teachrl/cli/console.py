@@ -42,7 +42,7 @@ def console_command(
         typer.Option(
             help="hd-rl-fb (demonstrations, then learning with your feedback), hd-s-rl-fb (and "
             "practice in the simulator first and between episodes), rl-style conditions start "
-            "knowing nothing; tamer and coach learn from your judgements alone."
+            "knowing nothing; tamer and coach learn from your judgements and commands alone."
         ),
     ] = "hd-rl-fb",
     demos: Annotated[int, typer.Option(help="Scripted demonstrations to start from.")] = 5,

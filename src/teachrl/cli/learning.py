@@ -506,7 +506,7 @@ def learn_command(
         str,
         typer.Option(
             help="rl, hd-rl, hd-rl-fb, hd-s-rl, hd-s-rl-fb or rl-fb (the paper's); tamer or "
-            "coach (learning from the teacher's judgements alone, for comparison)."
+            "coach (learning from the teacher's words alone, for comparison)."
         ),
     ] = "hd-rl",
     demos: Annotated[int, typer.Option(help="Scripted demonstrations.")] = 5,

@@ -120,7 +120,8 @@ def coach_rule(
 
 
 class HumanRewardLearner(RQLearner):
-    """What TAMER and COACH share: a table the person's judgements alone change.
+    """What TAMER and COACH share: a table the person's words alone change (judgements, and
+    commands as advice).
 
     The task's reward and the r-transitions teach nothing (they only enter the r-actions the
     robot met into the table, so that its greedy policy knows them), and nothing is planned.

@@ -8,9 +8,10 @@
 - ``hd-s-rl-fb``: the same with the user's feedback (the paper's HD+S+RL+FB);
 - ``rl-fb``: RL with the user's feedback but no demonstrations (the paper's "interventions with
   and without demonstrations" compares it with ``hd-rl-fb``);
-- ``tamer`` and ``coach``: not the paper's; the two learners from a person's judgements alone
-  that users compare teachrl with (:mod:`teachrl.core.human_reward`), on the same r-states, with
-  the same teacher and clock as ``rl-fb``.
+- ``tamer`` and ``coach``: not the paper's; the two learners from a person's words alone
+  (judgements, and commands as advice) that users compare teachrl with
+  (:mod:`teachrl.core.human_reward`), on the same r-states, with the same teacher and clock as
+  ``rl-fb``.
 
 This is the one table of conditions: ``teachrl learn``, the console and the paper experiment
 (:mod:`teachrl.experiments.paper`, which only chooses which of them to run and in what order)
@@ -67,7 +68,8 @@ def get_condition(name: str) -> Condition:
 
 
 LEARNER_KINDS = ("rq", *LEARNERS)
-"""What :attr:`Condition.learner` may name: rQ-learning, or a learner from judgements alone."""
+"""What :attr:`Condition.learner` may name: rQ-learning, or a learner from a person's words
+alone."""
 
 
 def make_learner(kind: str, rq: RQConfig, table: QTable | None = None) -> RQLearner:
