@@ -192,6 +192,8 @@ def _taskless_policy(tmp_path, policy):
         (["evaluate", "--policy", "{policy}", "--episodes", "0"], "--episodes 0: the number of "),
         (["evaluate", "--policy", "{policy}", "--episodes", "-1"], "must be from 1 to"),
         (["teach", "--episodes", "0"], "--episodes 0: the number of episodes must be from 1 to"),
+        (["teach", "--phrase-confidence", "0.7"], "--phrase-confidence is for --voice"),
+        (["teach", "--voice", "--phrase-confidence", "2"], "a confidence must be from 0 to 1"),
         (["experiment", "paper", "--episodes", "0", "--out", "{tmp}/x"], "must be from 1 to"),
         (["evaluate", "--policy", "{nav}"], "a policy for task 'juggling'"),
         (["evaluate", "--policy", "{notask}"], 'corrupt policy file (no "task" names'),

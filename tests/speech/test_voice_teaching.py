@@ -123,7 +123,10 @@ def test_cli_hear_phrase_confidence(corpus: list[CorpusItem]) -> None:
     assert json.loads(CliRunner().invoke(app, ["hear", good, *strict]).output)["text"] is None
     assert json.loads(CliRunner().invoke(app, ["hear", stop, *strict]).output)["text"] == "stop"
     result = CliRunner().invoke(app, ["hear", good, "--phrase-confidence", "1.5"])
-    assert result.exit_code == 2 and "--phrase-confidence must be between 0 and 1" in result.output
+    assert (
+        result.exit_code == 2
+        and "--phrase-confidence 1.5: a confidence must be from 0 to 1" in result.output
+    )
     assert "Traceback" not in result.output
 
 
@@ -172,3 +175,41 @@ def test_speech_channel_speaks_with_real_held_out_voices(vocabulary: Vocabulary)
         vocabulary, ChannelConfig(voices=("en-us",), speeds=(160,), real_voices=False)
     )
     assert off.real == {} and off.transmit("up", rng).voice == "en-us"
+
+
+def test_phrase_confidence_reaches_the_recognizer_of_teach_and_of_the_console(
+    vocabulary: Vocabulary, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--phrase-confidence`` (hear's, and now teach's and the console's) sets the recognizer
+    they teach with; without it the recognizer's default (off) stands."""
+    import teachrl.cli.teaching as teaching
+    import teachrl.console.server as server
+    from teachrl.console.hearing import ConsoleHearing
+    from teachrl.session.terminal import _speech_teacher
+
+    seen: dict[str, object] = {}
+
+    def keep(name: str):  # type: ignore[no-untyped-def]
+        def instead(*args: object) -> None:  # the command's config, not a session
+            seen[name] = args[0] if name == "teach" else args[1]
+            raise SystemExit(0)
+
+        return instead
+
+    monkeypatch.setattr(teaching, "require_terminal", lambda what: None)
+    monkeypatch.setattr(teaching, "teach", keep("teach"))
+    monkeypatch.setattr(server, "serve", keep("serve"))
+    runner = CliRunner()
+    runner.invoke(app, ["teach", "--voice", "--phrase-confidence", "0.7", "--demos", "0"])
+    runner.invoke(app, ["console", "--phrase-confidence", "0.6", "--no-browser"])
+    teach_config, serve_config = seen["teach"], seen["serve"]
+    assert teach_config.phrase_confidence == 0.7  # type: ignore[attr-defined]
+    assert serve_config.phrase_confidence == 0.6  # type: ignore[attr-defined]
+
+    def strictness(recognizer) -> float:  # type: ignore[no-untyped-def]
+        return float(recognizer.config.keyword_phrase_confidence)
+
+    assert strictness(_speech_teacher(vocabulary, print, None, 0.7).recognizer) == 0.7
+    assert strictness(_speech_teacher(vocabulary, print).recognizer) == 0.0
+    assert strictness(ConsoleHearing(phrase_confidence=0.6).recognizer()) == 0.6
+    assert strictness(ConsoleHearing().recognizer()) == 0.0

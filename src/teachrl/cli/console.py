@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 
 from teachrl.cli import app, user_errors
+from teachrl.cli.hearing import PhraseConfidenceOption
 from teachrl.cli.tasks import TaskOption
 from teachrl.errors import UserError, require
 from teachrl.teachers.protocol import TEACHING_SPEED
@@ -69,6 +70,7 @@ def console_command(
             help="Speaker profile for push-to-talk (created once the recognizer has adapted)."
         ),
     ] = None,
+    phrase_confidence: PhraseConfidenceOption = None,
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
     ] = None,
@@ -118,4 +120,14 @@ def console_command(
         seed=seed,
         ask_timeout=ask_timeout,
     )
-    serve(config, ServeConfig(host=host, port=port, token=token, speaker=speaker), not no_browser)
+    serve(
+        config,
+        ServeConfig(
+            host=host,
+            port=port,
+            token=token,
+            speaker=speaker,
+            phrase_confidence=phrase_confidence,
+        ),
+        not no_browser,
+    )

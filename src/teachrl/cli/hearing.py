@@ -16,6 +16,16 @@ from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.validate import check_output_file, check_speaker_file
 from teachrl.errors import UserError
 
+PhraseConfidenceOption = Annotated[
+    float | None,
+    typer.Option(
+        help="Stricter on stray words: a short utterance heard as a phrase that the keyword "
+        "classifier does not know (a qualifier, a control) needs this confidence (0..1; "
+        "default 0: off; 0.7 rejects more stray words, and some qualifiers; docs/voice.md)."
+    ),
+]
+"""``--phrase-confidence``, the same for ``hear``, ``teach --voice`` and the console."""
+
 
 @app.command("hear")
 @user_errors
@@ -48,15 +58,7 @@ def hear(
         float | None,
         typer.Option(help="Reject results below this confidence (0..1; default 0.5)."),
     ] = None,
-    phrase_confidence: Annotated[
-        float | None,
-        typer.Option(
-            help="Stricter on stray words: a short utterance heard as a phrase that the "
-            "keyword classifier does not know (a qualifier, a control) needs this confidence "
-            "(0..1; default 0: off; 0.7 rejects more stray words, and some qualifiers; "
-            "docs/voice.md)."
-        ),
-    ] = None,
+    phrase_confidence: PhraseConfidenceOption = None,
     adapt: Annotated[
         bool,
         typer.Option(

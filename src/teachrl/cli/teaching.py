@@ -13,6 +13,7 @@ import typer
 
 from teachrl.cli import app, interrupted, user_errors
 from teachrl.cli.demos import demos_app
+from teachrl.cli.hearing import PhraseConfidenceOption
 from teachrl.cli.learning import refuse_unfinished, setting_difference, stored_meta, stored_task
 from teachrl.cli.output import table_console
 from teachrl.cli.tasks import EnvOption, RoomsOption, TaskOption, task_and_env, task_options
@@ -73,6 +74,7 @@ def teach_command(
             "--enroll", help="With --voice --speaker NEW_FILE: say each phrase when prompted first."
         ),
     ] = False,
+    phrase_confidence: PhraseConfidenceOption = None,
     store: Annotated[
         Path | None, typer.Option(help="Session records database (default: user data dir).")
     ] = None,
@@ -103,6 +105,10 @@ def teach_command(
     With --out, the policy is saved after every episode and on Ctrl-C; --resume goes on."""
     if speaker is not None and not voice:
         raise UserError("--speaker is for --voice: add --voice, or drop --speaker")
+    if phrase_confidence is not None and not voice:
+        raise UserError(
+            "--phrase-confidence is for --voice: add --voice, or drop --phrase-confidence"
+        )
     start_from = out if resume else policy
     if task is None:  # the policy's own task, as evaluate and policy show take it
         task = (stored_task(start_from) if start_from is not None else None) or "pickplace"
@@ -138,6 +144,7 @@ def teach_command(
         vocabulary=vocabulary,
         voice=voice,
         speaker=speaker,
+        phrase_confidence=phrase_confidence,
         store=store,
         record=not no_record,
         speed=speed,

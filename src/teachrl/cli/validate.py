@@ -78,6 +78,8 @@ RULES: dict[str, Range] = {
     "ask_timeout": Range(0, MAX_SECONDS, "a timeout (seconds)"),
     "rate": Range(1000, 384_000, "a sample rate (Hz)"),
     "top": Range(1, INT_LIMIT - 1, "the number of rules"),
+    "min_confidence": Range(0, 1, "a confidence"),
+    "phrase_confidence": Range(0, 1, "a confidence"),
 }
 """Rules by the option's Python name (``--rl-episodes`` is ``rl_episodes``)."""
 AT_LEAST_ONE_EPISODE = Range(1, MAX_EPISODES, "the number of episodes")

@@ -32,6 +32,7 @@ class ConsoleHearing:
         speaker: a speaker profile to start adapted from and keep up to date.
         min_confidence: reject results below this (None: the recognizer's default).
         max_seconds: the longest audio accepted.
+        phrase_confidence: the recognizer's ``keyword_phrase_confidence`` (None: off).
     """
 
     def __init__(
@@ -40,11 +41,13 @@ class ConsoleHearing:
         speaker: Path | None = None,
         min_confidence: float | None = None,
         max_seconds: float = MAX_SECONDS,
+        phrase_confidence: float | None = None,
     ) -> None:
         self.vocabulary = vocabulary
         self.speaker = speaker
         self.min_confidence = min_confidence
         self.max_seconds = max_seconds
+        self.phrase_confidence = phrase_confidence
         self._recognizer: Any = None
         self._lock = threading.Lock()
 
@@ -59,7 +62,11 @@ class ConsoleHearing:
             from teachrl.speech.recognizer import make_recognizer
 
             self._recognizer = make_recognizer(
-                self.vocabulary, self.min_confidence, adapt=True, speaker=self.speaker
+                self.vocabulary,
+                self.min_confidence,
+                adapt=True,
+                speaker=self.speaker,
+                phrase_confidence=self.phrase_confidence,
             )
         return self._recognizer
 

@@ -32,6 +32,8 @@ class ServeConfig:
     """A speaker profile for push-to-talk: start adapted to that voice, keep it up to date."""
     min_confidence: float | None = None
     """Reject speech below this confidence (default: the recognizer's)."""
+    phrase_confidence: float | None = None
+    """The recognizer's ``keyword_phrase_confidence`` (default: off)."""
 
     def __post_init__(self) -> None:
         if not 0 <= self.port <= 65535:
@@ -63,7 +65,10 @@ class ConsoleServer:
         self.hub = Hub()
         self.worker = ConsoleWorker(config, self.hub, recorder=recorder)
         self.hearing = ConsoleHearing(
-            self.worker.vocabulary_path, self.serve_config.speaker, self.serve_config.min_confidence
+            self.worker.vocabulary_path,
+            self.serve_config.speaker,
+            self.serve_config.min_confidence,
+            phrase_confidence=self.serve_config.phrase_confidence,
         )
         self.console = Console(self.worker, self.hub, self.hearing)
         self.app = create_app(self.console, self.token)

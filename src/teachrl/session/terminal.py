@@ -76,6 +76,8 @@ class TeachConfig:
     """Listen to the microphone too (the ``speech`` extra)."""
     speaker: Path | None = None
     """With ``voice``: a speaker profile file to start adapted from and keep up to date."""
+    phrase_confidence: float | None = None
+    """With ``voice``: the recognizer's ``keyword_phrase_confidence`` (None: its default, off)."""
     store: Path | None = None
     """Session records database (default: the user's data directory)."""
     record: bool = True
@@ -221,14 +223,16 @@ class _Watched(BaseFeedbackSource):
 
 
 def _speech_teacher(
-    vocabulary: Vocabulary, on_heard: Callable[[Any], None], speaker: Path | None = None
+    vocabulary: Vocabulary,
+    on_heard: Callable[[Any], None],
+    speaker: Path | None = None,
+    phrase_confidence: float | None = None,
 ) -> Any:
     # The speech extra; its errors are UserErrors.
-    from teachrl.speech.adaptation import AdaptationConfig
-    from teachrl.speech.recognizer import RecognizerConfig
+    from teachrl.speech.recognizer import recognizer_config
     from teachrl.teachers.speech import SpeechTeacher
 
-    config = RecognizerConfig(adaptation=AdaptationConfig(profile=speaker))
+    config = recognizer_config(speaker=speaker, phrase_confidence=phrase_confidence)
     return SpeechTeacher(vocabulary, on_heard=on_heard, config=config)
 
 
@@ -268,7 +272,9 @@ def teach(
     live = Live(view, console=console, refresh_per_second=12, auto_refresh=True)
     if teacher is None:
         if config.voice:
-            inner: FeedbackSource = _speech_teacher(vocabulary, view.on_recognition, config.speaker)
+            inner: FeedbackSource = _speech_teacher(
+                vocabulary, view.on_recognition, config.speaker, config.phrase_confidence
+            )
             watched = _Watched(inner, view, live.refresh, config.ask_timeout)
             watched.extra.append(keyboard)
         else:

@@ -1066,6 +1066,23 @@ def make_recognizer(
         vocabulary = load_vocabulary(vocabulary_path)
     except VocabularyError as exc:
         raise UserError(str(exc)) from None
+    return Recognizer(
+        vocabulary, recognizer_config(min_confidence, adapt, speaker, phrase_confidence)
+    )
+
+
+def recognizer_config(
+    min_confidence: float | None = None,
+    adapt: bool = True,
+    speaker: str | Path | None = None,
+    phrase_confidence: float | None = None,
+) -> RecognizerConfig:
+    """The recognizer's settings from the command line's options (as :func:`make_recognizer`
+    takes them; ``teach --voice`` and the console build theirs the same way).
+
+    Raises:
+        UserError: a threshold outside 0..1, naming its flag.
+    """
     adaptation = AdaptationConfig(profile=Path(speaker) if speaker else None) if adapt else None
     config = RecognizerConfig(adaptation=adaptation)
     for flag, name, value in (
@@ -1077,7 +1094,7 @@ def make_recognizer(
         if not 0.0 <= value <= 1.0:
             raise UserError(f"{flag} must be between 0 and 1, not {value}")
         config = replace(config, **{name: value})
-    return Recognizer(vocabulary, config)
+    return config
 
 
 def hear_file(
