@@ -95,8 +95,10 @@ def main() -> None:
     ]
     with ProcessPoolExecutor(2) as pool:
         rows = list(pool.map(one, jobs))
+    shown = [c for c in args.conditions.split(",") if get_condition(c).demonstrations]
+    demos = f"{args.demos} demonstrations for {', '.join(shown)}" if shown else "no demonstrations"
     table = Table(
-        title=f"{args.env}: {args.demos} demonstrations, {args.episodes} episodes, "
+        title=f"{args.env}: {demos}, {args.episodes} episodes, "
         f"{args.seeds} seeds from {args.first_seed}, 100 unseen tasks each"
     )
     for col in (
