@@ -22,8 +22,8 @@ Both keep their values in a :class:`~teachrl.core.qtable.QTable` (H for TAMER, Î
 snapshots, tests and saved policies are those of rQ-learning. Neither uses demonstrations,
 planning, the task's reward or the robot's questions. The session carries out a person's
 commands (the robot moves as told), and each learner takes a command as *action advice*: a
-judgement of :data:`ADVICE` of the r-action named, by its own rule, as TAMER with action advice
-and COACH's own feedback would take "do this".
+judgement (:data:`TAMER_ADVICE`, :data:`COACH_ADVICE`) of the r-action named, by its own rule,
+as TAMER with action advice and COACH's own feedback would take "do this".
 
 >>> from teachrl.core.relational import Atom, RAction, RState
 >>> s = RState.of([Atom("far")])
@@ -62,13 +62,18 @@ the tuning seeds (31% against 29%), because the original has one."""
 COACH_STEP = 0.05
 """COACH's step size for Î¸, in the vocabulary's reward units ("good" is 10). Chosen on the same
 tuning seeds among 0.01, 0.05 and 0.2 (final policy 6%, 11%, 5%)."""
-ADVICE = 200.0
-"""The judgement a command is taken as, for TAMER and for COACH (action advice: "do this" is
-praise of the r-action named, credited in full to it in the r-state the robot is in). Without
-it a command only moved the robot, and they learned from the judgements alone. Chosen on the
-feedback benchmark's tuning seeds 100-103 (no demonstrations, 150 episodes, final policy) among
-0, 10 ("good"), 50 ("very good"), 100, 200 and 1000: TAMER 31%, 72%, 92%, 96%, **99%**, 92%;
-COACH 11%, 22%, 44%, 48%, **51%**, 49% (``docs/feedback.md``)."""
+TAMER_ADVICE = 50.0
+"""The judgement a command is taken as by TAMER (action advice: "do this" is praise of the
+r-action named, credited in full to it in the r-state the robot is in; without it a command
+only moved the robot). Chosen on the tuning seeds of both tasks, the best mean of the two:
+pick-and-place (the feedback benchmark's seeds 100-103, no demonstrations, 150 episodes, final
+policy) and navigation (seeds 100-103, 40 episodes, the tuning rooms, mean over the families).
+Among 10 ("good"), 50 ("very good") and 200: 72% and 84%, **92% and 82%**, 99% and 75%
+(``docs/feedback.md``); 50 by 0.1 point over 200, whose large labels made some navigation runs
+collapse."""
+COACH_ADVICE = 200.0
+"""The judgement a command is taken as by COACH, chosen the same way: 22% (pick-and-place
+only), 44% and 87%, **51% and 85%**."""
 COACH_GENERALIZES = False
 """COACH's preferences are also a linear model over the atoms (its linear actor, as the
 original's over state features). Off: on the same tuning seeds the linear actor's final policy
@@ -135,7 +140,7 @@ class HumanRewardLearner(RQLearner):
     """The learner's step size (its own constant: :data:`TAMER_STEP`, :data:`COACH_STEP`)."""
     generalizes: bool = False
     """Whether it also keeps the linear model over the atoms, unless told otherwise."""
-    advice: float = ADVICE
+    advice: float = 0.0
     """The reward a command credits to the r-action it names (action advice; 0: a command only
     moves the robot, and the judgements that follow it teach)."""
 
@@ -236,6 +241,7 @@ class TamerLearner(HumanRewardLearner):
     feedback_rule = staticmethod(tamer_rule)
     step = TAMER_STEP
     generalizes = TAMER_GENERALIZES
+    advice = TAMER_ADVICE
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         return greedy_pick(row, rng)
@@ -247,6 +253,7 @@ class CoachLearner(HumanRewardLearner):
     feedback_rule = staticmethod(coach_rule)
     step = COACH_STEP
     generalizes = COACH_GENERALIZES
+    advice = COACH_ADVICE
 
     def pick(self, row: dict[RAction, float], rng: np.random.Generator) -> RAction:
         actions = list(row)
@@ -259,10 +266,11 @@ LEARNERS: dict[str, type[HumanRewardLearner]] = {"tamer": TamerLearner, "coach":
 
 
 __all__ = [
-    "ADVICE",
+    "COACH_ADVICE",
     "COACH_GENERALIZES",
     "COACH_STEP",
     "LEARNERS",
+    "TAMER_ADVICE",
     "TAMER_STEP",
     "CoachLearner",
     "HumanRewardLearner",
