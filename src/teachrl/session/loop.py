@@ -611,10 +611,10 @@ class TeachingSession:
         frame = self._ep.frame
         if commanded is not None:
             if self.learn:
-                if self.learner.human_reward_only:  # no Q-values: the command is advice
-                    self.shaper.command(table, s, commanded, advice=self.learner.advice)
-                else:
-                    self.shaper.command(table, s, commanded, self.config.command_margin)
+                # rQ-learning holds a command by its margin; TAMER and COACH, which have no
+                # Q-values to hold, take it as advice (rQ-learning's advice is 0).
+                margin = 0.0 if self.learner.human_reward_only else self.config.command_margin
+                self.shaper.command(table, s, commanded, margin, self.learner.advice)
             return (
                 "commanded",
                 [(commanded, 1.0)],
