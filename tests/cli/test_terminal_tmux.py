@@ -33,41 +33,68 @@ def teachrl_command() -> str:
 
 
 class Terminal:
-    """One command in a detached tmux pane."""
+    """One command at a time, each in a detached tmux session of its own."""
 
     def __init__(self, socket: str, cwd: Path) -> None:
         self.socket = socket
         self.cwd = cwd
+        self.session = ""
+        self.started = 0
 
     def tmux(self, *args: str) -> str:
-        out = subprocess.run(
+        return self.run_tmux(*args).stdout
+
+    def run_tmux(self, *args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
             ["tmux", "-L", self.socket, *args], capture_output=True, text=True, timeout=10
         )
-        return out.stdout
 
     def start(self, args: str) -> None:
-        # `sleep` keeps the pane (and its last screen) after the command exits.
-        command = f"cd {shlex.quote(str(self.cwd))} && {teachrl_command()} {args}; sleep 60"
-        self.tmux("new-session", "-d", "-s", "t", "-x", "160", "-y", "50", command)
+        """Run ``teachrl ARGS`` in a new session, and end the one before.
+
+        The new session starts before the old one is killed: a server left with no session
+        exits, and a client that reaches it as it goes fails ("server exited unexpectedly"),
+        which left a test reading the screen of a session that never started.
+        """
+        # `sleep` keeps the pane (and its last screen) after the command exits, longer than
+        # any wait below, so a failure shows what the command said.
+        command = f"cd {shlex.quote(str(self.cwd))} && {teachrl_command()} {args}; sleep 600"
+        before = self.session
+        self.started += 1
+        self.session = f"t{self.started}"
+        for _ in range(3):
+            made = self.run_tmux(
+                "new-session", "-d", "-s", self.session, "-x", "160", "-y", "50", command
+            )
+            if self.run_tmux("has-session", "-t", self.session).returncode == 0:
+                break
+            time.sleep(0.5)
+        else:
+            raise AssertionError(f"tmux did not start the session: {made.stderr.strip()}")
+        if before:
+            self.tmux("kill-session", "-t", before)
 
     def keys(self, *keys: str) -> None:
-        self.tmux("send-keys", "-t", "t", *keys)
+        self.tmux("send-keys", "-t", self.session, *keys)
 
-    def screen(self) -> str:
-        return self.tmux("capture-pane", "-p", "-t", "t")
+    def screen(self, *options: str) -> str:
+        return self.tmux("capture-pane", "-p", *options, "-t", self.session)
 
     def wait_for(
-        self, text: str, timeout: float = 30.0, between: Callable[[], None] | None = None
+        self, *texts: str, timeout: float = 30.0, between: Callable[[], None] | None = None
     ) -> str:
+        """The first screen that shows every one of ``texts``; a screen read while the panel
+        is being redrawn may hold only part of it, so texts wanted together are asked together.
+        """
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             screen = self.screen()
-            if text in screen:
+            if all(text in screen for text in texts):
                 return screen
             if between is not None:
                 between()
             time.sleep(0.2)
-        raise AssertionError(f"{text!r} never appeared; the screen was:\n{self.screen()}")
+        raise AssertionError(f"{texts!r} never appeared together; the screen was:\n{self.screen()}")
 
 
 @pytest.fixture
@@ -90,9 +117,8 @@ def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Pat
     terminal.keys("/blorp", "Enter")
     terminal.wait_for("'blorp' is not in the vocabulary")
     terminal.keys("d")
-    screen = terminal.wait_for("'d (right)' -> command move(right)")
-    assert "r-action move(right)  (asked)" in terminal.wait_for("(asked)")
-    assert "keys:" in screen and "w forward" in screen
+    terminal.wait_for("'d (right)' -> command move(right)")
+    terminal.wait_for("r-action move(right)  (asked)", "keys:", "w forward")
     # Answer every further question with "down" until the episode is over and saved.
     terminal.wait_for("policy saved to", timeout=90, between=lambda: terminal.keys("f"))
     final = terminal.screen()
@@ -105,7 +131,6 @@ def test_teach_asks_hears_and_saves_the_policy(terminal: Terminal, tmp_path: Pat
     assert episode["interventions"].get("asked", 0) >= 1
     assert "blorp" in [v["text"] for v in session["events"]]
     # --resume teaches one episode more: the policy counts both, and keeps where it came from.
-    terminal.tmux("kill-session", "-t", "t")
     terminal.start(
         f"teach --episodes 1 --steps 10 --speed 1 --ask-timeout 1 --out {out} --resume "
         f"--store {store}"
@@ -172,9 +197,8 @@ def test_teach_from_a_policy_stopped_by_ctrl_c_names_the_command_that_goes_on(
     terminal.wait_for("keys:", timeout=60)
     terminal.keys("C-c")
     terminal.wait_for("exit=", timeout=60)
-    screen = " ".join(terminal.tmux("capture-pane", "-p", "-J", "-t", "t").split())
+    screen = " ".join(terminal.screen("-J").split())
     assert "exit=130" in screen and "without --policy, and --resume" in screen, screen
-    terminal.tmux("kill-session", "-t", "t")
     terminal.start(
         f"teach --episodes 1 --steps 10 --speed 1 --ask-timeout 1 --out {out} --resume "
         f"--store {store}"
@@ -194,6 +218,6 @@ def test_teach_of_a_task_without_a_demonstrator_names_teachs_own_way_on(
     monkeypatch.setenv("TEACHRL_TASKS", "corridor_task:CorridorTask")
     terminal.start(f"teach --task corridor --episodes 1 --out {tmp_path / 'c.json'}; echo exit=$?")
     terminal.wait_for("exit=", timeout=60)
-    screen = " ".join(terminal.tmux("capture-pane", "-p", "-J", "-t", "t").split())
+    screen = " ".join(terminal.screen("-J").split())
     assert "exit=2" in screen and "has no scripted demonstrator: give --demos 0" in screen, screen
     assert "--demos-from DIR (recorded" not in screen  # learn's advice
