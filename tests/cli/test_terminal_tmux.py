@@ -52,9 +52,10 @@ class Terminal:
     def start(self, args: str) -> None:
         """Run ``teachrl ARGS`` in a new session, and end the one before.
 
-        The new session starts before the old one is killed: a server left with no session
-        exits, and a client that reaches it as it goes fails ("server exited unexpectedly"),
-        which left a test reading the screen of a session that never started.
+        The new session starts before the old one is killed, so the server always has one (a
+        server left with none exits, and a client that reaches it as it goes can fail), and it
+        is checked to exist: a test once read an empty screen for 90 s, from a session that had
+        either never started or closed early, which the old 60 s pane could not tell apart.
         """
         # `sleep` keeps the pane (and its last screen) after the command exits, longer than
         # any wait below, so a failure shows what the command said.
