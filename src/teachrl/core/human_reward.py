@@ -140,9 +140,6 @@ class HumanRewardLearner(RQLearner):
     """The learner's step size (its own constant: :data:`TAMER_STEP`, :data:`COACH_STEP`)."""
     generalizes: bool = False
     """Whether it also keeps the linear model over the atoms, unless told otherwise."""
-    advice: float = 0.0
-    """The reward a command credits to the r-action it names (action advice; 0: a command only
-    moves the robot, and the judgements that follow it teach)."""
 
     def __init__(
         self, table: QTable | None = None, step: float | None = None, generalize: bool | None = None
