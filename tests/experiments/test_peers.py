@@ -65,6 +65,19 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
     # DAgger's first round, then 14/15 of the second.
     rounds = peers.load_checkpoints(out / "checkpoints" / "dagger-00")
     assert [(p["round"], p["beta"]) for p in rounds[1:3]] == [(1, 1.0), (2, pytest.approx(14 / 15))]
+    # HIL-SERL is tested at its doubling steps up to the budget; its robot time starts from
+    # the same demonstrations and adds every step it took, the operator's among them.
+    hil = peers.load_checkpoints(out / "checkpoints" / "hil-serl-00")
+    assert [p["steps"] for p in hil] == [50, 100, 200]
+    assert hil[0]["robot_time"] > bc[0]["robot_time"]
+    # In the first episode the operator takes over every wrong move of an untrained policy;
+    # what it drove joins the demonstrations in the offline buffer, half of every batch.
+    assert 0 < hil[0]["operator_steps"] <= hil[-1]["operator_steps"] < 200
+    assert hil[0]["demonstration_pairs"] == rounds[0]["demonstration_pairs"] > 0
+    for point in hil:
+        assert (
+            point["offline_transitions"] == point["demonstration_pairs"] + point["operator_steps"]
+        )
     report = (out / "report.md").read_text()
     assert "robot time to 95%" in report and "## Targets" in report
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
@@ -256,6 +269,44 @@ def test_every_method_is_tested_on_the_same_tasks(
 
 
 @needs_peers
+@needs_peers
+def test_hil_serl_batches_are_half_demonstrations_and_operator_steps() -> None:
+    """RLPD's symmetric sampling, as HIL-SERL's learner does it: half of every batch from the
+    robot's own steps, half from the demonstrations and the operator's steps, once there are
+    any (rewards mark where each sample came from)."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    from gymnasium import spaces
+
+    box = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    online = peers.mixed_buffer(sb3)(100, box, box, "cpu")
+    offline = sb3.common.buffers.ReplayBuffer(100, box, box, "cpu")
+    online.offline = offline
+
+    def fill(buffer: Any, reward: float) -> None:
+        for _ in range(20):
+            x = np.zeros((1, 2), np.float32)
+            buffer.add(x, x, x, np.array([reward]), np.array([False]), [{}])
+
+    fill(online, 0.0)
+    assert float(online.sample(64).rewards.sum()) == 0.0  # nothing offline yet: all online
+    fill(offline, 1.0)
+    batch = online.sample(64)
+    assert batch.observations.shape == (64, 2)
+    assert float(batch.rewards.sum()) == 32.0
+
+
+def test_the_operator_fades_as_the_simulated_teacher_does() -> None:
+    from teachrl.teachers.simulated import SimulatedTeacherConfig
+
+    teacher = SimulatedTeacherConfig()
+    for episode in (0, 7, 15, 40, 10**4):
+        assert peers.takeover_chance(episode) == pytest.approx(
+            teacher.rate_at(episode) / teacher.rate
+        )
+    assert peers.takeover_chance(0) == 1.0
+    assert peers.takeover_chance(10**4) == pytest.approx(teacher.floor / teacher.rate)
+
+
 def test_the_zoo_settings_are_read_from_rl_zoo3() -> None:
     from importlib.metadata import distribution
 

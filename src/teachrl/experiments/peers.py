@@ -53,7 +53,8 @@ class Method:
     name: str
     label: str
     kind: str
-    """``sb3`` (off-policy RL with hindsight replay), ``bc``, ``dagger`` or ``teachrl``."""
+    """``sb3`` (off-policy RL with hindsight replay), ``bc``, ``dagger``, ``hil-serl`` or
+    ``teachrl``."""
     algorithm: str = ""
     """The sb3 algorithm (``tqc``, ``sac``) or the teachrl condition."""
 
@@ -65,6 +66,7 @@ METHODS: dict[str, Method] = {
         Method("sac-her", "SAC + HER", "sb3", "sac"),
         Method("bc", "BC", "bc"),
         Method("dagger", "DAgger (expert labels)", "dagger"),
+        Method("hil-serl", "HIL-SERL (operator takeovers)", "hil-serl"),
         Method("hd-rl", "teachrl HD + RL", "teachrl", "hd-rl"),
         Method("hd-s-rl-fb", "teachrl HD + S + RL + FB", "teachrl", "hd-s-rl-fb"),
     )
@@ -663,6 +665,196 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
     env.close()
 
 
+# --------------------------------------------------------------------------- HIL-SERL
+
+HIL_SERL_BATCH = 256
+"""Transitions per gradient step: half from the online buffer, half from the offline one (as
+LeRobot's learner splits its batch when it has demonstrations)."""
+HIL_SERL_UTD = 2
+HIL_SERL_GAMMA = 0.97
+HIL_SERL_TEMPERATURE = 0.01
+HIL_SERL_LEARNING_STARTS = 100
+"""Gradient steps per robot step, discount, initial entropy temperature (then learned) and
+robot steps before the first gradient step: the settings of LeRobot's HIL-SERL example
+configurations (``utd_ratio``, ``discount``, ``temperature_init``,
+``online_step_before_learning``); its networks are two 256-unit layers, as here."""
+HIL_SERL_TAKEOVER = 5
+"""Primitives the simulated operator drives once it takes over (HIL-SERL's person holds the
+controller for a stretch of steps, then hands back)."""
+
+
+def takeover_chance(episode: int) -> float:
+    """Probability that the simulated operator takes over a wrong move in ``episode`` (from 0):
+    the default simulated teacher's intervention rate then, relative to its first episode's, so
+    the operator fades as teachrl's teacher does (halving every 15 episodes towards 5%).
+
+    >>> [round(takeover_chance(episode), 3) for episode in (0, 15, 10**4)]
+    [1.0, 0.525, 0.05]
+    """
+    from teachrl.teachers.simulated import SimulatedTeacherConfig
+
+    teacher = SimulatedTeacherConfig()
+    return teacher.rate_at(episode) / teacher.rate
+
+
+def mixed_buffer(sb3: Any) -> Any:
+    """Stable-Baselines3's replay buffer with HIL-SERL's symmetric sampling (from RLPD): once
+    its ``offline`` buffer (the demonstrations and every step the operator drove) holds any,
+    a batch is half from its own transitions (every robot step) and half from ``offline``."""
+    torch = _torch_single_thread()
+    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+    class MixedReplayBuffer(ReplayBuffer):  # type: ignore[misc]
+        offline: Any = None
+
+        def sample(self, batch_size: int, env: Any = None) -> Any:
+            if self.offline is None or self.offline.size() == 0:
+                return super().sample(batch_size, env)
+            half = batch_size // 2
+            online = super().sample(batch_size - half, env)
+            offline = self.offline.sample(half, env)
+            return ReplayBufferSamples(
+                *(
+                    None if a is None else torch.cat([a, b])  # a field sb3 may leave unset
+                    for a, b in zip(online, offline, strict=True)
+                )
+            )
+
+    return MixedReplayBuffer
+
+
+class _Transitions:
+    """Adds robot steps to an SAC buffer in HIL-SERL's terms: standardized observations (by the
+    demonstrations' mean and spread, as LeRobot normalizes by its dataset's statistics) and a
+    sparse reward, 1 on success (HIL-SERL's reward classifier; here the simulator's success)."""
+
+    def __init__(self, mean: np.ndarray, scale: np.ndarray) -> None:
+        self.mean, self.scale = mean, scale
+
+    def standard(self, vector: np.ndarray) -> np.ndarray:
+        return ((vector - self.mean) / self.scale).astype(np.float32)
+
+    def add(
+        self, buffer: Any, frame: Any, after: Any, action: Any, success: bool, end: bool, cut: bool
+    ) -> None:
+        """One step from ``frame`` to ``after``; ``end``: terminal, ``cut``: the time limit."""
+        buffer.add(
+            self.standard(frame_vector(frame))[None],
+            self.standard(frame_vector(after))[None],
+            np.asarray(action, np.float32)[None],
+            np.array([float(success)]),
+            np.array([end or cut]),
+            [{"TimeLimit.truncated": cut and not end}],
+        )
+
+
+def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
+    """HIL-SERL's recipe (Luo et al. 2024, as LeRobot runs it) on the robot adapter: SAC whose
+    batches are half demonstrations and operator steps, a sparse success reward, and a
+    simulated operator, the task's scripted expert, who takes over a wrong move (one the task
+    would not call right, :meth:`~teachrl.tasks.base.Task.acceptable`) for
+    :data:`HIL_SERL_TAKEOVER` primitives. SAC's other settings are Stable-Baselines3's defaults,
+    which are LeRobot's too (Adam at 3e-4, soft target updates of 0.005, two critics)."""
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    from teachrl.tasks import make_env
+
+    sb3: Any = require("stable_baselines3", "peers")
+    recorder = Recorder(config, method.name, rep)
+    if recorder.done and recorder.done[-1]["steps"] >= config.budget_steps:
+        return  # finished before
+    recorder.restart()  # an unfinished run is redone from the start, as DAgger's is
+    task, traces = demonstrations_of(config, rep)
+    demo_time = float(sum(t.duration for t in traces))  # the simulator's clock
+    shown = np.array([frame_vector(f) for t in traces for f in t.frames])
+    steps_of = _Transitions(shown.mean(axis=0), shown.std(axis=0) + 1e-6)
+
+    class Spaces(gym.Env[np.ndarray, np.ndarray]):
+        """What SAC is built for; it never steps it (the loop below does)."""
+
+        observation_space = spaces.Box(-np.inf, np.inf, (shown.shape[1],), np.float32)
+        action_space = spaces.Box(-1.0, 1.0, (len(traces[0].actions[0]),), np.float32)
+
+    seed = repetition_seed(config.seed, rep) % 2**31
+    model = sb3.SAC(
+        "MlpPolicy",
+        Spaces(),
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        buffer_size=config.budget_steps,
+        batch_size=32 if config.quick else HIL_SERL_BATCH,
+        gamma=HIL_SERL_GAMMA,
+        ent_coef=f"auto_{HIL_SERL_TEMPERATURE}",
+        replay_buffer_class=mixed_buffer(sb3),
+        policy_kwargs={"net_arch": [32, 32] if config.quick else [256, 256]},
+    )
+    model.set_logger(sb3.common.logger.Logger(None, []))  # no log directory (see run_sb3)
+    online = model.replay_buffer
+    online.offline = offline = sb3.common.buffers.ReplayBuffer(
+        config.budget_steps + len(shown), model.observation_space, model.action_space, "cpu"
+    )
+    for t in traces:
+        for i, action in enumerate(t.actions):
+            _, reached = task.task_reward(t.frames[i], t.frames[i + 1])
+            last = i == len(t.actions) - 1
+            steps_of.add(offline, t.frames[i], t.frames[i + 1], action, reached, reached, last)
+
+    pairs = int(offline.size())
+
+    def act(vector: np.ndarray) -> np.ndarray:
+        return np.asarray(model.predict(steps_of.standard(vector), deterministic=True)[0])
+
+    env, test_env = make_env(task, config.env), make_env(task, config.env)
+    seeds = held_out_seeds(config, rep)
+    rng = np.random.default_rng(seed)
+    targets = set(checkpoint_steps(config.budget_steps, 50 if config.quick else 250))
+    starts = 20 if config.quick else HIL_SERL_LEARNING_STARTS
+    robot_time, steps, episode, driven, takeover = on_robot_clock(demo_time), 0, 0, 0, 0
+    o, info = env.reset(seed=int(rng.integers(2**31)))
+    while steps < config.budget_steps:
+        frame = task.frame(o, 0.0)
+        action = model.predict(steps_of.standard(frame_vector(frame)), deterministic=False)[0]
+        wrong = task.abstract_action(frame, action) not in task.acceptable(frame)
+        if takeover == 0 and wrong and rng.random() < takeover_chance(episode):
+            takeover = HIL_SERL_TAKEOVER
+        operated = takeover > 0
+        if operated:
+            action = task.instantiate(task.expert(frame), frame, rng)
+            takeover, driven = takeover - 1, driven + 1
+        o, _, terminated, truncated, info = env.step(np.asarray(action, np.float32))
+        after, success = task.frame(o, 0.0), bool(info.get("is_success"))
+        for buffer in (online, offline) if operated else (online,):
+            steps_of.add(buffer, frame, after, action, success, terminated, truncated)
+        steps += 1
+        if steps >= starts:
+            model.train(gradient_steps=HIL_SERL_UTD, batch_size=model.batch_size)
+        this_episode = on_robot_clock(float(info.get("robot_time", 0.0)))
+        if terminated or truncated:
+            robot_time, episode, takeover, this_episode = (
+                robot_time + this_episode,
+                episode + 1,
+                0,
+                0.0,
+            )
+            o, info = env.reset(seed=int(rng.integers(2**31)))
+        if steps in targets:
+            recorder.record(
+                steps,
+                robot_time + this_episode,
+                robot_success(act, task, test_env, seeds),
+                episodes=episode,
+                operator_steps=driven,
+                demonstration_pairs=pairs,
+                offline_transitions=int(offline.size()),
+                demo_time=demo_time,  # the simulator's clock; robot_time has it on the robot's
+            )
+    env.close()
+    test_env.close()
+
+
 # --------------------------------------------------------------------------- teachrl
 
 
@@ -728,6 +920,7 @@ RUNNERS: dict[str, Callable[[PeersConfig, Method, int], None]] = {
     "sb3": run_sb3,
     "bc": run_cloning,
     "dagger": run_cloning,
+    "hil-serl": run_hil_serl,
     "teachrl": run_teachrl,
 }
 
@@ -760,7 +953,7 @@ def prepare(config: PeersConfig) -> None:
     check_experiment(config, raisable=("budget_steps",))  # type: ignore[arg-type]
 
 
-JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "sac-her")
+JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "hil-serl", "sac-her")
 """The order jobs are started in: TQC+HER (the long one the targets are on) first, the shorter
 ones on the other worker, those the targets name first, then SAC+HER, so a run stopped at a
 deadline has what the targets need."""
