@@ -94,3 +94,23 @@ def test_keys_the_waiting_robot_cannot_take_are_shown_refused_at_once() -> None:
     ]
     (refused,) = keys.take_not_answers()
     assert refused.text == "up" and refused.extra["refused"]
+
+
+def test_a_simulated_teacher_s_stated_answer_time_passes_through_the_terminal() -> None:
+    """The loop counts a source's ``last_latency`` as the robot's wait; wrapped for the terminal,
+    a simulated teacher's stated decision time still reaches it (it was dropped, and the loop
+    counted the call's wall time, about 0 s, instead)."""
+
+    class Deciding(Saying):
+        last_latency: float | None = None
+
+        def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
+            self.last_latency = 1.25
+            return options[0]
+
+    alone = watched(Deciding("simulated", {}))
+    assert alone.last_latency is None
+    assert alone.ask(VIEW, [UP]) == UP
+    assert alone.last_latency == 1.25
+    # With the keys beside it, the question is answered in real time: the loop measures it.
+    assert watched(Deciding("simulated", {}), Saying("keyboard", {})).last_latency is None

@@ -173,6 +173,16 @@ class _Watched(BaseFeedbackSource):
         """The event that answered the last question (None: none did, or it is not known)."""
         return self._answer
 
+    @property
+    def last_latency(self) -> float | None:
+        """The decision time the source beneath stated for its last answer (a simulated
+        teacher's), which the loop counts as the robot's wait; None where the loop measures the
+        wait itself (a person, or several sources polled in real time)."""
+        if self.extra:
+            return None
+        latency = getattr(self.inner, "last_latency", None)
+        return float(latency) if latency is not None else None
+
     def open(self) -> None:
         self.inner.open()
         for s in self.extra:
