@@ -243,7 +243,7 @@ def test_sessions_cli_lists_and_shows(tmp_path: Path) -> None:
 
 
 class Pausing(Scripted):
-    """Says "stop" at step 5 with a 1.5 s pause the robot stands still for."""
+    """Says "good" at step 5 with a 1.5 s pause the robot stands still for."""
 
     def poll(self, view: StepView) -> list[FeedbackEvent]:
         if view.step != 5:

@@ -26,7 +26,12 @@ Where its timing comes from: the reaction time (median 0.5 s, at most 3 s) is wi
 "Interactively shaping agents via human reinforcement", K-CAP); the time to answer a question
 grows with the number of choices by the Hick-Hyman law (Hick, 1952; Hyman, 1953: about 0.15-0.2 s
 per bit of choice), on top of seeing the situation, starting to speak and saying a short phrase
-(about a second), which puts a decision among 6-8 r-actions near 1.5 s and the slow tail near 3 s.
+(0.9 s: naming a seen object takes about 0.6 s to the onset of speech, Indefrey & Levelt, 2004,
+"The spatial and temporal signatures of word production components", Cognition 92, and a
+one- or two-word phrase about 0.3 s more), which puts a decision among 6-8 r-actions near 1.5 s
+and the slow tail near 3 s. Both times are log-normal, as human response times are skewed to
+the right; their spreads (sigma 0.4 and 0.3 of the logarithm) are this project's choice, not a
+published figure.
 """
 
 from __future__ import annotations
@@ -88,10 +93,11 @@ class SimulatedTeacherConfig:
     max_answer: float = 5.0
     """Longest answer (s); also how long the robot waits before guessing when no answer comes."""
     time_scale: float = 1.0
-    """Robot seconds per wall second while it watches: the rates, reaction times and gap above
-    are the person's (wall) seconds, and the robot runs at this speed
-    (:data:`~teachrl.teachers.protocol.TEACHING_SPEED` when :func:`~teachrl.session.training.learn`
-    builds it, as a person teaching in the terminal sees it)."""
+    """Robot-clock seconds per second of the person's: the rates, reaction times and gap above
+    are the person's seconds. 1 wherever the loop's clock is the robot's at the speed the
+    person watches it (:attr:`~teachrl.session.loop.LoopConfig.speed`), as in
+    :func:`~teachrl.session.training.learn` and every benchmark; kept for a loop whose clock is
+    not the person's."""
     speech: bool = False
     """Speak through :class:`teachrl.speech.channel.SpeechChannel` (espeak-ng and the
     recognizer) instead of the misrecognition model above."""
