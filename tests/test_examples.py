@@ -319,6 +319,29 @@ def test_one_task_object_under_two_names_keeps_each_its_own() -> None:
     assert shared.name == "corridor"  # renamed copies, not the factory's own object
 
 
+def test_a_factory_that_fails_or_wants_arguments_is_one_line() -> None:
+    """A user's factory that raises ended in a traceback; one that needs arguments
+    (``json:loads``) was refused as taking "no option " (with none given)."""
+    import json
+
+    from teachrl.errors import UserError
+    from teachrl.tasks import get_task, register_task
+
+    def broken() -> None:
+        raise RuntimeError("boom in my task")
+
+    register_task("broken-factory", broken)
+    with pytest.raises(UserError) as failed:
+        get_task("broken-factory")
+    assert str(failed.value) == (
+        "task broken-factory: making it failed (RuntimeError: boom in my task); fix its factory"
+    )
+    register_task("json-loads", json.loads)
+    with pytest.raises(UserError, match=r"loads cannot be called with no arguments") as called:
+        get_task("json-loads")
+    assert "\n" not in str(called.value)
+
+
 def test_a_users_task_defined_wrong_is_told_what_to_define(tmp_path: Path) -> None:
     """Each ended in a traceback (a dict() of an array, a bare NotImplementedError, a float
     unpacked, a string with no .atom, a Trace iterated), or, for an expert naming no r-action,

@@ -643,6 +643,29 @@ CASES: list[Case] = [
         "is not a directory",
     ),
     ("teach --out a device", lambda w, t: ["teach", "--out", "/dev/zero"], "not a regular file"),
+    (
+        "experiment --out a demonstrations dataset",  # its files went in among the dataset's
+        lambda w, t: ["experiment", "paper", "--env", "kinematic", "--out", str(w["dataset"])],
+        "holds other files and no experiment",
+    ),
+    (
+        "experiment --address without the ray backend",  # it ran here, ignoring the cluster
+        lambda w, t: ["experiment", "paper", "--out", f"{t}/x", "--address", "1.2.3.4:6379"],
+        "add --backend ray",
+    ),
+    (
+        "learn --practice-first option for a condition without practice",  # ignored before
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "hd-rl",
+            "--practice-first",
+            "9",
+        ],
+        "--practice-first: condition hd-rl has no simulated practice",
+    ),
     # -- usage errors: one line, the parser's suggestion kept
     (
         "unknown option",
@@ -821,6 +844,19 @@ def test_a_killed_runs_output_lock_is_taken_over_and_removed(
     assert run([*args, "--out", str(out)], capsys)[0] == 0
     assert out.is_file()
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_an_out_in_a_directory_not_made_yet_is_made(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--out new/dir/p.json`` named the lock beside it ("cannot lock"), where ``demos make``
+    and ``--store`` make the directories they write in."""
+    out = tmp_path / "new" / "dir" / "p.json"
+    code, err = run(
+        ["learn", "--episodes", "1", "--demos", "1", "--no-record", "--out", str(out)], capsys
+    )
+    assert code == 0, err
+    assert out.is_file()
 
 
 def test_the_store_stays_readable_after_each_failure(

@@ -392,6 +392,27 @@ def test_the_targets_follow_the_issue() -> None:
     assert t["dagger_success_at_teachrl_95"] == pytest.approx(0.3)
 
 
+@needs_peers
+def test_a_device_torch_does_not_see_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Stable-Baselines3 ran on the CPU without a word when --device cuda had no GPU."""
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    args = ["experiment", "peers", "--quick", "--out", str(tmp_path / "p"), "--methods", "bc"]
+    result = runner.invoke(app, [*args, "--device", "cuda"])
+    assert result.exit_code == 2
+    assert result.output.strip() == (
+        "error: --device cuda: torch sees 0 CUDA device(s) here; use --device cpu"
+    )
+    assert not (tmp_path / "p").exists()
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    result = runner.invoke(app, [*args, "--device", "cuda:1"])
+    assert result.exit_code == 2 and "cuda:1: torch sees 1 CUDA device(s)" in result.output
+
+
 def test_bad_settings_are_one_line_errors(tmp_path: Path) -> None:
     result = runner.invoke(app, ["experiment", "peers", "--out", str(tmp_path), "--methods", "ppo"])
     assert result.exit_code == 2 and "unknown method 'ppo'" in result.output

@@ -35,10 +35,17 @@ def test_raw_stdin_gives_one_json_line_per_utterance() -> None:
     assert lines[0]["kind"] == "qualifier" and lines[1]["command"] == "move(up)"
 
 
-def test_an_empty_or_silent_stream_is_said_so() -> None:
-    """It printed nothing and exited 0, where a silent recording says what it found."""
+def test_an_empty_or_silent_stream_is_said_so(tmp_path: Path) -> None:
+    """It printed nothing and exited 0, where a silent recording says what it found; an empty
+    stream or file holds no audio at all, an error as an empty WAV file is (it exited 0)."""
     empty = CliRunner().invoke(app, ["hear", "--raw", "-"], input=b"")
-    assert (empty.exit_code, empty.output.strip()) == (0, "(no speech found in 0.0 s of audio)")
+    assert empty.exit_code == 2
+    assert empty.output.strip() == (
+        "error: standard input holds no audio (0 bytes); give raw 16-bit mono PCM at --rate 16000"
+    )
+    (tmp_path / "e.raw").write_bytes(b"")
+    empty = CliRunner().invoke(app, ["hear", "--raw", str(tmp_path / "e.raw")])
+    assert empty.exit_code == 2 and "e.raw holds no audio (0 bytes)" in empty.output
     silent = CliRunner().invoke(app, ["hear", "--raw", "-", "--json"], input=bytes(2 * 16000))
     assert silent.exit_code == 0 and silent.stdout == ""  # stdout stays JSON lines: none
     assert silent.stderr.strip() == "(no speech found in 1.0 s of audio)"

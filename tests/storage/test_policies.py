@@ -112,6 +112,8 @@ def test_future_version_is_refused(tmp_path, table, task):
         ("[1, 2, 3]", "not a teachrl policy file"),
         ('{"format": "teachrl-policy", "version": "one"}', "bad version"),
         ("\x00\x01", "corrupt policy file"),
+        ("", "empty policy file"),
+        (" \n", "empty policy file"),
     ],
 )
 def test_corrupt_file_is_refused_on_one_line(tmp_path, task, text, message):

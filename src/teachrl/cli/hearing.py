@@ -172,7 +172,12 @@ def hear(
                 found += 1
                 result = recognizer.recognize_pcm(utterance, rate)
                 typer.echo(to_json(result) if json_output else describe(result))
-        if not found:  # as for a long recording: an empty or silent stream is said so
+        if not read[0] and not mic:  # as an empty WAV file is: nothing to hear at all
+            source = "standard input" if str(file) == "-" else str(file)
+            raise UserError(
+                f"{source} holds no audio (0 bytes); give raw 16-bit mono PCM at --rate {rate}"
+            )
+        if not found:  # as for a long recording: a silent stream is said so
             seconds = read[0] / 2 / rate  # 16-bit samples
             typer.echo(f"(no speech found in {seconds:.1f} s of audio)", err=json_output)
 

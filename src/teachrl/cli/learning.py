@@ -589,6 +589,12 @@ def learn_command(
             f"serve: run  teachrl console --condition {config.condition}  (it saves with --out)"
         )
     check_teacher(config)
+    if practice_first is not None and not get_condition(config.condition).simulation:
+        shown = ", ".join(c for c, condition in CONDITIONS.items() if condition.simulation)
+        raise UserError(  # it would be ignored without a word
+            f"--practice-first: condition {config.condition} has no simulated practice; drop "
+            f"it, or choose a condition with it ({shown})"
+        )
     if config.demos_from is not None:
         from teachrl.storage.datasets import check_demonstrated_task
 

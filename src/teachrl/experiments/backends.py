@@ -11,8 +11,11 @@ same seeds give the same results whichever backend runs them.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import sys
+import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -107,6 +110,62 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
         process.join(5)
 
 
+def connect_ray(config: PaperConfig) -> None:
+    """Start a local Ray instance, or connect to the cluster at ``config.address``.
+
+    A cluster that cannot be reached is a :class:`UserError` in one line: what Ray's core
+    prints while it retries (a line a second) is dropped then, and passed on otherwise.
+    """
+    ray: Any = require("ray", "ray")
+    # A user's tasks (TEACHRL_TASKS) are imported again in every worker, from here too.
+    tasks = os.environ.get(ENV_VAR, "")
+    paths = os.pathsep.join(filter(None, (os.environ.get("PYTHONPATH"), os.getcwd())))
+    runtime = {"env_vars": {ENV_VAR: tasks, "PYTHONPATH": paths}} if tasks else None
+    options = {"include_dashboard": False, "log_to_driver": False, "runtime_env": runtime}
+    if not config.address:
+        ray.init(num_cpus=config.workers, **options)
+        return
+    with _stderr_held() as passed_on:
+        try:
+            ray.init(address=config.address, **options)
+        except ConnectionError:
+            raise UserError(
+                f"cannot reach the Ray cluster at {config.address}: check --address, or start "
+                "the cluster there (ray start --head)"
+            ) from None
+        passed_on.append(True)
+
+
+@contextlib.contextmanager
+def _stderr_held() -> Iterator[list[bool]]:
+    """Hold what is written to file descriptor 2 (by C++ code too) inside the block; write it
+    out after only if the block appended to the list it gives."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    passed_on: list[bool] = []
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield passed_on
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            if passed_on:
+                held.seek(0)
+                sys.stderr.buffer.write(held.read())
+                sys.stderr.flush()
+
+
+def check_ray(config: PaperConfig) -> None:
+    """Refuse a Ray cluster that cannot be reached before the experiment records anything
+    (connect, then disconnect: the run connects again)."""
+    ray: Any = require("ray", "ray")
+    if config.address and not ray.is_initialized():
+        connect_ray(config)
+        ray.shutdown()
+
+
 def run_ray(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
     """Run ``jobs`` as Ray tasks, one CPU each.
 
@@ -117,18 +176,7 @@ def run_ray(config: PaperConfig, jobs: Sequence[Job]) -> Iterator[Done]:
     ray: Any = require("ray", "ray")
     started = False
     if not ray.is_initialized():
-        # A user's tasks (TEACHRL_TASKS) are imported again in every worker, from here too.
-        tasks = os.environ.get(ENV_VAR, "")
-        paths = os.pathsep.join(filter(None, (os.environ.get("PYTHONPATH"), os.getcwd())))
-        runtime = {"env_vars": {ENV_VAR: tasks, "PYTHONPATH": paths}} if tasks else None
-        options = {"include_dashboard": False, "log_to_driver": False, "runtime_env": runtime}
-        try:
-            if config.address:
-                ray.init(address=config.address, **options)
-            else:
-                ray.init(num_cpus=config.workers, **options)
-        except ConnectionError as exc:
-            raise UserError(f"cannot reach the Ray cluster at {config.address}: {exc}") from None
+        connect_ray(config)
         started = True
     remote = ray.remote(num_cpus=1, max_retries=0)(run_repetition)
     try:

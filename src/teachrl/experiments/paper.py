@@ -135,6 +135,11 @@ class PaperConfig:
                 )
         if len(set(self.conditions)) != len(self.conditions):
             raise ValueError("conditions must not repeat")
+        if self.address and self.backend != "ray":  # it would run here, ignoring the cluster
+            raise UserError(
+                f"--address {self.address} is a Ray cluster's: add --backend ray, or leave "
+                "--address out to run here"
+            )
 
     def loop_config(self) -> LoopConfig:
         """The teaching loop's settings every repetition learns with."""

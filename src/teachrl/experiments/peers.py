@@ -940,6 +940,7 @@ def prepare(config: PeersConfig) -> None:
     if any(METHODS[m].kind != "teachrl" for m in config.methods):
         for module in ("torch", "stable_baselines3", "sb3_contrib", "yaml"):
             require(module, "peers")
+        check_device(config.device)
         benchmark = benchmark_of(config)
         zoo_entry("tqc", benchmark.zoo_id)
     from teachrl.experiments.runner import check_experiment, check_out
@@ -951,6 +952,21 @@ def prepare(config: PeersConfig) -> None:
     # ones: TQC and SAC continue from their saved state (grow_buffer), teachrl and BC do not
     # depend on it, and an unfinished DAgger is redone to the new budget as on any resume.
     check_experiment(config, raisable=("budget_steps",))  # type: ignore[arg-type]
+
+
+def check_device(device: str) -> None:
+    """Refuse a ``--device`` torch has none of here (Stable-Baselines3 would run on the CPU
+    without a word, and the report would not say so)."""
+    torch: Any = require("torch", "peers")
+    if device.startswith("cuda"):
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        index = int(device.partition(":")[2] or 0)
+        if index >= count:
+            raise UserError(
+                f"--device {device}: torch sees {count} CUDA device(s) here; use --device cpu"
+            )
+    if device == "mps" and not torch.backends.mps.is_available():
+        raise UserError("--device mps: torch sees no MPS device here; use --device cpu")
 
 
 JOB_ORDER = ("tqc-her", "hd-s-rl-fb", "bc", "hd-rl", "dagger", "hil-serl", "sac-her")

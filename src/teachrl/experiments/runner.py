@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from teachrl.errors import UserError
-from teachrl.experiments.backends import Backend, Job, get_backend
+from teachrl.experiments.backends import Backend, Job, check_ray, get_backend
 from teachrl.experiments.paper import (
     EXPERIMENT_CONDITIONS,
     PaperConfig,
@@ -233,6 +233,8 @@ def prepare(config: PaperConfig) -> Backend:
         raise UserError(f"no environment {config.env!r}; choose from {', '.join(envs)}")
     check_teacher_options(config)  # before experiment.json: a refused run records nothing
     check_environment(config)
+    if config.backend == "ray":
+        check_ray(config)
     check_out(config.out)
     try:
         config.out.mkdir(parents=True, exist_ok=True)
@@ -266,8 +268,9 @@ def refuse_fewer_reps(config: PaperConfig) -> None:
 
 def check_out(out: Path) -> None:
     """Refuse an experiment directory that cannot be one: an empty name or the current
-    directory (an experiment's files would mix with whatever is there), or a path that exists
-    and is not a directory (a file, a device).
+    directory (an experiment's files would mix with whatever is there), a path that exists
+    and is not a directory (a file, a device), or a directory that holds files but no
+    experiment.
 
     Raises:
         UserError: naming ``--out`` and what to give instead.
@@ -279,6 +282,14 @@ def check_out(out: Path) -> None:
         )
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory; give another path")
+    # Another kind of directory (a demonstrations dataset, a project's): the run's files would
+    # mix with its own. Hidden files (a lock a stopped run left) do not count.
+    foreign = out.is_dir() and not (out / EXPERIMENT_FILE).exists()
+    if foreign and any(not p.name.startswith(".") for p in out.iterdir()):
+        raise UserError(
+            f"--out {out}: holds other files and no experiment; give a new or empty "
+            "directory (or an experiment's, to resume it)"
+        )
 
 
 def check_environment(config: PaperConfig) -> None:

@@ -167,6 +167,8 @@ def parse_json(text: str, where: str, what: str = "file") -> Any:
         raise UserError(
             f"{where}: corrupt {what} (JSON nested deeper than {MAX_JSON_DEPTH} levels)"
         )
+    if not text.strip():
+        raise UserError(f"{where}: empty {what} (no JSON in it); give the file that was saved")
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -220,6 +222,10 @@ class FileLock:
             return
         import fcntl
 
+        try:  # the file it guards will be written there (write_bytes_atomic makes it too)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"{self.path.parent}: cannot create ({exc.strerror or exc})") from None
         while True:
             try:
                 handle = open(self.path, "a+")  # noqa: SIM115 - held open as long as the lock

@@ -155,14 +155,25 @@ def get_task(name: str, **options: Any) -> Task:
         raise UserError(f"unknown task {name!r}; {where_tasks_come_from()}") from None
     try:
         inspect.signature(factory).bind(**options)
-    except TypeError:
-        raise UserError(f"task {name} takes no option {', '.join(options)}") from None
+    except TypeError as exc:
+        if options:
+            raise UserError(f"task {name} takes no option {', '.join(options)}") from None
+        raise UserError(  # a factory that wants arguments is no task factory (json:loads)
+            f"task {name}: {getattr(factory, '__name__', factory)} cannot be called with no "
+            f"arguments ({exc}); name a class or function that makes the task"
+        ) from None
     except ValueError:  # no signature to read (a builtin): the call says
         pass
     try:
         task = factory(**options)
+    except UserError:
+        raise
     except (ImportError, AttributeError) as exc:  # an entry point's module or its factory
         raise UserError(f"task {name}: cannot load it ({exc})") from None
+    except Exception as exc:  # a user's factory that fails: its error, in one line
+        raise UserError(
+            f"task {name}: making it failed ({type(exc).__name__}: {exc}); fix its factory"
+        ) from None
     if getattr(task, "name", None) != name:
         # Registered under another name (name=module:Factory, an entry point's own name): the
         # task takes it, so the files it writes name what finds it again. A copy: a factory
