@@ -78,6 +78,7 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
         assert (
             point["offline_transitions"] == point["demonstration_pairs"] + point["operator_steps"]
         )
+        assert 0 < point["training_successes"] <= point["episodes"]  # the operator's, mostly
     report = (out / "report.md").read_text()
     assert "robot time to 95%" in report and "## Targets" in report
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"

@@ -813,6 +813,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     targets = set(checkpoint_steps(config.budget_steps, 50 if config.quick else 250))
     starts = 20 if config.quick else HIL_SERL_LEARNING_STARTS
     robot_time, steps, episode, driven, takeover = on_robot_clock(demo_time), 0, 0, 0, 0
+    succeeded = 0  # training episodes that reached the goal, the operator's help included
     o, info = env.reset(seed=int(rng.integers(2**31)))
     while steps < config.budget_steps:
         frame = task.frame(o, 0.0)
@@ -833,6 +834,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
             model.train(gradient_steps=HIL_SERL_UTD, batch_size=model.batch_size)
         this_episode = on_robot_clock(float(info.get("robot_time", 0.0)))
         if terminated or truncated:
+            succeeded += success
             robot_time, episode, takeover, this_episode = (
                 robot_time + this_episode,
                 episode + 1,
@@ -846,6 +848,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
                 robot_time + this_episode,
                 robot_success(act, task, test_env, seeds),
                 episodes=episode,
+                training_successes=succeeded,
                 operator_steps=driven,
                 demonstration_pairs=pairs,
                 offline_transitions=int(offline.size()),
