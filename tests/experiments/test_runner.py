@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -309,7 +310,9 @@ def test_run_main_runs_a_given_experiment_and_says_where_the_report_is(
     on_disk = json.loads((config.out / "results.json").read_text())
     # The table printed is the one on disk: each condition's robot time and test success.
     for c in on_disk["conditions"].values():
-        row = next(line for line in printed.splitlines() if line.strip().startswith(c["label"]))
+        # The label's own cell: "HD + S + RL" also begins the row of "HD + S + RL + FB".
+        cell = re.compile(rf"^\W*{re.escape(c['label'])}(\s{{2,}}|\s*[│┃|])")
+        (row,) = [line for line in printed.splitlines() if cell.match(line)]
         bound = "≥ " if c["lower_bound"] else ""
         assert f"{bound}{c['total_robot_time_s']:,.1f}" in row
         assert f"{c['test']['success']:.1%}" in row
