@@ -79,6 +79,8 @@ def test_quick_run_writes_the_whole_report_and_resumes(tmp_path: Path) -> None:
             point["offline_transitions"] == point["demonstration_pairs"] + point["operator_steps"]
         )
         assert 0 < point["training_successes"] <= point["episodes"]  # the operator's, mostly
+        # Two gradient steps a robot step (LeRobot's utd_ratio), from the 20th step (--quick).
+        assert point["gradient_steps"] == peers.HIL_SERL_UTD * (point["steps"] - 20 + 1)
     report = (out / "report.md").read_text()
     assert "robot time to 95%" in report and "## Targets" in report
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
@@ -270,7 +272,6 @@ def test_every_method_is_tested_on_the_same_tasks(
 
 
 @needs_peers
-@needs_peers
 def test_hil_serl_batches_are_half_demonstrations_and_operator_steps() -> None:
     """RLPD's symmetric sampling, as HIL-SERL's learner does it: half of every batch from the
     robot's own steps, half from the demonstrations and the operator's steps, once there are
@@ -294,6 +295,26 @@ def test_hil_serl_batches_are_half_demonstrations_and_operator_steps() -> None:
     batch = online.sample(64)
     assert batch.observations.shape == (64, 2)
     assert float(batch.rewards.sum()) == 32.0
+
+
+@needs_peers
+def test_hil_serl_steps_end_at_the_goal_or_a_failure_and_bootstrap_past_a_time_limit() -> None:
+    """The sparse reward is 1 only on success; an episode that ends (the goal, a drop) is
+    terminal, one cut by the time limit is not (its value is bootstrapped), as SB3 reads it."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    from gymnasium import spaces
+
+    box = spaces.Box(-np.inf, np.inf, (2,), np.float32)
+    buffer = sb3.common.buffers.ReplayBuffer(10, box, spaces.Box(-1, 1, (1,)), "cpu")
+    steps = peers._Transitions(np.array([[0.0, 10.0], [2.0, 30.0]]))
+    here, there = {"p": np.array([1.0, 20.0]), "time": 0.0}, {"p": np.array([2.0, 30.0])}
+    np.testing.assert_allclose(steps.standard(peers.frame_vector(there)), [1.0, 1.0])
+    for success, end, cut in ((True, True, False), (False, True, False), (False, False, True)):
+        steps.add(buffer, here, there, [0.5], success, end, cut)
+    assert buffer.rewards[:3, 0].tolist() == [1.0, 0.0, 0.0]
+    assert buffer.dones[:3, 0].tolist() == [1.0, 1.0, 1.0]
+    assert buffer.timeouts[:3, 0].tolist() == [0.0, 0.0, 1.0]  # only the cut one bootstraps
+    np.testing.assert_allclose(buffer.observations[0, 0], [0.0, 0.0])  # mid-range: 0
 
 
 def test_the_operator_fades_as_the_simulated_teacher_does() -> None:

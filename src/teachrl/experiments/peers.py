@@ -7,6 +7,9 @@
   RL Zoo's published hyper-parameters read from the installed ``rl-zoo3`` package;
 - **BC** and **DAgger** from the same noisy demonstrations teachrl gets, on the robot adapter's
   raw observation (no relational abstraction); DAgger's expert is the task's scripted expert;
+- **HIL-SERL**'s recipe on the same adapter and demonstrations: SAC whose batches are half
+  demonstrations and the steps of a simulated operator (the scripted expert) who takes over
+  wrong moves, with a sparse success reward (:func:`run_hil_serl`);
 - teachrl's **hd-rl** and **hd-s-rl-fb**, through the paper experiment's own
   :func:`~teachrl.experiments.paper.run_repetition`.
 
@@ -119,7 +122,8 @@ class PeersConfig:
     seed: int = 0
     reps: int = 1
     budget_steps: int = DEFAULT_BUDGET_STEPS
-    """Environment steps per RL peer (control periods), and robot primitives for DAgger."""
+    """Environment steps per RL peer (control periods), and robot primitives for DAgger and
+    HIL-SERL."""
     methods: tuple[str, ...] = tuple(METHODS)
     test_episodes: int = 100
     demos: int = 5
@@ -677,7 +681,7 @@ HIL_SERL_LEARNING_STARTS = 100
 """Gradient steps per robot step, discount, initial entropy temperature (then learned) and
 robot steps before the first gradient step: the settings of LeRobot's HIL-SERL example
 configurations (``utd_ratio``, ``discount``, ``temperature_init``,
-``online_step_before_learning``); its networks are two 256-unit layers, as here."""
+``online_step_before_learning``); its networks have two 256-unit layers with SiLU, as here."""
 HIL_SERL_TAKEOVER = 5
 """Primitives the simulated operator drives once it takes over (HIL-SERL's person holds the
 controller for a stretch of steps, then hands back)."""
@@ -715,22 +719,28 @@ def mixed_buffer(sb3: Any) -> Any:
             online = super().sample(batch_size - half, env)
             offline = self.offline.sample(half, env)
             return ReplayBufferSamples(
-                *(
-                    None if a is None else torch.cat([a, b])  # a field sb3 may leave unset
-                    for a, b in zip(online, offline, strict=True)
-                )
+                *(_joined(torch, a, b) for a, b in zip(online, offline, strict=True))
             )
 
     return MixedReplayBuffer
 
 
-class _Transitions:
-    """Adds robot steps to an SAC buffer in HIL-SERL's terms: standardized observations (by the
-    demonstrations' mean and spread, as LeRobot normalizes by its dataset's statistics) and a
-    sparse reward, 1 on success (HIL-SERL's reward classifier; here the simulator's success)."""
+def _joined(torch: Any, a: Any, b: Any) -> Any:
+    """One field of two batches, end to end (a field sb3 leaves unset stays unset)."""
+    if (a is None) != (b is None):
+        raise ValueError("the two buffers' batches differ in their fields")
+    return None if a is None else torch.cat([a, b])
 
-    def __init__(self, mean: np.ndarray, scale: np.ndarray) -> None:
-        self.mean, self.scale = mean, scale
+
+class _Transitions:
+    """Adds robot steps to an SAC buffer in HIL-SERL's terms: observations scaled to [-1, 1]
+    over the demonstrations' range (LeRobot's ``MIN_MAX`` normalization by its dataset's
+    statistics) and a sparse reward, 1 on success (HIL-SERL's reward classifier; here the
+    simulator's own success)."""
+
+    def __init__(self, shown: np.ndarray) -> None:
+        low, high = shown.min(axis=0), shown.max(axis=0)
+        self.mean, self.scale = (high + low) / 2, np.maximum((high - low) / 2, 1e-6)
 
     def standard(self, vector: np.ndarray) -> np.ndarray:
         return ((vector - self.mean) / self.scale).astype(np.float32)
@@ -754,8 +764,9 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     batches are half demonstrations and operator steps, a sparse success reward, and a
     simulated operator, the task's scripted expert, who takes over a wrong move (one the task
     would not call right, :meth:`~teachrl.tasks.base.Task.acceptable`) for
-    :data:`HIL_SERL_TAKEOVER` primitives. SAC's other settings are Stable-Baselines3's defaults,
-    which are LeRobot's too (Adam at 3e-4, soft target updates of 0.005, two critics)."""
+    :data:`HIL_SERL_TAKEOVER` primitives. SAC's other settings are Stable-Baselines3's defaults
+    (Adam at 3e-4, soft target updates of 0.005, two critics, as LeRobot's); what differs from
+    LeRobot's SAC is in ``docs/peers.md``. Its networks run on the CPU."""
     import gymnasium as gym
     from gymnasium import spaces
 
@@ -769,13 +780,14 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     task, traces = demonstrations_of(config, rep)
     demo_time = float(sum(t.duration for t in traces))  # the simulator's clock
     shown = np.array([frame_vector(f) for t in traces for f in t.frames])
-    steps_of = _Transitions(shown.mean(axis=0), shown.std(axis=0) + 1e-6)
+    steps_of = _Transitions(shown)
+    actions = len(traces[0].actions[0])
 
     class Spaces(gym.Env[np.ndarray, np.ndarray]):
         """What SAC is built for; it never steps it (the loop below does)."""
 
         observation_space = spaces.Box(-np.inf, np.inf, (shown.shape[1],), np.float32)
-        action_space = spaces.Box(-1.0, 1.0, (len(traces[0].actions[0]),), np.float32)
+        action_space = spaces.Box(-1.0, 1.0, (actions,), np.float32)
 
     seed = repetition_seed(config.seed, rep) % 2**31
     model = sb3.SAC(
@@ -788,8 +800,12 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
         batch_size=32 if config.quick else HIL_SERL_BATCH,
         gamma=HIL_SERL_GAMMA,
         ent_coef=f"auto_{HIL_SERL_TEMPERATURE}",
+        target_entropy=-actions / 2,  # LeRobot's; sb3's default is -actions
         replay_buffer_class=mixed_buffer(sb3),
-        policy_kwargs={"net_arch": [32, 32] if config.quick else [256, 256]},
+        policy_kwargs={
+            "net_arch": [32, 32] if config.quick else [256, 256],
+            "activation_fn": _torch_single_thread().nn.SiLU,  # LeRobot's MLP activation
+        },
     )
     model.set_logger(sb3.common.logger.Logger(None, []))  # no log directory (see run_sb3)
     online = model.replay_buffer
@@ -798,9 +814,10 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     )
     for t in traces:
         for i, action in enumerate(t.actions):
-            _, reached = task.task_reward(t.frames[i], t.frames[i + 1])
-            last = i == len(t.actions) - 1
-            steps_of.add(offline, t.frames[i], t.frames[i + 1], action, reached, reached, last)
+            reward, ends = task.task_reward(t.frames[i], t.frames[i + 1])
+            # The goal ends an episode with a reward; a drop ends one with a penalty.
+            reached, last = ends and reward > 0, i == len(t.actions) - 1
+            steps_of.add(offline, t.frames[i], t.frames[i + 1], action, reached, ends, last)
 
     pairs = int(offline.size())
 
@@ -849,6 +866,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
                 robot_success(act, task, test_env, seeds),
                 episodes=episode,
                 training_successes=succeeded,
+                gradient_steps=int(model._n_updates),
                 operator_steps=driven,
                 demonstration_pairs=pairs,
                 offline_transitions=int(offline.size()),
