@@ -66,7 +66,10 @@ sessions.SessionRecorder.on_step, sessions.SessionRecorder.on_episode = on_step,
 
 store, out, episodes = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
 task = get_task("pickplace")
-teacher = make_simulated_teacher(task, np.random.default_rng(1), {"rate": 3.0})
+# Answers in 10 ms: the terminal paces the robot clock, a simulated person's stated answer time
+# (1.5 s) included, to the wall clock, and the kills want episodes finished within seconds.
+options = {"rate": 3.0, "answer_time": 0.01, "answer_per_bit": 0.0}
+teacher = make_simulated_teacher(task, np.random.default_rng(1), options)
 config = TeachConfig(episodes=episodes, demos=1, out=out, store=store, speed=100.0, steps=60,
                      seed=2, ask_timeout=0.05)
 teach(config, console=Console(file=open("/dev/null", "w")), teacher=teacher)
