@@ -412,6 +412,13 @@ def test_the_targets_follow_the_issue() -> None:
     t = peers.targets(methods)
     assert t["bc_success_at_teachrl_95"] == pytest.approx(0.02)
     assert t["dagger_success_at_teachrl_95"] == pytest.approx(0.3)
+    # And HIL-SERL, whose first checkpoint may come after it.
+    methods["hil-serl"] = entry(curve((40, 0.04), (80, 0.5)))
+    t = peers.targets(methods)
+    assert t["hil-serl_success_at_teachrl_95"] is None
+    assert "HIL-SERL at teachrl's robot time to 95%: no checkpoint that early." in (
+        peers.targets_md({"targets": t})
+    )
 
 
 @needs_peers

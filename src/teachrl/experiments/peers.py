@@ -1078,8 +1078,8 @@ def success_at(curve: Sequence[dict[str, Any]], robot_time: float) -> float | No
 
 
 def targets(methods: dict[str, Any]) -> dict[str, Any]:
-    """The issue's targets: teachrl's full system against TQC+HER at 95%, and BC and DAgger at
-    teachrl's robot time."""
+    """The issue's targets: teachrl's full system against TQC+HER at 95%, and BC, DAgger and
+    HIL-SERL at teachrl's robot time."""
     out: dict[str, Any] = {}
     full, tqc = methods.get("hd-s-rl-fb"), methods.get("tqc-her")
     if full and full["to_95"]:
@@ -1101,7 +1101,7 @@ def targets(methods: dict[str, Any]) -> dict[str, Any]:
                     out["met"] = out["tqc_success_at_100x"] < 0.95
                 else:
                     out["met"] = None  # the budget did not reach 100x teachrl's robot time
-        for name in ("bc", "dagger"):
+        for name in ("bc", "dagger", "hil-serl"):
             if name in methods:
                 out[f"{name}_success_at_teachrl_95"] = success_at(methods[name]["curve"], t)
     return out
@@ -1160,7 +1160,7 @@ def targets_md(results: dict[str, Any]) -> str:
                 f"time, x{reached / base:.1f} teachrl's; {t['tqc_success_at_end']:.0%} success "
                 "there): the budget does not reach 100x, so the target is not judged here."
             )
-    for name, label in (("bc", "BC"), ("dagger", "DAgger")):
+    for name, label in (("bc", "BC"), ("dagger", "DAgger"), ("hil-serl", "HIL-SERL")):
         key = f"{name}_success_at_teachrl_95"
         if key in t:
             value = t[key]
