@@ -264,7 +264,9 @@ def peers_command(
     ] = None,
     budget_steps: Annotated[
         int | None,
-        typer.Option(help="Env steps per RL peer and DAgger (default 10,000: about an hour)."),
+        typer.Option(
+            help="Env steps per RL peer, DAgger and HIL-SERL (default 10,000: about an hour)."
+        ),
     ] = None,
     reps: Annotated[int, typer.Option(help="Repetitions (seeds) per method.")] = 1,
     methods: Annotated[str | None, typer.Option(help="Comma-separated methods to run.")] = None,
@@ -277,7 +279,7 @@ def peers_command(
         str, typer.Option(help="Where TQC/SAC's networks run: cpu, cuda, mps or auto.")
     ] = "cpu",
 ) -> None:
-    """TQC/SAC+HER, BC and DAgger beside teachrl on the same held-out tasks and robot clock."""
+    """TQC/SAC+HER, BC, DAgger and HIL-SERL beside teachrl on the same held-out tasks and clock."""
     from teachrl.experiments import peers
 
     fields: dict[str, Any] = {"quick": quick, "workers": workers, "reps": reps, "seed": seed}
