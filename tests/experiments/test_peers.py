@@ -308,9 +308,9 @@ def test_hil_serl_steps_end_at_the_goal_or_a_failure_and_bootstrap_past_a_time_l
     buffer = sb3.common.buffers.ReplayBuffer(10, box, spaces.Box(-1, 1, (1,)), "cpu")
     steps = peers._Transitions(np.array([[0.0, 10.0], [2.0, 30.0]]))
     here, there = {"p": np.array([1.0, 20.0]), "time": 0.0}, {"p": np.array([2.0, 30.0])}
-    np.testing.assert_allclose(steps.standard(peers.frame_vector(there)), [1.0, 1.0])
+    np.testing.assert_allclose(steps.of(there), [1.0, 1.0])
     for success, end, cut in ((True, True, False), (False, True, False), (False, False, True)):
-        steps.add(buffer, here, there, [0.5], success, end, cut)
+        steps.add(buffer, steps.of(here), steps.of(there), [0.5], success, end, cut)
     assert buffer.rewards[:3, 0].tolist() == [1.0, 0.0, 0.0]
     assert buffer.dones[:3, 0].tolist() == [1.0, 1.0, 1.0]
     assert buffer.timeouts[:3, 0].tolist() == [0.0, 0.0, 1.0]  # only the cut one bootstraps

@@ -745,13 +745,25 @@ class _Transitions:
     def standard(self, vector: np.ndarray) -> np.ndarray:
         return ((vector - self.mean) / self.scale).astype(np.float32)
 
+    def of(self, frame: Any) -> np.ndarray:
+        """A frame's observation as the networks see it."""
+        return self.standard(frame_vector(frame))
+
     def add(
-        self, buffer: Any, frame: Any, after: Any, action: Any, success: bool, end: bool, cut: bool
+        self,
+        buffer: Any,
+        seen: np.ndarray,
+        after: np.ndarray,
+        action: Any,
+        success: bool,
+        end: bool,
+        cut: bool,
     ) -> None:
-        """One step from ``frame`` to ``after``; ``end``: terminal, ``cut``: the time limit."""
+        """One step from observation ``seen`` to ``after`` (each :meth:`of` a frame); ``end``:
+        terminal, ``cut``: the time limit."""
         buffer.add(
-            self.standard(frame_vector(frame))[None],
-            self.standard(frame_vector(after))[None],
+            seen[None],
+            after[None],
             np.asarray(action, np.float32)[None],
             np.array([float(success)]),
             np.array([end or cut]),
@@ -772,6 +784,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
 
     from teachrl.tasks import make_env
 
+    torch = _torch_single_thread()
     sb3: Any = require("stable_baselines3", "peers")
     recorder = Recorder(config, method.name, rep)
     if recorder.done and recorder.done[-1]["steps"] >= config.budget_steps:
@@ -804,7 +817,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
         replay_buffer_class=mixed_buffer(sb3),
         policy_kwargs={
             "net_arch": [32, 32] if config.quick else [256, 256],
-            "activation_fn": _torch_single_thread().nn.SiLU,  # LeRobot's MLP activation
+            "activation_fn": torch.nn.SiLU,  # LeRobot's MLP activation
         },
     )
     model.set_logger(sb3.common.logger.Logger(None, []))  # no log directory (see run_sb3)
@@ -813,11 +826,12 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
         config.budget_steps + len(shown), model.observation_space, model.action_space, "cpu"
     )
     for t in traces:
+        seen = [steps_of.of(f) for f in t.frames]
         for i, action in enumerate(t.actions):
             reward, ends = task.task_reward(t.frames[i], t.frames[i + 1])
             # The goal ends an episode with a reward; a drop ends one with a penalty.
             reached, last = ends and reward > 0, i == len(t.actions) - 1
-            steps_of.add(offline, t.frames[i], t.frames[i + 1], action, reached, ends, last)
+            steps_of.add(offline, seen[i], seen[i + 1], action, reached, ends, last)
 
     pairs = int(offline.size())
 
@@ -831,10 +845,14 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     starts = 20 if config.quick else HIL_SERL_LEARNING_STARTS
     robot_time, steps, episode, driven, takeover = on_robot_clock(demo_time), 0, 0, 0, 0
     succeeded = 0  # training episodes that reached the goal, the operator's help included
-    o, info = env.reset(seed=int(rng.integers(2**31)))
+
+    def begin() -> tuple[Any, np.ndarray]:  # a new training episode's first frame, as seen
+        first = task.frame(env.reset(seed=int(rng.integers(2**31)))[0], 0.0)
+        return first, steps_of.of(first)
+
+    frame, seen = begin()
     while steps < config.budget_steps:
-        frame = task.frame(o, 0.0)
-        action = model.predict(steps_of.standard(frame_vector(frame)), deterministic=False)[0]
+        action = model.predict(seen, deterministic=False)[0]
         wrong = task.abstract_action(frame, action) not in task.acceptable(frame)
         if takeover == 0 and wrong and rng.random() < takeover_chance(episode):
             takeover = HIL_SERL_TAKEOVER
@@ -843,22 +861,21 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
             action = task.instantiate(task.expert(frame), frame, rng)
             takeover, driven = takeover - 1, driven + 1
         o, _, terminated, truncated, info = env.step(np.asarray(action, np.float32))
-        after, success = task.frame(o, 0.0), bool(info.get("is_success"))
+        frame, success = task.frame(o, 0.0), bool(info.get("is_success"))
+        after = steps_of.of(frame)
         for buffer in (online, offline) if operated else (online,):
-            steps_of.add(buffer, frame, after, action, success, terminated, truncated)
+            steps_of.add(buffer, seen, after, action, success, terminated, truncated)
+        seen = after
         steps += 1
         if steps >= starts:
             model.train(gradient_steps=HIL_SERL_UTD, batch_size=model.batch_size)
         this_episode = on_robot_clock(float(info.get("robot_time", 0.0)))
         if terminated or truncated:
             succeeded += success
-            robot_time, episode, takeover, this_episode = (
-                robot_time + this_episode,
-                episode + 1,
-                0,
-                0.0,
-            )
-            o, info = env.reset(seed=int(rng.integers(2**31)))
+            episode += 1
+            robot_time += this_episode
+            this_episode, takeover = 0.0, 0
+            frame, seen = begin()
         if steps in targets:
             recorder.record(
                 steps,
