@@ -272,6 +272,44 @@ def test_every_method_is_tested_on_the_same_tasks(
 
 
 @needs_peers
+def test_a_killed_hil_serl_run_goes_on_from_its_last_save_as_if_it_had_not_stopped(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Killed in the middle of its second save (after its checkpoint at 100 steps), the rerun
+    goes on from the first save, at an episode's end before 100, measures the checkpoint at
+    100 again and every one after it, and finds what a run that never stopped finds: the
+    networks, buffers, counters and random generators all came back."""
+
+    def config(out: Path) -> PeersConfig:
+        return PeersConfig(out=out, quick=True, budget_steps=200, test_episodes=3, workers=1)
+
+    def measured(out: Path) -> list[dict[str, Any]]:
+        points = peers.load_checkpoints(out / "checkpoints" / "hil-serl-00")
+        return [{k: v for k, v in p.items() if k not in ("wall_time", "cpu_time")} for p in points]
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    peers.run_hil_serl(config(whole), METHODS["hil-serl"], 0)
+    saving = peers.HilSerlState.save
+    saves: list[int] = []
+
+    def die_in_the_second(self: peers.HilSerlState, *args: Any, **counters: Any) -> None:
+        saves.append(counters["steps"])
+        if len(saves) == 2:
+            raise KeyboardInterrupt  # killed before the save's one atomic write
+        saving(self, *args, **counters)
+
+    monkeypatch.setattr(peers.HilSerlState, "save", die_in_the_second)
+    with pytest.raises(KeyboardInterrupt):
+        peers.run_hil_serl(config(killed), METHODS["hil-serl"], 0)
+    assert [p["steps"] for p in measured(killed)] == [50, 100]
+    assert 50 <= saves[0] < 100 < saves[1] < 200
+    monkeypatch.setattr(peers.HilSerlState, "save", saving)
+    peers.run_hil_serl(config(killed), METHODS["hil-serl"], 0)
+    assert [p["steps"] for p in measured(killed)] == [50, 100, 200]
+    assert measured(killed) == measured(whole)
+
+
+@needs_peers
 def test_hil_serl_batches_are_half_demonstrations_and_operator_steps() -> None:
     """RLPD's symmetric sampling, as HIL-SERL's learner does it: half of every batch from the
     robot's own steps, half from the demonstrations and the operator's steps, once there are

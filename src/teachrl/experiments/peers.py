@@ -21,9 +21,10 @@ adapter's horizon there, :func:`test_horizon`). Robot time is one clock: every m
 its demonstrations' included, at the teaching speed (:func:`on_robot_clock`). Each checkpoint is
 written atomically to ``DIR/checkpoints/<method>-<rep>/<index>.json`` the moment it is measured,
 with the model state it continues from (``state/``, also saved every :data:`STATE_EVERY` steps
-between checkpoints, with the run's clock), so a killed run resumes where it stopped. The report
-(``report.md``, ``figure.png``, ``results.json``) is rewritten from the files after every
-checkpoint, so it is current even for a run that was stopped.
+between checkpoints, with the run's clock; HIL-SERL's at the first episode's end after each
+:data:`STATE_EVERY` steps, :class:`HilSerlState`), so a killed run resumes where it stopped.
+The report (``report.md``, ``figure.png``, ``results.json``) is rewritten from the files after
+every checkpoint, so it is current even for a run that was stopped.
 
 The peers are an optional extra (``teachrl[peers]``), imported only inside their adapters.
 """
@@ -211,6 +212,14 @@ class Recorder:
         for path in self.dir.glob("[0-9]*.json"):
             path.unlink()
         self.done.clear()
+
+    def rewind(self, steps: int) -> None:
+        """Forget the checkpoints measured after ``steps``: the run goes on from a state saved
+        there, and measures them again."""
+        for point in self.done[:]:
+            if point["steps"] > steps:
+                (self.dir / f"{int(point['index']):04d}.json").unlink()
+                self.done.remove(point)
 
     @property
     def state_dir(self) -> Path:
@@ -771,6 +780,84 @@ class _Transitions:
         )
 
 
+_BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _buffer_contents(buffer: Any) -> dict[str, np.ndarray]:
+    """The transitions an SAC buffer holds, field by field (it never wraps here: it is as large
+    as the run's budget)."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    return {name: getattr(buffer, name)[:n].copy() for name in _BUFFER_FIELDS}
+
+
+def _refill(buffer: Any, contents: dict[str, np.ndarray]) -> None:
+    """Put back what :func:`_buffer_contents` took (into a buffer at least as large)."""
+    n = len(contents["rewards"])
+    if n > buffer.buffer_size:
+        raise ValueError(f"a saved buffer of {n} transitions does not fit {buffer.buffer_size}")
+    for name in _BUFFER_FIELDS:
+        getattr(buffer, name)[:n] = contents[name]
+    buffer.pos, buffer.full = n % buffer.buffer_size, n == buffer.buffer_size
+
+
+class HilSerlState:
+    """Everything a HIL-SERL run needs to go on exactly as if it had not stopped, in one file
+    written atomically at the end of a training episode: the networks with their optimizers and
+    temperature, both buffers, the counters, the run's clock and every random generator it
+    draws from (its own, NumPy's global one, which Stable-Baselines3's buffers sample with, and
+    torch's, which samples SAC's actions). The next episode's reset seed comes from the saved
+    generator, and the adapter draws a task from that seed alone, so a resumed run repeats the
+    uninterrupted one's checkpoints to the last digit."""
+
+    FILE = "hil-serl.pt"
+
+    def __init__(self, directory: Path) -> None:
+        self.path = directory / self.FILE
+
+    def save(self, model: Any, online: Any, offline: Any, rng: Any, **counters: Any) -> None:
+        import random
+
+        import torch
+
+        state = {
+            **counters,
+            "parameters": model.get_parameters(),
+            "log_ent_coef": model.log_ent_coef.detach().clone(),
+            "n_updates": int(model._n_updates),
+            "online": _buffer_contents(online),
+            "offline": _buffer_contents(offline),
+            "rng": rng.bit_generator.state,
+            "numpy": np.random.get_state(),
+            "torch": torch.get_rng_state(),
+            "random": random.getstate(),
+        }
+        data = io.BytesIO()
+        torch.save(state, data)
+        write_bytes_atomic(self.path, data.getvalue())
+
+    def load(self, model: Any, online: Any, offline: Any, rng: Any) -> dict[str, Any] | None:
+        """Restore a saved run into ``model``, its buffers and ``rng``; returns the counters
+        saved with it, or None when there is no save."""
+        import random
+
+        import torch
+
+        if not self.path.exists():
+            return None
+        state = torch.load(self.path, weights_only=False)  # written by save, above
+        model.set_parameters(state.pop("parameters"), exact_match=True)
+        with torch.no_grad():
+            model.log_ent_coef.copy_(state.pop("log_ent_coef"))
+        model._n_updates = state.pop("n_updates")
+        _refill(online, state.pop("online"))
+        _refill(offline, state.pop("offline"))
+        rng.bit_generator.state = state.pop("rng")
+        np.random.set_state(state.pop("numpy"))
+        torch.set_rng_state(state.pop("torch"))
+        random.setstate(state.pop("random"))
+        return state
+
+
 def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     """HIL-SERL's recipe (Luo et al. 2024, as LeRobot runs it) on the robot adapter: SAC whose
     batches are half demonstrations and operator steps, a sparse success reward, and a
@@ -789,7 +876,6 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     recorder = Recorder(config, method.name, rep)
     if recorder.done and recorder.done[-1]["steps"] >= config.budget_steps:
         return  # finished before
-    recorder.restart()  # an unfinished run is redone from the start, as DAgger's is
     task, traces = demonstrations_of(config, rep)
     demo_time = float(sum(t.duration for t in traces))  # the simulator's clock
     shown = np.array([frame_vector(f) for t in traces for f in t.frames])
@@ -845,13 +931,25 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     starts = 20 if config.quick else HIL_SERL_LEARNING_STARTS
     robot_time, steps, episode, driven, takeover = on_robot_clock(demo_time), 0, 0, 0, 0
     succeeded = 0  # training episodes that reached the goal, the operator's help included
+    state = HilSerlState(recorder.state_dir)
+    saved = state.load(model, online, offline, rng)
+    if saved is None:
+        recorder.restart()  # nothing to go on from: the run starts again
+    else:
+        steps, robot_time = int(saved["steps"]), float(saved["robot_time"])
+        episode, driven, succeeded = saved["episode"], saved["driven"], saved["succeeded"]
+        recorder.rewind(steps)  # measured after the save: measured again, identically
+        recorder.resume_clock(*saved["clock"])
+    saved_at, every = steps, 50 if config.quick else STATE_EVERY
 
     def begin() -> tuple[Any, np.ndarray]:  # a new training episode's first frame, as seen
         first = task.frame(env.reset(seed=int(rng.integers(2**31)))[0], 0.0)
         return first, steps_of.of(first)
 
-    frame, seen = begin()
+    frame: Any = None
     while steps < config.budget_steps:
+        if frame is None:
+            frame, seen = begin()
         action = model.predict(seen, deterministic=False)[0]
         wrong = task.abstract_action(frame, action) not in task.acceptable(frame)
         if takeover == 0 and wrong and rng.random() < takeover_chance(episode):
@@ -870,12 +968,12 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
         if steps >= starts:
             model.train(gradient_steps=HIL_SERL_UTD, batch_size=model.batch_size)
         this_episode = on_robot_clock(float(info.get("robot_time", 0.0)))
-        if terminated or truncated:
+        ended = terminated or truncated
+        if ended:
             succeeded += success
             episode += 1
             robot_time += this_episode
-            this_episode, takeover = 0.0, 0
-            frame, seen = begin()
+            this_episode, takeover, frame = 0.0, 0, None
         if steps in targets:
             recorder.record(
                 steps,
@@ -889,6 +987,20 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
                 offline_transitions=int(offline.size()),
                 demo_time=demo_time,  # the simulator's clock; robot_time has it on the robot's
             )
+        if ended and steps - saved_at >= every:  # after the checkpoint, which the save then holds
+            state.save(
+                model,
+                online,
+                offline,
+                rng,
+                steps=steps,
+                robot_time=robot_time,
+                episode=episode,
+                driven=driven,
+                succeeded=succeeded,
+                clock=recorder.clock(),
+            )
+            saved_at = steps
     env.close()
     test_env.close()
 
