@@ -331,3 +331,28 @@ def test_an_experiment_from_before_the_first_practice_resumes_only_without_it(ti
     with pytest.raises(UserError, match=r"practice_first=0\.0"):
         prepare(dataclasses.replace(tiny, practice_first=None))
     prepare(dataclasses.replace(tiny, practice_first=0.0))
+
+
+def test_a_process_names_the_code_it_imported_however_the_checkout_moves(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Commits landing in the checkout during a long run do not change the code a running
+    process loaded, so its records name the commit of its first question, every time."""
+    from teachrl.experiments import paper
+
+    heads = iter(["a" * 40, "b" * 40])
+    asked: list[list[str]] = []
+
+    def git(args: list[str], **_: object) -> subprocess.CompletedProcess[str]:
+        asked.append(args)
+        return subprocess.CompletedProcess(args, 0, next(heads) if "rev-parse" in args else "", "")
+
+    paper._first_code_version.cache_clear()
+    monkeypatch.setattr(subprocess, "run", git)
+    try:
+        first = paper.code_version()
+        first["commit"] = "edited"  # a caller's copy: the process's answer is not changed
+        assert paper.code_version() == {"commit": "a" * 40, "dirty": False}
+        assert sum("rev-parse" in args for args in asked) == 1
+    finally:
+        paper._first_code_version.cache_clear()  # the next test asks the real git

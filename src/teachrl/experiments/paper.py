@@ -18,6 +18,7 @@ conditions are compared pairwise while the repetitions are independent of one an
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time as wallclock
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,6 +242,7 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
     from teachrl.session.training import LearnConfig, learn
     from teachrl.storage.policies import policy_document
 
+    code = code_version()  # now, before a moving checkout can say otherwise
     start = wallclock.perf_counter()
     cpu = wallclock.process_time()
     seed = repetition_seed(config.seed, rep)
@@ -296,14 +298,24 @@ def run_repetition(config: PaperConfig, condition: str, rep: int) -> RepetitionR
         wall_time=wallclock.perf_counter() - start,
         # CPU seconds too: on a shared machine the wall time says more about the neighbours.
         cpu_time=wallclock.process_time() - cpu,
-        code=code_version(),
+        code=code,
         policy=policy_document(result.learner.table, result.task, meta),
     )
 
 
 def code_version() -> dict[str, Any]:
     """The teachrl commit the report was made with (and whether the tree had changes), so
-    numbers from a learner being tuned can be traced; empty outside a git checkout."""
+    numbers from a learner being tuned can be traced; empty outside a git checkout.
+
+    A process keeps its first answer: it runs the code it imported, and a checkout that moves
+    on while a long run goes on (commits landing beside it) does not change that code. Asked
+    afresh at every record, as it once was, one published run named nine versions. A worker
+    asks when it starts a job (:func:`run_repetition`, the peers' ``Recorder``)."""
+    return dict(_first_code_version())
+
+
+@functools.cache
+def _first_code_version() -> dict[str, Any]:
     import subprocess
 
     root = Path(__file__).resolve().parents[3]

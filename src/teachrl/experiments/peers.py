@@ -203,6 +203,7 @@ class Recorder:
         self.method = method
         self.rep = rep
         self.dir = run_dir(config.out, method, rep)
+        self.code = code_version()  # the code this job runs, asked before a checkout moves on
         self.done = load_checkpoints(self.dir)
         last = self.done[-1] if self.done else {}
         self.resume_clock(float(last.get("wall_time", 0.0)), float(last.get("cpu_time", 0.0)))
@@ -250,7 +251,7 @@ class Recorder:
             "success": float(success),
             "wall_time": wall,
             "cpu_time": cpu,
-            "code": code_version(),  # which commit measured it: a run may span several
+            "code": self.code,  # which commit measured it: a resumed run may span several
             **extra,
         }
         write_json_atomic(self.dir / f"{len(self.done):04d}.json", point)
