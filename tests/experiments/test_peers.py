@@ -426,6 +426,49 @@ def entry(points: list[dict[str, float]]) -> dict[str, Any]:
     return {"curve": points, "final": points[-1], **hits}
 
 
+def test_the_report_shows_each_methods_repetitions_and_their_spread(tmp_path: Path) -> None:
+    """Three HIL-SERL repetitions and one of BC: the curve is their mean with the lowest and
+    highest repetition beside it (the figure's band), over the checkpoints all three reached,
+    and the table says how many repetitions each method had."""
+    config = PeersConfig(out=tmp_path, reps=3, methods=("bc", "hil-serl"))
+    scores = {0: [0.04, 0.09], 1: [0.04, 0.03], 2: [0.10, 0.12, 0.5]}  # rep 2 went further
+    for rep, successes in scores.items():
+        for i, success in enumerate(successes):
+            peers.write_json_atomic(
+                peers.run_dir(tmp_path, "hil-serl", rep) / f"{i:04d}.json",
+                {
+                    "index": i,
+                    "steps": 250 * (i + 1),
+                    "robot_time": 100.0 * (i + 1),
+                    "success": success,
+                    "wall_time": 1.0,
+                    "cpu_time": 1.0,
+                },
+            )
+    peers.write_json_atomic(
+        peers.run_dir(tmp_path, "bc", 0) / "0000.json",
+        {
+            "index": 0,
+            "steps": 0,
+            "robot_time": 30.0,
+            "success": 0.04,
+            "wall_time": 1.0,
+            "cpu_time": 1.0,
+        },
+    )
+    results = peers.write_report(config)
+    hil = results["methods"]["hil-serl"]
+    assert hil["repetitions"] == 3 and len(hil["curve"]) == 2
+    last = hil["final"]
+    assert last["success"] == pytest.approx(0.08)
+    assert (last["success_low"], last["success_high"]) == (pytest.approx(0.03), 0.12)
+    table = (tmp_path / "report.md").read_text()
+    assert "| HIL-SERL (operator takeovers) | 3 |" in table and "8% (3%–12%)" in table
+    bc_row = next(line for line in table.splitlines() if line.startswith("| BC |"))
+    assert bc_row.startswith("| BC | 1 |") and "4% (" not in bc_row
+    assert (tmp_path / "figure.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_the_targets_follow_the_issue() -> None:
     teach = entry(curve((5, 0.6), (20, 0.96)))
     # TQC reaches 95% at 150x teachrl's robot time: met.

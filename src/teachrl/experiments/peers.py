@@ -1178,8 +1178,13 @@ def summarize(config: PeersConfig) -> dict[str, Any]:
         n = min(len(r) for r in runs)  # checkpoints every repetition has reached
         curve = [
             {
-                key: float(np.mean([r[i][key] for r in runs]))
-                for key in ("steps", "robot_time", "success", "wall_time", "cpu_time")
+                **{
+                    key: float(np.mean([r[i][key] for r in runs]))
+                    for key in ("steps", "robot_time", "success", "wall_time", "cpu_time")
+                },
+                # The spread over repetitions, which a mean of a few seeds hides.
+                "success_low": float(min(r[i]["success"] for r in runs)),
+                "success_high": float(max(r[i]["success"] for r in runs)),
             }
             for i in range(n)
         ]
@@ -1244,9 +1249,10 @@ def _time(seconds: float) -> str:
 def table_md(results: dict[str, Any]) -> str:
     """The milestones table (Markdown)."""
     rows = [
-        "| method | robot time to 50% | steps to 50% | robot time to 95% | steps to 95% "
-        "| last checkpoint (steps, robot time, success) | wall time | CPU time |",
-        "|---|---:|---:|---:|---:|---|---:|---:|",
+        "| method | repetitions | robot time to 50% | steps to 50% | robot time to 95% "
+        "| steps to 95% | last checkpoint (steps, robot time, success: mean, lowest–highest) "
+        "| wall time | CPU time |",
+        "|---|---:|---:|---:|---:|---:|---|---:|---:|",
     ]
     for entry in results["methods"].values():
         last = entry["final"]
@@ -1258,10 +1264,13 @@ def table_md(results: dict[str, Any]) -> str:
             else:
                 within = f"within {last['steps']:,.0f} steps" if last["steps"] else "(offline)"
                 cells += [f"not reached {within}", "–"]
+        success = f"{last['success']:.0%}"
+        if entry["repetitions"] > 1:
+            success += f" ({last['success_low']:.0%}–{last['success_high']:.0%})"
         rows.append(
-            f"| {entry['label']} | {' | '.join(cells)} | {last['steps']:,.0f}, "
-            f"{_time(last['robot_time'])}, {last['success']:.0%} | {_time(entry['wall_time'])} "
-            f"| {_time(entry['cpu_time'])} |"
+            f"| {entry['label']} | {entry['repetitions']} | {' | '.join(cells)} | "
+            f"{last['steps']:,.0f}, {_time(last['robot_time'])}, {success} | "
+            f"{_time(entry['wall_time'])} | {_time(entry['cpu_time'])} |"
         )
     return "\n".join(rows)
 
@@ -1310,13 +1319,18 @@ def plot(results: dict[str, Any], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for entry in results["methods"].values():
         curve = entry["curve"]
-        ax.plot(
-            [max(p["robot_time"], 0.1) for p in curve],
+        times = [max(p["robot_time"], 0.1) for p in curve]
+        reps = entry["repetitions"]
+        (line,) = ax.plot(
+            times,
             [100 * p["success"] for p in curve],
             marker="o",
             markersize=3,
-            label=entry["label"],
+            label=entry["label"] + (f" (mean of {reps})" if reps > 1 else ""),
         )
+        if reps > 1:  # the band from the lowest repetition to the highest
+            low, high = ([100 * p[k] for p in curve] for k in ("success_low", "success_high"))
+            ax.fill_between(times, low, high, color=line.get_color(), alpha=0.15, lw=0)
     ax.set_xscale("log")
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))  # plain numbers, when few
@@ -1360,7 +1374,8 @@ def write_report(config: PeersConfig) -> dict[str, Any]:
     text = "\n\n".join(
         [
             "# teachrl and its peers on Fetch pick-and-place",
-            f"Seed {config.seed}, {config.reps} repetition(s), {config.test_episodes} held-out "
+            f"Seed {config.seed}, up to {config.reps} repetition(s) per method (the table "
+            f"says how many each had), {config.test_episodes} held-out "
             f"tasks per checkpoint, budget {config.budget_steps:,} steps per RL peer"
             + (" (--quick: not results)" if config.quick else "")
             + ".",
