@@ -289,24 +289,64 @@ def test_a_killed_hil_serl_run_goes_on_from_its_last_save_as_if_it_had_not_stopp
 
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     peers.run_hil_serl(config(whole), METHODS["hil-serl"], 0)
-    saving = peers.HilSerlState.save
+    saving = peers.RunState.save
     saves: list[int] = []
 
-    def die_in_the_second(self: peers.HilSerlState, *args: Any, **counters: Any) -> None:
-        saves.append(counters["steps"])
+    def die_in_the_second(self: peers.RunState, **state: Any) -> None:
+        saves.append(state["steps"])
         if len(saves) == 2:
             raise KeyboardInterrupt  # killed before the save's one atomic write
-        saving(self, *args, **counters)
+        saving(self, **state)
 
-    monkeypatch.setattr(peers.HilSerlState, "save", die_in_the_second)
+    monkeypatch.setattr(peers.RunState, "save", die_in_the_second)
     with pytest.raises(KeyboardInterrupt):
         peers.run_hil_serl(config(killed), METHODS["hil-serl"], 0)
     assert [p["steps"] for p in measured(killed)] == [50, 100]
     assert 50 <= saves[0] < 100 < saves[1] < 200
-    monkeypatch.setattr(peers.HilSerlState, "save", saving)
+    monkeypatch.setattr(peers.RunState, "save", saving)
     peers.run_hil_serl(config(killed), METHODS["hil-serl"], 0)
     assert [p["steps"] for p in measured(killed)] == [50, 100, 200]
     assert measured(killed) == measured(whole)
+
+
+@needs_peers
+def test_dagger_goes_on_from_its_last_round_when_killed_or_given_a_larger_budget(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Killed in the save after its fourth round (a tested one), DAgger goes on from the third
+    round's end and tests the fourth again; given a larger budget afterwards, it goes on from
+    its last round before the old budget (the one that ended past it is done again, uncut).
+    Every checkpoint is what one uninterrupted run at the larger budget measures."""
+
+    def config(out: Path, budget: int) -> PeersConfig:
+        return PeersConfig(out=out, quick=True, budget_steps=budget, test_episodes=3, workers=1)
+
+    def measured(out: Path) -> list[dict[str, Any]]:
+        points = peers.load_checkpoints(out / "checkpoints" / "dagger-00")
+        return [{k: v for k, v in p.items() if k not in ("wall_time", "cpu_time")} for p in points]
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    peers.run_cloning(config(whole, 800), METHODS["dagger"], 0)
+    saving = peers.RunState.save
+    rounds: list[int] = []
+
+    def die_in_the_fourth(self: peers.RunState, **state: Any) -> None:
+        rounds.append(state["round"])
+        if len(rounds) == 4:
+            raise KeyboardInterrupt  # killed before the save's one atomic write
+        saving(self, **state)
+
+    monkeypatch.setattr(peers.RunState, "save", die_in_the_fourth)
+    with pytest.raises(KeyboardInterrupt):
+        peers.run_cloning(config(killed, 400), METHODS["dagger"], 0)
+    assert [p["round"] for p in measured(killed)] == [0, 1, 2, 4]
+    monkeypatch.setattr(peers.RunState, "save", saving)
+    peers.run_cloning(config(killed, 400), METHODS["dagger"], 0)
+    cut = measured(killed)
+    assert cut[-1]["steps"] >= 400 and cut[:-1] == measured(whole)[: len(cut) - 1]
+    peers.run_cloning(config(killed, 800), METHODS["dagger"], 0)
+    assert measured(killed) == measured(whole)
+    assert measured(whole)[-1]["steps"] >= 800
 
 
 @needs_peers

@@ -22,9 +22,10 @@ its demonstrations' included, at the teaching speed (:func:`on_robot_clock`). Ea
 written atomically to ``DIR/checkpoints/<method>-<rep>/<index>.json`` the moment it is measured,
 with the model state it continues from (``state/``, also saved every :data:`STATE_EVERY` steps
 between checkpoints, with the run's clock; HIL-SERL's at the first episode's end after each
-:data:`STATE_EVERY` steps, :class:`HilSerlState`), so a killed run resumes where it stopped.
-The report (``report.md``, ``figure.png``, ``results.json``) is rewritten from the files after
-every checkpoint, so it is current even for a run that was stopped.
+:data:`STATE_EVERY` steps, and DAgger's after each round: :class:`RunState`), so a killed run
+resumes where it stopped. The report (``report.md``, ``figure.png``, ``results.json``) is
+rewritten from the files after every checkpoint, so it is current even for a run that was
+stopped.
 
 The peers are an optional extra (``teachrl[peers]``), imported only inside their adapters.
 """
@@ -600,6 +601,22 @@ class ClonedPolicy:
         action, _ = self.policy.predict(self._standard(obs), deterministic=True)
         return np.asarray(action, dtype=float)
 
+    def state(self) -> dict[str, Any]:
+        """What :meth:`restore` needs to act and train on as this policy would."""
+        return {
+            "policy": self.policy.state_dict(),
+            "optimizer": self.policy.optimizer.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "mean": self.mean,
+            "scale": self.scale,
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        self.policy.load_state_dict(state["policy"])
+        self.policy.optimizer.load_state_dict(state["optimizer"])
+        self.rng.bit_generator.state = state["rng"]
+        self.mean, self.scale = state["mean"], state["scale"]
+
 
 def robot_success(
     act: Callable[[np.ndarray], np.ndarray], task: Any, env: Any, seeds: Sequence[int]
@@ -632,21 +649,30 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
     acts = [np.asarray(a, dtype=float) for t in traces for a in t.actions]
     seed = repetition_seed(config.seed, rep) % 2**31
     policy = ClonedPolicy(len(obs[0]), len(acts[0]), seed)
-    epochs = 5 if config.quick else BC_EPOCHS
-    policy.train(np.array(obs), np.array(acts), epochs)
     env = make_env(task, config.env)
     seeds = held_out_seeds(config, rep)
-    steps, robot_time, round_ = 0, on_robot_clock(demo_time), 0
-    # An unfinished run is cheap next to the RL peers: it is redone from the start, identically.
-    recorder.restart()
+    rng = np.random.default_rng(seed)
     # demo_time as the traces' timestamps give it (the simulator's clock); robot_time has it on
     # the robot clock.
     extra = {"demo_time": demo_time, "demonstration_pairs": len(obs)}
-    recorder.record(0, robot_time, robot_success(policy.act, task, env, seeds), round=0, **extra)
-    if method.kind == "bc":
-        env.close()
-        return
-    rng = np.random.default_rng(seed)
+    state = RunState(recorder.state_dir, "dagger")
+    saved = state.load() if method.kind == "dagger" else None
+    if saved is None:  # a new run, or one killed before its first round's end: from the start
+        policy.train(np.array(obs), np.array(acts), 5 if config.quick else BC_EPOCHS)
+        steps, robot_time, round_ = 0, on_robot_clock(demo_time), 0
+        recorder.restart()
+        success = robot_success(policy.act, task, env, seeds)
+        recorder.record(0, robot_time, success, round=0, **extra)
+        if method.kind == "bc":
+            env.close()
+            return
+    else:  # on from the end of its last round (a raised budget too: see the save below)
+        policy.restore(saved["policy"])
+        obs, acts = list(saved["obs"]), list(saved["acts"])
+        rng.bit_generator.state = saved["rng"]
+        steps, robot_time, round_ = saved["steps"], saved["robot_time"], saved["round"]
+        recorder.rewind(steps)
+        recorder.resume_clock(*saved["clock"])
     min_steps = 50 if config.quick else DAGGER_MIN_STEPS
     while steps < config.budget_steps:
         # imitation's LinearBetaSchedule of its round_num, which counts collection rounds from
@@ -676,6 +702,17 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
         if round_ in rounds_to_test or steps >= config.budget_steps:
             success = robot_success(policy.act, task, env, seeds)
             recorder.record(steps, robot_time, success, round=round_, beta=beta, **extra)
+        if steps < config.budget_steps:  # the budget cut the last round short: not saved
+            state.save(
+                policy=policy.state(),
+                obs=np.array(obs),
+                acts=np.array(acts),
+                rng=rng.bit_generator.state,
+                steps=steps,
+                robot_time=robot_time,
+                round=round_,
+                clock=recorder.clock(),
+            )
     env.close()
 
 
@@ -801,62 +838,64 @@ def _refill(buffer: Any, contents: dict[str, np.ndarray]) -> None:
     buffer.pos, buffer.full = n % buffer.buffer_size, n == buffer.buffer_size
 
 
-class HilSerlState:
-    """Everything a HIL-SERL run needs to go on exactly as if it had not stopped, in one file
-    written atomically at the end of a training episode: the networks with their optimizers and
-    temperature, both buffers, the counters, the run's clock and every random generator it
-    draws from (its own, NumPy's global one, which Stable-Baselines3's buffers sample with, and
-    torch's, which samples SAC's actions). The next episode's reset seed comes from the saved
-    generator, and the adapter draws a task from that seed alone, so a resumed run repeats the
-    uninterrupted one's checkpoints to the last digit."""
+class RunState:
+    """A peer's whole state in one file, written atomically, so a killed run goes on exactly as
+    if it had not stopped: what the run passes to :meth:`save`, and every global random
+    generator it draws from (NumPy's, which Stable-Baselines3's buffers sample with, torch's,
+    which samples SAC's actions, and Python's). HIL-SERL and DAgger save at the end of a
+    training episode or a round; the next episode's reset seed comes from their own generator,
+    saved with the rest, and the adapter draws a task from that seed alone, so a resumed run
+    repeats the uninterrupted one's checkpoints to the last digit."""
 
-    FILE = "hil-serl.pt"
+    def __init__(self, directory: Path, name: str) -> None:
+        self.path = directory / f"{name}.pt"
 
-    def __init__(self, directory: Path) -> None:
-        self.path = directory / self.FILE
-
-    def save(self, model: Any, online: Any, offline: Any, rng: Any, **counters: Any) -> None:
+    def save(self, **state: Any) -> None:
         import random
 
         import torch
 
-        state = {
-            **counters,
-            "parameters": model.get_parameters(),
-            "log_ent_coef": model.log_ent_coef.detach().clone(),
-            "n_updates": int(model._n_updates),
-            "online": _buffer_contents(online),
-            "offline": _buffer_contents(offline),
-            "rng": rng.bit_generator.state,
-            "numpy": np.random.get_state(),
-            "torch": torch.get_rng_state(),
-            "random": random.getstate(),
-        }
+        state |= {"numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+        state["random"] = random.getstate()
         data = io.BytesIO()
         torch.save(state, data)
         write_bytes_atomic(self.path, data.getvalue())
 
-    def load(self, model: Any, online: Any, offline: Any, rng: Any) -> dict[str, Any] | None:
-        """Restore a saved run into ``model``, its buffers and ``rng``; returns the counters
-        saved with it, or None when there is no save."""
+    def load(self) -> dict[str, Any] | None:
+        """The saved state, the global generators already restored; None when there is none."""
         import random
 
         import torch
 
         if not self.path.exists():
             return None
-        state = torch.load(self.path, weights_only=False)  # written by save, above
-        model.set_parameters(state.pop("parameters"), exact_match=True)
-        with torch.no_grad():
-            model.log_ent_coef.copy_(state.pop("log_ent_coef"))
-        model._n_updates = state.pop("n_updates")
-        _refill(online, state.pop("online"))
-        _refill(offline, state.pop("offline"))
-        rng.bit_generator.state = state.pop("rng")
+        state: dict[str, Any] = torch.load(self.path, weights_only=False)  # written by save
         np.random.set_state(state.pop("numpy"))
         torch.set_rng_state(state.pop("torch"))
         random.setstate(state.pop("random"))
         return state
+
+
+def _sac_state(model: Any, online: Any, offline: Any) -> dict[str, Any]:
+    """An SAC learner's networks with their optimizers and temperature, and both its buffers."""
+    return {
+        "parameters": model.get_parameters(),
+        "log_ent_coef": model.log_ent_coef.detach().clone(),
+        "n_updates": int(model._n_updates),
+        "online": _buffer_contents(online),
+        "offline": _buffer_contents(offline),
+    }
+
+
+def _restore_sac(model: Any, online: Any, offline: Any, state: dict[str, Any]) -> None:
+    import torch
+
+    model.set_parameters(state["parameters"], exact_match=True)
+    with torch.no_grad():
+        model.log_ent_coef.copy_(state["log_ent_coef"])
+    model._n_updates = state["n_updates"]
+    _refill(online, state["online"])
+    _refill(offline, state["offline"])
 
 
 def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
@@ -932,11 +971,13 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
     starts = 20 if config.quick else HIL_SERL_LEARNING_STARTS
     robot_time, steps, episode, driven, takeover = on_robot_clock(demo_time), 0, 0, 0, 0
     succeeded = 0  # training episodes that reached the goal, the operator's help included
-    state = HilSerlState(recorder.state_dir)
-    saved = state.load(model, online, offline, rng)
+    state = RunState(recorder.state_dir, "hil-serl")
+    saved = state.load()
     if saved is None:
         recorder.restart()  # nothing to go on from: the run starts again
     else:
+        _restore_sac(model, online, offline, saved)
+        rng.bit_generator.state = saved["rng"]
         steps, robot_time = int(saved["steps"]), float(saved["robot_time"])
         episode, driven, succeeded = saved["episode"], saved["driven"], saved["succeeded"]
         recorder.rewind(steps)  # measured after the save: measured again, identically
@@ -990,10 +1031,8 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
             )
         if ended and steps - saved_at >= every:  # after the checkpoint, which the save then holds
             state.save(
-                model,
-                online,
-                offline,
-                rng,
+                **_sac_state(model, online, offline),
+                rng=rng.bit_generator.state,
                 steps=steps,
                 robot_time=robot_time,
                 episode=episode,
@@ -1101,7 +1140,7 @@ def prepare(config: PeersConfig) -> None:
     # The paper experiment's check: it needs only ``out`` and ``identity()``.
     # A larger budget keeps every checkpoint at doubling steps measured so far and adds later
     # ones: TQC and SAC continue from their saved state (grow_buffer), teachrl and BC do not
-    # depend on it, and an unfinished DAgger is redone to the new budget as on any resume.
+    # depend on it, and DAgger and HIL-SERL go on from their last save before the old budget.
     check_experiment(config, raisable=("budget_steps",))  # type: ignore[arg-type]
 
 
