@@ -666,6 +666,23 @@ CASES: list[Case] = [
         ],
         "--practice-first: condition hd-rl has no simulated practice",
     ),
+    (
+        "learn --simulation-seconds for a condition without practice",  # ignored before
+        lambda w, t: [
+            "learn",
+            "--out",
+            f"{t}/p.json",
+            "--condition",
+            "rl",
+            *["--simulation-seconds", "9"],
+        ],
+        "--simulation-seconds: condition rl has no simulated practice",
+    ),
+    (
+        "learn --demos for a condition without demonstrations",  # ignored before
+        lambda w, t: ["learn", "--out", f"{t}/p.json", "--condition", "rl-fb", "--demos", "3"],
+        "--demos: condition rl-fb learns without demonstrations",
+    ),
     # -- usage errors: one line, the parser's suggestion kept
     (
         "unknown option",

@@ -114,6 +114,21 @@ def test_evaluate_json_prints_exactly_one_object(policy):
     assert data["success"] + data["incomplete"] + data["failed"] == pytest.approx(1.0)
 
 
+def test_the_progress_lines_say_what_their_rate_is_over(policy, tmp_path):
+    """evaluate's last line is the success of every episode so far (it was the last episode's
+    outcome, which read as a count), and learn's is over the episodes there were, not "last 20"
+    after 3."""
+    result = invoke("evaluate", "--policy", policy, "--episodes", "3", "--json")
+    assert result.exit_code == 0, result.output
+    rate = json.loads(result.stdout)["success"]
+    assert f"evaluating: 3/3 success {rate:.0%} so far" in result.stderr.splitlines()[-1]
+    out = tmp_path / "p.json"
+    result = invoke("learn", "--episodes", "3", "--demos", "1", "--out", out, "--no-record")
+    assert result.exit_code == 0, result.output
+    assert "learning (hd-rl): 3/3 success" in result.stderr
+    assert "(last 3)" in result.stderr and "(last 20)" not in result.stderr
+
+
 def test_evaluate_prints_a_table(policy):
     result = invoke("evaluate", "--policy", policy, "--episodes", "2", "--seed", "4")
     assert result.exit_code == 0, result.output

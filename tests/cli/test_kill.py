@@ -229,9 +229,10 @@ def test_ctrl_c_in_an_experiment_says_what_is_kept(tmp_path: Path) -> None:
     assert time.monotonic() - asked < 10, "it waited for the repetitions in progress"
     assert process.returncode == 130, err
     last = err.strip().splitlines()[-1]
-    # None had finished (they are far longer than the wait): it says so, not "are kept".
+    # None had finished (they are far longer than the wait): it says so, not "are kept", and
+    # that the same command starts it again (there is nothing to resume).
     assert last == f"interrupted: no repetition had finished, none is kept in {out}; run the " + (
-        "same command again to resume"
+        "same command again to start it"
     ), err
 
 

@@ -204,16 +204,16 @@ def test_a_recording_is_heard_as_teachrl_hear_does(tmp_path: Path, kit: Any) -> 
         assert r.status_code == 413
 
 
-def test_the_command_serves_until_interrupted(tmp_path: Path) -> None:
+def serve_until_interrupted(*args: str) -> subprocess.CompletedProcess[str]:
+    """Run ``teachrl console ARGS`` (no browser, any port, a known token) until its URL is
+    printed, check its API answers, stop it with Ctrl-C; what it said, and its exit code."""
     import os
     import signal
     import sys
 
-    store = tmp_path / "s.sqlite"
     process = subprocess.Popen(
         [sys.executable, "-c", "from teachrl.cli import main; main()", "console",
-         "--no-browser", "--port", "0",
-         "--store", str(store), "--token", "a-test-token", "--out", str(tmp_path / "p.json")],
+         "--no-browser", "--port", "0", "--token", "a-test-token", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -238,14 +238,28 @@ def test_the_command_serves_until_interrupted(tmp_path: Path) -> None:
     finally:
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=30)
-    assert process.returncode == 0, err
-    assert "session 1 recorded" in out
+    return subprocess.CompletedProcess(process.args, process.returncode, out, err)
+
+
+def test_the_command_serves_until_interrupted(tmp_path: Path) -> None:
+    store = tmp_path / "s.sqlite"
+    done = serve_until_interrupted("--store", str(store), "--out", str(tmp_path / "p.json"))
+    assert done.returncode == 0, done.stderr
+    assert "session 1 recorded" in done.stdout
     # The policy taught is kept in --out (it was lost with the process, unless downloaded).
     from teachrl.storage.policies import load_policy_file
 
-    assert f"policy saved to {tmp_path / 'p.json'}" in out
+    assert f"policy saved to {tmp_path / 'p.json'}" in done.stdout
     _, table, meta = load_policy_file(tmp_path / "p.json")
     assert len(table) > 0 and meta["taught_from"] == "teachrl console"
+
+
+def test_a_console_that_keeps_nothing_says_so_when_stopped() -> None:
+    """With --no-record and no --out, a stop printed nothing after the URL."""
+    done = serve_until_interrupted("--no-record")
+    assert done.returncode == 0, done.stderr
+    last = done.stdout.strip().splitlines()[-1]
+    assert last == "console stopped: nothing was kept (not recorded, and no --out policy)"
 
 
 def test_the_command_refuses_bad_flags_in_one_line(tmp_path: Path) -> None:

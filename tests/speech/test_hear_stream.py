@@ -33,6 +33,8 @@ def test_raw_stdin_gives_one_json_line_per_utterance() -> None:
     lines = [json.loads(line) for line in result.output.splitlines()]
     assert [d["text"] for d in lines] == ["terrible", "move upwards"]
     assert lines[0]["kind"] == "qualifier" and lines[1]["command"] == "move(up)"
+    # Each with the second it starts at, as a long recording's (it had none).
+    assert 0 <= lines[0]["start"] < lines[1]["start"]
 
 
 def test_an_empty_or_silent_stream_is_said_so(tmp_path: Path) -> None:
@@ -57,7 +59,8 @@ def test_raw_file_at_another_rate(tmp_path: Path, rate: int, phrase: str) -> Non
     path.write_bytes(spoken_stream([phrase], rate=rate))
     result = CliRunner().invoke(app, ["hear", "--raw", str(path), "--rate", str(rate)])
     assert result.exit_code == 0, result.output
-    assert result.output.startswith(f"'{phrase}' ->")
+    start, said = result.output.split(" s  ", 1)
+    assert float(start) >= 0 and said.startswith(f"'{phrase}' ->")
 
 
 def test_raw_from_a_named_pipe(tmp_path: Path) -> None:
@@ -72,7 +75,7 @@ def test_raw_from_a_named_pipe(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["hear", "--raw", str(fifo)])
     writer.join(timeout=30)
     assert result.exit_code == 0, result.output
-    assert result.output.startswith("'stop' ->")
+    assert result.output.split(" s  ", 1)[1].startswith("'stop' ->")
 
 
 @pytest.mark.parametrize(

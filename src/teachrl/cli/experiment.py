@@ -67,7 +67,10 @@ def kept_repetitions(config: PaperConfig) -> str:
     """What an interrupted experiment kept: how many finished repetitions, and how to go on."""
     done = len(list((config.out / REPS_DIR).glob("*.json")))
     if not done:
-        return f"no repetition had finished, none is kept in {config.out}; {RESUME}"
+        return (
+            f"no repetition had finished, none is kept in {config.out}; run the same command "
+            "again to start it"
+        )
     kept = "1 finished repetition is" if done == 1 else f"{done} finished repetitions are"
     return f"{kept} kept in {config.out}; {RESUME}"
 

@@ -8,7 +8,7 @@ import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -97,7 +97,7 @@ def hear(
 
     A WAV FILE gives one result (one per utterance, with its start, when it is longer than 5 s);
     --raw FILE (or --raw - for standard input) and --mic cut a stream into utterances with
-    pocketsphinx's Endpointer and print a result as each one ends.
+    pocketsphinx's Endpointer and print a result, with its start, as each one ends.
     """
     from teachrl.speech.audio import read_wav
     from teachrl.speech.recognizer import LONG_RECORDING, describe, make_recognizer, to_json
@@ -139,12 +139,9 @@ def hear(
         if not heard:  # with --json on stderr: stdout stays a JSON line per utterance, none
             typer.echo(f"(no speech found in {audio.duration:.1f} s of audio)", err=json_output)
         for start, result in heard:
-            if json_output:
-                typer.echo(json.dumps({"start": round(start, 2), **result.to_dict()}))
-            else:
-                typer.echo(f"{start:7.2f} s  {describe(result)}")
+            show_heard(start, result, json_output)
         return
-    from teachrl.speech.microphone import microphone_chunks, read_chunks, segment_utterances
+    from teachrl.speech.microphone import microphone_chunks, read_chunks
 
     if rate not in (8000, 11025, 16000, 22050, 32000, 44100, 48000):
         raise UserError(f"--rate {rate} is not a common sample rate (e.g. 16000)")
@@ -168,10 +165,9 @@ def hear(
                 yield chunk
 
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C ends listening, quietly
-            for utterance in segment_utterances(counted(chunks), rate):
+            for start, result in recognizer.recognize_stream(counted(chunks), rate):
                 found += 1
-                result = recognizer.recognize_pcm(utterance, rate)
-                typer.echo(to_json(result) if json_output else describe(result))
+                show_heard(start, result, json_output)
         if not read[0] and not mic:  # as an empty WAV file is: nothing to hear at all
             source = "standard input" if str(file) == "-" else str(file)
             raise UserError(
@@ -180,6 +176,16 @@ def hear(
         if not found:  # as for a long recording: a silent stream is said so
             seconds = read[0] / 2 / rate  # 16-bit samples
             typer.echo(f"(no speech found in {seconds:.1f} s of audio)", err=json_output)
+
+
+def show_heard(start: float, result: Any, json_output: bool) -> None:
+    """One utterance of a stream or a long recording, with the second it starts at."""
+    from teachrl.speech.recognizer import describe
+
+    if json_output:
+        typer.echo(json.dumps({"start": round(start, 2), **result.to_dict()}))
+    else:
+        typer.echo(f"{start:7.2f} s  {describe(result)}")
 
 
 def enroll_speaker(

@@ -84,6 +84,11 @@ class MovingSuccess:
         """The current rate (0 before any episode)."""
         return moving_success(list(self._recent), self.window)[-1] if self._recent else 0.0
 
+    @property
+    def label(self) -> str:
+        """The rate as the progress bar shows it, over the episodes it is taken over."""
+        return f"success {self.rate:.0%} (last {len(self._recent)})"
+
 
 def open_recorder(record: bool, store: Path | None, meta: dict[str, Any]) -> Any | None:
     """The session recorder (None when not recording).
@@ -124,12 +129,12 @@ def learn_with_progress(
         with progress_bar(console, config.episodes, f"learning ({config.condition})") as advance:
 
             def on_episode(report: EpisodeReport) -> None:
-                rate = moving.add(report.success)
+                moving.add(report.success)
                 if recorder is not None:
                     recorder.on_episode(report)
                 if after_episode is not None:
                     after_episode(report)
-                advance(f"success {rate:.0%} (last {SUCCESS_WINDOW})")
+                advance(moving.label)
 
             result = learn(
                 config,
@@ -495,9 +500,26 @@ def make_learn_config(**fields: Any) -> LearnConfig:
         raise config_error(exc, fields) from None
 
 
+def refuse_unused(flag: str, condition: str, uses: str) -> None:
+    """Refuse ``flag`` for a condition that would ignore it without a word (``uses``: what the
+    flag feeds, ``simulation`` or ``demos``): most likely the user meant another condition."""
+    if uses == "simulation":
+        having = [c for c, cond in CONDITIONS.items() if cond.simulation]
+        lacks, pronoun = "has no simulated practice", "it"
+    else:
+        having = [c for c, cond in CONDITIONS.items() if cond.demonstrations]
+        lacks, pronoun = "learns without demonstrations", "them"
+    if condition not in having:
+        raise UserError(
+            f"{flag}: condition {condition} {lacks}; drop it, or choose a condition with "
+            f"{pronoun} ({', '.join(having)})"
+        )
+
+
 @app.command("learn")
 @user_errors
 def learn_command(
+    ctx: typer.Context,
     out: Annotated[Path, typer.Option("--out", "-o", help="Where to save the policy (JSON).")],
     task: TaskOption = "pickplace",
     env: EnvOption = None,
@@ -589,21 +611,20 @@ def learn_command(
             f"serve: run  teachrl console --condition {config.condition}  (it saves with --out)"
         )
     check_teacher(config)
-    if practice_first is not None and not get_condition(config.condition).simulation:
-        shown = ", ".join(c for c, condition in CONDITIONS.items() if condition.simulation)
-        raise UserError(  # it would be ignored without a word
-            f"--practice-first: condition {config.condition} has no simulated practice; drop "
-            f"it, or choose a condition with it ({shown})"
-        )
+    given = {  # options typed on the command line, which a condition may have no use for
+        name
+        for name in ("demos", "simulation_seconds")
+        # By name: typer carries a click of its own, whose enum is not click's.
+        if getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"
+    }
+    if practice_first is not None or ("simulation_seconds" in given and simulation_seconds):
+        flag = "--practice-first" if practice_first is not None else "--simulation-seconds"
+        refuse_unused(flag, config.condition, "simulation")
+    if config.demos_from is not None or ("demos" in given and demos):
+        flag = "--demos-from" if config.demos_from is not None else "--demos"
+        refuse_unused(flag, config.condition, "demos")
     if config.demos_from is not None:
         from teachrl.storage.datasets import check_demonstrated_task
-
-        if not get_condition(config.condition).demonstrations:  # learned from nothing: a slip?
-            shown = ", ".join(c for c, condition in CONDITIONS.items() if condition.demonstrations)
-            raise UserError(
-                f"--demos-from: condition {config.condition} learns without demonstrations; "
-                f"drop it, or choose a condition with them ({shown})"
-            )
 
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
@@ -682,7 +703,13 @@ def evaluate_with_progress(
     """:func:`evaluate` (or the video recorder's evaluation) with a progress bar."""
     with progress_bar(console, config.episodes, "evaluating") as advance:
         if video is None:
-            return evaluate(table, task, config, on_episode=lambda r: advance(r.outcome))
+            wins = MovingSuccess(config.episodes)  # over every episode so far
+
+            def on_episode(report: EpisodeReport) -> None:
+                wins.add(report.outcome == "success")
+                advance(f"success {wins.rate:.0%} so far")
+
+            return evaluate(table, task, config, on_episode=on_episode)
         from teachrl.session.video import record_evaluation
 
         return record_evaluation(table, task, config, video)

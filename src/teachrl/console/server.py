@@ -191,7 +191,10 @@ def serve(config: ConsoleConfig, where: ServeConfig, open_browser: bool = True) 
         pass
     finally:
         server.stop()
-        if server.worker.session_id is not None:
-            typer.echo(f"session {server.worker.session_id} recorded")
-        if config.out is not None and config.out.exists():
+        recorded, saved = server.worker.session_id, config.out is not None and config.out.exists()
+        if recorded is not None:
+            typer.echo(f"session {recorded} recorded")
+        if saved:
             typer.echo(f"policy saved to {config.out}")
+        if recorded is None and not saved:  # a stop says so in one line, as every command's
+            typer.echo("console stopped: nothing was kept (not recorded, and no --out policy)")

@@ -364,7 +364,8 @@ class BaseTask:
         raise TaskLacks(
             f"task {self.name} has no expert: the simulated teacher and the scripted "
             "demonstrator need expert(frame) -> Atom; define it, teach it yourself (teachrl "
-            "teach), or choose conditions without a simulated teacher (rl, hd-rl, hd-s-rl)"
+            "teach), or choose conditions without a simulated teacher (rl; hd-rl or hd-s-rl "
+            "with demonstrations: learn --demos-from DIR, or a demonstrate() of its own)"
         )
 
     def acceptable(self, frame: Frame) -> frozenset[Atom]:
