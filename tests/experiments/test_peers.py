@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -271,6 +273,31 @@ def test_every_method_is_tested_on_the_same_tasks(
         robot.close()
 
 
+def measured(out: Path, method: str) -> list[dict[str, Any]]:
+    """Repetition 0's checkpoints of ``method``, but for the wall and CPU times a resumed run
+    spends differently."""
+    points = peers.load_checkpoints(out / "checkpoints" / f"{method}-00")
+    return [{k: v for k, v in p.items() if k not in ("wall_time", "cpu_time")} for p in points]
+
+
+@contextlib.contextmanager
+def killed_in_save(monkeypatch: pytest.MonkeyPatch, nth: int) -> Iterator[list[dict[str, Any]]]:
+    """Inside, the ``nth`` :meth:`~teachrl.experiments.peers.RunState.save` raises
+    KeyboardInterrupt before its one atomic write, as a process killed then; yields what each
+    save was asked to save. Saving is itself again after the block."""
+    saving, asked = peers.RunState.save, []
+
+    def save(self: peers.RunState, **state: Any) -> None:
+        asked.append(state)
+        if len(asked) == nth:
+            raise KeyboardInterrupt
+        saving(self, **state)
+
+    with monkeypatch.context() as patched:
+        patched.setattr(peers.RunState, "save", save)
+        yield asked
+
+
 @needs_peers
 def test_a_killed_hil_serl_run_goes_on_from_its_last_save_as_if_it_had_not_stopped(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
@@ -283,30 +310,15 @@ def test_a_killed_hil_serl_run_goes_on_from_its_last_save_as_if_it_had_not_stopp
     def config(out: Path) -> PeersConfig:
         return PeersConfig(out=out, quick=True, budget_steps=200, test_episodes=3, workers=1)
 
-    def measured(out: Path) -> list[dict[str, Any]]:
-        points = peers.load_checkpoints(out / "checkpoints" / "hil-serl-00")
-        return [{k: v for k, v in p.items() if k not in ("wall_time", "cpu_time")} for p in points]
-
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     peers.run_hil_serl(config(whole), METHODS["hil-serl"], 0)
-    saving = peers.RunState.save
-    saves: list[int] = []
-
-    def die_in_the_second(self: peers.RunState, **state: Any) -> None:
-        saves.append(state["steps"])
-        if len(saves) == 2:
-            raise KeyboardInterrupt  # killed before the save's one atomic write
-        saving(self, **state)
-
-    monkeypatch.setattr(peers.RunState, "save", die_in_the_second)
-    with pytest.raises(KeyboardInterrupt):
+    with killed_in_save(monkeypatch, 2) as saves, pytest.raises(KeyboardInterrupt):
         peers.run_hil_serl(config(killed), METHODS["hil-serl"], 0)
-    assert [p["steps"] for p in measured(killed)] == [50, 100]
-    assert 50 <= saves[0] < 100 < saves[1] < 200
-    monkeypatch.setattr(peers.RunState, "save", saving)
+    assert [p["steps"] for p in measured(killed, "hil-serl")] == [50, 100]
+    assert 50 <= saves[0]["steps"] < 100 < saves[1]["steps"] < 200
     peers.run_hil_serl(config(killed), METHODS["hil-serl"], 0)
-    assert [p["steps"] for p in measured(killed)] == [50, 100, 200]
-    assert measured(killed) == measured(whole)
+    assert [p["steps"] for p in measured(killed, "hil-serl")] == [50, 100, 200]
+    assert measured(killed, "hil-serl") == measured(whole, "hil-serl")
 
 
 @needs_peers
@@ -321,32 +333,17 @@ def test_dagger_goes_on_from_its_last_round_when_killed_or_given_a_larger_budget
     def config(out: Path, budget: int) -> PeersConfig:
         return PeersConfig(out=out, quick=True, budget_steps=budget, test_episodes=3, workers=1)
 
-    def measured(out: Path) -> list[dict[str, Any]]:
-        points = peers.load_checkpoints(out / "checkpoints" / "dagger-00")
-        return [{k: v for k, v in p.items() if k not in ("wall_time", "cpu_time")} for p in points]
-
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     peers.run_cloning(config(whole, 800), METHODS["dagger"], 0)
-    saving = peers.RunState.save
-    rounds: list[int] = []
-
-    def die_in_the_fourth(self: peers.RunState, **state: Any) -> None:
-        rounds.append(state["round"])
-        if len(rounds) == 4:
-            raise KeyboardInterrupt  # killed before the save's one atomic write
-        saving(self, **state)
-
-    monkeypatch.setattr(peers.RunState, "save", die_in_the_fourth)
-    with pytest.raises(KeyboardInterrupt):
+    with killed_in_save(monkeypatch, 4), pytest.raises(KeyboardInterrupt):
         peers.run_cloning(config(killed, 400), METHODS["dagger"], 0)
-    assert [p["round"] for p in measured(killed)] == [0, 1, 2, 4]
-    monkeypatch.setattr(peers.RunState, "save", saving)
+    assert [p["round"] for p in measured(killed, "dagger")] == [0, 1, 2, 4]
     peers.run_cloning(config(killed, 400), METHODS["dagger"], 0)
-    cut = measured(killed)
-    assert cut[-1]["steps"] >= 400 and cut[:-1] == measured(whole)[: len(cut) - 1]
+    cut = measured(killed, "dagger")
+    assert cut[-1]["steps"] >= 400 and cut[:-1] == measured(whole, "dagger")[: len(cut) - 1]
     peers.run_cloning(config(killed, 800), METHODS["dagger"], 0)
-    assert measured(killed) == measured(whole)
-    assert measured(whole)[-1]["steps"] >= 800
+    assert measured(killed, "dagger") == measured(whole, "dagger")
+    assert measured(whole, "dagger")[-1]["steps"] >= 800
 
 
 @needs_peers
