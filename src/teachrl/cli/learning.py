@@ -703,11 +703,12 @@ def evaluate_with_progress(
     """:func:`evaluate` (or the video recorder's evaluation) with a progress bar."""
     with progress_bar(console, config.episodes, "evaluating") as advance:
         if video is None:
-            wins = MovingSuccess(config.episodes)  # over every episode so far
+            wins = [0, 0]  # successes, episodes
 
             def on_episode(report: EpisodeReport) -> None:
-                wins.add(report.outcome == "success")
-                advance(f"success {wins.rate:.0%} so far")
+                wins[0] += report.outcome == "success"
+                wins[1] += 1
+                advance(f"success {wins[0] / wins[1]:.0%} so far")
 
             return evaluate(table, task, config, on_episode=on_episode)
         from teachrl.session.video import record_evaluation

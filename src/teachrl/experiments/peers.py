@@ -215,13 +215,14 @@ class Recorder:
             path.unlink()
         self.done.clear()
 
-    def rewind(self, steps: int) -> None:
-        """Forget the checkpoints measured after ``steps``: the run goes on from a state saved
-        there, and measures them again."""
+    def go_on_from(self, steps: int, clock: tuple[float, float]) -> None:
+        """Go on from a state saved at ``steps`` with the run's ``clock`` (wall, CPU): the
+        checkpoints measured after it are forgotten, to be measured again."""
         for point in self.done[:]:
             if point["steps"] > steps:
                 (self.dir / f"{int(point['index']):04d}.json").unlink()
                 self.done.remove(point)
+        self.resume_clock(*clock)
 
     @property
     def state_dir(self) -> Path:
@@ -671,8 +672,7 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
         obs, acts = list(saved["obs"]), list(saved["acts"])
         rng.bit_generator.state = saved["rng"]
         steps, robot_time, round_ = saved["steps"], saved["robot_time"], saved["round"]
-        recorder.rewind(steps)
-        recorder.resume_clock(*saved["clock"])
+        recorder.go_on_from(steps, saved["clock"])
     min_steps = 50 if config.quick else DAGGER_MIN_STEPS
     while steps < config.budget_steps:
         # imitation's LinearBetaSchedule of its round_num, which counts collection rounds from
@@ -698,15 +698,16 @@ def run_cloning(config: PeersConfig, method: Method, rep: int) -> None:
             robot_time += on_robot_clock(float(info.get("robot_time", 0.0)))
             episodes += 1
         steps += collected
-        policy.train(np.array(obs), np.array(acts), DAGGER_EPOCHS)
+        pairs = np.array(obs), np.array(acts)  # the aggregate, once: trained on and saved
+        policy.train(*pairs, DAGGER_EPOCHS)
         if round_ in rounds_to_test or steps >= config.budget_steps:
             success = robot_success(policy.act, task, env, seeds)
             recorder.record(steps, robot_time, success, round=round_, beta=beta, **extra)
         if steps < config.budget_steps:  # the budget cut the last round short: not saved
             state.save(
                 policy=policy.state(),
-                obs=np.array(obs),
-                acts=np.array(acts),
+                obs=pairs[0],
+                acts=pairs[1],
                 rng=rng.bit_generator.state,
                 steps=steps,
                 robot_time=robot_time,
@@ -825,7 +826,7 @@ def _buffer_contents(buffer: Any) -> dict[str, np.ndarray]:
     """The transitions an SAC buffer holds, field by field (it never wraps here: it is as large
     as the run's budget)."""
     n = buffer.buffer_size if buffer.full else buffer.pos
-    return {name: getattr(buffer, name)[:n].copy() for name in _BUFFER_FIELDS}
+    return {name: getattr(buffer, name)[:n] for name in _BUFFER_FIELDS}  # views: saved at once
 
 
 def _refill(buffer: Any, contents: dict[str, np.ndarray]) -> None:
@@ -980,8 +981,7 @@ def run_hil_serl(config: PeersConfig, method: Method, rep: int) -> None:
         rng.bit_generator.state = saved["rng"]
         steps, robot_time = int(saved["steps"]), float(saved["robot_time"])
         episode, driven, succeeded = saved["episode"], saved["driven"], saved["succeeded"]
-        recorder.rewind(steps)  # measured after the save: measured again, identically
-        recorder.resume_clock(*saved["clock"])
+        recorder.go_on_from(steps, saved["clock"])  # later checkpoints again, identically
     saved_at, every = steps, 50 if config.quick else STATE_EVERY
 
     def begin() -> tuple[Any, np.ndarray]:  # a new training episode's first frame, as seen
