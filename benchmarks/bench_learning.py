@@ -25,10 +25,12 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from teachrl.errors import UserError
 from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
 from teachrl.session.conditions import get_condition
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.training import LearnConfig, learn
+from teachrl.tasks.pickplace import PickPlaceTask
 
 
 def one(args: tuple[str, str, int, int, int, int, bool]) -> dict[str, Any]:
@@ -75,7 +77,7 @@ def one(args: tuple[str, str, int, int, int, int, bool]) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", default="kinematic")
+    parser.add_argument("--env", default="kinematic", choices=tuple(PickPlaceTask.envs))
     parser.add_argument("--seeds", type=int, default=12)
     parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed, ...")
     parser.add_argument("--conditions", default="hd-rl,rl")
@@ -88,6 +90,11 @@ def main() -> None:
         help="tests repeat a generalized rule that gets the robot nowhere (LoopConfig.rule_escape)",
     )
     args = parser.parse_args()
+    try:  # a misspelt condition, in one line before any work (not from a worker, at the end)
+        for name in args.conditions.split(","):
+            get_condition(name)
+    except UserError as error:
+        parser.error(f"--conditions: {error}")
     jobs = [
         (args.env, c, args.demos, args.episodes, s, args.snapshot_every, not args.no_rule_escape)
         for c in args.conditions.split(",")

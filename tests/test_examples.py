@@ -437,3 +437,106 @@ def test_a_users_task_defined_wrong_is_told_what_to_define(tmp_path: Path) -> No
     assert_one_line_error(run.exit_code, run.output, "is no mapping; define frame(observation")
     # What they should be still works: the right kinds are accepted.
     assert get_task("corridor").actions[2] == RAction(Atom("dock"))
+
+
+def test_a_users_task_code_that_raises_or_returns_no_frame_is_one_line_naming_it(
+    tmp_path: Path,
+) -> None:
+    """A new user's predicate that read a missing key, a demonstrator that stepped its own env
+    with a wrong command, and a ``frame`` that returned a list each ended in a traceback; a
+    ``draw`` that returned a grey image was blamed on MuJoCo's OpenGL."""
+    import numpy as np
+    from checks import assert_one_line_error
+    from typer.testing import CliRunner
+
+    from teachrl.cli import app
+    from teachrl.core import PredicateSet, TaskDefinitionError, predicate
+    from teachrl.session.evaluation import EvaluateConfig
+    from teachrl.session.training import LearnConfig, learn
+    from teachrl.session.video import record_evaluation
+    from teachrl.tasks import get_task, register_task
+
+    module = corridor("corridor_task_raises")
+    base = module.CorridorTask
+
+    @predicate("dock", "Side")
+    def misread(frame):  # type: ignore[no-untyped-def]
+        return [("left",)] if frame["pos"] < 0 else []
+
+    class Misreads(base):  # type: ignore[valid-type,misc]
+        name = "corridor-misreads"
+        predicates = PredicateSet([misread, module.dist])
+
+    class Listed(base):  # type: ignore[valid-type,misc]
+        name = "corridor-listed"
+
+        def frame(self, observation, time):  # type: ignore[no-untyped-def]
+            return [float(observation[0]), float(observation[1])]
+
+    class Stumbles(base):  # type: ignore[valid-type,misc]
+        name = "corridor-stumbles"
+
+        def demonstrate(self, env, count, rng):  # type: ignore[no-untyped-def]
+            env.reset(seed=0)
+            return [np.zeros(1)[3]]
+
+    class Grey(base):  # type: ignore[valid-type,misc]
+        name = "corridor-grey"
+
+        def draw(self, frame):  # type: ignore[no-untyped-def]
+            return np.zeros((40, 200))
+
+    for task in (Misreads, Listed, Stumbles, Grey):
+        register_task(task.name, task)
+    with pytest.raises(
+        TaskDefinitionError, match=r"predicate dock\(Side\) raised KeyError: 'pos' at test_exa"
+    ):
+        learn(LearnConfig(task="corridor-misreads", condition="rl", demos=0, episodes=1))
+    with pytest.raises(TaskDefinitionError, match=r"frame\(observation, time\) returned list; r"):
+        learn(LearnConfig(task="corridor-listed", condition="rl", demos=0, episodes=1))
+    with pytest.raises(
+        TaskDefinitionError,
+        match=r"corridor-stumbles's demonstrate raised IndexError: index 3 is out of bounds .* "
+        r"at test_examples.py:\d+; fix it",
+    ):
+        learn(LearnConfig(task="corridor-stumbles", condition="hd-rl", demos=1, episodes=1))
+    learned = learn(LearnConfig(task="corridor-grey", condition="rl", demos=0, episodes=2))
+    with pytest.raises(TaskDefinitionError, match=r"draw\(frame\) returned an array of shape \(4"):
+        record_evaluation(
+            learned.learner.table,
+            get_task("corridor-grey"),
+            EvaluateConfig(episodes=1, seed=0),
+            tmp_path / "v.mp4",
+        )
+    # From the command, one line each; and a run with nothing to learn from is refused before
+    # it saves a policy that nothing could act on.
+    out = tmp_path / "p.json"
+    for args, said in (
+        (["--task", "corridor-misreads", "--condition", "rl"], "predicate dock(Side) raised"),
+        (["--task", "corridor", "--condition", "rl", "--episodes", "0"], "--episodes 0: con"),
+        (
+            ["--task", "corridor", "--condition", "hd-rl", "--demos", "0", "--episodes", "0"],
+            "has nothing to learn from before its first episode",
+        ),
+    ):
+        run = CliRunner().invoke(app, ["learn", *args, "--no-record", "--out", str(out)])
+        assert_one_line_error(run.exit_code, run.output, said)
+    assert not out.exists()
+
+
+def test_teachrl_tasks_takes_its_entries_separated_by_commas_or_spaces(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Entries separated by a space were read as one, and refused as a factory named
+    ``CorridorTask b=corridor_task:CorridorTask``."""
+    import teachrl.tasks as tasks
+
+    monkeypatch.setattr(tasks, "_plugins_loaded", False)
+    monkeypatch.setattr(tasks, "TASKS", dict(tasks.TASKS))
+    monkeypatch.setattr(tasks, "PLUGIN_PROBLEMS", [])
+    monkeypatch.syspath_prepend(str(CORRIDOR.parent))
+    entries = "a=corridor_task:CorridorTask  b=corridor_task:CorridorTask,\n c=corridor_task:Corr"
+    monkeypatch.setenv("TEACHRL_TASKS", entries + "idorTask")
+    tasks.load_plugins()
+    assert tasks.PLUGIN_PROBLEMS == []
+    assert {"a", "b", "c"} <= set(tasks.TASKS)

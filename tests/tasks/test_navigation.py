@@ -419,6 +419,15 @@ def test_the_default_family_named_is_the_run_without_it() -> None:
     assert config.comparable("task_options", {"rooms": "furnished"}) != {}
 
 
+def test_the_papers_experiment_runs_on_the_tasks_own_robot_unless_told() -> None:
+    """From Python, ``PaperConfig(task="navigation")`` ran on "fetch", pick-and-place's robot."""
+    from teachrl.experiments.paper import PaperConfig
+
+    assert PaperConfig(task="navigation").env == "irsim"
+    assert PaperConfig(task="navigation", env="practice").env == "practice"
+    assert PaperConfig().env == "fetch"
+
+
 def test_a_room_file_edited_between_two_runs_is_not_resumed_as_the_same(tmp_path: Path) -> None:
     """Only the path was kept: a resumed experiment or learn run went on in another room."""
     from teachrl.cli.learning import resumed_settings, setting_difference

@@ -623,6 +623,12 @@ def learn_command(
     if config.demos_from is not None or ("demos" in given and demos):
         flag = "--demos-from" if config.demos_from is not None else "--demos"
         refuse_unused(flag, config.condition, "demos")
+    shown = get_condition(config.condition).demonstrations and (config.demos or config.demos_from)
+    if config.episodes == 0 and not shown:
+        raise UserError(  # it would save a policy with no r-state, which nothing can act on
+            f"--episodes 0: condition {config.condition} has nothing to learn from before its "
+            "first episode (no demonstrations); give --episodes 1 or more"
+        )
     if config.demos_from is not None:
         from teachrl.storage.datasets import check_demonstrated_task
 

@@ -19,8 +19,10 @@ few lines:
 from __future__ import annotations
 
 import reprlib
+import sysconfig
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
@@ -34,6 +36,27 @@ Frame = Mapping[str, Any]
 class TaskDefinitionError(TypeError):
     """A user's task gave the core something it cannot use (the message names the method or
     predicate, what it returned and what it should): input, reported in one line."""
+
+
+_LIBRARIES = tuple(
+    {sysconfig.get_paths()[key] for key in ("stdlib", "platstdlib", "purelib", "platlib")}
+)
+"""Where Python's own and installed packages' code lies (teachrl's own too, when installed)."""
+
+
+def task_code_failed(what: str, error: BaseException) -> TaskDefinitionError:
+    """A user's task code that raised (``what``: "predicate side(S)", "task t's demonstrate"),
+    as one line naming it, the error, and the file and line it was raised at, so the person who
+    wrote it can find it without a traceback."""
+    where, tb = "", error.__traceback__
+    while tb is not None:  # the innermost line of the user's code, not of a library it called
+        name = tb.tb_frame.f_code.co_filename
+        if not where or not name.startswith(_LIBRARIES):
+            where = f" at {Path(name).name}:{tb.tb_lineno}"
+        tb = tb.tb_next
+    return TaskDefinitionError(
+        f"{what} raised {type(error).__name__}: {error}{where}; fix it, then run again"
+    )
 
 
 class PredicateError(TaskDefinitionError):
@@ -62,7 +85,10 @@ class Predicate:
 
     def atoms(self, frame: Frame) -> list[Atom]:
         """The ground atoms of this predicate that hold in ``frame``."""
-        result = self.ground(frame)
+        try:
+            result = self.ground(frame)
+        except Exception as error:  # a user's predicate's own bug: where it is, in one line
+            raise task_code_failed(f"predicate {self}", error) from error
         if isinstance(result, bool | np.bool_):  # numpy's, as `distance < 1.5` gives
             if self.params:
                 self._refuse(result, "a bool, but it has variables")

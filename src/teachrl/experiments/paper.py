@@ -61,9 +61,10 @@ class PaperConfig:
 
     out: Path = Path("runs/paper")
     """Directory of the experiment: ``reps/`` (one file per finished repetition) and the report."""
-    env: str = "fetch"
-    """Environment the robot learns and is tested on: ``fetch`` (MuJoCo) or ``kinematic``
-    (navigation: ``irsim`` or ``practice``)."""
+    env: str | None = None
+    """Environment the robot learns and is tested on; None: the one that stands for the task's
+    robot (:attr:`Task.robot`; pick-and-place: ``fetch``, MuJoCo, or ``kinematic``;
+    navigation: ``irsim`` or ``practice``)."""
     task: str = "pickplace"
     """The task (see ``teachrl.tasks.TASKS``)."""
     task_options: dict[str, Any] = field(default_factory=dict)
@@ -117,6 +118,11 @@ class PaperConfig:
     """Repetitions run at once (local pool size; CPUs of a local Ray instance)."""
 
     def __post_init__(self) -> None:
+        if self.env is None:  # the task's robot: a user's task has no "fetch"
+            from teachrl.tasks import get_task  # lazily, as first_practice: tasks import much
+
+            robot = get_task(self.task, **self.task_options).robot
+            object.__setattr__(self, "env", robot)
         for name in ("reps", "episodes", "snapshot_every", "snapshot_tasks"):
             at_least(name, getattr(self, name), 1)
         self.loop_config()  # raises on a bad ask or command_margin

@@ -36,7 +36,7 @@ from teachrl.core.shaping import Credit, Shaper, ShapingConfig
 from teachrl.core.vocabulary import MeaningKind
 from teachrl.errors import TaskLacks
 from teachrl.session.primitives import PrimitiveForm
-from teachrl.tasks.base import RACTION_STEPS, Outcome, OutcomeTracker, Task
+from teachrl.tasks.base import RACTION_STEPS, Outcome, OutcomeTracker, Task, first_frame
 from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
 
 ASK_POLICIES = ("unseen", "unruled")
@@ -342,7 +342,7 @@ class TeachingSession:
         self.episode += 1
         self.learn, self.greedy = learn, greedy
         obs, _ = self.env.reset(seed=seed if seed is not None else int(self.rng.integers(2**31)))
-        frame = self.task.frame(obs, 0.0)
+        frame = first_frame(self.task, obs)
         tracker = self.task.outcome_tracker()
         tracker.observe(frame)
         self._ep = EpisodeState(

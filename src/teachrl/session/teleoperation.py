@@ -16,7 +16,7 @@ from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom
 from teachrl.core.vocabulary import MeaningKind
 from teachrl.session.primitives import PrimitiveForm
-from teachrl.tasks.base import Task
+from teachrl.tasks.base import Task, first_frame
 from teachrl.teachers.protocol import FeedbackEvent
 
 
@@ -37,7 +37,7 @@ class Teleoperation:
         self.task, self.env, self.rng, self.period = task, env, rng, period
         self._primitives = PrimitiveForm(task.name, env.action_space)
         obs, _ = env.reset(seed=seed)
-        self.frame: Frame = task.frame(obs, 0.0)
+        self.frame: Frame = first_frame(task, obs)
         self.frames: list[Frame] = [self.frame]
         self.times: list[float] = [0.0]
         self.actions: list[np.ndarray] = []

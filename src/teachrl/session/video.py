@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from teachrl.core.predicates import TaskDefinitionError, task_code_failed
 from teachrl.core.qtable import QTable
 from teachrl.errors import UserError, require
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
@@ -101,11 +102,36 @@ class VideoRecorder:
 
 def _render(session: TeachingSession) -> np.ndarray:
     """The picture of the session's current state: the environment's pixels, else the task's
-    drawing of the frame."""
-    image = session.env.render() if session.env.render_mode is not None else None
-    if isinstance(image, np.ndarray) and image.ndim == 3:
-        return image
-    return session.task.draw(session.frame)
+    drawing of the frame. A failure is said in one line: offscreen OpenGL's, with the other
+    backend to try, or the task's ``draw``'s, naming it (a task without MuJoCo is not told of
+    MuJoCo)."""
+    if session.env.render_mode is not None:
+        try:
+            image = session.env.render()
+        except UserError:
+            raise
+        except Exception as error:  # an OpenGL failure surfaces as many kinds of error
+            _quiet_half_made_gl()
+            backend = os.environ.get("MUJOCO_GL", "unset")
+            raise UserError(
+                f"offscreen rendering failed with MUJOCO_GL={backend} ({error}); try "
+                f"MUJOCO_GL={'osmesa' if backend == 'egl' else 'egl'}"
+            ) from error
+        if isinstance(image, np.ndarray) and image.ndim == 3:
+            return image
+    task = session.task
+    try:
+        image = np.asarray(task.draw(session.frame))
+    except (UserError, TaskDefinitionError):
+        raise
+    except Exception as error:  # a user's drawing's own bug
+        raise task_code_failed(f"task {task.name}'s draw", error) from error
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise TaskDefinitionError(
+            f"task {task.name}: draw(frame) returned an array of shape {image.shape}; return "
+            "an RGB image, an array of shape (height, width, 3)"
+        )
+    return image
 
 
 def record_evaluation(
@@ -144,17 +170,7 @@ def record_evaluation(
             first[0] = session.episode
         if session.episode - first[0] >= episodes:
             return
-        try:
-            recorder.add(_render(session))
-        except UserError:
-            raise
-        except Exception as error:  # an OpenGL failure surfaces as many kinds of error
-            _quiet_half_made_gl()
-            backend = os.environ.get("MUJOCO_GL", "unset")
-            raise UserError(
-                f"offscreen rendering failed with MUJOCO_GL={backend} ({error}); try "
-                f"MUJOCO_GL={'osmesa' if backend == 'egl' else 'egl'}"
-            ) from error
+        recorder.add(_render(session))
         if session.done:
             recorder.pause()
 

@@ -6,9 +6,10 @@ are registered here. A user's task joins it in one of three ways, and is then fo
 
 - in Python, :func:`register_task` (``examples/corridor_task.py``), for that process;
 - for the ``teachrl`` command, the environment variable ``TEACHRL_TASKS``: ``module:Factory``
-  entries separated by commas (the factory's ``name`` names the task; ``name=module:Factory``
-  names it otherwise), importable from ``PYTHONPATH`` or the current directory. Every process
-  reads it, so worker processes and the policy files of the task find it too;
+  entries separated by commas or spaces (the factory's ``name`` names the task;
+  ``name=module:Factory`` names it otherwise), importable from ``PYTHONPATH`` or the current
+  directory. Every process reads it, so worker processes and the policy files of the task find
+  it too;
 - for an installed package, an entry point in the group ``teachrl.tasks``
   (``[project.entry-points."teachrl.tasks"] wallreach = "mytask:WallReachTask"``).
 
@@ -21,6 +22,7 @@ import copy
 import importlib
 import inspect
 import os
+import re
 import sys
 from collections.abc import Callable
 from importlib.metadata import entry_points
@@ -61,7 +63,7 @@ def register_task(name: str, factory: Callable[..., Task]) -> None:
 
 
 ENV_VAR = "TEACHRL_TASKS"
-"""The environment variable that names users' tasks (``module:Factory,...``)."""
+"""The environment variable that names users' tasks (``module:Factory,other:Task``)."""
 ENTRY_POINTS = "teachrl.tasks"
 """The entry-point group of installed packages' tasks."""
 PLUGIN_PROBLEMS: list[str] = []
@@ -123,7 +125,8 @@ def load_plugins() -> None:
     if _plugins_loaded:
         return
     _plugins_loaded = True
-    for spec in filter(None, (s.strip() for s in os.environ.get(ENV_VAR, "").split(","))):
+    # Commas or spaces between entries: no module path or factory name holds either.
+    for spec in filter(None, re.split(r"[,\s]+", os.environ.get(ENV_VAR, ""))):
         name, _, target = spec.rpartition("=")  # ("", "", spec) when no name is given
         try:
             factory = _import(target)

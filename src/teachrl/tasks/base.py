@@ -16,7 +16,7 @@ import numpy as np
 
 from teachrl.core.blending import combine
 from teachrl.core.demonstrations import Trace, TrackedMotion
-from teachrl.core.predicates import Frame, PredicateSet
+from teachrl.core.predicates import Frame, PredicateSet, TaskDefinitionError, task_code_failed
 from teachrl.core.relational import Atom, RAction, RState
 from teachrl.errors import NoDemonstrator, TaskLacks, UserError
 
@@ -472,12 +472,30 @@ class RulesTask(BaseTask):
         return bool(self.rules.applicable(atom, state))
 
 
+def first_frame(task: Task, observation: Any) -> Frame:
+    """``task.frame`` of an episode's first observation, checked once an episode: a mapping of
+    named readings, which every predicate reads (a user's ``frame`` that returns anything else
+    is named in one line, not met as a TypeError inside a predicate)."""
+    frame = task.frame(observation, 0.0)
+    if not isinstance(frame, Mapping):
+        raise TaskDefinitionError(
+            f"task {task.name}: frame(observation, time) returned {type(frame).__name__}; "
+            'return a dict of named readings, e.g. {"x": 0.4, "time": time}'
+        )
+    return frame
+
+
 def scripted_demonstrations(
     task: Task, env: gym.Env[Any, Any], count: int, rng: np.random.Generator
 ) -> list[Trace]:
     """``task.demonstrate``'s traces, checked: a list of :class:`Trace` (one line naming the
     method when a user's task returns anything else, not a traceback where they are read)."""
-    traces = task.demonstrate(env, count, rng)
+    try:
+        traces = task.demonstrate(env, count, rng)
+    except (UserError, TaskDefinitionError):
+        raise
+    except Exception as error:  # a user's demonstrator's own bug (or its env's, stepped by it)
+        raise task_code_failed(f"task {task.name}'s demonstrate", error) from error
     if not isinstance(traces, list | tuple) or not all(isinstance(t, Trace) for t in traces):
         raise UserError(  # not TaskLacks: the task has a demonstrator, a wrong one
             f"task {task.name}: demonstrate returned {type(traces).__name__}; return a list of "
