@@ -27,9 +27,19 @@ def test_backends_are_a_registry():
         get_backend("slurm")
 
 
-def test_local_pool_and_ray_give_the_same_results(local_ray, make_config, tmp_path):
+def test_local_pool_and_ray_give_the_same_results(local_ray, make_config, tmp_path, monkeypatch):
     local = run_experiment(make_config(tmp_path / "local", backend="local", workers=2))
+    made = []  # the Ray tasks the backend made: it ran them on Ray, not on another backend
+
+    def remote(*args, **kwargs):
+        made.append(kwargs)
+        return real_remote(*args, **kwargs)
+
+    real_remote = local_ray.remote
+    monkeypatch.setattr(local_ray, "remote", remote)
     ray = run_experiment(make_config(tmp_path / "ray", backend="ray", workers=2))
+    monkeypatch.undo()
+    assert made == [{"num_cpus": 1, "max_retries": 0}]
     assert local.ran == ray.ran == 6
     assert local_ray.is_initialized()  # the backend used the running instance, left it running
     assert [deterministic_part(r) for r in local.records] == [

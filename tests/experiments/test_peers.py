@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -402,6 +402,32 @@ def test_the_operator_fades_as_the_simulated_teacher_does() -> None:
         )
     assert peers.takeover_chance(0) == 1.0
     assert peers.takeover_chance(10**4) == pytest.approx(teacher.floor / teacher.rate)
+
+
+@needs_peers
+def test_hil_serls_operator_takes_over_as_often_as_its_chance_says(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The run itself, not the formula: never, always, and only in the first episode."""
+    asked: list[int] = []
+
+    def driven(chance: Callable[[int], float], out: str) -> int:
+        def spied(episode: int) -> float:
+            asked.append(episode)
+            return chance(episode)
+
+        monkeypatch.setattr(peers, "takeover_chance", spied)
+        config = PeersConfig(out=tmp_path / out, quick=True, budget_steps=100, test_episodes=1)
+        peers.run_hil_serl(config, METHODS["hil-serl"], 0)
+        return int(measured(tmp_path / out, "hil-serl")[-1]["operator_steps"])
+
+    assert driven(lambda episode: 0.0, "never") == 0
+    assert asked  # it was asked, on wrong moves, and said no
+    always = driven(lambda episode: 1.0, "always")
+    assert always > 0
+    first = driven(lambda episode: 1.0 if episode == 0 else 0.0, "first")
+    assert 0 < first <= always
+    assert max(asked) >= 1  # it went past the first episode, where the chance was 0
 
 
 def test_the_zoo_settings_are_read_from_rl_zoo3() -> None:

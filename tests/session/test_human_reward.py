@@ -131,10 +131,37 @@ def test_the_conditions_name_their_learners_and_a_test_refuses_an_unknown_one() 
         EvaluateConfig(learner="tamr")
 
 
-def test_a_saved_policy_is_tested_with_its_conditions_learner() -> None:
-    from teachrl.cli.learning import policy_learner
+def test_a_saved_policy_is_tested_with_its_conditions_learner(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from typer.testing import CliRunner
 
-    assert policy_learner({"condition": "coach"}) == "coach"
-    assert policy_learner({"condition": "hd-rl"}) == "rq"
-    assert policy_learner({"condition": "teach"}) == "rq"  # a live session's policy
-    assert policy_learner({}) == "rq"
+    import teachrl.cli.learning as cli
+    from teachrl.cli import app
+
+    assert cli.policy_learner({"condition": "coach"}) == "coach"
+    assert cli.policy_learner({"condition": "hd-rl"}) == "rq"
+    assert cli.policy_learner({"condition": "teach"}) == "rq"  # a live session's policy
+    assert cli.policy_learner({}) == "rq"
+    # ``teachrl evaluate`` tests each saved policy with its own condition's learner.
+    tested = []
+    real = cli.evaluate_with_progress
+
+    def spy(table, task, config, console, video=None):  # type: ignore[no-untyped-def]
+        tested.append(config.learner)
+        return real(table, task, config, console, video)
+
+    monkeypatch.setattr(cli, "evaluate_with_progress", spy)
+    for condition in ("coach", "hd-rl"):
+        out = tmp_path / f"{condition}.json"
+        learned = CliRunner().invoke(
+            app,
+            [
+                *("learn", "--env", "kinematic", "--condition", condition, "--episodes", "1"),
+                *("--no-record", "--out", str(out)),
+            ],
+        )
+        assert learned.exit_code == 0, learned.output
+        run = CliRunner().invoke(app, ["evaluate", "--policy", str(out), "--episodes", "1"])
+        assert run.exit_code == 0, run.output
+    assert tested == ["coach", "rq"]

@@ -68,5 +68,5 @@ def test_qualifiers_are_taken_between_steps_and_commands_wait() -> None:
     teacher.say("up", "button")
     assert session.feedback() is None and session.has_pending
     following = session.step()
-    assert following.how == "commanded" or following.refused  # acted on at the next step
+    assert following.how == "commanded" and not following.refused  # acted on at the next step
     assert [e.text for e in following.events] == ["up"] and not session.has_pending

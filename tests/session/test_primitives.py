@@ -91,6 +91,13 @@ def test_a_task_on_a_discrete_action_space_learns_it() -> None:
         result.learner.table, result.task, EvaluateConfig(env="sim", episodes=20, seed=7)
     )
     assert score.success >= 0.95
+    # Learned, not a tie broken its way: with nothing learned every Q is 0, and the r-action
+    # entered first, move(on), is right in every cell of this chain.
+    table = result.learner.table
+    back, on = ChainTask.actions
+    assert sorted(map(str, table.states())) == ["at(far)", "at(near)"]
+    for state in table.states():
+        assert table.q(state, on) > table.q(state, back) + 1.0, state
 
 
 def test_a_discrete_command_is_an_index_and_anything_else_is_refused() -> None:

@@ -58,8 +58,12 @@ def test_a_spoken_or_typed_command_answers_and_the_rest_is_held() -> None:
 
 
 def test_a_command_the_robot_may_not_take_is_dropped_and_stop_ends_the_question() -> None:
-    w = watched(Saying("speech", {1: ["up"], 2: ["stop"]}), Saying("keyboard", {}))
+    import time
+
+    w = watched(Saying("speech", {1: ["up"], 2: ["stop"]}), Saying("keyboard", {}), timeout=30.0)
+    start = time.monotonic()
     assert w.ask(VIEW, [LEFT]) is None
+    assert time.monotonic() - start < 5.0  # "stop" ended the question, not the timeout
     assert w.last_answer is None
     assert [e.text for e in w.poll(VIEW)] == ["stop"]  # "up" was no answer, and is dropped
 

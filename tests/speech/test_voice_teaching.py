@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 
@@ -213,3 +214,20 @@ def test_phrase_confidence_reaches_the_recognizer_of_teach_and_of_the_console(
     assert strictness(_speech_teacher(vocabulary, print).recognizer) == 0.0
     assert strictness(ConsoleHearing(phrase_confidence=0.6).recognizer()) == 0.6
     assert strictness(ConsoleHearing().recognizer()) == 0.0
+    # And the commands' configs reach them: teach's session builds its speech teacher with
+    # it (stopped there: no microphone here), the console's server its hearing.
+    import teachrl.session.terminal as terminal
+    from teachrl.console.worker import ConsoleConfig
+
+    built: list[object] = []
+
+    def speech_teacher(*args: object) -> None:
+        built.append(args[3])
+        raise SystemExit(0)
+
+    monkeypatch.setattr(terminal, "_speech_teacher", speech_teacher)
+    with pytest.raises(SystemExit):
+        terminal.teach(dataclasses.replace(teach_config, record=False))  # type: ignore[type-var]
+    assert built == [0.7]
+    hearing = server.ConsoleServer(ConsoleConfig(record=False), serve_config).hearing  # type: ignore[arg-type]
+    assert strictness(hearing.recognizer()) == 0.6

@@ -169,6 +169,23 @@ def test_an_edited_policy_loads_or_is_refused_on_one_line(
                 assert entry is not None and entry.updates >= 0 and entry.shown >= 0
 
 
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan])
+@pytest.mark.parametrize("field", ["q", "initial_q"])
+def test_a_policy_value_that_is_not_finite_is_refused_on_one_line(
+    tmp_path: Path, policy_doc: dict[str, Any], value: float, field: str
+) -> None:
+    """The fuzz above seldom draws one (most of its edits are refused for other reasons), so
+    each is also given here: JSON's Infinity and NaN load as floats."""
+    doc = json.loads(json.dumps(policy_doc))
+    if field == "q":
+        doc["table"]["states"][0]["actions"][0]["q"] = value
+    else:
+        doc["table"]["initial_q"] = value
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(doc))
+    assert read_or_refuse(lambda p: load_policy(p, get_task("pickplace")), path) is None
+
+
 @FUZZ
 @given(data=st.binary(max_size=300) | st.text(max_size=300).map(str.encode))
 def test_any_bytes_as_a_policy_are_refused_on_one_line(tmp_path: Path, data: bytes) -> None:

@@ -98,8 +98,11 @@ def test_asking_gives_up_on_stop_or_timeout() -> None:
     start = time.monotonic()
     assert kb.ask(view(), OPTIONS) is None
     assert time.monotonic() - start < 1.0
+    kb.ask_timeout = 30.0  # "stop" ends the question at once, not at the timeout
     kb.type("x")
+    start = time.monotonic()
     assert kb.ask(view(), OPTIONS) is None
+    assert time.monotonic() - start < 5.0
     assert [e.meaning.control for e in kb.poll(view())] == ["stop"]  # the loop still stops
 
 

@@ -204,9 +204,19 @@ def test_feedback_arrives_late_and_is_dated_when_said() -> None:
 
 
 def test_words_meant_for_a_finished_episode_are_lost() -> None:
-    t = teacher(rate=50.0, floor=50.0, min_gap=0.0, reaction_time=2.0, reaction_spread=0.0)
-    # Episodes of 10 steps (0.4 s) end before any 2 s reaction is due.
-    assert run(t, range(20), 10, DOWN) == []
+    t = teacher(
+        rate=50.0, floor=50.0, when_right=0.0, min_gap=0.0, reaction_time=2.0, reaction_spread=0.0
+    )
+    # Erring episodes of 10 steps (0.4 s) end before any 2 s reaction is due; each is followed
+    # by one of 100 steps (4 s) in which the robot does right, where nothing would be said
+    # (when_right 0): words carried over from the short one would be due in it.
+    events = []
+    for e in range(0, 20, 2):
+        for v in views(e, 10, DOWN) + views(e + 1, 100, UP):
+            events.extend(t.poll(v))
+    assert events == []
+    # The teacher does speak in such episodes: the long ones, erring, are spoken about.
+    assert run(t, range(20, 22), 100, DOWN)
 
 
 def test_people_need_time_to_say_something() -> None:
