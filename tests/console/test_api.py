@@ -381,3 +381,27 @@ def test_a_console_session_of_tamer_learns_from_judgements_and_never_asks(
         _until(lambda: bool(kit.events(server)))
         (good,) = kit.events(server)
         assert good["reward"] is not None and good["reward"] > 0, good
+
+
+def test_a_spoken_answer_is_recorded_as_it_was_heard(tmp_path: Path, kit: Any) -> None:
+    """The answer to the robot's question went into the record with confidence 1.0 and none
+    of what the recognizer said of it (it was heard at 0.53)."""
+    from teachrl.speech.recognizer import Recognition
+    from teachrl.storage.vocabulary import load_vocabulary
+
+    up = load_vocabulary().lookup("move upwards")
+    heard = Recognition(
+        "move upwards", up, 0.61, "move upwards", ("move upwards",), -20.0, 1.0, None, 0.8, 0.1
+    )
+    with kit.served(tmp_path, demos=0, ask_timeout=30.0) as server:
+        deadline = time.monotonic() + 20  # with nothing shown, it asks in its first r-state
+        while server.worker.teacher.question is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert server.worker.teacher.question is not None
+        server.console.apply_heard(heard, "push-to-talk")
+        while not kit.events(server) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        (answer,) = kit.events(server)
+    assert answer["extra"]["answer"] and answer["extra"]["input"] == "speech"
+    assert answer["confidence"] == pytest.approx(0.61)
+    assert answer["extra"]["nbest"] == ["move upwards"] and answer["extra"]["loudness"] == -20.0

@@ -118,3 +118,28 @@ def test_a_simulated_teacher_s_stated_answer_time_passes_through_the_terminal() 
     assert alone.last_latency == 1.25
     # With the keys beside it, the question is answered in real time: the loop measures it.
     assert watched(Deciding("simulated", {}), Saying("keyboard", {})).last_latency is None
+
+
+def test_a_microphone_that_stops_mid_session_is_said_once_and_the_keys_go_on() -> None:
+    """Its thread kept the error to itself: the person spoke on, and nothing was heard."""
+    from teachrl.speech.microphone import microphone_stopped
+    from teachrl.teachers.speech import SpeechTeacher
+
+    def unplugged():  # type: ignore[no-untyped-def]
+        yield bytes(3200)
+        raise microphone_stopped("sox rec ended (device unplugged)")
+
+    voice = SpeechTeacher(VOCAB, audio_source=unplugged())
+    voice.open()
+    voice.wait(timeout=10)
+    keys = Saying("keyboard", {2: ["good"]})
+    w = watched(voice, keys)
+    assert w.poll(VIEW) == []
+    (said,) = [line.plain for line in w.view.heard]
+    assert said == (
+        "the microphone stopped: sox rec ended (device unplugged); connect it again and start "
+        "again (the keys still work)"
+    )
+    assert [e.text for e in w.poll(VIEW)] == ["good"]  # the keys teach on
+    assert len(w.view.heard) == 1  # said once
+    voice.close()

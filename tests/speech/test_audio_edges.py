@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from teachrl.cli import app
 from teachrl.speech.audio import float_to_pcm16, resample, write_wav
 from teachrl.speech.corpus import speech_stream, synthesize
-from teachrl.speech.microphone import NO_MICROPHONE, audio_error, utterance_spans
+from teachrl.speech.microphone import audio_error, no_microphone, utterance_spans
 from teachrl.speech.recognizer import LONG_RECORDING, Recognizer
 
 
@@ -141,18 +141,62 @@ def test_alsa_chatter_is_dropped_from_a_microphone_error(
     rec.chmod(0o755)
     monkeypatch.setitem(sys.modules, "sounddevice", None)
     monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    monkeypatch.delenv("AUDIODEV", raising=False)
     result = CliRunner().invoke(app, ["hear", "--mic"])
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        f"error: cannot open the microphone with sox rec: {last}; {NO_MICROPHONE}"
+        f"error: cannot open the microphone with sox rec: {last}; {no_microphone()}"
     ]
+    assert "connect a microphone (or set AUDIODEV to one)" in no_microphone()
+    # With AUDIODEV set, it is that device that did not open: said so, with its name.
+    monkeypatch.setenv("AUDIODEV", "hw:5")
+    result = CliRunner().invoke(app, ["hear", "--mic"])
+    assert result.exit_code == 2 and len(result.output.strip().splitlines()) == 1
+    assert "AUDIODEV=hw:5 did not open: set it to a device that records" in result.output
+    monkeypatch.delenv("AUDIODEV")
     assert audio_error("\n".join(alsa)) == alsa[-1]  # nothing else said: ALSA's last line
     assert audio_error("") == "no audio"
     # Enrolment opens the microphone before its first prompt: the error is all it says.
     result = CliRunner().invoke(app, ["hear", "--enroll", "--speaker", str(tmp_path / "me.npz")])
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        f"error: cannot open the microphone with sox rec: {last}; {NO_MICROPHONE}"
+        f"error: cannot open the microphone with sox rec: {last}; {no_microphone()}"
+    ]
+
+
+def test_a_microphone_that_stops_or_has_no_library_is_said_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A microphone unplugged mid-stream ended ``hear --mic`` with exit 0 and nothing said,
+    and sounddevice without PortAudio was called "not installed"."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    rec = bin_dir / "rec"  # a second of silence, then the device goes away
+    rec.write_text(
+        "#!/bin/sh\nhead -c 32000 /dev/zero\necho 'rec FAIL sox: device unplugged' >&2\nexit 1\n"
+    )
+    rec.chmod(0o755)
+    monkeypatch.setitem(sys.modules, "sounddevice", None)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    result = CliRunner().invoke(app, ["hear", "--mic"])
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().splitlines() == [
+        "error: the microphone stopped: sox rec ended (rec FAIL sox: device unplugged); "
+        "connect it again and start again"
+    ]
+    # sounddevice imports, its PortAudio does not load, and there is no rec either.
+    fake = tmp_path / "mods"
+    fake.mkdir()
+    (fake / "sounddevice.py").write_text("raise OSError('PortAudio library not found')\n")
+    monkeypatch.delitem(sys.modules, "sounddevice")
+    monkeypatch.syspath_prepend(str(fake))
+    monkeypatch.setenv("PATH", str(tmp_path / "nothing"))
+    result = CliRunner().invoke(app, ["hear", "--mic"])
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().splitlines() == [
+        "error: no audio library for the microphone: PortAudio library not found; install "
+        "PortAudio (apt-get install libportaudio2) or sox (apt-get install sox), whose rec "
+        "records too"
     ]
 
 

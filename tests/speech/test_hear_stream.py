@@ -53,6 +53,19 @@ def test_an_empty_or_silent_stream_is_said_so(tmp_path: Path) -> None:
     assert silent.stderr.strip() == "(no speech found in 1.0 s of audio)"
 
 
+def test_a_wav_file_given_as_raw_is_refused(tmp_path: Path) -> None:
+    """Its header was heard as sound and the rest at --rate's rate, without a word."""
+    from teachrl.speech.audio import write_wav
+
+    a = synthesize("good")
+    wav = tmp_path / "good.wav"
+    write_wav(wav, a.samples, a.rate)
+    result = CliRunner().invoke(app, ["hear", "--raw", str(wav)])
+    assert_one_line_error(result.exit_code, result.output, f"{wav} is a WAV file: give it wi")
+    piped = CliRunner().invoke(app, ["hear", "--raw", "-"], input=wav.read_bytes())
+    assert_one_line_error(piped.exit_code, piped.output, "standard input is a WAV file")
+
+
 @pytest.mark.parametrize(("rate", "phrase"), [(8000, "move forward"), (44100, "stop")])
 def test_raw_file_at_another_rate(tmp_path: Path, rate: int, phrase: str) -> None:
     path = tmp_path / "s.raw"

@@ -158,9 +158,16 @@ def hear(
                 raise UserError(f"{file}: is a directory; give a raw PCM file, or - for stdin")
             chunks = read_chunks(stack.enter_context(file.open("rb")))
         read, found = [0], 0
+        source = "standard input" if str(file) == "-" else str(file)
 
         def counted(chunks: Iterator[bytes]) -> Iterator[bytes]:
             for chunk in chunks:
+                if not read[0] and not mic and chunk[:4] == b"RIFF" and chunk[8:12] == b"WAVE":
+                    # Its header would be heard as sound, at whatever rate --rate says.
+                    raise UserError(
+                        f"{source} is a WAV file: give it without --raw (--raw reads "
+                        "headerless 16-bit mono PCM)"
+                    )
                 read[0] += len(chunk)
                 yield chunk
 
@@ -169,7 +176,6 @@ def hear(
                 found += 1
                 show_heard(start, result, json_output)
         if not read[0] and not mic:  # as an empty WAV file is: nothing to hear at all
-            source = "standard input" if str(file) == "-" else str(file)
             raise UserError(
                 f"{source} holds no audio (0 bytes); give raw 16-bit mono PCM at --rate {rate}"
             )

@@ -713,12 +713,14 @@ class ConsoleWorker:
         given = self.teacher.last_answer if asked else None
         answer = None
         if given is not None:  # the answer is feedback too: into the record with the step's
-            answer = FeedbackEvent(
+            answer = FeedbackEvent(  # as heard: a spoken answer keeps its confidence
                 report.time,
                 given.text,
                 given.meaning,
                 self.teacher.name,
-                extra={"input": given.how, "console_id": given.id},
+                given.confidence,
+                given.intensity,
+                extra={**given.extra, "input": given.how, "console_id": given.id},
             )
         self._record(report.with_answer(answer))
         self._publish({"type": "step", **self.last_step})

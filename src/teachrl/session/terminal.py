@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 from rich.live import Live
+from rich.text import Text
 
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import Atom
@@ -151,6 +152,8 @@ class _Watched(BaseFeedbackSource):
         self._held: list[FeedbackEvent] = []
         self._not_answers: list[FeedbackEvent] = []
         self._answer: FeedbackEvent | None = None
+        self._failed: set[int] = set()
+        """Sources whose failure the view has been told of."""
 
     @property
     def holds_while_asking(self) -> bool:  # type: ignore[override]
@@ -198,7 +201,16 @@ class _Watched(BaseFeedbackSource):
         return held + self._poll_sources(view)
 
     def _poll_sources(self, view: StepView) -> list[FeedbackEvent]:
-        return [e for source in (self.inner, *self.extra) for e in source.poll(view)]
+        events = [e for source in (self.inner, *self.extra) for e in source.poll(view)]
+        for source in (self.inner, *self.extra):
+            # A source that failed in its own thread (the microphone unplugged) hears nothing
+            # more: said once, in the heard panel, while the other sources teach on.
+            error = getattr(source, "error", None)
+            if error is not None and id(source) not in self._failed:
+                self._failed.add(id(source))
+                others = " (the keys still work)" if self.extra else ""
+                self.view.heard.appendleft(Text(f"{error}{others}", style="bold red"))
+        return events
 
     def ask(self, view: StepView, options: list[Atom]) -> Atom | None:
         self.view.asking, self.view.asked_in = True, view.rstate

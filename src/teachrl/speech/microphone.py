@@ -17,11 +17,30 @@ from typing import IO
 from teachrl.errors import MissingExtraError, UserError, require
 from teachrl.speech.audio import MODEL_RATE
 
-#: What to do when no microphone opens (the end of the one-line error).
-NO_MICROPHONE = (
-    "connect a microphone (or set AUDIODEV to one); recordings work without one: "
-    "teachrl hear FILE.wav, and hear --enroll-from DIR to enrol"
+#: What works without a microphone (the end of the one-line error when none opens).
+WITHOUT_ONE = (
+    "recordings work without one: teachrl hear FILE.wav, and hear --enroll-from DIR to enrol"
 )
+
+
+def no_microphone() -> str:
+    """What to do when no microphone opens (the end of the one-line error): the device that
+    ``AUDIODEV`` names when it is set, which is the one that did not open."""
+    device = os.environ.get("AUDIODEV")
+    if device:
+        return (
+            f"AUDIODEV={device} did not open: set it to a device that records, or unset it; "
+            f"{WITHOUT_ONE}"
+        )
+    return f"connect a microphone (or set AUDIODEV to one); {WITHOUT_ONE}"
+
+
+def microphone_stopped(why: object) -> UserError:
+    """A microphone that stopped in the middle of a stream (unplugged, taken by another
+    program): said, rather than the stream ending as if the person had gone quiet."""
+    return UserError(f"the microphone stopped: {why}; connect it again and start again")
+
+
 #: Bytes per chunk read from the microphone (0.1 s of 16-bit audio at 16 kHz).
 CHUNK_BYTES = 3200
 
@@ -39,10 +58,13 @@ def _sounddevice_chunks(rate: int) -> Iterator[bytes]:
             )
             stream.start()
     except Exception as exc:  # PortAudioError has no stable import path
-        raise UserError(f"cannot open the microphone: {exc}; {NO_MICROPHONE}") from None
+        raise UserError(f"cannot open the microphone: {exc}; {no_microphone()}") from None
     try:
         while True:
-            data, _overflowed = stream.read(CHUNK_BYTES // 2)
+            try:
+                data, _overflowed = stream.read(CHUNK_BYTES // 2)
+            except Exception as exc:  # PortAudioError: the device went away
+                raise microphone_stopped(exc) from None
             yield bytes(data)
     finally:
         stream.stop()
@@ -58,10 +80,15 @@ def _sox_chunks(rate: int) -> Iterator[bytes]:
         if not first:
             err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
             raise UserError(
-                f"cannot open the microphone with sox rec: {audio_error(err)}; {NO_MICROPHONE}"
+                f"cannot open the microphone with sox rec: {audio_error(err)}; {no_microphone()}"
             )
         yield first
         yield from read_chunks(proc.stdout)
+        # rec records until it is stopped: ending with a failure is the device's (one that
+        # ends well, a recording's stand-in, has simply said all it had).
+        if proc.wait(timeout=5) != 0:
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            raise microphone_stopped(f"sox rec ended ({audio_error(err)})")
     finally:
         proc.terminate()
         proc.wait(timeout=2)
@@ -122,9 +149,17 @@ def microphone_chunks(rate: int = MODEL_RATE) -> Iterator[bytes]:
     try:
         with _quiet_stderr():
             import sounddevice  # noqa: F401 - probing only
-    except (ImportError, OSError):
+    except ImportError:
         if shutil.which("rec") is None:
             raise MissingExtraError("sounddevice", "speech") from None
+        return _opened(_sox_chunks(rate))
+    except OSError as exc:  # sounddevice is there, the PortAudio library it loads is not
+        if shutil.which("rec") is None:
+            raise UserError(
+                f"no audio library for the microphone: {exc}; install PortAudio "
+                "(apt-get install libportaudio2) or sox (apt-get install sox), whose rec "
+                "records too"
+            ) from None
         return _opened(_sox_chunks(rate))
     return _opened(_sounddevice_chunks(rate))
 
