@@ -117,6 +117,7 @@ def test_enrol_on_the_microphone_prompts_each_phrase(
         (["--enroll", "--speaker", "p.npz", "--no-adapt"], "drop --no-adapt"),
         (["--enroll", "--speaker", "p.npz", "--enroll-from", "nowhere"], "not a directory"),
         (["--enroll", "--speaker", "p.npz", "--repeat", "0"], "--repeat must be"),
+        (["x.wav", "--repeat", "3"], "--repeat is for --enroll on the microphone"),  # ignored
     ],
 )
 def test_bad_enrolment_arguments_are_one_line(

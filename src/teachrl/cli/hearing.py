@@ -107,6 +107,8 @@ def hear(
             raise UserError("--enroll adapts to the speaker: drop --no-adapt")
         enroll_speaker(vocabulary, speaker, enroll_from, repeat, rate)
         return
+    if repeat != 1:  # it would be ignored without a word
+        raise UserError("--repeat is for --enroll on the microphone: drop it, or add --enroll")
     if raw and file is None:
         raise UserError("--raw needs a FILE, or - for standard input")
     if mic and file is not None:
