@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from teachrl.cli import app
 from teachrl.speech.audio import float_to_pcm16, resample, write_wav
 from teachrl.speech.corpus import speech_stream, synthesize
-from teachrl.speech.microphone import audio_error, no_microphone, utterance_spans
+from teachrl.speech.microphone import WITHOUT_ONE, audio_error, no_microphone, utterance_spans
 from teachrl.speech.recognizer import LONG_RECORDING, Recognizer
 
 
@@ -145,7 +145,7 @@ def test_alsa_chatter_is_dropped_from_a_microphone_error(
     result = CliRunner().invoke(app, ["hear", "--mic"])
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        f"error: cannot open the microphone with sox rec: {last}; {no_microphone()}"
+        f"error: cannot open the microphone with sox rec: {last}; {no_microphone()}; {WITHOUT_ONE}"
     ]
     assert "connect a microphone (or set AUDIODEV to one)" in no_microphone()
     # With AUDIODEV set, it is that device that did not open: said so, with its name.
@@ -154,13 +154,24 @@ def test_alsa_chatter_is_dropped_from_a_microphone_error(
     assert result.exit_code == 2 and len(result.output.strip().splitlines()) == 1
     assert "AUDIODEV=hw:5 did not open: set it to a device that records" in result.output
     monkeypatch.delenv("AUDIODEV")
+    # teach --voice names its own ways on without one: the keys, the console.
+    from teachrl.errors import UserError
+    from teachrl.session.terminal import TeachConfig, teach
+
+    with pytest.raises(UserError) as refused:
+        teach(TeachConfig(voice=True, demos=0, episodes=1, record=False))
+    assert str(refused.value) == (
+        f"cannot open the microphone with sox rec: {last}; {no_microphone()}; or teach without "
+        "--voice, by keys, or in teachrl console, whose push-to-talk hears the browser's "
+        "microphone"
+    )
     assert audio_error("\n".join(alsa)) == alsa[-1]  # nothing else said: ALSA's last line
     assert audio_error("") == "no audio"
     # Enrolment opens the microphone before its first prompt: the error is all it says.
     result = CliRunner().invoke(app, ["hear", "--enroll", "--speaker", str(tmp_path / "me.npz")])
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        f"error: cannot open the microphone with sox rec: {last}; {no_microphone()}"
+        f"error: cannot open the microphone with sox rec: {last}; {no_microphone()}; {WITHOUT_ONE}"
     ]
 
 

@@ -337,8 +337,17 @@ def teach(
     reports: list[EpisodeReport] = []
     interrupted = completed = False
     failure: BaseException | None = None
+    from teachrl.speech.microphone import NoMicrophone  # the speech extra's: only here
+
     try:
-        watched.open()
+        try:
+            watched.open()
+        except NoMicrophone as exc:  # teach has its own ways on without one
+            raise NoMicrophone(
+                exc.why,
+                "or teach without --voice, by keys, or in teachrl console, whose push-to-talk "
+                "hears the browser's microphone",
+            ) from None
         with live:
             for n in range(config.episodes):
                 session.begin(seed=int(task_rng.integers(2**31)))

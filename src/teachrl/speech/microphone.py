@@ -24,15 +24,21 @@ WITHOUT_ONE = (
 
 
 def no_microphone() -> str:
-    """What to do when no microphone opens (the end of the one-line error): the device that
-    ``AUDIODEV`` names when it is set, which is the one that did not open."""
+    """What to do when no microphone opens: the device that ``AUDIODEV`` names when it is
+    set, which is the one that did not open."""
     device = os.environ.get("AUDIODEV")
     if device:
-        return (
-            f"AUDIODEV={device} did not open: set it to a device that records, or unset it; "
-            f"{WITHOUT_ONE}"
-        )
-    return f"connect a microphone (or set AUDIODEV to one); {WITHOUT_ONE}"
+        return f"AUDIODEV={device} did not open: set it to a device that records, or unset it"
+    return "connect a microphone (or set AUDIODEV to one)"
+
+
+class NoMicrophone(UserError):
+    """No microphone opened: ``why``, what to do about the device, and what works without
+    one (a command that has another way on, ``teach``'s keys, gives its own ``without``)."""
+
+    def __init__(self, why: str, without: str = WITHOUT_ONE) -> None:
+        self.why = why
+        super().__init__(f"{why}; {no_microphone()}; {without}")
 
 
 def microphone_stopped(why: object) -> UserError:
@@ -58,7 +64,7 @@ def _sounddevice_chunks(rate: int) -> Iterator[bytes]:
             )
             stream.start()
     except Exception as exc:  # PortAudioError has no stable import path
-        raise UserError(f"cannot open the microphone: {exc}; {no_microphone()}") from None
+        raise NoMicrophone(f"cannot open the microphone: {exc}") from None
     try:
         while True:
             try:
@@ -79,9 +85,7 @@ def _sox_chunks(rate: int) -> Iterator[bytes]:
         first = proc.stdout.read(CHUNK_BYTES)
         if not first:
             err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-            raise UserError(
-                f"cannot open the microphone with sox rec: {audio_error(err)}; {no_microphone()}"
-            )
+            raise NoMicrophone(f"cannot open the microphone with sox rec: {audio_error(err)}")
         yield first
         yield from read_chunks(proc.stdout)
         # rec records until it is stopped: ending with a failure is the device's (one that
