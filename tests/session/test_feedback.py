@@ -416,3 +416,26 @@ def test_the_teachers_times_are_a_persons_seconds_on_the_robot_clock() -> None:
     assert np.median(delays[1.0]) == pytest.approx(np.median(delays[0.25]), rel=0.5)
     with pytest.raises(ValueError, match="teaching_speed"):
         LearnConfig(teaching_speed=0)
+
+
+def test_a_stop_that_ends_a_question_stops_the_robot_where_it_stands() -> None:
+    """The stop was held for the next step, and the robot first took a random primitive:
+    it moved after the person said "stop"."""
+    from teachrl.teachers.keyboard import KeyboardTeacher
+
+    keys = KeyboardTeacher(VOCAB, ask_timeout=5.0)
+    env = make_env(TASK, "kinematic", max_episode_steps=30)
+    session = TeachingSession(TASK, env, RQLearner(), np.random.default_rng(0), keys)
+    session.begin(seed=3)
+    before = {k: np.array(v) for k, v in session.frame.items()}
+    import threading
+
+    # Said while the robot asks in its first r-state, which it never saw.
+    threading.Timer(0.3, keys.type, ["x"]).start()
+    report = session.step()
+    assert report.how == "stopped" and report.done and report.command is None
+    assert session.report().steps == 0 and session.report().stopped
+    assert session.report().interventions.get("asked") == 1
+    assert [e.meaning.control for e in report.events if e.meaning] == ["stop"]
+    after = session.frame
+    assert all(np.array_equal(before[k], np.asarray(after[k])) for k in before)  # unmoved

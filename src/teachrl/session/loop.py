@@ -114,6 +114,16 @@ teacher's preference (the two changes of ``docs/experiments.md``). :class:`LoopC
 defaults are the paper's, which the terminal and the console keep (``docs/console.md``)."""
 
 
+def _stops(event: FeedbackEvent) -> bool:
+    """The event is a "stop"."""
+    return event.meaning is not None and event.meaning.control == "stop"
+
+
+def _commands(event: FeedbackEvent) -> bool:
+    """The event is a command."""
+    return event.meaning is not None and event.meaning.kind is MeaningKind.COMMAND
+
+
 @dataclass
 class StepReport:
     """What happened in one step."""
@@ -509,6 +519,17 @@ class TeachingSession:
             refused += self._ep.not_answers
             self._ep.counts["refused"] += len(self._ep.not_answers)
             self._ep.not_answers = []
+        if any(_stops(e) for e in self._ep.pending):
+            # "stop" said while the robot waited for an answer ended the question: the robot
+            # stops where it stands, without the step it would have guessed. What else was
+            # said then is recorded with it; a command in it is carried out by nobody.
+            held, self._ep.pending = self._ep.pending, []
+            for event in held:
+                self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
+            self._ep.stopped = True
+            report = self._finish_stopped(s, events + held, credits, user_reward)
+            report.refused = [*refused, *(e for e in held if _commands(e))]
+            return self._emit(report)
         acting = self._ep.current[0][0]
         obs, reward, terminated, truncated, info = self.env.step(
             self._primitives.to_env(command, "instantiate's (or blend's)", acting)
