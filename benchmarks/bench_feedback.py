@@ -9,8 +9,9 @@ experiment's convergence (:mod:`teachrl.experiments.metrics`): the policy is sna
 ``--snapshot-tasks`` held-out tasks, and the run converged at the first snapshot from which every
 later one reaches 95%; a run that never gets there counts as the budget, and is flagged. The
 ratio compares the two conditions' mean convergence episodes (target: at most 0.5), and beside
-it their robot time to convergence on the one robot clock (waits included), each with its 90%
-interval over the seeds (a paired bootstrap: the seeds alone move a 12-seed ratio by tenths).
+it their robot time to convergence on the one robot clock (demonstrations and waits included),
+each with its 90% interval over the seeds (a paired bootstrap: the seeds alone move a 12-seed
+ratio by tenths).
 The final policy is then scored greedily on 100 random tasks from seeds it never saw
 (``EvaluateConfig(seed=10_000 + seed)``; target: at least 95%). The same is repeated with the
 misrecognition raised to 40%, to see whether learning still converges.
@@ -43,6 +44,7 @@ from teachrl.cli.validate import parse_options
 from teachrl.experiments.metrics import (
     SNAPSHOT_TASKS,
     THRESHOLD,
+    on_robot_clock,
     ratio_interval,
     snapshot_convergence,
 )
@@ -80,7 +82,8 @@ class Run:
     to_target: int | None
     """Convergence episode of the policy (None: never converged)."""
     robot_time: float
-    """Robot time to convergence (the whole run's when it never converged), waits included."""
+    """Robot time to convergence (the whole run's when it never converged): the demonstrations, on
+    the robot clock, and the real episodes, waits included."""
     waiting: float
     """The part of ``robot_time`` the robot waited for its teacher."""
     final_success: float | None
@@ -142,6 +145,7 @@ def run_one(settings: Settings, job: tuple[str, tuple[str, dict[str, Any]], int]
             ),
         ),
         THRESHOLD,
+        before=on_robot_clock(result.demo_time),  # the demonstrations cost robot time too
     )
     final = evaluate(
         result.learner.table,

@@ -26,7 +26,12 @@ from rich.console import Console
 from rich.table import Table
 
 from teachrl.errors import UserError
-from teachrl.experiments.metrics import SNAPSHOT_TASKS, THRESHOLD, snapshot_convergence
+from teachrl.experiments.metrics import (
+    SNAPSHOT_TASKS,
+    THRESHOLD,
+    on_robot_clock,
+    snapshot_convergence,
+)
 from teachrl.session.conditions import get_condition
 from teachrl.session.evaluation import EvaluateConfig, evaluate, score_snapshots
 from teachrl.session.training import LearnConfig, learn
@@ -61,6 +66,7 @@ def one(args: tuple[str, str, int, int, int, int, bool]) -> dict[str, Any]:
             ),
         ),
         THRESHOLD,
+        before=on_robot_clock(result.demo_time),  # the demonstrations cost robot time too
     )
     return {
         "condition": condition,

@@ -78,13 +78,15 @@ def test_a_teacher_driving_every_episode_is_no_convergence_unless_the_policy_con
     c = convergence(record([0.1, 0.3, 0.5, 0.8, 0.97, 1.0]), window=20, threshold=0.95)
     assert c["moving"]["episode"] == 1  # the old definition: "converged at episode 1"
     assert (c["converged"], c["episode"]) == (True, 40)
-    assert c["robot_time"] == pytest.approx(160.0)
+    # The 5 s the demonstrations took at the simulator's speed are 20 s on the robot clock.
+    assert c["robot_time"] == pytest.approx(20.0 + 160.0) and c["demo_time"] == 20.0
+    assert c["episodes_robot_time"] == pytest.approx(160.0)
     assert c["simulation_time"] == pytest.approx(80.0)  # practice that came with 40 of 50
     assert c["simulation_wall"] == pytest.approx(8.0)
-    assert c["total_time"] == pytest.approx(5.0 + 8.0 + 160.0)
+    assert c["total_time"] == pytest.approx(20.0 + 8.0 + 160.0)
     assert c["interventions"]["command"] == 12 * 40
     c = convergence(record([0.1, 0.3, 0.5, 0.8, 0.9, 0.9]), window=20, threshold=0.95)
-    assert (c["converged"], c["episode"], c["robot_time"]) == (False, 50, pytest.approx(200.0))
+    assert (c["converged"], c["episode"], c["robot_time"]) == (False, 50, pytest.approx(220.0))
     # 20 s of the practice (2 s of its wall time) came before the first episode: it counts
     # whole, and the rest is shared out by episodes (40 of 50), not counted twice.
     first = dataclasses.replace(
@@ -93,7 +95,7 @@ def test_a_teacher_driving_every_episode_is_no_convergence_unless_the_policy_con
     c = convergence(first, window=20, threshold=0.95)
     assert c["simulation_time"] == pytest.approx(20.0 + 80.0 * 40 / 50)
     assert c["simulation_wall"] == pytest.approx(2.0 + 8.0 * 40 / 50)
-    assert c["total_time"] == pytest.approx(5.0 + 2.0 + 6.4 + 160.0)
+    assert c["total_time"] == pytest.approx(20.0 + 2.0 + 6.4 + 160.0)
     # A record written before the first practice existed reads it as none.
     old = first.to_dict()
     del old["first_practice_time"], old["first_practice_wall"]

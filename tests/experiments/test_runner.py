@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 
 from teachrl.cli import app
 from teachrl.errors import UserError
+from teachrl.experiments.metrics import on_robot_clock
 from teachrl.experiments.paper import (
     PaperConfig,
     deterministic_part,
@@ -57,9 +58,11 @@ def test_a_repetition_records_every_episode_and_its_test(tiny):
         tiny.window,
         tiny.threshold,
     )
-    assert at_start["episode"] == 0 and at_start["robot_time"] == 0
+    # Converged before its first episode, it cost the robot its demonstrations alone.
+    demonstrations = on_robot_clock(record.demo_time)
+    assert at_start["episode"] == 0 and at_start["robot_time"] == demonstrations > 0
     assert at_start["simulation_time"] == record.first_practice_time
-    assert at_start["total_time"] == record.demo_time + record.first_practice_wall
+    assert at_start["total_time"] == demonstrations + record.first_practice_wall
     # A snapshot before the first episode and every `snapshot_every` after, on the clock.
     assert [s.episode for s in record.snapshots] == list(range(0, tiny.episodes + 1, 2))
     assert record.snapshots[-1].robot_time == pytest.approx(
@@ -100,7 +103,7 @@ def test_the_experiment_writes_every_repetition_and_the_report(tiny):
         for p, r in zip(per_rep, records, strict=True):
             upto = p["episode"]
             assert p["robot_time"] == pytest.approx(
-                sum(e["robot_time"] for e in r["episodes"][:upto])
+                on_robot_clock(r["demo_time"]) + sum(e["robot_time"] for e in r["episodes"][:upto])
             )
         assert c["episodes_to_converge"] == pytest.approx(sum(p["episode"] for p in per_rep) / 2)
         assert {"success", "incomplete", "failed"} <= set(c["test"])
@@ -111,7 +114,7 @@ def test_the_experiment_writes_every_repetition_and_the_report(tiny):
     for condition in tiny.conditions:
         c = results["conditions"][condition]
         row = next(line for line in table2.splitlines() if line.startswith(f"| {c['label']} |"))
-        assert f"{c['total_robot_time_s']:,.1f}" in row
+        assert f"{c['episodes_robot_time_s']:,.1f}" in row and f"{c['demo_time_s']:.1f}" in row
         assert "16,169" in row or condition != "rl"
     report = (tiny.out / "report.md").read_text()
     assert "figure5.png" in report and "16,169" in report and "88%" in report

@@ -6,8 +6,9 @@ episode and every few episodes after (:attr:`teachrl.session.training.LearnConfi
 after the run every snapshot is scored greedily, with no teacher, on the same held-out tasks
 (:func:`teachrl.session.evaluation.score_snapshots`). The run has converged at the first
 snapshot from which every later snapshot reaches the threshold (95%), and its *robot time to
-convergence* is the robot time of the real episodes before that snapshot, on the one robot clock:
-motion at the teaching speed plus every second the robot waited for its teacher. Every condition
+convergence* is the robot time before that snapshot, on the one robot clock: its demonstrations
+(a person moving the robot, at the teaching speed: :func:`on_robot_clock`) and its real episodes
+(motion at the teaching speed plus every second the robot waited for its teacher). Every condition
 runs the same number of episodes, so "every later snapshot" means the same for all. A run whose
 last snapshot is below the threshold has not converged: it counts with its whole run and makes a
 mean over runs a lower bound.
@@ -24,12 +25,27 @@ from typing import Any
 
 import numpy as np
 
+from teachrl.teachers.protocol import TEACHING_SPEED
+
 THRESHOLD = 0.95
 """Success on held-out tasks that counts as mastered."""
 SNAPSHOT_EVERY = 10
 """Real episodes between policy snapshots."""
 SNAPSHOT_TASKS = 30
 """Held-out tasks each snapshot is scored on (the same tasks for every snapshot of a run)."""
+
+
+def on_robot_clock(motion: float) -> float:
+    """Seconds of simulated motion, at the simulator's own speed, on the one robot clock: the
+    robot moves at the teaching speed (:attr:`teachrl.session.loop.LoopConfig.speed`) in every
+    condition and for every method, and a demonstration is motion too (a person moves the
+    robot at that speed). ``demo_time`` (``Trace.duration`` summed) is stamped at the
+    simulator's speed and comes here, in the experiment's report, the benchmarks and the peers.
+
+    >>> on_robot_clock(1.0)  # a second of the simulator's motion is four at the teaching speed
+    4.0
+    """
+    return motion / TEACHING_SPEED
 
 
 def policy_convergence(scores: Sequence[float], threshold: float = THRESHOLD) -> int | None:
@@ -50,15 +66,20 @@ def policy_convergence(scores: Sequence[float], threshold: float = THRESHOLD) ->
 
 
 def snapshot_convergence(
-    snapshots: Sequence[Mapping[str, Any]], threshold: float = THRESHOLD
+    snapshots: Sequence[Mapping[str, Any]], threshold: float = THRESHOLD, before: float = 0.0
 ) -> dict[str, Any]:
     """When a run's policy converged (its snapshot rows, :func:`score_snapshots`), and the
     robot time and waiting time it took; an unconverged run counts with its last snapshot.
+    ``before`` is the robot time spent before the first real episode (the demonstrations, on
+    the robot clock: :func:`on_robot_clock`), which the snapshots' own robot time, the real
+    episodes', does not hold.
 
     >>> rows = [{"episode": e, "robot_time": 2.0 * e, "waiting_time": 0.5 * e, "success": s}
     ...         for e, s in ((0, 0.1), (10, 0.97), (20, 1.0))]
     >>> snapshot_convergence(rows)["robot_time"], snapshot_convergence(rows)["episode"]
     (20.0, 10)
+    >>> snapshot_convergence(rows, before=8.0)["robot_time"]
+    28.0
     """
     if not snapshots:
         raise ValueError("a run without policy snapshots has no convergence")
@@ -67,7 +88,7 @@ def snapshot_convergence(
     return {
         "converged": c is not None,
         "episode": int(at["episode"]),
-        "robot_time": float(at["robot_time"]),
+        "robot_time": before + float(at["robot_time"]),
         "waiting_time": float(at["waiting_time"]),
     }
 

@@ -45,10 +45,10 @@ from typing import Any
 import numpy as np
 
 from teachrl.errors import UserError, at_least, require
+from teachrl.experiments.metrics import on_robot_clock
 from teachrl.experiments.paper import DEFAULT_EPISODES, _plain, code_version, repetition_seed
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import write_bytes_atomic, write_json_atomic, write_text_atomic
-from teachrl.teachers.protocol import TEACHING_SPEED
 
 
 @dataclass(frozen=True)
@@ -1054,16 +1054,6 @@ def teachrl_checkpoints(config: PeersConfig) -> list[int]:
         return sorted({1, min(2, config.teachrl_episodes)})
     points = [k for k in TEACHRL_CHECKPOINTS if k < config.teachrl_episodes]
     return [*points, config.teachrl_episodes]
-
-
-def on_robot_clock(motion: float) -> float:
-    """Seconds of simulated motion (at the simulator's own speed) on the one robot clock that
-    teachrl's records use (:attr:`teachrl.session.loop.LoopConfig.speed`): every method's robot
-    moves at the teaching speed, so that robot times compare. A demonstration is motion too (a
-    person moves the robot at the teaching speed): every method's demonstrations pass here, as
-    ``demo_time`` (``Trace.duration`` summed, the records' and checkpoints' ``demo_time``) is
-    stamped at the simulator's speed."""
-    return motion / TEACHING_SPEED
 
 
 def robot_time_of(record: RepetitionRecord) -> float:

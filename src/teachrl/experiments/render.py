@@ -80,7 +80,9 @@ def _seconds(value: float, bound: bool = False) -> str:
 
 def table2_markdown(results: dict[str, Any], paper: bool) -> str:
     """Table 2: demonstration, simulation, RL robot time and their total, until convergence;
-    with ``paper``, the paper's own figures beside them (they are of pick-and-place)."""
+    with ``paper``, the paper's own figures beside them (they are of pick-and-place). The
+    demonstrations and the real episodes are on the robot clock, the practice on the wall clock
+    (Sim.) and the simulator's (Sim. robot, not in the total)."""
     lines = [
         "| Condition | Demos (s) | Sim. (s) | Sim. robot (s) | RL (s) | Wait (s) | Total (s) "
         "| Episodes | Converged |"
@@ -96,7 +98,7 @@ def table2_markdown(results: dict[str, Any], paper: bool) -> str:
         lines.append(
             f"| {c['label']} | {c['demo_time_s']:.1f} "
             f"| {c['simulation_wall_until_convergence_s']:.1f} | {c['simulation_time_s']:.1f} "
-            f"| {_seconds(c['total_robot_time_s'], b)} | {c['waiting_robot_time_s']:.1f} "
+            f"| {_seconds(c['episodes_robot_time_s'], b)} | {c['waiting_robot_time_s']:.1f} "
             f"| {_seconds(c['table2_total_s'], b)} "
             f"| {'≥ ' if b else ''}{c['episodes_to_converge']:.1f} "
             f"| {c['converged']}/{c['repetitions']} |"
@@ -194,15 +196,17 @@ def report_markdown(config: PaperConfig, results: dict[str, Any], task: Task) ->
         f"{first_practice:g} s before the first; every final policy "
         f"tested on {config.test_episodes} random tasks no training run saw.\n",
         "## Convergence\n",
-        "Convergence is " + results["convergence"]["definition"] + ". In Table 2, *RL* is that "
-        "robot time, of which *Wait* the robot spent standing still for its teacher; *Sim.* "
+        "Convergence is " + results["convergence"]["definition"] + ". In Table 2, *RL* is the "
+        "real episodes' part of that robot time, of which *Wait* the robot spent standing still "
+        "for its teacher; *Sim.* "
         "the wall time of the simulated practice that came with those episodes, the practice "
         "before the first real episode included (the time the "
         "robot waits for it, as in the paper) and *Sim. robot* the simulated "
-        "robot seconds practised; *Demos* the demonstrations' own duration (scripted, noisy "
-        f"demonstrations in the {task.simulator} simulator, not a person's 5 minutes); *Total* "
-        "= Demos + Sim. + RL. Times are means over repetitions; ≥ marks a mean that includes "
-        "unconverged repetitions (counted with their whole run).\n",
+        "robot seconds practised; *Demos* the demonstrations on the robot clock (scripted, "
+        f"noisy demonstrations in the {task.simulator} simulator, their motion at the teaching "
+        "speed, as a person moving the robot would go; not the paper's 5 minutes of a person); "
+        "*Total* = Demos + Sim. + RL. Times are means over repetitions; ≥ marks a mean that "
+        "includes unconverged repetitions (counted with their whole run).\n",
         "## Table 2: training time until convergence\n",
         table2_markdown(results, task.paper_figures),
     ]

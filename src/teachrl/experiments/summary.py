@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from teachrl.experiments.metrics import moving_convergence, snapshot_convergence
+from teachrl.experiments.metrics import moving_convergence, on_robot_clock, snapshot_convergence
 from teachrl.experiments.paper import EXPERIMENT_CONDITIONS, PaperConfig
 from teachrl.experiments.records import RepetitionRecord
 
@@ -42,16 +42,22 @@ def convergence(record: RepetitionRecord, window: int, threshold: float) -> dict
     """The convergence of one repetition (:mod:`teachrl.experiments.metrics`): when its policy
     converged, and the time it took on every clock.
 
-    The simulated practice up to the converged snapshot is the practice before the first real
+    The robot time counts the demonstrations, on the robot clock (:func:`on_robot_clock`: a
+    person moves the robot at the teaching speed; ``record.demo_time`` is the traces' own time,
+    at the simulator's speed), and the real episodes before the converged snapshot, waits
+    included. The simulated practice up to that snapshot is the practice before the first real
     episode and the run's practice after episodes times ``c / n`` (on both clocks): the
     practice after every real episode has the same robot-time budget.
-    Table 2's total counts the practice's wall time, as the paper's does: it is time the robot
+    Table 2's total adds the practice's wall time, as the paper's does: it is time the robot
     waits. ``moving`` is the definition used before (training episodes' moving success), on
     the same clock, kept to show what the change of definition moved.
     """
     episodes = record.episodes
     n = len(episodes)
-    policy = snapshot_convergence([s.to_dict() for s in record.snapshots], threshold)
+    demonstrations = on_robot_clock(record.demo_time)
+    policy = snapshot_convergence(
+        [s.to_dict() for s in record.snapshots], threshold, before=demonstrations
+    )
     upto = policy["episode"]
     share = upto / n if n else 0.0
     first, first_wall = record.first_practice_time, record.first_practice_wall
@@ -66,16 +72,17 @@ def convergence(record: RepetitionRecord, window: int, threshold: float) -> dict
         "episode": upto,
         "episodes_run": n,
         "robot_time": robot,
+        "episodes_robot_time": robot - demonstrations,
         "waiting_time": policy["waiting_time"],
         "simulation_time": simulation,
         "simulation_wall": simulation_wall,
-        "demo_time": record.demo_time,
-        "total_time": record.demo_time + simulation_wall + robot,
+        "demo_time": demonstrations,
+        "total_time": robot + simulation_wall,
         "interventions": interventions,
         "moving": {
             "converged": m is not None,
             "episode": m_upto,
-            "robot_time": float(sum(e.robot_time for e in episodes[:m_upto])),
+            "robot_time": demonstrations + float(sum(e.robot_time for e in episodes[:m_upto])),
         },
     }
 
@@ -114,6 +121,7 @@ def summarize_condition(
         "episodes_to_converge_stats": _stats([c["episode"] for c in conv]),
         "total_robot_time_s": float(np.mean([c["robot_time"] for c in conv])),
         "robot_time_stats": _stats([c["robot_time"] for c in conv]),
+        "episodes_robot_time_s": float(np.mean([c["episodes_robot_time"] for c in conv])),
         "waiting_robot_time_s": float(np.mean([c["waiting_time"] for c in conv])),
         "motion_robot_time_s": float(np.mean([c["robot_time"] - c["waiting_time"] for c in conv])),
         "moving_success": {
@@ -290,8 +298,9 @@ def summarize(
                 f"the same {config.snapshot_tasks} held-out tasks; converged at the first "
                 f"snapshot from which every later one reaches {config.threshold:.0%}, over "
                 f"{config.episodes} real episodes in every condition; robot time to convergence "
-                "= robot time of the real episodes before it, on one clock (motion at the "
-                "teaching speed, and every second the robot waited for its teacher); "
+                "= the demonstrations' and the real episodes' robot time before it, on one "
+                "clock (motion at the teaching speed, a demonstration's too, and every second "
+                "the robot waited for its teacher); "
                 "unconverged repetitions count with their whole run and make the mean a lower "
                 "bound"
             ),
@@ -337,8 +346,18 @@ def figure_series(by: dict[str, list[RepetitionRecord]]) -> dict[str, Any]:
         k = min(len(r.snapshots) for r in records)
         series["snapshots"] = {
             "episode": [s.episode for s in records[0].snapshots[:k]],
-            "robot_time": [
-                round(float(np.mean([r.snapshots[i].robot_time for r in records])), 3)
+            "robot_time": [  # the demonstrations' robot time first, as convergence counts it
+                round(
+                    float(
+                        np.mean(
+                            [
+                                on_robot_clock(r.demo_time) + r.snapshots[i].robot_time
+                                for r in records
+                            ]
+                        )
+                    ),
+                    3,
+                )
                 for i in range(k)
             ],
             "success": [
