@@ -596,3 +596,13 @@ def test_bad_settings_are_one_line_errors(tmp_path: Path) -> None:
         result.exit_code == 2
         and "budget_steps (--budget-steps) must be at least 100" in result.output
     )
+
+
+def test_a_method_reaches_a_level_when_it_stays_there() -> None:
+    """The peers' milestones were the first checkpoint at the level, a second definition beside
+    the experiment's (every later one at it too): a curve touching 95% once reached it."""
+    points = curve((10, 0.2), (20, 0.96), (40, 0.9), (80, 0.97), (160, 1.0))
+    hit = peers.first_reaching(points, 0.95)
+    assert hit is not None and hit["robot_time"] == 80
+    assert peers.first_reaching(curve((10, 0.96), (20, 0.5)), 0.95) is None
+    assert peers.first_reaching(points, 0.5) == points[1]

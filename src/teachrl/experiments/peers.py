@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from teachrl.errors import UserError, at_least, require
-from teachrl.experiments.metrics import on_robot_clock
+from teachrl.experiments.metrics import on_robot_clock, policy_convergence
 from teachrl.experiments.paper import DEFAULT_EPISODES, _plain, code_version, repetition_seed
 from teachrl.experiments.records import RepetitionRecord
 from teachrl.storage.files import write_bytes_atomic, write_json_atomic, write_text_atomic
@@ -1192,8 +1192,11 @@ def run_peers(
 
 
 def first_reaching(points: Sequence[dict[str, Any]], level: float) -> dict[str, Any] | None:
-    """The first checkpoint at or above ``level`` success."""
-    return next((p for p in points if p["success"] >= level - 1e-12), None)
+    """The first checkpoint from which every later one is at or above ``level`` success: the
+    experiment's convergence (:func:`teachrl.experiments.metrics.policy_convergence`) on a
+    method's curve, so that a method that touches 95% once and falls back has not reached it."""
+    reached = policy_convergence([float(p["success"]) for p in points], level)
+    return points[reached] if reached is not None else None
 
 
 def summarize(config: PeersConfig) -> dict[str, Any]:
