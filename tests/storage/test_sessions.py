@@ -286,9 +286,32 @@ def test_a_schema_1_database_is_upgraded_in_place_and_keeps_its_records(tmp_path
     first, second = sorted(list_sessions(db), key=lambda s: s["id"])
     old = load_session(first["id"], db)["episodes"][0]
     assert old["waiting_time"] == 0.0 and old["steps"] > 0
-    assert len(load_session(second["id"], db)["episodes"]) == 1
+    assert old["speed"] is None  # not known for what was recorded before speeds were
+    (new,) = load_session(second["id"], db)["episodes"]
+    assert new["speed"] == 1.0  # record()'s loop runs at the simulator's own speed
     with sqlite3.connect(db) as conn:
-        assert conn.execute("PRAGMA user_version").fetchone()[0] == 2
+        assert conn.execute("PRAGMA user_version").fetchone()[0] == 3
+
+
+def test_each_episode_is_recorded_with_the_speed_it_ran_at(tmp_path: Path) -> None:
+    """The console changes the robot clock's speed between episodes; the record kept only the
+    session's first, so its episodes' robot times could not be told apart."""
+    import dataclasses
+
+    from teachrl.session.loop import LoopConfig
+
+    db = tmp_path / "s.sqlite"
+    task = get_task("pickplace")
+    env = make_env(task, "kinematic", max_episode_steps=20)
+    with SessionRecorder(db, {"command": "test"}) as recorder:
+        s = TeachingSession(
+            task, env, RQLearner(), np.random.default_rng(0), None, LoopConfig(speed=0.25)
+        )
+        recorder.on_episode(s.run_episode(seed=1))
+        s.config = dataclasses.replace(s.config, speed=0.5)
+        recorder.on_episode(s.run_episode(seed=2))
+    (summary,) = list_sessions(db)
+    assert [e["speed"] for e in load_session(summary["id"], db)["episodes"]] == [0.25, 0.5]
 
 
 def test_a_session_an_error_ended_is_listed_failed_with_its_error(tmp_path: Path) -> None:

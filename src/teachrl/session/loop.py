@@ -184,6 +184,9 @@ class EpisodeReport:
     """Robot seconds the robot stood still for its teacher (answers, pauses); in ``robot_time``."""
     waits: dict[str, float] = field(default_factory=dict)
     """``waiting_time`` by reason (``answer``: a question in an unseen r-state; ``pause``)."""
+    speed: float = 1.0
+    """The robot clock's speed in this episode (:attr:`LoopConfig.speed`): ``robot_time`` is
+    its motion at this speed; episodes at different speeds are not on one clock."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -816,6 +819,7 @@ class TeachingSession:
             new_states=self._ep.new_states,
             waiting_time=self.waiting_time,
             waits=dict(self._ep.waits),
+            speed=self.config.speed,
         )
 
     def run_episode(

@@ -37,9 +37,11 @@ from teachrl.core.shaping import Credit
 from teachrl.core.vocabulary import Meaning, MeaningKind
 from teachrl.errors import NotFound, UserError
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Stored in ``PRAGMA user_version``; a newer database is refused, an older one upgraded in place
-(2: ``episodes.waiting_time``, the robot time spent standing still for the teacher)."""
+(2: ``episodes.waiting_time``, the robot time spent standing still for the teacher; 3:
+``episodes.speed``, the robot clock's speed in that episode, which the console changes between
+episodes: NULL in the episodes recorded before)."""
 LOCK_PATIENCE = 600.0
 """Seconds a write waits, in all, for a database another program holds locked."""
 
@@ -97,6 +99,7 @@ CREATE TABLE IF NOT EXISTS episodes (
     interventions TEXT NOT NULL,
     new_states INTEGER NOT NULL,
     waiting_time REAL NOT NULL DEFAULT 0,
+    speed REAL,
     PRIMARY KEY (session_id, episode)
 );
 CREATE TABLE IF NOT EXISTS events (
@@ -135,9 +138,11 @@ def _upgrade(conn: sqlite3.Connection) -> None:
     columns = {row[1] for row in conn.execute("PRAGMA table_info(episodes)")}
     if "waiting_time" not in columns:  # schema 1
         conn.execute("ALTER TABLE episodes ADD COLUMN waiting_time REAL NOT NULL DEFAULT 0")
+    if "speed" not in columns:  # schema 2
+        conn.execute("ALTER TABLE episodes ADD COLUMN speed REAL")
 
 
-_ADDED_BY_UPGRADE = {"episodes": {"waiting_time"}}
+_ADDED_BY_UPGRADE = {"episodes": {"waiting_time", "speed"}}
 """Columns :func:`_upgrade` adds: a store of an older schema may lack them until written."""
 
 
@@ -306,6 +311,7 @@ class RecordedEpisode(Protocol):
     interventions: dict[str, int]
     new_states: int
     waiting_time: float
+    speed: float
 
 
 class SessionRecorder:
@@ -388,7 +394,7 @@ class SessionRecorder:
         self._conn.execute(
             "INSERT OR REPLACE INTO episodes (session_id, episode, steps, robot_time, wall_time,"
             " reward, task_reward, success, outcome, stopped, interventions, new_states,"
-            " waiting_time) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " waiting_time, speed) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 self.session_id,
                 report.episode,
@@ -403,6 +409,7 @@ class SessionRecorder:
                 _json(report.interventions),
                 report.new_states,
                 report.waiting_time,
+                report.speed,
             ),
         )
         self._conn.commit()
