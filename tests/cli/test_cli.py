@@ -67,7 +67,10 @@ def test_learn_prints_the_summary(tmp_path):
     rows = _summary(result.stdout)
     assert rows["episodes on the robot"] == "4" and rows["r-states learned"] == str(len(table))
     assert rows["success, last 4"] == f"{meta['final_success']:.0%}"
-    assert rows["robot time"] == f"{meta['robot_time']:.1f} s" and meta["robot_time"] > 0
+    assert rows["robot time, episodes"] == f"{meta['robot_time']:.1f} s" and meta["robot_time"] > 0
+    # The demonstrations on the same clock: their motion at the teaching speed.
+    shown = float(rows["demonstrations"].split("(")[1].split(" s of robot time")[0])
+    assert rows["demonstrations"].startswith("2 (") and shown > 0
 
 
 def test_learn_from_the_example_csv_with_options(tmp_path):

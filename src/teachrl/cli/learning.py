@@ -42,7 +42,7 @@ from teachrl.cli.validate import (
 )
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
-from teachrl.experiments.metrics import moving_success
+from teachrl.experiments.metrics import moving_success, on_robot_clock
 from teachrl.session.conditions import CONDITIONS, get_condition, make_learner
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import LEARNING_LOOP, EpisodeReport, LoopConfig
@@ -214,10 +214,12 @@ def summary_table(result: LearnResult, totals: RunTotals) -> Table:
     )
     table.add_column("")
     table.add_column("", justify="right")
-    table.add_row("demonstrations", f"{totals.demonstrations} ({totals.demo_time:.1f} s)")
+    # Both on the one robot clock: a demonstration moves the robot at the teaching speed too.
+    shown = on_robot_clock(totals.demo_time)
+    table.add_row("demonstrations", f"{totals.demonstrations} ({shown:.1f} s of robot time)")
     table.add_row("episodes on the robot", str(totals.episodes))
     table.add_row(f"success, last {len(totals.recent)}", f"{totals.success:.0%}")
-    table.add_row("robot time", f"{totals.robot_time:.1f} s")
+    table.add_row("robot time, episodes", f"{totals.robot_time:.1f} s")
     if totals.simulation_episodes:
         table.add_row(
             "simulated practice",
