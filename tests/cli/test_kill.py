@@ -26,10 +26,16 @@ TEACHRL = kill_runs.PYTHON
 def test_kill_9_at_random_points_loses_nothing(command: str, tmp_path: Path) -> None:
     tally = kill_runs.Tally(command)
     rng = random.Random(f"{command}-17")
+    after_work = command in ("learn --store", "experiment paper", "teach")
     for _ in range(2):
         kill_runs.KILLS[command](tally, tmp_path, rng)
-    assert (tally.kills, tally.orphans, tally.leftovers, tally.lost) == (2, 0, 0, 0), tally.notes
-    if command in ("learn --store", "experiment paper", "teach"):  # a kill after some work
+    # Kills come at random wall times: on a loaded machine both may come before the first
+    # save, so a few more are made until one comes after it (each checked as the first).
+    while after_work and not tally.after_save and tally.kills < 5:
+        kill_runs.KILLS[command](tally, tmp_path, rng)
+    assert (tally.orphans, tally.leftovers, tally.lost) == (0, 0, 0), tally.notes
+    assert tally.kills >= 2
+    if after_work:  # a kill after some work
         assert tally.after_save >= 1, "no kill came after the first save"
 
 
