@@ -409,12 +409,16 @@ class TeachingSession:
         for event in now:
             if event.pause > 0:
                 self.add_wait(event.pause, "pause")
-            self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
+            self._count(event)
             if event.meaning is not None and self.learn:
                 credits.append(self._credit(event))
                 user_reward += credits[-1].given
         self._ep.reward += user_reward
         return self._feedback_report(now, credits, user_reward)
+
+    def _count(self, event: FeedbackEvent) -> None:
+        """Count a feedback event by its kind (``unknown``: not in the vocabulary)."""
+        self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
 
     def _feedback_report(
         self,
@@ -528,7 +532,7 @@ class TeachingSession:
             # said then is recorded with it; a command in it is carried out by nobody.
             held, self._ep.pending = self._ep.pending, []
             for event in held:
-                self._ep.counts[event.meaning.kind.value if event.meaning else "unknown"] += 1
+                self._count(event)
             self._ep.stopped = True
             report = self._finish_stopped(s, events + held, credits, user_reward)
             report.refused = [*refused, *(e for e in held if _commands(e))]
