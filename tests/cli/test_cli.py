@@ -73,6 +73,28 @@ def test_learn_prints_the_summary(tmp_path):
     assert rows["demonstrations"].startswith("2 (") and shown > 0
 
 
+def test_learn_counts_a_persons_demonstrations_for_the_time_they_held_the_robot(tmp_path):
+    """Demonstrations recorded by keys keep the seconds the person took; ``learn`` counts those
+    on the robot clock (the robot stood while they decided), and a resumed run keeps them."""
+    import numpy as np
+
+    from teachrl.storage.datasets import save_demonstrations
+    from teachrl.tasks import make_env
+    from teachrl.tasks.base import scripted_demonstrations
+
+    task = get_task("pickplace")
+    traces = scripted_demonstrations(task, make_env(task, "kinematic"), 2, np.random.default_rng(0))
+    for trace in traces:
+        trace.meta["person_time"] = 50.0
+    save_demonstrations(tmp_path / "keys", traces, "pickplace", "kinematic")
+    shown = invoke("demos", "show", tmp_path / "keys")
+    assert "robot time" in shown.stdout and shown.stdout.count("50.00 s") == 2
+    out = tmp_path / "p.json"
+    result = invoke("learn", "--episodes", "2", "--demos-from", tmp_path / "keys", "--out", out)
+    assert result.exit_code == 0, result.output
+    assert _summary(result.stdout)["demonstrations"] == "2 (100.0 s of robot time)"
+
+
 def test_learn_from_the_example_csv_with_options(tmp_path):
     out = tmp_path / "p.json"
     result = invoke(
@@ -383,6 +405,17 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
     meta = json.loads(out.read_text())["meta"]
     assert meta["demonstrations"] == 2 and meta["complete"] is True
     assert meta["robot_time"] > so_far["robot_time"]
+
+
+def test_an_older_checkpoints_totals_put_its_demonstrations_on_the_robot_clock():
+    """A checkpoint from before ``demo_robot_time`` was kept resumes with its demonstrations'
+    motion at the teaching speed, not with no demonstrations or with every total lost."""
+    from teachrl.cli.learning import RunTotals
+
+    old = {"demonstrations": 2, "demo_time": 1.5, "episodes": 3, "robot_time": 9.0}
+    old |= {"recent": [True, False, True], "simulation_episodes": 0, "simulation_time": 0.0}
+    totals = RunTotals.from_meta({"so_far": old})
+    assert (totals.episodes, totals.demo_robot_time) == (3, 6.0)
 
 
 def test_a_checkpoint_from_before_the_learning_loop_resumes_only_with_the_papers(

@@ -50,3 +50,25 @@ def test_without_a_time_of_its_own_a_step_is_the_loops_period() -> None:
     task = get_task("pickplace")
     env = make_env(task, "kinematic")
     assert env_control_period(env) == 0.04
+
+
+def test_a_persons_demonstration_keeps_how_long_they_held_the_robot() -> None:
+    """The robot waits while the person decides on each key: the trace keeps those seconds,
+    and on the robot clock the demonstration costs them, not only its motion."""
+    from teachrl.experiments.metrics import demonstrations_on_robot_clock, on_robot_clock
+
+    now = [100.0]
+    task = get_task("pickplace")
+    demo = Teleoperation(
+        task, make_env(task, "kinematic"), np.random.default_rng(0), 0, 0.04, clock=lambda: now[0]
+    )
+    for _ in range(3):
+        now[0] += 2.5  # two and a half seconds to choose each key
+        demo.step(UP)
+    trace = demo.trace("stopped")
+    assert trace.meta["person_time"] == 7.5
+    assert on_robot_clock(trace.duration) < 7.5  # 0.12 s of motion, 0.48 s at the teaching speed
+    assert demonstrations_on_robot_clock([trace]) == 7.5
+    # A quick person cannot make the robot faster than it moves at the teaching speed.
+    trace.meta["person_time"] = 0.01
+    assert demonstrations_on_robot_clock([trace]) == on_robot_clock(trace.duration)

@@ -23,6 +23,7 @@ from teachrl.cli.tasks import RoomsOption, TaskOption, task_and_env
 from teachrl.cli.validate import check_output_dir
 from teachrl.core.demonstrations import Trace, tried_episode
 from teachrl.errors import NoDemonstrator, UserError
+from teachrl.experiments.metrics import demonstrations_on_robot_clock
 from teachrl.storage.datasets import (
     dataset_info,
     load_demonstrations,
@@ -86,12 +87,13 @@ def dataset_task(path: Path) -> str | None:
 
 
 def demonstration_table(traces: list[Trace], task: Task, title: str) -> Table:
-    """One row per demonstration: its size, strategy, outcome and r-steps."""
+    """One row per demonstration: its size, motion, robot time, strategy, outcome, r-steps."""
     table = Table(title=title)
     for column, justify in (
         ("#", "right"),
         ("frames", "right"),
         ("duration", "right"),
+        ("robot time", "right"),
         ("strategy", "left"),
         ("success", "left"),
         ("r-steps", "right"),
@@ -102,6 +104,8 @@ def demonstration_table(traces: list[Trace], task: Task, title: str) -> Table:
             str(n),
             str(len(trace.frames)),
             f"{trace.duration:.2f} s",
+            # On the one robot clock: a person's by keys is as long as they held the robot.
+            f"{demonstrations_on_robot_clock([trace]):.2f} s",
             str(trace.meta.get("strategy", "-")),  # a scripted demonstrator's; a person's: none
             "yes" if trace.meta.get("success") else "no",
             str(len(tried_episode(trace, task))),

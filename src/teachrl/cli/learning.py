@@ -42,7 +42,11 @@ from teachrl.cli.validate import (
 )
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
-from teachrl.experiments.metrics import moving_success, on_robot_clock
+from teachrl.experiments.metrics import (
+    demonstrations_on_robot_clock,
+    moving_success,
+    on_robot_clock,
+)
 from teachrl.session.conditions import CONDITIONS, get_condition, make_learner
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import LEARNING_LOOP, EpisodeReport, LoopConfig
@@ -165,6 +169,9 @@ class RunTotals:
 
     demonstrations: int = 0
     demo_time: float = 0.0
+    """The demonstrations' motion (their own timestamps)."""
+    demo_robot_time: float = 0.0
+    """The demonstrations on the robot clock (:func:`demonstrations_on_robot_clock`)."""
     episodes: int = 0
     robot_time: float = 0.0
     recent: list[bool] = dataclasses.field(default_factory=list)
@@ -178,6 +185,8 @@ class RunTotals:
         stored = meta.get("so_far")
         if not isinstance(stored, dict):
             return cls()
+        if "demo_robot_time" not in stored and "demo_time" in stored:  # an older teachrl's
+            stored = {**stored, "demo_robot_time": on_robot_clock(float(stored["demo_time"]))}
         try:
             totals = cls(**{f.name: stored[f.name] for f in dataclasses.fields(cls)})
             totals.recent = [bool(v) for v in totals.recent][-SUCCESS_WINDOW:]
@@ -190,6 +199,7 @@ class RunTotals:
         return RunTotals(
             self.demonstrations + len(result.demonstrations),
             self.demo_time + result.demo_time,
+            self.demo_robot_time + demonstrations_on_robot_clock(result.demonstrations),
             self.episodes + len(result.episodes),
             self.robot_time + sum(r.robot_time for r in result.episodes),
             [*self.recent, *(r.success for r in result.episodes)][-SUCCESS_WINDOW:],
@@ -214,8 +224,9 @@ def summary_table(result: LearnResult, totals: RunTotals) -> Table:
     )
     table.add_column("")
     table.add_column("", justify="right")
-    # Both on the one robot clock: a demonstration moves the robot at the teaching speed too.
-    shown = on_robot_clock(totals.demo_time)
+    # Both on the one robot clock: a demonstration moves the robot at the teaching speed too,
+    # and a person's by keys holds it while they decide.
+    shown = totals.demo_robot_time
     table.add_row("demonstrations", f"{totals.demonstrations} ({shown:.1f} s of robot time)")
     table.add_row("episodes on the robot", str(totals.episodes))
     table.add_row(f"success, last {len(totals.recent)}", f"{totals.success:.0%}")

@@ -20,11 +20,12 @@ convergence.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from teachrl.core.demonstrations import Trace
 from teachrl.teachers.protocol import TEACHING_SPEED
 
 THRESHOLD = 0.95
@@ -46,6 +47,23 @@ def on_robot_clock(motion: float) -> float:
     4.0
     """
     return motion / TEACHING_SPEED
+
+
+def demonstrations_on_robot_clock(traces: Iterable[Trace]) -> float:
+    """The robot time of ``traces`` on the one robot clock: each one's motion at the teaching
+    speed (:func:`on_robot_clock`), or, for a person's demonstration by keys or in the console,
+    the seconds they held the robot (``meta["person_time"]``) where that is longer: the robot
+    stands still while they decide on the next key.
+
+    >>> from teachrl.core.demonstrations import Trace
+    >>> moved = Trace([{}, {}], [np.zeros(4)], [0.0, 1.0])  # a scripted one: 1 s of motion
+    >>> held = Trace([{}, {}], [np.zeros(4)], [0.0, 1.0], meta={"person_time": 9.0})
+    >>> demonstrations_on_robot_clock([moved]), demonstrations_on_robot_clock([moved, held])
+    (4.0, 13.0)
+    """
+    return float(
+        sum(max(on_robot_clock(t.duration), float(t.meta.get("person_time", 0.0))) for t in traces)
+    )
 
 
 def policy_convergence(scores: Sequence[float], threshold: float = THRESHOLD) -> int | None:

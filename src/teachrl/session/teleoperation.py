@@ -7,6 +7,8 @@ the frames, primitive actions and times make a :class:`~teachrl.core.demonstrati
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -29,12 +31,20 @@ class Teleoperation:
         rng: for instantiating r-actions into primitives.
         seed: the reset seed of the task demonstrated.
         period: robot seconds per primitive step, where the env reports no time of its own.
+        clock: the person's clock (wall seconds), which times how long they held the robot.
     """
 
     def __init__(
-        self, task: Task, env: Any, rng: np.random.Generator, seed: int, period: float
+        self,
+        task: Task,
+        env: Any,
+        rng: np.random.Generator,
+        seed: int,
+        period: float,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.task, self.env, self.rng, self.period = task, env, rng, period
+        self._clock = clock
         self._primitives = PrimitiveForm(task.name, env.action_space)
         obs, _ = env.reset(seed=seed)
         self.frame: Frame = first_frame(task, obs)
@@ -44,6 +54,7 @@ class Teleoperation:
         self.ended = False
         """The episode ended (success, failure or the step limit)."""
         self.success = False
+        self._started = clock()
 
     @property
     def steps(self) -> int:
@@ -90,6 +101,11 @@ class Teleoperation:
         return "ended" if self.step(meaning.command) else "step"
 
     def trace(self, end: str) -> Trace:
-        """The demonstration so far; ``end`` says how it ended (``ended``, ``stopped``)."""
-        meta = {"success": self.success, "end": end}
+        """The demonstration so far; ``end`` says how it ended (``ended``, ``stopped``).
+
+        Its meta keeps ``person_time``: the seconds from the reset to now on the person's clock,
+        which the robot spent on this demonstration, standing while they decided included
+        (:func:`teachrl.experiments.metrics.demonstrations_on_robot_clock`)."""
+        person_time = round(self._clock() - self._started, 3)
+        meta = {"success": self.success, "end": end, "person_time": person_time}
         return Trace(list(self.frames), list(self.actions), list(self.times), meta=meta)
