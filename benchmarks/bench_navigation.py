@@ -9,7 +9,8 @@ Prints three tables:
    at least 3 beams; a detection is right when its mean point lies within 0.6 m of a true door's
    centre.
 2. The wrapper's overhead: seconds per step of ir-sim's own ``step`` (the three simulator steps of
-   one decision, with the scan read) against our whole wrapped environment, same actions.
+   one decision, with the scan read) against our whole wrapped environment, same actions; and
+   the door detector's milliseconds per scan, on the learner's side.
 3. hd-rl from noisy demonstrations and rl from scratch, trained in plain rooms on the ir-sim robot,
    tested greedily on unseen rooms of every family (evaluation seeds, never used in training).
 
@@ -49,6 +50,8 @@ MATCH = 0.6
 """Metres between a detection's mean point and a true door's centre for a match."""
 WITHIN = 5.0
 """Doors this close (m) are scored."""
+DETECTOR_SCANS = 400
+"""Scans per family that time the door detector (``--only overhead``)."""
 
 
 def visible_doors(room, pose: np.ndarray) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
@@ -102,6 +105,40 @@ def bench_doors(scans: int, seed: int) -> None:
         _bench_doors(scans, seed, exits)
 
 
+def random_scan(family: str, rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    """A random room of ``family``, a random pose inside it clear of everything, and the noisy
+    scan seen from there."""
+    room = generate_room(family, rng)
+    low, high = room.bounds()
+    while True:
+        p = rng.uniform(low, high)
+        if (
+            (room.outline is None or inside_polygon(p, room.outline))
+            and clearance(p, room.obstacles) > 0.3
+            and not any(inside_polygon(p, f) for f in room.furniture)
+        ):
+            break
+    pose = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi)])
+    return room, pose, cast_scan(room, pose, rng)
+
+
+def bench_detector(scans: int, seed: int) -> None:
+    """The door detector's own cost, on the learner's side of every decision: milliseconds per
+    scan of :func:`detect_doors` on ``scans`` noisy scans of every family."""
+    rng = np.random.default_rng(seed)
+    print(f"\ndoor detector (detect_doors), {scans} noisy scans per family:")
+    total = 0.0
+    for family in FAMILIES:
+        ranges = [random_scan(family, rng)[2] for _ in range(scans)]
+        t = time.perf_counter()
+        for r in ranges:
+            detect_doors(r, ANGLES)
+        spent = time.perf_counter() - t
+        total += spent
+        print(f"  {family:<12} {1e3 * spent / scans:.3f} ms per scan")
+    print(f"  all          {1e3 * total / (scans * len(FAMILIES)):.3f} ms per scan")
+
+
 def _bench_doors(scans: int, seed: int, exits: bool) -> None:
     rng = np.random.default_rng(seed)
     what = "exits (doors_detected)" if exits else "all door-shaped gaps (detect_doors)"
@@ -115,18 +152,7 @@ def _bench_doors(scans: int, seed: int, exits: bool) -> None:
         walled = [0, 0]  # visible doors that open onto the room's own walls, and those found
         ends_seen, gap_seen = [0, 0], [0, 0]
         for _ in range(scans):
-            room = generate_room(family, rng)
-            low, high = room.bounds()
-            while True:  # a random pose inside, clear of everything
-                p = rng.uniform(low, high)
-                if (
-                    (room.outline is None or inside_polygon(p, room.outline))
-                    and clearance(p, room.obstacles) > 0.3
-                    and not any(inside_polygon(p, f) for f in room.furniture)
-                ):
-                    break
-            pose = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi)])
-            ranges = cast_scan(room, pose, rng)
+            room, pose, ranges = random_scan(family, rng)
             c, s = np.cos(pose[2]), np.sin(pose[2])
             detections = [
                 np.array([c * d.point[0] - s * d.point[1], s * d.point[0] + c * d.point[1]])
@@ -320,6 +346,7 @@ def main() -> None:
         bench_doors(args.scans, args.seed)
     if args.only in (None, "overhead"):
         bench_overhead(args.steps, args.seed)
+        bench_detector(DETECTOR_SCANS, args.seed)
     if args.only in (None, "learning"):
         bench_learning(
             args.episodes,
