@@ -7,7 +7,10 @@ the same states and contacts), and the adapter's own overhead: its time beyond F
 (timed inside the same run) as a percentage of those steps (target at most 10%). Adapter runs and
 raw replays are interleaved so that machine noise hits both alike.
 
-Run: ``.venv/bin/python benchmarks/bench_fetch.py [--steps 2000] [--repeats 5]``
+With ``--expert N`` it also runs the scripted expert (``expert_action`` + ``instantiate``) on N
+random Fetch tasks and prints its success and its primitives and control periods per episode.
+
+Run: ``.venv/bin/python benchmarks/bench_fetch.py [--steps 2000] [--repeats 5] [--expert 300]``
 """
 
 from __future__ import annotations
@@ -102,11 +105,35 @@ def raw_fetch(calls: list[tuple[str, Any]]) -> tuple[float, int]:
     return spent, count
 
 
+def expert_episodes(count: int, first_seed: int = 1000) -> tuple[float, float, float]:
+    """The expert on ``count`` random Fetch tasks (reset seeds from ``first_seed``): its success
+    rate and its mean primitives and control periods per episode."""
+    env = make_fetch_env()
+    successes, primitives, periods = 0, 0, 0
+    for seed in range(first_seed, first_seed + count):
+        rng = np.random.default_rng(seed)
+        obs, info = env.reset(seed=seed)
+        while True:
+            frame = frame_from_observation(obs)
+            command = P.instantiate(expert_action(frame), frame, rng).astype(np.float32)
+            obs, _, terminated, truncated, info = env.step(command)
+            primitives += 1
+            if terminated or truncated:
+                break
+        successes += bool(info["is_success"])
+        periods += round(float(info["robot_time"]) / env.control_period)  # type: ignore[attr-defined]
+    env.close()
+    return successes / count, primitives / count, periods / count
+
+
 def main() -> None:
     """Interleave raw and adapter repetitions and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="primitives per repetition")
     parser.add_argument("--repeats", type=int, default=5, help="repetitions of each")
+    parser.add_argument(
+        "--expert", type=int, default=0, help="also run the expert on this many random tasks"
+    )
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
     raw_rates, prim_rates, ctrl_rates, overheads, ratios = [], [], [], [], []
@@ -138,6 +165,12 @@ def main() -> None:
     table.add_row("time per control step, adapter / raw replay", cell(ratios, "{:.3f}"))
     table.add_row("adapter overhead, % of Fetch step time", cell(overheads, "{:.1f}"))
     Console().print(table)
+    if args.expert:
+        success, primitives, periods = expert_episodes(args.expert)
+        Console().print(
+            f"expert on {args.expert} random Fetch tasks: {success:.1%} success, "
+            f"{primitives:.1f} primitives and {periods:.1f} control periods per episode"
+        )
 
 
 if __name__ == "__main__":
