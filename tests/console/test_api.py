@@ -405,3 +405,88 @@ def test_a_spoken_answer_is_recorded_as_it_was_heard(tmp_path: Path, kit: Any) -
     assert answer["extra"]["answer"] and answer["extra"]["input"] == "speech"
     assert answer["confidence"] == pytest.approx(0.61)
     assert answer["extra"]["nbest"] == ["move upwards"] and answer["extra"]["loudness"] == -20.0
+
+
+def test_an_undo_on_the_timeline_shows_the_reward_it_took_back() -> None:
+    from types import SimpleNamespace
+
+    from teachrl.console.worker import event_outcomes
+    from teachrl.core.shaping import Credit
+    from teachrl.storage.vocabulary import load_vocabulary
+    from teachrl.teachers.protocol import FeedbackEvent
+
+    undo = FeedbackEvent(1.0, "undo", load_vocabulary().lookup("undo"), "web")
+    report = SimpleNamespace(
+        episode=0, step=3, events=[undo], credits=[Credit(0, -50.0)], refused=[]
+    )
+    (entry,) = event_outcomes(report, learning=True)
+    assert (entry["outcome"], entry["reward"]) == ("undone", 50.0)
+
+
+def test_a_speed_set_on_the_page_is_the_next_episodes(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path, speed=100.0, ask_timeout=0.05) as server:
+        base, auth = kit.base_url(server), _auth(server)
+        r = httpx.post(base + "/api/control", headers=auth, json={"action": "speed", "speed": 50})
+        assert r.status_code == 200 and r.json()["speed"] == 50.0
+
+        def speeds() -> set[float]:
+            conn = sqlite3.connect(server.worker.config.store)
+            try:
+                rows = conn.execute(
+                    "SELECT speed FROM episodes WHERE session_id = ?", (server.worker.session_id,)
+                ).fetchall()
+            finally:
+                conn.close()
+            return {s for (s,) in rows}
+
+        _until(lambda: 50.0 in speeds(), 30.0)
+        assert 50.0 in speeds(), speeds()
+
+
+def test_pause_then_resume_and_a_large_websocket_message(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path) as server:
+        base, auth = kit.base_url(server), _auth(server)
+        control = base + "/api/control"
+        assert httpx.post(control, headers=auth, json={"action": "pause"}).json()["paused"]
+        assert not httpx.post(control, headers=auth, json={"action": "resume"}).json()["paused"]
+        with ws_client.connect(base.replace("http", "ws") + f"/ws?token={server.token}") as ws:
+            assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+            ws.send(
+                json.dumps({"type": "say", "text": "good", "input": "button", "pad": "a" * 5000})
+            )
+            seen: list[dict[str, Any]] = []
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline and not any(m["type"] == "error" for m in seen):
+                try:
+                    message = ws.recv(timeout=1)
+                except TimeoutError:
+                    continue
+                if not isinstance(message, bytes):
+                    seen.append(json.loads(message))
+            errors = [m["message"] for m in seen if m["type"] == "error"]
+            assert errors and "too large" in errors[0], seen
+            assert not any(m["type"] == "queued" for m in seen)
+
+
+def test_the_success_rate_is_of_every_episode(tmp_path: Path, kit: Any) -> None:
+    with kit.served(tmp_path, start=False) as server:
+        server.worker.curve.extend([{"success": True}] * 20 + [{"success": False}] * 20)
+        state = server.worker.state()
+        assert (state["success_rate"], state["recent_success_rate"]) == (0.5, 0.0)
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_a_console_an_error_stopped_is_listed_failed(tmp_path: Path, kit: Any) -> None:
+    from teachrl.storage.sessions import list_sessions
+
+    with kit.served(tmp_path, ask_timeout=0.05) as server:
+        assert server.worker.session is not None
+
+        def boom() -> None:
+            raise RuntimeError("a broken robot")
+
+        server.worker.session.step = boom  # type: ignore[method-assign]
+        _until(lambda: server.worker.error is not None)
+        assert server.worker.error is not None
+    (row,) = list_sessions(tmp_path / "sessions.sqlite")
+    assert row["status"] == "failed"

@@ -140,3 +140,33 @@ def test_a_command_as_advice_is_judged_by_the_learners_rule_and_undone(rule) -> 
     assert table.q(S, UP) == 0.0 and table.q(S, DOWN) == 0.0 and table.entry(S, UP).shown == 0
     shaper.command(table, S, UP)  # no advice: shown, nothing valued
     assert table.q(S, UP) == 0.0
+
+
+def test_tamer_fits_its_linear_model_by_the_credit_weight() -> None:
+    table = QTable(generalization=AtomModel(0.5))
+    tamer_rule(table, S, UP, 0.5, 10.0, 1.0)
+    assert table.generalization is not None
+    assert table.generalization.predict(S, UP) == pytest.approx(0.5 * 0.5 * 10.0)
+
+
+def test_an_unjudged_cell_follows_the_linear_model_as_it_learns() -> None:
+    holding = Atom("holding")
+    judged, unjudged = RState.of([Atom("far"), holding]), RState.of([Atom("close"), holding])
+    learner, rng = TamerLearner(), np.random.default_rng(0)
+    learner.choose(unjudged, rng, candidates=[UP, DOWN])  # entered before anything was judged
+    shaper = Shaper(alpha=learner.config.alpha, rule=learner.feedback_rule)
+    for _ in range(5):
+        learner.choose(judged, rng, candidates=[UP, DOWN])
+        shaper.record_step(0.0, judged, UP)
+        shaper.apply(learner.table, 1.0, 10.0)
+    assert learner.value(unjudged, UP) > 5.0 > learner.value(unjudged, DOWN)
+
+
+def test_coach_samples_its_softmax_and_both_choose_among_what_applies() -> None:
+    coach, rng = CoachLearner(table_with(UP, DOWN)), np.random.default_rng(0)
+    coach.table.set(S, UP, 5.0)  # pi(up) = 0.993
+    picks = [coach.choose(S, rng, candidates=[UP, DOWN]) for _ in range(200)]
+    assert picks.count(UP) > 190
+    tamer = TamerLearner(table_with(UP, DOWN, LEFT))
+    tamer.table.set(S, LEFT, 5.0)  # best valued, but does not apply here
+    assert {tamer.choose(S, rng, candidates=[UP, DOWN]) for _ in range(20)} <= {UP, DOWN}

@@ -61,3 +61,20 @@ def test_undo_takes_back_that_a_command_was_shown() -> None:
     assert table.entry(S[0], GO).shown == 2  # type: ignore[union-attr]
     shaper.undo(table)
     assert table.entry(S[0], GO).shown == 1  # type: ignore[union-attr]
+
+
+def test_a_long_episode_keeps_every_step_the_window_can_still_credit() -> None:
+    shaper, table = Shaper(ShapingConfig()), QTable()
+    for i in range(257):  # 0.1 s steps: the 257th prunes the list
+        shaper.record_step(i * 0.1, S[i % 6], GO)
+    times = shaper.apply(table, 25.6, 10.0).times
+    assert min(times) < 22.0  # delays up to max_delay (4 s) are still in the window
+
+
+def test_loud_feedback_changes_the_table_by_its_scaled_reward() -> None:
+    table, shaper = QTable(), Shaper(alpha=0.5)
+    shaper.record_step(0.0, S[0], GO)
+    credit = shaper.apply(table, 1.0, 10.0, intensity=2.0)
+    assert credit.reward == 20.0
+    assert table.q(S[0], GO) == pytest.approx(0.5 * 20.0)
+    assert [c[3] for c in credit.changes] == [pytest.approx(20.0)]

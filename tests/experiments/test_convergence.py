@@ -179,3 +179,82 @@ def test_a_ratio_interval_over_a_zero_has_no_upper_bound() -> None:
         ratio_interval([1, 2], [1])
     with pytest.raises(ValueError, match="level"):
         ratio_interval([1], [1], level=1.0)
+
+
+def _two_records() -> list[RepetitionRecord]:
+    """Two repetitions: rep 0 converges at episode 40, rep 1 never (its whole 50 count)."""
+    episode = EpisodeRecord(
+        150.0, 90.0, 4.0, 0.5, 0.1, 40, True, "success", {"command": 12, "asked": 4}
+    )
+    test = TestRecord(10, 1.0, 0.0, 0.0, 20.0, 3.0)
+    out = []
+    for rep, scores in enumerate(([0.1, 0.3, 0.5, 0.8, 0.97, 1.0], [0.1, 0.3, 0.5, 0.8, 0.9, 0.9])):
+        snapshots = [
+            SnapshotRecord(**s, incomplete=0.0, failed=1 - s["success"])
+            for s in _snapshots(scores, per_episode=4.0)
+        ]
+        out.append(RepetitionRecord(
+            "hd-s-rl-fb", rep, rep, "kinematic", [episode] * 50, 5, 5.0, 100.0, 10.0, 300,
+            snapshots, 40, test, 1.0, 1.0, 1.0,
+        ))  # fmt: skip
+    return out
+
+
+def test_a_conditions_summary_counts_every_clock_up_to_convergence() -> None:
+    from teachrl.experiments.summary import summarize_condition
+
+    c = summarize_condition(_two_records(), window=20, threshold=0.95)
+    assert (c["converged"], c["unconverged_reps"], c["lower_bound"]) == (1, [1], True)
+    assert c["waiting_robot_time_s"] == pytest.approx((20.0 + 25.0) / 2)  # waits until conv.
+    assert c["motion_robot_time_s"] == pytest.approx((160.0 + 195.0) / 2)  # robot - waits
+    assert c["simulation_time_s"] == pytest.approx((80.0 + 100.0) / 2)  # practice until conv.
+    # The old definition converges at episode 1: the demonstrations (20 s) + one episode.
+    assert c["moving_success"]["robot_time_s"] == pytest.approx(20.0 + 4.0)
+
+
+def test_table2_has_each_number_in_its_own_column() -> None:
+    from teachrl.experiments.render import table2_markdown
+    from teachrl.experiments.summary import summarize_condition
+
+    c = summarize_condition(_two_records(), window=20, threshold=0.95)
+    table = table2_markdown({"conditions": {"hd-s-rl-fb": c}}, paper=False)
+    line = next(x for x in table.splitlines() if x.startswith("| HD + S + RL + FB |"))
+    cells = [x.strip() for x in line.strip("|").split("|")][1:]
+    # Demos | Sim. (wall) | Sim. robot | RL | Wait | Total | Episodes | Converged
+    assert cells == ["20.0", "9.0", "90.0", "≥ 180.0", "22.5", "≥ 209.0", "≥ 45.0", "1/2"]
+
+
+def test_interventions_until_convergence_and_figure_clock() -> None:
+    from teachrl.experiments.summary import figure_series, intervention_analysis
+
+    records = _two_records()
+    from teachrl.experiments.summary import summarize_condition
+
+    c = summarize_condition(records, window=20, threshold=0.95)
+    a = intervention_analysis({"hd-s-rl-fb": c})["by_condition"]["hd-s-rl-fb"]
+    assert a["per_repetition_until_convergence"] == pytest.approx((16 * 40 + 16 * 50) / 2)
+    assert a["per_repetition_whole_run"] == pytest.approx(16 * 50)
+    snaps = figure_series({"hd-s-rl-fb": records})["hd-s-rl-fb"]["snapshots"]
+    assert snaps["robot_time"][0] == pytest.approx(20.0)  # the demonstrations, on the clock
+    assert snaps["robot_time"][4] == pytest.approx(20.0 + 160.0)
+
+
+def test_the_speed_up_s_other_ratios_and_an_rl_lower_bound() -> None:
+    rl = {**_condition(1500.0, 1500.0, True), "motion_robot_time_s": 1200.0}
+    fb = {**_condition(150.0, 250.0), "motion_robot_time_s": 100.0, "episodes_to_converge": 30}
+    s = speedup({"rl": rl, "hd-s-rl-fb": fb})
+    assert s["without_waiting"] == pytest.approx(12.0)
+    assert s["episodes"] == pytest.approx(150.0 / 30)
+    assert s["bound"] == "a lower bound: RL did not always converge"
+
+
+def test_a_ratio_interval_leaves_its_share_of_resamples_on_each_side() -> None:
+    import numpy as np
+
+    fb, rl = [5, 60, 15, 65, 20, 45], [35, 40, 50, 30, 45, 30]
+    lo, hi = ratio_interval(fb, rl, level=0.9)
+    a, b = np.asarray(fb, float), np.asarray(rl, float)
+    picks = np.random.default_rng(1).integers(6, size=(20_000, 6))  # another seed's resamples
+    ratios = a[picks].mean(axis=1) / b[picks].mean(axis=1)
+    assert np.mean(ratios < lo) == pytest.approx(0.05, abs=0.01)
+    assert np.mean(ratios > hi) == pytest.approx(0.05, abs=0.01)

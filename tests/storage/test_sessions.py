@@ -114,6 +114,8 @@ def test_records_sessions_episodes_events_and_credits(tmp_path: Path) -> None:
     assert [c["delta"] for c in undo["credits"]] == pytest.approx(
         [-c["delta"] for c in terrible["credits"]]
     )
+    # An undo gives no reward of its own; what it cancelled keeps its record
+    assert terrible["reward"] == -50.0 and undo["reward"] == 0.0
 
 
 def test_commits_each_episode_so_a_killed_process_keeps_them(tmp_path: Path) -> None:
@@ -328,3 +330,55 @@ def test_a_session_an_error_ended_is_listed_failed_with_its_error(tmp_path: Path
     failed = load_session(rows[0]["id"], db)
     assert failed["meta"]["error"] == "ValueError: a task's mistake"
     assert "error" not in load_session(rows[2]["id"], db)["meta"]
+
+
+def _episode(i: int, success: bool) -> object:
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        episode=i, steps=3, robot_time=1.0, wall_time=0.1, reward=0.0, task_reward=0.0,
+        success=success, outcome="x", stopped=False, interventions={}, new_states=0,
+        waiting_time=0.0, speed=1.0,
+    )  # fmt: skip
+
+
+def test_a_steps_feedback_is_on_disk_before_its_episode_ends(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    db = tmp_path / "s.sqlite"
+    recorder = SessionRecorder(db, {"command": "test"})
+    event = FeedbackEvent(0.5, "good", VOCAB.lookup("good"), "scripted")
+    step = SimpleNamespace(episode=0, step=1, time=0.5, events=[event], credits=[], refused=[])
+    recorder.on_step(step)
+    other = sqlite3.connect(db)  # another process's view: only what was committed
+    try:
+        assert other.execute("SELECT COUNT(*) FROM events").fetchone()[0] == 1
+    finally:
+        other.close()
+        recorder.close()
+
+
+def test_a_schema_2_database_is_given_the_speed_column(tmp_path: Path) -> None:
+    db = tmp_path / "old2.sqlite"
+    record(db, {}, episodes=1)
+    with sqlite3.connect(db) as conn:
+        conn.executescript("ALTER TABLE episodes DROP COLUMN speed; PRAGMA user_version=2;")
+    record(db, {}, episodes=1)
+    first, second = sorted(list_sessions(db), key=lambda s: s["id"])
+    assert load_session(first["id"], db)["episodes"][0]["speed"] is None
+    assert load_session(second["id"], db)["episodes"][0]["speed"] == 1.0
+
+
+def test_statuses_success_rate_and_a_newer_store(tmp_path: Path) -> None:
+    db = tmp_path / "s.sqlite"
+    SessionRecorder(db, {"command": "teach"}).close(interrupted=True)  # teach's quit early
+    with SessionRecorder(db, {"command": "learn"}) as recorder:
+        for i, ok in enumerate([True, False, False, True]):
+            recorder.on_episode(_episode(i, ok))
+        newest, oldest = list_sessions(db)
+        assert (oldest["status"], newest["status"]) == ("interrupted", "running")
+    assert list_sessions(db)[0]["success"] == 0.5
+    with sqlite3.connect(db) as conn:
+        conn.execute("PRAGMA user_version=4")
+    with pytest.raises(UserError, match="newer teachrl"):
+        list_sessions(db)

@@ -477,3 +477,25 @@ def test_a_door_between_furniture_jambs_is_a_door_and_a_family_is_no_file(
     (tmp_path / "plain").write_text("not a room")
     assert option_files({"rooms": "plain"}) == {}
     assert set(option_files({"rooms": str(room)})) == {"rooms"}
+
+
+def test_the_nearest_of_two_exits_is_the_one_headed_for() -> None:
+    far_door = [((-5, 4), (-0.5, 4)), ((0.5, 4), (5, 4))]  # a second exit 4 m to the left
+    walls = [w for w in DOOR_RIGHT_CLOSE if w != ((-5, 4), (5, 4))] + far_door
+    frame = {"ranges": _scan(walls), "angles": ANGLES}
+    assert len([d for d in P.doors(frame) if d.is_exit(RANGE_MAX)]) == 2
+    assert Atom("doors_detected", ("right", "close")) in P.PREDICATES.rstate(frame)
+
+
+def test_a_door_straight_behind_is_left_and_magnitudes_follow_the_scan() -> None:
+    assert P.side(np.radians(-170)) == "left" and P.side(np.radians(-90)) == "right"
+    rng = np.random.default_rng(0)
+    wall = [((1.0, -3), (1.0, 3)), ((-3, -3), (1.0, -3)), ((-3, 3), (1.0, 3)), ((-3, -3), (-3, 3))]
+    near_wall = {"ranges": _scan(wall), "angles": ANGLES}  # 1 m of clear path: slow
+    v, _ = P.instantiate(P.FORWARD.atom, near_wall, rng)
+    assert 0.25 / 0.8 <= v <= 0.4 / 0.8
+    walls = [((4, -5), (4, -1.7)), ((4, -0.7), (4, 5)), ((-4, -5), (-4, 5))]
+    walls += [((-4, -5), (4, -5)), ((-4, 5), (4, 5))]
+    ahead = {"ranges": _scan(walls), "angles": ANGLES}  # the door ~20 deg right: a slight turn
+    _, w = P.instantiate(P.TURN_RIGHT.atom, ahead, rng)
+    assert 0.3 / 1.5 <= -w <= 0.6 / 1.5

@@ -159,13 +159,6 @@ class Vocabulary:
         dropped = set(self.foreign(actions))
         return Vocabulary([m for i, m in enumerate(self) if i not in dropped], self.language)
 
-    def qualifier_for(self, reward: float) -> Meaning | None:
-        """A qualifier phrase whose reward is closest to ``reward`` (shortest phrase on ties)."""
-        quals = self.of_kind(MeaningKind.QUALIFIER)
-        if not quals:
-            return None
-        return min(quals, key=lambda m: (abs(m.reward - reward), len(m.phrase)))
-
 
 def _entry(raw: Mapping[str, Any], where: str) -> Meaning:
     if not isinstance(raw, Mapping):
