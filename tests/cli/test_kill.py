@@ -242,6 +242,54 @@ def test_ctrl_c_in_an_experiment_says_what_is_kept(tmp_path: Path) -> None:
     ), err
 
 
+SLOW_SHUTDOWN = """\
+import atexit, sys, time
+from teachrl.cli import app, interrupted, main
+
+@app.command("wait")
+def wait() -> None:
+    try:
+        print("working", flush=True)
+        time.sleep(600)
+    except KeyboardInterrupt:
+        interrupted("nothing to keep")
+
+def slow_exit() -> None:  # the interpreter's clean-up, stretched
+    print("shutting down", flush=True)
+    time.sleep(600)
+
+atexit.register(slow_exit)
+sys.argv = ["teachrl", "wait"]
+main()
+"""
+
+
+@pytest.mark.parametrize("second", [signal.SIGTERM, signal.SIGINT])
+def test_a_second_stop_ends_a_slow_shutdown_at_once(second: int) -> None:
+    """A stopped command whose process is slow to end (``experiment peers`` once said it was
+    interrupted and stayed over a minute) ends at a second Ctrl-C or SIGTERM, still with 130:
+    every stop after the first was ignored, so only SIGKILL ended it. An exit handler that
+    sleeps holds the shutdown here."""
+    process = subprocess.Popen(
+        [sys.executable, "-c", SLOW_SHUTDOWN],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_hears_ctrl_c,
+    )
+    try:
+        assert process.stdout is not None and process.stdout.readline().strip() == "working"
+        process.send_signal(signal.SIGINT)
+        assert process.stdout.readline().strip() == "shutting down"
+        process.send_signal(second)
+        _, err = process.communicate(timeout=30)  # the old code slept its 600 s
+    finally:
+        process.kill()
+        process.wait()
+    assert process.returncode == 130
+    assert err.splitlines() == ["interrupted: nothing to keep"]
+
+
 def test_a_store_locked_by_another_program_is_waited_for(tmp_path: Path) -> None:
     """Another program holds the store's write lock longer than SQLite's busy timeout: learn
     waits for it and records everything, instead of dying with what it learned."""

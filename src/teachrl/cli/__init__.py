@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -146,6 +147,16 @@ def _interrupt_on_sigterm() -> None:
         signal.signal(signal.SIGTERM, handler)
 
 
+def _end_now(signum: int, frame: Any) -> None:
+    """A further Ctrl-C or SIGTERM while a stopped command's process shuts down: it ends at
+    once, with the command's 130 (its work is kept and said; only the interpreter's own
+    clean-up is left, which a loaded machine can stretch to minutes)."""
+    with contextlib.suppress(Exception):  # a stop that lands mid-write: that buffer is lost
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(130)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point. Every mistake a user can make ends the same way: one ``error:`` line on
     stderr and exit code 2, whether the parser finds it (an unknown option: typer's boxed panel
@@ -163,9 +174,14 @@ def main(argv: Sequence[str] | None = None) -> None:
         with contextlib.suppress(ValueError, TypeError):
             if stopped and argv is None:
                 # The process ends now, having said what it kept: a second Ctrl-C or SIGTERM
-                # while it shuts down (joining worker processes) must not change its status.
+                # while it shuts down must not change its status (raised there, it exited 143
+                # or with a traceback), nor be ignored: a shutdown that is slow (the final
+                # garbage collections of a heap as large as torch's, starved of CPU at a low
+                # priority; a library's exit handler that waits) could then only be ended by
+                # SIGKILL. It ends the process at once instead.
                 for s in STOPS:
-                    signal.signal(s, signal.SIG_IGN)
+                    if signal.getsignal(s) is not signal.SIG_IGN:  # a background job's SIGINT
+                        signal.signal(s, _end_now)
             else:
                 signal.signal(signal.SIGTERM, previous)
 
