@@ -315,3 +315,27 @@ def test_a_stricter_bar_for_phrases_the_classifier_does_not_know(
     assert hear(heard.confidence - 0.01)[0].text == "good"
     with pytest.raises(ValueError, match="keyword_phrase_confidence"):
         RecognizerConfig(keyword_phrase_confidence=1.5)
+
+
+def test_a_vetoed_word_says_why_and_how_sure_pocketsphinx_was(
+    vocabulary: Vocabulary, corpus: list[CorpusItem]
+) -> None:
+    """A "stop" that pocketsphinx accepts on its own and the classifier is sure is no word of
+    its (``other`` at 0.8): rejected, and the line says it was the classifier's veto and gives
+    pocketsphinx's confidence before it, not only the 0.00 it ended at."""
+    from teachrl.speech.recognizer import describe
+
+    stop = read_wav(next(c for c in corpus if c.phrase == "stop" and c.voice == "en-us").path)
+    n = len(resample(stop.samples, stop.rate, MODEL_RATE))
+    plain = Recognizer(vocabulary, replace(FIXED, adaptation=None, keywords=False))
+    alone = plain.recognize(stop.samples, stop.rate)
+    assert alone.text == "stop"  # without a classifier pocketsphinx accepts it
+    rec = Recognizer(vocabulary, replace(FIXED, adaptation=None))
+    rec._keywords = _StubClassifier({n: (np.ones(96), _probs("stop", 0.1, 0.8))})  # type: ignore[assignment]
+    vetoed = rec.recognize(stop.samples, stop.rate)
+    assert vetoed.text is None and vetoed.confidence == 0.0
+    line = describe(vetoed)
+    assert "the keyword classifier heard something else" in line
+    assert f"{vetoed.evidence['confidence_before_checks']:.2f} before the checks" in line
+    assert vetoed.evidence["confidence_before_checks"] >= FIXED.min_confidence
+    assert "before the checks" not in describe(alone) and "classifier" not in describe(alone)

@@ -842,14 +842,21 @@ class Recognizer:
                 weights.get(name, 0.0) * f(evidence) for name, f in CONFIDENCE_FEATURES.items()
             )
             confidence = 1.0 / (1.0 + math.exp(-min(max(z, -500.0), 500.0)))
+        # What the checks below start from, and which of them rejected it: a rejected word's
+        # line says why and how sure the recognizer was before (not only the 0 it ended at).
+        evidence["confidence_before_checks"] = confidence
         if keyword is not None:
-            confidence = self._keyword_check(best, confidence, keyword, evidence)
+            checked = self._keyword_check(best, confidence, keyword, evidence)
             if similar is not None:
                 evidence["keyword_similarity"] = similar
             if best == unlike:
-                confidence = 0.0
+                checked = 0.0
+            if checked < self.config.min_confidence <= confidence:
+                evidence["vetoed_by_keywords"] = 1.0
+            confidence = checked
         if loud < self.config.silence_dbfs:
             confidence = 0.0
+            evidence["too_quiet"] = 1.0
         if self._adapter is not None:
             self._adapt(pcm, best, confidence)
         return self._result(
@@ -1110,7 +1117,21 @@ def describe(result: Recognition) -> str:
     """One line for people: what was heard, what it means, how sure and how strong."""
     if result.text is None:
         why = f"best guess {result.best!r}" if result.best else "no phrase"
-        return f"(nothing accepted: {why}, confidence {result.confidence:.2f})"
+        ev = result.evidence
+        reasons = [
+            text
+            for key, text in (
+                ("too_quiet", "too quiet"),
+                ("filler_won", "a word outside the vocabulary fitted better"),
+                ("vetoed_by_keywords", "the keyword classifier heard something else"),
+            )
+            if ev.get(key)
+        ]
+        before = ev.get("confidence_before_checks")
+        sure = f"confidence {result.confidence:.2f}"
+        if before is not None and before > result.confidence:
+            sure += f", {before:.2f} before the checks"
+        return f"(nothing accepted: {'; '.join([why, *reasons])}; {sure})"
     assert result.meaning is not None
     return (
         f"{result.text!r} -> {result.meaning.describe()}  (confidence {result.confidence:.2f}, "
