@@ -318,3 +318,60 @@ def test_a_relative_dataset_path_works(tmp_path, monkeypatch):
 def test_a_task_without_a_motion_capture_format_is_refused_on_one_line():
     with pytest.raises(UserError, match=r"navigation.*no motion-capture format"):
         load_mocap_csv(EXAMPLE, "navigation")
+
+
+def test_a_dataset_another_library_wrote_is_read_as_the_task_it_is_given_for(
+    tmp_path, task, monkeypatch
+):
+    """Minari's own ``create_dataset_from_buffers`` on the registered env, with no teachrl keys
+    and no times: the steps are the robot's control period (not one second each, which put
+    these demonstrations at 25 times their motion), success is the episode's end, and it is
+    read as the task it is given for (not assumed to be pick-and-place's, nor refused)."""
+    import gymnasium as gym
+    import minari
+    from minari.data_collector import EpisodeBuffer
+
+    import teachrl.tasks  # noqa: F401  (registers the env ids)
+    from teachrl.storage.datasets import check_demonstrated_task
+
+    env = gym.make("teachrl/PickPlaceKinematic-v0")
+    rng = np.random.default_rng(0)
+    buffers = []
+    for seed in (500, 501):
+        obs, _ = env.reset(seed=seed)
+        steps: dict[str, list] = {"observations": [obs], "actions": [], "rewards": []}
+        steps |= {"terminations": [], "truncations": []}
+        while True:
+            frame = task.frame(obs, 0.0)
+            action = task.instantiate(task.expert(frame), frame, rng).astype(np.float32)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            for key, value in zip(
+                ("observations", "actions", "rewards", "terminations", "truncations"),
+                (obs, action, reward, terminated, truncated),
+                strict=True,
+            ):
+                steps[key].append(value)
+            if terminated or truncated:
+                break
+        buffers.append(EpisodeBuffer(**{k: np.array(v) for k, v in steps.items()}))
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    dataset = minari.create_dataset_from_buffers(
+        "foreign-v0",
+        buffers,
+        env=env,
+        eval_env=env.spec,
+        algorithm_name="expert",
+        author="a lab",
+        author_email="lab@example.org",
+        description="a lab's own demonstrations",
+        data_format="hdf5",
+    )
+    path = Path(dataset.spec.data_path).parent
+    assert dataset_info(path).task is None
+    check_demonstrated_task(path, "pickplace")  # not refused
+    traces = load_demonstrations(path, "pickplace")
+    assert [len(t) for t in traces] == [len(b.actions) for b in buffers]
+    assert all(np.allclose(np.diff(t.times), 0.04) for t in traces)
+    assert all(t.meta["success"] for t in traces)  # each ended at the goal, +100
+    assert "control period" in traces[0].meta["times"]
+    env.close()

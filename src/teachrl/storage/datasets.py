@@ -250,7 +250,9 @@ class DatasetInfo:
     """What a demonstration set says about itself."""
 
     path: Path
-    task: str
+    task: str | None
+    """Its task; None for a dataset teachrl did not write (no ``teachrl_task``), which is read
+    as the task it is given for."""
     env: str
     episodes: int
     steps: int
@@ -317,12 +319,18 @@ def dataset_info(path: str | Path) -> DatasetInfo:
     dataset, metadata = _open_dataset(path)
     return DatasetInfo(
         path,
-        str(metadata.get("teachrl_task", "pickplace")),
+        _stored_task(metadata),
         str(metadata.get("teachrl_env", "unknown")),
         int(dataset.total_episodes),
         int(dataset.total_steps),
         _dataset_meta(path, metadata.get("teachrl_meta", "{}"), "teachrl_meta"),
     )
+
+
+def _stored_task(metadata: dict[str, Any]) -> str | None:
+    """The task a dataset names (None: not written by teachrl)."""
+    task = metadata.get("teachrl_task")
+    return None if task is None else str(task)
 
 
 def check_demonstrated_task(path: str | Path, wanted: str) -> None:
@@ -334,7 +342,9 @@ def check_demonstrated_task(path: str | Path, wanted: str) -> None:
         UserError: naming the dataset's task, or the path, and what to do.
     """
     if Path(path).is_dir():
-        _same_task(Path(path).absolute(), dataset_info(path).task, wanted)
+        stored = dataset_info(path).task
+        if stored is not None:  # another library's dataset is read as the task it is given for
+            _same_task(Path(path).absolute(), stored, wanted)
     else:
         _demonstrations_file(Path(path).absolute())
 
@@ -388,9 +398,12 @@ def check_episode(
 def _load_dataset(path: Path, wanted: str | None = None) -> list[Trace]:
     dataset, metadata = _open_dataset(path)
     _dataset_meta(path, metadata.get("teachrl_meta", "{}"), "teachrl_meta")  # whole, or refused
-    task_name = str(metadata.get("teachrl_task", "pickplace"))
-    _same_task(path, task_name, wanted)
+    stored = _stored_task(metadata)
+    if stored is not None:
+        _same_task(path, stored, wanted)
+    task_name = stored or wanted or "pickplace"
     codec = frame_codec(task_name)
+    period: float | None = None  # a step's robot seconds, for a dataset that keeps no times
     n = int(dataset.total_episodes)
     try:
         episode_meta = list(dataset.storage.get_episode_metadata(range(n)))
@@ -407,25 +420,58 @@ def _load_dataset(path: Path, wanted: str | None = None) -> list[Trace]:
             observations = np.asarray(episode["observations"], dtype=np.float64)
             actions = np.asarray(episode["actions"], dtype=np.float64)
             infos = episode.get("infos") or {}
-            times = (
-                np.asarray(infos["time"], dtype=np.float64)
-                if "time" in infos
-                else np.arange(len(observations), dtype=np.float64)
-            )
+            if "time" in infos:
+                times = np.asarray(infos["time"], dtype=np.float64)
+            else:  # another library's: one control period of the task's robot a step
+                period = period or task_step_seconds(task_name)
+                times = period * np.arange(len(observations), dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:
             raise UserError(f"{where}: corrupt demonstration ({exc})") from None
         check_episode(where, observations, actions, times, codec)
         time_list = [float(t) for t in times]
         frames = [codec.decode(obs, t) for obs, t in zip(observations, time_list, strict=True)]
         meta = _dataset_meta(path, attrs.get(META_ATTR, "{}"), f"episode {number} meta")
+        if "time" not in infos:
+            meta.setdefault("times", "one control period a step (the dataset keeps none)")
+        if "success" not in meta:  # another library's: the env's own word, where it kept it,
+            meta["success"] = _foreign_success(episode, infos)  # else its reward at the end
         traces.append(Trace(frames, [a.copy() for a in actions], time_list, meta))
     return traces
+
+
+def _foreign_success(episode: Any, infos: Any) -> bool:
+    """Whether an episode of a dataset teachrl did not write succeeded: its last
+    ``is_success`` (or ``success``) info, else whether it terminated on a positive reward (a
+    task's reward for reaching its goal; failures and steps cost)."""
+    for key in ("is_success", "success"):
+        if key in infos and np.atleast_1d(infos[key]).size:
+            return bool(np.atleast_1d(infos[key])[-1])
+    terminations = np.atleast_1d(episode.get("terminations", []))
+    rewards = np.atleast_1d(episode.get("rewards", []))
+    return bool(terminations.size and terminations[-1] and rewards.size and rewards[-1] > 0)
+
+
+def task_step_seconds(task_name: str) -> float:
+    """Robot seconds of one step of ``task_name``'s default environment (its control period),
+    which times a dataset that kept no times of its own."""
+    from teachrl.session.loop import env_control_period
+    from teachrl.tasks import get_task, make_env
+
+    task = get_task(task_name)
+    env = make_env(task, task.default_env)
+    try:
+        return env_control_period(env)
+    finally:
+        env.close()
 
 
 def load_demonstrations(path: str | Path, task_name: str | None = None) -> list[Trace]:
     """The demonstrations in ``path``: a dataset directory or a motion-capture CSV file (of
     ``task_name``, by default pickplace). A dataset names its own task; given ``task_name``,
-    one of another task is refused.
+    one of another task is refused. A dataset another library wrote (Minari's own, with no
+    ``teachrl_task``) is read as ``task_name``'s; without ``infos["time"]`` its steps are one
+    control period of the task's robot each, and its success is its last ``is_success`` info
+    (else: it terminated on a positive reward).
 
     Raises:
         UserError: when the path does not exist, is not a dataset, holds another task's
