@@ -320,6 +320,30 @@ def test_sessions_are_recorded_by_default_to_store_or_not_at_all(tmp_path):
     assert not (tmp_path / "other.sqlite").exists()
 
 
+def test_a_learn_session_records_the_answers_to_the_robots_questions(tmp_path):
+    """The simulated teacher's answers, which the robot waited for, are in the record as
+    events marked ``answer`` (as teach's and the console's are), not only counted."""
+    import sqlite3
+
+    store = tmp_path / "s.sqlite"
+    args = ["learn", "--condition", "rl-fb", "--episodes", "3", "--out", tmp_path / "p.json"]
+    result = invoke(*args, "--store", store)
+    assert result.exit_code == 0, result.output
+    conn = sqlite3.connect(store)
+    try:
+        asked = sum(
+            json.loads(i).get("asked", 0)
+            for (i,) in conn.execute("SELECT interventions FROM episodes")
+        )
+        extras = [json.loads(e or "{}") for (e,) in conn.execute("SELECT extra FROM events")]
+        kinds = [k for (k,) in conn.execute("SELECT kind FROM events WHERE extra LIKE '%answer%'")]
+    finally:
+        conn.close()
+    answers = [e for e in extras if e.get("answer")]
+    assert 0 < len(answers) <= asked
+    assert set(kinds) == {"command"}
+
+
 def test_evaluate_records_a_video(tmp_path, policy):
     video = tmp_path / "eval.gif"
     result = invoke("evaluate", "--policy", policy, "--episodes", "1", "--video", video)

@@ -247,6 +247,9 @@ class SimulatedTeacher(BaseFeedbackSource):
         self._last_result: Any = None
         self.last_latency: float | None = None
         """Seconds the last answer to :meth:`ask` took (the robot's wait; read by the loop)."""
+        self.last_answer: FeedbackEvent | None = None
+        """The answer to the last question, as heard (None: none came, or none was an option),
+        for the session record."""
         self.spoken = 0
         """Utterances so far (for statistics)."""
 
@@ -285,6 +288,7 @@ class SimulatedTeacher(BaseFeedbackSource):
         """The expert's action after a human decision time (:attr:`last_latency`, which the
         robot spends waiting), though it may be misheard."""
         c = self.config
+        self.last_answer = None
         if self.rng.random() >= c.answer:
             self.last_latency = c.max_answer  # the robot waits in vain, then guesses
             return None
@@ -294,9 +298,14 @@ class SimulatedTeacher(BaseFeedbackSource):
         meaning = self._command_phrase(self._expert(view.frame))
         if meaning is None:
             return None
-        heard, _, _ = self._transmit(meaning)
+        heard, confidence, intensity = self._transmit(meaning)
         if heard is None or heard.kind is not MeaningKind.COMMAND or heard.command not in options:
             return None
+        extra = {"intended": meaning.phrase, "misrecognized": _sense(heard) != _sense(meaning)}
+        self.last_answer = FeedbackEvent(
+            view.time + self.last_latency, heard.phrase, heard, self.name, confidence, intensity,
+            extra,
+        )  # fmt: skip
         return heard.command
 
     def _expert(self, frame: Any) -> Atom:
