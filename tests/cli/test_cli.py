@@ -337,11 +337,14 @@ def test_a_learn_session_records_the_answers_to_the_robots_questions(tmp_path):
         )
         extras = [json.loads(e or "{}") for (e,) in conn.execute("SELECT extra FROM events")]
         kinds = [k for (k,) in conn.execute("SELECT kind FROM events WHERE extra LIKE '%answer%'")]
+        (meta,) = conn.execute("SELECT meta FROM sessions").fetchone()
     finally:
         conn.close()
     answers = [e for e in extras if e.get("answer")]
     assert 0 < len(answers) <= asked
     assert set(kinds) == {"command"}
+    # The settings recorded are the loop's as it ran: at the teaching speed, not the default 1.
+    assert json.loads(meta)["loop"]["speed"] == json.loads(meta)["teaching_speed"] == 0.25
 
 
 def test_evaluate_records_a_video(tmp_path, policy):

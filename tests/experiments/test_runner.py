@@ -359,3 +359,11 @@ def test_a_process_names_the_code_it_imported_however_the_checkout_moves(
         assert sum("rev-parse" in args for args in asked) == 1
     finally:
         paper._first_code_version.cache_clear()  # the next test asks the real git
+
+
+def test_an_experiment_given_its_directory_as_text_from_python_takes_it_as_a_path() -> None:
+    from pathlib import Path
+
+    from teachrl.experiments.paper import PaperConfig
+
+    assert PaperConfig(out="runs/mine", env="kinematic").out == Path("runs/mine")  # type: ignore[arg-type]

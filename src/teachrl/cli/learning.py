@@ -122,7 +122,11 @@ def learn_with_progress(
     ``after_episode`` once each episode is recorded (checkpoints); ``on_begin`` as
     :func:`learn`'s."""
     moving = MovingSuccess()
-    meta = {"command": "learn", **_jsonable(dataclasses.asdict(config))}
+    # The loop as it ran: on the robot it moves at the teaching speed (learn() sets it).
+    ran = dataclasses.replace(
+        config, loop=dataclasses.replace(config.loop, speed=config.teaching_speed)
+    )
+    meta = {"command": "learn", **_jsonable(dataclasses.asdict(ran))}
     recorder = open_recorder(record, store, meta)
     finished = False
     first = first_practice(config, get_task(config.task, **config.task_options))

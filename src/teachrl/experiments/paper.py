@@ -118,6 +118,8 @@ class PaperConfig:
     """Repetitions run at once (local pool size; CPUs of a local Ray instance)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.out, Path):  # a str from Python, as LearnConfig takes
+            object.__setattr__(self, "out", Path(self.out))
         if self.env is None:  # the task's robot: a user's task has no "fetch"
             from teachrl.tasks import get_task  # lazily, as first_practice: tasks import much
 
