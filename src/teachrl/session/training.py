@@ -88,6 +88,8 @@ class LearnConfig:
             raise ValueError("snapshot_every must be >= 0")
         if self.episodes < 0 or self.demos < 0:
             raise ValueError("episodes and demos must be >= 0")
+        if self.seed < 0:  # numpy's own message would not name it
+            raise ValueError(f"seed must be >= 0, not {self.seed}")
         if not 0 < self.teaching_speed <= 100:
             raise ValueError("teaching_speed must be in (0, 100]")
         if self.simulation_seconds < 0 or (self.practice_first or 0) < 0:
