@@ -8,9 +8,9 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.relational import Atom
-from teachrl.session.loop import env_control_period
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.tasks import get_task, make_env
+from teachrl.tasks.base import env_control_period
 
 UP = Atom("move", ("up",))
 

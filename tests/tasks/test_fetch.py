@@ -18,8 +18,8 @@ pytest.importorskip("gymnasium_robotics")
 from gymnasium.utils.env_checker import check_env
 
 from teachrl.errors import UserError
-from teachrl.session.loop import env_control_period
 from teachrl.session.video import VideoRecorder
+from teachrl.tasks.base import env_control_period
 from teachrl.tasks.pickplace import predicates as P
 from teachrl.tasks.pickplace.expert import expert_action
 from teachrl.tasks.pickplace.fetch import (

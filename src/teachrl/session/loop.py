@@ -36,7 +36,14 @@ from teachrl.core.shaping import Credit, Shaper, ShapingConfig
 from teachrl.core.vocabulary import MeaningKind
 from teachrl.errors import TaskLacks
 from teachrl.session.primitives import PrimitiveForm
-from teachrl.tasks.base import RACTION_STEPS, Outcome, OutcomeTracker, Task, first_frame
+from teachrl.tasks.base import (
+    RACTION_STEPS,
+    Outcome,
+    OutcomeTracker,
+    Task,
+    env_control_period,
+    first_frame,
+)
 from teachrl.teachers.protocol import FeedbackEvent, FeedbackSource, StepView
 
 ASK_POLICIES = ("unseen", "unruled")
@@ -885,18 +892,6 @@ class WallPacer:
         wait = self.delay(session)
         if wait > 0:
             wallclock.sleep(wait)
-
-
-def env_control_period(env: gym.Env[Any, Any]) -> float:
-    """Seconds of robot time per step: the env's ``control_period`` or ``dt``, else 1/fps
-    (the loop's, and its demonstrations' by keys, when the env reports no time of its own)."""
-    base = env.unwrapped
-    for name in ("control_period", "dt"):
-        value = getattr(base, name, None)
-        if isinstance(value, (int, float)) and value > 0:
-            return float(value)
-    fps = env.metadata.get("render_fps") or 25
-    return 1.0 / float(fps)
 
 
 def _nth_best(values: dict[RAction, float], n: int) -> RAction:

@@ -20,11 +20,11 @@ from teachrl.core.demonstrations import Trace
 from teachrl.core.relational import RAction
 from teachrl.core.vocabulary import MeaningKind
 from teachrl.errors import UserError
-from teachrl.session.loop import env_control_period
 from teachrl.session.panels import RecordView
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.storage.vocabulary import load_vocabulary
 from teachrl.tasks import Task, get_task, make_limited_env
+from teachrl.tasks.base import env_control_period
 from teachrl.teachers.keyboard import KeyboardTeacher
 from teachrl.teachers.protocol import StepView
 

@@ -454,8 +454,8 @@ def _foreign_success(episode: Any, infos: Any) -> bool:
 def task_step_seconds(task_name: str) -> float:
     """Robot seconds of one step of ``task_name``'s default environment (its control period),
     which times a dataset that kept no times of its own."""
-    from teachrl.session.loop import env_control_period
     from teachrl.tasks import get_task, make_env
+    from teachrl.tasks.base import env_control_period
 
     task = get_task(task_name)
     env = make_env(task, task.default_env)

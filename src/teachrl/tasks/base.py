@@ -502,3 +502,15 @@ def scripted_demonstrations(
             "Trace, one per demonstration"
         )
     return list(traces)
+
+
+def env_control_period(env: gym.Env[Any, Any]) -> float:
+    """Seconds of robot time per step: the env's ``control_period`` or ``dt``, else 1/fps
+    (the loop's, and its demonstrations' by keys, when the env reports no time of its own)."""
+    base = env.unwrapped
+    for name in ("control_period", "dt"):
+        value = getattr(base, name, None)
+        if isinstance(value, (int, float)) and value > 0:
+            return float(value)
+    fps = env.metadata.get("render_fps") or 25
+    return 1.0 / float(fps)
