@@ -202,3 +202,16 @@ def test_practice_first_learns_in_the_simulator_before_the_first_real_episode() 
     assert first_practice(dataclasses.replace(config, practice_first=30.0), plain.task) == 30.0
     resumed = learn(dataclasses.replace(config, practice_first=30.0), learner=first.learner)
     assert resumed.simulation_episodes == 0
+
+
+def test_a_policy_of_another_task_is_refused_not_scored_zero() -> None:
+    """A pick-and-place table given to navigation's evaluation used to time out in every room
+    and come back as 0%, with no word of why; it is refused, naming what does not fit."""
+    from teachrl.errors import UserError
+    from teachrl.tasks import get_task
+
+    table = learn(LearnConfig(episodes=1, demos=1, snapshot_every=0)).learner.table
+    with pytest.raises(UserError, match="none of task navigation's"):
+        evaluate(table, get_task("navigation"), EvaluateConfig(episodes=1, env="practice"))
+    scores = evaluate(table, get_task("pickplace"), EvaluateConfig(episodes=1))
+    assert scores.episodes == 1

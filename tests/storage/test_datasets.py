@@ -375,3 +375,21 @@ def test_a_dataset_another_library_wrote_is_read_as_the_task_it_is_given_for(
     assert all(t.meta["success"] for t in traces)  # each ended at the goal, +100
     assert "control period" in traces[0].meta["times"]
     env.close()
+
+
+def test_the_declared_action_space_holds_every_stored_action(tmp_path, traces):
+    """A task whose primitives go past [-1, 1] (the README's corridor moves up to 2) is saved
+    with an action space that holds its actions, so Minari's readers can trust it."""
+    import minari
+
+    wide = [Trace(t.frames, [a * 1.75 for a in t.actions], t.times, t.meta) for t in traces]
+    path = save_demonstrations(tmp_path / "wide", wide, "pickplace", "kinematic")
+    dataset = minari.load_dataset(str(path.absolute()))
+    assert (
+        dataset.action_space.high.max()
+        >= 1.75 * max(abs(a).max() for t in traces for a in t.actions) - 1e-9
+    )
+    assert all(
+        dataset.action_space.contains(a) for e in dataset.iterate_episodes() for a in e.actions
+    )
+    assert traces_equal(load_demonstrations(path), wide)

@@ -199,7 +199,15 @@ def save_demonstrations(
         )
     # float64 spaces: the stored numbers are exactly the trace's, so loading restores it exactly.
     observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(codec.size,), dtype=np.float64)
-    action_space = gym.spaces.Box(-1.0, 1.0, shape=(codec.action_size,), dtype=np.float64)
+    # [-1, 1] per dimension (the shipped tasks' primitives), widened to hold every action
+    # stored: a task whose primitives go further (the README's corridor, to 2) is still
+    # described truly, so a reader's action_space.contains() holds for its own data.
+    stacked = np.concatenate([b.actions for b in buffers])
+    action_space = gym.spaces.Box(
+        np.minimum(-1.0, stacked.min(axis=0)),
+        np.maximum(1.0, stacked.max(axis=0)),
+        dtype=np.float64,
+    )
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
