@@ -393,3 +393,5 @@ def test_the_declared_action_space_holds_every_stored_action(tmp_path, traces):
         dataset.action_space.contains(a) for e in dataset.iterate_episodes() for a in e.actions
     )
     assert traces_equal(load_demonstrations(path), wide)
+    # It names the shipped env, so Minari can make it again.
+    assert dataset.recover_environment().spec.id == "teachrl/PickPlaceKinematic-v0"

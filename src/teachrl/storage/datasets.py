@@ -223,6 +223,7 @@ def save_demonstrations(
             staging / DATA_DIR,
             observation_space=observation_space,
             action_space=action_space,
+            env_spec=_env_spec(task_name, env_name),
             data_format="hdf5",
         )
         storage.update_metadata(
@@ -445,6 +446,14 @@ def _load_dataset(path: Path, wanted: str | None = None) -> list[Trace]:
             meta["success"] = _foreign_success(episode, infos)  # else its reward at the end
         traces.append(Trace(frames, [a.copy() for a in actions], time_list, meta))
     return traces
+
+
+def _env_spec(task_name: str, env_name: str | None) -> Any:
+    """The gymnasium spec of a shipped task's environment (None for a user's task or env)."""
+    from teachrl.tasks import GYM_IDS
+
+    gym_id = GYM_IDS.get((task_name, env_name or ""))
+    return None if gym_id is None else gym.spec(gym_id)
 
 
 def _foreign_success(episode: Any, infos: Any) -> bool:

@@ -42,6 +42,14 @@ TASKS: dict[str, Callable[..., Task]] = {
 }
 
 # Gymnasium ids, so `gymnasium.make("teachrl/PickPlaceKinematic-v0")` works too.
+GYM_IDS: dict[tuple[str, str], str] = {
+    ("pickplace", "kinematic"): "teachrl/PickPlaceKinematic-v0",
+    ("pickplace", "fetch"): "teachrl/PickPlaceFetch-v0",
+    ("navigation", "irsim"): "teachrl/RoomExit-v0",
+    ("navigation", "practice"): "teachrl/RoomExitPractice-v0",
+}
+"""The gymnasium id of each shipped task's environment (a dataset names it, so Minari's
+``recover_environment`` can make it again)."""
 gym.register(
     id="teachrl/PickPlaceKinematic-v0",
     entry_point="teachrl.tasks.pickplace.kinematic:KinematicPickPlaceEnv",
