@@ -66,6 +66,7 @@ def test_learn_prints_the_summary(tmp_path):
     table, meta = load_policy(out, get_task("pickplace"))
     rows = _summary(result.stdout)
     assert rows["episodes on the robot"] == "4" and rows["r-states learned"] == str(len(table))
+    assert "wall time" in rows  # not "(since the resume)": nothing ran before it
     assert rows["success, last 4"] == f"{meta['final_success']:.0%}"
     assert rows["robot time, episodes"] == f"{meta['robot_time']:.1f} s" and meta["robot_time"] > 0
     # The demonstrations on the same clock: their motion at the teaching speed.
@@ -391,6 +392,99 @@ def test_resume_refuses_other_teacher_settings(tmp_path):
         assert resume_point(out, dataclasses.replace(config, **same))[1] == 4
 
 
+def _checkpoint(out: Path, done: int, episodes: int = 10):
+    """A checkpoint of a learn run of ``episodes`` with ``done`` of them done, and its config."""
+    from teachrl.cli.learning import Checkpoints
+    from teachrl.core.relational import RState
+    from teachrl.core.rq import RQLearner
+    from teachrl.session.training import LearnConfig
+
+    config = LearnConfig(episodes=episodes)
+    learner = RQLearner(config.rq)
+    learner.table.add_state(RState(()))  # a checkpoint holds what its episodes met
+    checkpoints = Checkpoints(out, config, learner, 2, 0)
+    checkpoints.done = done
+    checkpoints.save()
+    return config
+
+
+def test_resume_refuses_a_checkpoint_with_every_episode_done(tmp_path):
+    """Nothing is left to learn: resuming would run no episode and mark the policy finished."""
+    from teachrl.cli.learning import resume_point
+
+    out = tmp_path / "p.json"
+    config = _checkpoint(out, done=4, episodes=4)
+    with pytest.raises(UserError, match="already has 4 of --episodes 4"):
+        resume_point(out, config)
+
+
+@pytest.mark.parametrize("key", ["condition", "env", "seed"])
+def test_resume_refuses_a_checkpoint_that_does_not_say_a_setting_it_must(tmp_path, key):
+    """A hand-edited checkpoint without its seed (condition, env) is one line, not KeyError."""
+    from teachrl.cli.learning import resume_point
+
+    out = tmp_path / "p.json"
+    config = _checkpoint(out, done=2)
+    doc = json.loads(out.read_text())
+    del doc["meta"][key]
+    out.write_text(json.dumps(doc))
+    with pytest.raises(UserError, match=f"does not say what --{key} it was learned with"):
+        resume_point(out, config)
+
+
+@pytest.mark.parametrize("done", [-1, 2.5, True, None])
+def test_resume_refuses_a_checkpoint_with_no_valid_episodes_done(tmp_path, done):
+    from teachrl.cli.learning import resume_point
+
+    out = tmp_path / "p.json"
+    config = _checkpoint(out, done=4)
+    doc = json.loads(out.read_text())
+    doc["meta"]["episodes_done"] = done
+    out.write_text(json.dumps(doc))
+    with pytest.raises(UserError, match="has no valid episodes_done"):
+        resume_point(out, config)
+
+
+def test_checkpoints_save_once_every_period(tmp_path, monkeypatch):
+    """With ``--checkpoint-every 2`` the policy is written after episodes 2, 4 and 6, not after
+    every episode once the first period is reached, nor a period late."""
+    from teachrl.cli import learning
+    from teachrl.core.rq import RQLearner
+    from teachrl.session.training import LearnConfig
+
+    saved: list[int] = []
+    monkeypatch.setattr(
+        learning, "save_policy", lambda path, table, task, meta: saved.append(meta["episodes_done"])
+    )
+    config = LearnConfig(episodes=10)
+    checkpoints = learning.Checkpoints(tmp_path / "p.json", config, RQLearner(config.rq), 2, 0)
+    for _ in range(7):
+        checkpoints.after_episode(None)  # type: ignore[arg-type]
+    assert saved == [2, 4, 6]
+
+
+def test_run_totals_add_what_an_invocation_did_to_what_ran_before():
+    """A resumed run's totals: every count and time of the episodes before the interrupt plus
+    this invocation's, and the successes of the last SUCCESS_WINDOW episodes only."""
+    from types import SimpleNamespace
+
+    from teachrl.cli.learning import SUCCESS_WINDOW, RunTotals
+
+    before = RunTotals(2, 1.5, 6.0, SUCCESS_WINDOW, 40.0, [True] * SUCCESS_WINDOW, 3, 9.0)
+    episodes = [SimpleNamespace(robot_time=2.5, success=False)]
+    result = SimpleNamespace(
+        demonstrations=[],
+        demo_time=0.0,
+        episodes=episodes,
+        simulation_episodes=1,
+        simulation_time=0.5,
+    )
+    totals = before.plus(result)  # type: ignore[arg-type]
+    assert totals == RunTotals(
+        2, 1.5, 6.0, SUCCESS_WINDOW + 1, 42.5, [True] * (SUCCESS_WINDOW - 1) + [False], 4, 9.5
+    )
+
+
 def _interrupted_learn(monkeypatch, args, after: int) -> None:
     """Run ``learn`` with ``args`` and stop it by Ctrl-C after ``after`` episodes; the
     checkpoints then save as before, for the resume."""
@@ -429,6 +523,7 @@ def test_a_resumed_learn_reports_and_records_the_whole_run(tmp_path, monkeypatch
     assert lines["episodes on the robot"].split("│")[2].strip() == "5"
     assert lines["demonstrations"].split("│")[2].strip().startswith("2 ")
     assert "success, last 5" in lines
+    assert "wall time (since the resume)" in lines
     meta = json.loads(out.read_text())["meta"]
     assert meta["demonstrations"] == 2 and meta["complete"] is True
     assert meta["robot_time"] > so_far["robot_time"]

@@ -82,3 +82,21 @@ def test_restricted_choice_never_repeats_a_known_inapplicable_action() -> None:
     assert picks == {STAY}
     assert learner.choose(A, rng, greedy=True, candidates=[STAY], restrict=True) == STAY
     assert learner.choose(A, rng, greedy=True, candidates=[], restrict=True) is None
+
+
+def test_greedy_choice_takes_a_tried_action_over_a_higher_suggestion() -> None:
+    """A suggestion (generalization's guess) is chosen greedily only where nothing was tried;
+    a real update makes the suggested cell a tried one."""
+    learner = RQLearner(RQConfig())
+    state = RState.of([Atom("holding")])
+    tried, guessed = RAction.parse("move(up)"), RAction.parse("move(down)")
+    learner.table.set(state, tried, 1.0)
+    learner.table.add(state, guessed)
+    learner.table.set(state, guessed, 50.0)
+    learner.table.entry(state, guessed).suggested = True  # type: ignore[union-attr]
+    rng = np.random.default_rng(0)
+    assert learner.choose(state, rng, greedy=True) == tried
+    learner.update(state, guessed, 0.0, state, terminal=True)
+    assert not learner.table.entry(state, guessed).suggested  # type: ignore[union-attr]
+    learner.table.set(state, guessed, 50.0)
+    assert learner.choose(state, rng, greedy=True) == guessed

@@ -215,3 +215,37 @@ def test_a_policy_of_another_task_is_refused_not_scored_zero() -> None:
         evaluate(table, get_task("navigation"), EvaluateConfig(episodes=1, env="practice"))
     scores = evaluate(table, get_task("pickplace"), EvaluateConfig(episodes=1))
     assert scores.episodes == 1
+
+
+def test_snapshots_are_taken_before_the_first_episode_every_n_and_after_the_last() -> None:
+    result = learn(LearnConfig(condition="hd-rl", demos=1, episodes=5, seed=0, snapshot_every=2))
+    assert [s.episode for s in result.snapshots] == [0, 2, 4, 5]
+    assert result.snapshots[0].robot_time == 0.0
+    assert result.snapshots[-1].robot_time == pytest.approx(
+        sum(e.robot_time for e in result.episodes)
+    )
+
+
+def test_a_resumed_learner_is_not_seeded_with_demonstrations_again() -> None:
+    config = LearnConfig(condition="hd-rl", demos=1, episodes=1, seed=0)
+    first = learn(config)
+    assert len(first.demonstrations) == 1
+    resumed = learn(config, learner=first.learner)
+    assert resumed.demonstrations == [] and resumed.demo_time == 0
+
+
+def test_evaluation_shares_and_means_count_each_outcome_of_its_episodes() -> None:
+    result = learn(LearnConfig(condition="hd-rl", demos=1, episodes=5, seed=0))
+    score = evaluate(result.learner.table, result.task, EvaluateConfig(episodes=4))
+    outcomes = [r.outcome for r in score.reports]
+    assert len(set(outcomes)) > 1  # a mixed test, so the shares can tell the outcomes apart
+    for outcome in ("success", "incomplete", "failed"):
+        assert getattr(score, outcome) == outcomes.count(outcome) / 4
+    assert score.mean_steps == np.mean([r.steps for r in score.reports])
+    assert score.mean_robot_time == np.mean([r.robot_time for r in score.reports])
+
+
+def test_each_evaluation_stream_has_its_own_tasks() -> None:
+    streams = [tuple(evaluation_seeds(3, 20, stream)) for stream in (0, 1, 2, 7)]
+    assert len(set(streams)) == 4
+    assert evaluation_seeds(3, 20, 7) == evaluation_seeds(3, 20, 7)

@@ -142,8 +142,24 @@ def test_corrupt_table_is_refused(tmp_path, table, task):
             lambda t: t.update(generalization={"weights": [["fly(up)", None, 1.0]]}),
             "the generalization has r-action fly(up)",
         ),
+        (
+            lambda t: t.update(generalization={"weights": [["move(up)", None, float("nan")]]}),
+            "the generalization has a weight that is not finite",
+        ),
+        (
+            lambda t: t["states"][0].update(rstate=["side(h)"]),
+            "r-state atom side(h) is none of task pickplace's predicates",
+        ),
     ],
-    ids=["infinite initial Q", "negative updates", "r-state a string", "no states", "fly"],
+    ids=[
+        "infinite initial Q",
+        "negative updates",
+        "r-state a string",
+        "no states",
+        "fly",
+        "generalization NaN",
+        "predicate of the wrong arity",
+    ],
 )
 def test_a_table_edited_out_of_shape_is_refused_naming_what(tmp_path, table, task, edit, message):
     """Each loaded before with exit code 0, or was refused as a KeyError or "not an atom: '('"."""

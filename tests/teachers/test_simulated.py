@@ -314,3 +314,43 @@ def test_speech_option_goes_through_the_speech_channel(monkeypatch: pytest.Monke
     assert events and t._channel.said
     assert {e.text for e in events} == {"down"}  # "move upwards" was not heard at all
     assert all(e.confidence == 0.7 and e.intensity == 1.5 for e in events)
+
+
+def test_the_rate_fades_smoothly_between_half_lives() -> None:
+    """Half a half-life in, the rate is down by a factor sqrt(2), not held until the half-life
+    is over; the floor is approached, never crossed."""
+    config = SimulatedTeacherConfig(rate=2.0, half_life=10.0, floor=0.0)
+    assert config.rate_at(5) == pytest.approx(2.0 * 2**-0.5)
+    assert config.rate_at(15) == pytest.approx(2.0 * 2**-1.5)
+    floored = SimulatedTeacherConfig(rate=2.0, half_life=10.0, floor=0.5)
+    assert floored.rate_at(5) == pytest.approx(0.5 + 1.5 * 2**-0.5)
+
+
+def test_answers_take_at_most_max_answer_and_no_answer_takes_all_of_it() -> None:
+    """A slow answer is cut at ``max_answer``; a question left unanswered keeps the robot
+    waiting the whole ``max_answer`` before it guesses."""
+    view = views(0, 1, DOWN)[0]
+    options = [a.atom for a in P.ACTIONS]
+    t = teacher(misrecognition=0.0, answer_time=0.9, answer_spread=1.0, max_answer=1.6)
+    latencies = []
+    for _ in range(200):
+        t.ask(view, options)
+        assert t.last_latency is not None
+        latencies.append(t.last_latency)
+    assert max(latencies) == 1.6 and min(latencies) < 1.6
+    silent = teacher(answer=0.0, max_answer=2.5)
+    assert silent.ask(view, options) is None and silent.last_latency == 2.5
+
+
+def test_reaction_times_are_clipped_at_max_reaction() -> None:
+    t = teacher(
+        rate=20.0, floor=20.0, min_gap=0.0, reaction_time=0.5, reaction_spread=2.0, max_reaction=1.0
+    )
+    delays = [e.time - e.extra["perceived_at"] for e in run(t, range(20), 100, DOWN)]
+    assert delays and max(delays) <= 1.0 + DT + 1e-9
+
+
+def test_an_answer_that_is_not_one_of_the_options_is_none() -> None:
+    """The expert would say "up", but the robot offered only "down": no answer it can take."""
+    t = teacher(misrecognition=0.0)
+    assert t.ask(views(0, 1, DOWN)[0], [DOWN]) is None and t.last_answer is None

@@ -490,7 +490,12 @@ def resume_point(out: Path, config: LearnConfig) -> tuple[RQLearner, int, RunTot
         stored["task_options"] = plain_options(config.task, stored["task_options"])
         settings["task_options"] = plain_options(config.task, settings["task_options"])
     for key, value in settings.items():
-        if (key in stored or key in REQUIRED_SETTINGS) and stored.get(key) != value:
+        if key in REQUIRED_SETTINGS and key not in stored:  # a hand-edited or foreign file
+            raise UserError(
+                f"--resume: {out} does not say what --{key.replace('_', '-')} it was learned "
+                "with; run learn again without --resume"
+            )
+        if key in stored and stored[key] != value:
             raise UserError(
                 f"--resume: {out} was learned with {setting_difference(key, stored[key], value)}; "
                 "resume with the same options"
