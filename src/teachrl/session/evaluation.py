@@ -19,6 +19,7 @@ from teachrl.errors import UserError, at_least
 from teachrl.session.conditions import LEARNER_KINDS, make_learner
 from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
 from teachrl.session.training import Snapshot
+from teachrl.storage.policies import check_table
 from teachrl.tasks import Task, make_env
 
 EVALUATION_TAG = 0xE7A1
@@ -108,31 +109,6 @@ def evaluation_seeds(seed: int, count: int, stream: int = 0) -> list[int]:
     return [int(s) for s in rng.integers(2**31, size=count)]
 
 
-def check_of_task(table: QTable, task: Task) -> None:
-    """Refuse a table learned for another task (a pick-and-place policy given to navigation
-    would time out in every room and score 0%, silently): one of its r-states' atoms or
-    r-actions that the task has no predicate or r-action for.
-
-    Raises:
-        UserError: naming the first such atom and the task.
-    """
-    predicates = {p.name for p in task.predicates.predicates}
-    actions = {a.atom.name for a in task.actions}
-    for rstate in table.states():
-        for atom in rstate.atoms:
-            if atom.name not in predicates:
-                raise UserError(
-                    f"the policy's r-state atom {atom} is none of task {task.name}'s predicates: "
-                    "evaluate a policy with the task it was learned for"
-                )
-        for raction in table.row(rstate):
-            if raction.atom.name not in actions:
-                raise UserError(
-                    f"the policy's r-action {raction.atom} is none of task {task.name}'s: "
-                    "evaluate a policy with the task it was learned for"
-                )
-
-
 def evaluate(
     table: QTable,
     task: Task,
@@ -144,7 +120,9 @@ def evaluate(
 ) -> Evaluation:
     """Run the greedy policy of ``table`` on ``config.episodes`` random tasks of evaluation
     stream ``stream``; on ``env`` when given (left open), else on a new ``config.env``."""
-    check_of_task(table, task)
+    # A table of another task would time out everywhere and score 0%, silently: refused as a
+    # policy file of it is (its atoms and r-actions named).
+    check_table(table, task, "the policy evaluated")
     own_env = env is None
     if env is None:
         env = make_env(task, config.env, **config.env_options)

@@ -163,7 +163,11 @@ def check_table(table: QTable, task: Task, path: str | Path) -> None:
     if model is not None:
         strange = [a for a in model.actions() if known and a.name not in known]
         if strange or not model.finite():
-            what = f"r-action {strange[0]}" if strange else "a weight that is not finite"
+            what = (
+                f"r-action {strange[0]}, none of task {task.name}'s"
+                if strange
+                else "a weight that is not finite"
+            )
             raise UserError(f"{path}: corrupt policy table (the generalization has {what})")
     for rstate in table.states():
         check_atoms(rstate, "r-state")
