@@ -265,6 +265,9 @@ class EpisodeState:
     not_answers: list[FeedbackEvent] = field(default_factory=list)
     """Commands said while the robot waited for an answer that it could not take there
     (the teacher's ``take_not_answers``): reported as refused with the step that asked."""
+    answer: FeedbackEvent | None = None
+    """The teacher's answer to the question of this step, as heard (its ``last_answer``), for
+    the step's report: the session record keeps it as an event marked ``answer``."""
 
 
 class TeachingSession:
@@ -596,6 +599,8 @@ class TeachingSession:
         )
 
     def _emit(self, report: StepReport) -> StepReport:
+        if self._ep.answer is not None and report.how == "asked" and report.decided:
+            report, self._ep.answer = report.with_answer(self._ep.answer), None
         if self.on_step is not None:
             self.on_step(report)
         return report
@@ -754,6 +759,8 @@ class TeachingSession:
         # the teacher states how long its answer took (a simulated person answers at once).
         asked_at = wallclock.perf_counter()
         atom = self.teacher.ask(self.view(), [a.atom for a in self._candidates(s)])
+        given = getattr(self.teacher, "last_answer", None)  # the console keeps its own form
+        self._ep.answer = given if atom is not None and isinstance(given, FeedbackEvent) else None
         take = getattr(self.teacher, "take_not_answers", None)
         if take is not None:
             self._ep.not_answers.extend(take())

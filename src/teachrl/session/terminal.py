@@ -330,7 +330,7 @@ def teach(
 
     def on_step(report: StepReport) -> None:
         if recorder is not None:
-            recorder.on_step(report.with_answer(watched.last_answer))
+            recorder.on_step(report)  # the loop puts the answer among its events
         view.on_step(report, session)
 
     session = TeachingSession(task, env, learner, learn_rng, watched, loop, on_step=on_step)

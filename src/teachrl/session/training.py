@@ -280,14 +280,7 @@ def learn(
     if condition.simulation:
         sim_env = make_env(task, task.simulator)
         sim_session = TeachingSession(task, sim_env, learner, sim_rng, None, config.loop)
-    recorded = on_step
-    if on_step is not None and teacher is not None:
-
-        def recorded(report: StepReport) -> None:
-            # The answer to the robot's question is feedback the record keeps, as teach's does.
-            on_step(report.with_answer(getattr(teacher, "last_answer", None)))
-
-    session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=recorded)
+    session = TeachingSession(task, env, learner, learn_rng, teacher, loop, on_step=on_step)
     result = LearnResult(learner, task, condition, [], traces, sum(t.duration for t in traces))
     if on_begin is not None:
         on_begin(result)
