@@ -540,3 +540,25 @@ def test_teachrl_tasks_takes_its_entries_separated_by_commas_or_spaces(
     tasks.load_plugins()
     assert tasks.PLUGIN_PROBLEMS == []
     assert {"a", "b", "c"} <= set(tasks.TASKS)
+
+
+def test_the_readmes_controller_example_runs_a_saved_policy(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The README's "policy in your own code" block, run as written on a ``teachrl learn``
+    file, ends its episode and prints the outcome with the r-state and r-action."""
+    import re
+
+    from teachrl.session.training import LearnConfig, learn
+    from teachrl.storage.policies import save_policy
+
+    readme = (Path(__file__).parent.parent / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    code = next(b for b in blocks if "Controller.load" in b)
+    run = learn(LearnConfig(condition="hd-rl", demos=5, episodes=5, seed=0))
+    save_policy(tmp_path / "p.json", run.learner.table, run.task, {"condition": "hd-rl"})
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    printed = capsys.readouterr().out.split()
+    assert printed[0] in ("True", "False"), printed  # is_success
+    assert "∧" in printed and printed[-1] in ("greedy", "rule", "blend", "explore"), printed

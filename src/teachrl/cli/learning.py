@@ -47,7 +47,7 @@ from teachrl.experiments.metrics import (
     moving_success,
     on_robot_clock,
 )
-from teachrl.session.conditions import CONDITIONS, get_condition, make_learner
+from teachrl.session.conditions import CONDITIONS, get_condition, make_learner, policy_learner
 from teachrl.session.evaluation import EvaluateConfig, Evaluation, evaluate
 from teachrl.session.loop import LEARNING_LOOP, EpisodeReport, LoopConfig
 from teachrl.session.training import (
@@ -716,13 +716,6 @@ def evaluation_table(evaluation: Evaluation, title: str) -> Table:
         f"{evaluation.mean_robot_time:.2f} s",
     )
     return table
-
-
-def policy_learner(meta: dict[str, Any]) -> str:
-    """The learner whose greedy choice a saved policy is tested with: its condition's (a
-    TAMER policy breaks ties as TAMER does), rQ-learning's for any other file."""
-    condition = CONDITIONS.get(str(meta.get("condition")))
-    return condition.learner if condition is not None else "rq"
 
 
 def evaluate_with_progress(

@@ -67,6 +67,13 @@ def get_condition(name: str) -> Condition:
         ) from None
 
 
+def policy_learner(meta: dict[str, object]) -> str:
+    """The learner whose greedy choice a saved policy acts with: its condition's (a TAMER
+    policy breaks ties as TAMER does), rQ-learning's for any other file."""
+    condition = CONDITIONS.get(str(meta.get("condition")))
+    return condition.learner if condition is not None else "rq"
+
+
 LEARNER_KINDS = ("rq", *LEARNERS)
 """What :attr:`Condition.learner` may name: rQ-learning, or a learner from a person's words
 alone."""

@@ -23,7 +23,7 @@ import time as wallclock
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -166,6 +166,31 @@ class StepReport:
             return self
         marked = dataclasses.replace(answer, extra={**answer.extra, "answer": True})
         return dataclasses.replace(self, events=[*self.events, marked])
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A step decided and not yet carried out (:meth:`TeachingSession.decide`): the primitive
+    the environment is to execute, and what the step's report will say of it."""
+
+    action: Any
+    """The environment's action (an array, or an index for a discrete action space)."""
+    rstate: RState
+    """The r-state it was decided in."""
+    origin: RState
+    """Where the r-step it belongs to began."""
+    raction: RAction
+    """The r-action it carries out (the first, when several are blended)."""
+    how: str
+    """How that r-action was chosen (:attr:`StepReport.how`)."""
+    command: np.ndarray
+    """The primitive command, as the task instantiated it."""
+    events: list[FeedbackEvent]
+    credits: list[Credit]
+    refused: list[FeedbackEvent]
+    user_reward: float
+    decided: bool
+    """The r-action was chosen at this step."""
 
 
 @dataclass
@@ -362,9 +387,14 @@ class TeachingSession:
 
     def begin(self, seed: int | None = None, learn: bool = True, greedy: bool = False) -> None:
         """Start an episode (a random task from ``seed``)."""
+        obs, _ = self.env.reset(seed=seed if seed is not None else int(self.rng.integers(2**31)))
+        self.begin_from(obs, learn=learn, greedy=greedy)
+
+    def begin_from(self, obs: Any, learn: bool = True, greedy: bool = False) -> None:
+        """Start an episode from an observation the caller's own reset returned (an env this
+        session does not step: :class:`~teachrl.session.controller.Controller`)."""
         self.episode += 1
         self.learn, self.greedy = learn, greedy
-        obs, _ = self.env.reset(seed=seed if seed is not None else int(self.rng.integers(2**31)))
         frame = first_frame(self.task, obs)
         tracker = self.task.outcome_tracker()
         tracker.observe(frame)
@@ -481,6 +511,16 @@ class TeachingSession:
     # -- one step --------------------------------------------------------------------------
     def step(self) -> StepReport:
         """Advance one step; call :meth:`begin` first and stop when :attr:`done`."""
+        motion = self.decide()
+        if isinstance(motion, StepReport):
+            return motion
+        return self.moved(motion, *self.env.step(motion.action))
+
+    def decide(self) -> Motion | StepReport:
+        """The first half of :meth:`step`: take the teacher's feedback and decide the primitive
+        to carry out, without carrying it out. Returns the :class:`Motion` to execute, then to
+        hand to :meth:`moved` with what the environment returned; or, when the episode ends
+        here ("stop"), that step's report, already emitted."""
         if self._ep.done:
             raise RuntimeError("the episode is over; call begin() for another")
         s = self._ep.rstate
@@ -548,9 +588,33 @@ class TeachingSession:
             report.refused = [*refused, *(e for e in held if _commands(e))]
             return self._emit(report)
         acting = self._ep.current[0][0]
-        obs, reward, terminated, truncated, info = self.env.step(
-            self._primitives.to_env(command, "instantiate's (or blend's)", acting)
+        return Motion(
+            self._primitives.to_env(command, "instantiate's (or blend's)", acting),
+            s,
+            origin,
+            acting,
+            self._ep.how,
+            command,
+            events,
+            credits,
+            refused,
+            user_reward,
+            decided,
         )
+
+    def moved(
+        self,
+        motion: Motion,
+        obs: Any,
+        reward: SupportsFloat,
+        terminated: bool,
+        truncated: bool,
+        info: dict[str, Any],
+    ) -> StepReport:
+        """The second half of :meth:`step`: what the environment returned for ``motion``'s
+        action (``env.step``'s five values), learned from and reported."""
+        s, origin, acting, command = motion.rstate, motion.origin, motion.raction, motion.command
+        user_reward, reward = motion.user_reward, float(reward)
         self._ep.step += 1
         if "robot_time" in info:
             self._ep.robot_time = float(info["robot_time"])
@@ -590,11 +654,11 @@ class TeachingSession:
                 s2,
                 self._ep.done,
                 success,
-                events,
-                credits,
+                motion.events,
+                motion.credits,
                 blocked,
-                refused,
-                decided,
+                motion.refused,
+                motion.decided,
             )
         )
 
