@@ -607,6 +607,47 @@ CASES: list[Case] = [
         lambda w, t: _paper_over(t, '{"identity": {"seed"'),
         "at line 1); restore it, or give another --out",
     ),
+    # -- a policy --out that is another file the command reads or writes (audit-cli)
+    (
+        "learn --out the --store",  # the policy was saved over the session just recorded
+        lambda w, t: ["learn", "--out", f"{t}/runs.sqlite", "--store", f"{t}/runs.sqlite"],
+        "is also the --store: the policy would be written over it; give another --out",
+    ),
+    (
+        "learn --out a session database",  # it was replaced by the policy, exit 0
+        lambda w, t: ["learn", "--out", str(w["store"]), "--no-record"],
+        "holds no policy teachrl can write over (it is a SQLite database)",
+    ),
+    (
+        "learn --out its own --demos-from CSV",  # the demonstrations were replaced
+        lambda w, t: ["learn", "--demos-from", _copy(EXAMPLE, t), "--out", _copy(EXAMPLE, t)],
+        "is also the --demos-from",
+    ),
+    (
+        "teach --out a session database",  # it said: holds a policy, add --resume
+        lambda w, t: ["teach", "--out", str(w["store"])],
+        "holds no policy teachrl can write over (it is a SQLite database)",
+    ),
+    (
+        "teach --out the --store",
+        lambda w, t: ["teach", "--out", f"{t}/runs.sqlite", "--store", f"{t}/runs.sqlite"],
+        "is also the --store",
+    ),
+    (
+        "teach --demos beside --policy",  # the demonstrations were not made, without a word
+        lambda w, t: ["teach", "--demos", "3", "--policy", str(w["policy"])],
+        "--demos is for a start without a policy (--policy is the start): drop --demos",
+    ),
+    (
+        "speaker profile a policy",  # it said: delete it
+        lambda w, t: ["teach", "--voice", "--speaker", str(w["policy"])],
+        "not a teachrl speaker profile; give another --speaker file",
+    ),
+    (
+        "hear --raw one byte",  # it said: no speech found in 0.0 s of audio, exit 0
+        lambda w, t: ["hear", "--raw", str(vocabulary(t, b"a"))],
+        "holds no audio (1 bytes)",
+    ),
     # -- output paths, checked before the work
     ("--out an existing directory", lambda w, t: ["learn", "--out", str(t)], "is a directory"),
     ("--out empty", lambda w, t: ["learn", "--out", ""], "empty file name"),
@@ -734,6 +775,14 @@ def _experiment_dir(tmp: Path, document: object) -> Path:
     text = document if isinstance(document, str) else json.dumps(document)
     (out / "experiment.json").write_text(text)
     return out
+
+
+def _copy(source: Path, tmp: Path) -> str:
+    """``source`` copied into ``tmp`` (the same path each call)."""
+    copy = tmp / source.name
+    if not copy.exists():
+        copy.write_bytes(source.read_bytes())
+    return str(copy)
 
 
 def _link(tmp: Path, target: str) -> Path:
@@ -978,3 +1027,63 @@ def test_a_failed_offscreen_context_is_one_line(world: dict[str, Path], tmp_path
     )  # fmt: skip
     assert_one_line_error(done.returncode, done.stderr, "offscreen rendering failed")
     assert not (tmp_path / "v.mp4").exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        ("UPDATE episodes SET interventions = '{bad'", "interventions is '{bad', not a JSON"),
+        ("UPDATE episodes SET robot_time = 'x'", "robot_time is 'x', not a number"),
+    ],
+    ids=["interventions not JSON", "robot time a text"],
+)
+def test_sessions_show_of_an_edited_row_is_one_line(
+    world: dict[str, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    edit: str,
+    message: str,
+) -> None:
+    """A store whose rows hold what teachrl never writes (SQLite keeps a text in a REAL
+    column) ended sessions show in a traceback (JSONDecodeError, a format code error)."""
+    store = tmp_path / "edited.sqlite"
+    store.write_bytes(world["store"].read_bytes())
+    conn = sqlite3.connect(store)
+    conn.execute(edit)
+    conn.commit()
+    conn.close()
+    for args in (["sessions", "show", "1"], ["sessions", "show", "1", "--json"]):
+        code, err = run([*args, "--store", str(store)], capsys)
+        assert_one_line_error(code, err, message)
+
+
+@pytest.mark.parametrize(
+    ("module", "spec", "message"),
+    [
+        (
+            "import sys\nsys.exit(0)\n",
+            "mine=bad:Task",
+            "cannot load bad:Task (it called sys.exit(0))",
+        ),
+        ("def Task():\n    return None\n", "mine=bad:Task", "its factory Task returned None"),
+        ("import sys\nTask = sys.exit\n", "bad:Task", "unknown task 'mine'"),
+    ],
+    ids=["sys.exit on import", "factory returns None", "factory is sys.exit"],
+)
+def test_a_users_task_module_that_exits_or_returns_none_is_one_line(
+    tmp_path: Path, module: str, spec: str, message: str
+) -> None:
+    """TEACHRL_TASKS naming a module that calls sys.exit() ended every command that looked a
+    task up with that exit code and no word (exit 0: a success); a factory returning None
+    was said to make 'task None, whose name cannot be changed'. A fresh process: the
+    plugins are loaded once."""
+    import os
+
+    (tmp_path / "bad.py").write_text(module)
+    env = {**os.environ, "TEACHRL_TASKS": spec}
+    done = subprocess.run(
+        [sys.executable, "-c", "from teachrl.cli import main; main()", "demos", "make",
+         "--task", "mine", "--out", "d"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert_one_line_error(done.returncode, done.stderr, message)

@@ -88,13 +88,21 @@ def console_command(
     """Teach in the browser: watch the robot, click, type or speak, see it learn."""
     require("fastapi", "web")
     require("uvicorn", "web")
-    from teachrl.cli.validate import check_output_file, check_speaker_file, hold_output
+    from teachrl.cli.validate import (
+        check_output_file,
+        check_policy_out,
+        check_speaker_file,
+        hold_output,
+        record_store,
+    )
     from teachrl.console.server import ServeConfig, serve
     from teachrl.console.worker import ConsoleConfig
 
     check_speaker_file(speaker)
     check_output_file(out)
     hold_output(out)  # before its contents are judged: two runs would both save there
+    inputs = {"--store": record_store(store, not no_record), "--vocabulary": vocabulary}
+    check_policy_out(out, {**inputs, "--speaker": speaker, "--demos-from": demos_from})
     if out is not None and out.exists() and (policy is None or out.resolve() != policy.resolve()):
         raise UserError(
             f"{out} holds a policy: give it as --policy too to go on teaching it, or give "

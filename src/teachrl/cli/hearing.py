@@ -177,9 +177,10 @@ def hear(
             for start, result in recognizer.recognize_stream(counted(chunks), rate):
                 found += 1
                 show_heard(start, result, json_output)
-        if not read[0] and not mic:  # as an empty WAV file is: nothing to hear at all
+        if read[0] < 2 and not mic:  # as an empty WAV file is: not one sample to hear
             raise UserError(
-                f"{source} holds no audio (0 bytes); give raw 16-bit mono PCM at --rate {rate}"
+                f"{source} holds no audio ({read[0]} bytes); give raw 16-bit mono PCM at "
+                f"--rate {rate}"
             )
         if not found:  # as for a long recording: a silent stream is said so
             seconds = read[0] / 2 / rate  # 16-bit samples

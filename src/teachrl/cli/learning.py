@@ -34,10 +34,12 @@ from teachrl.cli.tasks import (
 from teachrl.cli.validate import (
     AT_LEAST_ONE_EPISODE,
     check_output_file,
+    check_policy_out,
     config_error,
     hold_output,
     parse_options,
     ranges,
+    record_store,
     require_terminal,
 )
 from teachrl.core.rq import RQConfig, RQLearner
@@ -656,6 +658,8 @@ def learn_command(
 
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
+        inputs = {"--store": record_store(store, not no_record), "--demos-from": demos_from}
+        check_policy_out(out, inputs)
         stored = stored_meta(out)  # read once for both refusals
         refuse_unfinished(out, meta=stored)
         refuse_taught(out, stored)

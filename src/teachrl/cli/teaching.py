@@ -21,9 +21,11 @@ from teachrl.cli.validate import (
     AT_LEAST_ONE_EPISODE,
     check_output_dir,
     check_output_file,
+    check_policy_out,
     check_speaker_file,
     hold_output,
     ranges,
+    record_store,
     require_terminal,
 )
 from teachrl.errors import NoDemonstrator, UserError
@@ -37,6 +39,7 @@ from teachrl.teachers.protocol import TEACHING_SPEED
 @user_errors
 @ranges(episodes=AT_LEAST_ONE_EPISODE)
 def teach_command(
+    ctx: typer.Context,
     task: Annotated[
         str | None,
         typer.Option(
@@ -110,6 +113,10 @@ def teach_command(
             "--phrase-confidence is for --voice: add --voice, or drop --phrase-confidence"
         )
     start_from = out if resume else policy
+    demos_given = getattr(ctx.get_parameter_source("demos"), "name", "") == "COMMANDLINE"
+    if demos_given and start_from is not None:  # it was ignored: the policy is the start
+        start = "--resume goes on from the policy in --out" if resume else "--policy is the start"
+        raise UserError(f"--demos is for a start without a policy ({start}): drop --demos")
     if task is None:  # the policy's own task, as evaluate and policy show take it
         task = (stored_task(start_from) if start_from is not None else None) or "pickplace"
     task_and_env(task, env, rooms)
@@ -124,7 +131,10 @@ def teach_command(
             raise UserError("--resume starts from --out: drop --policy")
         policy = out
         resumed = resumable_meta(out, options)
-    elif out is not None and out.is_file() and out.stat().st_size > 0:
+    else:  # not a store, a vocabulary or another file than a policy: it would be lost
+        inputs = {"--store": record_store(store, not no_record), "--vocabulary": vocabulary}
+        check_policy_out(out, {**inputs, "--speaker": speaker})
+    if not resume and out is not None and out.is_file() and out.stat().st_size > 0:
         # A person's teaching is hours of their time: never thrown away by a forgotten flag.
         refuse_unfinished(out, LEARN_RESUMES)
         raise UserError(

@@ -165,6 +165,83 @@ def check_output_file(path: Path | None, flag: str = "--out") -> None:
     probe_directory(target.parent, f"{flag} {path}")
 
 
+_KINDS = {
+    b"SQLite format 3\x00": "it is a SQLite database",
+    b"\x89HDF": "it is an HDF5 file",
+    b"RIFF": "it is a WAV recording",
+    b"PK\x03\x04": "it is a zip file",
+}
+
+
+def check_policy_out(out: Path | None, inputs: dict[str, Path | None] | None = None) -> None:
+    """Refuse, before any work, a policy ``--out`` whose file is something else the policy
+    would be written over: one of the command's ``inputs`` (by flag: ``--store``, whose session
+    records the run writes and its policy would replace at the end), or an existing file that
+    holds no policy (a session database, a motion-capture CSV, a recording, a JSON document
+    that names no policy format). A policy, or an empty file or object, is left to the
+    command's own rules (``--resume``, a taught policy kept).
+
+    Raises:
+        UserError: naming the file, what it holds, and to give another ``--out``.
+    """
+    if out is None:
+        return
+    for flag, path in (inputs or {}).items():
+        if path is not None and _same_file(out, path):
+            raise UserError(
+                f"--out {out} is also the {flag}: the policy would be written over it; "
+                "give another --out"
+            )
+    try:
+        if not out.is_file() or out.stat().st_size == 0:
+            return
+        with out.open("rb") as f:
+            head = f.read(16)
+    except OSError:  # unreadable: saving it says why
+        return
+    from teachrl.storage.files import read_json
+    from teachrl.storage.policies import FORMAT
+
+    kind = next((k for magic, k in _KINDS.items() if head.startswith(magic)), None)
+    if kind is None:
+        try:
+            doc = read_json(out, "JSON file")
+        except UserError:
+            kind = "it is not JSON text"
+        else:  # every policy names its format; the command's rules judge one that does
+            if not isinstance(doc, dict):
+                kind = f"it holds a JSON {type(doc).__name__}"
+            elif doc and doc.get("format") != FORMAT:
+                kind = f'a JSON object without "format": "{FORMAT}"'
+    if kind is not None:
+        raise UserError(
+            f"--out {out} holds no policy teachrl can write over ({kind}); give another --out, "
+            "or remove the file to save a policy there"
+        )
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name one file (through links, or both yet to be made)."""
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):  # a looping link: not comparable, saving it says why
+        return False
+
+
+def record_store(store: Path | None, record: bool) -> Path | None:
+    """The session store a command records to (None without records): ``--store``, or the
+    user's default one."""
+    if not record:
+        return None
+    if store is not None:
+        return store
+    from teachrl.storage.sessions import default_store
+
+    return default_store()
+
+
 _OUTPUT_LOCKS: list[Any] = []
 """The output locks the running command holds (:func:`hold_output`)."""
 

@@ -590,6 +590,52 @@ def session_status(ended: str | None, meta: dict[str, Any]) -> str:
     return "interrupted"
 
 
+EPISODE_NUMBERS = (
+    "episode", "steps", "robot_time", "wall_time", "reward", "task_reward", "new_states",
+    "waiting_time", "speed",
+)  # fmt: skip
+EVENT_NUMBERS = ("episode", "step", "time", "reward", "confidence", "intensity")
+CREDIT_NUMBERS = ("step", "step_time", "weight", "delta")
+"""The columns of a stored episode, event and credit that hold numbers (SQLite keeps any
+value a hand or another program writes there: a text in a REAL column stays text)."""
+
+
+def _check_row(
+    store: Path,
+    where: str,
+    row: dict[str, Any],
+    numbers: tuple[str, ...],
+    nullable: tuple[str, ...] = (),
+) -> None:
+    """Refuse a stored row whose number column holds something else (an older store's
+    missing column passes)."""
+    for column in numbers:
+        if column not in row or (row[column] is None and column in nullable):
+            continue
+        if isinstance(row[column], bool) or not isinstance(row[column], int | float):
+            raise _edited(store, f"{where}: {column} is {row[column]!r:.40}, not a number")
+
+
+def _edited(path: Path, detail: str) -> UserError:
+    """A session store whose rows hold what teachrl never writes (edited by hand or by
+    another program): SQLite finds nothing wrong with it, so there is nothing to recover."""
+    return UserError(
+        f"{path}: the session records are damaged ({detail}); give another --store, or "
+        "restore the file from a copy"
+    )
+
+
+def _json_object(store: Path, where: str, column: str, text: Any) -> dict[str, Any]:
+    """A stored JSON object column, or the damaged store's error."""
+    try:
+        value = json.loads(text)
+    except (TypeError, ValueError, RecursionError):
+        value = None
+    if not isinstance(value, dict):
+        raise _edited(store, f"{where}: {column} is {str(text)[:40]!r}, not a JSON object")
+    return value
+
+
 def load_session(session_id: int, path: str | Path | None = None) -> dict[str, Any]:
     """One session with its episodes and events (each with its credits), JSON-ready.
 
@@ -598,7 +644,8 @@ def load_session(session_id: int, path: str | Path | None = None) -> dict[str, A
     """
     if not 0 <= session_id < 2**63:  # SQLite's integers; larger ones overflow in the query
         raise UserError(f"a session id must be from 0 to 2^63-1, not {session_id}")
-    conn = connect(path if path is not None else default_store(), create=False)
+    store = Path(path) if path is not None else default_store()
+    conn = connect(store, create=False)
     try:
         row = conn.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
         if row is None:
@@ -613,7 +660,9 @@ def load_session(session_id: int, path: str | Path | None = None) -> dict[str, A
             d = dict(e)
             d.pop("session_id")
             d["success"], d["stopped"] = bool(d["success"]), bool(d["stopped"])
-            d["interventions"] = json.loads(d["interventions"])
+            where = f"session {session_id} episode {d['episode']}"
+            _check_row(store, where, d, EPISODE_NUMBERS, ("waiting_time", "speed"))
+            d["interventions"] = _json_object(store, where, "interventions", d["interventions"])
             episodes.append(d)
         events = []
         for v in conn.execute(
@@ -621,11 +670,15 @@ def load_session(session_id: int, path: str | Path | None = None) -> dict[str, A
         ):
             d = dict(v)
             d.pop("session_id")
-            d["extra"] = json.loads(d["extra"] or "{}")
+            where = f"session {session_id} event {d['id']}"
+            _check_row(store, where, d, EVENT_NUMBERS)
+            d["extra"] = _json_object(store, where, "extra", d["extra"] or "{}")
             d["credits"] = [
                 {k: v for k, v in dict(c).items() if k != "event_id"}
                 for c in conn.execute("SELECT * FROM credits WHERE event_id = ?", (d["id"],))
             ]
+            for credit in d["credits"]:
+                _check_row(store, f"{where}'s credit", credit, CREDIT_NUMBERS, ("step",))
             events.append(d)
     finally:
         conn.close()

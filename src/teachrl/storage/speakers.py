@@ -43,7 +43,7 @@ def load_speaker(path: str | Path) -> dict[str, np.ndarray] | None:
     if not path.exists():
         return None
     refused = UserError(
-        f"{path}: not a teachrl speaker profile (delete it, or give another --speaker file)"
+        f"{path}: not a teachrl speaker profile; give another --speaker file (a new name makes one)"
     )
     if not path.is_file():
         raise refused

@@ -105,8 +105,8 @@ def _own_name(factory: Callable[..., Task]) -> str | None:
         return name
     try:
         name = getattr(factory(), "name", None)
-    except Exception:  # it needs options, or fails: the caller keys it by its module:name
-        return None
+    except (Exception, SystemExit):  # it needs options, or fails (sys.exit too): the caller
+        return None  # keys it by its module:name
     return name if isinstance(name, str) and name else None
 
 
@@ -139,8 +139,10 @@ def load_plugins() -> None:
         try:
             factory = _import(target)
             TASKS[name or _own_name(factory) or target] = factory
-        except Exception as exc:  # any import error of a user's module
-            PLUGIN_PROBLEMS.append(f"{ENV_VAR}: cannot load {target} ({exc})")
+        except (Exception, SystemExit) as exc:  # any import error of a user's module; one
+            # that calls sys.exit() on import would end the command with its code, unsaid
+            why = f"it called sys.exit({exc.code!r})" if isinstance(exc, SystemExit) else exc
+            PLUGIN_PROBLEMS.append(f"{ENV_VAR}: cannot load {target} ({why})")
     try:
         found = list(entry_points(group=ENTRY_POINTS))
     except Exception as exc:  # broken package metadata
@@ -181,10 +183,16 @@ def get_task(name: str, **options: Any) -> Task:
         raise
     except (ImportError, AttributeError) as exc:  # an entry point's module or its factory
         raise UserError(f"task {name}: cannot load it ({exc})") from None
-    except Exception as exc:  # a user's factory that fails: its error, in one line
+    except (Exception, SystemExit) as exc:  # a user's factory that fails (or exits): one line
         raise UserError(
             f"task {name}: making it failed ({type(exc).__name__}: {exc}); fix its factory"
         ) from None
+    if not any(hasattr(task, a) for a in ("name", "actions", "envs")):  # None, a str: no task
+        made = "None" if task is None else f"a {type(task).__name__} ({task!r:.40})"
+        raise UserError(
+            f"task {name}: its factory {getattr(factory, '__name__', factory)} returned "
+            f"{made}, not a task; make it return the task"
+        )
     if getattr(task, "name", None) != name:
         # Registered under another name (name=module:Factory, an entry point's own name): the
         # task takes it, so the files it writes name what finds it again. A copy: a factory
