@@ -644,6 +644,14 @@ CASES: list[Case] = [
         "not a teachrl speaker profile; give another --speaker file",
     ),
     (
+        "teacher vocabulary option empty",  # it said: cannot read vocabulary .: Is a directory
+        lambda w, t: [
+            "learn", "--condition", "hd-rl-fb", "--teacher-option", "vocabulary=",
+            "--no-record", "--out", f"{t}/p.json",
+        ],  # fmt: skip
+        "--teacher-option vocabulary= names no file; give vocabulary=FILE.toml",
+    ),
+    (
         "hear --raw one byte",  # it said: no speech found in 0.0 s of audio, exit 0
         lambda w, t: ["hear", "--raw", str(vocabulary(t, b"a"))],
         "holds no audio (1 bytes)",

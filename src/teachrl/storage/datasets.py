@@ -539,7 +539,7 @@ def _read_rows(
     path: Path, required: tuple[str, ...], optional: tuple[str, ...]
 ) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """The header and the data rows of a CSV with their line numbers (comments skipped)."""
-    name = path.name
+    name = str(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:

@@ -450,5 +450,7 @@ def make_simulated_teacher(
 
     options = dict(options)
     path = options.pop("vocabulary", None)
+    if path is not None and not str(path).strip():  # "vocabulary=": read as the directory "."
+        raise UserError("--teacher-option vocabulary= names no file; give vocabulary=FILE.toml")
     vocabulary = load_vocabulary(path, task)
     return SimulatedTeacher(task, rng, SimulatedTeacherConfig.from_options(options), vocabulary)
