@@ -646,9 +646,15 @@ CASES: list[Case] = [
     (
         "teacher vocabulary option empty",  # it said: cannot read vocabulary .: Is a directory
         lambda w, t: [
-            "learn", "--condition", "hd-rl-fb", "--teacher-option", "vocabulary=",
-            "--no-record", "--out", f"{t}/p.json",
-        ],  # fmt: skip
+            "learn",
+            "--condition",
+            "hd-rl-fb",
+            "--teacher-option",
+            "vocabulary=",
+            "--no-record",
+            "--out",
+            f"{t}/p.json",
+        ],
         "--teacher-option vocabulary= names no file; give vocabulary=FILE.toml",
     ),
     (
