@@ -5,7 +5,9 @@ are: primitives per second (what the learner sees), control steps per second thr
 against raw Fetch replaying exactly the same control commands from the same seeds (so both see
 the same states and contacts), and the adapter's own overhead: its time beyond Fetch's own steps
 (timed inside the same run) as a percentage of those steps (target at most 10%). Adapter runs and
-raw replays are interleaved so that machine noise hits both alike.
+raw replays are interleaved so that machine noise hits both alike. A third run of the same
+primitives puts back the library's name-by-name joint lookup (``RobotJoints`` undone), so the
+speed-up of reading the joints by address is measured in the same run too.
 
 With ``--expert N`` it also runs the scripted expert (``expert_action`` + ``instantiate``) on N
 random Fetch tasks and prints its success and its primitives and control periods per episode.
@@ -51,12 +53,19 @@ class StepRecorder(gym.Wrapper[Any, np.ndarray, Any, np.ndarray]):
         return out
 
 
-def adapter(steps: int, seed: int) -> tuple[float, float, int, list[tuple[str, Any]]]:
-    """Run ``steps`` expert primitives through the adapter.
+def adapter(
+    steps: int, seed: int, library_joints: bool = False
+) -> tuple[float, float, int, list[tuple[str, Any]]]:
+    """Run ``steps`` expert primitives through the adapter (with ``library_joints``, reading
+    Fetch's joints as gymnasium-robotics does, by name at every control step).
 
     Returns (adapter seconds, seconds inside Fetch's own step, control steps, Fetch's calls).
     """
     env = make_fetch_env(max_episode_steps=10**6)
+    if library_joints:
+        from gymnasium_robotics.utils import mujoco_utils
+
+        env.unwrapped._utils = mujoco_utils  # type: ignore[attr-defined]
     executor = env
     while not isinstance(executor, PrimitiveExecutor):
         executor = executor.env  # type: ignore[assignment]
@@ -137,9 +146,14 @@ def main() -> None:
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
     raw_rates, prim_rates, ctrl_rates, overheads, ratios = [], [], [], [], []
+    library_rates, speedups = [], []
     for rep in range(args.repeats):
         # Interleaved: each adapter run is followed at once by its raw replay.
         t_adapter, t_inside, control, calls = adapter(args.steps, seed=rep)
+        t_library, _, library_control, _ = adapter(args.steps, seed=rep, library_joints=True)
+        assert library_control == control, "the joint lookup changed what the arm did"
+        library_rates.append(args.steps / t_library)
+        speedups.append(t_library / t_adapter)
         t_raw, raw_steps = raw_fetch(calls)
         raw_per_step = t_raw / raw_steps
         adapter_per_control = t_adapter / control
@@ -158,6 +172,8 @@ def main() -> None:
     table.add_column("median (± sd)", justify="right")
     table.add_row("raw Fetch control steps/s", cell(raw_rates))
     table.add_row("adapter primitives/s", cell(prim_rates))
+    table.add_row("adapter primitives/s, the library's joint lookup", cell(library_rates))
+    table.add_row("speed-up of reading joints by address", cell(speedups, "{:.2f}x"))
     table.add_row("adapter control steps/s", cell(ctrl_rates))
     table.add_row(
         "control steps per primitive", f"{np.median(ctrl_rates) / np.median(prim_rates):.2f}"

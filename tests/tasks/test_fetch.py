@@ -360,3 +360,35 @@ def test_fingers_meet_the_block_where_the_kinematic_simulator_says(
     # CONTACT_HEIGHT: where practice in the kinematic simulator pushes the block
     assert sideways_push(env, CONTACT_HEIGHT - 0.005, seed=5) > 0.05
     assert sideways_push(env, CONTACT_HEIGHT + 0.005, seed=5) < 0.005
+
+
+def test_fetch_reads_its_joints_by_address_and_sees_what_the_library_sees() -> None:
+    """The adapter reads Fetch's robot joints through addresses found once (``RobotJoints``),
+    and the observations along random primitives are the very numbers the library's own
+    name-by-name lookup gives, after contacts and grasps as at the start."""
+    from gymnasium_robotics.utils import mujoco_utils
+
+    from teachrl.tasks.pickplace.fetch import RobotJoints
+
+    quick, library = make_fetch_env(), make_fetch_env()
+    library.unwrapped._utils = mujoco_utils  # type: ignore[attr-defined]
+    assert isinstance(quick.unwrapped._utils, RobotJoints)  # type: ignore[attr-defined]
+    base: object = quick.unwrapped
+    rng = np.random.default_rng(4)
+    for env in (quick, library):
+        env.reset(seed=9)
+    for _ in range(60):
+        action = rng.uniform(-1.0, 1.0, 4)
+        a, b = quick.step(action), library.step(action)
+        assert np.array_equal(a[0], b[0])
+        if a[2] or a[3]:
+            for env in (quick, library):
+                env.reset(seed=int(rng.integers(1000)))
+    names = base._model_names.joint_names  # type: ignore[attr-defined]
+    mine = base._utils.robot_get_obs(base.model, base.data, names)  # type: ignore[attr-defined]
+    theirs = mujoco_utils.robot_get_obs(base.model, base.data, names)  # type: ignore[attr-defined]
+    assert len(mine[0]) == 15 and all(
+        np.array_equal(m, t) for m, t in zip(mine, theirs, strict=True)
+    )
+    for env in (quick, library):
+        env.close()

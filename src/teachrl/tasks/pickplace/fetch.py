@@ -102,6 +102,41 @@ FetchObs = dict[str, np.ndarray]
 """Fetch's goal-aware observation: ``observation``, ``achieved_goal``, ``desired_goal``."""
 
 
+class RobotJoints:
+    """gymnasium-robotics' MuJoCo helpers for one Fetch, its ``robot_get_obs`` read through
+    joint addresses found once. The library looks each of the robot's 15 joints up by name,
+    twice, at every control step, which took about a fifth of a Fetch episode's time; the
+    positions and velocities are the same numbers. Every other helper is the library's own."""
+
+    HINGE_OR_SLIDE = (2, 3)
+    """``mjtJoint`` values of one-number joints, whose position is one entry of ``qpos``."""
+
+    def __init__(self, utils: Any, names: list[str], qpos: np.ndarray, qvel: np.ndarray) -> None:
+        self._utils = utils
+        self._names = names
+        self._qpos, self._qvel = qpos, qvel
+
+    @classmethod
+    def around(cls, base: Any) -> Any:
+        """``base._utils`` with the quick ``robot_get_obs``; the library's own helpers where
+        the model has a robot joint of more than one number (then nothing is gained)."""
+        utils, model, names = base._utils, base.model, base._model_names.joint_names
+        robot = [n for n in names if n.startswith("robot")]
+        ids = [base._model_names.joint_name2id[n] for n in robot]
+        if not ids or any(int(model.jnt_type[i]) not in cls.HINGE_OR_SLIDE for i in ids):
+            return utils
+        return cls(utils, names, model.jnt_qposadr[ids].copy(), model.jnt_dofadr[ids].copy())
+
+    def robot_get_obs(self, model: Any, data: Any, joint_names: Any) -> tuple[Any, Any]:
+        """The robot's joint positions and velocities, as ``mujoco_utils.robot_get_obs``."""
+        if joint_names is not self._names:  # another model's names: the library's own way
+            return self._utils.robot_get_obs(model, data, joint_names)  # type: ignore[no-any-return]
+        return data.qpos[self._qpos], data.qvel[self._qvel]
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._utils, name)
+
+
 class PrimitiveExecutor(
     gym.Wrapper[FetchObs, np.ndarray, FetchObs, np.ndarray], gym.utils.RecordConstructorArgs
 ):
@@ -141,6 +176,7 @@ class PrimitiveExecutor(
         sub-steps Fetch takes without an observer."""
         physics: Any = base
         physics._mujoco_step = self._mujoco_step  # this instance's physics, sliced for views
+        physics._utils = RobotJoints.around(physics)
 
     @property
     def target(self) -> np.ndarray:
