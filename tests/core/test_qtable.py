@@ -1,5 +1,7 @@
 """The Q-table: incremental cells, greedy rules, suggestions, JSON round trip."""
 
+import pytest
+
 from teachrl.core.generalization import AtomModel
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import Atom, RAction, RState
@@ -76,3 +78,31 @@ def test_a_copy_and_a_saved_table_break_ties_as_the_table_does() -> None:
     assert table.copy().best(S) == (UP, 3.0)
     assert QTable.from_dict(table.to_dict()).best(S) == (UP, 3.0)
     assert [r.raction for r in table.copy().rules()] == [UP]
+
+
+def test_the_generalization_rate_may_be_one_is_checked_and_kept() -> None:
+    """A rate of 1 (the bound the docstring allows) fits a target in one step; rates outside
+    (0, 1] are refused; a saved model keeps its own rate."""
+    model = AtomModel(1.0)
+    model.fit(S, UP, 6.0)
+    assert model.predict(S, UP) == pytest.approx(6.0)
+    for bad in (0.0, -0.1, 1.5):
+        with pytest.raises(ValueError):
+            AtomModel(bad)
+    assert AtomModel.from_dict(AtomModel(0.7).to_dict()).rate == 0.7
+
+
+def test_generalization_ranks_supported_rules_best_first() -> None:
+    """A rule is supported only when all its preconditions were seen with it; the supported
+    ones are ranked, best first, and an unsupported one only when nothing else is known."""
+    model = AtomModel(1.0)
+    up = RAction(UP.atom, RState.of([Atom("side", ("h", "up"))]))
+    down = RAction(DOWN.atom, RState.of([Atom("side", ("h", "up")), Atom("dist", ("h", "over"))]))
+    left = RAction(Atom("move", ("left",)), RState.of([Atom("dist", ("h", "far"))]))
+    for action, target in ((up, 1.0), (down, 9.0), (left, 5.0)):
+        model.fit(S, action, target)
+    assert model.supported(up) and not model.supported(down)
+    ranked = model.rank(S, [up, down, left, RAction.parse("grasp")])
+    assert [a for a, _ in ranked] == [left, up]
+    assert [v for _, v in ranked] == pytest.approx([5.0, 1.0])
+    assert [a for a, _ in model.rank(S, [down])] == [down]

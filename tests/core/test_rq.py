@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from teachrl.core.model import RelationalModel
+from teachrl.core.qtable import QTable
 from teachrl.core.relational import Atom, RAction, RState, Transition
 from teachrl.core.rq import RQConfig, RQLearner
 
@@ -100,3 +102,41 @@ def test_greedy_choice_takes_a_tried_action_over_a_higher_suggestion() -> None:
     assert not learner.table.entry(state, guessed).suggested  # type: ignore[union-attr]
     learner.table.set(state, guessed, 50.0)
     assert learner.choose(state, rng, greedy=True) == guessed
+
+
+def test_the_robots_own_outcomes_replace_what_a_demonstration_showed() -> None:
+    """A shown r-action predicts the robot's outcome only until the robot has tried it."""
+    model, table = RelationalModel(), QTable()
+    table.set(B, GO, 10.0)
+    model.add(Transition(A, GO, -1.0, B, False), shown=True)
+    assert model.expected(A, GO, table, 0.9) == pytest.approx(-1.0 + 0.9 * 10.0)
+    model.add(Transition(A, GO, -1.0, C, False))  # the robot's own try ends elsewhere
+    assert model.expected(A, GO, table, 0.9) == pytest.approx(-1.0)
+    assert model.expected(B, GO, table, 0.9) is None  # never tried
+
+
+def test_user_rewards_are_averaged_over_a_cells_visits() -> None:
+    """R(s, a) counts the user's rewards with the task's, over the visits; a cell credited but
+    never visited has no backup (and a sweep leaves it alone)."""
+    model, table = RelationalModel(), QTable()
+    model.add(Transition(A, GO, -1.0, A, True))
+    model.add(Transition(A, GO, -1.0, A, True))
+    model.add_user_reward(A, GO, 10.0)
+    assert model.expected(A, GO, table, 0.9) == pytest.approx((-2.0 + 10.0) / 2)
+    model.add_user_reward(B, GO, 5.0)
+    assert model.expected(B, GO, table, 0.9) is None
+    model.sweep(table, gamma=0.9)
+    assert B not in table
+
+
+def test_a_sweep_moves_each_cell_by_its_rate_and_returns_the_largest_change() -> None:
+    """``beta`` is the step towards the backup; the change returned is the largest of the
+    sweep, not the last cell's; the model's length counts cells, not r-states."""
+    model, table = RelationalModel(), QTable()
+    model.add(Transition(A, GO, 10.0, A, True))
+    model.add(Transition(A, STAY, 2.0, A, True))
+    model.add(Transition(B, GO, 1.0, B, True))
+    assert len(model) == 3
+    change = model.sweep(table, gamma=0.9, sweeps=1, beta=0.5)
+    assert (table.q(A, GO), table.q(A, STAY), table.q(B, GO)) == (5.0, 1.0, 0.5)
+    assert change == 5.0

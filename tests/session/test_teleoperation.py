@@ -8,9 +8,11 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.relational import Atom
+from teachrl.core.vocabulary import Meaning, MeaningKind
 from teachrl.session.teleoperation import Teleoperation
 from teachrl.tasks import get_task, make_env
 from teachrl.tasks.base import env_control_period
+from teachrl.teachers.protocol import FeedbackEvent
 
 UP = Atom("move", ("up",))
 
@@ -72,3 +74,69 @@ def test_a_persons_demonstration_keeps_how_long_they_held_the_robot() -> None:
     # A quick person cannot make the robot faster than it moves at the teaching speed.
     trace.meta["person_time"] = 0.01
     assert demonstrations_on_robot_clock([trace]) == on_robot_clock(trace.duration)
+
+
+class EndsOnSecondStep(gym.Wrapper[Any, Any, Any, Any]):
+    """Reports no robot time; its second step ends the episode as ``terminated`` or
+    ``truncated`` say, with ``is_success`` False."""
+
+    def __init__(self, env: gym.Env[Any, Any], terminated: bool, truncated: bool) -> None:
+        super().__init__(env)
+        self.ends, self.steps = (terminated, truncated), 0
+
+    def step(self, action: Any) -> Any:
+        obs, reward, _, _, info = self.env.step(action)
+        self.steps += 1
+        info = {k: v for k, v in info.items() if k != "robot_time"} | {"is_success": False}
+        terminated, truncated = self.ends if self.steps == 2 else (False, False)
+        return obs, reward, terminated, truncated, info
+
+
+def teleoperation(terminated: bool, truncated: bool) -> Teleoperation:
+    task = get_task("pickplace")
+    env = EndsOnSecondStep(make_env(task, "kinematic"), terminated, truncated)
+    return Teleoperation(task, env, np.random.default_rng(0), 0, 0.1)
+
+
+def test_without_a_robot_time_each_step_adds_one_period() -> None:
+    """An env that reports no time of its own: the trace advances one period a step."""
+    demo = teleoperation(False, False)
+    for _ in range(3):
+        demo.step(UP)
+    assert np.allclose(demo.trace("stopped").times, [0.0, 0.1, 0.2, 0.3])
+
+
+def test_a_truncated_episode_ends_and_success_is_the_envs_word() -> None:
+    """Truncation ends a demonstration as termination does; a termination the env calls
+    unsuccessful is kept as a failure."""
+    for terminated, truncated in ((False, True), (True, False)):
+        demo = teleoperation(terminated, truncated)
+        assert not demo.step(UP)
+        assert demo.step(UP) and demo.ended
+        assert demo.trace("ended").meta["success"] is False
+
+
+def test_take_steps_on_a_command_and_hands_back_control_words() -> None:
+    """A command is one step (``ended`` on the last); ``stop`` and ``undo`` go back to the
+    caller; a qualifier or an unknown phrase does nothing."""
+    demo = teleoperation(True, False)
+
+    def event(meaning: Meaning | None) -> FeedbackEvent:
+        return FeedbackEvent(0.0, "x", meaning, "keyboard")
+
+    command = Meaning("up", MeaningKind.COMMAND, command=UP)
+    assert demo.take(event(Meaning("stop", MeaningKind.CONTROL, control="stop"))) == "stop"
+    assert demo.take(event(Meaning("good", MeaningKind.QUALIFIER, reward=10.0))) is None
+    assert demo.take(event(None)) is None
+    assert demo.steps == 0
+    assert demo.take(event(command)) == "step"
+    assert demo.take(event(command)) == "ended"
+
+
+def test_a_trace_is_a_copy_that_later_steps_leave_alone() -> None:
+    """The console takes the trace while the demonstration may go on: it must not grow."""
+    demo = teleoperation(False, False)
+    demo.step(UP)
+    trace = demo.trace("stopped")
+    demo.step(UP)
+    assert (len(trace.frames), len(trace.actions), len(trace.times)) == (2, 1, 2)

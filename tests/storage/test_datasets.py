@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -395,3 +397,119 @@ def test_the_declared_action_space_holds_every_stored_action(tmp_path, traces):
     assert traces_equal(load_demonstrations(path), wide)
     # It names the shipped env, so Minari can make it again.
     assert dataset.recover_environment().spec.id == "teachrl/PickPlaceKinematic-v0"
+
+
+# --- added by the mutation audit --------------------------------------------------------------
+
+
+def test_a_demonstration_that_reached_no_end_is_stored_as_truncated(
+    tmp_path: Path, traces: list[Trace]
+) -> None:
+    """A person who stopped before the end: Minari sees a truncated last step."""
+    import minari
+
+    cut = Trace(traces[0].frames[:6], traces[0].actions[:5], traces[0].times[:6])
+    path = save_demonstrations(tmp_path / "cut", [cut], "pickplace")
+    episode = next(minari.MinariDataset(path / "data").iterate_episodes())
+    assert not episode.terminations.any()
+    assert list(episode.truncations) == [False] * 4 + [True]
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("teachrl_format", 0, "format version 0"),
+        ("total_episodes", True, "total_episodes is True"),
+    ],
+)
+def test_a_metadata_number_out_of_its_range_is_refused(
+    tmp_path: Path, traces: list[Trace], key: str, value: object, message: str
+) -> None:
+    """Format version 0 and a count that is a JSON boolean are corrupt, not read."""
+    path = save_demonstrations(tmp_path / "d", traces[:1], "pickplace")
+    meta_path = path / "data" / "metadata.json"
+    meta = json.loads(meta_path.read_text())
+    meta[key] = value
+    meta_path.write_text(json.dumps(meta))
+    with pytest.raises(UserError, match=message):
+        load_demonstrations(path)
+
+
+def test_an_episode_without_actions_or_with_a_stuck_clock_is_corrupt() -> None:
+    """``check_episode`` refuses one observation and no action, and two frames at one time."""
+    from teachrl.storage.datasets import check_episode, frame_codec
+
+    codec = frame_codec("pickplace")
+    obs = np.zeros((1, codec.size))
+    with pytest.raises(UserError, match="1 observations for 0 actions"):
+        check_episode("e", obs, np.zeros((0, codec.action_size)), np.zeros(1), codec)
+    obs, actions = np.zeros((3, codec.size)), np.zeros((2, codec.action_size))
+    with pytest.raises(UserError, match="do not advance"):
+        check_episode("e", obs, actions, np.array([0.0, 0.1, 0.1]), codec)
+
+
+def test_a_foreign_episodes_success_is_its_last_word_or_a_positive_final_reward() -> None:
+    """The last ``is_success`` info counts, not the first; without one, success is a
+    termination on a positive reward (not a zero one, nor a positive reward that did not end
+    the episode)."""
+    from teachrl.storage.datasets import _foreign_success
+
+    assert _foreign_success({}, {"is_success": [False, True]})
+    end = {"terminations": [False, True], "rewards": [-1.0, 100.0]}
+    assert _foreign_success(end, {})
+    assert not _foreign_success({**end, "rewards": [-1.0, 0.0]}, {})
+    assert not _foreign_success({**end, "terminations": [False, False]}, {})
+
+
+class EndsUnsuccessful(gym.Wrapper[Any, Any, Any, Any]):
+    """Reports no robot time, and ends the episode on its second step as a failure."""
+
+    def reset(self, **kwargs: Any) -> Any:
+        self.steps = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        obs, reward, _, _, info = self.env.step(action)
+        self.steps += 1
+        info = {k: v for k, v in info.items() if k != "robot_time"} | {"is_success": False}
+        return obs, reward, self.steps == 2, False, info
+
+
+def test_the_recorder_times_steps_by_its_period_and_keeps_the_envs_word_on_success(
+    tmp_path: Path, task: Any
+) -> None:
+    """Without ``robot_time`` a step is one period after the last; an episode that terminated
+    unsuccessfully is recorded as failed; one in progress is saved too."""
+    env = DemonstrationRecorder(EndsUnsuccessful(make_env(task, "kinematic")), period=0.1)
+    env.reset(seed=0)
+    still = np.zeros(4, dtype=np.float32)
+    env.step(still)
+    env.step(still)
+    assert env.traces[0].times == pytest.approx([0.0, 0.1, 0.2])
+    assert env.traces[0].meta["success"] is False
+    env.reset(seed=1)
+    env.step(still)  # in progress when saved
+    assert len(load_demonstrations(env.save(tmp_path / "rec"))) == 2
+
+
+def test_traces_equal_compares_meta_and_the_frames_keys(traces: list[Trace]) -> None:
+    """A changed meta, or a frame with a key more, makes two traces differ."""
+    t = traces[0]
+    other = Trace(t.frames, t.actions, t.times, {**t.meta, "note": "x"})
+    assert not traces_equal([t], [other])
+    frames = [dict(f) for f in t.frames]
+    frames[0]["extra"] = 1.0
+    assert not traces_equal([t], [Trace(frames, t.actions, t.times, t.meta)])
+
+
+def test_a_csv_of_two_frames_is_refused_and_an_indented_comment_is_a_comment(
+    tmp_path: Path,
+) -> None:
+    """Fewer than three frames is no demonstration; ``  # ...`` is a comment, not a row."""
+    path = _csv(tmp_path, "{header}\n  # the hand was occluded here\n{rows}\n")
+    assert len(load_mocap_csv(path).frames) == 3
+    rows = [line for line in path.read_text().splitlines() if not line.lstrip().startswith("#")]
+    short = tmp_path / "two.csv"
+    short.write_text("\n".join(rows[:3]) + "\n")  # the header and two frames
+    with pytest.raises(UserError, match=r"only 2 frame\(s\)"):
+        load_mocap_csv(short)

@@ -247,3 +247,17 @@ def test_any_bytes_as_a_vocabulary_are_refused_on_one_line(tmp_path: Path, data:
     path = tmp_path / "noise.toml"
     path.write_bytes(data)
     assert read_or_refuse(load_vocabulary, path) is None
+
+
+def test_a_predicate_name_with_a_newline_is_refused_on_one_line(
+    tmp_path: Path, policy_doc: dict[str, Any]
+) -> None:
+    """The fuzz above found it: the refusal echoes the file's predicate names, and a name
+    edited to hold a newline split the message in two. It is shown escaped."""
+    doc = json.loads(json.dumps(policy_doc))
+    doc["predicates"][0] = "dist\nside"
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(UserError, match=r"other predicates \(dist\\nside, ") as refused:
+        load_policy(path, get_task("pickplace"))
+    assert "\n" not in str(refused.value)

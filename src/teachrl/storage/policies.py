@@ -105,6 +105,12 @@ def read_policy_document(path: str | Path) -> dict[str, Any]:
     return doc
 
 
+def _printable(value: Any) -> str:
+    """``value`` as text for a one-line message: a newline or other control character in an
+    edited file is shown escaped (``\\n``), not written out."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(value))
+
+
 def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
     """The Q-table and meta of the policy in ``path``, which must be a policy of ``task``.
 
@@ -119,7 +125,7 @@ def load_policy(path: str | Path, task: Task) -> tuple[QTable, dict[str, Any]]:
     if predicates != list(task.predicates.names):
         named = predicates if isinstance(predicates, list) else [predicates]
         raise UserError(
-            f"{path}: learned with other predicates ({', '.join(map(str, named))}) "
+            f"{path}: learned with other predicates ({', '.join(map(_printable, named))}) "
             f"than task {task.name} has now ({', '.join(task.predicates.names)})"
         )
     meta = doc.get("meta", {})
