@@ -3,10 +3,11 @@
 ``teachrl evaluate`` and the benchmarks run a policy through the teaching loop, which steps the
 environment itself. On a robot of your own, or inside another framework's loop, the caller
 steps the environment; :class:`Controller` is that same loop turned round: it is handed each
-observation and answers with the environment's action. It acts exactly as ``evaluate`` does
-(the greedy policy, applicable r-actions only, the generalized rule in an r-state never seen,
-an r-action that lasts until its r-state changes, the escapes), because it *is* the loop, with
-the caller in the place of ``env.step``::
+observation and answers with the environment's action. It acts as ``evaluate`` does (the
+greedy policy, applicable r-actions only, the generalized rule in an r-state never seen, an
+r-action that lasts until its r-state changes, the escapes), because it *is* the loop, with the
+caller in the place of ``env.step``: from the same random generator (the primitives' noise) it
+sends exactly the actions the loop sends::
 
     import gymnasium as gym
     import teachrl.tasks  # registers the env ids
