@@ -50,3 +50,9 @@ def at_least(name: str, value: float, low: float, flag: bool = True) -> None:
     if value < low:
         named = f"{name} (--{name.replace('_', '-')})" if flag else name
         raise ValueError(f"{named} must be at least {low:g}, not {value:g}")
+
+
+def one_line(text: object) -> str:
+    """A library's (possibly multi-line) message as one line for a :class:`UserError`: its
+    lines joined, so nothing after the first is lost and no bracket is left open."""
+    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())

@@ -693,6 +693,11 @@ CASES: list[Case] = [
     ),
     ("demos make --out empty", lambda w, t: ["demos", "make", "--out", ""], "empty directory"),
     (
+        "demos import a policy",  # it said: missing column(s)
+        lambda w, t: ["demos", "import", str(w["policy"]), "--out", f"{t}/d"],
+        "is a JSON file, not demonstrations",
+    ),
+    (
         "demos import --out under a file",
         lambda w, t: ["demos", "import", str(EXAMPLE), "--out", f"{w['policy']}/d"],
         "is not a directory",

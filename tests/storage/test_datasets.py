@@ -132,6 +132,20 @@ def test_not_a_dataset_is_refused(tmp_path):
         load_demonstrations(tmp_path / "missing.csv")
 
 
+def test_an_unreadable_data_file_is_refused_in_one_whole_line(tmp_path, traces):
+    """h5py's message runs over several lines: all of it is kept, on one line, its bracket
+    closed (before, the message was cut after its first line, mid-bracket)."""
+    path = save_demonstrations(tmp_path / "demos", traces, "pickplace", "kinematic")
+    data = next(path.rglob("main_data.hdf5"))
+    data.unlink()
+    data.mkdir()  # a directory where the data file should be
+    with pytest.raises(UserError, match=r"corrupt demonstration dataset|not a readable") as refused:
+        load_demonstrations(path)
+    message = str(refused.value)
+    assert "\n" not in message and message.endswith(")"), message
+    assert message.count("(") == message.count(")"), message
+
+
 # --- motion capture ----------------------------------------------------------------------------
 
 

@@ -48,7 +48,7 @@ import numpy as np
 
 from teachrl.core.demonstrations import Trace, TrackedMotion, step_reward
 from teachrl.core.predicates import Frame
-from teachrl.errors import UserError
+from teachrl.errors import UserError, one_line
 from teachrl.storage.files import staging_path, sweep_staging
 
 FORMAT_VERSION = 1
@@ -298,7 +298,7 @@ def _open_dataset(path: Path) -> tuple[Any, dict[str, Any]]:
         metadata = dict(dataset.storage.metadata)
     except Exception as exc:
         raise UserError(
-            f"{path}: not a readable Minari dataset ({type(exc).__name__}: {exc})".splitlines()[0]
+            f"{path}: not a readable Minari dataset ({type(exc).__name__}: {one_line(exc)})"
         ) from None
     version = metadata.get("teachrl_format", FORMAT_VERSION)
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
@@ -418,8 +418,9 @@ def _load_dataset(path: Path, wanted: str | None = None) -> list[Trace]:
         episode_meta = list(dataset.storage.get_episode_metadata(range(n)))
         episodes = list(dataset.storage.get_episodes(range(n)))
     except Exception as exc:
-        message = f"{path}: corrupt demonstration dataset ({type(exc).__name__}: {exc})"
-        raise UserError(message.splitlines()[0]) from None
+        raise UserError(
+            f"{path}: corrupt demonstration dataset ({type(exc).__name__}: {one_line(exc)})"
+        ) from None
     if len(episodes) != n or len(episode_meta) != n:
         raise UserError(f"{path}: corrupt demonstration dataset (fewer episodes than {n})")
     traces = []
@@ -634,6 +635,7 @@ def load_mocap_csv(path: str | Path, task_name: str = "pickplace") -> Trace:
     """
     task = _mocap_task(task_name)
     path = Path(path).absolute()  # Minari doubles a relative data path
+    _demonstrations_file(path)  # a policy given by mistake is said so, as --demos-from says
     motion = _parse_table(path, tuple(task.mocap_points), tuple(task.mocap_flags))
     return task.from_mocap(replace(motion, meta={"file": path.name}))
 
