@@ -32,7 +32,9 @@ def test_an_episode_paced_takes_its_robot_time_in_wall_time() -> None:
 
 
 def test_waits_count_and_falling_behind_starts_over() -> None:
-    session = _session(speed=1.0)
+    # At a tenth of full speed a step is 0.4 robot s: far more than the step's own wall time,
+    # even on a loaded machine (at full speed, 0.04 s, a slow first step left nothing to wait).
+    session = _session(speed=0.1)
     session.begin(seed=3)
     pacer = WallPacer(slack=0.2)
     assert pacer.delay(session) == 0.0
@@ -41,7 +43,7 @@ def test_waits_count_and_falling_behind_starts_over() -> None:
     time.sleep(0.6)  # far behind: no rush to catch up
     assert pacer.delay(session) == 0.0
     session.step()
-    assert 0.0 < pacer.delay(session) <= 0.04 + 1e-6
+    assert 0.2 < pacer.delay(session) <= 0.4 + 1e-6
 
 
 def test_qualifiers_are_taken_between_steps_and_commands_wait() -> None:
