@@ -101,8 +101,15 @@ def console_command(
     check_speaker_file(speaker)
     check_output_file(out)
     hold_output(out)  # before its contents are judged: two runs would both save there
-    inputs = {"--store": record_store(store, not no_record), "--vocabulary": vocabulary}
-    check_policy_out(out, {**inputs, "--speaker": speaker, "--demos-from": demos_from})
+    check_policy_out(
+        out,
+        {
+            "--store": record_store(store, not no_record),
+            "--vocabulary": vocabulary,
+            "--speaker": speaker,
+            "--demos-from": demos_from,
+        },
+    )
     if out is not None and out.exists() and (policy is None or out.resolve() != policy.resolve()):
         raise UserError(
             f"{out} holds a policy: give it as --policy too to go on teaching it, or give "

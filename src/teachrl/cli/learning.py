@@ -41,6 +41,7 @@ from teachrl.cli.validate import (
     ranges,
     record_store,
     require_terminal,
+    typed,
 )
 from teachrl.core.rq import RQConfig, RQLearner
 from teachrl.errors import UserError
@@ -635,12 +636,8 @@ def learn_command(
             f"serve: run  teachrl console --condition {config.condition}  (it saves with --out)"
         )
     check_teacher(config)
-    given = {  # options typed on the command line, which a condition may have no use for
-        name
-        for name in ("demos", "simulation_seconds")
-        # By name: typer carries a click of its own, whose enum is not click's.
-        if getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"
-    }
+    # options typed on the command line, which a condition may have no use for
+    given = {name for name in ("demos", "simulation_seconds") if typed(ctx, name)}
     if practice_first is not None or ("simulation_seconds" in given and simulation_seconds):
         flag = "--practice-first" if practice_first is not None else "--simulation-seconds"
         refuse_unused(flag, config.condition, "simulation")
@@ -658,8 +655,9 @@ def learn_command(
 
         check_demonstrated_task(config.demos_from, config.task)
     if not resume:
-        inputs = {"--store": record_store(store, not no_record), "--demos-from": demos_from}
-        check_policy_out(out, inputs)
+        check_policy_out(
+            out, {"--store": record_store(store, not no_record), "--demos-from": demos_from}
+        )
         stored = stored_meta(out)  # read once for both refusals
         refuse_unfinished(out, meta=stored)
         refuse_taught(out, stored)

@@ -27,6 +27,7 @@ from teachrl.cli.validate import (
     ranges,
     record_store,
     require_terminal,
+    typed,
 )
 from teachrl.errors import NoDemonstrator, UserError
 from teachrl.session.panels import summary
@@ -113,8 +114,7 @@ def teach_command(
             "--phrase-confidence is for --voice: add --voice, or drop --phrase-confidence"
         )
     start_from = out if resume else policy
-    demos_given = getattr(ctx.get_parameter_source("demos"), "name", "") == "COMMANDLINE"
-    if demos_given and start_from is not None:  # it was ignored: the policy is the start
+    if typed(ctx, "demos") and start_from is not None:  # it was ignored: the policy is the start
         start = "--resume goes on from the policy in --out" if resume else "--policy is the start"
         raise UserError(f"--demos is for a start without a policy ({start}): drop --demos")
     if task is None:  # the policy's own task, as evaluate and policy show take it
@@ -132,8 +132,14 @@ def teach_command(
         policy = out
         resumed = resumable_meta(out, options)
     else:  # not a store, a vocabulary or another file than a policy: it would be lost
-        inputs = {"--store": record_store(store, not no_record), "--vocabulary": vocabulary}
-        check_policy_out(out, {**inputs, "--speaker": speaker})
+        check_policy_out(
+            out,
+            {
+                "--store": record_store(store, not no_record),
+                "--vocabulary": vocabulary,
+                "--speaker": speaker,
+            },
+        )
     if not resume and out is not None and out.is_file() and out.stat().st_size > 0:
         # A person's teaching is hours of their time: never thrown away by a forgotten flag.
         refuse_unfinished(out, LEARN_RESUMES)

@@ -230,6 +230,12 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
+def typed(ctx: Any, name: str) -> bool:
+    """Whether option ``name`` was typed on the command line (not left at its default)."""
+    # By name: typer carries a click of its own, whose enum is not click's.
+    return getattr(ctx.get_parameter_source(name), "name", "") == "COMMANDLINE"
+
+
 def record_store(store: Path | None, record: bool) -> Path | None:
     """The session store a command records to (None without records): ``--store``, or the
     user's default one."""

@@ -82,7 +82,6 @@ class Controller:
             config or LoopConfig(ask_when_unknown=False),
         )
         self._motion: Motion | None = None
-        self._started = False
 
     @classmethod
     def load(cls, path: str | Path, env: Any, seed: int = 0) -> Controller:
@@ -99,7 +98,6 @@ class Controller:
         """Start an episode from the observation the environment's ``reset`` returned."""
         self._session.begin_from(obs, learn=False, greedy=True)
         self._motion = None
-        self._started = True
 
     def act(self, obs: Any, info: dict[str, Any] | None = None) -> Any:
         """The action to take on ``obs``, the environment's latest observation (after
@@ -109,7 +107,7 @@ class Controller:
         Raises:
             RuntimeError: before :meth:`reset`.
         """
-        if not self._started:
+        if self._session.done:  # no episode begun (the caller's env ends its own episodes)
             raise RuntimeError("call reset(obs) with the environment's first observation first")
         if self._motion is not None:
             self._session.moved(self._motion, obs, 0.0, False, False, info or {})
