@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from teachrl.core import Atom, PredicateSet, RAction, RQConfig, RQLearner, predicate
+from teachrl.core.demonstrations import Trace
 from teachrl.errors import TaskLacks
 from teachrl.session.evaluation import EvaluateConfig, evaluate
 from teachrl.session.loop import LoopConfig, TeachingSession
@@ -68,7 +69,10 @@ class ChainTask(BaseTask):
         return {"cell": int(observation[0]), "time": time}
 
     def abstract_action(self, frame: Any, command: Any) -> Atom | None:
-        return self.actions[int(np.asarray(command).reshape(-1)[0])].atom
+        # as the README tells a user to read an index: a one-element array, from whichever
+        # source (the loop's random tries, scripted or saved demonstrations)
+        assert np.shape(command) == (1,), f"abstract_action given {command!r}"
+        return self.actions[int(command[0])].atom
 
     def instantiate(self, atom: Atom, frame: Any, rng: np.random.Generator) -> Any:
         return 1 if atom.args == ("on",) else 0
@@ -98,6 +102,33 @@ def test_a_task_on_a_discrete_action_space_learns_it() -> None:
     assert sorted(map(str, table.states())) == ["at(far)", "at(near)"]
     for state in table.states():
         assert table.q(state, on) > table.q(state, back) + 1.0, state
+
+
+def test_abstract_action_is_given_an_index_in_one_form_from_every_source() -> None:
+    """The loop's random tries gave it an int and scripted demonstrations a 0-d array, where
+    the README (and a saved dataset) say a one-element array: a task written from the README
+    stopped with a traceback."""
+
+    class Shown(ChainTask):
+        def demonstrate(self, env: Any, count: int, rng: np.random.Generator) -> list[Trace]:
+            # a user's demonstrator keeps the index its env took, an int
+            traces = []
+            for _ in range(count):
+                obs, _ = env.reset(seed=int(rng.integers(100)))
+                frames, actions = [self.frame(obs, 0.0)], []
+                while frames[-1]["cell"] < LENGTH - 1:
+                    obs, *_ = env.step(1)
+                    frames.append(self.frame(obs, 0.04 * len(frames)))
+                    actions.append(1)
+                traces.append(Trace(frames, actions, [f["time"] for f in frames]))
+            return traces
+
+    register_task("chain", Shown)
+    made = learn(LearnConfig(task="chain", env="sim", condition="hd-rl", demos=2, episodes=5))
+    register_task("chain", ChainTask)
+    assert made.episodes and made.learner.table.states()
+    random = learn(LearnConfig(task="chain", env="sim", condition="rl", demos=0, episodes=5))
+    assert any(e.steps > 0 for e in random.episodes)
 
 
 def test_a_discrete_command_is_an_index_and_anything_else_is_refused() -> None:

@@ -106,7 +106,8 @@ def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -
     states = [abstraction.predicates.rstate(f) for f in trace.frames]
     pairs: list[tuple[int, Atom]] = []  # (frame index, action atom) of each kept decision
     for i, command in enumerate(trace.actions):
-        atom = abstraction.abstract_action(trace.frames[i], np.asarray(command))
+        # an index as a one-element array, as the loop gives it and a saved dataset keeps it
+        atom = abstraction.abstract_action(trace.frames[i], np.atleast_1d(np.asarray(command)))
         if atom is None:
             continue
         if pairs and pairs[-1][1] == atom and states[pairs[-1][0]] == states[i]:

@@ -752,7 +752,8 @@ class TeachingSession:
         if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
             self._primitives.to_env(command, "random_primitive's command")
-            atom = self.task.abstract_action(frame, command)
+            # an index as a one-element array, as demonstrations give it (README)
+            atom = self.task.abstract_action(frame, np.atleast_1d(np.asarray(command)))
             if atom is not None and not isinstance(atom, Atom):
                 raise TaskLacks(
                     f"task {self.task.name}: abstract_action returned {atom!r}; return an Atom, "
