@@ -556,7 +556,7 @@ def test_the_readmes_controller_example_runs_a_saved_policy(
     blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
     code = next(b for b in blocks if "Controller.load" in b)
     run = learn(LearnConfig(condition="hd-rl", demos=5, episodes=5, seed=0))
-    save_policy(tmp_path / "p.json", run.learner.table, run.task, {"condition": "hd-rl"})
+    save_policy(tmp_path / "policy.json", run.learner.table, run.task, {"condition": "hd-rl"})
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})
     printed = capsys.readouterr().out.split()
