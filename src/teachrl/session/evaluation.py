@@ -18,12 +18,16 @@ from teachrl.core.rq import RQConfig
 from teachrl.errors import UserError, at_least
 from teachrl.session.conditions import LEARNER_KINDS, make_learner
 from teachrl.session.loop import EpisodeReport, LoopConfig, TeachingSession
+from teachrl.session.replay import ReplayEnv
 from teachrl.session.training import Snapshot
 from teachrl.storage.policies import check_table
 from teachrl.tasks import Task, make_env
 
 EVALUATION_TAG = 0xE7A1
 """Mixed into the seed of evaluation tasks; training seeds never include it."""
+
+NOISE_TAG = 0x401E
+"""Mixed, with :data:`EVALUATION_TAG`, into the seed of an evaluation task's primitive noise."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,14 @@ def evaluation_seeds(seed: int, count: int, stream: int = 0) -> list[int]:
     return [int(s) for s in rng.integers(2**31, size=count)]
 
 
+def task_rng(seed: int, index: int) -> np.random.Generator:
+    """The primitive noise of evaluation task ``index`` of a test seeded ``seed``: a stream of
+    its own, so that a task plays the same whatever the tasks before it did (two policies that
+    act alike on a task get the same episode there, which lets :func:`score_snapshots` replay
+    it, :mod:`teachrl.session.replay`)."""
+    return np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, seed, NOISE_TAG, index]))
+
+
 def evaluate(
     table: QTable,
     task: Task,
@@ -127,11 +139,13 @@ def evaluate(
     if env is None:
         env = make_env(task, config.env, **config.env_options)
     learner = make_learner(config.learner, RQConfig(epsilon=0.0, explore_new=0.0), table)
-    rng = np.random.default_rng(np.random.SeedSequence([EVALUATION_TAG, config.seed, 1]))
-    session = TeachingSession(task, env, learner, rng, None, config.loop_config())
+    session = TeachingSession(
+        task, env, learner, task_rng(config.seed, 0), None, config.loop_config()
+    )
     reports = []
     try:
-        for seed in evaluation_seeds(config.seed, config.episodes, stream):
+        for index, seed in enumerate(evaluation_seeds(config.seed, config.episodes, stream)):
+            session.rng = task_rng(config.seed, index)
             session.begin(seed, learn=False, greedy=True)
             if on_step is not None:
                 on_step(session)
@@ -158,14 +172,32 @@ def evaluate(
     )
 
 
+def replayable(task: Task, config: EvaluateConfig) -> bool:
+    """Whether the environment ``config`` names is one whose episodes :func:`score_snapshots`
+    may replay (:attr:`Task.replayable`; a task without the attribute has none)."""
+    return (config.env or task.default_env) in getattr(task, "replayable", ())
+
+
 def score_snapshots(
-    snapshots: Sequence[Snapshot], task: Task, config: EvaluateConfig
+    snapshots: Sequence[Snapshot],
+    task: Task,
+    config: EvaluateConfig,
+    replay: bool = True,
+    env: Any = None,
 ) -> list[dict[str, Any]]:
     """Every snapshot's greedy policy on the same ``config.episodes`` tasks (the snapshot
     stream), with no teacher: how good the policy itself was along the run. It costs no robot
     time: nothing is learned. One JSON-ready row per snapshot: its episode, robot time and
-    waiting time, and its success / incomplete / failed shares."""
-    env = make_env(task, config.env, **config.env_options)
+    waiting time, and its success / incomplete / failed shares.
+
+    Where the environment is replayable and ``replay`` holds, a task on which a snapshot sends
+    the actions an earlier one sent is answered from memory (:class:`ReplayEnv`): the same rows,
+    in about half the time on Fetch. ``env``, when given, is used as it is and left open."""
+    own_env = env is None
+    if env is None:
+        env = make_env(task, config.env, **config.env_options)
+        if replay and replayable(task, config):
+            env = ReplayEnv(env)
     rows = []
     try:
         for s in snapshots:
@@ -181,5 +213,6 @@ def score_snapshots(
                 }
             )
     finally:
-        env.close()
+        if own_env:
+            env.close()
     return rows

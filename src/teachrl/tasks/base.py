@@ -158,6 +158,13 @@ class Task(Protocol):
     """Seconds of simulated robot time the robot practises in ``simulator`` after its
     demonstrations and before its first real episode, in the conditions with simulation (0:
     none). Worth it where practice without a teacher improves the demonstrated policy."""
+    replayable: tuple[str, ...]
+    """The environments in which scoring a run's policy snapshots replays what an earlier
+    snapshot already simulated (:mod:`teachrl.session.replay`). Each must be a function of the
+    reset seed and the actions sent (no randomness of its own after a seeded reset, nothing
+    carried from one episode to the next), and slow enough to be worth it: a physics
+    simulator, not a cheap kinematic one. () for none, the default: declare only what a test
+    has shown."""
 
     def frame(self, observation: Any, time: float) -> Frame:
         """The frame of an environment observation."""
@@ -295,6 +302,7 @@ class BaseTask:
     )
     paper_figures = False
     practice_first = 0.0
+    replayable: tuple[str, ...] = ()
     raction_steps = RACTION_STEPS
 
     @property

@@ -46,6 +46,9 @@ class NavigationTask(RulesTask):
     practice without a teacher first dithers between near-tied turns in the far r-states and
     recovers only after some 20 practice episodes. A practice episode here costs a tenth of a
     second."""
+    replayable = ("irsim",)
+    """ir-sim is a function of the reset seed and the actions, and slow enough for snapshots
+    to score faster replayed (``benchmarks/bench_scoring.py``); the practice simulator is not."""
 
     def __init__(self, rooms: str | Path | RoomSource = "plain") -> None:
         if not callable(rooms):

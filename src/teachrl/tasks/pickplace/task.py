@@ -90,6 +90,10 @@ class PickPlaceTask(RulesTask):
     practice_first = 240.0
     """Chosen on tuning seed 1 (``docs/experiments.md``): on Fetch, HD + S + RL + FB converged
     at episode 3.3 on average instead of 30.0 (60 s of practice: 11.7)."""
+    replayable = ("fetch",)
+    """Fetch is a function of the reset seed and the actions (it resets MuJoCo's data whole),
+    and slow: replayed, its snapshots score 1.75x faster (``benchmarks/bench_scoring.py``).
+    The kinematic simulator is deterministic too, but as cheap as the replay's bookkeeping."""
 
     observation_size = OBSERVATION_SIZE
     action_size = 4
