@@ -36,6 +36,13 @@ class Entry:
     suggested: bool = False
     """The value came from a generalized rule and no experience of this cell yet."""
 
+    def assign(self, value: float) -> None:
+        """Set Q from experience (or planning on it): counted as an update, no longer a
+        suggestion."""
+        self.q = value
+        self.updates += 1
+        self.suggested = False
+
 
 @dataclass(frozen=True)
 class Rule:
@@ -118,10 +125,7 @@ class QTable:
 
     def set(self, state: RState, action: RAction, value: float) -> None:
         """Set Q(s, a), creating the cell if needed, and count the update."""
-        entry = self.cell(state, action)
-        entry.q = value
-        entry.updates += 1
-        entry.suggested = False
+        self.cell(state, action).assign(value)
 
     def add_suggested(self, state: RState, action: RAction, value: float) -> None:
         """Enter a rule's suggestion: a candidate valued by its rule, not yet experienced here.
