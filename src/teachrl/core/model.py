@@ -28,7 +28,7 @@ milliseconds, and it makes one demonstration or one episode count as much as it 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from teachrl.core.qtable import QTable
 from teachrl.core.relational import RAction, RState, Transition
@@ -42,10 +42,11 @@ class _Samples:
     outcomes: dict[tuple[RState, int, bool], int] = field(default_factory=dict)
     """(next r-state, steps, terminal) -> count."""
 
-    def add(self, t: Transition) -> None:
+    def add(self, t: Transition, after: RState) -> None:
+        """Count ``t``, whose next r-state is ``after`` (the model's one object of it)."""
         self.visits += 1
         self.task_reward += t.reward
-        key = (t.next_rstate, t.steps, t.terminal)
+        key = (after, t.steps, t.terminal)
         self.outcomes[key] = self.outcomes.get(key, 0) + 1
 
 
@@ -102,10 +103,8 @@ class RelationalModel:
         states = self._states
         here = states.setdefault(t.rstate, t.rstate)
         after = states.setdefault(t.next_rstate, t.next_rstate)
-        if after is not t.next_rstate:
-            t = replace(t, next_rstate=after)
         cell = self._cells.setdefault(here, {}).setdefault(t.raction, _Cell())
-        (cell.shown if shown else cell.own).add(t)
+        (cell.shown if shown else cell.own).add(t, after)
         cell.backup = None
 
     def add_user_reward(self, state: RState, action: RAction, reward: float) -> None:
