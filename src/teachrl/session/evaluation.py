@@ -192,7 +192,8 @@ def score_snapshots(
 
     Where the environment is replayable and ``replay`` holds, a task on which a snapshot sends
     the actions an earlier one sent is answered from memory (:class:`ReplayEnv`): the same rows,
-    in about half the time on Fetch. ``env``, when given, is used as it is and left open."""
+    1.7x faster on Fetch, 2.2x on ir-sim (``benchmarks/bench_scoring.py``). ``env``, when
+    given, is used as it is and left open."""
     own_env = env is None
     if env is None:
         env = make_env(task, config.env, **config.env_options)

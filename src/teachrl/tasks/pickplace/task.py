@@ -92,7 +92,7 @@ class PickPlaceTask(RulesTask):
     at episode 3.3 on average instead of 30.0 (60 s of practice: 11.7)."""
     replayable = ("fetch",)
     """Fetch is a function of the reset seed and the actions (it resets MuJoCo's data whole),
-    and slow: replayed, its snapshots score 1.75x faster (``benchmarks/bench_scoring.py``).
+    and slow: replayed, its snapshots score 1.7x faster (``benchmarks/bench_scoring.py``).
     The kinematic simulator is deterministic too, but as cheap as the replay's bookkeeping."""
 
     observation_size = OBSERVATION_SIZE
