@@ -135,11 +135,12 @@ def test_replayed_snapshots_score_exactly_as_simulated(
     )  # fmt: skip
     config = EvaluateConfig(env=env_name, episodes=tasks, seed=1)
     assert replayable(run.task, config)
-    simulated = score_snapshots(run.snapshots, run.task, config, replay=False)
-    env = ReplayEnv(make_env(run.task, env_name))
+    plain, env = make_env(run.task, env_name), ReplayEnv(make_env(run.task, env_name))
     try:
+        simulated = score_snapshots(run.snapshots, run.task, config, env=plain)
         replayed = score_snapshots(run.snapshots, run.task, config, env=env)
     finally:
+        plain.close()
         env.close()
     assert replayed == simulated
     assert len(simulated) == episodes // 2 + 1

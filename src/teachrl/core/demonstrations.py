@@ -95,6 +95,13 @@ def step_reward(abstraction: Abstraction, frame: Frame, next_frame: Frame) -> tu
         ) from None
 
 
+def command_atom(abstraction: Abstraction, frame: Frame, command: Any) -> Atom | None:
+    """``abstraction.abstract_action`` of a primitive command, given in the one form every
+    caller gives it: an array, a ``Discrete`` index as a one-element array (an int from the
+    loop's random tries, a 0-d array from a demonstrator, as a saved dataset keeps it)."""
+    return abstraction.abstract_action(frame, np.atleast_1d(np.asarray(command)))
+
+
 def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -> list[Transition]:
     """Algorithm 1 for one trace: the r-state/r-action pairs as a tried episode.
 
@@ -106,8 +113,7 @@ def tried_episode(trace: Trace, abstraction: Abstraction, gamma: float = 0.98) -
     states = [abstraction.predicates.rstate(f) for f in trace.frames]
     pairs: list[tuple[int, Atom]] = []  # (frame index, action atom) of each kept decision
     for i, command in enumerate(trace.actions):
-        # an index as a one-element array, as the loop gives it and a saved dataset keeps it
-        atom = abstraction.abstract_action(trace.frames[i], np.atleast_1d(np.asarray(command)))
+        atom = command_atom(abstraction, trace.frames[i], command)
         if atom is None:
             continue
         if pairs and pairs[-1][1] == atom and states[pairs[-1][0]] == states[i]:

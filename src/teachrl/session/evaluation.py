@@ -182,7 +182,6 @@ def score_snapshots(
     snapshots: Sequence[Snapshot],
     task: Task,
     config: EvaluateConfig,
-    replay: bool = True,
     env: Any = None,
 ) -> list[dict[str, Any]]:
     """Every snapshot's greedy policy on the same ``config.episodes`` tasks (the snapshot
@@ -190,14 +189,14 @@ def score_snapshots(
     time: nothing is learned. One JSON-ready row per snapshot: its episode, robot time and
     waiting time, and its success / incomplete / failed shares.
 
-    Where the environment is replayable and ``replay`` holds, a task on which a snapshot sends
-    the actions an earlier one sent is answered from memory (:class:`ReplayEnv`): the same rows,
-    1.7x faster on Fetch, 2.2x on ir-sim (``benchmarks/bench_scoring.py``). ``env``, when
-    given, is used as it is and left open."""
+    Where the environment is replayable, a task on which a snapshot sends the actions an earlier
+    one sent is answered from memory (:class:`ReplayEnv`): the same rows, 1.7x faster on Fetch,
+    2.2x on ir-sim (``benchmarks/bench_scoring.py``). ``env``, when given, is used as it is
+    (replayed only if it is a :class:`ReplayEnv`) and left open."""
     own_env = env is None
     if env is None:
         env = make_env(task, config.env, **config.env_options)
-        if replay and replayable(task, config):
+        if replayable(task, config):
             env = ReplayEnv(env)
     rows = []
     try:

@@ -29,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 from teachrl.core.blending import blend_weights
+from teachrl.core.demonstrations import command_atom
 from teachrl.core.predicates import Frame
 from teachrl.core.relational import Atom, RAction, RState, Transition
 from teachrl.core.rq import RQLearner
@@ -752,8 +753,7 @@ class TeachingSession:
         if action is None:  # nothing known here, or a deliberate try outside what was shown
             command = self.task.random_primitive(frame, self.rng)
             self._primitives.to_env(command, "random_primitive's command")
-            # an index as a one-element array, as demonstrations give it (README)
-            atom = self.task.abstract_action(frame, np.atleast_1d(np.asarray(command)))
+            atom = command_atom(self.task, frame, command)
             if atom is not None and not isinstance(atom, Atom):
                 raise TaskLacks(
                     f"task {self.task.name}: abstract_action returned {atom!r}; return an Atom, "

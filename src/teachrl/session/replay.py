@@ -80,8 +80,8 @@ class ReplayEnv(gym.Wrapper[Any, Any, Any, Any]):
         assert self._node is not None, "step before reset"
         self.steps += 1
         key = _key(action)
-        known = self._node.children.get(key)
-        if known is not None and not self._live:
+        known = None if self._live else self._node.children.get(key)
+        if known is not None:
             self.hits += 1
         else:
             if not self._live:  # a new branch: bring the real environment to this point
